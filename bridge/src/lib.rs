@@ -21,7 +21,12 @@ use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyValueError};
 use pyo3::prelude::*;
 use spin_model as model;
 
-create_exception!(spin, UrdfError, PyValueError, "A URDF file that cannot be loaded: the message names the file, element and reason.");
+create_exception!(
+    spin,
+    UrdfError,
+    PyValueError,
+    "A URDF file that cannot be loaded: the message names the file, element and reason."
+);
 
 type Vector<'py> = PyArrayLike1<'py, f64, AllowTypeChange>;
 
@@ -83,7 +88,10 @@ impl Robot {
         };
         let arr = p.as_array();
         if arr.len() != 3 {
-            return Err(PyValueError::new_err(format!("point has length {}, expected 3 (x, y, z in link coordinates)", arr.len())));
+            return Err(PyValueError::new_err(format!(
+                "point has length {}, expected 3 (x, y, z in link coordinates)",
+                arr.len()
+            )));
         }
         let v = Vector3::new(arr[0], arr[1], arr[2]);
         finite("point", v.as_slice())?;
@@ -96,12 +104,16 @@ fn matrix<'py, R: nalgebra::Dim, C: nalgebra::Dim, S: nalgebra::RawStorage<f64, 
     py: Python<'py>,
     m: &nalgebra::Matrix<f64, R, C, S>,
 ) -> Bound<'py, PyArray2<f64>> {
-    numpy::ndarray::Array2::from_shape_fn((m.nrows(), m.ncols()), |(i, j)| m[(i, j)]).into_pyarray(py)
+    numpy::ndarray::Array2::from_shape_fn((m.nrows(), m.ncols()), |(i, j)| m[(i, j)])
+        .into_pyarray(py)
 }
 
 fn finite(name: &str, v: &[f64]) -> PyResult<()> {
     match v.iter().position(|x| !x.is_finite()) {
-        Some(i) => Err(PyValueError::new_err(format!("{name}[{i}] is {}, not a finite number", v[i]))),
+        Some(i) => Err(PyValueError::new_err(format!(
+            "{name}[{i}] is {}, not a finite number",
+            v[i]
+        ))),
         None => Ok(()),
     }
 }
@@ -111,13 +123,17 @@ impl Robot {
     /// Loads a URDF file. Raises FileNotFoundError, or spin.UrdfError naming the element.
     #[staticmethod]
     fn from_urdf(path: std::path::PathBuf) -> PyResult<Self> {
-        model::Robot::from_urdf_file(&path).map(Robot::wrap).map_err(model_error)
+        model::Robot::from_urdf_file(&path)
+            .map(Robot::wrap)
+            .map_err(model_error)
     }
 
     /// Builds a robot from URDF text.
     #[staticmethod]
     fn from_urdf_string(text: &str) -> PyResult<Self> {
-        model::Robot::from_urdf_str(text).map(Robot::wrap).map_err(model_error)
+        model::Robot::from_urdf_str(text)
+            .map(Robot::wrap)
+            .map_err(model_error)
     }
 
     /// The URDF robot name.
@@ -146,7 +162,10 @@ impl Robot {
 
     /// (lower, upper) position limits, ±inf for continuous joints.
     #[getter]
-    fn position_limits<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
+    fn position_limits<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
         let (lo, hi) = self.robot.position_limits();
         (PyArray1::from_slice(py, &lo), PyArray1::from_slice(py, &hi))
     }
@@ -157,7 +176,14 @@ impl Robot {
         let joints = self.robot.joints();
         joints
             .iter()
-            .filter_map(|j| j.mimic.map(|m| (j.name.clone(), (joints[m.leader].name.clone(), m.multiplier, m.offset))))
+            .filter_map(|j| {
+                j.mimic.map(|m| {
+                    (
+                        j.name.clone(),
+                        (joints[m.leader].name.clone(), m.multiplier, m.offset),
+                    )
+                })
+            })
             .collect()
     }
 
@@ -168,17 +194,31 @@ impl Robot {
     }
 
     /// Pose of `link` in the base frame at q, as a 4×4 homogeneous matrix.
-    fn link_pose<'py>(&mut self, py: Python<'py>, q: Vector<'py>, link: &str) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn link_pose<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: Vector<'py>,
+        link: &str,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let q = self.vector("q", &q)?;
         let l = self.link(link)?;
         model::forward_kinematics(&self.robot, &mut self.data, &q);
-        Ok(matrix(py, &model::link_pose(&self.robot, &self.data, l).to_homogeneous()))
+        Ok(matrix(
+            py,
+            &model::link_pose(&self.robot, &self.data, l).to_homogeneous(),
+        ))
     }
 
     /// Geometric Jacobian (6×n) of a point on `link` (point in link coordinates, default the
     /// link origin): rows [linear; angular] in the base frame at that point.
     #[pyo3(signature = (q, link, point=None))]
-    fn jacobian<'py>(&mut self, py: Python<'py>, q: Vector<'py>, link: &str, point: Option<Vector<'py>>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn jacobian<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: Vector<'py>,
+        link: &str,
+        point: Option<Vector<'py>>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let q = self.vector("q", &q)?;
         let l = self.link(link)?;
         let p = self.point(point)?;
@@ -189,53 +229,103 @@ impl Robot {
 
     /// J̇q̇ (6) of a point on `link`: its classical acceleration [linear; angular] at q̈ = 0.
     #[pyo3(signature = (q, qd, link, point=None))]
-    fn jacobian_dot_qdot<'py>(&mut self, py: Python<'py>, q: Vector<'py>, qd: Vector<'py>, link: &str, point: Option<Vector<'py>>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn jacobian_dot_qdot<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: Vector<'py>,
+        qd: Vector<'py>,
+        link: &str,
+        point: Option<Vector<'py>>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let q = self.vector("q", &q)?;
         let qd = self.vector("qd", &qd)?;
         let l = self.link(link)?;
         let p = self.point(point)?;
         model::forward_kinematics_with_velocity(&self.robot, &mut self.data, &q, &qd);
-        Ok(PyArray1::from_slice(py, model::jacobian_dot_qdot(&self.robot, &self.data, l, &p).as_slice()))
+        Ok(PyArray1::from_slice(
+            py,
+            model::jacobian_dot_qdot(&self.robot, &self.data, l, &p).as_slice(),
+        ))
     }
 
     /// Joint-space inertia matrix M(q) (n×n, CRBA).
-    fn mass_matrix<'py>(&mut self, py: Python<'py>, q: Vector<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn mass_matrix<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: Vector<'py>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let q = self.vector("q", &q)?;
         Ok(matrix(py, model::crba(&self.robot, &mut self.data, &q)))
     }
 
     /// Bias forces h(q, q̇) = C(q, q̇) q̇ + g(q) (MuJoCo's qfrc_bias).
-    fn bias_forces<'py>(&mut self, py: Python<'py>, q: Vector<'py>, qd: Vector<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn bias_forces<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: Vector<'py>,
+        qd: Vector<'py>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let q = self.vector("q", &q)?;
         let qd = self.vector("qd", &qd)?;
-        Ok(PyArray1::from_slice(py, model::bias_forces(&self.robot, &mut self.data, &q, &qd).as_slice()))
+        Ok(PyArray1::from_slice(
+            py,
+            model::bias_forces(&self.robot, &mut self.data, &q, &qd).as_slice(),
+        ))
     }
 
     /// Generalised gravity g(q).
-    fn gravity<'py>(&mut self, py: Python<'py>, q: Vector<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn gravity<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: Vector<'py>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let q = self.vector("q", &q)?;
-        Ok(PyArray1::from_slice(py, model::gravity(&self.robot, &mut self.data, &q).as_slice()))
+        Ok(PyArray1::from_slice(
+            py,
+            model::gravity(&self.robot, &mut self.data, &q).as_slice(),
+        ))
     }
 
     /// Inverse dynamics τ = M(q) q̈ + C(q, q̇) q̇ + g(q) (RNEA).
-    fn inverse_dynamics<'py>(&mut self, py: Python<'py>, q: Vector<'py>, qd: Vector<'py>, qdd: Vector<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn inverse_dynamics<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: Vector<'py>,
+        qd: Vector<'py>,
+        qdd: Vector<'py>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let q = self.vector("q", &q)?;
         let qd = self.vector("qd", &qd)?;
         let qdd = self.vector("qdd", &qdd)?;
-        Ok(PyArray1::from_slice(py, model::rnea(&self.robot, &mut self.data, &q, &qd, &qdd).as_slice()))
+        Ok(PyArray1::from_slice(
+            py,
+            model::rnea(&self.robot, &mut self.data, &q, &qd, &qdd).as_slice(),
+        ))
     }
 
     /// Forward dynamics q̈ = M(q)⁻¹ (τ − h(q, q̇)) (ABA). Raises ValueError if M(q) is singular.
-    fn forward_dynamics<'py>(&mut self, py: Python<'py>, q: Vector<'py>, qd: Vector<'py>, tau: Vector<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn forward_dynamics<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: Vector<'py>,
+        qd: Vector<'py>,
+        tau: Vector<'py>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let q = self.vector("q", &q)?;
         let qd = self.vector("qd", &qd)?;
         let tau = self.vector("tau", &tau)?;
-        let qdd = model::aba(&self.robot, &mut self.data, &q, &qd, &tau).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let qdd = model::aba(&self.robot, &mut self.data, &q, &qd, &tau)
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
         Ok(PyArray1::from_slice(py, qdd.as_slice()))
     }
 
     fn __repr__(&self) -> String {
-        format!("<spin.Robot '{}': {} dof, {} links>", self.robot.name(), self.robot.dof(), self.robot.links().len())
+        format!(
+            "<spin.Robot '{}': {} dof, {} links>",
+            self.robot.name(),
+            self.robot.dof(),
+            self.robot.links().len()
+        )
     }
 }
 

@@ -1,1 +1,108 @@
-fn main(){}
+//! `spin`: the command-line front end of SPIN.
+
+mod bench;
+mod inspect;
+
+use clap::{Parser, Subcommand};
+use std::path::Path;
+use std::process::ExitCode;
+
+/// SPIN: geometry-aware probabilistic shared autonomy with Riemannian Motion Policies.
+#[derive(Parser)]
+#[command(name = "spin", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Print a robot's joints, limits, masses, link tree and TCP pose.
+    ///
+    /// With --q, also the TCP pose, its Jacobian, the mass matrix and the bias forces at that
+    /// configuration (and --qd). Example: spin inspect robots/panda.urdf --q 0,-0.785,0,-2.356,0,1.571,0.785,0.02,0.02
+    Inspect(inspect::Args),
+    /// Time the kinematics and dynamics kernels on a robot (median ns per call).
+    ///
+    /// Kernels: fk (forward kinematics), jacobians (all joint Jacobians), jacobian_dot_qdot
+    /// (velocity kinematics + J̇q̇ of the TCP), rnea, crba, aba. Build with --release: debug
+    /// timings are meaningless.
+    Bench(bench::Args),
+}
+
+/// The bundled Panda, built into the binary so `spin` works from any directory.
+const DEFAULT_ROBOT: &str = include_str!("../../../robots/panda.urdf");
+const DEFAULT_ROBOT_NAME: &str = "robots/panda.urdf (built in)";
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Inspect(args) => inspect::run(args),
+        Command::Bench(args) => bench::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(message) => {
+            eprintln!("error: {message}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// Parses a joint vector given as `a,b,c` (commas and/or spaces) of length `n`.
+pub fn parse_vector(what: &str, text: &str, n: usize) -> Result<Vec<f64>, String> {
+    let values = text
+        .split(|c: char| c == ',' || c.is_whitespace())
+        .filter(|s| !s.is_empty())
+        .map(|s| {
+            s.parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| format!("{what}: '{s}' is not a finite number"))
+        })
+        .collect::<Result<Vec<f64>, String>>()?;
+    if values.len() != n {
+        return Err(format!(
+            "{what} has {} values but the robot has {n} degrees of freedom",
+            values.len()
+        ));
+    }
+    Ok(values)
+}
+
+/// Loads the robot at `path`, or the bundled Panda; returns it with the name to show.
+pub fn load_robot(path: Option<&Path>) -> Result<(spin_model::Robot, String), String> {
+    let robot = match path {
+        Some(p) => spin_model::Robot::from_urdf_file(p),
+        None => spin_model::Robot::from_urdf_str_at(DEFAULT_ROBOT, Path::new(DEFAULT_ROBOT_NAME)),
+    };
+    let shown = path.map_or(DEFAULT_ROBOT_NAME.to_string(), |p| p.display().to_string());
+    robot.map(|r| (r, shown)).map_err(|e| e.to_string())
+}
+
+/// The tool link: `--tcp` if given, else the first link whose name ends in "tcp", else the
+/// last link in depth-first order (a leaf).
+pub fn tcp_link(robot: &spin_model::Robot, name: Option<&str>) -> Result<usize, String> {
+    match name {
+        Some(n) => robot
+            .link_index(n)
+            .ok_or_else(|| format!("unknown link '{n}'")),
+        None => Ok(robot
+            .links()
+            .iter()
+            .position(|l| l.name.ends_with("tcp"))
+            .unwrap_or(robot.links().len() - 1)),
+    }
+}
+
+/// Writes the command's output to stdout; a closed pipe (`spin … | head`) is not an error.
+pub fn emit(text: &str) -> Result<(), String> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+            Err(format!("cannot write the output: {e}"))
+        }
+        _ => Ok(()),
+    }
+}

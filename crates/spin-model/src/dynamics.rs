@@ -12,7 +12,12 @@ use crate::spatial::{Force, Motion};
 
 #[inline]
 fn check_len(what: &str, v: &[f64], n: usize) {
-    assert_eq!(v.len(), n, "{what} has length {} but the robot has {n} dofs", v.len());
+    assert_eq!(
+        v.len(),
+        n,
+        "{what} has length {} but the robot has {n} dofs",
+        v.len()
+    );
 }
 
 #[inline]
@@ -43,7 +48,10 @@ fn rnea_into(
         let rel = joint.relative_pose(q[i]);
         let s = joint.motion_subspace();
         let (v_parent, a_parent) = match joint.parent {
-            Some(p) => (rel.inv_act_motion(&data.vel[p]), rel.inv_act_motion(&data.acc[p])),
+            Some(p) => (
+                rel.inv_act_motion(&data.vel[p]),
+                rel.inv_act_motion(&data.acc[p]),
+            ),
             None => (Motion::zero(), rel.inv_act_motion(&a0)),
         };
         let qd_i = qd.map_or(0.0, |v| v[i]);
@@ -52,7 +60,9 @@ fn rnea_into(
         let v = v_parent.add(&s_qd);
         let a = a_parent.add(&s.scale(qdd_i)).add(&v.cross_motion(&s_qd));
         let inertia = &joint.inertia;
-        data.force[i] = inertia.mul_motion(&a).add(&v.cross_force(&inertia.mul_motion(&v)));
+        data.force[i] = inertia
+            .mul_motion(&a)
+            .add(&v.cross_force(&inertia.mul_motion(&v)));
         data.vel[i] = v;
         data.acc[i] = a;
         data.rel[i] = rel;
@@ -81,21 +91,36 @@ enum Output {
 
 /// Inverse dynamics (RNEA): `τ = M(q) q̈ + C(q, q̇) q̇ + g(q)`; `q`, `q̇`, `q̈` of size `dof`.
 /// Writes and returns `data.tau`. Pinocchio's `rnea(model, data, q, v, a)`.
-pub fn rnea<'d>(robot: &Robot, data: &'d mut RobotData, q: &[f64], qd: &[f64], qdd: &[f64]) -> &'d nalgebra::DVector<f64> {
+pub fn rnea<'d>(
+    robot: &Robot,
+    data: &'d mut RobotData,
+    q: &[f64],
+    qd: &[f64],
+    qdd: &[f64],
+) -> &'d nalgebra::DVector<f64> {
     rnea_into(robot, data, q, Some(qd), Some(qdd), Output::Tau);
     &data.tau
 }
 
 /// Bias forces `h(q, q̇) = C(q, q̇) q̇ + g(q)`: the same as `rnea(q, q̇, 0)`.
 /// Writes and returns `data.bias`. Pinocchio's `nonLinearEffects`, MuJoCo's `qfrc_bias`.
-pub fn bias_forces<'d>(robot: &Robot, data: &'d mut RobotData, q: &[f64], qd: &[f64]) -> &'d nalgebra::DVector<f64> {
+pub fn bias_forces<'d>(
+    robot: &Robot,
+    data: &'d mut RobotData,
+    q: &[f64],
+    qd: &[f64],
+) -> &'d nalgebra::DVector<f64> {
     rnea_into(robot, data, q, Some(qd), None, Output::Bias);
     &data.bias
 }
 
 /// Generalised gravity `g(q)`: the same as `rnea(q, 0, 0)`.
 /// Writes and returns `data.gravity`. Pinocchio's `computeGeneralizedGravity`.
-pub fn gravity<'d>(robot: &Robot, data: &'d mut RobotData, q: &[f64]) -> &'d nalgebra::DVector<f64> {
+pub fn gravity<'d>(
+    robot: &Robot,
+    data: &'d mut RobotData,
+    q: &[f64],
+) -> &'d nalgebra::DVector<f64> {
     rnea_into(robot, data, q, None, None, Output::Gravity);
     &data.gravity
 }
@@ -167,7 +192,7 @@ pub fn aba<'d>(
         let s = joint.motion_subspace();
         let u_col = data.art[i].mul_motion(&s);
         let d = s.dot(&u_col);
-        if !(d > 0.0) {
+        if d.is_nan() || d <= 0.0 {
             return Err(DynamicsError::SingularInertia {
                 joint: joint.name.clone(),
                 value: d,

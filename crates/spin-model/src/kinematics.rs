@@ -7,7 +7,12 @@ use nalgebra::{Matrix6xX, Vector3, Vector6};
 
 #[inline]
 fn check_len(what: &str, v: &[f64], n: usize) {
-    assert_eq!(v.len(), n, "{what} has length {} but the robot has {n} dofs", v.len());
+    assert_eq!(
+        v.len(),
+        n,
+        "{what} has length {} but the robot has {n} dofs",
+        v.len()
+    );
 }
 
 /// Forward kinematics: the pose of every joint frame at `q` (size `dof`).
@@ -32,7 +37,12 @@ pub fn forward_kinematics(robot: &Robot, data: &mut RobotData, q: &[f64]) {
 /// `v_i = X_i v_λ + S_i q̇_i` and `a_i = X_i a_λ + v_i ×ᵐ (S_i q̇_i)`.
 ///
 /// Required before [`jacobian_dot_qdot`]. Pinocchio's `forwardKinematics(model, data, q, v, 0)`.
-pub fn forward_kinematics_with_velocity(robot: &Robot, data: &mut RobotData, q: &[f64], qd: &[f64]) {
+pub fn forward_kinematics_with_velocity(
+    robot: &Robot,
+    data: &mut RobotData,
+    q: &[f64],
+    qd: &[f64],
+) {
     check_len("q̇", qd, robot.dof());
     forward_kinematics(robot, data, q);
     for (i, joint) in robot.joints.iter().enumerate() {
@@ -100,7 +110,11 @@ pub fn point_jacobian(
     point: &Vector3<f64>,
     out: &mut Matrix6xX<f64>,
 ) {
-    assert_eq!(out.ncols(), robot.dof(), "Jacobian buffer has the wrong number of columns");
+    assert_eq!(
+        out.ncols(),
+        robot.dof(),
+        "Jacobian buffer has the wrong number of columns"
+    );
     out.fill(0.0);
     let Some(owner) = robot.links[link].joint else {
         return;
@@ -125,7 +139,12 @@ pub fn point_jacobian(
 /// the point in that frame: `p̈ = R (a + α × r + ω × (v + ω × r))`, `ω̇ = R α`.
 /// Reads the buffers of the last [`forward_kinematics_with_velocity`]. Equals
 /// `d/dt(J(q)) q̇` (MuJoCo's `mj_jacDot` times `qvel`).
-pub fn jacobian_dot_qdot(robot: &Robot, data: &RobotData, link: usize, point: &Vector3<f64>) -> Vector6<f64> {
+pub fn jacobian_dot_qdot(
+    robot: &Robot,
+    data: &RobotData,
+    link: usize,
+    point: &Vector3<f64>,
+) -> Vector6<f64> {
     let Some(owner) = robot.links[link].joint else {
         return Vector6::zeros();
     };

@@ -38,6 +38,7 @@ mod error;
 mod kinematics;
 pub mod lie;
 mod model;
+pub mod sample;
 pub mod spatial;
 mod urdf;
 

@@ -15,11 +15,7 @@ const SMALL_ANGLE: f64 = 1e-4;
 fn coefficients(theta: f64) -> (f64, f64, f64) {
     if theta < SMALL_ANGLE {
         let t2 = theta * theta;
-        (
-            1.0 - t2 / 6.0,
-            0.5 - t2 / 24.0,
-            1.0 / 6.0 - t2 / 120.0,
-        )
+        (1.0 - t2 / 6.0, 0.5 - t2 / 24.0, 1.0 / 6.0 - t2 / 120.0)
     } else {
         let (s, c) = theta.sin_cos();
         let t2 = theta * theta;
@@ -39,7 +35,11 @@ pub fn so3_exp(omega: &Vector3<f64>) -> Matrix3<f64> {
 /// θ comes from `atan2(‖vee(R − Rᵀ)‖/2, (tr R − 1)/2)`, accurate at every angle; near π the
 /// axis is read from the symmetric part `(R + Rᵀ)/2 − cos θ·I = (1 − cos θ) a aᵀ`.
 pub fn so3_log(r: &Matrix3<f64>) -> Vector3<f64> {
-    let vee = Vector3::new(r[(2, 1)] - r[(1, 2)], r[(0, 2)] - r[(2, 0)], r[(1, 0)] - r[(0, 1)]);
+    let vee = Vector3::new(
+        r[(2, 1)] - r[(1, 2)],
+        r[(0, 2)] - r[(2, 0)],
+        r[(1, 0)] - r[(0, 1)],
+    );
     let s = 0.5 * vee.norm();
     let c = 0.5 * (r.trace() - 1.0);
     let theta = s.atan2(c);
@@ -107,7 +107,7 @@ mod tests {
     proptest! {
         /// log ∘ exp = id for rotation angles below π (where log is unique).
         #[test]
-        fn so3_log_inverts_exp(axis in vec3(), angle in 0.0..3.14f64) {
+        fn so3_log_inverts_exp(axis in vec3(), angle in 0.0..(std::f64::consts::PI - 1e-3)) {
             prop_assume!(axis.norm() > 1e-3);
             let w = axis.normalize() * angle;
             let back = so3_log(&so3_exp(&w));
@@ -143,7 +143,11 @@ mod tests {
 
     #[test]
     fn log_at_pi_is_finite_and_correct() {
-        for axis in [Vector3::x(), Vector3::y(), Vector3::new(1.0, 1.0, 0.0).normalize()] {
+        for axis in [
+            Vector3::x(),
+            Vector3::y(),
+            Vector3::new(1.0, 1.0, 0.0).normalize(),
+        ] {
             let r = so3_exp(&(axis * std::f64::consts::PI));
             let w = so3_log(&r);
             assert!((w.norm() - std::f64::consts::PI).abs() < 1e-12);

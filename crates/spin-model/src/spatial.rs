@@ -138,6 +138,21 @@ pub fn rotation_from_rpy(rpy: [f64; 3]) -> Matrix3<f64> {
     )
 }
 
+/// URDF roll-pitch-yaw of a rotation, the inverse of [`rotation_from_rpy`]: pitch in
+/// [−π/2, π/2]; at gimbal lock (|pitch| = π/2) roll is set to 0 and yaw absorbs it.
+pub fn rpy_from_rotation(r: &Matrix3<f64>) -> [f64; 3] {
+    let pitch = (-r[(2, 0)]).atan2((r[(0, 0)].powi(2) + r[(1, 0)].powi(2)).sqrt());
+    if (r[(0, 0)].abs() + r[(1, 0)].abs()) < 1e-12 {
+        // cos(pitch) = 0: only yaw − roll (or yaw + roll) is defined.
+        return [0.0, pitch, (-r[(0, 1)]).atan2(r[(1, 1)])];
+    }
+    [
+        r[(2, 1)].atan2(r[(2, 2)]),
+        pitch,
+        r[(1, 0)].atan2(r[(0, 0)]),
+    ]
+}
+
 /// Rotation by angle `θ` about the unit axis `a` (Rodrigues):
 /// `R = I + sin θ [a]× + (1 − cos θ) [a]×²`.
 #[inline]
@@ -290,7 +305,8 @@ impl Inertia {
     /// From mass, centre of mass `c` and the rotational inertia `I_c` about the centre of
     /// mass (all in this frame's axes): `I_O = I_c + m (|c|² 1 − c cᵀ)` (parallel axis).
     pub fn from_com(mass: f64, com: Vector3<f64>, rot_com: Matrix3<f64>) -> Self {
-        let i_o = rot_com + (Matrix3::identity() * com.norm_squared() - com * com.transpose()) * mass;
+        let i_o =
+            rot_com + (Matrix3::identity() * com.norm_squared() - com * com.transpose()) * mass;
         Self {
             mass,
             first_moment: com * mass,
@@ -413,5 +429,56 @@ impl ArticulatedInertia {
             al: b2,
             ll: c,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rpy_round_trips() {
+        for rpy in [
+            [0.3, -0.2, 0.7],
+            [-2.9, 1.2, 3.0],
+            [0.0, 0.0, 0.0],
+            [1.0, -1.5, -2.0],
+        ] {
+            let back = rpy_from_rotation(&rotation_from_rpy(rpy));
+            for k in 0..3 {
+                assert!((back[k] - rpy[k]).abs() < 1e-12, "{rpy:?} -> {back:?}");
+            }
+        }
+        // Gimbal lock: the angles differ but the rotation is the same.
+        let r = rotation_from_rpy([0.4, std::f64::consts::FRAC_PI_2, 0.1]);
+        assert!((rotation_from_rpy(rpy_from_rotation(&r)) - r).amax() < 1e-12);
+    }
+
+    #[test]
+    fn inertia_transform_matches_the_6x6_congruence() {
+        // Xᵀ I X computed through the articulated (6×6 block) form and the compact form agree.
+        let i = Inertia::from_com(
+            1.3,
+            Vector3::new(0.1, -0.2, 0.05),
+            Matrix3::new(
+                0.02, 0.001, -0.002, 0.001, 0.03, 0.003, -0.002, 0.003, 0.025,
+            ),
+        );
+        let x = Se3::from_xyz_rpy([0.3, -0.1, 0.2], [0.5, -0.4, 1.2]);
+        let a = i.transformed_by(&x).to_articulated();
+        let b = i.to_articulated().transformed_by(&x);
+        assert!(
+            (a.aa - b.aa).amax() < 1e-15
+                && (a.al - b.al).amax() < 1e-15
+                && (a.ll - b.ll).amax() < 1e-15
+        );
+        // And a spatial force computed in the child then moved equals one computed in the parent.
+        let v = Motion::new(Vector3::new(0.3, -1.0, 0.2), Vector3::new(-0.5, 0.1, 0.9));
+        let f_child = x.act_force(&i.mul_motion(&v));
+        let f_parent = i.transformed_by(&x).mul_motion(&x.act_motion(&v));
+        assert!(
+            (f_child.ang - f_parent.ang).amax() < 1e-15
+                && (f_child.lin - f_parent.lin).amax() < 1e-15
+        );
     }
 }

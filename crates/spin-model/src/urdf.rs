@@ -6,9 +6,7 @@
 //! order. `floating`, `planar` and `spherical` joints are rejected with an error.
 
 use crate::error::{Location, ModelError};
-use crate::model::{
-    Collision, Geometry, Joint, JointKind, JointLimits, Link, Mimic, Robot,
-};
+use crate::model::{Collision, Geometry, Joint, JointKind, JointLimits, Link, Mimic, Robot};
 use crate::spatial::{rotation_from_rpy, Inertia, Se3};
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 use std::collections::HashMap;
@@ -74,6 +72,18 @@ struct Builder<'a> {
 
 impl Builder<'_> {
     fn err(&self, tag: &str, name: &str, detail: &str, reason: impl Into<String>) -> ModelError {
+        self.err_at(tag, name, 0, detail, reason)
+    }
+
+    /// As [`Self::err`], locating the `nth` (0-based) element of that tag and name.
+    fn err_at(
+        &self,
+        tag: &str,
+        name: &str,
+        nth: usize,
+        detail: &str,
+        reason: impl Into<String>,
+    ) -> ModelError {
         let element = if detail.is_empty() {
             format!("{tag} '{name}'")
         } else {
@@ -83,7 +93,7 @@ impl Builder<'_> {
             location: Location {
                 file: self.path.clone(),
                 element,
-                line_col: find_element(self.text, tag, name),
+                line_col: find_element(self.text, tag, name, nth),
             },
             reason: reason.into(),
         }
@@ -103,7 +113,13 @@ impl Builder<'_> {
         }
     }
 
-    fn pose(&self, tag: &str, name: &str, what: &str, p: &urdf_rs::Pose) -> Result<Se3, ModelError> {
+    fn pose(
+        &self,
+        tag: &str,
+        name: &str,
+        what: &str,
+        p: &urdf_rs::Pose,
+    ) -> Result<Se3, ModelError> {
         self.finite(tag, name, what, p.xyz.0)?;
         self.finite(tag, name, what, p.rpy.0)?;
         Ok(Se3::from_xyz_rpy(p.xyz.0, p.rpy.0))
@@ -117,7 +133,7 @@ impl Builder<'_> {
         let mut link_by_name: HashMap<&str, usize> = HashMap::new();
         for (i, l) in urdf.links.iter().enumerate() {
             if link_by_name.insert(l.name.as_str(), i).is_some() {
-                return Err(self.err("link", &l.name, "", "a second link has this name"));
+                return Err(self.err_at("link", &l.name, 1, "", "a second link has this name"));
             }
         }
         let mut joint_by_name: HashMap<&str, usize> = HashMap::new();
@@ -126,13 +142,23 @@ impl Builder<'_> {
         let mut children: Vec<Vec<usize>> = vec![Vec::new(); urdf.links.len()];
         for (ji, j) in urdf.joints.iter().enumerate() {
             if joint_by_name.insert(j.name.as_str(), ji).is_some() {
-                return Err(self.err("joint", &j.name, "", "a second joint has this name"));
+                return Err(self.err_at("joint", &j.name, 1, "", "a second joint has this name"));
             }
             let p = *link_by_name.get(j.parent.link.as_str()).ok_or_else(|| {
-                self.err("joint", &j.name, "<parent>", format!("unknown link '{}'", j.parent.link))
+                self.err(
+                    "joint",
+                    &j.name,
+                    "<parent>",
+                    format!("unknown link '{}'", j.parent.link),
+                )
             })?;
             let c = *link_by_name.get(j.child.link.as_str()).ok_or_else(|| {
-                self.err("joint", &j.name, "<child>", format!("unknown link '{}'", j.child.link))
+                self.err(
+                    "joint",
+                    &j.name,
+                    "<child>",
+                    format!("unknown link '{}'", j.child.link),
+                )
             })?;
             if p == c {
                 return Err(self.err("joint", &j.name, "", "parent and child are the same link"));
@@ -151,7 +177,9 @@ impl Builder<'_> {
             parent_of[c] = Some((ji, p));
             children[p].push(ji);
         }
-        let roots: Vec<usize> = (0..urdf.links.len()).filter(|&l| parent_of[l].is_none()).collect();
+        let roots: Vec<usize> = (0..urdf.links.len())
+            .filter(|&l| parent_of[l].is_none())
+            .collect();
         let root = match roots.as_slice() {
             [r] => *r,
             [] => {
@@ -198,9 +226,19 @@ impl Builder<'_> {
                             let limits = self.limits(j)?;
                             let (damping, friction) = match &j.dynamics {
                                 Some(d) => {
-                                    self.finite("joint", &j.name, "<dynamics>", [d.damping, d.friction])?;
+                                    self.finite(
+                                        "joint",
+                                        &j.name,
+                                        "<dynamics>",
+                                        [d.damping, d.friction],
+                                    )?;
                                     if d.damping < 0.0 || d.friction < 0.0 {
-                                        return Err(self.err("joint", &j.name, "<dynamics>", "damping and friction must be ≥ 0"));
+                                        return Err(self.err(
+                                            "joint",
+                                            &j.name,
+                                            "<dynamics>",
+                                            "damping and friction must be ≥ 0",
+                                        ));
                                     }
                                     (d.damping, d.friction)
                                 }
@@ -251,7 +289,9 @@ impl Builder<'_> {
             }
         }
         if links.len() != urdf.links.len() {
-            let lost = (0..urdf.links.len()).find(|&l| new_index[l].is_none()).unwrap_or(0);
+            let lost = (0..urdf.links.len())
+                .find(|&l| new_index[l].is_none())
+                .unwrap_or(0);
             return Err(self.err(
                 "link",
                 &urdf.links[lost].name,
@@ -260,12 +300,18 @@ impl Builder<'_> {
             ));
         }
 
-        let joint_index: HashMap<String, usize> =
-            joints.iter().enumerate().map(|(i, j)| (j.name.clone(), i)).collect();
+        let joint_index: HashMap<String, usize> = joints
+            .iter()
+            .enumerate()
+            .map(|(i, j)| (j.name.clone(), i))
+            .collect();
         for (index, m, name) in mimic_names {
             let leader = *joint_index.get(m.joint.as_str()).ok_or_else(|| {
                 let why = if joint_by_name.contains_key(m.joint.as_str()) {
-                    format!("joint '{}' is fixed; a mimic must follow a movable joint", m.joint)
+                    format!(
+                        "joint '{}' is fixed; a mimic must follow a movable joint",
+                        m.joint
+                    )
                 } else {
                     format!("unknown joint '{}'", m.joint)
                 };
@@ -290,12 +336,19 @@ impl Builder<'_> {
                         "joint",
                         &j.name,
                         "<mimic>",
-                        format!("joint '{}' is itself a mimic; chains of mimics are not supported", joints[m.leader].name),
+                        format!(
+                            "joint '{}' is itself a mimic; chains of mimics are not supported",
+                            joints[m.leader].name
+                        ),
                     ));
                 }
             }
         }
-        let link_index = links.iter().enumerate().map(|(i, l)| (l.name.clone(), i)).collect();
+        let link_index = links
+            .iter()
+            .enumerate()
+            .map(|(i, l)| (l.name.clone(), i))
+            .collect();
         Ok(Robot {
             name: robot_name,
             joints,
@@ -338,9 +391,19 @@ impl Builder<'_> {
 
     fn limits(&self, j: &urdf_rs::Joint) -> Result<JointLimits, ModelError> {
         let l = &j.limit;
-        self.finite("joint", &j.name, "<limit>", [l.lower, l.upper, l.velocity, l.effort])?;
+        self.finite(
+            "joint",
+            &j.name,
+            "<limit>",
+            [l.lower, l.upper, l.velocity, l.effort],
+        )?;
         if l.velocity < 0.0 || l.effort < 0.0 {
-            return Err(self.err("joint", &j.name, "<limit>", "velocity and effort limits must be ≥ 0"));
+            return Err(self.err(
+                "joint",
+                &j.name,
+                "<limit>",
+                "velocity and effort limits must be ≥ 0",
+            ));
         }
         let or_inf = |x: f64| if x > 0.0 { x } else { f64::INFINITY };
         let (lower, upper) = if j.joint_type == urdf_rs::JointType::Continuous {
@@ -374,16 +437,28 @@ impl Builder<'_> {
         let ine = &link.inertial;
         let i = &ine.inertia;
         let what = "<inertial>";
-        self.finite("link", &link.name, what, [ine.mass.value, i.ixx, i.ixy, i.ixz, i.iyy, i.iyz, i.izz])?;
+        self.finite(
+            "link",
+            &link.name,
+            what,
+            [ine.mass.value, i.ixx, i.ixy, i.ixz, i.iyy, i.iyz, i.izz],
+        )?;
         let origin = self.pose("link", &link.name, what, &ine.origin)?;
         let m = ine.mass.value;
-        let tensor = Matrix3::new(i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz);
+        let tensor = Matrix3::new(
+            i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz,
+        );
         if m < 0.0 {
             return Err(self.err("link", &link.name, what, format!("negative mass {m}")));
         }
         let scale = tensor.abs().max();
         if m == 0.0 && scale > 0.0 {
-            return Err(self.err("link", &link.name, what, "zero mass with a non-zero inertia tensor"));
+            return Err(self.err(
+                "link",
+                &link.name,
+                what,
+                "zero mass with a non-zero inertia tensor",
+            ));
         }
         if scale > 0.0 {
             let eig = SymmetricEigen::new(tensor).eigenvalues;
@@ -393,7 +468,10 @@ impl Builder<'_> {
                     "link",
                     &link.name,
                     what,
-                    format!("inertia tensor is not positive semi-definite (principal moments {:?})", eig.as_slice()),
+                    format!(
+                        "inertia tensor is not positive semi-definite (principal moments {:?})",
+                        eig.as_slice()
+                    ),
                 ));
             }
             for k in 0..3 {
@@ -424,21 +502,34 @@ impl Builder<'_> {
             if vals.iter().all(|v| v.is_finite() && *v >= 0.0) {
                 Ok(())
             } else {
-                Err(self.err("link", link, what, format!("geometry sizes must be finite and ≥ 0, got {vals:?}")))
+                Err(self.err(
+                    "link",
+                    link,
+                    what,
+                    format!("geometry sizes must be finite and ≥ 0, got {vals:?}"),
+                ))
             }
         };
         let geometry = match &c.geometry {
             G::Box { size } => {
                 positive(&size.0)?;
-                Geometry::Box { size: Vector3::from(size.0) }
+                Geometry::Box {
+                    size: Vector3::from(size.0),
+                }
             }
             G::Cylinder { radius, length } => {
                 positive(&[*radius, *length])?;
-                Geometry::Cylinder { radius: *radius, length: *length }
+                Geometry::Cylinder {
+                    radius: *radius,
+                    length: *length,
+                }
             }
             G::Capsule { radius, length } => {
                 positive(&[*radius, *length])?;
-                Geometry::Capsule { radius: *radius, length: *length }
+                Geometry::Capsule {
+                    radius: *radius,
+                    length: *length,
+                }
             }
             G::Sphere { radius } => {
                 positive(&[*radius])?;
@@ -447,24 +538,37 @@ impl Builder<'_> {
             G::Mesh { filename, scale } => {
                 let s = scale.as_ref().map(|s| s.0).unwrap_or([1.0; 3]);
                 self.finite("link", link, what, s)?;
-                Geometry::Mesh { filename: filename.clone(), scale: Vector3::from(s) }
+                Geometry::Mesh {
+                    filename: filename.clone(),
+                    scale: Vector3::from(s),
+                }
             }
         };
         Ok(Collision { origin, geometry })
     }
 }
 
-/// 1-based line and column of the start tag `<tag … name="name" …>` in `text`.
-fn find_element(text: &str, tag: &str, name: &str) -> Option<(usize, usize)> {
+/// 1-based line and column of the `nth` (0-based) start tag `<tag … name="name" …>` in `text`.
+fn find_element(text: &str, tag: &str, name: &str, nth: usize) -> Option<(usize, usize)> {
     let open = format!("<{tag}");
     let mut from = 0;
+    let mut seen = 0;
     while let Some(rel) = text[from..].find(&open) {
         let start = from + rel;
         let after = start + open.len();
-        let end = text[after..].find('>').map(|e| after + e).unwrap_or(text.len());
+        let end = text[after..]
+            .find('>')
+            .map(|e| after + e)
+            .unwrap_or(text.len());
         let is_tag = text[after..].starts_with(|c: char| c.is_whitespace() || c == '>' || c == '/');
         let head = &text[after..end];
-        if is_tag && (head.contains(&format!("name=\"{name}\"")) || head.contains(&format!("name='{name}'"))) {
+        if is_tag
+            && (head.contains(&format!("name=\"{name}\""))
+                || head.contains(&format!("name='{name}'")))
+        {
+            seen += 1;
+        }
+        if is_tag && seen == nth + 1 {
             let line = text[..start].matches('\n').count() + 1;
             let col = start - text[..start].rfind('\n').map(|p| p + 1).unwrap_or(0) + 1;
             return Some((line, col));
@@ -502,7 +606,10 @@ mod tests {
     #[test]
     fn zero_axis_is_an_error_with_its_line() {
         let e = error_of(&TWO_LINK.replace("0 0 1", "0 0 0"));
-        assert!(e.contains("<string>:4:3: joint 'j' <axis>: the axis is zero"), "{e}");
+        assert!(
+            e.contains("<string>:4:3: joint 'j' <axis>: the axis is zero"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -513,7 +620,10 @@ mod tests {
 
     #[test]
     fn several_roots_are_listed() {
-        let e = error_of(&TWO_LINK.replace("<link name=\"base\"/>", "<link name=\"base\"/><link name=\"stray\"/>"));
+        let e = error_of(&TWO_LINK.replace(
+            "<link name=\"base\"/>",
+            "<link name=\"base\"/><link name=\"stray\"/>",
+        ));
         assert!(e.contains("several root links (base, stray)"), "{e}");
     }
 
@@ -549,24 +659,27 @@ mod tests {
         assert!(error_of("").contains("not a valid URDF"));
         let lim = TWO_LINK.replace("lower=\"-1\"", "lower=\"2\"");
         assert!(error_of(&lim).contains("not below upper limit"));
-        let e = Robot::from_urdf_file("/nonexistent/robot.urdf").unwrap_err().to_string();
-        assert!(e.contains("/nonexistent/robot.urdf: cannot read the file"), "{e}");
+        let e = Robot::from_urdf_file("/nonexistent/robot.urdf")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("/nonexistent/robot.urdf: cannot read the file"),
+            "{e}"
+        );
     }
 
     #[test]
     fn mimic_must_follow_a_movable_joint() {
-        let m = TWO_LINK.replace(
-            "</joint>",
-            "<mimic joint=\"ghost\"/></joint>",
-        );
+        let m = TWO_LINK.replace("</joint>", "<mimic joint=\"ghost\"/></joint>");
         assert!(error_of(&m).contains("unknown joint 'ghost'"));
     }
 
     #[test]
     fn element_lookup_gives_line_and_column() {
         let text = "<robot>\n  <link name=\"a\"/>\n  <linker name=\"b\"/>\n   <link name='b'/>\n";
-        assert_eq!(find_element(text, "link", "a"), Some((2, 3)));
-        assert_eq!(find_element(text, "link", "b"), Some((4, 4)));
-        assert_eq!(find_element(text, "joint", "a"), None);
+        assert_eq!(find_element(text, "link", "a", 0), Some((2, 3)));
+        assert_eq!(find_element(text, "link", "b", 0), Some((4, 4)));
+        assert_eq!(find_element(text, "link", "b", 1), None);
+        assert_eq!(find_element(text, "joint", "a", 0), None);
     }
 }

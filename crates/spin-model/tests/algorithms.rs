@@ -12,7 +12,11 @@ const STATES: usize = 20;
 
 /// Points to test on a link: its origin and two offsets.
 fn points() -> [Vector3<f64>; 3] {
-    [Vector3::zeros(), Vector3::new(0.1, -0.05, 0.2), Vector3::new(-0.3, 0.2, 0.05)]
+    [
+        Vector3::zeros(),
+        Vector3::new(0.1, -0.05, 0.2),
+        Vector3::new(-0.3, 0.2, 0.05),
+    ]
 }
 
 #[test]
@@ -45,8 +49,13 @@ fn jacobian_matches_central_differences() {
                         let dp = (xp.transform_point(&p) - xm.transform_point(&p)) / (2.0 * h);
                         let dw = so3_log(&(xp.rot * xm.rot.transpose())) / (2.0 * h);
                         let col = jac.column(j);
-                        let err = (col.fixed_rows::<3>(0) - dp).norm() + (col.fixed_rows::<3>(3) - dw).norm();
-                        assert!(err < 1e-8, "{}: link {link} joint {j}: |J − FD| = {err:e}", path.display());
+                        let err = (col.fixed_rows::<3>(0) - dp).norm()
+                            + (col.fixed_rows::<3>(3) - dw).norm();
+                        assert!(
+                            err < 1e-8,
+                            "{}: link {link} joint {j}: |J − FD| = {err:e}",
+                            path.display()
+                        );
                     }
                 }
             }
@@ -105,7 +114,11 @@ fn jacobian_dot_qdot_matches_the_derivative_of_j_along_qdot() {
                     point_jacobian(&robot, &data, link, &p, &mut jm);
                     let fd = (&jp - &jm) * &qdv / (2.0 * h);
                     let err = (analytic - fd).amax();
-                    assert!(err < 1e-7, "{}: link {link}: |J̇q̇ − FD| = {err:e}", path.display());
+                    assert!(
+                        err < 1e-7,
+                        "{}: link {link}: |J̇q̇ − FD| = {err:e}",
+                        path.display()
+                    );
                 }
             }
         }
@@ -123,7 +136,11 @@ fn mass_matrix_is_symmetric_positive_definite_and_matches_rnea() {
             let (q, _) = rng.state(&robot);
             let m = crba(&robot, &mut data, &q).clone();
             assert_eq!(m, m.transpose(), "{}: M is not symmetric", path.display());
-            assert!(m.clone().cholesky().is_some(), "{}: M is not positive definite", path.display());
+            assert!(
+                m.clone().cholesky().is_some(),
+                "{}: M is not positive definite",
+                path.display()
+            );
             // Column i of M is RNEA(q, 0, e_i) − g(q): exact up to rounding of O(|M|)
             // quantities, ~1e-15·|M|; 1e-12 allows for |M| up to ~100.
             let g = gravity(&robot, &mut data, &q).clone();
@@ -136,7 +153,11 @@ fn mass_matrix_is_symmetric_positive_definite_and_matches_rnea() {
                 by_rnea.set_column(i, &(tau - &g));
             }
             let err = (&m - &by_rnea).amax();
-            assert!(err < 1e-12, "{}: |CRBA − RNEA columns| = {err:e}", path.display());
+            assert!(
+                err < 1e-12,
+                "{}: |CRBA − RNEA columns| = {err:e}",
+                path.display()
+            );
         }
     }
 }
@@ -156,7 +177,11 @@ fn aba_inverts_rnea_and_bias_is_rnea_at_zero_acceleration() {
             // |τ| ≤ 20 N·m and |q̈| can reach 1e3 on light distal links (M⁻¹ large), so the
             // rounding of M q̈ is about ε·|M||q̈| ≈ 1e-12; 1e-9 leaves room for conditioning.
             let err = (back - DVector::from_column_slice(&tau)).amax();
-            assert!(err < 1e-9, "{}: |RNEA(ABA(τ)) − τ| = {err:e}", path.display());
+            assert!(
+                err < 1e-9,
+                "{}: |RNEA(ABA(τ)) − τ| = {err:e}",
+                path.display()
+            );
             // M q̈ + h = τ, the two routes to the same equation.
             let h_vec = bias_forces(&robot, &mut data, &q, &qd).clone();
             let zero = vec![0.0; n];
@@ -207,12 +232,17 @@ fn forward_kinematics_agrees_with_k() {
             let (q, _) = rng.state(&robot);
             forward_kinematics(&robot, &mut data, &q);
             for (i, j) in robot.joints().iter().enumerate() {
-                chain.find(&j.name).unwrap().set_joint_position_unchecked(q[i]);
+                chain
+                    .find(&j.name)
+                    .unwrap()
+                    .set_joint_position_unchecked(q[i]);
             }
             chain.update_transforms();
             for (li, link) in robot.links().iter().enumerate() {
                 let ours = link_pose(&robot, &data, li);
-                let Some(node) = chain.find_link(&link.name) else { continue };
+                let Some(node) = chain.find_link(&link.name) else {
+                    continue;
+                };
                 let theirs = node.world_transform().unwrap();
                 let t = theirs.translation.vector;
                 let r = theirs.rotation.to_rotation_matrix();
@@ -223,7 +253,12 @@ fn forward_kinematics_agrees_with_k() {
                         dr = dr.max((ours.rot[(a, b)] - r[(a, b)]).abs());
                     }
                 }
-                assert!(dt < 1e-14 && dr < 1e-14, "{}: link {}: {dt:e} {dr:e}", path.display(), link.name);
+                assert!(
+                    dt < 1e-14 && dr < 1e-14,
+                    "{}: link {}: {dt:e} {dr:e}",
+                    path.display(),
+                    link.name
+                );
             }
         }
     }
