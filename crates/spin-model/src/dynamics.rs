@@ -7,18 +7,8 @@
 
 use crate::data::RobotData;
 use crate::error::DynamicsError;
-use crate::model::Robot;
+use crate::model::{check_len, Robot};
 use crate::spatial::{Force, Motion};
-
-#[inline]
-fn check_len(what: &str, v: &[f64], n: usize) {
-    assert_eq!(
-        v.len(),
-        n,
-        "{what} has length {} but the robot has {n} dofs",
-        v.len()
-    );
-}
 
 #[inline]
 fn base_acceleration(robot: &Robot) -> Motion {

@@ -1,19 +1,9 @@
 //! Forward kinematics, geometric Jacobians of link points and `J̇ q̇`.
 
 use crate::data::RobotData;
-use crate::model::Robot;
+use crate::model::{check_len, Robot};
 use crate::spatial::{Motion, Se3};
 use nalgebra::{Matrix6xX, Vector3, Vector6};
-
-#[inline]
-fn check_len(what: &str, v: &[f64], n: usize) {
-    assert_eq!(
-        v.len(),
-        n,
-        "{what} has length {} but the robot has {n} dofs",
-        v.len()
-    );
-}
 
 /// Forward kinematics: the pose of every joint frame at `q` (size `dof`).
 ///

@@ -246,3 +246,10 @@ impl Robot {
             .unzip()
     }
 }
+
+/// Panics unless a joint-space input has one entry per dof: a programming error, like an
+/// out-of-bounds index (the Python bridge and the CLI check lengths before calling).
+#[inline]
+pub(crate) fn check_len(what: &str, v: &[f64], n: usize) {
+    assert_eq!(v.len(), n, "{what} has length {} but the robot has {n} dofs", v.len());
+}
