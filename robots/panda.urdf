@@ -41,8 +41,8 @@
       <inertia ixx="0.70337" ixy="-0.000139" ixz="0.006772" iyy="0.70661" iyz="0.019169" izz="0.009117"/>
     </inertial>
     <collision>
-      <origin xyz="0 0 -0.17" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.06" length="0.24"/></geometry>
+      <origin xyz="0 0 -0.15" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.06" length="0.2"/></geometry>
     </collision>
     <collision>
       <origin xyz="0 0 -0.05" rpy="0 0 0"/>

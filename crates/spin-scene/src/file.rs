@@ -1,0 +1,279 @@
+//! The TOML schema of scene and robot files (what serde reads), before validation.
+//!
+//! Unknown keys are errors everywhere; numbers must be finite, sizes positive.
+
+use serde::{Deserialize, Deserializer};
+use toml::Spanned;
+
+/// A finite number.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Finite(pub f64);
+
+impl<'de> Deserialize<'de> for Finite {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let v = f64::deserialize(d)?;
+        if v.is_finite() {
+            Ok(Finite(v))
+        } else {
+            Err(serde::de::Error::custom(format!("expected a finite number, found {v}")))
+        }
+    }
+}
+
+/// A finite number > 0 (a size).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Positive(pub f64);
+
+impl<'de> Deserialize<'de> for Positive {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let v = f64::deserialize(d)?;
+        if v.is_finite() && v > 0.0 {
+            Ok(Positive(v))
+        } else {
+            Err(serde::de::Error::custom(format!("expected a size (a finite number > 0), found {v}")))
+        }
+    }
+}
+
+/// Three finite numbers.
+pub type Vec3 = [Finite; 3];
+
+/// `[f64; 3]` of a [`Vec3`].
+pub fn v3(v: &Vec3) -> [f64; 3] {
+    [v[0].0, v[1].0, v[2].0]
+}
+
+fn zero3() -> Vec3 {
+    [Finite(0.0); 3]
+}
+
+fn unit_scale() -> Vec3 {
+    [Finite(1.0); 3]
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// A scene file.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneFile {
+    /// Scene name.
+    pub name: String,
+    /// Free text.
+    #[serde(default)]
+    pub description: String,
+    /// Robot file (a robot `.toml` or a `.urdf`), relative to the scene file.
+    pub robot: Spanned<String>,
+    /// Pose of the robot base in the world (default identity).
+    #[serde(default)]
+    pub base: Pose,
+    /// Start joint configuration (one value per dof).
+    pub start: Spanned<Vec<Finite>>,
+    /// The target the (simulated) operator wants; used for evaluation only.
+    #[serde(default)]
+    pub true_target: Option<Spanned<String>>,
+    /// Obstacles.
+    #[serde(default, rename = "obstacle")]
+    pub obstacles: Vec<Spanned<Shape>>,
+    /// Grasp targets.
+    #[serde(default, rename = "target")]
+    pub targets: Vec<Spanned<Target>>,
+}
+
+/// `xyz` (m) and `rpy` (rad, URDF convention), both default zero.
+#[derive(Clone, Copy, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Pose {
+    /// Position.
+    #[serde(default = "zero3")]
+    pub xyz: Vec3,
+    /// Roll, pitch, yaw.
+    #[serde(default = "zero3")]
+    pub rpy: Vec3,
+}
+
+impl Default for Pose {
+    fn default() -> Self {
+        Pose { xyz: zero3(), rpy: zero3() }
+    }
+}
+
+/// A shape with its pose: an obstacle (with a `name`), a part of a compound, or a target's
+/// object. Half-spaces and compounds are obstacles only.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(tag = "shape", rename_all = "lowercase", deny_unknown_fields)]
+pub enum Shape {
+    /// A box with full side lengths `size`.
+    Box {
+        /// Name (obstacles only; unique).
+        #[serde(default)]
+        name: Option<String>,
+        /// Side lengths (m).
+        size: [Positive; 3],
+        /// Position.
+        #[serde(default = "zero3")]
+        xyz: Vec3,
+        /// Orientation.
+        #[serde(default = "zero3")]
+        rpy: Vec3,
+    },
+    /// A sphere.
+    Sphere {
+        /// Name (obstacles only; unique).
+        #[serde(default)]
+        name: Option<String>,
+        /// Radius (m).
+        radius: Positive,
+        /// Centre.
+        #[serde(default = "zero3")]
+        xyz: Vec3,
+    },
+    /// A capsule along its local z axis; `length` excludes the caps.
+    Capsule {
+        /// Name (obstacles only; unique).
+        #[serde(default)]
+        name: Option<String>,
+        /// Radius (m).
+        radius: Positive,
+        /// Length of the cylindrical part (m).
+        length: Positive,
+        /// Centre.
+        #[serde(default = "zero3")]
+        xyz: Vec3,
+        /// Orientation.
+        #[serde(default = "zero3")]
+        rpy: Vec3,
+    },
+    /// A cylinder along its local z axis.
+    Cylinder {
+        /// Name (obstacles only; unique).
+        #[serde(default)]
+        name: Option<String>,
+        /// Radius (m).
+        radius: Positive,
+        /// Length (m).
+        length: Positive,
+        /// Centre.
+        #[serde(default = "zero3")]
+        xyz: Vec3,
+        /// Orientation.
+        #[serde(default = "zero3")]
+        rpy: Vec3,
+    },
+    /// The convex hull of an OBJ or STL mesh.
+    Mesh {
+        /// Name (obstacles only; unique).
+        #[serde(default)]
+        name: Option<String>,
+        /// Mesh file, relative to the scene file.
+        file: String,
+        /// Per-axis scale.
+        #[serde(default = "unit_scale")]
+        scale: Vec3,
+        /// Position.
+        #[serde(default = "zero3")]
+        xyz: Vec3,
+        /// Orientation.
+        #[serde(default = "zero3")]
+        rpy: Vec3,
+    },
+    /// Everything on the far side of a plane (a table top): `normal` points out of the solid.
+    Halfspace {
+        /// Name (unique).
+        #[serde(default)]
+        name: Option<String>,
+        /// Outward normal (need not be unit).
+        normal: Vec3,
+        /// A point on the plane.
+        #[serde(default = "zero3")]
+        point: Vec3,
+    },
+    /// Several primitives moved together (an L is two boxes); part poses are relative to the
+    /// compound's pose.
+    Compound {
+        /// Name (unique).
+        #[serde(default)]
+        name: Option<String>,
+        /// The parts: boxes, spheres, capsules, cylinders, meshes.
+        parts: Vec<Shape>,
+        /// Position.
+        #[serde(default = "zero3")]
+        xyz: Vec3,
+        /// Orientation.
+        #[serde(default = "zero3")]
+        rpy: Vec3,
+    },
+}
+
+impl Shape {
+    /// The name given to this shape, if any.
+    pub fn name(&self) -> Option<&str> {
+        match self {
+            Shape::Box { name, .. }
+            | Shape::Sphere { name, .. }
+            | Shape::Capsule { name, .. }
+            | Shape::Cylinder { name, .. }
+            | Shape::Mesh { name, .. }
+            | Shape::Halfspace { name, .. }
+            | Shape::Compound { name, .. } => name.as_deref(),
+        }
+    }
+}
+
+/// A grasp target: the pose the tool (TCP) must reach to grasp it.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Target {
+    /// Unique name.
+    pub name: String,
+    /// TCP position at the grasp (m).
+    pub xyz: Vec3,
+    /// TCP orientation at the grasp; the TCP z axis is the approach axis.
+    #[serde(default = "zero3")]
+    pub rpy: Vec3,
+    /// A parallel gripper grasps equally well turned by π about the approach axis.
+    #[serde(default = "yes")]
+    pub symmetric: bool,
+    /// The object's geometry, posed relative to the target frame (the arm keeps clear of it;
+    /// the gripper may approach the active target's).
+    #[serde(default)]
+    pub object: Option<Shape>,
+    /// Route hint for synthetic operators: points (world frame) a person would pass through
+    /// on the way to this target. Never visible to the controller.
+    #[serde(default)]
+    pub waypoints: Vec<Vec3>,
+}
+
+/// A robot-side file: the URDF plus what SPIN needs that URDF does not say.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotFile {
+    /// The URDF, relative to this file.
+    pub urdf: Spanned<String>,
+    /// The tool link.
+    pub tcp: Spanned<String>,
+    /// A nominal configuration (the c-space target's default posture).
+    #[serde(default)]
+    pub home: Option<Spanned<Vec<Finite>>>,
+    /// Links of the gripper: their spheres may approach the active grasp target.
+    #[serde(default)]
+    pub gripper_links: Vec<Spanned<String>>,
+    /// Link pairs never checked for self-collision, beyond those that share a joint.
+    #[serde(default)]
+    pub allowed_self_collisions: Vec<Spanned<[String; 2]>>,
+    /// Spheres that replace a link's generated ones.
+    #[serde(default)]
+    pub link_spheres: Vec<Spanned<LinkSpheres>>,
+}
+
+/// Spheres `[x, y, z, radius]` (link frame) for one link.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkSpheres {
+    /// The link.
+    pub link: String,
+    /// `[x, y, z, r]` each.
+    pub spheres: Vec<[Finite; 4]>,
+}

@@ -1,0 +1,76 @@
+//! # spin-scene
+//!
+//! Scenes read from TOML (obstacles, grasp targets, start state), obstacle geometry on
+//! `parry3d-f64`, and the robot's collision model as spheres on its links.
+//!
+//! ## Scene files
+//!
+//! ```toml
+//! name = "shelf-l"
+//! description = "An L-shaped shelf wall between the start and the mug."
+//! robot = "../robots/panda.toml"     # a robot file, or a .urdf (defaults then)
+//! start = [0.0, -0.3, 0.0, -2.2, 0.0, 1.9, 0.785, 0.04, 0.04]   # one value per dof
+//! true_target = "mug"                # evaluation only; the controller never sees it
+//!
+//! [base]                             # pose of the robot base in the world (default 0)
+//! xyz = [0.0, 0.0, 0.0]
+//! rpy = [0.0, 0.0, 0.0]
+//!
+//! [[obstacle]]                       # the table top: a half-space, normal out of the solid
+//! name = "table"
+//! shape = "halfspace"
+//! normal = [0, 0, 1]
+//! point = [0, 0, 0]
+//!
+//! [[obstacle]]                       # box (full side lengths), sphere, capsule, cylinder
+//! name = "post"                      # (along local z), mesh (convex hull of an OBJ/STL)
+//! shape = "cylinder"
+//! radius = 0.03
+//! length = 0.4
+//! xyz = [0.5, -0.3, 0.2]
+//! rpy = [0, 0, 0]
+//!
+//! [[obstacle]]                       # compound: parts posed relative to the compound
+//! name = "shelf"
+//! shape = "compound"
+//! xyz = [0.55, 0.0, 0.0]
+//! parts = [
+//!   { shape = "box", size = [0.3, 0.02, 0.4], xyz = [0.0, -0.1, 0.2] },
+//!   { shape = "box", size = [0.02, 0.2, 0.4], xyz = [-0.15, 0.0, 0.2] },
+//! ]
+//!
+//! [[target]]                         # the TCP pose at the grasp; TCP z = approach axis
+//! name = "mug"
+//! xyz = [0.6, 0.1, 0.08]
+//! rpy = [3.14159, 0, 0]              # pointing down
+//! symmetric = true                   # a parallel gripper: π about the approach axis is as good
+//! object = { shape = "cylinder", radius = 0.03, length = 0.1, xyz = [0, 0, 0.02] }
+//! waypoints = [[0.4, 0.3, 0.4], [0.6, 0.2, 0.3]]   # route hint for synthetic operators
+//! ```
+//!
+//! Every table and key is checked: unknown keys, non-finite numbers, sizes ≤ 0, duplicate
+//! names, a start outside the joint limits or in collision, and targets that inverse
+//! kinematics cannot reach are errors with file, line and column.
+//!
+//! ## Robot files
+//!
+//! ```toml
+//! urdf = "panda.urdf"
+//! tcp = "panda_tcp"
+//! home = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785, 0.04, 0.04]
+//! gripper_links = ["panda_hand", "panda_leftfinger", "panda_rightfinger"]
+//! allowed_self_collisions = [["panda_link5", "panda_hand"]]
+//! link_spheres = [{ link = "panda_link0", spheres = [[0.0, 0.0, 0.05, 0.09]] }]
+//! ```
+
+mod convert;
+pub mod error;
+pub mod file;
+pub mod geometry;
+mod mesh;
+pub mod reach;
+mod scene;
+pub mod spheres;
+
+pub use error::SceneError;
+pub use scene::{check_configuration, Contact, GraspTarget, Obstacle, RobotModel, Scene};
