@@ -1,0 +1,489 @@
+//! The motion policy of one robot in one scene: task maps of every leaf, pulled back and
+//! resolved into a joint acceleration (the RMPflow tree with one level of leaves).
+//!
+//! One [`Policy::step`] reads as a pipeline (MuJoCo-style stages, each a method below):
+//! kinematics → spheres → collision leaves → self-collision leaves → operator leaf → goal
+//! leaves → joint-space leaves → resolve. It allocates nothing: every buffer is in
+//! [`PolicyData`], made once by [`PolicyData::new`].
+
+use crate::leaves;
+use crate::params::RmpParams;
+use crate::rmp::{JointRmp, ResolveReport};
+use nalgebra::{DVector, Matrix3, Matrix3xX, Matrix6xX, Vector3, Vector6};
+use spin_model::spatial::{skew, Se3};
+use spin_model::{forward_kinematics_with_velocity, jacobian_dot_qdot, link_pose, point_jacobian, Robot, RobotData};
+use spin_scene::geometry::Part;
+use spin_scene::spheres::LinkSphere;
+use spin_scene::Scene;
+
+/// What the operator commands.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ActionSpace {
+    /// Linear velocity only; the tool's orientation is held (the arm's counterpart of R²).
+    Translation,
+    /// The full twist (the arm's counterpart of SE(2)).
+    Se3,
+}
+
+/// One grasp goal as the attractor sees it.
+#[derive(Clone, Debug)]
+struct Goal {
+    position: Vector3<f64>,
+    approach: Vector3<f64>,
+    x_axis: Vector3<f64>,
+    symmetric: bool,
+}
+
+/// Leaf weights chosen by the arbitration (geometry leaves always weigh 1).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LeafWeights {
+    /// Weight of the operator's twist-tracking leaf.
+    pub operator: f64,
+    /// Weight of each goal's attractor (position and orientation), one per scene target.
+    pub goals: Vec<f64>,
+}
+
+impl LeafWeights {
+    /// Operator only (pure teleoperation).
+    pub fn operator_only(targets: usize) -> Self {
+        LeafWeights { operator: 1.0, goals: vec![0.0; targets] }
+    }
+
+    /// One goal's attractor only (full autonomy towards it).
+    pub fn goal_only(targets: usize, goal: usize) -> Self {
+        let mut goals = vec![0.0; targets];
+        goals[goal] = 1.0;
+        LeafWeights { operator: 0.0, goals }
+    }
+}
+
+/// The inputs of one control step besides the joint state.
+#[derive(Clone, Copy, Debug)]
+pub struct StepInput<'a> {
+    /// Time since the previous step (s), for the operator's reference pose.
+    pub dt: f64,
+    /// Operator twist `[v; ω]` in the base frame; `None` when there is no input.
+    pub operator_twist: Option<Vector6<f64>>,
+    /// What the operator commands.
+    pub action_space: ActionSpace,
+    /// Leaf weights.
+    pub weights: &'a LeafWeights,
+    /// The grasp target whose object the gripper may approach.
+    pub active_target: Option<usize>,
+}
+
+/// What the last step found, beyond `q̈`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepReport {
+    /// The resolve's regulariser and clipping.
+    pub resolve: ResolveReport,
+    /// Smallest sphere ↔ obstacle signed distance among pairs within the leaf radius (∞ if
+    /// none); self-collision pairs excluded.
+    pub min_clearance: f64,
+    /// Smallest self-collision sphere distance within the leaf radius (∞ if none).
+    pub min_self_clearance: f64,
+    /// Number of active (within radius) sphere ↔ obstacle pairs.
+    pub active_pairs: usize,
+}
+
+/// The immutable part: robot, collision model, obstacles, goals and parameters.
+#[derive(Clone, Debug)]
+pub struct Policy {
+    /// Parameters.
+    pub params: RmpParams,
+    robot: Robot,
+    tcp: usize,
+    home: Vec<f64>,
+    spheres: Vec<LinkSphere>,
+    /// Spheres that move (on links that are not fixed to the base).
+    moving: Vec<bool>,
+    gripper_sphere: Vec<bool>,
+    self_pairs: Vec<(usize, usize)>,
+    obstacle_parts: Vec<Part>,
+    target_parts: Vec<(usize, Part)>,
+    goals: Vec<Goal>,
+}
+
+/// Every buffer the policy writes, allocated once.
+#[derive(Clone, Debug)]
+pub struct PolicyData {
+    model: RobotData,
+    rmp: JointRmp,
+    /// The last joint acceleration.
+    pub qdd: DVector<f64>,
+    /// The last step's report.
+    pub report: StepReport,
+    jac6: Matrix6xX<f64>,
+    tcp_lin: Matrix3xX<f64>,
+    tcp_ang: Matrix3xX<f64>,
+    axis_jac: Matrix3xX<f64>,
+    row: Vec<f64>,
+    tcp_pose: Se3,
+    tcp_twist: Vector6<f64>,
+    tcp_jdqd: Vector6<f64>,
+    centre: Vec<Vector3<f64>>,
+    centre_dot: Vec<Vector3<f64>>,
+    centre_jdqd: Vec<Vector3<f64>>,
+    centre_jac: Vec<Matrix3xX<f64>>,
+    has_jac: Vec<bool>,
+    sphere_f: Vec<Vector3<f64>>,
+    sphere_m: Vec<Matrix3<f64>>,
+    sphere_hit: Vec<bool>,
+    /// The operator's reference pose, when anchored.
+    reference: Option<Se3>,
+    operator_was_active: bool,
+    /// Tool x and z axes held in `translation` mode.
+    held_axes: Option<(Vector3<f64>, Vector3<f64>)>,
+}
+
+impl Policy {
+    /// The policy for `scene`'s robot among its obstacles and targets.
+    pub fn new(scene: &Scene, params: RmpParams) -> Policy {
+        let rm = &scene.robot;
+        let links = rm.robot.links();
+        let moving = rm.spheres.iter().map(|s| links[s.link].joint.is_some()).collect();
+        let gripper_sphere = rm.spheres.iter().map(|s| rm.gripper[s.link]).collect();
+        let obstacle_parts = scene.obstacles.iter().flat_map(|o| o.parts.iter().cloned()).collect();
+        let target_parts = scene.targets.iter().enumerate().flat_map(|(i, t)| t.object.iter().map(move |p| (i, p.clone()))).collect();
+        let goals = scene
+            .targets
+            .iter()
+            .map(|t| Goal { position: t.pose.trans, approach: t.pose.rot.column(2).into(), x_axis: t.pose.rot.column(0).into(), symmetric: t.symmetric })
+            .collect();
+        Policy {
+            params,
+            robot: rm.robot.clone(),
+            tcp: rm.tcp,
+            home: rm.home.clone(),
+            spheres: rm.spheres.clone(),
+            moving,
+            gripper_sphere,
+            self_pairs: rm.self_pairs.clone(),
+            obstacle_parts,
+            target_parts,
+            goals,
+        }
+    }
+
+    /// The robot.
+    pub fn robot(&self) -> &Robot {
+        &self.robot
+    }
+
+    /// The tool link.
+    pub fn tcp(&self) -> usize {
+        self.tcp
+    }
+
+    /// Number of grasp goals.
+    pub fn goal_count(&self) -> usize {
+        self.goals.len()
+    }
+
+    /// One control step: `q̈` for the state `(q, q̇)` and `input`, written to `data.qdd`.
+    pub fn step<'d>(&self, data: &'d mut PolicyData, q: &[f64], qd: &[f64], input: &StepInput) -> &'d DVector<f64> {
+        assert_eq!(input.weights.goals.len(), self.goals.len(), "one goal weight per target");
+        data.rmp.clear();
+        data.report = StepReport { min_clearance: f64::INFINITY, min_self_clearance: f64::INFINITY, ..StepReport::default() };
+        self.kinematics(data, q, qd);
+        self.collision_leaves(data, qd, input.active_target);
+        self.self_collision_leaves(data, qd);
+        self.operator_leaf(data, input);
+        self.goal_leaves(data, input.weights);
+        self.joint_leaves(data, q, qd);
+        data.report.resolve = data.rmp.resolve(self.params.regularization, self.params.max_joint_acceleration, &mut data.qdd);
+        &data.qdd
+    }
+
+    /// Forgets the operator reference and the held orientation (start of an episode).
+    pub fn reset(&self, data: &mut PolicyData) {
+        data.reference = None;
+        data.operator_was_active = false;
+        data.held_axes = None;
+    }
+
+    /// Stage 1: forward kinematics with velocities, the tool's pose, Jacobian, twist, J̇q̇,
+    /// and every sphere centre.
+    fn kinematics(&self, data: &mut PolicyData, q: &[f64], qd: &[f64]) {
+        forward_kinematics_with_velocity(&self.robot, &mut data.model, q, qd);
+        data.tcp_pose = link_pose(&self.robot, &data.model, self.tcp);
+        point_jacobian(&self.robot, &data.model, self.tcp, &Vector3::zeros(), &mut data.jac6);
+        data.tcp_lin.copy_from(&data.jac6.fixed_rows::<3>(0));
+        data.tcp_ang.copy_from(&data.jac6.fixed_rows::<3>(3));
+        let qdv = nalgebra::DVectorView::from_slice(qd, qd.len());
+        data.tcp_twist = &data.jac6 * qdv;
+        data.tcp_jdqd = jacobian_dot_qdot(&self.robot, &data.model, self.tcp, &Vector3::zeros());
+        for (k, s) in self.spheres.iter().enumerate() {
+            data.centre[k] = link_pose(&self.robot, &data.model, s.link).transform_point(&s.center);
+            data.has_jac[k] = false;
+            data.sphere_hit[k] = false;
+        }
+    }
+
+    /// The Jacobian, velocity and J̇q̇ of sphere `k`'s centre, computed once per step.
+    fn sphere_kinematics(&self, data: &mut PolicyData, k: usize, qd: &[f64]) {
+        if data.has_jac[k] {
+            return;
+        }
+        let s = &self.spheres[k];
+        point_jacobian(&self.robot, &data.model, s.link, &s.center, &mut data.jac6);
+        data.centre_jac[k].copy_from(&data.jac6.fixed_rows::<3>(0));
+        let qdv = nalgebra::DVectorView::from_slice(qd, qd.len());
+        data.centre_dot[k] = &data.centre_jac[k] * qdv;
+        data.centre_jdqd[k] = jacobian_dot_qdot(&self.robot, &data.model, s.link, &s.center).fixed_rows::<3>(0).into_owned();
+        data.has_jac[k] = true;
+    }
+
+    /// Stage 2: collision leaves, per (sphere, part) on the distance, aggregated per sphere
+    /// into one 3-D RMP at its centre: `f = Σ n m (a − ċᵀHċ)`, `M = Σ m n nᵀ`, then pulled back
+    /// through `J_p` with `J̇q̇` of the centre (the 1-D map's `J = nᵀ J_p`,
+    /// `J̇q̇ = nᵀ J̇_p q̇ + ċᵀ H ċ`, summed).
+    fn collision_leaves(&self, data: &mut PolicyData, qd: &[f64], active_target: Option<usize>) {
+        let p = &self.params.collision;
+        for k in 0..self.spheres.len() {
+            if !self.moving[k] {
+                continue;
+            }
+            let c = data.centre[k];
+            let r = self.spheres[k].radius;
+            let skip_target = if self.gripper_sphere[k] { active_target } else { None };
+            let parts = self.obstacle_parts.iter().chain(self.target_parts.iter().filter(|(t, _)| Some(*t) != skip_target).map(|(_, part)| part));
+            for part in parts {
+                let Some(prox) = part.sphere_proximity(&c, r, p.radius) else { continue };
+                if prox.distance >= p.radius {
+                    continue;
+                }
+                self.sphere_kinematics(data, k, qd);
+                data.report.active_pairs += 1;
+                data.report.min_clearance = data.report.min_clearance.min(prox.distance);
+                let cdot = data.centre_dot[k];
+                let d_dot = prox.normal.dot(&cdot);
+                let (a, m) = leaves::barrier(p, prox.distance, d_dot);
+                if m == 0.0 {
+                    continue;
+                }
+                let curvature = cdot.dot(&(prox.hessian * cdot));
+                if !data.sphere_hit[k] {
+                    data.sphere_f[k] = Vector3::zeros();
+                    data.sphere_m[k] = Matrix3::zeros();
+                    data.sphere_hit[k] = true;
+                }
+                data.sphere_f[k] += prox.normal * (m * (a - curvature));
+                data.sphere_m[k] += prox.normal * prox.normal.transpose() * m;
+            }
+            if data.sphere_hit[k] {
+                data.rmp.add_natural3(&data.centre_jac[k], &data.centre_jdqd[k], 1.0, &data.sphere_f[k], &data.sphere_m[k]);
+            }
+        }
+    }
+
+    /// Stage 3: self-collision leaves between sphere pairs of non-adjacent links, on
+    /// `d = ‖c_i − c_j‖ − r_i − r_j`: `J = nᵀ (J_i − J_j)`,
+    /// `J̇q̇ = nᵀ (J̇_i q̇ − J̇_j q̇) + Δċᵀ (I − n nᵀ) Δċ / ‖c_i − c_j‖`.
+    fn self_collision_leaves(&self, data: &mut PolicyData, qd: &[f64]) {
+        let p = &self.params.self_collision;
+        for &(i, j) in &self.self_pairs {
+            let delta = data.centre[i] - data.centre[j];
+            let rho = delta.norm();
+            let d = rho - self.spheres[i].radius - self.spheres[j].radius;
+            if d >= p.radius || rho < 1e-9 {
+                continue;
+            }
+            self.sphere_kinematics(data, i, qd);
+            self.sphere_kinematics(data, j, qd);
+            data.report.min_self_clearance = data.report.min_self_clearance.min(d);
+            let n = delta / rho;
+            let dv = data.centre_dot[i] - data.centre_dot[j];
+            let (a, m) = leaves::barrier(p, d, n.dot(&dv));
+            if m == 0.0 {
+                continue;
+            }
+            let jdqd = n.dot(&(data.centre_jdqd[i] - data.centre_jdqd[j])) + (dv.norm_squared() - n.dot(&dv).powi(2)) / rho;
+            for c in 0..data.row.len() {
+                data.row[c] = n.dot(&(data.centre_jac[i].column(c) - data.centre_jac[j].column(c)));
+            }
+            let row = std::mem::take(&mut data.row);
+            data.rmp.add_scalar(&row, jdqd, 1.0, a, m);
+            data.row = row;
+        }
+    }
+
+    /// Stage 4: the operator's twist-tracking leaf (and, in `translation` mode, the
+    /// orientation-hold leaf at geometry weight).
+    fn operator_leaf(&self, data: &mut PolicyData, input: &StepInput) {
+        let po = &self.params.operator;
+        let pose = data.tcp_pose;
+        let twist = input.operator_twist.filter(|t| t.iter().any(|v| *v != 0.0));
+        // The reference: anchored at the tool when input (re)starts, integrated while it lasts,
+        // held when it stops, and kept within reach of the tool (no wind-up).
+        if data.reference.is_none() || (twist.is_some() && !data.operator_was_active) {
+            data.reference = Some(pose);
+        }
+        data.operator_was_active = twist.is_some();
+        let mut v_h = twist.unwrap_or_else(Vector6::zeros);
+        if input.action_space == ActionSpace::Translation {
+            v_h.fixed_rows_mut::<3>(3).fill(0.0);
+        }
+        let mut reference = data.reference.unwrap_or(pose);
+        reference.trans += v_h.fixed_rows::<3>(0) * input.dt;
+        reference.rot = spin_model::lie::so3_exp(&(v_h.fixed_rows::<3>(3) * input.dt)) * reference.rot;
+        let mut e_p = reference.trans - pose.trans;
+        if e_p.norm() > po.max_position_error {
+            e_p *= po.max_position_error / e_p.norm();
+            reference.trans = pose.trans + e_p;
+        }
+        let mut e_r = spin_model::lie::so3_log(&(reference.rot * pose.rot.transpose()));
+        if e_r.norm() > po.max_rotation_error {
+            e_r *= po.max_rotation_error / e_r.norm();
+            reference.rot = spin_model::lie::so3_exp(&e_r) * pose.rot;
+        }
+        data.reference = Some(reference);
+        let mut error = Vector6::zeros();
+        error.fixed_rows_mut::<3>(0).copy_from(&e_p);
+        if input.action_space == ActionSpace::Se3 {
+            error.fixed_rows_mut::<3>(3).copy_from(&e_r);
+        }
+        let (a, m) = leaves::operator_twist(po, &error, &data.tcp_twist, &v_h);
+        let w = input.weights.operator;
+        let m_l: Matrix3<f64> = m.fixed_view::<3, 3>(0, 0).into_owned();
+        let m_a: Matrix3<f64> = m.fixed_view::<3, 3>(3, 3).into_owned();
+        let jd_l = data.tcp_jdqd.fixed_rows::<3>(0).into_owned();
+        let jd_a = data.tcp_jdqd.fixed_rows::<3>(3).into_owned();
+        data.rmp.add_natural3(&data.tcp_lin, &jd_l, w, &(m_l * a.fixed_rows::<3>(0)), &m_l);
+        match input.action_space {
+            ActionSpace::Se3 => data.rmp.add_natural3(&data.tcp_ang, &jd_a, w, &(m_a * a.fixed_rows::<3>(3)), &m_a),
+            ActionSpace::Translation => {
+                let held = *data.held_axes.get_or_insert((pose.rot.column(0).into(), pose.rot.column(2).into()));
+                let ph = &self.params.orientation_hold;
+                for (k, goal) in [(0, held.0), (2, held.1)] {
+                    self.axis_leaf(data, k, &goal, 1.0, ph.kp, ph.kd, ph.metric);
+                }
+            }
+        }
+    }
+
+    /// An axis-target leaf on the tool axis `R e_k`: task map `n = R e_k`,
+    /// `J = −[n]× J_ω`, `J̇q̇ = α × n + ω × (ω × n)` (α: the angular part of the tool's J̇q̇).
+    #[allow(clippy::too_many_arguments)]
+    fn axis_leaf(&self, data: &mut PolicyData, k: usize, goal: &Vector3<f64>, w: f64, kp: f64, kd: f64, metric: f64) {
+        if w == 0.0 {
+            return;
+        }
+        let n: Vector3<f64> = data.tcp_pose.rot.column(k).into();
+        let omega = data.tcp_twist.fixed_rows::<3>(3).into_owned();
+        let alpha = data.tcp_jdqd.fixed_rows::<3>(3).into_owned();
+        let n_dot = omega.cross(&n);
+        let jdqd = alpha.cross(&n) + omega.cross(&n_dot);
+        data.axis_jac.gemm(1.0, &skew(&(-n)), &data.tcp_ang, 0.0);
+        let (a, m) = leaves::axis_target(kp, kd, metric, &n, &n_dot, goal);
+        data.rmp.add_natural3(&data.axis_jac, &jdqd, w, &(m * a), &m);
+    }
+
+    /// Stage 5: each goal's attractor — tool position (soft-normalised, directional far
+    /// metric) and the approach and x axes (the nearer of the two π-symmetric grasps).
+    fn goal_leaves(&self, data: &mut PolicyData, weights: &LeafWeights) {
+        let pp = &self.params.goal_position;
+        let po = &self.params.goal_orientation;
+        let x = data.tcp_pose.trans;
+        let x_dot = data.tcp_twist.fixed_rows::<3>(0).into_owned();
+        let jd_l = data.tcp_jdqd.fixed_rows::<3>(0).into_owned();
+        for (g, goal) in self.goals.iter().enumerate() {
+            let w = weights.goals[g];
+            if w == 0.0 {
+                continue;
+            }
+            let (a, m) = leaves::goal_position(pp, &x, &x_dot, &goal.position);
+            data.rmp.add_natural3(&data.tcp_lin, &jd_l, w, &(m * a), &m);
+            let scale = leaves::goal_orientation_scale(po, (goal.position - x).norm());
+            let current_x: Vector3<f64> = data.tcp_pose.rot.column(0).into();
+            let x_goal = if goal.symmetric && current_x.dot(&goal.x_axis) < 0.0 { -goal.x_axis } else { goal.x_axis };
+            self.axis_leaf(data, 2, &goal.approach, w, po.kp, po.kd, po.metric * scale);
+            self.axis_leaf(data, 0, &x_goal, w, po.kp, po.kd, po.metric * scale);
+        }
+    }
+
+    /// Stage 6: joint limits (both sides, normalised), velocity cap, c-space target and
+    /// damping, and mimic relations — all joint-space leaves.
+    fn joint_leaves(&self, data: &mut PolicyData, q: &[f64], qd: &[f64]) {
+        let p = &self.params;
+        let error_norm = q.iter().zip(&self.home).map(|(a, b)| (b - a).powi(2)).sum::<f64>().sqrt();
+        let cap = if error_norm > p.cspace.theta_cap { p.cspace.theta_cap / error_norm } else { 1.0 };
+        for (i, joint) in self.robot.joints().iter().enumerate() {
+            let lim = &joint.limits;
+            if lim.lower.is_finite() && lim.upper.is_finite() {
+                let range = lim.upper - lim.lower;
+                // Lower side x = (q − q_lo)/range (J = 1/range), upper side x = (q_up − q)/range
+                // (J = −1/range); in joint space m_q = m/range², a_q = ±a·range.
+                let (a, m) = leaves::joint_limit(&p.joint_limits, (q[i] - lim.lower) / range, qd[i] / range);
+                data.rmp.add_joint(i, 1.0, a * range, m / (range * range));
+                let (a, m) = leaves::joint_limit(&p.joint_limits, (lim.upper - q[i]) / range, -qd[i] / range);
+                data.rmp.add_joint(i, 1.0, -a * range, m / (range * range));
+            }
+            let (a, m) = leaves::velocity_cap(&p.velocity_cap, qd[i], lim.velocity);
+            data.rmp.add_joint(i, 1.0, a, m);
+            let (a, m) = leaves::cspace(&p.cspace, (self.home[i] - q[i]) * cap, qd[i]);
+            data.rmp.add_joint(i, 1.0, a, m);
+            let (a, m) = leaves::damping(&p.damping, qd[i]);
+            data.rmp.add_joint(i, 1.0, a, m);
+            if let Some(mimic) = joint.mimic {
+                let l = mimic.leader;
+                let x = q[i] - (mimic.multiplier * q[l] + mimic.offset);
+                let x_dot = qd[i] - mimic.multiplier * qd[l];
+                data.row.fill(0.0);
+                data.row[i] = 1.0;
+                data.row[l] = -mimic.multiplier;
+                let row = std::mem::take(&mut data.row);
+                data.rmp.add_scalar(&row, 0.0, 1.0, -p.mimic.kp * x - p.mimic.kd * x_dot, p.mimic.metric);
+                data.row = row;
+            }
+        }
+    }
+}
+
+impl PolicyData {
+    /// Buffers for `policy`.
+    pub fn new(policy: &Policy) -> Self {
+        let n = policy.robot.dof();
+        let s = policy.spheres.len();
+        PolicyData {
+            model: RobotData::new(&policy.robot),
+            rmp: JointRmp::new(n),
+            qdd: DVector::zeros(n),
+            report: StepReport::default(),
+            jac6: Matrix6xX::zeros(n),
+            tcp_lin: Matrix3xX::zeros(n),
+            tcp_ang: Matrix3xX::zeros(n),
+            axis_jac: Matrix3xX::zeros(n),
+            row: vec![0.0; n],
+            tcp_pose: Se3::identity(),
+            tcp_twist: Vector6::zeros(),
+            tcp_jdqd: Vector6::zeros(),
+            centre: vec![Vector3::zeros(); s],
+            centre_dot: vec![Vector3::zeros(); s],
+            centre_jdqd: vec![Vector3::zeros(); s],
+            centre_jac: vec![Matrix3xX::zeros(n); s],
+            has_jac: vec![false; s],
+            sphere_f: vec![Vector3::zeros(); s],
+            sphere_m: vec![Matrix3::zeros(); s],
+            sphere_hit: vec![false; s],
+            reference: None,
+            operator_was_active: false,
+            held_axes: None,
+        }
+    }
+
+    /// The tool pose at the last step (base frame).
+    pub fn tcp_pose(&self) -> &Se3 {
+        &self.tcp_pose
+    }
+
+    /// The tool twist `[v; ω]` at the last step.
+    pub fn tcp_twist(&self) -> &Vector6<f64> {
+        &self.tcp_twist
+    }
+
+    /// Sphere centres at the last step (base frame).
+    pub fn sphere_centres(&self) -> &[Vector3<f64>] {
+        &self.centre
+    }
+}

@@ -1,0 +1,9 @@
+//! # spin-sim
+//!
+//! Simulation for SPIN. So far the `kinematic` backend ([`KinematicSim`]): the commanded
+//! joint acceleration integrated semi-implicitly at 1 kHz, used to test the motion policies
+//! in closed loop.
+
+mod kinematic;
+
+pub use kinematic::KinematicSim;
