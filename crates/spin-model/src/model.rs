@@ -251,5 +251,10 @@ impl Robot {
 /// out-of-bounds index (the Python bridge and the CLI check lengths before calling).
 #[inline]
 pub(crate) fn check_len(what: &str, v: &[f64], n: usize) {
-    assert_eq!(v.len(), n, "{what} has length {} but the robot has {n} dofs", v.len());
+    assert_eq!(
+        v.len(),
+        n,
+        "{what} has length {} but the robot has {n} dofs",
+        v.len()
+    );
 }

@@ -22,7 +22,12 @@ pub fn sigmoid(x: f64) -> f64 {
 ///
 /// The reference pose is integrated from the operator's twist by the caller, so zero input
 /// holds the pose the reference was anchored at (DESIGN §5).
-pub fn operator_twist(p: &OperatorParams, error: &Vector6<f64>, v_ee: &Vector6<f64>, v_h: &Vector6<f64>) -> (Vector6<f64>, Matrix6<f64>) {
+pub fn operator_twist(
+    p: &OperatorParams,
+    error: &Vector6<f64>,
+    v_ee: &Vector6<f64>,
+    v_h: &Vector6<f64>,
+) -> (Vector6<f64>, Matrix6<f64>) {
     let a = (v_h - v_ee) * p.kv + error * p.kp;
     let mut m = Matrix6::zeros();
     for k in 0..3 {
@@ -34,7 +39,14 @@ pub fn operator_twist(p: &OperatorParams, error: &Vector6<f64>, v_ee: &Vector6<f
 
 /// Axis target on a unit axis `n` of the tool: `n̈ = kp (n₀ − n) − kd ṅ`, metric `μ I₃` scaled
 /// by `scale` (1 for the orientation-hold leaf; the goal leaves' boost near the goal).
-pub fn axis_target(kp: f64, kd: f64, metric: f64, n: &Vector3<f64>, n_dot: &Vector3<f64>, n_goal: &Vector3<f64>) -> (Vector3<f64>, Matrix3<f64>) {
+pub fn axis_target(
+    kp: f64,
+    kd: f64,
+    metric: f64,
+    n: &Vector3<f64>,
+    n_dot: &Vector3<f64>,
+    n_goal: &Vector3<f64>,
+) -> (Vector3<f64>, Matrix3<f64>) {
     ((n_goal - n) * kp - n_dot * kd, Matrix3::identity() * metric)
 }
 
@@ -45,15 +57,27 @@ pub fn axis_target(kp: f64, kd: f64, metric: f64, n: &Vector3<f64>, n_dot: &Vect
 /// Far from the goal the metric is directional (`n nᵀ`): the attractor insists only along
 /// the line to the goal and leaves the other directions to the collision leaves, so the arm
 /// does not drag along obstacles; near it the metric is isotropic for a precise stop.
-pub fn goal_position(p: &GoalPositionParams, x: &Vector3<f64>, x_dot: &Vector3<f64>, goal: &Vector3<f64>) -> (Vector3<f64>, Matrix3<f64>) {
+pub fn goal_position(
+    p: &GoalPositionParams,
+    x: &Vector3<f64>,
+    x_dot: &Vector3<f64>,
+    goal: &Vector3<f64>,
+) -> (Vector3<f64>, Matrix3<f64>) {
     let diff = goal - x;
     let d = diff.norm();
     let a = diff * (p.kp / (d + p.epsilon)) - x_dot * p.kd;
-    let alpha = (1.0 - p.alpha_min) * (-d * d / (2.0 * p.sigma_alpha * p.sigma_alpha)).exp() + p.alpha_min;
+    let alpha =
+        (1.0 - p.alpha_min) * (-d * d / (2.0 * p.sigma_alpha * p.sigma_alpha)).exp() + p.alpha_min;
     let beta = (-d * d / (2.0 * p.sigma_boost * p.sigma_boost)).exp();
-    let n = if d > 1e-12 { diff / d } else { Vector3::zeros() };
+    let n = if d > 1e-12 {
+        diff / d
+    } else {
+        Vector3::zeros()
+    };
     let directional = n * n.transpose();
-    let m = (Matrix3::identity() * (alpha * p.metric_near) + directional * ((1.0 - alpha) * p.metric_far)) * (beta * p.boost + 1.0 - beta);
+    let m = (Matrix3::identity() * (alpha * p.metric_near)
+        + directional * ((1.0 - alpha) * p.metric_far))
+        * (beta * p.boost + 1.0 - beta);
     (a, m)
 }
 
@@ -101,7 +125,10 @@ pub fn velocity_cap(p: &VelocityCapParams, qd: f64, v_max: f64) -> (f64, f64) {
         return (0.0, 0.0);
     }
     let s = (excess / p.margin).min(1.0);
-    (-p.kd * excess * qd.signum(), p.metric * s * s / (1.0 - s + p.epsilon))
+    (
+        -p.kd * excess * qd.signum(),
+        p.metric * s * s / (1.0 - s + p.epsilon),
+    )
 }
 
 /// C-space target: `ẍ = kp clip(q₀ − q, θ_cap) − kd q̇` per joint (the clip bounds the whole
@@ -137,9 +164,19 @@ mod tests {
     #[test]
     fn goal_metric_is_directional_far_and_isotropic_near() {
         let p = params().goal_position;
-        let (_, far) = goal_position(&p, &Vector3::zeros(), &Vector3::zeros(), &Vector3::new(1.0, 0.0, 0.0));
+        let (_, far) = goal_position(
+            &p,
+            &Vector3::zeros(),
+            &Vector3::zeros(),
+            &Vector3::new(1.0, 0.0, 0.0),
+        );
         assert!(far[(0, 0)] > 50.0 * far[(1, 1)]);
-        let (a_near, near) = goal_position(&p, &Vector3::zeros(), &Vector3::zeros(), &Vector3::new(1e-4, 0.0, 0.0));
+        let (a_near, near) = goal_position(
+            &p,
+            &Vector3::zeros(),
+            &Vector3::zeros(),
+            &Vector3::new(1e-4, 0.0, 0.0),
+        );
         assert!((near[(0, 0)] - near[(1, 1)]).abs() < 0.01 * near[(0, 0)]);
         assert!(a_near.x > 0.0);
     }

@@ -18,6 +18,7 @@
 //! ```
 
 pub mod leaves;
+pub mod maps;
 pub mod params;
 mod policy;
 pub mod rmp;

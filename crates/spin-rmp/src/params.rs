@@ -41,7 +41,9 @@ pub struct RmpParams {
 
 impl Default for RmpParams {
     fn default() -> Self {
-        parse(DEFAULT_PARAMS).expect("the bundled params/spin.toml is valid").rmp
+        parse(DEFAULT_PARAMS)
+            .expect("the bundled params/spin.toml is valid")
+            .rmp
     }
 }
 

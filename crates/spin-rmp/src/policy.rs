@@ -6,12 +6,15 @@
 //! leaves → joint-space leaves → resolve. It allocates nothing: every buffer is in
 //! [`PolicyData`], made once by [`PolicyData::new`].
 
-use crate::leaves;
 use crate::params::RmpParams;
 use crate::rmp::{JointRmp, ResolveReport};
+use crate::{leaves, maps};
 use nalgebra::{DVector, Matrix3, Matrix3xX, Matrix6xX, Vector3, Vector6};
-use spin_model::spatial::{skew, Se3};
-use spin_model::{forward_kinematics_with_velocity, jacobian_dot_qdot, link_pose, point_jacobian, Robot, RobotData};
+use spin_model::spatial::Se3;
+use spin_model::{
+    forward_kinematics_with_velocity, jacobian_dot_qdot, link_pose, point_jacobian, Robot,
+    RobotData,
+};
 use spin_scene::geometry::Part;
 use spin_scene::spheres::LinkSphere;
 use spin_scene::Scene;
@@ -46,14 +49,20 @@ pub struct LeafWeights {
 impl LeafWeights {
     /// Operator only (pure teleoperation).
     pub fn operator_only(targets: usize) -> Self {
-        LeafWeights { operator: 1.0, goals: vec![0.0; targets] }
+        LeafWeights {
+            operator: 1.0,
+            goals: vec![0.0; targets],
+        }
     }
 
     /// One goal's attractor only (full autonomy towards it).
     pub fn goal_only(targets: usize, goal: usize) -> Self {
         let mut goals = vec![0.0; targets];
         goals[goal] = 1.0;
-        LeafWeights { operator: 0.0, goals }
+        LeafWeights {
+            operator: 0.0,
+            goals,
+        }
     }
 }
 
@@ -98,10 +107,49 @@ pub struct Policy {
     /// Spheres that move (on links that are not fixed to the base).
     moving: Vec<bool>,
     gripper_sphere: Vec<bool>,
+    /// Spheres grouped by link: (link, sphere range, bounding sphere centre in the link frame,
+    /// bounding radius) — one test against a part or another link culls the whole group.
+    groups: Vec<LinkGroup>,
+    /// Self-collision pairs sorted by link pair, with each link pair's groups and range.
     self_pairs: Vec<(usize, usize)>,
+    self_groups: Vec<(usize, usize, std::ops::Range<usize>)>,
     obstacle_parts: Vec<Part>,
     target_parts: Vec<(usize, Part)>,
     goals: Vec<Goal>,
+}
+
+/// The spheres of one link and a sphere bounding them all.
+#[derive(Clone, Debug)]
+struct LinkGroup {
+    link: usize,
+    spheres: std::ops::Range<usize>,
+    centre: Vector3<f64>,
+    radius: f64,
+}
+
+/// Groups consecutive spheres of the same link (the robot model sorts them by link).
+fn link_groups(spheres: &[LinkSphere]) -> Vec<LinkGroup> {
+    let mut groups: Vec<LinkGroup> = Vec::new();
+    let mut start = 0;
+    for k in 1..=spheres.len() {
+        if k == spheres.len() || spheres[k].link != spheres[start].link {
+            let members = &spheres[start..k];
+            let centre =
+                members.iter().map(|s| s.center).sum::<Vector3<f64>>() / members.len() as f64;
+            let radius = members
+                .iter()
+                .map(|s| (s.center - centre).norm() + s.radius)
+                .fold(0.0, f64::max);
+            groups.push(LinkGroup {
+                link: spheres[start].link,
+                spheres: start..k,
+                centre,
+                radius,
+            });
+            start = k;
+        }
+    }
+    groups
 }
 
 /// Every buffer the policy writes, allocated once.
@@ -129,6 +177,7 @@ pub struct PolicyData {
     sphere_f: Vec<Vector3<f64>>,
     sphere_m: Vec<Matrix3<f64>>,
     sphere_hit: Vec<bool>,
+    group_centre: Vec<Vector3<f64>>,
     /// The operator's reference pose, when anchored.
     reference: Option<Se3>,
     operator_was_active: bool,
@@ -141,14 +190,53 @@ impl Policy {
     pub fn new(scene: &Scene, params: RmpParams) -> Policy {
         let rm = &scene.robot;
         let links = rm.robot.links();
-        let moving = rm.spheres.iter().map(|s| links[s.link].joint.is_some()).collect();
+        let moving = rm
+            .spheres
+            .iter()
+            .map(|s| links[s.link].joint.is_some())
+            .collect();
         let gripper_sphere = rm.spheres.iter().map(|s| rm.gripper[s.link]).collect();
-        let obstacle_parts = scene.obstacles.iter().flat_map(|o| o.parts.iter().cloned()).collect();
-        let target_parts = scene.targets.iter().enumerate().flat_map(|(i, t)| t.object.iter().map(move |p| (i, p.clone()))).collect();
+        let obstacle_parts = scene
+            .obstacles
+            .iter()
+            .flat_map(|o| o.parts.iter().cloned())
+            .collect();
+        let target_parts = scene
+            .targets
+            .iter()
+            .enumerate()
+            .flat_map(|(i, t)| t.object.iter().map(move |p| (i, p.clone())))
+            .collect();
+        assert!(
+            rm.spheres.windows(2).all(|w| w[0].link <= w[1].link),
+            "spheres are sorted by link"
+        );
+        let groups = link_groups(&rm.spheres);
+        let group_of = |sphere: usize| {
+            groups
+                .iter()
+                .position(|g| g.spheres.contains(&sphere))
+                .expect("every sphere is in a group")
+        };
+        let mut self_pairs = rm.self_pairs.clone();
+        self_pairs.sort_by_key(|&(i, j)| (group_of(i), group_of(j)));
+        let mut self_groups: Vec<(usize, usize, std::ops::Range<usize>)> = Vec::new();
+        for (k, &(i, j)) in self_pairs.iter().enumerate() {
+            let key = (group_of(i), group_of(j));
+            match self_groups.last_mut() {
+                Some((a, b, r)) if (*a, *b) == key => r.end = k + 1,
+                _ => self_groups.push((key.0, key.1, k..k + 1)),
+            }
+        }
         let goals = scene
             .targets
             .iter()
-            .map(|t| Goal { position: t.pose.trans, approach: t.pose.rot.column(2).into(), x_axis: t.pose.rot.column(0).into(), symmetric: t.symmetric })
+            .map(|t| Goal {
+                position: t.pose.trans,
+                approach: t.pose.rot.column(2).into(),
+                x_axis: t.pose.rot.column(0).into(),
+                symmetric: t.symmetric,
+            })
             .collect();
         Policy {
             params,
@@ -158,7 +246,9 @@ impl Policy {
             spheres: rm.spheres.clone(),
             moving,
             gripper_sphere,
-            self_pairs: rm.self_pairs.clone(),
+            groups,
+            self_pairs,
+            self_groups,
             obstacle_parts,
             target_parts,
             goals,
@@ -181,17 +271,35 @@ impl Policy {
     }
 
     /// One control step: `q̈` for the state `(q, q̇)` and `input`, written to `data.qdd`.
-    pub fn step<'d>(&self, data: &'d mut PolicyData, q: &[f64], qd: &[f64], input: &StepInput) -> &'d DVector<f64> {
-        assert_eq!(input.weights.goals.len(), self.goals.len(), "one goal weight per target");
+    pub fn step<'d>(
+        &self,
+        data: &'d mut PolicyData,
+        q: &[f64],
+        qd: &[f64],
+        input: &StepInput,
+    ) -> &'d DVector<f64> {
+        assert_eq!(
+            input.weights.goals.len(),
+            self.goals.len(),
+            "one goal weight per target"
+        );
         data.rmp.clear();
-        data.report = StepReport { min_clearance: f64::INFINITY, min_self_clearance: f64::INFINITY, ..StepReport::default() };
+        data.report = StepReport {
+            min_clearance: f64::INFINITY,
+            min_self_clearance: f64::INFINITY,
+            ..StepReport::default()
+        };
         self.kinematics(data, q, qd);
         self.collision_leaves(data, qd, input.active_target);
         self.self_collision_leaves(data, qd);
         self.operator_leaf(data, input);
         self.goal_leaves(data, input.weights);
         self.joint_leaves(data, q, qd);
-        data.report.resolve = data.rmp.resolve(self.params.regularization, self.params.max_joint_acceleration, &mut data.qdd);
+        data.report.resolve = data.rmp.resolve(
+            self.params.regularization,
+            self.params.max_joint_acceleration,
+            &mut data.qdd,
+        );
         &data.qdd
     }
 
@@ -207,16 +315,26 @@ impl Policy {
     fn kinematics(&self, data: &mut PolicyData, q: &[f64], qd: &[f64]) {
         forward_kinematics_with_velocity(&self.robot, &mut data.model, q, qd);
         data.tcp_pose = link_pose(&self.robot, &data.model, self.tcp);
-        point_jacobian(&self.robot, &data.model, self.tcp, &Vector3::zeros(), &mut data.jac6);
+        point_jacobian(
+            &self.robot,
+            &data.model,
+            self.tcp,
+            &Vector3::zeros(),
+            &mut data.jac6,
+        );
         data.tcp_lin.copy_from(&data.jac6.fixed_rows::<3>(0));
         data.tcp_ang.copy_from(&data.jac6.fixed_rows::<3>(3));
         let qdv = nalgebra::DVectorView::from_slice(qd, qd.len());
         data.tcp_twist = &data.jac6 * qdv;
         data.tcp_jdqd = jacobian_dot_qdot(&self.robot, &data.model, self.tcp, &Vector3::zeros());
-        for (k, s) in self.spheres.iter().enumerate() {
-            data.centre[k] = link_pose(&self.robot, &data.model, s.link).transform_point(&s.center);
-            data.has_jac[k] = false;
-            data.sphere_hit[k] = false;
+        for (g, group) in self.groups.iter().enumerate() {
+            let pose = link_pose(&self.robot, &data.model, group.link);
+            data.group_centre[g] = pose.transform_point(&group.centre);
+            for k in group.spheres.clone() {
+                data.centre[k] = pose.transform_point(&self.spheres[k].center);
+                data.has_jac[k] = false;
+                data.sphere_hit[k] = false;
+            }
         }
     }
 
@@ -230,7 +348,9 @@ impl Policy {
         data.centre_jac[k].copy_from(&data.jac6.fixed_rows::<3>(0));
         let qdv = nalgebra::DVectorView::from_slice(qd, qd.len());
         data.centre_dot[k] = &data.centre_jac[k] * qdv;
-        data.centre_jdqd[k] = jacobian_dot_qdot(&self.robot, &data.model, s.link, &s.center).fixed_rows::<3>(0).into_owned();
+        data.centre_jdqd[k] = jacobian_dot_qdot(&self.robot, &data.model, s.link, &s.center)
+            .fixed_rows::<3>(0)
+            .into_owned();
         data.has_jac[k] = true;
     }
 
@@ -240,41 +360,71 @@ impl Policy {
     /// `J̇q̇ = nᵀ J̇_p q̇ + ċᵀ H ċ`, summed).
     fn collision_leaves(&self, data: &mut PolicyData, qd: &[f64], active_target: Option<usize>) {
         let p = &self.params.collision;
-        for k in 0..self.spheres.len() {
-            if !self.moving[k] {
+        let targets = self.target_parts.iter().map(|(t, part)| (Some(*t), part));
+        for (g, group) in self.groups.iter().enumerate() {
+            if !self.moving[group.spheres.start] {
                 continue;
             }
-            let c = data.centre[k];
-            let r = self.spheres[k].radius;
-            let skip_target = if self.gripper_sphere[k] { active_target } else { None };
-            let parts = self.obstacle_parts.iter().chain(self.target_parts.iter().filter(|(t, _)| Some(*t) != skip_target).map(|(_, part)| part));
-            for part in parts {
-                let Some(prox) = part.sphere_proximity(&c, r, p.radius) else { continue };
-                if prox.distance >= p.radius {
+            let reach = p.radius + group.radius;
+            for (owner, part) in self
+                .obstacle_parts
+                .iter()
+                .map(|part| (None, part))
+                .chain(targets.clone())
+            {
+                if part.aabb_distance_squared(&data.group_centre[g]) > reach * reach {
                     continue;
                 }
-                self.sphere_kinematics(data, k, qd);
-                data.report.active_pairs += 1;
-                data.report.min_clearance = data.report.min_clearance.min(prox.distance);
-                let cdot = data.centre_dot[k];
-                let d_dot = prox.normal.dot(&cdot);
-                let (a, m) = leaves::barrier(p, prox.distance, d_dot);
-                if m == 0.0 {
-                    continue;
+                for k in group.spheres.clone() {
+                    if owner.is_some() && self.gripper_sphere[k] && owner == active_target {
+                        continue;
+                    }
+                    self.sphere_obstacle(data, k, part, qd);
                 }
-                let curvature = cdot.dot(&(prox.hessian * cdot));
-                if !data.sphere_hit[k] {
-                    data.sphere_f[k] = Vector3::zeros();
-                    data.sphere_m[k] = Matrix3::zeros();
-                    data.sphere_hit[k] = true;
-                }
-                data.sphere_f[k] += prox.normal * (m * (a - curvature));
-                data.sphere_m[k] += prox.normal * prox.normal.transpose() * m;
             }
-            if data.sphere_hit[k] {
-                data.rmp.add_natural3(&data.centre_jac[k], &data.centre_jdqd[k], 1.0, &data.sphere_f[k], &data.sphere_m[k]);
+            for k in group.spheres.clone() {
+                if data.sphere_hit[k] {
+                    data.rmp.add_natural3(
+                        &data.centre_jac[k],
+                        &data.centre_jdqd[k],
+                        1.0,
+                        &data.sphere_f[k],
+                        &data.sphere_m[k],
+                    );
+                }
             }
         }
+    }
+
+    /// One (sphere, part) distance leaf, accumulated into the sphere's 3-D RMP.
+    fn sphere_obstacle(&self, data: &mut PolicyData, k: usize, part: &Part, qd: &[f64]) {
+        let p = &self.params.collision;
+        let Some(prox) = part.sphere_proximity(&data.centre[k], self.spheres[k].radius, p.radius)
+        else {
+            return;
+        };
+        if prox.distance >= p.radius {
+            return;
+        }
+        self.sphere_kinematics(data, k, qd);
+        data.report.active_pairs += 1;
+        data.report.min_clearance = data.report.min_clearance.min(prox.distance);
+        let (d_dot, d_jdqd) =
+            maps::obstacle_distance(&prox, &data.centre_dot[k], &data.centre_jdqd[k]);
+        let (a, m) = leaves::barrier(p, prox.distance, d_dot);
+        if m == 0.0 {
+            return;
+        }
+        // The sphere's 3-D RMP is pulled back with the centre's own J̇q̇ (nᵀ of which is part of
+        // d_jdqd), so only the normal-turning term is folded into the force here.
+        let curvature = d_jdqd - prox.normal.dot(&data.centre_jdqd[k]);
+        if !data.sphere_hit[k] {
+            data.sphere_f[k] = Vector3::zeros();
+            data.sphere_m[k] = Matrix3::zeros();
+            data.sphere_hit[k] = true;
+        }
+        data.sphere_f[k] += prox.normal * (m * (a - curvature));
+        data.sphere_m[k] += prox.normal * prox.normal.transpose() * m;
     }
 
     /// Stage 3: self-collision leaves between sphere pairs of non-adjacent links, on
@@ -282,30 +432,44 @@ impl Policy {
     /// `J̇q̇ = nᵀ (J̇_i q̇ − J̇_j q̇) + Δċᵀ (I − n nᵀ) Δċ / ‖c_i − c_j‖`.
     fn self_collision_leaves(&self, data: &mut PolicyData, qd: &[f64]) {
         let p = &self.params.self_collision;
-        for &(i, j) in &self.self_pairs {
-            let delta = data.centre[i] - data.centre[j];
-            let rho = delta.norm();
-            let d = rho - self.spheres[i].radius - self.spheres[j].radius;
-            if d >= p.radius || rho < 1e-9 {
+        for (ga, gb, range) in &self.self_groups {
+            let gap = (data.group_centre[*ga] - data.group_centre[*gb]).norm()
+                - self.groups[*ga].radius
+                - self.groups[*gb].radius;
+            if gap >= p.radius {
                 continue;
             }
-            self.sphere_kinematics(data, i, qd);
-            self.sphere_kinematics(data, j, qd);
-            data.report.min_self_clearance = data.report.min_self_clearance.min(d);
-            let n = delta / rho;
-            let dv = data.centre_dot[i] - data.centre_dot[j];
-            let (a, m) = leaves::barrier(p, d, n.dot(&dv));
-            if m == 0.0 {
-                continue;
+            for &(i, j) in &self.self_pairs[range.clone()] {
+                self.self_pair(data, i, j, qd);
             }
-            let jdqd = n.dot(&(data.centre_jdqd[i] - data.centre_jdqd[j])) + (dv.norm_squared() - n.dot(&dv).powi(2)) / rho;
-            for c in 0..data.row.len() {
-                data.row[c] = n.dot(&(data.centre_jac[i].column(c) - data.centre_jac[j].column(c)));
-            }
-            let row = std::mem::take(&mut data.row);
-            data.rmp.add_scalar(&row, jdqd, 1.0, a, m);
-            data.row = row;
         }
+    }
+
+    /// One self-collision sphere pair.
+    fn self_pair(&self, data: &mut PolicyData, i: usize, j: usize, qd: &[f64]) {
+        let p = &self.params.self_collision;
+        let delta = data.centre[i] - data.centre[j];
+        let rho = delta.norm();
+        let d = rho - self.spheres[i].radius - self.spheres[j].radius;
+        if d >= p.radius || rho < 1e-9 {
+            return;
+        }
+        self.sphere_kinematics(data, i, qd);
+        self.sphere_kinematics(data, j, qd);
+        data.report.min_self_clearance = data.report.min_self_clearance.min(d);
+        let dv = data.centre_dot[i] - data.centre_dot[j];
+        let (n, d_dot, jdqd) =
+            maps::sphere_distance(&delta, &dv, &(data.centre_jdqd[i] - data.centre_jdqd[j]));
+        let (a, m) = leaves::barrier(p, d, d_dot);
+        if m == 0.0 {
+            return;
+        }
+        for c in 0..data.row.len() {
+            data.row[c] = n.dot(&(data.centre_jac[i].column(c) - data.centre_jac[j].column(c)));
+        }
+        let row = std::mem::take(&mut data.row);
+        data.rmp.add_scalar(&row, jdqd, 1.0, a, m);
+        data.row = row;
     }
 
     /// Stage 4: the operator's twist-tracking leaf (and, in `translation` mode, the
@@ -326,7 +490,8 @@ impl Policy {
         }
         let mut reference = data.reference.unwrap_or(pose);
         reference.trans += v_h.fixed_rows::<3>(0) * input.dt;
-        reference.rot = spin_model::lie::so3_exp(&(v_h.fixed_rows::<3>(3) * input.dt)) * reference.rot;
+        reference.rot =
+            spin_model::lie::so3_exp(&(v_h.fixed_rows::<3>(3) * input.dt)) * reference.rot;
         let mut e_p = reference.trans - pose.trans;
         if e_p.norm() > po.max_position_error {
             e_p *= po.max_position_error / e_p.norm();
@@ -349,11 +514,17 @@ impl Policy {
         let m_a: Matrix3<f64> = m.fixed_view::<3, 3>(3, 3).into_owned();
         let jd_l = data.tcp_jdqd.fixed_rows::<3>(0).into_owned();
         let jd_a = data.tcp_jdqd.fixed_rows::<3>(3).into_owned();
-        data.rmp.add_natural3(&data.tcp_lin, &jd_l, w, &(m_l * a.fixed_rows::<3>(0)), &m_l);
+        data.rmp
+            .add_natural3(&data.tcp_lin, &jd_l, w, &(m_l * a.fixed_rows::<3>(0)), &m_l);
         match input.action_space {
-            ActionSpace::Se3 => data.rmp.add_natural3(&data.tcp_ang, &jd_a, w, &(m_a * a.fixed_rows::<3>(3)), &m_a),
+            ActionSpace::Se3 => {
+                data.rmp
+                    .add_natural3(&data.tcp_ang, &jd_a, w, &(m_a * a.fixed_rows::<3>(3)), &m_a)
+            }
             ActionSpace::Translation => {
-                let held = *data.held_axes.get_or_insert((pose.rot.column(0).into(), pose.rot.column(2).into()));
+                let held = *data
+                    .held_axes
+                    .get_or_insert((pose.rot.column(0).into(), pose.rot.column(2).into()));
                 let ph = &self.params.orientation_hold;
                 for (k, goal) in [(0, held.0), (2, held.1)] {
                     self.axis_leaf(data, k, &goal, 1.0, ph.kp, ph.kd, ph.metric);
@@ -362,21 +533,34 @@ impl Policy {
         }
     }
 
-    /// An axis-target leaf on the tool axis `R e_k`: task map `n = R e_k`,
-    /// `J = −[n]× J_ω`, `J̇q̇ = α × n + ω × (ω × n)` (α: the angular part of the tool's J̇q̇).
+    /// An axis-target leaf on the tool axis `R e_k` (task map [`maps::axis`]).
     #[allow(clippy::too_many_arguments)]
-    fn axis_leaf(&self, data: &mut PolicyData, k: usize, goal: &Vector3<f64>, w: f64, kp: f64, kd: f64, metric: f64) {
+    fn axis_leaf(
+        &self,
+        data: &mut PolicyData,
+        k: usize,
+        goal: &Vector3<f64>,
+        w: f64,
+        kp: f64,
+        kd: f64,
+        metric: f64,
+    ) {
         if w == 0.0 {
             return;
         }
-        let n: Vector3<f64> = data.tcp_pose.rot.column(k).into();
         let omega = data.tcp_twist.fixed_rows::<3>(3).into_owned();
         let alpha = data.tcp_jdqd.fixed_rows::<3>(3).into_owned();
-        let n_dot = omega.cross(&n);
-        let jdqd = alpha.cross(&n) + omega.cross(&n_dot);
-        data.axis_jac.gemm(1.0, &skew(&(-n)), &data.tcp_ang, 0.0);
+        let (n, n_dot, jdqd) = maps::axis(
+            &data.tcp_pose.rot,
+            k,
+            &data.tcp_ang,
+            &omega,
+            &alpha,
+            &mut data.axis_jac,
+        );
         let (a, m) = leaves::axis_target(kp, kd, metric, &n, &n_dot, goal);
-        data.rmp.add_natural3(&data.axis_jac, &jdqd, w, &(m * a), &m);
+        data.rmp
+            .add_natural3(&data.axis_jac, &jdqd, w, &(m * a), &m);
     }
 
     /// Stage 5: each goal's attractor — tool position (soft-normalised, directional far
@@ -396,7 +580,11 @@ impl Policy {
             data.rmp.add_natural3(&data.tcp_lin, &jd_l, w, &(m * a), &m);
             let scale = leaves::goal_orientation_scale(po, (goal.position - x).norm());
             let current_x: Vector3<f64> = data.tcp_pose.rot.column(0).into();
-            let x_goal = if goal.symmetric && current_x.dot(&goal.x_axis) < 0.0 { -goal.x_axis } else { goal.x_axis };
+            let x_goal = if goal.symmetric && current_x.dot(&goal.x_axis) < 0.0 {
+                -goal.x_axis
+            } else {
+                goal.x_axis
+            };
             self.axis_leaf(data, 2, &goal.approach, w, po.kp, po.kd, po.metric * scale);
             self.axis_leaf(data, 0, &x_goal, w, po.kp, po.kd, po.metric * scale);
         }
@@ -406,17 +594,31 @@ impl Policy {
     /// damping, and mimic relations — all joint-space leaves.
     fn joint_leaves(&self, data: &mut PolicyData, q: &[f64], qd: &[f64]) {
         let p = &self.params;
-        let error_norm = q.iter().zip(&self.home).map(|(a, b)| (b - a).powi(2)).sum::<f64>().sqrt();
-        let cap = if error_norm > p.cspace.theta_cap { p.cspace.theta_cap / error_norm } else { 1.0 };
+        let error_norm = q
+            .iter()
+            .zip(&self.home)
+            .map(|(a, b)| (b - a).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        let cap = if error_norm > p.cspace.theta_cap {
+            p.cspace.theta_cap / error_norm
+        } else {
+            1.0
+        };
         for (i, joint) in self.robot.joints().iter().enumerate() {
             let lim = &joint.limits;
             if lim.lower.is_finite() && lim.upper.is_finite() {
                 let range = lim.upper - lim.lower;
                 // Lower side x = (q − q_lo)/range (J = 1/range), upper side x = (q_up − q)/range
                 // (J = −1/range); in joint space m_q = m/range², a_q = ±a·range.
-                let (a, m) = leaves::joint_limit(&p.joint_limits, (q[i] - lim.lower) / range, qd[i] / range);
+                let (a, m) =
+                    leaves::joint_limit(&p.joint_limits, (q[i] - lim.lower) / range, qd[i] / range);
                 data.rmp.add_joint(i, 1.0, a * range, m / (range * range));
-                let (a, m) = leaves::joint_limit(&p.joint_limits, (lim.upper - q[i]) / range, -qd[i] / range);
+                let (a, m) = leaves::joint_limit(
+                    &p.joint_limits,
+                    (lim.upper - q[i]) / range,
+                    -qd[i] / range,
+                );
                 data.rmp.add_joint(i, 1.0, -a * range, m / (range * range));
             }
             let (a, m) = leaves::velocity_cap(&p.velocity_cap, qd[i], lim.velocity);
@@ -433,7 +635,13 @@ impl Policy {
                 data.row[i] = 1.0;
                 data.row[l] = -mimic.multiplier;
                 let row = std::mem::take(&mut data.row);
-                data.rmp.add_scalar(&row, 0.0, 1.0, -p.mimic.kp * x - p.mimic.kd * x_dot, p.mimic.metric);
+                data.rmp.add_scalar(
+                    &row,
+                    0.0,
+                    1.0,
+                    -p.mimic.kp * x - p.mimic.kd * x_dot,
+                    p.mimic.metric,
+                );
                 data.row = row;
             }
         }
@@ -466,6 +674,7 @@ impl PolicyData {
             sphere_f: vec![Vector3::zeros(); s],
             sphere_m: vec![Matrix3::zeros(); s],
             sphere_hit: vec![false; s],
+            group_centre: vec![Vector3::zeros(); policy.groups.len()],
             reference: None,
             operator_was_active: false,
             held_axes: None,

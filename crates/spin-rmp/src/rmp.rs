@@ -39,7 +39,12 @@ pub struct ResolveReport {
 impl JointRmp {
     /// Buffers for `n` joints.
     pub fn new(n: usize) -> Self {
-        JointRmp { f: DVector::zeros(n), m: DMatrix::zeros(n, n), chol: DMatrix::zeros(n, n), mj: Matrix3xX::zeros(n) }
+        JointRmp {
+            f: DVector::zeros(n),
+            m: DMatrix::zeros(n, n),
+            chol: DMatrix::zeros(n, n),
+            mj: Matrix3xX::zeros(n),
+        }
     }
 
     /// Clears the accumulated RMP.
@@ -59,24 +64,30 @@ impl JointRmp {
     /// acceleration `a`, metric `m`: `f += w jᵀ m (a − j̇q̇)`, `M += w m j jᵀ`.
     #[inline]
     pub fn add_scalar(&mut self, j: &[f64], jdqd: f64, w: f64, a: f64, m: f64) {
-        let n = j.len();
         let g = w * m * (a - jdqd);
         let wm = w * m;
-        for c in 0..n {
+        for c in 0..j.len() {
             if j[c] == 0.0 {
                 continue;
             }
             self.f[c] += j[c] * g;
             let s = wm * j[c];
-            for r in 0..n {
-                self.m[(r, c)] += s * j[r];
+            for (r, jr) in j.iter().enumerate() {
+                self.m[(r, c)] += s * jr;
             }
         }
     }
 
     /// Adds a 3-D leaf in natural form `(f, M)` with Jacobian `J` (3 × n) and curvature `J̇q̇`:
     /// `f_q += w Jᵀ (f − M J̇q̇)`, `M_q += w Jᵀ M J`.
-    pub fn add_natural3(&mut self, j: &Matrix3xX<f64>, jdqd: &Vector3<f64>, w: f64, f: &Vector3<f64>, m: &Matrix3<f64>) {
+    pub fn add_natural3(
+        &mut self,
+        j: &Matrix3xX<f64>,
+        jdqd: &Vector3<f64>,
+        w: f64,
+        f: &Vector3<f64>,
+        m: &Matrix3<f64>,
+    ) {
         if w == 0.0 {
             return;
         }
@@ -126,7 +137,7 @@ impl JointRmp {
         qdd.copy_from(&self.f);
         cholesky_solve(&self.chol, qdd);
         let peak = qdd.amax();
-        if !(peak <= max_acc) {
+        if peak.is_nan() || peak > max_acc {
             if peak.is_finite() {
                 *qdd *= max_acc / peak;
             } else {

@@ -18,7 +18,12 @@ pub struct SceneError {
 
 impl SceneError {
     /// An error at a byte offset of `text` (or without a place).
-    pub fn at(file: &std::path::Path, text: &str, offset: Option<usize>, message: impl Into<String>) -> Self {
+    pub fn at(
+        file: &std::path::Path,
+        text: &str,
+        offset: Option<usize>,
+        message: impl Into<String>,
+    ) -> Self {
         SceneError {
             file: file.to_path_buf(),
             line_col: offset.map(|o| line_col(text, o)),
@@ -38,5 +43,10 @@ pub fn line_col(text: &str, offset: usize) -> (usize, usize) {
 
 /// A TOML parse/deserialisation error as a [`SceneError`].
 pub fn from_toml(file: &std::path::Path, text: &str, e: &toml::de::Error) -> SceneError {
-    SceneError::at(file, text, e.span().map(|s| s.start), e.message().trim().to_string())
+    SceneError::at(
+        file,
+        text,
+        e.span().map(|s| s.start),
+        e.message().trim().to_string(),
+    )
 }

@@ -15,7 +15,9 @@ impl<'de> Deserialize<'de> for Finite {
         if v.is_finite() {
             Ok(Finite(v))
         } else {
-            Err(serde::de::Error::custom(format!("expected a finite number, found {v}")))
+            Err(serde::de::Error::custom(format!(
+                "expected a finite number, found {v}"
+            )))
         }
     }
 }
@@ -30,7 +32,9 @@ impl<'de> Deserialize<'de> for Positive {
         if v.is_finite() && v > 0.0 {
             Ok(Positive(v))
         } else {
-            Err(serde::de::Error::custom(format!("expected a size (a finite number > 0), found {v}")))
+            Err(serde::de::Error::custom(format!(
+                "expected a size (a finite number > 0), found {v}"
+            )))
         }
     }
 }
@@ -96,7 +100,10 @@ pub struct Pose {
 
 impl Default for Pose {
     fn default() -> Self {
-        Pose { xyz: zero3(), rpy: zero3() }
+        Pose {
+            xyz: zero3(),
+            rpy: zero3(),
+        }
     }
 }
 

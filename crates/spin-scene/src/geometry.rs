@@ -19,7 +19,7 @@
 //! Inside a shape, the distance is to the nearest boundary point and `H` is taken as 0 (the
 //! medial axis where it jumps has measure zero).
 
-use crate::convert::{to_parry, from_parry};
+use crate::convert::{from_parry, to_parry};
 use nalgebra::{Matrix3, Vector3};
 use parry3d_f64::query::PointQuery;
 use parry3d_f64::shape::{Ball, ConvexPolyhedron, Cuboid, Cylinder, HalfSpace};
@@ -132,9 +132,15 @@ fn aabb(pose: &Se3, shape: &Shape) -> (Vector3<f64>, Vector3<f64>) {
             (pose.trans - e, pose.trans + e)
         }
         Shape::Cuboid(c) => corners_of(from_parry(c.half_extents)),
-        Shape::Capsule { half_length, radius } => corners_of(Vector3::new(*radius, *radius, half_length + radius)),
+        Shape::Capsule {
+            half_length,
+            radius,
+        } => corners_of(Vector3::new(*radius, *radius, half_length + radius)),
         Shape::Cylinder(c) => corners_of(Vector3::new(c.radius, c.half_height, c.radius)),
-        Shape::HalfSpace(_) => (Vector3::repeat(f64::NEG_INFINITY), Vector3::repeat(f64::INFINITY)),
+        Shape::HalfSpace(_) => (
+            Vector3::repeat(f64::NEG_INFINITY),
+            Vector3::repeat(f64::INFINITY),
+        ),
         Shape::Convex(p) => {
             let mut lo = Vector3::repeat(f64::INFINITY);
             let mut hi = Vector3::repeat(f64::NEG_INFINITY);
@@ -152,7 +158,11 @@ fn aabb(pose: &Se3, shape: &Shape) -> (Vector3<f64>, Vector3<f64>) {
 #[inline]
 fn unit_or(v: Vector3<f64>, fallback: Vector3<f64>) -> Vector3<f64> {
     let n = v.norm();
-    if n > 1e-12 { v / n } else { fallback }
+    if n > 1e-12 {
+        v / n
+    } else {
+        fallback
+    }
 }
 
 /// `(I − n nᵀ − t tᵀ)/ρ`: the distance Hessian at a sharp feature (a vertex without `t`, an
@@ -167,7 +177,10 @@ fn sharp(n: &Vector3<f64>, along: Option<&Vector3<f64>>, rho: f64) -> Matrix3<f6
 }
 
 /// Witness, normal, Hessian (all in the part frame) and whether `c` is inside.
-fn local_proximity(shape: &Shape, c: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>, Matrix3<f64>, bool) {
+fn local_proximity(
+    shape: &Shape,
+    c: &Vector3<f64>,
+) -> (Vector3<f64>, Vector3<f64>, Matrix3<f64>, bool) {
     let z = Matrix3::zeros();
     match shape {
         Shape::Ball(b) => {
@@ -181,7 +194,9 @@ fn local_proximity(shape: &Shape, c: &Vector3<f64>) -> (Vector3<f64>, Vector3<f6
             let h = from_parry(cub.half_extents);
             if proj.is_inside {
                 // Nearest face: the axis with the smallest margin.
-                let k = (0..3).min_by(|&i, &j| (h[i] - c[i].abs()).total_cmp(&(h[j] - c[j].abs()))).unwrap_or(0);
+                let k = (0..3)
+                    .min_by(|&i, &j| (h[i] - c[i].abs()).total_cmp(&(h[j] - c[j].abs())))
+                    .unwrap_or(0);
                 let mut n = Vector3::zeros();
                 n[k] = if c[k] >= 0.0 { -1.0 } else { 1.0 };
                 // n = ∂d/∂c: moving the centre towards the face makes d less negative.
@@ -202,7 +217,10 @@ fn local_proximity(shape: &Shape, c: &Vector3<f64>) -> (Vector3<f64>, Vector3<f6
             };
             (p, n, hess, false)
         }
-        Shape::Capsule { half_length, radius } => {
+        Shape::Capsule {
+            half_length,
+            radius,
+        } => {
             let t = c.z.clamp(-half_length, *half_length);
             let axis_point = Vector3::new(0.0, 0.0, t);
             let rel = c - axis_point;
@@ -224,7 +242,11 @@ fn local_proximity(shape: &Shape, c: &Vector3<f64>) -> (Vector3<f64>, Vector3<f6
             if proj.is_inside {
                 let side_margin = radius - rho;
                 let cap_margin = a - c.y.abs();
-                let n = if side_margin < cap_margin { e_r } else { Vector3::new(0.0, c.y.signum(), 0.0) };
+                let n = if side_margin < cap_margin {
+                    e_r
+                } else {
+                    Vector3::new(0.0, c.y.signum(), 0.0)
+                };
                 return (p, n, z, true);
             }
             let n = unit_or(c - p, Vector3::y());
@@ -273,7 +295,11 @@ fn local_proximity(shape: &Shape, c: &Vector3<f64>) -> (Vector3<f64>, Vector3<f6
             let n = unit_or(c - p, normals[0]);
             let hess = match count {
                 0 | 1 => z,
-                2 => sharp(&n, Some(&unit_or(normals[0].cross(&normals[1]), Vector3::z())), rho),
+                2 => sharp(
+                    &n,
+                    Some(&unit_or(normals[0].cross(&normals[1]), Vector3::z())),
+                    rho,
+                ),
                 _ => sharp(&n, None, rho),
             };
             (p, n, hess, false)
@@ -300,10 +326,22 @@ mod tests {
         .unwrap();
         vec![
             Part::new(pose, Shape::Ball(Ball::new(0.1))),
-            Part::new(pose, Shape::Cuboid(Cuboid::new(Vector::new(0.1, 0.05, 0.2)))),
-            Part::new(pose, Shape::Capsule { half_length: 0.1, radius: 0.04 }),
+            Part::new(
+                pose,
+                Shape::Cuboid(Cuboid::new(Vector::new(0.1, 0.05, 0.2))),
+            ),
+            Part::new(
+                pose,
+                Shape::Capsule {
+                    half_length: 0.1,
+                    radius: 0.04,
+                },
+            ),
             Part::new(pose, Shape::Cylinder(Cylinder::new(0.1, 0.06))),
-            Part::new(pose, Shape::HalfSpace(HalfSpace::new(Vector::new(0.0, 0.0, 1.0)))),
+            Part::new(
+                pose,
+                Shape::HalfSpace(HalfSpace::new(Vector::new(0.0, 0.0, 1.0))),
+            ),
             Part::new(pose, Shape::Convex(Box::new(hull))),
         ]
     }
@@ -314,7 +352,9 @@ mod tests {
         let mut s = 7u64;
         for _ in 0..400 {
             let mut r = || {
-                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
                 ((s >> 11) as f64 / (1u64 << 53) as f64) * 0.8 - 0.4
             };
             v.push(Vector3::new(0.1 + r(), -0.2 + r(), 0.3 + r()));
@@ -334,7 +374,9 @@ mod tests {
         let mut checked = 0;
         for part in shapes() {
             for c in points() {
-                let Some(p0) = part.sphere_proximity(&c, 0.0, f64::INFINITY) else { continue };
+                let Some(p0) = part.sphere_proximity(&c, 0.0, f64::INFINITY) else {
+                    continue;
+                };
                 let mut grad = Vector3::zeros();
                 let mut hess = Matrix3::zeros();
                 let mut consistent = true;
@@ -345,16 +387,27 @@ mod tests {
                     let pm = part.sphere_proximity(&(c - e), 0.0, f64::INFINITY).unwrap();
                     grad[k] = (pp.distance - pm.distance) / (2.0 * h);
                     hess.set_column(k, &((pp.normal - pm.normal) / (2.0 * h)));
-                    consistent &= (pp.hessian - p0.hessian).amax() < 1e-3 * (1.0 + p0.hessian.amax())
+                    consistent &= (pp.hessian - p0.hessian).amax()
+                        < 1e-3 * (1.0 + p0.hessian.amax())
                         && (pm.hessian - p0.hessian).amax() < 1e-3 * (1.0 + p0.hessian.amax());
                 }
                 if !consistent || p0.distance.abs() < 1e-3 {
                     continue;
                 }
-                assert!((grad - p0.normal).amax() < 1e-6, "{:?} at {c:?}: ∇d {grad:?} vs n {:?}", part.shape, p0.normal);
+                assert!(
+                    (grad - p0.normal).amax() < 1e-6,
+                    "{:?} at {c:?}: ∇d {grad:?} vs n {:?}",
+                    part.shape,
+                    p0.normal
+                );
                 assert!((p0.normal.norm() - 1.0).abs() < 1e-12);
                 if p0.distance > 0.0 {
-                    assert!((hess - p0.hessian).amax() < 2e-3 * (1.0 + p0.hessian.amax()), "{:?} at {c:?}:\nFD {hess}\nanalytic {}", part.shape, p0.hessian);
+                    assert!(
+                        (hess - p0.hessian).amax() < 2e-3 * (1.0 + p0.hessian.amax()),
+                        "{:?} at {c:?}:\nFD {hess}\nanalytic {}",
+                        part.shape,
+                        p0.hessian
+                    );
                 }
                 checked += 1;
             }
@@ -370,15 +423,21 @@ mod tests {
             if !matches!(part.shape, Shape::Convex(_)) {
                 assert!(p.distance < 0.0, "{:?}: {}", part.shape, p.distance);
             }
-            assert!(p.normal.iter().all(|x| x.is_finite()) && (p.normal.norm() - 1.0).abs() < 1e-12);
+            assert!(
+                p.normal.iter().all(|x| x.is_finite()) && (p.normal.norm() - 1.0).abs() < 1e-12
+            );
         }
     }
 
     #[test]
     fn aabb_culls_far_spheres() {
         let part = Part::new(Se3::identity(), Shape::Ball(Ball::new(0.1)));
-        assert!(part.sphere_proximity(&Vector3::new(1.0, 0.0, 0.0), 0.05, 0.5).is_none());
-        let p = part.sphere_proximity(&Vector3::new(0.5, 0.0, 0.0), 0.05, 0.5).unwrap();
+        assert!(part
+            .sphere_proximity(&Vector3::new(1.0, 0.0, 0.0), 0.05, 0.5)
+            .is_none());
+        let p = part
+            .sphere_proximity(&Vector3::new(0.5, 0.0, 0.0), 0.05, 0.5)
+            .unwrap();
         assert!((p.distance - 0.35).abs() < 1e-15);
     }
 }

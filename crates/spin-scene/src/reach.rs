@@ -27,7 +27,17 @@ pub struct ReachSolver {
 
 fn to_k(x: &Se3) -> k::Isometry3<f64> {
     let r = &x.rot;
-    let m = k::nalgebra::Matrix3::new(r[(0, 0)], r[(0, 1)], r[(0, 2)], r[(1, 0)], r[(1, 1)], r[(1, 2)], r[(2, 0)], r[(2, 1)], r[(2, 2)]);
+    let m = k::nalgebra::Matrix3::new(
+        r[(0, 0)],
+        r[(0, 1)],
+        r[(0, 2)],
+        r[(1, 0)],
+        r[(1, 1)],
+        r[(1, 2)],
+        r[(2, 0)],
+        r[(2, 1)],
+        r[(2, 2)],
+    );
     let rot = k::nalgebra::UnitQuaternion::from_matrix(&m);
     k::Isometry3::from_parts(k::Translation3::new(x.trans.x, x.trans.y, x.trans.z), rot)
 }
@@ -37,7 +47,9 @@ impl ReachSolver {
     pub fn new(urdf: &Path, tcp: &str, dof_names: Vec<String>) -> Result<Self, String> {
         let robot = urdf_rs::read_file(urdf).map_err(|e| e.to_string())?;
         let chain = k::Chain::<f64>::from(&robot);
-        let end = chain.find_link(tcp).ok_or_else(|| format!("k found no link '{tcp}'"))?;
+        let end = chain
+            .find_link(tcp)
+            .ok_or_else(|| format!("k found no link '{tcp}'"))?;
         let arm = k::SerialChain::from_end(end);
         let movable = arm.dof();
         let mut constraints = k::Constraints::default();
@@ -48,23 +60,42 @@ impl ReachSolver {
             constraints.rotation_y = false;
             constraints.rotation_z = movable >= 3;
         }
-        Ok(ReachSolver { chain, arm, dof_names, constraints })
+        Ok(ReachSolver {
+            chain,
+            arm,
+            dof_names,
+            constraints,
+        })
     }
 
     /// Tries to reach `target` (base frame) from `seed` and then from `restarts` random
     /// configurations drawn with `rng`.
-    pub fn reach(&self, target: &Se3, seed: &[f64], restarts: usize, rng: &mut spin_model::sample::SplitMix64, robot: &spin_model::Robot) -> Reach {
+    pub fn reach(
+        &self,
+        target: &Se3,
+        seed: &[f64],
+        restarts: usize,
+        rng: &mut spin_model::sample::SplitMix64,
+        robot: &spin_model::Robot,
+    ) -> Reach {
         let solver = k::JacobianIkSolver::new(1e-3, 5e-3, 0.5, 200);
         let goal = to_k(target);
         for attempt in 0..=restarts {
-            let start = if attempt == 0 { seed.to_vec() } else { spin_model::sample::random_configuration(robot, rng) };
+            let start = if attempt == 0 {
+                seed.to_vec()
+            } else {
+                spin_model::sample::random_configuration(robot, rng)
+            };
             for (name, q) in self.dof_names.iter().zip(&start) {
                 if let Some(node) = self.chain.find(name) {
                     node.set_joint_position_clamped(*q);
                 }
             }
             self.chain.update_transforms();
-            if solver.solve_with_constraints(&self.arm, &goal, &self.constraints).is_ok() {
+            if solver
+                .solve_with_constraints(&self.arm, &goal, &self.constraints)
+                .is_ok()
+            {
                 let mut q = start.clone();
                 for (i, name) in self.dof_names.iter().enumerate() {
                     if let Some(node) = self.chain.find(name) {
@@ -73,9 +104,15 @@ impl ReachSolver {
                         }
                     }
                 }
-                return Reach { q: Some(q), attempts: attempt + 1 };
+                return Reach {
+                    q: Some(q),
+                    attempts: attempt + 1,
+                };
             }
         }
-        Reach { q: None, attempts: restarts + 1 }
+        Reach {
+            q: None,
+            attempts: restarts + 1,
+        }
     }
 }

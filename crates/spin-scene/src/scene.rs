@@ -35,7 +35,8 @@ pub struct RobotModel {
 }
 
 fn read(path: &Path) -> Result<String, SceneError> {
-    std::fs::read_to_string(path).map_err(|e| SceneError::at(path, "", None, format!("cannot read the file: {e}")))
+    std::fs::read_to_string(path)
+        .map_err(|e| SceneError::at(path, "", None, format!("cannot read the file: {e}")))
 }
 
 fn finite_vec(v: &[Finite]) -> Vec<f64> {
@@ -47,24 +48,38 @@ impl RobotModel {
     /// the first link named `*tcp` or the last link, home is the middle of the limits, no
     /// gripper links).
     pub fn load(path: &Path) -> Result<RobotModel, SceneError> {
-        if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("urdf")) {
+        if path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("urdf"))
+        {
             return Self::from_urdf(path);
         }
         let text = read(path)?;
-        let spec: file::RobotFile = toml::from_str(&text).map_err(|e| from_toml(path, &text, &e))?;
+        let spec: file::RobotFile =
+            toml::from_str(&text).map_err(|e| from_toml(path, &text, &e))?;
         let dir = path.parent().unwrap_or(Path::new("."));
         let urdf = dir.join(spec.urdf.get_ref());
-        let robot = Robot::from_urdf_file(&urdf)
-            .map_err(|e| SceneError::at(path, &text, Some(spec.urdf.span().start), e.to_string()))?;
+        let robot = Robot::from_urdf_file(&urdf).map_err(|e| {
+            SceneError::at(path, &text, Some(spec.urdf.span().start), e.to_string())
+        })?;
         let at = |s: &Spanned<String>| Some(s.span().start);
         let link = |s: &Spanned<String>| {
-            robot.link_index(s.get_ref()).ok_or_else(|| SceneError::at(path, &text, at(s), format!("unknown link '{}' in {}", s.get_ref(), urdf.display())))
+            robot.link_index(s.get_ref()).ok_or_else(|| {
+                SceneError::at(
+                    path,
+                    &text,
+                    at(s),
+                    format!("unknown link '{}' in {}", s.get_ref(), urdf.display()),
+                )
+            })
         };
         let tcp = link(&spec.tcp)?;
         let home = match &spec.home {
             Some(h) => {
                 let q = finite_vec(h.get_ref());
-                check_configuration(&robot, &q).map_err(|m| SceneError::at(path, &text, Some(h.span().start), format!("home: {m}")))?;
+                check_configuration(&robot, &q).map_err(|m| {
+                    SceneError::at(path, &text, Some(h.span().start), format!("home: {m}"))
+                })?;
                 q
             }
             None => middle_of_limits(&robot),
@@ -80,44 +95,103 @@ impl RobotModel {
             let ib = robot.link_index(b);
             match (ia, ib) {
                 (Some(x), Some(y)) => allowed.push((x.min(y), x.max(y))),
-                _ => return Err(SceneError::at(path, &text, Some(pair.span().start), format!("unknown link in pair ['{a}', '{b}']"))),
+                _ => {
+                    return Err(SceneError::at(
+                        path,
+                        &text,
+                        Some(pair.span().start),
+                        format!("unknown link in pair ['{a}', '{b}']"),
+                    ))
+                }
             }
         }
         let mut warnings = Vec::new();
-        let mut spheres = spheres::generate(&robot, urdf.parent().unwrap_or(Path::new(".")), &mut warnings);
+        let mut spheres = spheres::generate(
+            &robot,
+            urdf.parent().unwrap_or(Path::new(".")),
+            &mut warnings,
+        );
         for ls in &spec.link_spheres {
-            let l = robot.link_index(&ls.get_ref().link).ok_or_else(|| SceneError::at(path, &text, Some(ls.span().start), format!("unknown link '{}'", ls.get_ref().link)))?;
+            let l = robot.link_index(&ls.get_ref().link).ok_or_else(|| {
+                SceneError::at(
+                    path,
+                    &text,
+                    Some(ls.span().start),
+                    format!("unknown link '{}'", ls.get_ref().link),
+                )
+            })?;
             spheres.retain(|s| s.link != l);
             for s in &ls.get_ref().spheres {
                 if s[3].0 <= 0.0 {
-                    return Err(SceneError::at(path, &text, Some(ls.span().start), "sphere radius must be > 0"));
+                    return Err(SceneError::at(
+                        path,
+                        &text,
+                        Some(ls.span().start),
+                        "sphere radius must be > 0",
+                    ));
                 }
-                spheres.push(LinkSphere { link: l, center: Vector3::new(s[0].0, s[1].0, s[2].0), radius: s[3].0 });
+                spheres.push(LinkSphere {
+                    link: l,
+                    center: Vector3::new(s[0].0, s[1].0, s[2].0),
+                    radius: s[3].0,
+                });
             }
         }
         spheres.sort_by_key(|s| s.link);
-        Ok(Self::assemble(robot, urdf, tcp, home, spheres, gripper, &allowed, warnings))
+        Ok(Self::assemble(
+            robot, urdf, tcp, home, spheres, gripper, &allowed, warnings,
+        ))
     }
 
     /// A robot from a URDF alone, with the defaults described at [`RobotModel::load`].
     pub fn from_urdf(path: &Path) -> Result<RobotModel, SceneError> {
-        let robot = Robot::from_urdf_file(path).map_err(|e| SceneError::at(path, "", None, e.to_string()))?;
-        let tcp = robot.links().iter().position(|l| l.name.ends_with("tcp")).unwrap_or(robot.links().len() - 1);
+        let robot = Robot::from_urdf_file(path)
+            .map_err(|e| SceneError::at(path, "", None, e.to_string()))?;
+        let tcp = robot
+            .links()
+            .iter()
+            .position(|l| l.name.ends_with("tcp"))
+            .unwrap_or(robot.links().len() - 1);
         let home = middle_of_limits(&robot);
         let mut warnings = Vec::new();
-        let spheres = spheres::generate(&robot, path.parent().unwrap_or(Path::new(".")), &mut warnings);
+        let spheres = spheres::generate(
+            &robot,
+            path.parent().unwrap_or(Path::new(".")),
+            &mut warnings,
+        );
         let gripper = vec![false; robot.links().len()];
-        Ok(Self::assemble(robot, path.to_path_buf(), tcp, home, spheres, gripper, &[], warnings))
+        Ok(Self::assemble(
+            robot,
+            path.to_path_buf(),
+            tcp,
+            home,
+            spheres,
+            gripper,
+            &[],
+            warnings,
+        ))
     }
 
     #[allow(clippy::too_many_arguments)]
-    fn assemble(robot: Robot, urdf: PathBuf, tcp: usize, home: Vec<f64>, spheres: Vec<LinkSphere>, gripper: Vec<bool>, allowed: &[(usize, usize)], mut warnings: Vec<String>) -> RobotModel {
+    fn assemble(
+        robot: Robot,
+        urdf: PathBuf,
+        tcp: usize,
+        home: Vec<f64>,
+        spheres: Vec<LinkSphere>,
+        gripper: Vec<bool>,
+        allowed: &[(usize, usize)],
+        mut warnings: Vec<String>,
+    ) -> RobotModel {
         // Self-collision candidates: spheres on links that are not rigidly joined, not parent
         // and child, and not listed as allowed; pairs already overlapping at home are taken
-        // as allowed too (MoveIt's "default" rule), and said so.
+        // as allowed too (MoveIt's "default" rule), and said so; then the "never" rule below.
         let mut data = RobotData::new(&robot);
         forward_kinematics(&robot, &mut data, &home);
-        let world: Vec<Vector3<f64>> = spheres.iter().map(|s| link_pose(&robot, &data, s.link).transform_point(&s.center)).collect();
+        let world: Vec<Vector3<f64>> = spheres
+            .iter()
+            .map(|s| link_pose(&robot, &data, s.link).transform_point(&s.center))
+            .collect();
         let links = robot.links();
         let adjacent = |a: usize, b: usize| {
             links[a].joint == links[b].joint
@@ -143,25 +217,87 @@ impl RobotModel {
             let (a, b) = (spheres[i].link, spheres[j].link);
             !overlapping.contains(&(a.min(b), a.max(b)))
         });
+        // MoveIt Setup Assistant's "never in collision" rule, made conservative: a link pair
+        // is dropped only if none of its sphere pairs came within NEVER_MARGIN of touching in
+        // any of NEVER_SAMPLES random configurations (seeded: the model is reproducible).
+        let mut reachable = std::collections::BTreeSet::new();
+        let mut rng = spin_model::sample::SplitMix64::new(0x5e1f);
+        let mut centres = vec![Vector3::zeros(); spheres.len()];
+        for _ in 0..NEVER_SAMPLES {
+            let q = spin_model::sample::random_configuration(&robot, &mut rng);
+            forward_kinematics(&robot, &mut data, &q);
+            for (c, s) in centres.iter_mut().zip(&spheres) {
+                *c = link_pose(&robot, &data, s.link).transform_point(&s.center);
+            }
+            for &(i, j) in &pairs {
+                let (a, b) = (spheres[i].link, spheres[j].link);
+                if (centres[i] - centres[j]).norm() - spheres[i].radius - spheres[j].radius
+                    < NEVER_MARGIN
+                {
+                    reachable.insert((a.min(b), a.max(b)));
+                }
+            }
+        }
+        pairs.retain(|&(i, j)| {
+            let (a, b) = (spheres[i].link, spheres[j].link);
+            reachable.contains(&(a.min(b), a.max(b)))
+        });
         for (a, b) in overlapping {
             warnings.push(format!("self-collision between '{}' and '{}' not checked: their spheres overlap at the home configuration", links[a].name, links[b].name));
         }
-        RobotModel { robot, urdf, tcp, home, spheres, gripper, self_pairs: pairs, warnings }
+        RobotModel {
+            robot,
+            urdf,
+            tcp,
+            home,
+            spheres,
+            gripper,
+            self_pairs: pairs,
+            warnings,
+        }
     }
 }
 
+/// Random configurations behind the "never in collision" rule.
+const NEVER_SAMPLES: usize = 2000;
+/// How close (m) a link pair must come in some sample to be kept for self-collision.
+const NEVER_MARGIN: f64 = 0.03;
+
 fn middle_of_limits(robot: &Robot) -> Vec<f64> {
-    robot.joints().iter().map(|j| if j.limits.lower.is_finite() { 0.5 * (j.limits.lower + j.limits.upper) } else { 0.0 }).collect()
+    robot
+        .joints()
+        .iter()
+        .map(|j| {
+            if j.limits.lower.is_finite() {
+                0.5 * (j.limits.lower + j.limits.upper)
+            } else {
+                0.0
+            }
+        })
+        .collect()
 }
 
 /// Length and joint limits of a configuration.
 pub fn check_configuration(robot: &Robot, q: &[f64]) -> Result<(), String> {
     if q.len() != robot.dof() {
-        return Err(format!("{} values for a robot with {} degrees of freedom ({})", q.len(), robot.dof(), robot.joints().iter().map(|j| j.name.as_str()).collect::<Vec<_>>().join(", ")));
+        return Err(format!(
+            "{} values for a robot with {} degrees of freedom ({})",
+            q.len(),
+            robot.dof(),
+            robot
+                .joints()
+                .iter()
+                .map(|j| j.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
     }
     for (j, v) in robot.joints().iter().zip(q) {
         if *v < j.limits.lower || *v > j.limits.upper {
-            return Err(format!("joint '{}' = {v} is outside its limits [{}, {}]", j.name, j.limits.lower, j.limits.upper));
+            return Err(format!(
+                "joint '{}' = {v} is outside its limits [{}, {}]",
+                j.name, j.limits.lower, j.limits.upper
+            ));
         }
     }
     Ok(())
@@ -226,27 +362,84 @@ impl Ctx<'_> {
     }
 
     /// The convex parts of a shape placed at `parent` (base frame).
-    fn parts(&self, spec: &ShapeSpec, parent: &Se3, offset: usize, top_level: bool) -> Result<Vec<Part>, SceneError> {
-        let pose = |xyz: &file::Vec3, rpy: &file::Vec3| parent.compose(&Se3::from_xyz_rpy(v3(xyz), v3(rpy)));
+    fn parts(
+        &self,
+        spec: &ShapeSpec,
+        parent: &Se3,
+        offset: usize,
+        top_level: bool,
+    ) -> Result<Vec<Part>, SceneError> {
+        let pose = |xyz: &file::Vec3, rpy: &file::Vec3| {
+            parent.compose(&Se3::from_xyz_rpy(v3(xyz), v3(rpy)))
+        };
         Ok(match spec {
             ShapeSpec::Box { size, xyz, rpy, .. } => {
-                vec![Part::new(pose(xyz, rpy), Shape::Cuboid(Cuboid::new(Vector::new(size[0].0 / 2.0, size[1].0 / 2.0, size[2].0 / 2.0))))]
+                vec![Part::new(
+                    pose(xyz, rpy),
+                    Shape::Cuboid(Cuboid::new(Vector::new(
+                        size[0].0 / 2.0,
+                        size[1].0 / 2.0,
+                        size[2].0 / 2.0,
+                    ))),
+                )]
             }
-            ShapeSpec::Sphere { radius, xyz, .. } => vec![Part::new(pose(xyz, &[Finite(0.0); 3]), Shape::Ball(Ball::new(radius.0)))],
-            ShapeSpec::Capsule { radius, length, xyz, rpy, .. } => {
-                vec![Part::new(pose(xyz, rpy), Shape::Capsule { half_length: length.0 / 2.0, radius: radius.0 })]
+            ShapeSpec::Sphere { radius, xyz, .. } => vec![Part::new(
+                pose(xyz, &[Finite(0.0); 3]),
+                Shape::Ball(Ball::new(radius.0)),
+            )],
+            ShapeSpec::Capsule {
+                radius,
+                length,
+                xyz,
+                rpy,
+                ..
+            } => {
+                vec![Part::new(
+                    pose(xyz, rpy),
+                    Shape::Capsule {
+                        half_length: length.0 / 2.0,
+                        radius: radius.0,
+                    },
+                )]
             }
-            ShapeSpec::Cylinder { radius, length, xyz, rpy, .. } => {
-                vec![Part::new(pose(xyz, rpy), Shape::Cylinder(Cylinder::new(length.0 / 2.0, radius.0)))]
+            ShapeSpec::Cylinder {
+                radius,
+                length,
+                xyz,
+                rpy,
+                ..
+            } => {
+                vec![Part::new(
+                    pose(xyz, rpy),
+                    Shape::Cylinder(Cylinder::new(length.0 / 2.0, radius.0)),
+                )]
             }
-            ShapeSpec::Mesh { file, scale, xyz, rpy, .. } => {
+            ShapeSpec::Mesh {
+                file,
+                scale,
+                xyz,
+                rpy,
+                ..
+            } => {
                 let path = self.dir.join(file);
-                let bytes = std::fs::read(&path).map_err(|e| self.err(offset, format!("mesh '{}': {e}", path.display())))?;
-                let pts = crate::mesh::vertices(&bytes, &path).map_err(|e| self.err(offset, format!("mesh '{}': {e}", path.display())))?;
+                let bytes = std::fs::read(&path)
+                    .map_err(|e| self.err(offset, format!("mesh '{}': {e}", path.display())))?;
+                let pts = crate::mesh::vertices(&bytes, &path)
+                    .map_err(|e| self.err(offset, format!("mesh '{}': {e}", path.display())))?;
                 let s = v3(scale);
-                let pts: Vec<Vector> = pts.iter().map(|p| Vector::new(p.x * s[0], p.y * s[1], p.z * s[2])).collect();
-                let hull = ConvexPolyhedron::from_convex_hull(&pts)
-                    .ok_or_else(|| self.err(offset, format!("mesh '{}': its vertices span no volume (no convex hull)", path.display())))?;
+                let pts: Vec<Vector> = pts
+                    .iter()
+                    .map(|p| Vector::new(p.x * s[0], p.y * s[1], p.z * s[2]))
+                    .collect();
+                let hull = ConvexPolyhedron::from_convex_hull(&pts).ok_or_else(|| {
+                    self.err(
+                        offset,
+                        format!(
+                            "mesh '{}': its vertices span no volume (no convex hull)",
+                            path.display()
+                        ),
+                    )
+                })?;
                 vec![Part::new(pose(xyz, rpy), Shape::Convex(Box::new(hull)))]
             }
             ShapeSpec::Halfspace { normal, point, .. } => {
@@ -259,11 +452,19 @@ impl Ctx<'_> {
                 }
                 let n = parent.rot * n.normalize();
                 let p = parent.transform_point(&Vector3::from(v3(point)));
-                vec![Part::new(Se3::new(nalgebra::Matrix3::identity(), p), Shape::HalfSpace(HalfSpace::new(Vector::new(n.x, n.y, n.z))))]
+                vec![Part::new(
+                    Se3::new(nalgebra::Matrix3::identity(), p),
+                    Shape::HalfSpace(HalfSpace::new(Vector::new(n.x, n.y, n.z))),
+                )]
             }
-            ShapeSpec::Compound { parts, xyz, rpy, .. } => {
+            ShapeSpec::Compound {
+                parts, xyz, rpy, ..
+            } => {
                 if !top_level {
-                    return Err(self.err(offset, "compounds do not nest: list the primitives in one compound"));
+                    return Err(self.err(
+                        offset,
+                        "compounds do not nest: list the primitives in one compound",
+                    ));
                 }
                 if parts.is_empty() {
                     return Err(self.err(offset, "a compound needs at least one part"));
@@ -272,7 +473,9 @@ impl Ctx<'_> {
                 let mut out = Vec::new();
                 for p in parts {
                     if p.name().is_some() {
-                        return Err(self.err(offset, "parts of a compound have no names of their own"));
+                        return Err(
+                            self.err(offset, "parts of a compound have no names of their own")
+                        );
                     }
                     out.extend(self.parts(p, &frame, offset, false)?);
                 }
@@ -286,27 +489,40 @@ impl Scene {
     /// Reads and validates a scene file. Errors name the file, line and column.
     pub fn load(path: &Path) -> Result<Scene, SceneError> {
         let text = read(path)?;
-        let spec: file::SceneFile = toml::from_str(&text).map_err(|e| from_toml(path, &text, &e))?;
+        let spec: file::SceneFile =
+            toml::from_str(&text).map_err(|e| from_toml(path, &text, &e))?;
         let dir = path.parent().unwrap_or(Path::new("."));
-        let ctx = Ctx { path, text: &text, dir };
+        let ctx = Ctx {
+            path,
+            text: &text,
+            dir,
+        };
         let robot_path = dir.join(spec.robot.get_ref());
-        let mut robot = RobotModel::load(&robot_path).map_err(|e| ctx.err(spec.robot.span().start, format!("robot: {e}")))?;
+        let mut robot = RobotModel::load(&robot_path)
+            .map_err(|e| ctx.err(spec.robot.span().start, format!("robot: {e}")))?;
         let base = Se3::from_xyz_rpy(v3(&spec.base.xyz), v3(&spec.base.rpy));
         let to_base = base.inverse();
         robot.robot.gravity = to_base.rot * Vector3::new(0.0, 0.0, -9.81);
 
         let start = finite_vec(spec.start.get_ref());
-        check_configuration(&robot.robot, &start).map_err(|m| ctx.err(spec.start.span().start, format!("start: {m}")))?;
+        check_configuration(&robot.robot, &start)
+            .map_err(|m| ctx.err(spec.start.span().start, format!("start: {m}")))?;
 
         let mut names = std::collections::HashSet::new();
         let mut obstacles = Vec::new();
         for o in &spec.obstacles {
             let at = o.span().start;
-            let name = o.get_ref().name().ok_or_else(|| ctx.err(at, "every obstacle needs a name"))?;
+            let name = o
+                .get_ref()
+                .name()
+                .ok_or_else(|| ctx.err(at, "every obstacle needs a name"))?;
             if !names.insert(name.to_string()) {
                 return Err(ctx.err(at, format!("a second obstacle is named '{name}'")));
             }
-            obstacles.push(Obstacle { name: name.to_string(), parts: ctx.parts(o.get_ref(), &to_base, at, true)? });
+            obstacles.push(Obstacle {
+                name: name.to_string(),
+                parts: ctx.parts(o.get_ref(), &to_base, at, true)?,
+            });
         }
         let mut targets = Vec::new();
         let mut target_names = std::collections::HashSet::new();
@@ -321,33 +537,103 @@ impl Scene {
                 Some(ShapeSpec::Halfspace { .. } | ShapeSpec::Compound { .. }) => {
                     return Err(ctx.err(at, format!("target '{}': its object is one primitive (box, sphere, capsule, cylinder or mesh)", spec_t.name)));
                 }
-                Some(o) if o.name().is_some() => return Err(ctx.err(at, "a target's object takes its name from the target")),
+                Some(o) if o.name().is_some() => {
+                    return Err(ctx.err(at, "a target's object takes its name from the target"))
+                }
                 Some(o) => ctx.parts(o, &pose, at, false)?,
                 None => Vec::new(),
             };
-            let waypoints = spec_t.waypoints.iter().map(|w| to_base.transform_point(&Vector3::from(v3(w)))).collect();
-            targets.push(GraspTarget { name: spec_t.name.clone(), pose, symmetric: spec_t.symmetric, object, waypoints });
+            let waypoints = spec_t
+                .waypoints
+                .iter()
+                .map(|w| to_base.transform_point(&Vector3::from(v3(w))))
+                .collect();
+            targets.push(GraspTarget {
+                name: spec_t.name.clone(),
+                pose,
+                symmetric: spec_t.symmetric,
+                object,
+                waypoints,
+            });
         }
         let true_target = match &spec.true_target {
-            Some(name) => Some(targets.iter().position(|t| &t.name == name.get_ref()).ok_or_else(|| {
-                ctx.err(name.span().start, format!("true_target '{}' is not one of the targets ({})", name.get_ref(), targets.iter().map(|t| t.name.as_str()).collect::<Vec<_>>().join(", ")))
-            })?),
+            Some(name) => Some(
+                targets
+                    .iter()
+                    .position(|t| &t.name == name.get_ref())
+                    .ok_or_else(|| {
+                        ctx.err(
+                            name.span().start,
+                            format!(
+                                "true_target '{}' is not one of the targets ({})",
+                                name.get_ref(),
+                                targets
+                                    .iter()
+                                    .map(|t| t.name.as_str())
+                                    .collect::<Vec<_>>()
+                                    .join(", ")
+                            ),
+                        )
+                    })?,
+            ),
             None => None,
         };
-        let reach = crate::reach::ReachSolver::new(&robot.urdf, &robot.robot.links()[robot.tcp].name, robot.robot.joints().iter().map(|j| j.name.clone()).collect())
-            .map_err(|e| ctx.err(spec.robot.span().start, format!("robot: {e}")))?;
+        let reach = crate::reach::ReachSolver::new(
+            &robot.urdf,
+            &robot.robot.links()[robot.tcp].name,
+            robot
+                .robot
+                .joints()
+                .iter()
+                .map(|j| j.name.clone())
+                .collect(),
+        )
+        .map_err(|e| ctx.err(spec.robot.span().start, format!("robot: {e}")))?;
         let mut rng = spin_model::sample::SplitMix64::new(1);
         for (t, spec_t) in targets.iter().zip(&spec.targets) {
-            let flipped = t.pose.compose(&Se3::from_xyz_rpy([0.0; 3], [0.0, 0.0, std::f64::consts::PI]));
-            let candidates: &[Se3] = if t.symmetric { &[t.pose, flipped] } else { &[t.pose] };
-            let reached = candidates.iter().any(|pose| reach.reach(pose, &robot.home, 30, &mut rng, &robot.robot).q.is_some());
+            let flipped = t.pose.compose(&Se3::from_xyz_rpy(
+                [0.0; 3],
+                [0.0, 0.0, std::f64::consts::PI],
+            ));
+            let candidates: &[Se3] = if t.symmetric {
+                &[t.pose, flipped]
+            } else {
+                &[t.pose]
+            };
+            let reached = candidates.iter().any(|pose| {
+                reach
+                    .reach(pose, &robot.home, 30, &mut rng, &robot.robot)
+                    .q
+                    .is_some()
+            });
             if !reached {
                 return Err(ctx.err(spec_t.span().start, format!("target '{}' is not reachable: inverse kinematics failed from the home posture and 30 random starts (is it outside the workspace?)", t.name)));
             }
         }
-        let scene = Scene { name: spec.name, description: spec.description, file: path.to_path_buf(), robot, base, start, obstacles, targets, true_target };
-        if let Some(c) = scene.nearest_contact(&scene.start).filter(|c| c.distance < 0.0) {
-            return Err(ctx.err(spec.start.span().start, format!("start configuration is in collision: {} penetrates {} by {:.1} mm", c.link_name, c.obstacle_name, -c.distance * 1e3)));
+        let scene = Scene {
+            name: spec.name,
+            description: spec.description,
+            file: path.to_path_buf(),
+            robot,
+            base,
+            start,
+            obstacles,
+            targets,
+            true_target,
+        };
+        if let Some(c) = scene
+            .nearest_contact(&scene.start)
+            .filter(|c| c.distance < 0.0)
+        {
+            return Err(ctx.err(
+                spec.start.span().start,
+                format!(
+                    "start configuration is in collision: {} penetrates {} by {:.1} mm",
+                    c.link_name,
+                    c.obstacle_name,
+                    -c.distance * 1e3
+                ),
+            ));
         }
         Ok(scene)
     }
@@ -358,7 +644,11 @@ impl Scene {
         self.obstacles
             .iter()
             .flat_map(|o| o.parts.iter().map(move |p| (o.name.clone(), p)))
-            .chain(self.targets.iter().flat_map(|t| t.object.iter().map(move |p| (format!("target:{}", t.name), p))))
+            .chain(self.targets.iter().flat_map(|t| {
+                t.object
+                    .iter()
+                    .map(move |p| (format!("target:{}", t.name), p))
+            }))
     }
 
     /// The closest link-sphere ↔ obstacle pair at `q` (obstacles and target objects; self
@@ -368,16 +658,29 @@ impl Scene {
         let robot = &model.robot;
         let mut data = RobotData::new(robot);
         forward_kinematics(robot, &mut data, q);
-        let centres: Vec<Vector3<f64>> = model.spheres.iter().map(|s| link_pose(robot, &data, s.link).transform_point(&s.center)).collect();
+        let centres: Vec<Vector3<f64>> = model
+            .spheres
+            .iter()
+            .map(|s| link_pose(robot, &data, s.link).transform_point(&s.center))
+            .collect();
         let mut best: Option<Contact> = None;
         let mut consider = |distance: f64, link: usize, other: String| {
             if best.as_ref().is_none_or(|b| distance < b.distance) {
-                best = Some(Contact { distance, link_name: robot.links()[link].name.clone(), obstacle_name: other });
+                best = Some(Contact {
+                    distance,
+                    link_name: robot.links()[link].name.clone(),
+                    obstacle_name: other,
+                });
             }
         };
         for (name, part) in self.all_parts() {
             // Spheres on links fixed to the base never move: the base may stand on the table.
-            for (s, c) in model.spheres.iter().zip(&centres).filter(|(s, _)| robot.links()[s.link].joint.is_some()) {
+            for (s, c) in model
+                .spheres
+                .iter()
+                .zip(&centres)
+                .filter(|(s, _)| robot.links()[s.link].joint.is_some())
+            {
                 if let Some(p) = part.sphere_proximity(c, s.radius, f64::INFINITY) {
                     consider(p.distance, s.link, name.clone());
                 }
@@ -386,7 +689,11 @@ impl Scene {
         for &(i, j) in &model.self_pairs {
             let (a, b) = (&model.spheres[i], &model.spheres[j]);
             let d = (centres[i] - centres[j]).norm() - a.radius - b.radius;
-            consider(d, a.link, format!("link '{}' (self)", robot.links()[b.link].name));
+            consider(
+                d,
+                a.link,
+                format!("link '{}' (self)", robot.links()[b.link].name),
+            );
         }
         best
     }

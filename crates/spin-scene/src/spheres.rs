@@ -31,10 +31,18 @@ pub struct LinkSphere {
 }
 
 /// Centres (link frame) and radii that enclose one collision element.
-pub fn spheres_for(geometry: &Geometry, origin: &spin_model::spatial::Se3, base_dir: &Path, warnings: &mut Vec<String>, link_name: &str) -> Vec<(Vector3<f64>, f64)> {
+pub fn spheres_for(
+    geometry: &Geometry,
+    origin: &spin_model::spatial::Se3,
+    base_dir: &Path,
+    warnings: &mut Vec<String>,
+    link_name: &str,
+) -> Vec<(Vector3<f64>, f64)> {
     let local: Vec<(Vector3<f64>, f64)> = match geometry {
         Geometry::Sphere { radius } => vec![(Vector3::zeros(), *radius)],
-        Geometry::Capsule { radius, length } | Geometry::Cylinder { radius, length } => axis_chain(*radius, *length),
+        Geometry::Capsule { radius, length } | Geometry::Cylinder { radius, length } => {
+            axis_chain(*radius, *length)
+        }
         Geometry::Box { size } => box_grid(size),
         Geometry::Mesh { filename, scale } => match mesh_bounds(filename, base_dir) {
             Ok((lo, hi)) => {
@@ -42,15 +50,23 @@ pub fn spheres_for(geometry: &Geometry, origin: &spin_model::spatial::Se3, base_
                 let hi = hi.component_mul(scale);
                 let (lo, hi) = (lo.inf(&hi), lo.sup(&hi));
                 let centre = (lo + hi) / 2.0;
-                box_grid(&(hi - lo)).into_iter().map(|(c, r)| (c + centre, r)).collect()
+                box_grid(&(hi - lo))
+                    .into_iter()
+                    .map(|(c, r)| (c + centre, r))
+                    .collect()
             }
             Err(why) => {
-                warnings.push(format!("link '{link_name}': mesh '{filename}' gives no collision spheres: {why}"));
+                warnings.push(format!(
+                    "link '{link_name}': mesh '{filename}' gives no collision spheres: {why}"
+                ));
                 Vec::new()
             }
         },
     };
-    local.into_iter().map(|(c, r)| (origin.transform_point(&c), r)).collect()
+    local
+        .into_iter()
+        .map(|(c, r)| (origin.transform_point(&c), r))
+        .collect()
 }
 
 fn axis_chain(radius: f64, length: f64) -> Vec<(Vector3<f64>, f64)> {
@@ -63,11 +79,15 @@ fn axis_chain(radius: f64, length: f64) -> Vec<(Vector3<f64>, f64)> {
     }
     let s = length / (k - 1) as f64;
     let r = (radius * radius + s * s / 4.0).sqrt();
-    (0..k).map(|i| (Vector3::new(0.0, 0.0, -length / 2.0 + s * i as f64), r)).collect()
+    (0..k)
+        .map(|i| (Vector3::new(0.0, 0.0, -length / 2.0 + s * i as f64), r))
+        .collect()
 }
 
 fn box_grid(size: &Vector3<f64>) -> Vec<(Vector3<f64>, f64)> {
-    let thin = (0..3).min_by(|&i, &j| size[i].total_cmp(&size[j])).unwrap_or(0);
+    let thin = (0..3)
+        .min_by(|&i, &j| size[i].total_cmp(&size[j]))
+        .unwrap_or(0);
     let (a, b) = ((thin + 1) % 3, (thin + 2) % 3);
     let m = size[thin].max(1e-3);
     let count = |len: f64| ((len / m).ceil() as usize).max(1);
@@ -131,8 +151,14 @@ pub fn generate(robot: &Robot, urdf_dir: &Path, warnings: &mut Vec<String>) -> V
     let mut out = Vec::new();
     for (li, link) in robot.links().iter().enumerate() {
         for col in &link.collisions {
-            for (center, radius) in spheres_for(&col.geometry, &col.origin, urdf_dir, warnings, &link.name) {
-                out.push(LinkSphere { link: li, center, radius });
+            for (center, radius) in
+                spheres_for(&col.geometry, &col.origin, urdf_dir, warnings, &link.name)
+            {
+                out.push(LinkSphere {
+                    link: li,
+                    center,
+                    radius,
+                });
             }
         }
     }
@@ -144,7 +170,11 @@ mod tests {
     use super::*;
 
     /// Every sampled point of the solid is inside some sphere.
-    fn encloses(spheres: &[(Vector3<f64>, f64)], inside: impl Fn(&Vector3<f64>) -> bool, half: Vector3<f64>) {
+    fn encloses(
+        spheres: &[(Vector3<f64>, f64)],
+        inside: impl Fn(&Vector3<f64>) -> bool,
+        half: Vector3<f64>,
+    ) {
         let n = 12;
         for i in 0..=n {
             for j in 0..=n {
@@ -155,7 +185,10 @@ mod tests {
                         half.z * (2.0 * k as f64 / n as f64 - 1.0),
                     );
                     if inside(&p) {
-                        assert!(spheres.iter().any(|(c, r)| (p - c).norm() <= r + 1e-12), "{p:?} uncovered");
+                        assert!(
+                            spheres.iter().any(|(c, r)| (p - c).norm() <= r + 1e-12),
+                            "{p:?} uncovered"
+                        );
                     }
                 }
             }
@@ -166,7 +199,11 @@ mod tests {
     fn cylinder_chain_encloses_the_cylinder() {
         let s = axis_chain(0.06, 0.24);
         assert_eq!(s.len(), 5);
-        encloses(&s, |p| (p.x * p.x + p.y * p.y).sqrt() <= 0.06 && p.z.abs() <= 0.12, Vector3::new(0.06, 0.06, 0.12));
+        encloses(
+            &s,
+            |p| (p.x * p.x + p.y * p.y).sqrt() <= 0.06 && p.z.abs() <= 0.12,
+            Vector3::new(0.06, 0.06, 0.12),
+        );
     }
 
     #[test]

@@ -18,7 +18,12 @@ impl KinematicSim {
     /// At rest at `q`, with step `dt`.
     pub fn new(q: Vec<f64>, dt: f64) -> Self {
         let n = q.len();
-        KinematicSim { q, qd: vec![0.0; n], dt, t: 0.0 }
+        KinematicSim {
+            q,
+            qd: vec![0.0; n],
+            dt,
+            t: 0.0,
+        }
     }
 
     /// One step with joint acceleration `qdd`.
