@@ -170,7 +170,9 @@ mod tests {
             &Vector3::zeros(),
             &Vector3::new(1.0, 0.0, 0.0),
         );
-        assert!(far[(0, 0)] > 50.0 * far[(1, 1)]);
+        // 1 m away α = α_min: along the line α_min μ_near + (1 − α_min) μ_far, across it
+        // α_min μ_near — a ratio of 25.75 with the bundled values.
+        assert!(far[(0, 0)] > 20.0 * far[(1, 1)], "{far}");
         let (a_near, near) = goal_position(
             &p,
             &Vector3::zeros(),

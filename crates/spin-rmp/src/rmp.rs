@@ -125,7 +125,7 @@ impl JointRmp {
                 solved = true;
                 break;
             }
-            lambda *= 10.0;
+            lambda = if lambda > 0.0 { lambda * 10.0 } else { 1e-12 * scale };
             report.grew = true;
         }
         report.regularization = lambda;
