@@ -125,7 +125,11 @@ impl JointRmp {
                 solved = true;
                 break;
             }
-            lambda = if lambda > 0.0 { lambda * 10.0 } else { 1e-12 * scale };
+            lambda = if lambda > 0.0 {
+                lambda * 10.0
+            } else {
+                1e-12 * scale
+            };
             report.grew = true;
         }
         report.regularization = lambda;

@@ -16,7 +16,11 @@ use spin_rmp::maps;
 use spin_scene::geometry::{Part, Shape};
 
 fn panda() -> Robot {
-    Robot::from_urdf_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../../robots/panda.urdf")).unwrap()
+    Robot::from_urdf_file(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../robots/panda.urdf"
+    ))
+    .unwrap()
 }
 
 const H: f64 = 1e-4;
@@ -26,7 +30,13 @@ fn along(q: &[f64], qd: &[f64], t: f64) -> Vec<f64> {
 }
 
 /// A point of `link` at q, in the base frame.
-fn point(robot: &Robot, data: &mut RobotData, q: &[f64], link: usize, p: &Vector3<f64>) -> Vector3<f64> {
+fn point(
+    robot: &Robot,
+    data: &mut RobotData,
+    q: &[f64],
+    link: usize,
+    p: &Vector3<f64>,
+) -> Vector3<f64> {
     forward_kinematics(robot, data, q);
     link_pose(robot, data, link).transform_point(p)
 }
@@ -47,7 +57,9 @@ fn axis_map_rate_and_curvature() {
         point_jacobian(&robot, &data, tcp, &Vector3::zeros(), &mut jac6);
         jac_ang.copy_from(&jac6.fixed_rows::<3>(3));
         let omega = jac6.fixed_rows::<3>(3) * nalgebra::DVector::from_column_slice(&qd);
-        let alpha = jacobian_dot_qdot(&robot, &data, tcp, &Vector3::zeros()).fixed_rows::<3>(3).into_owned();
+        let alpha = jacobian_dot_qdot(&robot, &data, tcp, &Vector3::zeros())
+            .fixed_rows::<3>(3)
+            .into_owned();
         let rot = link_pose(&robot, &data, tcp).rot;
         for k in [0, 2] {
             let (n, n_dot, jdqd) = maps::axis(&rot, k, &jac_ang, &omega, &alpha, &mut jac);
@@ -59,8 +71,14 @@ fn axis_map_rate_and_curvature() {
             let rate = (np - nm) / (2.0 * H);
             let curv = (np - n * 2.0 + nm) / (H * H);
             let jq = &jac * nalgebra::DVector::from_column_slice(&qd);
-            assert!((rate - n_dot).amax() < 1e-6 && (rate - jq).amax() < 1e-6, "axis {k}: rate");
-            assert!((curv - jdqd).amax() < 1e-5, "axis {k}: {curv:?} vs {jdqd:?}");
+            assert!(
+                (rate - n_dot).amax() < 1e-6 && (rate - jq).amax() < 1e-6,
+                "axis {k}: rate"
+            );
+            assert!(
+                (curv - jdqd).amax() < 1e-5,
+                "axis {k}: {curv:?} vs {jdqd:?}"
+            );
         }
     }
 }
@@ -73,12 +91,29 @@ fn obstacle_distance_rate_and_curvature() {
     let mut jac6 = Matrix6xX::zeros(robot.dof());
     let pose = Se3::from_xyz_rpy([0.5, 0.1, 0.4], [0.3, -0.2, 0.6]);
     let parts = [
-        Part::new(pose, Shape::Cuboid(Cuboid::new(Vector::new(0.1, 0.15, 0.05)))),
+        Part::new(
+            pose,
+            Shape::Cuboid(Cuboid::new(Vector::new(0.1, 0.15, 0.05))),
+        ),
         Part::new(pose, Shape::Ball(Ball::new(0.08))),
         Part::new(pose, Shape::Cylinder(Cylinder::new(0.12, 0.05))),
-        Part::new(pose, Shape::Capsule { half_length: 0.1, radius: 0.04 }),
+        Part::new(
+            pose,
+            Shape::Capsule {
+                half_length: 0.1,
+                radius: 0.04,
+            },
+        ),
     ];
-    let links: Vec<usize> = ["panda_link4", "panda_link6", "panda_hand", "panda_leftfinger"].iter().map(|n| robot.link_index(n).unwrap()).collect();
+    let links: Vec<usize> = [
+        "panda_link4",
+        "panda_link6",
+        "panda_hand",
+        "panda_leftfinger",
+    ]
+    .iter()
+    .map(|n| robot.link_index(n).unwrap())
+    .collect();
     let offset = Vector3::new(0.02, -0.03, 0.04);
     let mut checked = 0;
     for _ in 0..40 {
@@ -89,7 +124,9 @@ fn obstacle_distance_rate_and_curvature() {
             let c = link_pose(&robot, &data, link).transform_point(&offset);
             point_jacobian(&robot, &data, link, &offset, &mut jac6);
             let c_dot = jac6.fixed_rows::<3>(0) * nalgebra::DVector::from_column_slice(&qd);
-            let c_jdqd = jacobian_dot_qdot(&robot, &data, link, &offset).fixed_rows::<3>(0).into_owned();
+            let c_jdqd = jacobian_dot_qdot(&robot, &data, link, &offset)
+                .fixed_rows::<3>(0)
+                .into_owned();
             for part in &parts {
                 let prox = part.sphere_proximity(&c, 0.0, f64::INFINITY).unwrap();
                 let (rate, jdqd) = maps::obstacle_distance(&prox, &c_dot, &c_jdqd);
@@ -100,14 +137,23 @@ fn obstacle_distance_rate_and_curvature() {
                 let (pp, pm) = (d_at(H, &mut data), d_at(-H, &mut data));
                 // Off Voronoi-region boundaries only: the same feature (Hessian) at ± h, and
                 // not at the surface.
-                let same = (pp.hessian - prox.hessian).amax() < 1e-2 * (1.0 + prox.hessian.amax()) && (pm.hessian - prox.hessian).amax() < 1e-2 * (1.0 + prox.hessian.amax());
+                let same = (pp.hessian - prox.hessian).amax() < 1e-2 * (1.0 + prox.hessian.amax())
+                    && (pm.hessian - prox.hessian).amax() < 1e-2 * (1.0 + prox.hessian.amax());
                 if !same || prox.distance.abs() < 1e-3 {
                     continue;
                 }
                 let fd_rate = (pp.distance - pm.distance) / (2.0 * H);
                 let fd_curv = (pp.distance - 2.0 * prox.distance + pm.distance) / (H * H);
-                assert!((fd_rate - rate).abs() < 1e-6, "{:?}: rate {fd_rate} vs {rate}", part.shape);
-                assert!((fd_curv - jdqd).abs() < 1e-5 * (1.0 + jdqd.abs()), "{:?}: curvature {fd_curv} vs {jdqd}", part.shape);
+                assert!(
+                    (fd_rate - rate).abs() < 1e-6,
+                    "{:?}: rate {fd_rate} vs {rate}",
+                    part.shape
+                );
+                assert!(
+                    (fd_curv - jdqd).abs() < 1e-5 * (1.0 + jdqd.abs()),
+                    "{:?}: curvature {fd_curv} vs {jdqd}",
+                    part.shape
+                );
                 checked += 1;
             }
         }
@@ -120,8 +166,14 @@ fn sphere_distance_rate_and_curvature() {
     let robot = panda();
     let mut data = RobotData::new(&robot);
     let mut rng = SplitMix64::new(23);
-    let (a, b) = (robot.link_index("panda_link2").unwrap(), robot.link_index("panda_hand").unwrap());
-    let (pa, pb) = (Vector3::new(0.0, -0.05, 0.03), Vector3::new(0.01, 0.05, 0.04));
+    let (a, b) = (
+        robot.link_index("panda_link2").unwrap(),
+        robot.link_index("panda_hand").unwrap(),
+    );
+    let (pa, pb) = (
+        Vector3::new(0.0, -0.05, 0.03),
+        Vector3::new(0.01, 0.05, 0.04),
+    );
     for _ in 0..20 {
         let q = random_configuration(&robot, &mut rng);
         let qd = random_velocity(&robot, &mut rng, 1.0);
@@ -132,7 +184,8 @@ fn sphere_distance_rate_and_curvature() {
         let va = jac.fixed_rows::<3>(0) * &qdv;
         point_jacobian(&robot, &data, b, &pb, &mut jac);
         let vb = jac.fixed_rows::<3>(0) * &qdv;
-        let drift = jacobian_dot_qdot(&robot, &data, a, &pa).fixed_rows::<3>(0) - jacobian_dot_qdot(&robot, &data, b, &pb).fixed_rows::<3>(0);
+        let drift = jacobian_dot_qdot(&robot, &data, a, &pa).fixed_rows::<3>(0)
+            - jacobian_dot_qdot(&robot, &data, b, &pb).fixed_rows::<3>(0);
         let ca = link_pose(&robot, &data, a).transform_point(&pa);
         let cb = link_pose(&robot, &data, b).transform_point(&pb);
         let (_, rate, jdqd) = maps::sphere_distance(&(ca - cb), &(va - vb), &drift.into_owned());

@@ -1,0 +1,515 @@
+//! Closed-loop behaviour of the motion policies on the Panda at 1 kHz (kinematic backend):
+//! reaching, obstacle repulsion, twist tracking and pose holding, and the shelf-l trap.
+//!
+//! Numbers these tests print (`cargo test -p spin-sim --release -- --nocapture`) are the
+//! ones quoted in the issue notes.
+
+use nalgebra::{Vector3, Vector6};
+use spin_model::lie::so3_log;
+use spin_model::sample::SplitMix64;
+use spin_model::spatial::Se3;
+use spin_rmp::{ActionSpace, LeafWeights, Policy, PolicyData, RmpParams, StepInput};
+use spin_scene::Scene;
+use spin_sim::KinematicSim;
+use std::path::{Path, PathBuf};
+
+const DT: f64 = 1e-3;
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn scene(name: &str) -> Scene {
+    Scene::load(&repo().join(format!("scenes/{name}.toml"))).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Writes a scene file for the bundled Panda and loads it.
+fn scene_from(text: &str, tag: &str) -> Result<Scene, spin_scene::SceneError> {
+    let dir = std::env::temp_dir().join(format!("spin-behaviour-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(format!("{tag}.toml"));
+    let robot = repo().join("robots/panda.toml");
+    std::fs::write(&path, format!("robot = \"{}\"\n{text}", robot.display())).unwrap();
+    Scene::load(&path)
+}
+
+fn fmt(v: &[f64]) -> String {
+    format!(
+        "[{}]",
+        v.iter()
+            .map(|x| format!("{x:.6}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    )
+}
+
+fn target_toml(name: &str, pose: &Se3, extra: &str) -> String {
+    let rpy = spin_model::spatial::rpy_from_rotation(&pose.rot);
+    format!(
+        "\n[[target]]\nname = \"{name}\"\nxyz = {}\nrpy = {}\nsymmetric = false\n{extra}\n",
+        fmt(pose.trans.as_slice()),
+        fmt(&rpy)
+    )
+}
+
+/// A configuration near the Panda's home posture: each joint perturbed uniformly by ±`spread`
+/// (rad) and clipped to its limits — the part of the workspace in front of the robot.
+fn near_home(scene: &Scene, rng: &mut SplitMix64, spread: f64) -> Vec<f64> {
+    let robot = &scene.robot.robot;
+    scene
+        .robot
+        .home
+        .iter()
+        .zip(robot.joints())
+        .map(|(h, j)| {
+            let margin = (0.25 * (j.limits.upper - j.limits.lower)).min(0.05);
+            (h + rng.uniform(-spread, spread))
+                .clamp(j.limits.lower + margin, j.limits.upper - margin)
+        })
+        .collect()
+}
+
+/// `q` clipped to `margin` inside each joint's limits (a quarter of the range for narrow joints).
+fn inside_limits(scene: &Scene, q: Vec<f64>, margin: f64) -> Vec<f64> {
+    q.iter()
+        .zip(scene.robot.robot.joints())
+        .map(|(v, j)| {
+            let m = margin.min(0.25 * (j.limits.upper - j.limits.lower));
+            v.clamp(j.limits.lower + m, j.limits.upper - m)
+        })
+        .collect()
+}
+
+fn tool_pose(scene: &Scene, q: &[f64]) -> Se3 {
+    let robot = &scene.robot.robot;
+    let mut data = spin_model::RobotData::new(robot);
+    spin_model::forward_kinematics(robot, &mut data, q);
+    spin_model::link_pose(robot, &data, scene.robot.tcp)
+}
+
+/// Outcome of one closed-loop run.
+#[derive(Debug)]
+struct Run {
+    position_error: f64,
+    rotation_error: f64,
+    min_clearance: f64,
+    limits_crossed: bool,
+    final_speed: f64,
+}
+
+/// What a run asks of the policy: leaf weights, action space, the target whose object the
+/// gripper may approach, and the pose errors are measured to.
+#[derive(Clone, Copy)]
+struct Task<'a> {
+    weights: &'a LeafWeights,
+    space: ActionSpace,
+    active: Option<usize>,
+    goal: &'a Se3,
+}
+
+/// Runs the policy for `seconds` with the operator input given by `operator` (time, tool
+/// pose → twist).
+fn run(
+    scene: &Scene,
+    start: &[f64],
+    seconds: f64,
+    task: &Task,
+    mut operator: impl FnMut(f64, &Se3) -> Option<Vector6<f64>>,
+) -> (Run, KinematicSim) {
+    let Task {
+        weights,
+        space,
+        active,
+        goal,
+    } = *task;
+    let policy = Policy::new(scene, RmpParams::default());
+    let mut data = PolicyData::new(&policy);
+    let mut sim = KinematicSim::new(start.to_vec(), DT);
+    let robot = policy.robot();
+    let mut min_clearance = f64::INFINITY;
+    let mut limits_crossed = false;
+    let steps = (seconds / DT).round() as usize;
+    let mut pose = tool_pose(scene, start);
+    for _ in 0..steps {
+        let twist = operator(sim.t, &pose);
+        let input = StepInput {
+            dt: DT,
+            operator_twist: twist,
+            action_space: space,
+            weights,
+            active_target: active,
+        };
+        policy.step(&mut data, &sim.q, &sim.qd, &input);
+        min_clearance = min_clearance.min(data.report.min_clearance);
+        pose = *data.tcp_pose();
+        sim.step(data.qdd.as_slice());
+        limits_crossed |= robot
+            .joints()
+            .iter()
+            .zip(&sim.q)
+            .any(|(j, q)| *q < j.limits.lower || *q > j.limits.upper);
+    }
+    let pose = tool_pose(scene, &sim.q);
+    let final_speed = data.tcp_twist().fixed_rows::<3>(0).norm();
+    let rotation_error = so3_log(&(goal.rot * pose.rot.transpose())).norm();
+    (
+        Run {
+            position_error: (pose.trans - goal.trans).norm(),
+            rotation_error,
+            min_clearance,
+            limits_crossed,
+            final_speed,
+        },
+        sim,
+    )
+}
+
+#[test]
+fn attractor_alone_reaches_goals_in_free_space() {
+    // 20 (start, goal) pairs near the home posture, no obstacle: ≤ 2 mm and ≤ 0.02 rad in
+    // ≤ 4 s, joint limits never crossed.
+    let template = scene("shelf-toy");
+    let mut rng = SplitMix64::new(101);
+    let (mut worst_p, mut worst_r) = (0.0f64, 0.0f64);
+    let mut made = 0;
+    while made < 20 {
+        let start = near_home(&template, &mut rng, 0.8);
+        // Goals at least 0.2 rad inside the limits: closer, the joint-limit barrier (rightly)
+        // holds the tool millimetres short.
+        let goal_q = inside_limits(&template, near_home(&template, &mut rng, 0.8), 0.2);
+        let goal = tool_pose(&template, &goal_q);
+        let text = format!(
+            "name = \"free\"\nstart = {}\n{}",
+            fmt(&start),
+            target_toml("goal", &goal, "")
+        );
+        let Ok(s) = scene_from(&text, "free") else {
+            continue;
+        }; // self-colliding start: draw again
+           // A goal posture whose own spheres nearly touch is held off by the self-collision
+           // leaves (as it should be): draw goals with 5 cm of self-clearance.
+        if s.nearest_contact(&goal_q)
+            .is_some_and(|c| c.distance < 0.05)
+        {
+            continue;
+        }
+        made += 1;
+        let (r, _) = run(
+            &s,
+            &start,
+            4.0,
+            &Task {
+                weights: &LeafWeights::goal_only(1, 0),
+                space: ActionSpace::Se3,
+                active: Some(0),
+                goal: &goal,
+            },
+            |_, _| None,
+        );
+        worst_p = worst_p.max(r.position_error);
+        worst_r = worst_r.max(r.rotation_error);
+        assert!(!r.limits_crossed, "run {made}: joint limits crossed");
+        assert!(
+            r.position_error <= 2e-3 && r.rotation_error <= 0.02,
+            "run {made}: {r:?}\nstart {start:?}\ngoal {goal_q:?}"
+        );
+    }
+    eprintln!(
+        "free space: 20/20 reached; worst position error {:.2e} m, rotation {:.2e} rad",
+        worst_p, worst_r
+    );
+}
+
+#[test]
+fn twist_tracking_and_zero_twist_hold() {
+    let s = scene("shelf-toy");
+    let weights = LeafWeights::operator_only(s.targets.len());
+    // Away from obstacles and singularities: the home posture, tool 0.49 m above the table.
+    for (label, twist, space) in [
+        (
+            "linear 0.1 m/s",
+            Vector6::new(0.0, 0.1, 0.0, 0.0, 0.0, 0.0),
+            ActionSpace::Translation,
+        ),
+        (
+            "linear 0.1 m/s (se3)",
+            Vector6::new(0.1, 0.0, 0.0, 0.0, 0.0, 0.0),
+            ActionSpace::Se3,
+        ),
+        (
+            "angular 0.3 rad/s",
+            Vector6::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.3),
+            ActionSpace::Se3,
+        ),
+    ] {
+        let policy = Policy::new(&s, RmpParams::default());
+        let mut data = PolicyData::new(&policy);
+        let mut sim = KinematicSim::new(s.start.clone(), DT);
+        let mut worst = 0.0f64;
+        for k in 0..1000 {
+            let input = StepInput {
+                dt: DT,
+                operator_twist: Some(twist),
+                action_space: space,
+                weights: &weights,
+                active_target: None,
+            };
+            policy.step(&mut data, &sim.q, &sim.qd, &input);
+            if k >= 200 {
+                let v = data.tcp_twist();
+                let (cmd, got) = if twist[5] != 0.0 {
+                    (
+                        twist.fixed_rows::<3>(3).into_owned(),
+                        v.fixed_rows::<3>(3).into_owned(),
+                    )
+                } else {
+                    (
+                        twist.fixed_rows::<3>(0).into_owned(),
+                        v.fixed_rows::<3>(0).into_owned(),
+                    )
+                };
+                worst = worst.max((got - cmd).norm() / cmd.norm());
+            }
+            sim.step(data.qdd.as_slice());
+        }
+        eprintln!(
+            "{label}: worst relative tracking error over 0.2-1.0 s: {:.2}%",
+            worst * 100.0
+        );
+        assert!(worst <= 0.05, "{label}: {worst}");
+    }
+    // Zero twist holds the pose for 5 s from a posture the c-space leaf would like to leave.
+    let mut rng = SplitMix64::new(7);
+    for trial in 0..3 {
+        let start = near_home(&s, &mut rng, 0.5);
+        let hold = tool_pose(&s, &start);
+        let zero = Some(Vector6::zeros());
+        let (r, _) = run(
+            &s,
+            &start,
+            5.0,
+            &Task {
+                weights: &weights,
+                space: ActionSpace::Se3,
+                active: None,
+                goal: &hold,
+            },
+            |_, _| zero,
+        );
+        eprintln!(
+            "zero twist, trial {trial}: drift {:.2e} m, {:.2e} rad after 5 s",
+            r.position_error, r.rotation_error
+        );
+        assert!(
+            r.position_error <= 1e-3 && r.rotation_error <= 0.01,
+            "{r:?}"
+        );
+    }
+}
+
+#[test]
+fn shelf_l_traps_the_attractor_and_the_operator_route_gets_out() {
+    let s = scene("shelf-l");
+    let mug = s.true_target.unwrap();
+    let goal = s.targets[mug].pose;
+    let (trapped, _) = run(
+        &s,
+        &s.start,
+        8.0,
+        &Task {
+            weights: &LeafWeights::goal_only(s.targets.len(), mug),
+            space: ActionSpace::Se3,
+            active: Some(mug),
+            goal: &goal,
+        },
+        |_, _| None,
+    );
+    eprintln!("shelf-l, attractor alone: {trapped:?}");
+    assert!(
+        trapped.position_error > 0.10,
+        "the attractor alone should stall behind the L: {trapped:?}"
+    );
+    assert!(
+        trapped.final_speed < 0.01,
+        "…and stay there, not be on its way: {trapped:?}"
+    );
+    assert!(trapped.min_clearance > 0.0);
+
+    // A person following the scene's waypoints with the twist leaf (translation mode, the
+    // gripper kept pointing down): head for each waypoint at up to 0.15 m/s, next one within
+    // 2 cm, the mug last.
+    let mut route: Vec<Vector3<f64>> = s.targets[mug].waypoints.clone();
+    route.push(goal.trans);
+    let mut next = 0;
+    let follow = |_: f64, pose: &Se3| {
+        while next + 1 < route.len() && (route[next] - pose.trans).norm() < 0.02 {
+            next += 1;
+        }
+        let e = route[next] - pose.trans;
+        let v = e * 2.0;
+        let v = if v.norm() > 0.15 {
+            v * (0.15 / v.norm())
+        } else {
+            v
+        };
+        Some(Vector6::new(v.x, v.y, v.z, 0.0, 0.0, 0.0))
+    };
+    let (out, end) = run(
+        &s,
+        &s.start,
+        20.0,
+        &Task {
+            weights: &LeafWeights::operator_only(s.targets.len()),
+            space: ActionSpace::Translation,
+            active: Some(mug),
+            goal: &goal,
+        },
+        follow,
+    );
+    eprintln!(
+        "shelf-l, following the waypoints: {out:?}; nearest contact at the end: {:?}",
+        s.nearest_contact(&end.q)
+    );
+    assert!(out.position_error < 0.02, "{out:?}");
+    assert!(out.min_clearance > 0.0 && !out.limits_crossed);
+}
+
+#[test]
+fn obstacle_repulsion_in_200_random_scenes() {
+    // The attractor pulls the tool towards a goal with 1-3 random obstacles placed on the
+    // straight line to it: the link spheres never penetrate. Also reports how close the URDF
+    // collision primitives themselves came (the sphere model's gaps).
+    let template = scene("shelf-toy");
+    let mut rng = SplitMix64::new(202);
+    let mut made = 0;
+    let mut worst_sphere = f64::INFINITY;
+    let mut reached = 0;
+    while made < 200 {
+        let start = near_home(&template, &mut rng, 0.6);
+        let goal_q = near_home(&template, &mut rng, 0.6);
+        let (a, goal) = (tool_pose(&template, &start), tool_pose(&template, &goal_q));
+        let mut obstacles = String::new();
+        for o in 0..1 + (rng.next_u64() % 3) as usize {
+            let t = rng.uniform(0.3, 0.7);
+            let c = a.trans
+                + (goal.trans - a.trans) * t
+                + Vector3::new(
+                    rng.uniform(-0.05, 0.05),
+                    rng.uniform(-0.05, 0.05),
+                    rng.uniform(-0.05, 0.05),
+                );
+            let shape = match rng.next_u64() % 3 {
+                0 => format!(
+                    "shape = \"sphere\"\nradius = {:.3}",
+                    rng.uniform(0.03, 0.07)
+                ),
+                1 => format!(
+                    "shape = \"box\"\nsize = [{:.3}, {:.3}, {:.3}]\nrpy = [0, 0, {:.3}]",
+                    rng.uniform(0.03, 0.1),
+                    rng.uniform(0.03, 0.1),
+                    rng.uniform(0.03, 0.1),
+                    rng.uniform(-1.5, 1.5)
+                ),
+                _ => format!(
+                    "shape = \"cylinder\"\nradius = {:.3}\nlength = {:.3}\nrpy = [{:.3}, 0, 0]",
+                    rng.uniform(0.02, 0.05),
+                    rng.uniform(0.05, 0.2),
+                    rng.uniform(-1.5, 1.5)
+                ),
+            };
+            obstacles += &format!(
+                "\n[[obstacle]]\nname = \"o{o}\"\n{shape}\nxyz = {}\n",
+                fmt(c.as_slice())
+            );
+        }
+        let text = format!(
+            "name = \"random\"\nstart = {}\n{obstacles}{}",
+            fmt(&start),
+            target_toml("goal", &goal, "")
+        );
+        let Ok(s) = scene_from(&text, "random") else {
+            continue;
+        }; // start in collision: draw again
+        made += 1;
+        let (r, _) = run(
+            &s,
+            &start,
+            3.0,
+            &Task {
+                weights: &LeafWeights::goal_only(1, 0),
+                space: ActionSpace::Se3,
+                active: Some(0),
+                goal: &goal,
+            },
+            |_, _| None,
+        );
+        worst_sphere = worst_sphere.min(r.min_clearance);
+        reached += usize::from(r.position_error < 0.02);
+        assert!(
+            r.min_clearance > 0.0,
+            "scene {made}: spheres penetrated by {:.2} mm\n{text}",
+            -r.min_clearance * 1e3
+        );
+    }
+    eprintln!("200 random scenes: minimum sphere clearance {:.2} mm; the goal (2 cm) reached in {reached}/200 (the others are blocked by the obstacles: a stall, not a penetration)", worst_sphere * 1e3);
+}
+
+#[test]
+fn attractor_alone_in_clutter_success_rate() {
+    // 20 random collision-free starts per target: the rate is reported, each failure
+    // explained (where it stalled, the nearest contact there); a penetration fails the test.
+    let s = scene("clutter");
+    let mut rng = SplitMix64::new(303);
+    let mut total = 0;
+    for (g, target) in s.targets.iter().enumerate() {
+        let mut reached = 0;
+        let mut made = 0;
+        while made < 20 {
+            let start = near_home(&s, &mut rng, 0.6);
+            if s.nearest_contact(&start).is_none_or(|c| c.distance < 0.01) {
+                continue;
+            }
+            made += 1;
+            let (r, end) = run(
+                &s,
+                &start,
+                6.0,
+                &Task {
+                    weights: &LeafWeights::goal_only(s.targets.len(), g),
+                    space: ActionSpace::Se3,
+                    active: Some(g),
+                    goal: &target.pose,
+                },
+                |_, _| None,
+            );
+            assert!(
+                r.min_clearance > 0.0,
+                "{}: start {start:?}: spheres penetrated by {:.2} mm",
+                target.name,
+                -r.min_clearance * 1e3
+            );
+            assert!(!r.limits_crossed);
+            if r.position_error < 0.02 {
+                reached += 1;
+            } else {
+                let tool = tool_pose(&s, &end.q).trans;
+                eprintln!(
+                    "  {} from start {made}: stopped {:.1} cm short at ({:.2}, {:.2}, {:.2}), speed {:.1e} m/s; nearest contact {:?}",
+                    target.name,
+                    r.position_error * 100.0,
+                    tool.x,
+                    tool.y,
+                    tool.z,
+                    r.final_speed,
+                    s.nearest_contact(&end.q)
+                );
+            }
+        }
+        total += reached;
+        eprintln!(
+            "clutter, target {}: {reached}/20 reached within 2 cm in 6 s",
+            target.name
+        );
+    }
+    eprintln!("clutter, all targets: {total}/100");
+}
