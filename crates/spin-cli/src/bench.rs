@@ -16,6 +16,11 @@ pub struct Args {
     /// Timed samples per kernel; each sample runs the kernel once on each of 64 random states.
     #[arg(long, default_value_t = 2000)]
     samples: usize,
+    /// Also time one full policy evaluation + resolve (`policy_step`) in this scene, with every
+    /// goal attractor and the operator leaf active, and where its time goes by stage. The
+    /// robot is the scene's (a ROBOT argument, if given, must be the same URDF).
+    #[arg(long, value_name = "SCENE.toml")]
+    scene: Option<PathBuf>,
     /// Print JSON: {"robot", "dof", "kernels": {name: {"median_ns", "p10_ns", "p90_ns"}}}.
     #[arg(long)]
     json: bool,
@@ -64,8 +69,112 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * p).round() as usize]
 }
 
+/// Median, 10th and 90th percentile of per-call times.
+fn summary(mut per_call: Vec<f64>) -> (f64, f64, f64) {
+    per_call.sort_by(f64::total_cmp);
+    (
+        percentile(&per_call, 0.5),
+        percentile(&per_call, 0.1),
+        percentile(&per_call, 0.9),
+    )
+}
+
+/// Times `spin_rmp::Policy::step` in `scene`: (whole step, per stage) per-call samples.
+fn policy_samples(scene: &spin_scene::Scene, samples: usize) -> (Vec<f64>, Vec<Vec<f64>>) {
+    use spin_rmp::{
+        ActionSpace, LeafWeights, Policy, PolicyData, RmpParams, Stage, StageClock, StepInput,
+    };
+    struct Laps {
+        last: Instant,
+        ns: [f64; 6],
+    }
+    impl StageClock for Laps {
+        fn lap(&mut self, stage: Stage) {
+            let now = Instant::now();
+            let k = Stage::ALL.iter().position(|s| *s == stage).unwrap_or(0);
+            self.ns[k] += (now - self.last).as_nanos() as f64;
+            self.last = now;
+        }
+    }
+    let policy = Policy::new(scene, RmpParams::default());
+    let mut data = PolicyData::new(&policy);
+    let weights = LeafWeights {
+        operator: 0.5,
+        goals: vec![0.5 / scene.targets.len().max(1) as f64; scene.targets.len()],
+    };
+    let mut rng = SplitMix64::new(7);
+    let states: Vec<(Vec<f64>, Vec<f64>)> = (0..STATES)
+        .map(|_| {
+            let dq = random_velocity(policy.robot(), &mut rng, 0.3);
+            (
+                scene.start.iter().zip(&dq).map(|(a, b)| a + b).collect(),
+                random_velocity(policy.robot(), &mut rng, 0.5),
+            )
+        })
+        .collect();
+    let twist = Some(nalgebra::Vector6::new(0.05, -0.02, -0.05, 0.0, 0.1, 0.0));
+    let input = StepInput {
+        dt: 1e-3,
+        operator_twist: twist,
+        action_space: ActionSpace::Se3,
+        weights: &weights,
+        active_target: Some(0),
+    };
+    let mut whole = Vec::with_capacity(samples);
+    let mut stages = vec![Vec::with_capacity(samples); 6];
+    for warm in [true, false] {
+        for _ in 0..if warm {
+            (samples / 10).max(10)
+        } else {
+            samples
+        } {
+            let start = Instant::now();
+            for (q, qd) in &states {
+                black_box(policy.step(&mut data, q, qd, &input));
+            }
+            let elapsed = start.elapsed().as_nanos() as f64 / STATES as f64;
+            let mut laps = Laps {
+                last: Instant::now(),
+                ns: [0.0; 6],
+            };
+            for (q, qd) in &states {
+                laps.last = Instant::now();
+                black_box(policy.step_with(&mut data, q, qd, &input, &mut laps));
+            }
+            if !warm {
+                whole.push(elapsed);
+                for (k, v) in laps.ns.iter().enumerate() {
+                    stages[k].push(v / STATES as f64);
+                }
+            }
+        }
+    }
+    (whole, stages)
+}
+
 pub fn run(args: Args) -> Result<(), String> {
-    let (robot, path) = load_robot(args.robot.as_deref())?;
+    let scene = match &args.scene {
+        Some(p) => Some(spin_scene::Scene::load(p).map_err(|e| e.to_string())?),
+        None => None,
+    };
+    let (robot, path) = match (&scene, &args.robot) {
+        (Some(s), robot_arg) => {
+            if let Some(r) = robot_arg {
+                let same =
+                    std::fs::canonicalize(r).ok() == std::fs::canonicalize(&s.robot.urdf).ok();
+                if !same {
+                    return Err(format!(
+                        "{} is not the robot of scene {} ({})",
+                        r.display(),
+                        s.file.display(),
+                        s.robot.urdf.display()
+                    ));
+                }
+            }
+            (s.robot.robot.clone(), s.robot.urdf.display().to_string())
+        }
+        (None, r) => load_robot(r.as_deref())?,
+    };
     if args.samples == 0 {
         return Err("--samples must be at least 1".into());
     }
@@ -113,13 +222,17 @@ pub fn run(args: Args) -> Result<(), String> {
                 }
             }
         }
-        per_call.sort_by(f64::total_cmp);
-        results.push((
-            name,
-            percentile(&per_call, 0.5),
-            percentile(&per_call, 0.1),
-            percentile(&per_call, 0.9),
-        ));
+        let (med, p10, p90) = summary(per_call);
+        results.push((name, med, p10, p90));
+    }
+    let mut stages = Vec::new();
+    if let Some(s) = &scene {
+        let (whole, per_stage) = policy_samples(s, args.samples);
+        let (med, p10, p90) = summary(whole);
+        results.push(("policy_step", med, p10, p90));
+        for (stage, samples) in spin_rmp::Stage::ALL.iter().zip(per_stage) {
+            stages.push((stage.name(), summary(samples).0));
+        }
     }
     if args.json {
         let kernels: serde_json::Map<String, serde_json::Value> = results
@@ -131,11 +244,19 @@ pub fn run(args: Args) -> Result<(), String> {
                 )
             })
             .collect();
-        let out = json!({
+        let mut out = json!({
             "robot": robot.name(), "file": path, "dof": robot.dof(),
             "optimized": !cfg!(debug_assertions), "samples": args.samples, "states": STATES,
             "kernels": kernels,
         });
+        if let Some(s) = &scene {
+            out["scene"] = json!(s.file.display().to_string());
+            out["policy_stages_median_ns"] = stages
+                .iter()
+                .map(|(n, v)| (n.to_string(), json!(v)))
+                .collect::<serde_json::Map<_, _>>()
+                .into();
+        }
         emit(&format!(
             "{}\n",
             serde_json::to_string_pretty(&out).map_err(|e| e.to_string())?
@@ -152,6 +273,12 @@ pub fn run(args: Args) -> Result<(), String> {
         );
         for (n, med, p10, p90) in results {
             s += &format!("  {n:<18} {med:>10.1} {p10:>10.1} {p90:>10.1}\n");
+        }
+        if !stages.is_empty() {
+            s += "  policy_step by stage (median ns, timed separately):\n";
+            for (n, v) in &stages {
+                s += &format!("    {n:<16} {v:>10.1}\n");
+            }
         }
         emit(&s)
     }

@@ -2,6 +2,7 @@
 
 mod bench;
 mod inspect;
+mod scene;
 
 use clap::{Parser, Subcommand};
 use std::path::Path;
@@ -28,6 +29,9 @@ enum Command {
     /// (velocity kinematics + J̇q̇ of the TCP), rnea, crba, aba. Build with --release: debug
     /// timings are meaningless.
     Bench(bench::Args),
+    /// Scene files: validate, report reachability and clearances.
+    #[command(subcommand)]
+    Scene(scene::Command),
 }
 
 /// The bundled Panda, built into the binary so `spin` works from any directory.
@@ -39,6 +43,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Inspect(args) => inspect::run(args),
         Command::Bench(args) => bench::run(args),
+        Command::Scene(command) => scene::run(command),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -24,4 +24,6 @@ mod policy;
 pub mod rmp;
 
 pub use params::RmpParams;
-pub use policy::{ActionSpace, LeafWeights, Policy, PolicyData, StepInput, StepReport};
+pub use policy::{
+    ActionSpace, LeafWeights, NoClock, Policy, PolicyData, Stage, StageClock, StepInput, StepReport,
+};

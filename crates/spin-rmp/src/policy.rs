@@ -28,6 +28,61 @@ pub enum ActionSpace {
     Se3,
 }
 
+/// The stages of a step, in order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stage {
+    /// Forward kinematics, tool pose and Jacobian, sphere centres.
+    Kinematics,
+    /// Sphere ↔ obstacle distance queries and their leaves.
+    Collision,
+    /// Sphere ↔ sphere self-collision leaves.
+    SelfCollision,
+    /// Operator, orientation-hold and goal leaves.
+    TaskLeaves,
+    /// Joint limits, velocity cap, c-space, damping, mimic.
+    JointLeaves,
+    /// Cholesky resolve.
+    Resolve,
+}
+
+impl Stage {
+    /// All stages in order.
+    pub const ALL: [Stage; 6] = [
+        Stage::Kinematics,
+        Stage::Collision,
+        Stage::SelfCollision,
+        Stage::TaskLeaves,
+        Stage::JointLeaves,
+        Stage::Resolve,
+    ];
+
+    /// A short name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::Kinematics => "kinematics",
+            Stage::Collision => "collision",
+            Stage::SelfCollision => "self_collision",
+            Stage::TaskLeaves => "task_leaves",
+            Stage::JointLeaves => "joint_leaves",
+            Stage::Resolve => "resolve",
+        }
+    }
+}
+
+/// Told when each stage of [`Policy::step_with`] ends.
+pub trait StageClock {
+    /// `stage` has just finished.
+    fn lap(&mut self, stage: Stage);
+}
+
+/// A clock that does nothing (what [`Policy::step`] uses).
+pub struct NoClock;
+
+impl StageClock for NoClock {
+    #[inline(always)]
+    fn lap(&mut self, _: Stage) {}
+}
+
 /// One grasp goal as the attractor sees it.
 #[derive(Clone, Debug)]
 struct Goal {
@@ -278,6 +333,18 @@ impl Policy {
         qd: &[f64],
         input: &StepInput,
     ) -> &'d DVector<f64> {
+        self.step_with(data, q, qd, input, &mut NoClock)
+    }
+
+    /// [`Policy::step`], calling `clock.lap(stage)` as each stage ends (for benchmarks).
+    pub fn step_with<'d>(
+        &self,
+        data: &'d mut PolicyData,
+        q: &[f64],
+        qd: &[f64],
+        input: &StepInput,
+        clock: &mut impl StageClock,
+    ) -> &'d DVector<f64> {
         assert_eq!(
             input.weights.goals.len(),
             self.goals.len(),
@@ -290,16 +357,22 @@ impl Policy {
             ..StepReport::default()
         };
         self.kinematics(data, q, qd);
+        clock.lap(Stage::Kinematics);
         self.collision_leaves(data, qd, input.active_target);
+        clock.lap(Stage::Collision);
         self.self_collision_leaves(data, qd);
+        clock.lap(Stage::SelfCollision);
         self.operator_leaf(data, input);
         self.goal_leaves(data, input.weights);
+        clock.lap(Stage::TaskLeaves);
         self.joint_leaves(data, q, qd);
+        clock.lap(Stage::JointLeaves);
         data.report.resolve = data.rmp.resolve(
             self.params.regularization,
             self.params.max_joint_acceleration,
             &mut data.qdd,
         );
+        clock.lap(Stage::Resolve);
         &data.qdd
     }
 

@@ -29,3 +29,84 @@ fn sphere_counts() {
     }
     eprintln!("{counts:?}");
 }
+
+/// Writes `text` (after a robot line) to a scene file and returns the load error message.
+fn error_of(tag: &str, text: &str) -> String {
+    let dir = std::env::temp_dir().join(format!("spin-scene-errors-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(format!("{tag}.toml"));
+    let robot = scenes_dir().join("../robots/planar-r2.toml");
+    std::fs::write(&path, format!("robot = \"{}\"\n{text}", robot.display())).unwrap();
+    Scene::load(&path).map(|_| ()).unwrap_err().to_string()
+}
+
+const OK: &str =
+    "name = \"t\"\nstart = [0.0, -0.5]\n[[target]]\nname = \"g\"\nxyz = [0.5, 0.5, 0.0]\n";
+
+#[test]
+fn bad_scenes_are_refused_with_file_line_and_reason() {
+    assert!(error_of(
+        "ok",
+        &format!("{OK}\n[[obstacle]]\nname = \"bad\"\nshape = \"pyramid\"\nsize = [1, 1, 1]\n")
+    )
+    .contains("unknown variant `pyramid`"));
+    let e = error_of(
+        "neg",
+        &format!("{OK}\n[[obstacle]]\nname = \"b\"\nshape = \"box\"\nsize = [0.1, -0.2, 0.1]\n"),
+    );
+    assert!(
+        e.contains("neg.toml:") && e.contains("expected a size"),
+        "{e}"
+    );
+    let e = error_of("nan", &format!("{OK}\n[[obstacle]]\nname = \"b\"\nshape = \"sphere\"\nradius = 0.1\nxyz = [nan, 0, 0]\n"));
+    assert!(e.contains("expected a finite number"), "{e}");
+    let e = error_of("unknown_key", &format!("colour = \"red\"\n{OK}"));
+    assert!(
+        e.contains("unknown_key.toml:2:1") && e.contains("unknown field `colour`"),
+        "{e}"
+    );
+    let e = error_of("unknown_target_key", &format!("{OK}colour = \"red\"\n"));
+    assert!(
+        e.contains("unknown_target_key.toml:7:1")
+            && e.contains("unknown field `colour`, expected one of `name`"),
+        "{e}"
+    );
+    let e = error_of(
+        "dup",
+        &format!("{OK}\n[[target]]\nname = \"g\"\nxyz = [0.1, 0.1, 0.0]\n"),
+    );
+    assert!(
+        e.contains("dup.toml:8:1") && e.contains("a second target is named 'g'"),
+        "{e}"
+    );
+    let e = error_of("limits", "name = \"t\"\nstart = [0.0, -1.5]\n");
+    assert!(
+        e.contains("limits.toml:3:9") && e.contains("joint 'y' = -1.5 is outside its limits"),
+        "{e}"
+    );
+    let e = error_of("length", "name = \"t\"\nstart = [0.0]\n");
+    assert!(
+        e.contains("1 values for a robot with 2 degrees of freedom"),
+        "{e}"
+    );
+    let e = error_of("collide", &format!("{OK}\n[[obstacle]]\nname = \"wall\"\nshape = \"box\"\nsize = [0.2, 0.2, 0.2]\nxyz = [0.0, -0.5, 0.0]\n"));
+    assert!(
+        e.contains("start configuration is in collision: ee penetrates wall"),
+        "{e}"
+    );
+    let e = error_of(
+        "far",
+        "name = \"t\"\nstart = [0.0, -0.5]\n[[target]]\nname = \"moon\"\nxyz = [3.0, 0.0, 0.0]\n",
+    );
+    assert!(
+        e.contains("far.toml:4:1") && e.contains("target 'moon' is not reachable"),
+        "{e}"
+    );
+    let e = error_of("truth", &format!("true_target = \"nope\"\n{OK}"));
+    assert!(
+        e.contains("true_target 'nope' is not one of the targets (g)"),
+        "{e}"
+    );
+    let e = error_of("norobot", "name = \"t\"\nstart = [0.0]\nrobot = 3\n");
+    assert!(e.contains("norobot.toml:"), "{e}");
+}

@@ -1,0 +1,112 @@
+//! `spin scene check`: validate a scene and report what a user needs to know about it.
+
+use crate::emit;
+use serde_json::json;
+use spin_model::sample::SplitMix64;
+use spin_model::spatial::{rpy_from_rotation, Se3};
+use spin_scene::reach::ReachSolver;
+use spin_scene::Scene;
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+#[derive(clap::Subcommand)]
+pub enum Command {
+    /// Validate a scene file: report its targets with their inverse-kinematics reachability,
+    /// the clearance at the start configuration and the nearest link–obstacle pair.
+    ///
+    /// Exits non-zero with file:line:column and the reason when the scene is invalid.
+    Check {
+        /// The scene (TOML; see the spin-scene crate docs for the format).
+        scene: PathBuf,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+struct TargetReport {
+    name: String,
+    pose: Se3,
+    attempts: Option<usize>,
+    true_target: bool,
+}
+
+pub fn run(command: Command) -> Result<(), String> {
+    let Command::Check { scene, json } = command;
+    let s = Scene::load(&scene).map_err(|e| e.to_string())?;
+    let rm = &s.robot;
+    let tcp_name = rm.robot.links()[rm.tcp].name.clone();
+    let solver = ReachSolver::new(&rm.urdf, &tcp_name, rm.robot.joints().iter().map(|j| j.name.clone()).collect())?;
+    let mut rng = SplitMix64::new(1);
+    let targets: Vec<TargetReport> = s
+        .targets
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            let flipped = t.pose.compose(&Se3::from_xyz_rpy([0.0; 3], [0.0, 0.0, std::f64::consts::PI]));
+            let poses: &[Se3] = if t.symmetric { &[t.pose, flipped] } else { &[t.pose] };
+            let attempts = poses.iter().find_map(|p| {
+                let r = solver.reach(p, &rm.home, 30, &mut rng, &rm.robot);
+                r.q.map(|_| r.attempts)
+            });
+            TargetReport { name: t.name.clone(), pose: t.pose, attempts, true_target: s.true_target == Some(i) }
+        })
+        .collect();
+    let nearest = s.nearest_contact(&s.start);
+    if json {
+        let out = json!({
+            "scene": s.name, "file": scene.display().to_string(), "robot": rm.robot.name(),
+            "urdf": rm.urdf.display().to_string(), "tcp": tcp_name, "dof": rm.robot.dof(),
+            "obstacles": s.obstacles.iter().map(|o| json!({"name": o.name, "parts": o.parts.len()})).collect::<Vec<_>>(),
+            "targets": targets.iter().map(|t| json!({
+                "name": t.name, "xyz": t.pose.trans.as_slice(), "rpy": rpy_from_rotation(&t.pose.rot),
+                "reachable": t.attempts.is_some(), "ik_attempts": t.attempts, "true_target": t.true_target,
+            })).collect::<Vec<_>>(),
+            "start": s.start,
+            "nearest_contact": nearest.as_ref().map(|c| json!({"distance": c.distance, "link": c.link_name, "obstacle": c.obstacle_name})),
+            "collision_spheres": rm.spheres.len(), "self_collision_pairs": rm.self_pairs.len(),
+            "warnings": rm.warnings,
+        });
+        return emit(&format!("{}\n", serde_json::to_string_pretty(&out).map_err(|e| e.to_string())?));
+    }
+    let mut o = String::new();
+    let _ = writeln!(o, "scene '{}' ({}): valid", s.name, scene.display());
+    if !s.description.is_empty() {
+        let _ = writeln!(o, "  {}", s.description);
+    }
+    let _ = writeln!(o, "robot '{}' ({}), tool '{tcp_name}', {} collision spheres, {} self-collision sphere pairs", rm.robot.name(), rm.urdf.display(), rm.spheres.len(), rm.self_pairs.len());
+    let _ = writeln!(o, "obstacles ({}): {}", s.obstacles.len(), s.obstacles.iter().map(|ob| ob.name.as_str()).collect::<Vec<_>>().join(", "));
+    let _ = writeln!(o, "targets (base frame; reachability by k's Jacobian IK from home, then random starts):");
+    for t in &targets {
+        let rpy = rpy_from_rotation(&t.pose.rot);
+        let reach = match t.attempts {
+            Some(1) => "reachable (from home)".to_string(),
+            Some(n) => format!("reachable (after {n} starts)"),
+            None => "NOT reachable".to_string(),
+        };
+        let _ = writeln!(
+            o,
+            "  {:<12} xyz ({:+.3}, {:+.3}, {:+.3})  rpy ({:+.3}, {:+.3}, {:+.3})  {reach}{}",
+            t.name,
+            t.pose.trans.x,
+            t.pose.trans.y,
+            t.pose.trans.z,
+            rpy[0],
+            rpy[1],
+            rpy[2],
+            if t.true_target { "  [true target]" } else { "" }
+        );
+    }
+    match nearest {
+        Some(c) => {
+            let _ = writeln!(o, "start: clearance {:.1} mm, nearest pair {} ↔ {}", c.distance * 1e3, c.link_name, c.obstacle_name);
+        }
+        None => {
+            let _ = writeln!(o, "start: nothing to collide with");
+        }
+    }
+    for w in &rm.warnings {
+        let _ = writeln!(o, "warning: {w}");
+    }
+    emit(&o)
+}
