@@ -121,7 +121,7 @@ fn policy_samples(scene: &spin_scene::Scene, samples: usize) -> (Vec<f64>, Vec<V
         active_target: Some(0),
     };
     let mut whole = Vec::with_capacity(samples);
-    let mut stages = vec![Vec::with_capacity(samples); 6];
+    let mut stages: Vec<Vec<f64>> = (0..6).map(|_| Vec::with_capacity(samples)).collect();
     for warm in [true, false] {
         for _ in 0..if warm {
             (samples / 10).max(10)
