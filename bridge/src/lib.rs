@@ -12,7 +12,7 @@
 //! Every array argument accepts anything `numpy.asarray(x, dtype=float)` accepts. Wrong
 //! lengths, NaN or infinite entries and unknown link names raise `ValueError` with the
 //! reason; URDF problems raise `spin.UrdfError` (a `ValueError`) naming file, element and
-//! line.
+//! line; scene problems raise `spin.SceneError` (a `ValueError`, file:line:column).
 
 use nalgebra::{Matrix6xX, Vector3};
 use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLike1};
@@ -26,6 +26,12 @@ create_exception!(
     UrdfError,
     PyValueError,
     "A URDF file that cannot be loaded: the message names the file, element and reason."
+);
+create_exception!(
+    spin,
+    SceneError,
+    PyValueError,
+    "A scene or robot file that cannot be loaded: file:line:column and the reason."
 );
 
 type Vector<'py> = PyArrayLike1<'py, f64, AllowTypeChange>;
@@ -57,18 +63,7 @@ impl Robot {
 
     /// A joint-space vector of length `dof`, all finite.
     fn vector(&self, name: &str, v: &Vector<'_>) -> PyResult<Vec<f64>> {
-        let arr = v.as_array();
-        let n = self.robot.dof();
-        if arr.len() != n {
-            return Err(PyValueError::new_err(format!(
-                "{name} has length {} but robot '{}' has {n} degrees of freedom",
-                arr.len(),
-                self.robot.name()
-            )));
-        }
-        let out: Vec<f64> = arr.iter().copied().collect();
-        finite(name, &out)?;
-        Ok(out)
+        joint_vector(name, v, &self.robot)
     }
 
     fn link(&self, link: &str) -> PyResult<usize> {
@@ -329,10 +324,319 @@ impl Robot {
     }
 }
 
+fn scene_error(e: spin_scene::SceneError) -> PyErr {
+    if e.message.starts_with("cannot read the file") {
+        PyFileNotFoundError::new_err(e.to_string())
+    } else {
+        SceneError::new_err(e.to_string())
+    }
+}
+
+/// A validated scene: robot, obstacles, grasp targets and start, in the robot base frame.
+#[pyclass(module = "spin")]
+struct Scene {
+    scene: spin_scene::Scene,
+}
+
+#[pymethods]
+impl Scene {
+    /// Loads and validates a scene file. Raises FileNotFoundError or spin.SceneError
+    /// (file:line:column and the reason).
+    #[staticmethod]
+    fn load(path: std::path::PathBuf) -> PyResult<Self> {
+        spin_scene::Scene::load(&path)
+            .map(|scene| Scene { scene })
+            .map_err(scene_error)
+    }
+
+    /// Scene name.
+    #[getter]
+    fn name(&self) -> &str {
+        &self.scene.name
+    }
+
+    /// The scene's robot as a spin.Robot (its own copy, with its own workspace).
+    #[getter]
+    fn robot(&self) -> Robot {
+        Robot::wrap(self.scene.robot.robot.clone())
+    }
+
+    /// The tool link's name.
+    #[getter]
+    fn tcp(&self) -> String {
+        self.scene.robot.robot.links()[self.scene.robot.tcp]
+            .name
+            .clone()
+    }
+
+    /// Start configuration.
+    #[getter]
+    fn start<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.scene.start)
+    }
+
+    /// Grasp target names, in order.
+    #[getter]
+    fn targets(&self) -> Vec<String> {
+        self.scene.targets.iter().map(|t| t.name.clone()).collect()
+    }
+
+    /// Obstacle names.
+    #[getter]
+    fn obstacles(&self) -> Vec<String> {
+        self.scene
+            .obstacles
+            .iter()
+            .map(|o| o.name.clone())
+            .collect()
+    }
+
+    /// Index of the true target (evaluation only), or None.
+    #[getter]
+    fn true_target(&self) -> Option<usize> {
+        self.scene.true_target
+    }
+
+    /// The grasp pose (4×4, base frame) of target `i`.
+    fn target_pose<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let t = self.scene.targets.get(i).ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "target index {i} out of range ({} targets)",
+                self.scene.targets.len()
+            ))
+        })?;
+        Ok(matrix(py, &t.pose.to_homogeneous()))
+    }
+
+    /// The nearest link-sphere ↔ obstacle (or self-collision) pair at q, as
+    /// (signed distance in m, link, obstacle), or None with nothing to collide with.
+    fn nearest_contact(&self, q: Vector<'_>) -> PyResult<Option<(f64, String, String)>> {
+        let q = joint_vector("q", &q, &self.scene.robot.robot)?;
+        Ok(self
+            .scene
+            .nearest_contact(&q)
+            .map(|c| (c.distance, c.link_name, c.obstacle_name)))
+    }
+
+    /// Every (link sphere, obstacle part) pair within `cutoff` metres at q, as a list of
+    /// (link, obstacle, signed distance, unit normal, witness point) — the quantities the
+    /// collision leaves use. Spheres on links fixed to the base are left out.
+    #[pyo3(signature = (q, cutoff=f64::INFINITY))]
+    fn sphere_distances(
+        &self,
+        q: Vector<'_>,
+        cutoff: f64,
+    ) -> PyResult<Vec<(String, String, f64, [f64; 3], [f64; 3])>> {
+        let rm = &self.scene.robot;
+        let q = joint_vector("q", &q, &rm.robot)?;
+        let mut data = model::RobotData::new(&rm.robot);
+        model::forward_kinematics(&rm.robot, &mut data, &q);
+        let mut out = Vec::new();
+        for (name, part) in self.scene.all_parts() {
+            for s in rm
+                .spheres
+                .iter()
+                .filter(|s| rm.robot.links()[s.link].joint.is_some())
+            {
+                let c = model::link_pose(&rm.robot, &data, s.link).transform_point(&s.center);
+                if let Some(p) = part
+                    .sphere_proximity(&c, s.radius, cutoff)
+                    .filter(|p| p.distance <= cutoff)
+                {
+                    out.push((
+                        rm.robot.links()[s.link].name.clone(),
+                        name.clone(),
+                        p.distance,
+                        p.normal.into(),
+                        p.witness.into(),
+                    ));
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "<spin.Scene '{}': {} obstacles, {} targets>",
+            self.scene.name,
+            self.scene.obstacles.len(),
+            self.scene.targets.len()
+        )
+    }
+}
+
+/// A joint-space vector for `robot`: length dof, all finite.
+fn joint_vector(name: &str, v: &Vector<'_>, robot: &model::Robot) -> PyResult<Vec<f64>> {
+    let arr = v.as_array();
+    if arr.len() != robot.dof() {
+        return Err(PyValueError::new_err(format!(
+            "{name} has length {} but robot '{}' has {} degrees of freedom",
+            arr.len(),
+            robot.name(),
+            robot.dof()
+        )));
+    }
+    let out: Vec<f64> = arr.iter().copied().collect();
+    finite(name, &out)?;
+    Ok(out)
+}
+
+/// The motion policy of a scene (RMPflow leaves resolved into one q̈).
+#[pyclass(module = "spin")]
+struct Policy {
+    policy: spin_rmp::Policy,
+    data: spin_rmp::PolicyData,
+}
+
+#[pymethods]
+impl Policy {
+    /// The policy for `scene`, with the parameters of `params` (a TOML file like
+    /// params/spin.toml; default: the bundled one).
+    #[new]
+    #[pyo3(signature = (scene, params=None))]
+    fn new(scene: &Scene, params: Option<std::path::PathBuf>) -> PyResult<Self> {
+        let p = match params {
+            Some(path) => {
+                let text = std::fs::read_to_string(&path).map_err(|e| {
+                    PyFileNotFoundError::new_err(format!("{}: {e}", path.display()))
+                })?;
+                spin_rmp::params::parse(&text)
+                    .map_err(|e| PyValueError::new_err(format!("{}: {e}", path.display())))?
+                    .rmp
+            }
+            None => spin_rmp::RmpParams::default(),
+        };
+        let policy = spin_rmp::Policy::new(&scene.scene, p);
+        let data = spin_rmp::PolicyData::new(&policy);
+        Ok(Policy { policy, data })
+    }
+
+    /// One step: q̈ for (q, qd) with the operator twist [v; ω] (base frame, None = no input),
+    /// the operator leaf weight, one weight per goal (default all 0), the action space
+    /// ("se3" or "translation"), the target whose object the gripper may approach, and the
+    /// time since the last step.
+    #[pyo3(signature = (q, qd, twist=None, operator_weight=1.0, goal_weights=None, action_space="se3", active_target=None, dt=1e-3))]
+    #[allow(clippy::too_many_arguments)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: Vector<'py>,
+        qd: Vector<'py>,
+        twist: Option<Vector<'py>>,
+        operator_weight: f64,
+        goal_weights: Option<Vector<'py>>,
+        action_space: &str,
+        active_target: Option<usize>,
+        dt: f64,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let robot = self.policy.robot();
+        let q = joint_vector("q", &q, robot)?;
+        let qd = joint_vector("qd", &qd, robot)?;
+        let n_goals = self.policy.goal_count();
+        let twist = match twist {
+            Some(t) => {
+                let a = t.as_array();
+                if a.len() != 6 {
+                    return Err(PyValueError::new_err(format!(
+                        "twist has length {}, expected 6 ([vx, vy, vz, wx, wy, wz])",
+                        a.len()
+                    )));
+                }
+                let v: Vec<f64> = a.iter().copied().collect();
+                finite("twist", &v)?;
+                Some(nalgebra::Vector6::from_column_slice(&v))
+            }
+            None => None,
+        };
+        let goals = match goal_weights {
+            Some(g) => {
+                let v: Vec<f64> = g.as_array().iter().copied().collect();
+                if v.len() != n_goals {
+                    return Err(PyValueError::new_err(format!(
+                        "goal_weights has length {} but the scene has {n_goals} targets",
+                        v.len()
+                    )));
+                }
+                finite("goal_weights", &v)?;
+                v
+            }
+            None => vec![0.0; n_goals],
+        };
+        let space = match action_space {
+            "se3" => spin_rmp::ActionSpace::Se3,
+            "translation" => spin_rmp::ActionSpace::Translation,
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "action_space '{other}': expected 'se3' or 'translation'"
+                )))
+            }
+        };
+        if active_target.is_some_and(|t| t >= n_goals) {
+            return Err(PyValueError::new_err(format!(
+                "active_target {active_target:?} out of range ({n_goals} targets)"
+            )));
+        }
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(PyValueError::new_err(format!("dt must be > 0, got {dt}")));
+        }
+        if !(operator_weight.is_finite() && operator_weight >= 0.0) {
+            return Err(PyValueError::new_err(format!(
+                "operator_weight must be ≥ 0, got {operator_weight}"
+            )));
+        }
+        let weights = spin_rmp::LeafWeights {
+            operator: operator_weight,
+            goals,
+        };
+        let input = spin_rmp::StepInput {
+            dt,
+            operator_twist: twist,
+            action_space: space,
+            weights: &weights,
+            active_target,
+        };
+        Ok(PyArray1::from_slice(
+            py,
+            self.policy.step(&mut self.data, &q, &qd, &input).as_slice(),
+        ))
+    }
+
+    /// Forgets the operator reference pose and the held orientation (a new episode).
+    fn reset(&mut self) {
+        self.policy.reset(&mut self.data);
+    }
+
+    /// What the last step found: regulariser, clipping, clearances, active pairs.
+    #[getter]
+    fn report(&self) -> std::collections::HashMap<&'static str, f64> {
+        let r = &self.data.report;
+        [
+            ("regularization", r.resolve.regularization),
+            ("regularization_grew", f64::from(u8::from(r.resolve.grew))),
+            ("clipped", f64::from(u8::from(r.resolve.clipped))),
+            ("min_clearance", r.min_clearance),
+            ("min_self_clearance", r.min_self_clearance),
+            ("active_pairs", r.active_pairs as f64),
+        ]
+        .into_iter()
+        .collect()
+    }
+
+    /// The tool pose (4×4, base frame) at the last step.
+    #[getter]
+    fn tcp_pose<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        matrix(py, &self.data.tcp_pose().to_homogeneous())
+    }
+}
+
 /// SPIN's Python API.
 #[pymodule]
 fn spin(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Robot>()?;
+    m.add_class::<Scene>()?;
+    m.add_class::<Policy>()?;
+    m.add("SceneError", m.py().get_type::<SceneError>())?;
     m.add("UrdfError", m.py().get_type::<UrdfError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

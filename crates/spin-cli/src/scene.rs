@@ -36,20 +36,36 @@ pub fn run(command: Command) -> Result<(), String> {
     let s = Scene::load(&scene).map_err(|e| e.to_string())?;
     let rm = &s.robot;
     let tcp_name = rm.robot.links()[rm.tcp].name.clone();
-    let solver = ReachSolver::new(&rm.urdf, &tcp_name, rm.robot.joints().iter().map(|j| j.name.clone()).collect())?;
+    let solver = ReachSolver::new(
+        &rm.urdf,
+        &tcp_name,
+        rm.robot.joints().iter().map(|j| j.name.clone()).collect(),
+    )?;
     let mut rng = SplitMix64::new(1);
     let targets: Vec<TargetReport> = s
         .targets
         .iter()
         .enumerate()
         .map(|(i, t)| {
-            let flipped = t.pose.compose(&Se3::from_xyz_rpy([0.0; 3], [0.0, 0.0, std::f64::consts::PI]));
-            let poses: &[Se3] = if t.symmetric { &[t.pose, flipped] } else { &[t.pose] };
+            let flipped = t.pose.compose(&Se3::from_xyz_rpy(
+                [0.0; 3],
+                [0.0, 0.0, std::f64::consts::PI],
+            ));
+            let poses: &[Se3] = if t.symmetric {
+                &[t.pose, flipped]
+            } else {
+                &[t.pose]
+            };
             let attempts = poses.iter().find_map(|p| {
                 let r = solver.reach(p, &rm.home, 30, &mut rng, &rm.robot);
                 r.q.map(|_| r.attempts)
             });
-            TargetReport { name: t.name.clone(), pose: t.pose, attempts, true_target: s.true_target == Some(i) }
+            TargetReport {
+                name: t.name.clone(),
+                pose: t.pose,
+                attempts,
+                true_target: s.true_target == Some(i),
+            }
         })
         .collect();
     let nearest = s.nearest_contact(&s.start);
@@ -67,16 +83,38 @@ pub fn run(command: Command) -> Result<(), String> {
             "collision_spheres": rm.spheres.len(), "self_collision_pairs": rm.self_pairs.len(),
             "warnings": rm.warnings,
         });
-        return emit(&format!("{}\n", serde_json::to_string_pretty(&out).map_err(|e| e.to_string())?));
+        return emit(&format!(
+            "{}\n",
+            serde_json::to_string_pretty(&out).map_err(|e| e.to_string())?
+        ));
     }
     let mut o = String::new();
     let _ = writeln!(o, "scene '{}' ({}): valid", s.name, scene.display());
     if !s.description.is_empty() {
         let _ = writeln!(o, "  {}", s.description);
     }
-    let _ = writeln!(o, "robot '{}' ({}), tool '{tcp_name}', {} collision spheres, {} self-collision sphere pairs", rm.robot.name(), rm.urdf.display(), rm.spheres.len(), rm.self_pairs.len());
-    let _ = writeln!(o, "obstacles ({}): {}", s.obstacles.len(), s.obstacles.iter().map(|ob| ob.name.as_str()).collect::<Vec<_>>().join(", "));
-    let _ = writeln!(o, "targets (base frame; reachability by k's Jacobian IK from home, then random starts):");
+    let _ = writeln!(
+        o,
+        "robot '{}' ({}), tool '{tcp_name}', {} collision spheres, {} self-collision sphere pairs",
+        rm.robot.name(),
+        rm.urdf.display(),
+        rm.spheres.len(),
+        rm.self_pairs.len()
+    );
+    let _ = writeln!(
+        o,
+        "obstacles ({}): {}",
+        s.obstacles.len(),
+        s.obstacles
+            .iter()
+            .map(|ob| ob.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    let _ = writeln!(
+        o,
+        "targets (base frame; reachability by k's Jacobian IK from home, then random starts):"
+    );
     for t in &targets {
         let rpy = rpy_from_rotation(&t.pose.rot);
         let reach = match t.attempts {
@@ -99,7 +137,13 @@ pub fn run(command: Command) -> Result<(), String> {
     }
     match nearest {
         Some(c) => {
-            let _ = writeln!(o, "start: clearance {:.1} mm, nearest pair {} ↔ {}", c.distance * 1e3, c.link_name, c.obstacle_name);
+            let _ = writeln!(
+                o,
+                "start: clearance {:.1} mm, nearest pair {} ↔ {}",
+                c.distance * 1e3,
+                c.link_name,
+                c.obstacle_name
+            );
         }
         None => {
             let _ = writeln!(o, "start: nothing to collide with");
