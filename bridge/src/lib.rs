@@ -36,6 +36,9 @@ create_exception!(
 
 type Vector<'py> = PyArrayLike1<'py, f64, AllowTypeChange>;
 
+/// (link, obstacle, signed distance, unit normal, witness point) of one sphere–part pair.
+type SpherePair = (String, String, f64, [f64; 3], [f64; 3]);
+
 fn model_error(e: model::ModelError) -> PyErr {
     match &e {
         model::ModelError::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound => {
@@ -426,7 +429,7 @@ impl Scene {
         &self,
         q: Vector<'_>,
         cutoff: f64,
-    ) -> PyResult<Vec<(String, String, f64, [f64; 3], [f64; 3])>> {
+    ) -> PyResult<Vec<SpherePair>> {
         let rm = &self.scene.robot;
         let q = joint_vector("q", &q, &rm.robot)?;
         let mut data = model::RobotData::new(&rm.robot);
