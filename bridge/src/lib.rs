@@ -425,11 +425,7 @@ impl Scene {
     /// (link, obstacle, signed distance, unit normal, witness point) — the quantities the
     /// collision leaves use. Spheres on links fixed to the base are left out.
     #[pyo3(signature = (q, cutoff=f64::INFINITY))]
-    fn sphere_distances(
-        &self,
-        q: Vector<'_>,
-        cutoff: f64,
-    ) -> PyResult<Vec<SpherePair>> {
+    fn sphere_distances(&self, q: Vector<'_>, cutoff: f64) -> PyResult<Vec<SpherePair>> {
         let rm = &self.scene.robot;
         let q = joint_vector("q", &q, &rm.robot)?;
         let mut data = model::RobotData::new(&rm.robot);

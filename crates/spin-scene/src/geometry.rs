@@ -19,7 +19,7 @@
 //! Inside a shape, the distance is to the nearest boundary point and `H` is taken as 0 (the
 //! medial axis where it jumps has measure zero).
 
-use crate::convert::{from_parry, to_parry};
+use crate::convert::{from_parry, pose_to_parry, to_parry};
 use nalgebra::{Matrix3, Vector3};
 use parry3d_f64::query::PointQuery;
 use parry3d_f64::shape::{Ball, ConvexPolyhedron, Cuboid, Cylinder, HalfSpace};
@@ -117,6 +117,58 @@ impl Part {
             witness: self.pose.transform_point(&witness),
             hessian: rot * hessian * rot.transpose(),
         })
+    }
+}
+
+impl Part {
+    /// The part of a URDF `<collision>` primitive of a link at `link_pose` (meshes: `None`;
+    /// the sphere model covers them).
+    pub fn from_urdf(link_pose: &Se3, collision: &spin_model::Collision) -> Option<Part> {
+        use spin_model::Geometry as G;
+        let pose = link_pose.compose(&collision.origin);
+        let shape = match &collision.geometry {
+            G::Box { size } => Shape::Cuboid(Cuboid::new(to_parry(&(size / 2.0)))),
+            G::Cylinder { radius, length } => Shape::Cylinder(Cylinder::new(length / 2.0, *radius)),
+            G::Capsule { radius, length } => Shape::Capsule {
+                half_length: length / 2.0,
+                radius: *radius,
+            },
+            G::Sphere { radius } => Shape::Ball(Ball::new(*radius)),
+            G::Mesh { .. } => return None,
+        };
+        Some(Part::new(pose, shape))
+    }
+
+    /// Distance between two parts by parry's GJK-based `query::distance` (0 when they
+    /// overlap; `None` if parry has no algorithm for the pair, e.g. two half-spaces).
+    pub fn distance_to(&self, other: &Part) -> Option<f64> {
+        with_parry_shape(&self.shape, |a| {
+            with_parry_shape(&other.shape, |b| {
+                parry3d_f64::query::distance(
+                    &pose_to_parry(&self.pose),
+                    a,
+                    &pose_to_parry(&other.pose),
+                    b,
+                )
+                .ok()
+                .map(|d| d.distance)
+            })
+        })
+    }
+}
+
+/// Calls `f` with the parry shape of `shape` (capsules are built on the fly).
+fn with_parry_shape<R>(shape: &Shape, f: impl FnOnce(&dyn parry3d_f64::shape::Shape) -> R) -> R {
+    match shape {
+        Shape::Ball(b) => f(b),
+        Shape::Cuboid(c) => f(c),
+        Shape::Capsule {
+            half_length,
+            radius,
+        } => f(&parry3d_f64::shape::Capsule::new_z(*half_length, *radius)),
+        Shape::Cylinder(c) => f(c),
+        Shape::HalfSpace(h) => f(h),
+        Shape::Convex(p) => f(p.as_ref()),
     }
 }
 
@@ -427,6 +479,28 @@ mod tests {
                 p.normal.iter().all(|x| x.is_finite()) && (p.normal.norm() - 1.0).abs() < 1e-12
             );
         }
+    }
+
+    #[test]
+    fn part_distances_by_gjk_match_the_analytic_ones() {
+        let a = Part::new(Se3::identity(), Shape::Ball(Ball::new(0.1)));
+        let b = Part::new(
+            Se3::from_xyz_rpy([0.5, 0.0, 0.0], [0.0; 3]),
+            Shape::Cuboid(Cuboid::new(Vector::new(0.1, 0.2, 0.3))),
+        );
+        assert!((a.distance_to(&b).unwrap() - 0.3).abs() < 1e-9);
+        let c = Part::new(
+            Se3::from_xyz_rpy([0.0, 0.0, 0.5], [0.3, 0.0, 0.0]),
+            Shape::Capsule {
+                half_length: 0.1,
+                radius: 0.05,
+            },
+        );
+        let d = a.distance_to(&c).unwrap();
+        // The capsule's lower end point is at z = 0.5 − 0.1 cos 0.3 from the ball's centre (y
+        // offset 0.1 sin 0.3): distance = |end| − 0.05 − 0.1.
+        let end = Vector3::new(0.0, 0.1 * 0.3f64.sin(), 0.5 - 0.1 * 0.3f64.cos());
+        assert!((d - (end.norm() - 0.15)).abs() < 1e-6, "{d}");
     }
 
     #[test]

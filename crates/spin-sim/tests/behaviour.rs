@@ -95,6 +95,36 @@ struct Run {
     min_clearance: f64,
     limits_crossed: bool,
     final_speed: f64,
+    /// Smallest distance between the URDF collision primitives of the moving links and the
+    /// obstacles, sampled every 10 ms (∞ unless the task asks for it).
+    min_primitive_clearance: f64,
+}
+
+/// Distance between the URDF collision primitives of the moving links and every obstacle.
+fn primitive_clearance(scene: &Scene, q: &[f64]) -> f64 {
+    let robot = &scene.robot.robot;
+    let mut data = spin_model::RobotData::new(robot);
+    spin_model::forward_kinematics(robot, &mut data, q);
+    let mut best = f64::INFINITY;
+    for (l, link) in robot
+        .links()
+        .iter()
+        .enumerate()
+        .filter(|(_, l)| l.joint.is_some())
+    {
+        let pose = spin_model::link_pose(robot, &data, l);
+        for c in &link.collisions {
+            let Some(part) = spin_scene::geometry::Part::from_urdf(&pose, c) else {
+                continue;
+            };
+            for o in scene.obstacles.iter().flat_map(|o| o.parts.iter()) {
+                if let Some(d) = part.distance_to(o) {
+                    best = best.min(d);
+                }
+            }
+        }
+    }
+    best
 }
 
 /// What a run asks of the policy: leaf weights, action space, the target whose object the
@@ -105,6 +135,8 @@ struct Task<'a> {
     space: ActionSpace,
     active: Option<usize>,
     goal: &'a Se3,
+    /// Also track the URDF primitives' clearance (slow: GJK every 10 ms).
+    primitives: bool,
 }
 
 /// Runs the policy for `seconds` with the operator input given by `operator` (time, tool
@@ -121,7 +153,9 @@ fn run(
         space,
         active,
         goal,
+        primitives,
     } = *task;
+    let mut min_primitive_clearance = f64::INFINITY;
     let policy = Policy::new(scene, RmpParams::default());
     let mut data = PolicyData::new(&policy);
     let mut sim = KinematicSim::new(start.to_vec(), DT);
@@ -143,6 +177,10 @@ fn run(
         min_clearance = min_clearance.min(data.report.min_clearance);
         pose = *data.tcp_pose();
         sim.step(data.qdd.as_slice());
+        if primitives && (sim.t * 1e3).round() as usize % 10 == 0 {
+            min_primitive_clearance =
+                min_primitive_clearance.min(primitive_clearance(scene, &sim.q));
+        }
         limits_crossed |= robot
             .joints()
             .iter()
@@ -159,6 +197,7 @@ fn run(
             min_clearance,
             limits_crossed,
             final_speed,
+            min_primitive_clearance,
         },
         sim,
     )
@@ -203,6 +242,7 @@ fn attractor_alone_reaches_goals_in_free_space() {
                 space: ActionSpace::Se3,
                 active: Some(0),
                 goal: &goal,
+                primitives: false,
             },
             |_, _| None,
         );
@@ -293,6 +333,7 @@ fn twist_tracking_and_zero_twist_hold() {
                 space: ActionSpace::Se3,
                 active: None,
                 goal: &hold,
+                primitives: false,
             },
             |_, _| zero,
         );
@@ -321,6 +362,7 @@ fn shelf_l_traps_the_attractor_and_the_operator_route_gets_out() {
             space: ActionSpace::Se3,
             active: Some(mug),
             goal: &goal,
+            primitives: false,
         },
         |_, _| None,
     );
@@ -363,6 +405,7 @@ fn shelf_l_traps_the_attractor_and_the_operator_route_gets_out() {
             space: ActionSpace::Translation,
             active: Some(mug),
             goal: &goal,
+            primitives: false,
         },
         follow,
     );
@@ -383,6 +426,7 @@ fn obstacle_repulsion_in_200_random_scenes() {
     let mut rng = SplitMix64::new(202);
     let mut made = 0;
     let mut worst_sphere = f64::INFINITY;
+    let mut worst_primitive = f64::INFINITY;
     let mut reached = 0;
     while made < 200 {
         let start = near_home(&template, &mut rng, 0.6);
@@ -440,10 +484,20 @@ fn obstacle_repulsion_in_200_random_scenes() {
                 space: ActionSpace::Se3,
                 active: Some(0),
                 goal: &goal,
+                primitives: true,
             },
             |_, _| None,
         );
         worst_sphere = worst_sphere.min(r.min_clearance);
+        worst_primitive = worst_primitive.min(r.min_primitive_clearance);
+        // The spheres enclose the primitives: a primitive is never nearer than its spheres, up
+        // to the termination tolerance of parry's GJK on curved shapes (1.7e-6 m seen): 1e-5.
+        assert!(
+            r.min_primitive_clearance >= r.min_clearance - 1e-5,
+            "scene {made}: primitive {} < sphere {}",
+            r.min_primitive_clearance,
+            r.min_clearance
+        );
         reached += usize::from(r.position_error < 0.02);
         assert!(
             r.min_clearance > 0.0,
@@ -451,6 +505,10 @@ fn obstacle_repulsion_in_200_random_scenes() {
             -r.min_clearance * 1e3
         );
     }
+    eprintln!(
+        "200 random scenes: minimum URDF-primitive clearance {:.2} mm",
+        worst_primitive * 1e3
+    );
     eprintln!("200 random scenes: minimum sphere clearance {:.2} mm; the goal (2 cm) reached in {reached}/200 (the others are blocked by the obstacles: a stall, not a penetration)", worst_sphere * 1e3);
 }
 
@@ -479,6 +537,7 @@ fn attractor_alone_in_clutter_success_rate() {
                     space: ActionSpace::Se3,
                     active: Some(g),
                     goal: &target.pose,
+                    primitives: false,
                 },
                 |_, _| None,
             );
