@@ -177,7 +177,7 @@ fn run(
         min_clearance = min_clearance.min(data.report.min_clearance);
         pose = *data.tcp_pose();
         sim.step(data.qdd.as_slice());
-        if primitives && (sim.t * 1e3).round() as usize % 10 == 0 {
+        if primitives && ((sim.t * 1e3).round() as usize).is_multiple_of(10) {
             min_primitive_clearance =
                 min_primitive_clearance.min(primitive_clearance(scene, &sim.q));
         }
