@@ -110,3 +110,40 @@ fn bad_scenes_are_refused_with_file_line_and_reason() {
     let e = error_of("norobot", "name = \"t\"\nstart = [0.0]\nrobot = 3\n");
     assert!(e.contains("norobot.toml:"), "{e}");
 }
+
+#[test]
+fn convex_mesh_obstacles_and_sphere_overrides_load() {
+    let dir = std::env::temp_dir().join(format!("spin-scene-mesh-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let repo = scenes_dir().join("..");
+    let robot = dir.join("r2.toml");
+    std::fs::write(&robot, format!("urdf = \"{}\"\ntcp = \"ee\"\nlink_spheres = [{{ link = \"ee\", spheres = [[0.0, 0.0, 0.0, 0.05], [0.02, 0.0, 0.0, 0.04]] }}]\n", repo.join("robots/planar-r2.urdf").display())).unwrap();
+    let scene = dir.join("mesh.toml");
+    std::fs::write(
+        &scene,
+        format!(
+            "name = \"m\"\nrobot = \"r2.toml\"\nstart = [0.0, -0.5]\n[[obstacle]]\nname = \"wedge\"\nshape = \"mesh\"\nfile = \"{}\"\nscale = [2.0, 2.0, 2.0]\nxyz = [0.3, 0.0, -0.05]\n[[target]]\nname = \"g\"\nxyz = [0.5, 0.5, 0.0]\n",
+            repo.join("tests/meshes/wedge.obj").display()
+        ),
+    )
+    .unwrap();
+    let s = Scene::load(&scene).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        s.robot.spheres.len(),
+        2,
+        "the override replaces the generated sphere"
+    );
+    // The wedge (scaled ×2: 0.2 long and wide, 0.16 tall, its x = 0.3 face towards the robot),
+    // with the tool at (0, −0.1, 0): the spheres at x = 0 (r 0.05) and x = 0.02 (r 0.04) are
+    // 0.25 and 0.24 from that face, through parry's convex hull.
+    let c = s.nearest_contact(&[0.0, -0.1]).unwrap();
+    assert_eq!(c.obstacle_name, "wedge");
+    assert!((c.distance - 0.24).abs() < 1e-9, "{c:?}");
+    let bad = dir.join("badmesh.toml");
+    std::fs::write(&bad, "name = \"m\"\nrobot = \"r2.toml\"\nstart = [0.0, -0.5]\n[[obstacle]]\nname = \"w\"\nshape = \"mesh\"\nfile = \"nowhere.obj\"\n").unwrap();
+    let e = Scene::load(&bad).unwrap_err().to_string();
+    assert!(
+        e.contains("badmesh.toml:4:1") && e.contains("nowhere.obj"),
+        "{e}"
+    );
+}
