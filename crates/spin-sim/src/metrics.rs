@@ -1,0 +1,148 @@
+//! Episode metrics (DESIGN §7): smoothness of the tool's speed profile (SPARC, dimensionless
+//! jerk, LDLJ), agreement between operator and executed motion, operator effort.
+//!
+//! Smoothness follows Balasubramanian, Melendez-Calderon, Roby-Brami, Burdet, "On the analysis
+//! of movement smoothness", J. NeuroEng. Rehabil. 12:112 (2015), and its reference code
+//! (`smoothness.py`): the same padding, cut-off and threshold conventions.
+
+/// Linear resampling of `(t, value)` samples (strictly increasing times) at `rate` Hz from
+/// the first time to the last: the fixed rate the jerk and spectral measures need.
+pub fn resample(times: &[f64], values: &[f64], rate: f64) -> Vec<f64> {
+    assert_eq!(times.len(), values.len(), "one value per time");
+    if times.len() < 2 {
+        return values.to_vec();
+    }
+    let (t0, t1) = (times[0], times[times.len() - 1]);
+    let n = ((t1 - t0) * rate).floor() as usize + 1;
+    let mut out = Vec::with_capacity(n);
+    let mut k = 0;
+    for i in 0..n {
+        let t = t0 + i as f64 / rate;
+        while k + 2 < times.len() && times[k + 1] < t {
+            k += 1;
+        }
+        let (ta, tb) = (times[k], times[k + 1]);
+        let s = if tb > ta { ((t - ta) / (tb - ta)).clamp(0.0, 1.0) } else { 0.0 };
+        out.push(values[k] + s * (values[k + 1] - values[k]));
+    }
+    out
+}
+
+/// Spectral arc length of a speed profile sampled at `fs` Hz (SPARC):
+/// zero-pad to `2^(⌈log₂ N⌉ + padlevel)` points, take the magnitude spectrum normalised by its
+/// peak, keep `f ≤ fc`, trim to the band where it is `≥ amp_th`, and return
+/// `−Σ √((Δf/(f_c' − f_0'))² + ΔM²)`. More negative = less smooth.
+pub fn sparc(speed: &[f64], fs: f64, padlevel: u32, fc: f64, amp_th: f64) -> f64 {
+    let n = speed.len();
+    if n < 2 {
+        return 0.0;
+    }
+    let nfft = 1usize << ((n as f64).log2().ceil() as u32 + padlevel);
+    let df = fs / nfft as f64;
+    let bins = ((fc / df).floor() as usize + 1).min(nfft);
+    let magnitude = |k: usize| {
+        let w = -2.0 * std::f64::consts::PI * k as f64 / nfft as f64;
+        let (mut re, mut im) = (0.0, 0.0);
+        for (i, x) in speed.iter().enumerate() {
+            let (s, c) = (w * i as f64).sin_cos();
+            re += x * c;
+            im += x * s;
+        }
+        re.hypot(im)
+    };
+    // For a nonnegative profile (a speed) the spectrum peaks at DC: |Σ x e^{−iωt}| ≤ Σ |x|.
+    let peak = if speed.iter().all(|&x| x >= 0.0) { magnitude(0) } else { (0..nfft).map(magnitude).fold(0.0, f64::max) };
+    if peak <= 0.0 {
+        return 0.0;
+    }
+    let m: Vec<f64> = (0..bins).map(|k| magnitude(k) / peak).collect();
+    let above: Vec<usize> = (0..bins).filter(|&k| m[k] >= amp_th).collect();
+    let (lo, hi) = match (above.first(), above.last()) {
+        (Some(&a), Some(&b)) if b > a => (a, b),
+        _ => return 0.0,
+    };
+    let span = (hi - lo) as f64 * df;
+    -(lo..hi).map(|k| ((df / span).powi(2) + (m[k + 1] - m[k]).powi(2)).sqrt()).sum::<f64>()
+}
+
+/// Dimensionless jerk of a speed profile `v` sampled at `fs` Hz:
+/// `−(T³/v_peak²) Σ (Δ²v/Δt²)² Δt` with `T = N Δt` (negative; more negative = less smooth).
+pub fn dimensionless_jerk(speed: &[f64], fs: f64) -> f64 {
+    let dt = 1.0 / fs;
+    let peak = speed.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    if speed.len() < 3 || peak == 0.0 {
+        return 0.0;
+    }
+    let duration = speed.len() as f64 * dt;
+    let jerk_sq: f64 = speed.windows(3).map(|w| ((w[2] - 2.0 * w[1] + w[0]) / (dt * dt)).powi(2)).sum();
+    -duration.powi(3) / (peak * peak) * jerk_sq * dt
+}
+
+/// Log dimensionless jerk, `−ln |DJ|` (the paper's TS is its negation, `ln |DJ|`: positive,
+/// higher = less smooth).
+pub fn log_dimensionless_jerk(speed: &[f64], fs: f64) -> f64 {
+    -dimensionless_jerk(speed, fs).abs().ln()
+}
+
+/// Mean cosine between operator and executed velocities over the samples where the operator
+/// is active (both norms above `min_norm`); `None` if there are none. Linear and angular
+/// parts are passed separately by the caller (never mix m/s and rad/s).
+pub fn alignment(operator: &[[f64; 3]], executed: &[[f64; 3]], min_norm: f64) -> Option<f64> {
+    let norm = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    let cosines: Vec<f64> = operator
+        .iter()
+        .zip(executed)
+        .filter(|(a, b)| norm(a) > min_norm && norm(b) > min_norm)
+        .map(|(a, b)| (a[0] * b[0] + a[1] * b[1] + a[2] * b[2]) / (norm(a) * norm(b)))
+        .collect();
+    (!cosines.is_empty()).then(|| cosines.iter().sum::<f64>() / cosines.len() as f64)
+}
+
+/// Operator effort: `∫ ‖u(t)‖ dt` of the normalised device deflection `u ∈ [−1, 1]⁶`
+/// (trapezoidal rule over the samples' own times).
+pub fn operator_effort(times: &[f64], deflection: &[[f64; 6]]) -> f64 {
+    let norm = |u: &[f64; 6]| u.iter().map(|x| x * x).sum::<f64>().sqrt();
+    times.windows(2).zip(deflection.windows(2)).map(|(t, u)| 0.5 * (t[1] - t[0]) * (norm(&u[0]) + norm(&u[1]))).sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// exp(−5 t²) on [−1, 1) at 100 Hz: the reference code's example.
+    fn bell() -> Vec<f64> {
+        (0..200).map(|i| (-5.0 * (-1.0 + i as f64 * 0.01f64).powi(2)).exp()).collect()
+    }
+
+    #[test]
+    fn published_smoothness_values() {
+        // Balasubramanian et al.'s smoothness.py prints these for the bell profile; they are
+        // given to 5 decimals, so 5e-6 is the bar.
+        let v = bell();
+        assert!((sparc(&v, 100.0, 4, 10.0, 0.05) - -1.41403).abs() < 5e-6, "{}", sparc(&v, 100.0, 4, 10.0, 0.05));
+        assert!((dimensionless_jerk(&v, 100.0) - -335.74684).abs() < 5e-6, "{}", dimensionless_jerk(&v, 100.0));
+        assert!((log_dimensionless_jerk(&v, 100.0) - -5.81636).abs() < 5e-6, "{}", log_dimensionless_jerk(&v, 100.0));
+    }
+
+    #[test]
+    fn a_jittery_profile_is_less_smooth() {
+        let v = bell();
+        // A 4.8 Hz ripple: inside SPARC's 10 Hz band (a faster one would be cut off).
+        let jitter: Vec<f64> = v.iter().enumerate().map(|(i, x)| x * (1.0 + 0.1 * (i as f64 * 0.3).sin())).collect();
+        assert!(sparc(&jitter, 100.0, 4, 10.0, 0.05) < sparc(&v, 100.0, 4, 10.0, 0.05));
+        assert!(log_dimensionless_jerk(&jitter, 100.0) < log_dimensionless_jerk(&v, 100.0));
+    }
+
+    #[test]
+    fn resampling_alignment_and_effort() {
+        let t = [0.0, 0.1, 0.25, 0.4];
+        let x = [0.0, 1.0, 2.5, 4.0];
+        let r = resample(&t, &x, 20.0);
+        assert_eq!(r.len(), 9);
+        assert!(r.iter().enumerate().all(|(i, v)| (v - i as f64 * 0.5).abs() < 1e-12));
+        assert_eq!(alignment(&[[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]], &[[0.0, 2.0, 0.0], [1.0, 0.0, 0.0]], 1e-6), Some(0.0));
+        assert_eq!(alignment(&[[0.0; 3]], &[[1.0, 0.0, 0.0]], 1e-6), None);
+        let e = operator_effort(&[0.0, 1.0, 3.0], &[[1.0, 0.0, 0.0, 0.0, 0.0, 0.0]; 3]);
+        assert!((e - 3.0).abs() < 1e-12);
+    }
+}
