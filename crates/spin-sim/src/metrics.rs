@@ -22,7 +22,11 @@ pub fn resample(times: &[f64], values: &[f64], rate: f64) -> Vec<f64> {
             k += 1;
         }
         let (ta, tb) = (times[k], times[k + 1]);
-        let s = if tb > ta { ((t - ta) / (tb - ta)).clamp(0.0, 1.0) } else { 0.0 };
+        let s = if tb > ta {
+            ((t - ta) / (tb - ta)).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
         out.push(values[k] + s * (values[k + 1] - values[k]));
     }
     out
@@ -51,7 +55,11 @@ pub fn sparc(speed: &[f64], fs: f64, padlevel: u32, fc: f64, amp_th: f64) -> f64
         re.hypot(im)
     };
     // For a nonnegative profile (a speed) the spectrum peaks at DC: |Σ x e^{−iωt}| ≤ Σ |x|.
-    let peak = if speed.iter().all(|&x| x >= 0.0) { magnitude(0) } else { (0..nfft).map(magnitude).fold(0.0, f64::max) };
+    let peak = if speed.iter().all(|&x| x >= 0.0) {
+        magnitude(0)
+    } else {
+        (0..nfft).map(magnitude).fold(0.0, f64::max)
+    };
     if peak <= 0.0 {
         return 0.0;
     }
@@ -62,7 +70,9 @@ pub fn sparc(speed: &[f64], fs: f64, padlevel: u32, fc: f64, amp_th: f64) -> f64
         _ => return 0.0,
     };
     let span = (hi - lo) as f64 * df;
-    -(lo..hi).map(|k| ((df / span).powi(2) + (m[k + 1] - m[k]).powi(2)).sqrt()).sum::<f64>()
+    -(lo..hi)
+        .map(|k| ((df / span).powi(2) + (m[k + 1] - m[k]).powi(2)).sqrt())
+        .sum::<f64>()
 }
 
 /// Dimensionless jerk of a speed profile `v` sampled at `fs` Hz:
@@ -74,7 +84,10 @@ pub fn dimensionless_jerk(speed: &[f64], fs: f64) -> f64 {
         return 0.0;
     }
     let duration = speed.len() as f64 * dt;
-    let jerk_sq: f64 = speed.windows(3).map(|w| ((w[2] - 2.0 * w[1] + w[0]) / (dt * dt)).powi(2)).sum();
+    let jerk_sq: f64 = speed
+        .windows(3)
+        .map(|w| ((w[2] - 2.0 * w[1] + w[0]) / (dt * dt)).powi(2))
+        .sum();
     -duration.powi(3) / (peak * peak) * jerk_sq * dt
 }
 
@@ -102,7 +115,11 @@ pub fn alignment(operator: &[[f64; 3]], executed: &[[f64; 3]], min_norm: f64) ->
 /// (trapezoidal rule over the samples' own times).
 pub fn operator_effort(times: &[f64], deflection: &[[f64; 6]]) -> f64 {
     let norm = |u: &[f64; 6]| u.iter().map(|x| x * x).sum::<f64>().sqrt();
-    times.windows(2).zip(deflection.windows(2)).map(|(t, u)| 0.5 * (t[1] - t[0]) * (norm(&u[0]) + norm(&u[1]))).sum()
+    times
+        .windows(2)
+        .zip(deflection.windows(2))
+        .map(|(t, u)| 0.5 * (t[1] - t[0]) * (norm(&u[0]) + norm(&u[1])))
+        .sum()
 }
 
 #[cfg(test)]
@@ -111,7 +128,9 @@ mod tests {
 
     /// exp(−5 t²) on [−1, 1) at 100 Hz: the reference code's example.
     fn bell() -> Vec<f64> {
-        (0..200).map(|i| (-5.0 * (-1.0 + i as f64 * 0.01f64).powi(2)).exp()).collect()
+        (0..200)
+            .map(|i| (-5.0 * (-1.0 + i as f64 * 0.01f64).powi(2)).exp())
+            .collect()
     }
 
     #[test]
@@ -119,16 +138,32 @@ mod tests {
         // Balasubramanian et al.'s smoothness.py prints these for the bell profile; they are
         // given to 5 decimals, so 5e-6 is the bar.
         let v = bell();
-        assert!((sparc(&v, 100.0, 4, 10.0, 0.05) - -1.41403).abs() < 5e-6, "{}", sparc(&v, 100.0, 4, 10.0, 0.05));
-        assert!((dimensionless_jerk(&v, 100.0) - -335.74684).abs() < 5e-6, "{}", dimensionless_jerk(&v, 100.0));
-        assert!((log_dimensionless_jerk(&v, 100.0) - -5.81636).abs() < 5e-6, "{}", log_dimensionless_jerk(&v, 100.0));
+        assert!(
+            (sparc(&v, 100.0, 4, 10.0, 0.05) - -1.41403).abs() < 5e-6,
+            "{}",
+            sparc(&v, 100.0, 4, 10.0, 0.05)
+        );
+        assert!(
+            (dimensionless_jerk(&v, 100.0) - -335.74684).abs() < 5e-6,
+            "{}",
+            dimensionless_jerk(&v, 100.0)
+        );
+        assert!(
+            (log_dimensionless_jerk(&v, 100.0) - -5.81636).abs() < 5e-6,
+            "{}",
+            log_dimensionless_jerk(&v, 100.0)
+        );
     }
 
     #[test]
     fn a_jittery_profile_is_less_smooth() {
         let v = bell();
         // A 4.8 Hz ripple: inside SPARC's 10 Hz band (a faster one would be cut off).
-        let jitter: Vec<f64> = v.iter().enumerate().map(|(i, x)| x * (1.0 + 0.1 * (i as f64 * 0.3).sin())).collect();
+        let jitter: Vec<f64> = v
+            .iter()
+            .enumerate()
+            .map(|(i, x)| x * (1.0 + 0.1 * (i as f64 * 0.3).sin()))
+            .collect();
         assert!(sparc(&jitter, 100.0, 4, 10.0, 0.05) < sparc(&v, 100.0, 4, 10.0, 0.05));
         assert!(log_dimensionless_jerk(&jitter, 100.0) < log_dimensionless_jerk(&v, 100.0));
     }
@@ -139,8 +174,18 @@ mod tests {
         let x = [0.0, 1.0, 2.5, 4.0];
         let r = resample(&t, &x, 20.0);
         assert_eq!(r.len(), 9);
-        assert!(r.iter().enumerate().all(|(i, v)| (v - i as f64 * 0.5).abs() < 1e-12));
-        assert_eq!(alignment(&[[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]], &[[0.0, 2.0, 0.0], [1.0, 0.0, 0.0]], 1e-6), Some(0.0));
+        assert!(r
+            .iter()
+            .enumerate()
+            .all(|(i, v)| (v - i as f64 * 0.5).abs() < 1e-12));
+        assert_eq!(
+            alignment(
+                &[[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]],
+                &[[0.0, 2.0, 0.0], [1.0, 0.0, 0.0]],
+                1e-6
+            ),
+            Some(0.0)
+        );
         assert_eq!(alignment(&[[0.0; 3]], &[[1.0, 0.0, 0.0]], 1e-6), None);
         let e = operator_effort(&[0.0, 1.0, 3.0], &[[1.0, 0.0, 0.0, 0.0, 0.0, 0.0]; 3]);
         assert!((e - 3.0).abs() < 1e-12);

@@ -1,0 +1,110 @@
+//! The `[belief]` and `[arbitration]` sections of `params/spin.toml` (the bundled file is the
+//! default, as for the controller's `[rmp]` section).
+
+use crate::belief::{BeliefParams, StepSize};
+use crate::methods::ArbitrationParams;
+use serde::Deserialize;
+
+#[derive(Deserialize)]
+struct File {
+    belief: BeliefSection,
+    arbitration: ArbitrationSection,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BeliefSection {
+    beta: f64,
+    switch_rate: f64,
+    step: String,
+    kl_bound: f64,
+    eta: f64,
+    floor: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ArbitrationSection {
+    kappa: f64,
+    alpha: f64,
+}
+
+/// Belief and arbitration parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AssistParams {
+    /// The filter.
+    pub belief: BeliefParams,
+    /// Belief → weights.
+    pub arbitration: ArbitrationParams,
+}
+
+impl Default for AssistParams {
+    fn default() -> Self {
+        parse(spin_rmp::params::DEFAULT_PARAMS).expect("the bundled params/spin.toml is valid")
+    }
+}
+
+/// Reads the sections from a parameter file's text; errors say which value is wrong.
+pub fn parse(text: &str) -> Result<AssistParams, String> {
+    let f: File = toml::from_str(text).map_err(|e| e.to_string())?;
+    let b = f.belief;
+    let step = match b.step.as_str() {
+        "kl_bound" => StepSize::KlBound(b.kl_bound),
+        "fixed" if b.eta > 0.0 && b.eta <= 1.0 => StepSize::Fixed(b.eta),
+        "fixed" => return Err(format!("[belief] eta = {} must be in (0, 1]", b.eta)),
+        other => {
+            return Err(format!(
+                "[belief] step = \"{other}\": expected \"kl_bound\" or \"fixed\""
+            ))
+        }
+    };
+    for (name, v) in [
+        ("beta", b.beta),
+        ("switch_rate", b.switch_rate),
+        ("kl_bound", b.kl_bound),
+        ("floor", b.floor),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(format!("[belief] {name} = {v} must be a finite number ≥ 0"));
+        }
+    }
+    let a = f.arbitration;
+    for (name, v) in [("kappa", a.kappa), ("alpha", a.alpha)] {
+        if !(0.0..=1.0).contains(&v) {
+            return Err(format!("[arbitration] {name} = {v} must be in [0, 1]"));
+        }
+    }
+    Ok(AssistParams {
+        belief: BeliefParams {
+            beta: b.beta,
+            switch_rate: b.switch_rate,
+            step,
+            floor: b.floor,
+        },
+        arbitration: ArbitrationParams {
+            kappa: a.kappa,
+            alpha: a.alpha,
+        },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bundled_defaults_and_bad_values() {
+        let p = AssistParams::default();
+        assert_eq!(p.belief.step, StepSize::KlBound(1.0));
+        assert_eq!(p.arbitration.alpha, 0.5);
+        let bad = spin_rmp::params::DEFAULT_PARAMS.replace("kappa = 0.1", "kappa = 1.5");
+        assert!(parse(&bad)
+            .unwrap_err()
+            .contains("[arbitration] kappa = 1.5"));
+        let bad =
+            spin_rmp::params::DEFAULT_PARAMS.replace("step = \"kl_bound\"", "step = \"adaptive\"");
+        assert!(parse(&bad)
+            .unwrap_err()
+            .contains("expected \"kl_bound\" or \"fixed\""));
+    }
+}
