@@ -49,20 +49,6 @@ fn axis(robot: &Robot, i: usize) -> Vector3<f64> {
     }
 }
 
-fn home(robot: &Robot) -> Vec<f64> {
-    robot
-        .joints()
-        .iter()
-        .map(|j| {
-            if j.limits.lower.is_finite() {
-                0.5 * (j.limits.lower + j.limits.upper)
-            } else {
-                0.0
-            }
-        })
-        .collect()
-}
-
 fn outside_limits(robot: &Robot, q: &[f64]) -> Vec<String> {
     robot
         .joints()
@@ -133,7 +119,7 @@ pub fn run(args: Args) -> Result<(), String> {
     let tcp = tcp_link(&robot, args.tcp.as_deref())?;
     let home_q = match &args.home {
         Some(t) => parse_vector("--home", t, n)?,
-        None => home(&robot),
+        None => robot.middle_configuration(),
     };
     let zero = vec![0.0; n];
     let mut data = RobotData::new(&robot);

@@ -4,6 +4,7 @@ use crate::emit;
 use serde_json::json;
 use spin_model::sample::SplitMix64;
 use spin_model::spatial::{rpy_from_rotation, Se3};
+
 use spin_scene::reach::ReachSolver;
 use spin_scene::Scene;
 use std::fmt::Write as _;
@@ -47,19 +48,7 @@ pub fn run(command: Command) -> Result<(), String> {
         .iter()
         .enumerate()
         .map(|(i, t)| {
-            let flipped = t.pose.compose(&Se3::from_xyz_rpy(
-                [0.0; 3],
-                [0.0, 0.0, std::f64::consts::PI],
-            ));
-            let poses: &[Se3] = if t.symmetric {
-                &[t.pose, flipped]
-            } else {
-                &[t.pose]
-            };
-            let attempts = poses.iter().find_map(|p| {
-                let r = solver.reach(p, &rm.home, 30, &mut rng, &rm.robot);
-                r.q.map(|_| r.attempts)
-            });
+            let attempts = spin_scene::reach_target(&solver, t, rm, &mut rng);
             TargetReport {
                 name: t.name.clone(),
                 pose: t.pose,

@@ -238,6 +238,21 @@ impl Robot {
         false
     }
 
+    /// The middle of each joint's limits (0 for continuous joints): a neutral posture for
+    /// robots that name no home.
+    pub fn middle_configuration(&self) -> Vec<f64> {
+        self.joints
+            .iter()
+            .map(|j| {
+                if j.limits.lower.is_finite() {
+                    0.5 * (j.limits.lower + j.limits.upper)
+                } else {
+                    0.0
+                }
+            })
+            .collect()
+    }
+
     /// Lower and upper position limits as two vectors of length `dof()`.
     pub fn position_limits(&self) -> (Vec<f64>, Vec<f64>) {
         self.joints

@@ -73,4 +73,7 @@ mod scene;
 pub mod spheres;
 
 pub use error::SceneError;
-pub use scene::{check_configuration, Contact, GraspTarget, Obstacle, RobotModel, Scene};
+pub use scene::{
+    check_configuration, reach_target, Contact, GraspTarget, Obstacle, RobotModel, Scene,
+    REACH_RESTARTS,
+};

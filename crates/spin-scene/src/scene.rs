@@ -82,7 +82,7 @@ impl RobotModel {
                 })?;
                 q
             }
-            None => middle_of_limits(&robot),
+            None => robot.middle_configuration(),
         };
         let mut gripper = vec![false; robot.links().len()];
         for g in &spec.gripper_links {
@@ -152,7 +152,7 @@ impl RobotModel {
             .iter()
             .position(|l| l.name.ends_with("tcp"))
             .unwrap_or(robot.links().len() - 1);
-        let home = middle_of_limits(&robot);
+        let home = robot.middle_configuration();
         let mut warnings = Vec::new();
         let spheres = spheres::generate(
             &robot,
@@ -263,20 +263,6 @@ const NEVER_SAMPLES: usize = 2000;
 /// How close (m) a link pair must come in some sample to be kept for self-collision.
 const NEVER_MARGIN: f64 = 0.03;
 
-fn middle_of_limits(robot: &Robot) -> Vec<f64> {
-    robot
-        .joints()
-        .iter()
-        .map(|j| {
-            if j.limits.lower.is_finite() {
-                0.5 * (j.limits.lower + j.limits.upper)
-            } else {
-                0.0
-            }
-        })
-        .collect()
-}
-
 /// Length and joint limits of a configuration.
 pub fn check_configuration(robot: &Robot, q: &[f64]) -> Result<(), String> {
     if q.len() != robot.dof() {
@@ -325,6 +311,35 @@ pub struct GraspTarget {
     pub object: Vec<Part>,
     /// Route hint for synthetic operators (base frame); never given to the controller.
     pub waypoints: Vec<Vector3<f64>>,
+}
+
+/// Random IK restarts after the home posture when checking a target.
+pub const REACH_RESTARTS: usize = 30;
+
+impl GraspTarget {
+    /// The grasp poses that count: the pose and, for a symmetric grasp, the pose turned by π
+    /// about the approach axis.
+    pub fn grasp_poses(&self) -> impl Iterator<Item = Se3> + '_ {
+        let flipped = self.pose.compose(&Se3::from_xyz_rpy(
+            [0.0; 3],
+            [0.0, 0.0, std::f64::consts::PI],
+        ));
+        std::iter::once(self.pose).chain(self.symmetric.then_some(flipped))
+    }
+}
+
+/// Whether `target` is reachable by `solver` (from `model`'s home, then random starts), and
+/// after how many IK starts.
+pub fn reach_target(
+    solver: &crate::reach::ReachSolver,
+    target: &GraspTarget,
+    model: &RobotModel,
+    rng: &mut spin_model::sample::SplitMix64,
+) -> Option<usize> {
+    target.grasp_poses().find_map(|pose| {
+        let r = solver.reach(&pose, &model.home, REACH_RESTARTS, rng, &model.robot);
+        r.q.map(|_| r.attempts)
+    })
 }
 
 /// A validated scene: robot, obstacles, targets and start, all in the robot base frame.
@@ -591,23 +606,14 @@ impl Scene {
         .map_err(|e| ctx.err(spec.robot.span().start, format!("robot: {e}")))?;
         let mut rng = spin_model::sample::SplitMix64::new(1);
         for (t, spec_t) in targets.iter().zip(&spec.targets) {
-            let flipped = t.pose.compose(&Se3::from_xyz_rpy(
-                [0.0; 3],
-                [0.0, 0.0, std::f64::consts::PI],
-            ));
-            let candidates: &[Se3] = if t.symmetric {
-                &[t.pose, flipped]
-            } else {
-                &[t.pose]
-            };
-            let reached = candidates.iter().any(|pose| {
-                reach
-                    .reach(pose, &robot.home, 30, &mut rng, &robot.robot)
-                    .q
-                    .is_some()
-            });
-            if !reached {
-                return Err(ctx.err(spec_t.span().start, format!("target '{}' is not reachable: inverse kinematics failed from the home posture and 30 random starts (is it outside the workspace?)", t.name)));
+            if reach_target(&reach, t, &robot, &mut rng).is_none() {
+                return Err(ctx.err(
+                    spec_t.span().start,
+                    format!(
+                        "target '{}' is not reachable: inverse kinematics failed from the home posture and {REACH_RESTARTS} random starts (is it outside the workspace?)",
+                        t.name
+                    ),
+                ));
             }
         }
         let scene = Scene {
