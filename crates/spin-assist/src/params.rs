@@ -20,6 +20,11 @@ struct BeliefSection {
     kl_bound: f64,
     eta: f64,
     floor: f64,
+    update_period: f64,
+    deadband: f64,
+    user_threshold: f64,
+    angular_weight: f64,
+    min_norm: f64,
 }
 
 #[derive(Deserialize)]
@@ -36,6 +41,16 @@ pub struct AssistParams {
     pub belief: BeliefParams,
     /// Belief → weights.
     pub arbitration: ArbitrationParams,
+    /// Shortest time between belief updates (s).
+    pub update_period: f64,
+    /// Normalised deflection below which input is neither evidence nor a command.
+    pub deadband: f64,
+    /// τ of the `user` hypothesis' cost.
+    pub user_threshold: f64,
+    /// c_ω of the angular cost term.
+    pub angular_weight: f64,
+    /// Below this norm a velocity has no direction.
+    pub min_norm: f64,
 }
 
 impl Default for AssistParams {
@@ -85,6 +100,11 @@ pub fn parse(text: &str) -> Result<AssistParams, String> {
             kappa: a.kappa,
             alpha: a.alpha,
         },
+        update_period: b.update_period,
+        deadband: b.deadband,
+        user_threshold: b.user_threshold,
+        angular_weight: b.angular_weight,
+        min_norm: b.min_norm,
     })
 }
 

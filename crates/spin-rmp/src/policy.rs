@@ -764,6 +764,14 @@ impl PolicyData {
         &self.tcp_twist
     }
 
+    /// The tool motion `J q̈` (rows `[linear; angular]`) a joint acceleration produces at the
+    /// last step's state (the part of the tool's acceleration the policy chooses).
+    pub fn tool_motion(&self, qdd: &DVector<f64>) -> Vector6<f64> {
+        let lin = &self.tcp_lin * qdd;
+        let ang = &self.tcp_ang * qdd;
+        Vector6::new(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)
+    }
+
     /// Sphere centres at the last step (base frame).
     pub fn sphere_centres(&self) -> &[Vector3<f64>] {
         &self.centre

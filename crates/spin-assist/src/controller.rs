@@ -1,0 +1,226 @@
+//! One control step of shared autonomy: observation in, joint acceleration out.
+//!
+//! The stages, in order: **belief** (at the operator's input rate: predict each goal's tool
+//! motion with a resolve of that goal's attractor and the geometry leaves, compare with the
+//! operator's twist, update the belief) → **arbitration** (belief → leaf weights, by the
+//! method) → **resolve** (one policy step with those weights). The controller knows the
+//! scene's geometry and targets, never the operator model, its route or the true target
+//! (ORACLE alone is *told* the true target by whoever runs it). It allocates nothing per step.
+
+use crate::belief::Belief;
+use crate::likelihood::{goal_cost, user_cost, LikelihoodParams};
+use crate::methods::{leaf_weights, FixedTargets, Method};
+use crate::params::AssistParams;
+use nalgebra::{DVector, Vector6};
+use spin_rmp::{ActionSpace, LeafWeights, Policy, PolicyData, RmpParams, StepInput};
+use spin_scene::Scene;
+
+/// What the controller observes at one control step.
+#[derive(Clone, Copy, Debug)]
+pub struct Observation<'a> {
+    /// Time (s).
+    pub t: f64,
+    /// Joint positions.
+    pub q: &'a [f64],
+    /// Joint velocities.
+    pub qd: &'a [f64],
+    /// The operator's twist `[v; ω]` (base frame), `None` without input.
+    pub operator_twist: Option<Vector6<f64>>,
+    /// The device's normalised deflection `s ∈ [0, 1]` behind that twist.
+    pub deflection: f64,
+}
+
+/// The shared-autonomy controller of one scene and method.
+#[derive(Clone, Debug)]
+pub struct Controller {
+    policy: Policy,
+    data: PolicyData,
+    predict: PolicyData,
+    method: Method,
+    action_space: ActionSpace,
+    params: AssistParams,
+    belief: Belief,
+    costs: Vec<f64>,
+    weights: LeafWeights,
+    goal_only: LeafWeights,
+    fixed: FixedTargets,
+    goal_positions: Vec<nalgebra::Vector3<f64>>,
+    last_update: Option<f64>,
+    last_step: Option<f64>,
+}
+
+impl Controller {
+    /// A controller for `scene` (its geometry and targets) with `method`. `true_target` is
+    /// used by ORACLE only (and ignored by the others).
+    pub fn new(
+        scene: &Scene,
+        method: Method,
+        action_space: ActionSpace,
+        rmp: RmpParams,
+        params: AssistParams,
+        true_target: Option<usize>,
+    ) -> Self {
+        let policy = Policy::new(scene, rmp);
+        let m = scene.targets.len();
+        let hypotheses = if method.models_user() { m + 1 } else { m };
+        Controller {
+            data: PolicyData::new(&policy),
+            predict: PolicyData::new(&policy),
+            method,
+            action_space,
+            params,
+            belief: Belief::uniform(hypotheses.max(1)),
+            costs: vec![0.0; hypotheses.max(1)],
+            weights: LeafWeights::operator_only(m),
+            goal_only: LeafWeights::operator_only(m),
+            fixed: FixedTargets {
+                nearest_at_start: 0,
+                true_target,
+            },
+            goal_positions: scene.targets.iter().map(|t| t.pose.trans).collect(),
+            last_update: None,
+            last_step: None,
+            policy,
+        }
+    }
+
+    /// Starts an episode at `q`: uniform belief, no operator reference, and PA's guess (the
+    /// target nearest the tool now).
+    pub fn reset(&mut self, q: &[f64]) {
+        self.belief.reset();
+        self.policy.reset(&mut self.data);
+        self.last_update = None;
+        self.last_step = None;
+        let zero = vec![0.0; q.len()];
+        let input = StepInput {
+            dt: 0.0,
+            operator_twist: None,
+            action_space: self.action_space,
+            weights: &self.goal_only,
+            active_target: None,
+        };
+        self.policy.step(&mut self.predict, q, &zero, &input);
+        let tool = self.predict.tcp_pose().trans;
+        self.fixed.nearest_at_start = (0..self.goal_positions.len())
+            .min_by(|&a, &b| {
+                (self.goal_positions[a] - tool)
+                    .norm()
+                    .total_cmp(&(self.goal_positions[b] - tool).norm())
+            })
+            .unwrap_or(0);
+    }
+
+    /// One control step; returns `q̈`.
+    pub fn step(&mut self, obs: &Observation) -> &DVector<f64> {
+        self.update_belief(obs);
+        leaf_weights(
+            self.method,
+            self.belief.probs(),
+            &self.params.arbitration,
+            &self.fixed,
+            &mut self.weights,
+        );
+        // The target whose object the gripper may approach: the most weighted goal, or, with
+        // no goal weighted (PT), the one nearest the tool — geometry, not the true target.
+        let tool = self.data.tcp_pose().trans;
+        let nearest = (0..self.goal_positions.len()).min_by(|&a, &b| {
+            (self.goal_positions[a] - tool)
+                .norm()
+                .total_cmp(&(self.goal_positions[b] - tool).norm())
+        });
+        let weighted = (0..self.weights.goals.len())
+            .filter(|&i| self.weights.goals[i] > 0.0)
+            .max_by(|&a, &b| self.weights.goals[a].total_cmp(&self.weights.goals[b]));
+        let active = weighted.or(nearest);
+        let dt = self.last_step.map_or(0.0, |t| (obs.t - t).max(0.0));
+        self.last_step = Some(obs.t);
+        let twist = obs
+            .operator_twist
+            .filter(|_| obs.deflection >= self.params.deadband);
+        let input = StepInput {
+            dt,
+            operator_twist: twist,
+            action_space: self.action_space,
+            weights: &self.weights,
+            active_target: active,
+        };
+        self.policy.step(&mut self.data, obs.q, obs.qd, &input)
+    }
+
+    /// Stage 1: the belief, at most once per `update_period` of time.
+    fn update_belief(&mut self, obs: &Observation) {
+        if !self.method.updates_belief() || self.goal_positions.is_empty() {
+            return;
+        }
+        let period = self.params.update_period;
+        let dt = match self.last_update {
+            Some(t) if obs.t - t < period => return,
+            Some(t) => obs.t - t,
+            None => period,
+        };
+        self.last_update = Some(obs.t);
+        let belief = &self.params.belief;
+        let Some(twist) = obs
+            .operator_twist
+            .filter(|_| obs.deflection >= self.params.deadband)
+        else {
+            self.belief.predict(belief, dt);
+            return;
+        };
+        let s = obs.deflection.min(1.0);
+        let offset = usize::from(self.method.models_user());
+        let lp = LikelihoodParams {
+            user_threshold: self.params.user_threshold,
+            angular_weight: self.params.angular_weight,
+            min_norm: self.params.min_norm,
+        };
+        if offset == 1 {
+            self.costs[0] = user_cost(&lp, s);
+        }
+        for g in 0..self.goal_positions.len() {
+            self.goal_only.operator = 0.0;
+            self.goal_only
+                .goals
+                .iter_mut()
+                .enumerate()
+                .for_each(|(i, w)| *w = if i == g { 1.0 } else { 0.0 });
+            let input = StepInput {
+                dt: 0.0,
+                operator_twist: None,
+                action_space: self.action_space,
+                weights: &self.goal_only,
+                active_target: Some(g),
+            };
+            self.policy.step(&mut self.predict, obs.q, obs.qd, &input);
+            let motion = self.predict.tool_motion(&self.predict.qdd);
+            self.costs[g + offset] = goal_cost(
+                &lp,
+                &twist,
+                s,
+                &motion,
+                self.action_space == ActionSpace::Se3,
+            );
+        }
+        self.belief.update(belief, dt, &self.costs);
+    }
+
+    /// The belief: `(user, goals…)` for B-SPIN and A-SPIN, `(goals…)` for SC-SPIN and O-SA.
+    pub fn belief(&self) -> &[f64] {
+        self.belief.probs()
+    }
+
+    /// The leaf weights of the last step.
+    pub fn weights(&self) -> &LeafWeights {
+        &self.weights
+    }
+
+    /// The policy's buffers after the last step (tool pose and twist, report).
+    pub fn policy_data(&self) -> &PolicyData {
+        &self.data
+    }
+
+    /// The method.
+    pub fn method(&self) -> Method {
+        self.method
+    }
+}
