@@ -1,6 +1,7 @@
 //! `spin`: the command-line front end of SPIN.
 
 mod bench;
+mod demo;
 mod inspect;
 mod scene;
 
@@ -18,6 +19,9 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run one assisted episode: the bundled Panda on shelf-l, a synthetic operator, B-SPIN
+    /// (the defaults); prints the outcome and metrics and writes the belief over time.
+    Demo(demo::Args),
     /// Print a robot's joints, limits, masses, link tree and TCP pose.
     ///
     /// With --q, also the TCP pose, its Jacobian, the mass matrix and the bias forces at that
@@ -41,6 +45,7 @@ const DEFAULT_ROBOT_NAME: &str = "robots/panda.urdf (built in)";
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Demo(args) => demo::run(args),
         Command::Inspect(args) => inspect::run(args),
         Command::Bench(args) => bench::run(args),
         Command::Scene(command) => scene::run(command),

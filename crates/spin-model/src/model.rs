@@ -253,6 +253,24 @@ impl Robot {
             .collect()
     }
 
+    /// A copy whose every link inertia (mass, first moment, rotational inertia) is scaled by
+    /// `factor` — a model mismatch for simulation (the plant differs from the controller's
+    /// model).
+    pub fn with_scaled_inertia(&self, factor: f64) -> Robot {
+        let mut r = self.clone();
+        for j in &mut r.joints {
+            j.inertia = crate::spatial::Inertia {
+                mass: j.inertia.mass * factor,
+                first_moment: j.inertia.first_moment * factor,
+                rot_origin: j.inertia.rot_origin * factor,
+            };
+        }
+        for l in &mut r.links {
+            l.mass *= factor;
+        }
+        r
+    }
+
     /// Lower and upper position limits as two vectors of length `dof()`.
     pub fn position_limits(&self) -> (Vec<f64>, Vec<f64>) {
         self.joints

@@ -1,5 +1,7 @@
 //! The kinematic backend: integrate the commanded joint acceleration.
 
+use crate::{Backend, Fault};
+
 /// Joint state integrated from `q̈` by semi-implicit Euler (as MuJoCo's Euler integrator):
 /// `q̇ ← q̇ + Δt q̈`, then `q ← q + Δt q̇`.
 #[derive(Clone, Debug, PartialEq)]
@@ -26,7 +28,7 @@ impl KinematicSim {
         }
     }
 
-    /// One step with joint acceleration `qdd`.
+    /// One step with joint acceleration `qdd` (no fault checks: see [`Backend::step`]).
     pub fn step(&mut self, qdd: &[f64]) {
         assert_eq!(qdd.len(), self.q.len(), "q̈ has the wrong length");
         for ((q, qd), a) in self.q.iter_mut().zip(self.qd.iter_mut()).zip(qdd) {
@@ -34,5 +36,25 @@ impl KinematicSim {
             *q += self.dt * *qd;
         }
         self.t += self.dt;
+    }
+}
+
+impl Backend for KinematicSim {
+    fn q(&self) -> &[f64] {
+        &self.q
+    }
+    fn qd(&self) -> &[f64] {
+        &self.qd
+    }
+    fn t(&self) -> f64 {
+        self.t
+    }
+    fn step(&mut self, qdd: &[f64]) -> Result<(), Fault> {
+        KinematicSim::step(self, qdd);
+        if self.q.iter().chain(&self.qd).all(|v| v.is_finite()) {
+            Ok(())
+        } else {
+            Err(Fault::NonFinite)
+        }
     }
 }

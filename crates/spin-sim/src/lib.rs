@@ -1,10 +1,45 @@
 //! # spin-sim
 //!
-//! Simulation for SPIN. So far the `kinematic` backend ([`KinematicSim`]): the commanded
-//! joint acceleration integrated semi-implicitly at 1 kHz, used to test the motion policies
-//! in closed loop, and the episode [`metrics`] (smoothness, alignment, effort).
+//! Simulation for SPIN: backends ([`KinematicSim`] integrates the commanded `q̈`;
+//! [`DynamicSim`] applies computed torque from the controller's model to a rigid-body plant
+//! that may differ from it), synthetic [`operators`], [`episode`]s with a clear end, and
+//! their [`metrics`].
 
+mod dynamic;
+pub mod episode;
 mod kinematic;
 pub mod metrics;
+pub mod operators;
 
+pub use dynamic::{DynamicSim, Mismatch};
 pub use kinematic::KinematicSim;
+
+/// Why a simulation step failed.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Fault {
+    /// A joint position or velocity became NaN or infinite.
+    NonFinite,
+    /// The dynamics could not be evaluated (a singular mass matrix).
+    Dynamics(String),
+}
+
+impl std::fmt::Display for Fault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Fault::NonFinite => write!(f, "the state became non-finite"),
+            Fault::Dynamics(why) => write!(f, "dynamics failed: {why}"),
+        }
+    }
+}
+
+/// A simulation backend: a joint state advanced by a commanded joint acceleration.
+pub trait Backend {
+    /// Joint positions.
+    fn q(&self) -> &[f64];
+    /// Joint velocities.
+    fn qd(&self) -> &[f64];
+    /// Simulated time (s).
+    fn t(&self) -> f64;
+    /// Advances one step with the commanded `q̈`.
+    fn step(&mut self, qdd: &[f64]) -> Result<(), Fault>;
+}
