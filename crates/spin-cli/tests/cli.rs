@@ -104,3 +104,47 @@ fn bench_json_has_every_kernel() {
         assert!(v["kernels"][k]["median_ns"].as_f64().unwrap() > 0.0, "{k}");
     }
 }
+
+#[test]
+fn demo_runs_an_episode_and_writes_the_belief() {
+    let out = std::env::temp_dir().join(format!("spin-demo-{}", std::process::id()));
+    let (ok, stdout, err) = spin(&[
+        "demo",
+        "--backend",
+        "kinematic",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert!(
+        stdout.contains("method B-SPIN")
+            && stdout.contains("outcome:")
+            && stdout.contains("metrics: TCT"),
+        "{stdout}"
+    );
+    let csv = std::fs::read_to_string(out.join("belief.csv")).unwrap();
+    assert!(
+        csv.starts_with("t,user,mug,can,box\n") && csv.lines().count() > 100,
+        "{}",
+        &csv[..80.min(csv.len())]
+    );
+}
+
+#[test]
+fn demo_refuses_unknown_names_and_lists_the_valid_ones() {
+    let (ok, _, err) = spin(&["demo", "--method", "magic"]);
+    assert!(
+        !ok && err.contains("valid methods: B-SPIN, A-SPIN, SC-SPIN, O-SA, PT, PA, ORACLE"),
+        "{err}"
+    );
+    let (ok, _, err) = spin(&["demo", "--operator", "robot"]);
+    assert!(
+        !ok && err.contains("valid profiles: planner, direct"),
+        "{err}"
+    );
+    let (ok, _, err) = spin(&["demo", "--backend", "rapier"]);
+    assert!(
+        !ok && err.contains("valid backends: kinematic, dynamic"),
+        "{err}"
+    );
+}
