@@ -4,28 +4,8 @@ use nalgebra::Vector6;
 use spin_assist::{AssistParams, Controller, Method, Observation};
 use spin_rmp::{ActionSpace, RmpParams};
 use spin_scene::Scene;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: spin_testkit::CountingAllocator = spin_testkit::CountingAllocator;
 
 #[test]
 fn controller_steps_allocate_nothing() {
@@ -54,10 +34,11 @@ fn controller_steps_allocate_nothing() {
             deflection: 0.5,
         };
         c.step(&obs(0.0));
-        let before = ALLOCATIONS.load(Ordering::SeqCst);
-        for k in 1..=50 {
-            c.step(&obs(k as f64 * 1e-3)); // 50 ms: five belief updates
-        }
-        assert_eq!(ALLOCATIONS.load(Ordering::SeqCst) - before, 0, "{method}");
+        let count = spin_testkit::allocations_during(|| {
+            for k in 1..=50 {
+                c.step(&obs(k as f64 * 1e-3)); // 50 ms: five belief updates
+            }
+        });
+        assert_eq!(count, 0, "{method}");
     }
 }

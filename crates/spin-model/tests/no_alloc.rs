@@ -3,29 +3,8 @@
 use nalgebra::{Matrix6xX, Vector3};
 use spin_model::sample::{random_configuration, random_velocity, SplitMix64};
 use spin_model::*;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: spin_testkit::CountingAllocator = spin_testkit::CountingAllocator;
 
 #[test]
 fn kernels_allocate_nothing() {
@@ -43,33 +22,23 @@ fn kernels_allocate_nothing() {
     let tcp = robot.link_index("panda_tcp").unwrap();
     let point = Vector3::new(0.0, 0.0, 0.05);
 
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
-    for _ in 0..10 {
-        forward_kinematics(&robot, &mut data, &q);
-        let _ = link_pose(&robot, &data, tcp);
-        compute_joint_jacobians(&robot, &mut data, &q);
-        point_jacobian(&robot, &data, tcp, &point, &mut jac);
-        forward_kinematics_with_velocity(&robot, &mut data, &q, &qd);
-        let _ = jacobian_dot_qdot(&robot, &data, tcp, &point);
-        let _ = rnea(&robot, &mut data, &q, &qd, &tau);
-        let _ = bias_forces(&robot, &mut data, &q, &qd);
-        let _ = gravity(&robot, &mut data, &q);
-        let _ = crba(&robot, &mut data, &q);
-        let _ = aba(&robot, &mut data, &q, &qd, &tau).unwrap();
-        let _ = lie::se3_log(&lie::se3_exp(&nalgebra::Vector6::new(
-            0.1, 0.2, 0.3, 0.4, 0.5, 0.6,
-        )));
-    }
-    let after = ALLOCATIONS.load(Ordering::SeqCst);
-    assert_eq!(
-        after - before,
-        0,
-        "the kernels allocated {} times",
-        after - before
-    );
-
-    // The counter does count: a Vec allocates.
-    let v: Vec<f64> = Vec::with_capacity(8);
-    assert!(ALLOCATIONS.load(Ordering::SeqCst) > after);
-    drop(v);
+    let count = spin_testkit::allocations_during(|| {
+        for _ in 0..10 {
+            forward_kinematics(&robot, &mut data, &q);
+            let _ = link_pose(&robot, &data, tcp);
+            compute_joint_jacobians(&robot, &mut data, &q);
+            point_jacobian(&robot, &data, tcp, &point, &mut jac);
+            forward_kinematics_with_velocity(&robot, &mut data, &q, &qd);
+            let _ = jacobian_dot_qdot(&robot, &data, tcp, &point);
+            let _ = rnea(&robot, &mut data, &q, &qd, &tau);
+            let _ = bias_forces(&robot, &mut data, &q, &qd);
+            let _ = gravity(&robot, &mut data, &q);
+            let _ = crba(&robot, &mut data, &q);
+            let _ = aba(&robot, &mut data, &q, &qd, &tau).unwrap();
+            let _ = lie::se3_log(&lie::se3_exp(&nalgebra::Vector6::new(
+                0.1, 0.2, 0.3, 0.4, 0.5, 0.6,
+            )));
+        }
+    });
+    assert_eq!(count, 0, "the kernels allocated {count} times");
 }

@@ -5,40 +5,10 @@ use nalgebra::Vector6;
 use proptest::prelude::*;
 use spin_rmp::{ActionSpace, LeafWeights, Policy, PolicyData, RmpParams, StepInput};
 use spin_scene::Scene;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::OnceLock;
 
-/// Counts allocations made by threads that asked to be watched (the proptest below runs
-/// on another thread at the same time and allocates freely).
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-thread_local! {
-    static WATCHED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
-}
-
-fn count_if_watched() {
-    if WATCHED.with(|w| w.get()) {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-    }
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count_if_watched();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count_if_watched();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: spin_testkit::CountingAllocator = spin_testkit::CountingAllocator;
 
 fn clutter() -> &'static (Scene, Policy) {
     static CELL: OnceLock<(Scene, Policy)> = OnceLock::new();
@@ -72,22 +42,12 @@ fn a_policy_step_allocates_nothing() {
             active_target: Some(1),
         };
         policy.step(&mut data, &scene.start, &qd, &input); // warm-up: first anchoring
-        let before = ALLOCATIONS.load(Ordering::SeqCst);
-        WATCHED.with(|w| w.set(true));
-        for _ in 0..20 {
-            policy.step(&mut data, &scene.start, &qd, &input);
-        }
-        WATCHED.with(|w| w.set(false));
-        assert_eq!(
-            ALLOCATIONS.load(Ordering::SeqCst) - before,
-            0,
-            "{space:?}: the step allocated"
-        );
-        // The counter does count on this thread.
-        WATCHED.with(|w| w.set(true));
-        drop(Vec::<u8>::with_capacity(16));
-        WATCHED.with(|w| w.set(false));
-        assert!(ALLOCATIONS.load(Ordering::SeqCst) > before);
+        let count = spin_testkit::allocations_during(|| {
+            for _ in 0..20 {
+                policy.step(&mut data, &scene.start, &qd, &input);
+            }
+        });
+        assert_eq!(count, 0, "{space:?}: the step allocated");
     }
 }
 

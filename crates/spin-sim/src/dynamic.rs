@@ -104,10 +104,6 @@ impl Backend for DynamicSim {
             self.q[i] += self.dt * self.qd[i];
         }
         self.t += self.dt;
-        if self.q.iter().chain(&self.qd).all(|v| v.is_finite()) {
-            Ok(())
-        } else {
-            Err(Fault::NonFinite)
-        }
+        crate::finite_state(&self.q, &self.qd)
     }
 }

@@ -51,10 +51,6 @@ impl Backend for KinematicSim {
     }
     fn step(&mut self, qdd: &[f64]) -> Result<(), Fault> {
         KinematicSim::step(self, qdd);
-        if self.q.iter().chain(&self.qd).all(|v| v.is_finite()) {
-            Ok(())
-        } else {
-            Err(Fault::NonFinite)
-        }
+        crate::finite_state(&self.q, &self.qd)
     }
 }

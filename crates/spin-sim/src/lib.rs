@@ -32,6 +32,15 @@ impl std::fmt::Display for Fault {
     }
 }
 
+/// `Ok` if every joint position and velocity is finite, else [`Fault::NonFinite`].
+pub fn finite_state(q: &[f64], qd: &[f64]) -> Result<(), Fault> {
+    if q.iter().chain(qd).all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(Fault::NonFinite)
+    }
+}
+
 /// A simulation backend: a joint state advanced by a commanded joint acceleration.
 pub trait Backend {
     /// Joint positions.
