@@ -15,6 +15,9 @@ use nalgebra::{DVector, Vector6};
 use spin_rmp::{ActionSpace, LeafWeights, Policy, PolicyData, RmpParams, StepInput};
 use spin_scene::Scene;
 
+/// Within this distance (m) of a target's grasp point the gripper is "at" that target.
+const AT_TARGET: f64 = 0.05;
+
 /// What the controller observes at one control step.
 #[derive(Clone, Copy, Debug)]
 pub struct Observation<'a> {
@@ -120,18 +123,21 @@ impl Controller {
             &self.fixed,
             &mut self.weights,
         );
-        // The target whose object the gripper may approach: the most weighted goal, or, with
-        // no goal weighted (PT), the one nearest the tool — geometry, not the true target.
+        // The target whose object the gripper may approach — geometry, not the true target:
+        // the one the tool is already at (within AT_TARGET of its grasp point, so that a
+        // shift of the weights never turns the object in the hand into an obstacle), else
+        // the most weighted goal, else (PT: none weighted) the nearest.
         let tool = self.data.tcp_pose().trans;
-        let nearest = (0..self.goal_positions.len()).min_by(|&a, &b| {
-            (self.goal_positions[a] - tool)
-                .norm()
-                .total_cmp(&(self.goal_positions[b] - tool).norm())
-        });
+        let distance = |i: usize| (self.goal_positions[i] - tool).norm();
+        let nearest =
+            (0..self.goal_positions.len()).min_by(|&a, &b| distance(a).total_cmp(&distance(b)));
         let weighted = (0..self.weights.goals.len())
             .filter(|&i| self.weights.goals[i] > 0.0)
             .max_by(|&a, &b| self.weights.goals[a].total_cmp(&self.weights.goals[b]));
-        let active = weighted.or(nearest);
+        let active = match nearest {
+            Some(i) if distance(i) < AT_TARGET => Some(i),
+            _ => weighted.or(nearest),
+        };
         let dt = self.last_step.map_or(0.0, |t| (obs.t - t).max(0.0));
         self.last_step = Some(obs.t);
         let twist = obs

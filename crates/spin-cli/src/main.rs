@@ -2,6 +2,7 @@
 
 mod bench;
 mod demo;
+mod eval;
 mod inspect;
 mod scene;
 
@@ -22,6 +23,9 @@ enum Command {
     /// Run one assisted episode: the bundled Panda on shelf-l, a synthetic operator, B-SPIN
     /// (the defaults); prints the outcome and metrics and writes the belief over time.
     Demo(demo::Args),
+    /// Compare the arbitration methods: scenes × methods × operators × action spaces × seeds,
+    /// in parallel; writes results.csv (one row per episode) and summary.md.
+    Eval(eval::Args),
     /// Print a robot's joints, limits, masses, link tree and TCP pose.
     ///
     /// With --q, also the TCP pose, its Jacobian, the mass matrix and the bias forces at that
@@ -46,6 +50,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Demo(args) => demo::run(args),
+        Command::Eval(args) => eval::run(args),
         Command::Inspect(args) => inspect::run(args),
         Command::Bench(args) => bench::run(args),
         Command::Scene(command) => scene::run(command),

@@ -3,10 +3,11 @@
 //! Simulation for SPIN: backends ([`KinematicSim`] integrates the commanded `q̈`;
 //! [`DynamicSim`] applies computed torque from the controller's model to a rigid-body plant
 //! that may differ from it), synthetic [`operators`], [`episode`]s with a clear end, and
-//! their [`metrics`].
+//! their [`metrics`], and the [`eval`]uation harness.
 
 mod dynamic;
 pub mod episode;
+pub mod eval;
 mod kinematic;
 pub mod metrics;
 pub mod operators;

@@ -1,0 +1,162 @@
+//! `spin eval`: the paper-style comparison of the arbitration methods.
+
+use crate::emit;
+use indicatif::{ProgressBar, ProgressStyle};
+use spin_assist::{AssistParams, Method};
+use spin_rmp::{ActionSpace, RmpParams};
+use spin_scene::Scene;
+use spin_sim::episode::EpisodeConfig;
+use spin_sim::eval::{self, BackendKind, Grid};
+use spin_sim::operators::{profile, PROFILES};
+use spin_sim::Mismatch;
+use std::path::PathBuf;
+
+/// The bundled scenes of the default comparison.
+const SCENES_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes");
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Scenes: names of bundled scenes or paths to scene files, comma-separated.
+    #[arg(
+        long,
+        default_value = "toy,l-toy,shelf-toy,shelf-l,clutter",
+        value_delimiter = ','
+    )]
+    scenes: Vec<String>,
+    /// Methods (comma-separated), or "all".
+    #[arg(long, default_value = "all", value_delimiter = ',')]
+    methods: Vec<String>,
+    /// Operator profiles (comma-separated), or "all".
+    #[arg(long, default_value = "all", value_delimiter = ',')]
+    operators: Vec<String>,
+    /// Action spaces: translation, se3 (comma-separated).
+    #[arg(long, default_value = "translation", value_delimiter = ',')]
+    action_spaces: Vec<String>,
+    /// Seeds per cell (0..N).
+    #[arg(long, default_value_t = 2)]
+    seeds: u64,
+    /// Backend: kinematic, or dynamic (5 % heavier plant with joint friction).
+    #[arg(long, default_value = "kinematic")]
+    backend: String,
+    /// Episode timeout (s).
+    #[arg(long, default_value_t = 30.0)]
+    timeout: f64,
+    /// Output folder: results.csv and summary.md.
+    #[arg(long, default_value = "out/eval")]
+    out: PathBuf,
+}
+
+fn scene_path(name: &str) -> PathBuf {
+    let p = PathBuf::from(name);
+    if p.extension().is_some() || p.components().count() > 1 {
+        p
+    } else {
+        PathBuf::from(SCENES_DIR).join(format!("{name}.toml"))
+    }
+}
+
+pub fn run(args: Args) -> Result<(), String> {
+    let scenes = args
+        .scenes
+        .iter()
+        .map(|n| {
+            let s = Scene::load(&scene_path(n)).map_err(|e| e.to_string())?;
+            if s.targets.is_empty() || s.true_target.is_none() {
+                return Err(format!(
+                    "scene '{n}': an evaluation needs targets and a true_target"
+                ));
+            }
+            Ok(s)
+        })
+        .collect::<Result<Vec<_>, String>>()?;
+    let methods = if args.methods.iter().any(|m| m == "all") {
+        Method::ALL.to_vec()
+    } else {
+        args.methods
+            .iter()
+            .map(|m| Method::parse(m))
+            .collect::<Result<_, _>>()?
+    };
+    let operators = if args.operators.iter().any(|o| o == "all") {
+        PROFILES.to_vec()
+    } else {
+        args.operators
+            .iter()
+            .map(|o| profile(o))
+            .collect::<Result<_, _>>()?
+    };
+    let action_spaces = args
+        .action_spaces
+        .iter()
+        .map(|a| match a.as_str() {
+            "translation" => Ok(ActionSpace::Translation),
+            "se3" => Ok(ActionSpace::Se3),
+            other => Err(format!(
+                "unknown action space '{other}'; valid: translation, se3"
+            )),
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let backend = match args.backend.as_str() {
+        "kinematic" => BackendKind::Kinematic,
+        "dynamic" => BackendKind::Dynamic(Mismatch {
+            inertia_scale: 1.05,
+            viscous: 0.05,
+            coulomb: 0.02,
+        }),
+        other => {
+            return Err(format!(
+                "unknown backend '{other}'; valid backends: kinematic, dynamic"
+            ))
+        }
+    };
+    if args.seeds == 0 || !args.timeout.is_finite() || args.timeout <= 0.0 {
+        return Err("--seeds must be ≥ 1 and --timeout > 0".into());
+    }
+    let rmp = RmpParams::default();
+    let assist = AssistParams::default();
+    let grid = Grid {
+        scenes: &scenes,
+        methods: &methods,
+        operators: &operators,
+        action_spaces: &action_spaces,
+        seeds: args.seeds,
+        backend,
+        episode: EpisodeConfig {
+            timeout: args.timeout,
+            ..EpisodeConfig::default()
+        },
+        rmp: &rmp,
+        assist: &assist,
+    };
+    let total =
+        (scenes.len() * methods.len() * operators.len() * action_spaces.len()) as u64 * args.seeds;
+    let bar = ProgressBar::new(total);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} episodes ({eta} left)",
+        )
+        .map_err(|e| e.to_string())?
+        .progress_chars("=> "),
+    );
+    let started = std::time::Instant::now();
+    let rows = eval::run(&grid, &|| bar.inc(1));
+    bar.finish_and_clear();
+    let hash = eval::fnv1a(spin_rmp::params::DEFAULT_PARAMS);
+    std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
+    let csv_path = args.out.join("results.csv");
+    let md_path = args.out.join("summary.md");
+    let summary = eval::summary(&rows, &hash);
+    eval::write_whole(&csv_path, &eval::csv(&rows, &hash))
+        .map_err(|e| format!("{}: {e}", csv_path.display()))?;
+    eval::write_whole(&md_path, &summary).map_err(|e| format!("{}: {e}", md_path.display()))?;
+    let simulated: f64 = rows.iter().map(|r| r.result.duration).sum();
+    let wall = started.elapsed().as_secs_f64();
+    emit(&format!(
+        "{summary}\n{} episodes, {simulated:.0} s simulated in {wall:.1} s on {} threads ({:.0}× real time per thread)\nwrote {} and {}\n",
+        rows.len(),
+        rayon::current_num_threads(),
+        simulated / wall / rayon::current_num_threads() as f64,
+        csv_path.display(),
+        md_path.display()
+    ))
+}

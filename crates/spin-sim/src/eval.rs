@@ -1,0 +1,295 @@
+//! The evaluation harness: methods × scenes × action spaces × operators × seeds, run in
+//! parallel, written as `results.csv` (one row per episode) and `summary.md` (per scene and
+//! method: TSR, and mean ± std with a 95 % confidence interval of TCT, TS, SPARC, AL, OE).
+//!
+//! Rows are sorted by their key before writing and numbers printed with fixed precision, so
+//! the same grid and seeds give a byte-identical CSV whatever the thread count. Files are
+//! written to a temporary name and renamed, so no partial output is left as if whole.
+
+use crate::episode::{self, EpisodeConfig, Outcome};
+use crate::operators::{Operator, Profile};
+use crate::{Backend, DynamicSim, KinematicSim, Mismatch};
+use rayon::prelude::*;
+use spin_assist::{AssistParams, Controller, Method};
+use spin_rmp::{ActionSpace, RmpParams};
+use spin_scene::Scene;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// Which simulation backend an evaluation uses.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum BackendKind {
+    /// [`KinematicSim`].
+    Kinematic,
+    /// [`DynamicSim`] with this mismatch.
+    Dynamic(Mismatch),
+}
+
+/// The grid of an evaluation.
+pub struct Grid<'a> {
+    /// Scenes (each with a true target).
+    pub scenes: &'a [Scene],
+    /// Methods.
+    pub methods: &'a [Method],
+    /// Operator profiles.
+    pub operators: &'a [Profile],
+    /// Action spaces.
+    pub action_spaces: &'a [ActionSpace],
+    /// Seeds `0..seeds` per cell.
+    pub seeds: u64,
+    /// Backend.
+    pub backend: BackendKind,
+    /// Episode settings (its action space is overridden per cell).
+    pub episode: EpisodeConfig,
+    /// Controller parameters.
+    pub rmp: &'a RmpParams,
+    /// Belief and arbitration parameters.
+    pub assist: &'a AssistParams,
+}
+
+/// One episode's row.
+#[derive(Clone, Debug)]
+pub struct Row {
+    /// Scene name.
+    pub scene: String,
+    /// Method.
+    pub method: Method,
+    /// Operator profile name.
+    pub operator: &'static str,
+    /// Action space.
+    pub action_space: ActionSpace,
+    /// Seed.
+    pub seed: u64,
+    /// The episode.
+    pub result: episode::EpisodeResult,
+}
+
+fn space_name(a: ActionSpace) -> &'static str {
+    match a {
+        ActionSpace::Translation => "translation",
+        ActionSpace::Se3 => "se3",
+    }
+}
+
+/// Runs every cell of the grid, in parallel; `progress` is called after each episode.
+pub fn run(grid: &Grid, progress: &(dyn Fn() + Sync)) -> Vec<Row> {
+    let mut cells = Vec::new();
+    for (si, _) in grid.scenes.iter().enumerate() {
+        for &method in grid.methods {
+            for op in grid.operators {
+                for &space in grid.action_spaces {
+                    for seed in 0..grid.seeds {
+                        cells.push((si, method, *op, space, seed));
+                    }
+                }
+            }
+        }
+    }
+    let mut rows: Vec<Row> = cells
+        .par_iter()
+        .map(|&(si, method, op, space, seed)| {
+            let scene = &grid.scenes[si];
+            let cfg = EpisodeConfig {
+                action_space: space,
+                ..grid.episode
+            };
+            let mut controller = Controller::new(
+                scene,
+                method,
+                space,
+                grid.rmp.clone(),
+                *grid.assist,
+                scene.true_target,
+            );
+            // Each (scene, operator, seed) gets its own stream, the same for every method.
+            let mut operator = Operator::new(
+                op,
+                scene,
+                seed.wrapping_mul(0x9E37_79B9)
+                    .wrapping_add(si as u64 * 7919),
+            );
+            let mut backend: Box<dyn Backend> = match grid.backend {
+                BackendKind::Kinematic => Box::new(KinematicSim::new(scene.start.clone(), cfg.dt)),
+                BackendKind::Dynamic(m) => Box::new(DynamicSim::new(
+                    &scene.robot.robot,
+                    scene.start.clone(),
+                    cfg.dt,
+                    m,
+                )),
+            };
+            let result = episode::run(
+                scene,
+                &mut controller,
+                &mut operator,
+                backend.as_mut(),
+                &cfg,
+            );
+            progress();
+            Row {
+                scene: scene.name.clone(),
+                method,
+                operator: op.name,
+                action_space: space,
+                seed,
+                result,
+            }
+        })
+        .collect();
+    rows.sort_by(|a, b| {
+        (
+            &a.scene,
+            a.method.name(),
+            a.operator,
+            space_name(a.action_space),
+            a.seed,
+        )
+            .cmp(&(
+                &b.scene,
+                b.method.name(),
+                b.operator,
+                space_name(b.action_space),
+                b.seed,
+            ))
+    });
+    rows
+}
+
+/// FNV-1a 64-bit hash (stable across platforms and releases), as 16 hex digits: the
+/// parameter file's identity in every output.
+pub fn fnv1a(text: &str) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in text.bytes() {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
+
+fn opt(v: Option<f64>, digits: usize) -> String {
+    v.map_or(String::new(), |x| format!("{x:.digits$}"))
+}
+
+/// The CSV of the rows.
+pub fn csv(rows: &[Row], params_hash: &str) -> String {
+    let mut s = String::from("scene,method,operator,action_space,seed,outcome,duration_s,tct_s,ts,sparc,al_linear,oe_s,min_clearance_m,params_hash\n");
+    for r in rows {
+        let m = &r.result.metrics;
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{},{:.3},{},{:.4},{:.4},{},{:.3},{:.5},{params_hash}",
+            r.scene,
+            r.method,
+            r.operator,
+            space_name(r.action_space),
+            r.seed,
+            r.result.outcome.label(),
+            r.result.duration,
+            opt(m.tct, 3),
+            m.ts,
+            m.sparc,
+            opt(m.alignment_linear, 4),
+            m.effort,
+            m.min_clearance
+        );
+    }
+    s
+}
+
+/// Mean, standard deviation and 95 % CI half-width (normal approximation, `1.96 s/√n`).
+fn stats(v: &[f64]) -> Option<(f64, f64, f64)> {
+    if v.is_empty() {
+        return None;
+    }
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    let sd = if v.len() > 1 {
+        (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+    } else {
+        0.0
+    };
+    Some((mean, sd, 1.96 * sd / n.sqrt()))
+}
+
+fn cell(v: &[f64]) -> String {
+    stats(v).map_or("–".into(), |(m, sd, ci)| {
+        format!("{m:.2} ± {sd:.2} (±{ci:.2})")
+    })
+}
+
+/// The Markdown summary: per scene and method, over all operators, action spaces and seeds.
+pub fn summary(rows: &[Row], params_hash: &str) -> String {
+    let mut s = format!("# Evaluation summary\n\nParameters: `params/spin.toml` hash `{params_hash}`. Each cell: mean ± std (±95 % CI half-width) over the episodes; TCT over successes only. Reported, not asserted.\n");
+    let mut scenes: Vec<&str> = rows.iter().map(|r| r.scene.as_str()).collect();
+    scenes.dedup();
+    for scene in scenes {
+        let _ = write!(s, "\n## {scene}\n\n| method | episodes | TSR | TCT (s) | TS (−LDLJ) | SPARC | AL | OE (s) | failures |\n|---|---|---|---|---|---|---|---|---|\n");
+        for method in Method::ALL {
+            let sel: Vec<&Row> = rows
+                .iter()
+                .filter(|r| r.scene == scene && r.method == method)
+                .collect();
+            if sel.is_empty() {
+                continue;
+            }
+            let n = sel.len();
+            let ok = sel
+                .iter()
+                .filter(|r| matches!(r.result.outcome, Outcome::Success { .. }))
+                .count();
+            let get = |f: &dyn Fn(&Row) -> Option<f64>| {
+                sel.iter().filter_map(|r| f(r)).collect::<Vec<f64>>()
+            };
+            let mut failures = std::collections::BTreeMap::new();
+            for r in &sel {
+                if !matches!(r.result.outcome, Outcome::Success { .. }) {
+                    *failures.entry(r.result.outcome.label()).or_insert(0) += 1;
+                }
+            }
+            let failures: Vec<String> = failures.iter().map(|(k, v)| format!("{v} {k}")).collect();
+            let _ = writeln!(
+                s,
+                "| {method} | {n} | {:.0} % | {} | {} | {} | {} | {} | {} |",
+                100.0 * ok as f64 / n as f64,
+                cell(&get(&|r| r.result.metrics.tct)),
+                cell(&get(&|r| Some(r.result.metrics.ts))),
+                cell(&get(&|r| Some(r.result.metrics.sparc))),
+                cell(&get(&|r| r.result.metrics.alignment_linear)),
+                cell(&get(&|r| Some(r.result.metrics.effort))),
+                if failures.is_empty() {
+                    "–".into()
+                } else {
+                    failures.join(", ")
+                }
+            );
+        }
+    }
+    s
+}
+
+/// Writes `text` to `path` whole or not at all (temporary file, then rename).
+pub fn write_whole(path: &Path, text: &str) -> std::io::Result<()> {
+    let tmp = path.with_extension(format!(
+        "{}.partial",
+        path.extension().and_then(|e| e.to_str()).unwrap_or("")
+    ));
+    std::fs::write(&tmp, text)?;
+    std::fs::rename(&tmp, path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hash_and_stats() {
+        assert_eq!(fnv1a(""), "cbf29ce484222325");
+        assert_eq!(fnv1a("a"), "af63dc4c8601ec8c");
+        let (m, sd, ci) = stats(&[1.0, 2.0, 3.0]).unwrap();
+        assert!(
+            (m - 2.0).abs() < 1e-15
+                && (sd - 1.0).abs() < 1e-15
+                && (ci - 1.96 / 3f64.sqrt()).abs() < 1e-15
+        );
+        assert!(stats(&[]).is_none());
+    }
+}
