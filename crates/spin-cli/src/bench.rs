@@ -152,6 +152,50 @@ fn policy_samples(scene: &spin_scene::Scene, samples: usize) -> (Vec<f64>, Vec<V
     (whole, stages)
 }
 
+/// Times B-SPIN's `Controller::step` at 1 kHz with operator input at 100 Hz: each sample is
+/// the mean over 64 consecutive steps, so belief updates (one per 10 steps, with one
+/// prediction resolve per goal) are amortised as they are in use.
+fn controller_samples(scene: &spin_scene::Scene, samples: usize) -> Vec<f64> {
+    use spin_assist::{AssistParams, Controller, Method, Observation};
+    let mut c = Controller::new(
+        scene,
+        Method::BSpin,
+        spin_rmp::ActionSpace::Se3,
+        spin_rmp::RmpParams::default(),
+        AssistParams::default(),
+        None,
+    );
+    c.reset(&scene.start);
+    let qd = vec![0.1; scene.start.len()];
+    let twist = Some(nalgebra::Vector6::new(0.05, 0.02, -0.05, 0.0, 0.0, 0.1));
+    let mut t = 0.0;
+    let mut out = Vec::with_capacity(samples);
+    for warm in [true, false] {
+        for _ in 0..if warm {
+            (samples / 10).max(10)
+        } else {
+            samples
+        } {
+            let start = Instant::now();
+            for _ in 0..STATES {
+                t += 1e-3;
+                let obs = Observation {
+                    t,
+                    q: &scene.start,
+                    qd: &qd,
+                    operator_twist: twist,
+                    deflection: 0.5,
+                };
+                black_box(c.step(&obs));
+            }
+            if !warm {
+                out.push(start.elapsed().as_nanos() as f64 / STATES as f64);
+            }
+        }
+    }
+    out
+}
+
 pub fn run(args: Args) -> Result<(), String> {
     let scene = match &args.scene {
         Some(p) => Some(spin_scene::Scene::load(p).map_err(|e| e.to_string())?),
@@ -233,6 +277,8 @@ pub fn run(args: Args) -> Result<(), String> {
         for (stage, samples) in spin_rmp::Stage::ALL.iter().zip(per_stage) {
             stages.push((stage.name(), summary(samples).0));
         }
+        let (med, p10, p90) = summary(controller_samples(s, args.samples));
+        results.push(("controller_step", med, p10, p90));
     }
     if args.json {
         let kernels: serde_json::Map<String, serde_json::Value> = results

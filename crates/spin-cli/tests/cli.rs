@@ -152,12 +152,29 @@ fn demo_refuses_unknown_names_and_lists_the_valid_ones() {
 #[test]
 fn eval_writes_results_and_summary() {
     let out = std::env::temp_dir().join(format!("spin-eval-{}", std::process::id()));
-    let (ok, stdout, err) = spin(&["eval", "--scenes", "toy", "--methods", "PT,ORACLE", "--operators", "planner", "--seeds", "1", "--out", out.to_str().unwrap()]);
+    let (ok, stdout, err) = spin(&[
+        "eval",
+        "--scenes",
+        "toy",
+        "--methods",
+        "PT,ORACLE",
+        "--operators",
+        "planner",
+        "--seeds",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(ok, "{err}");
-    assert!(stdout.contains("## toy") && stdout.contains("| ORACLE | 1 |"), "{stdout}");
+    assert!(
+        stdout.contains("## toy") && stdout.contains("| ORACLE | 1 |"),
+        "{stdout}"
+    );
     let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
     assert_eq!(csv.lines().count(), 3);
-    assert!(std::fs::read_to_string(out.join("summary.md")).unwrap().contains("| PT | 1 |"));
+    assert!(std::fs::read_to_string(out.join("summary.md"))
+        .unwrap()
+        .contains("| PT | 1 |"));
     let (ok, _, err) = spin(&["eval", "--scenes", "toy", "--methods", "XYZ"]);
     assert!(!ok && err.contains("valid methods"), "{err}");
 }

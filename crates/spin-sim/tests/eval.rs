@@ -9,17 +9,37 @@ use spin_sim::operators::profile;
 
 #[test]
 fn same_seeds_same_csv_and_a_summary_per_method() {
-    let scene = Scene::load(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes/toy.toml"))).unwrap();
+    let scene = Scene::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenes/toy.toml"
+    )))
+    .unwrap();
     let scenes = [scene];
     let methods = [Method::BSpin, Method::Pt, Method::Oracle];
     let operators = [profile("direct").unwrap(), profile("novice").unwrap()];
     let (rmp, assist) = (RmpParams::default(), AssistParams::default());
-    let grid = Grid { scenes: &scenes, methods: &methods, operators: &operators, action_spaces: &[ActionSpace::Translation], seeds: 2, backend: BackendKind::Kinematic, episode: EpisodeConfig { timeout: 20.0, ..EpisodeConfig::default() }, rmp: &rmp, assist: &assist };
+    let grid = Grid {
+        scenes: &scenes,
+        methods: &methods,
+        operators: &operators,
+        action_spaces: &[ActionSpace::Translation],
+        seeds: 2,
+        backend: BackendKind::Kinematic,
+        episode: EpisodeConfig {
+            timeout: 20.0,
+            ..EpisodeConfig::default()
+        },
+        rmp: &rmp,
+        assist: &assist,
+    };
     let a = csv(&run(&grid, &|| {}), "h");
     let rows = run(&grid, &|| {});
     assert_eq!(a, csv(&rows, "h"), "the CSV must not depend on scheduling");
     assert_eq!(a.lines().count(), 1 + 3 * 2 * 2);
-    assert!(a.lines().skip(1).all(|l| l.starts_with("toy,") && l.ends_with(",h")));
+    assert!(a
+        .lines()
+        .skip(1)
+        .all(|l| l.starts_with("toy,") && l.ends_with(",h")));
     let md = summary(&rows, "h");
     for m in methods {
         assert!(md.contains(&format!("| {m} | 4 |")), "{md}");
