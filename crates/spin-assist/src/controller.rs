@@ -8,12 +8,14 @@
 //! (ORACLE alone is *told* the true target by whoever runs it). It allocates nothing per step.
 
 use crate::belief::Belief;
+use crate::geodesic::GeodesicField;
 use crate::likelihood::{goal_cost, user_cost, LikelihoodParams};
 use crate::methods::{leaf_weights, FixedTargets, Method};
-use crate::params::AssistParams;
+use crate::params::{AssistParams, Likelihood};
 use nalgebra::{DVector, Vector6};
 use spin_rmp::{ActionSpace, LeafWeights, Policy, PolicyData, RmpParams, StepInput};
 use spin_scene::Scene;
+use std::sync::Arc;
 
 /// Within this distance (m) of a target's grasp point the gripper is "at" that target.
 const AT_TARGET: f64 = 0.05;
@@ -50,6 +52,9 @@ pub struct Controller {
     goal_positions: Vec<nalgebra::Vector3<f64>>,
     last_update: Option<f64>,
     last_step: Option<f64>,
+    /// The geodesic likelihood's field (built at the first reset, or given).
+    field: Option<Arc<GeodesicField>>,
+    scene: Option<Box<Scene>>,
 }
 
 impl Controller {
@@ -83,12 +88,20 @@ impl Controller {
             goal_positions: scene.targets.iter().map(|t| t.pose.trans).collect(),
             last_update: None,
             last_step: None,
+            field: None,
+            scene: (params.likelihood == Likelihood::Geodesic).then(|| Box::new(scene.clone())),
             policy,
         }
     }
 
+    /// Uses a prebuilt geodesic field (an evaluation builds one per scene and shares it).
+    pub fn with_geodesic_field(mut self, field: Arc<GeodesicField>) -> Self {
+        self.field = Some(field);
+        self
+    }
+
     /// Starts an episode at `q`: uniform belief, no operator reference, and PA's guess (the
-    /// target nearest the tool now).
+    /// target nearest the tool now); with the geodesic likelihood and no field yet, builds it.
     pub fn reset(&mut self, q: &[f64]) {
         self.belief.reset();
         self.policy.reset(&mut self.data);
@@ -104,6 +117,16 @@ impl Controller {
         };
         self.policy.step(&mut self.predict, q, &zero, &input);
         let tool = self.predict.tcp_pose().trans;
+        if self.field.is_none() {
+            if let Some(scene) = &self.scene {
+                self.field = Some(Arc::new(GeodesicField::new(
+                    scene,
+                    &tool,
+                    self.params.geodesic_cell,
+                    self.params.geodesic_clearance,
+                )));
+            }
+        }
         self.fixed.nearest_at_start = (0..self.goal_positions.len())
             .min_by(|&a, &b| {
                 (self.goal_positions[a] - tool)
@@ -198,7 +221,18 @@ impl Controller {
                 active_target: Some(g),
             };
             self.policy.step(&mut self.predict, obs.q, obs.qd, &input);
-            let motion = self.predict.tool_motion(&self.predict.qdd);
+            let mut motion = self.predict.tool_motion(&self.predict.qdd);
+            if let Some(field) = self
+                .field
+                .as_ref()
+                .filter(|_| self.params.likelihood == Likelihood::Geodesic)
+            {
+                // Geodesic: the linear part from the cost-to-go's descent, scaled like the
+                // myopic one (only its direction counts).
+                let tool = self.predict.tcp_pose().trans;
+                let d = field.direction(g, &tool, &self.goal_positions[g]);
+                motion.fixed_rows_mut::<3>(0).copy_from(&d);
+            }
             self.costs[g + offset] = goal_cost(
                 &lp,
                 &twist,

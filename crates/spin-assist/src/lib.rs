@@ -11,6 +11,7 @@
 
 pub mod belief;
 mod controller;
+pub mod geodesic;
 pub mod likelihood;
 pub mod methods;
 pub mod params;
@@ -18,4 +19,4 @@ pub mod params;
 pub use belief::{Belief, BeliefParams, StepSize};
 pub use controller::{Controller, Observation};
 pub use methods::{leaf_weights, ArbitrationParams, FixedTargets, Method};
-pub use params::AssistParams;
+pub use params::{AssistParams, Likelihood};

@@ -25,6 +25,9 @@ struct BeliefSection {
     user_threshold: f64,
     angular_weight: f64,
     min_norm: f64,
+    likelihood: String,
+    geodesic_cell: f64,
+    geodesic_clearance: f64,
 }
 
 #[derive(Deserialize)]
@@ -51,6 +54,34 @@ pub struct AssistParams {
     pub angular_weight: f64,
     /// Below this norm a velocity has no direction.
     pub min_norm: f64,
+    /// Where the goals' predicted motion comes from.
+    pub likelihood: Likelihood,
+    /// Voxel size of the geodesic field (m).
+    pub geodesic_cell: f64,
+    /// Clearance of the geodesic field's free voxels (m).
+    pub geodesic_clearance: f64,
+}
+
+/// The source of each goal's predicted linear tool motion in the likelihood.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Likelihood {
+    /// A resolve of the goal's attractor with the geometry leaves (the paper's).
+    Myopic,
+    /// The descent direction of the goal's cost-to-go through free space.
+    Geodesic,
+}
+
+impl Likelihood {
+    /// Parses `myopic` or `geodesic`.
+    pub fn parse(name: &str) -> Result<Likelihood, String> {
+        match name {
+            "myopic" => Ok(Likelihood::Myopic),
+            "geodesic" => Ok(Likelihood::Geodesic),
+            other => Err(format!(
+                "likelihood \"{other}\": expected \"myopic\" or \"geodesic\""
+            )),
+        }
+    }
 }
 
 impl Default for AssistParams {
@@ -83,6 +114,12 @@ pub fn parse(text: &str) -> Result<AssistParams, String> {
             return Err(format!("[belief] {name} = {v} must be a finite number ≥ 0"));
         }
     }
+    if b.geodesic_cell <= 0.0 {
+        return Err(format!(
+            "[belief] geodesic_cell = {} must be > 0",
+            b.geodesic_cell
+        ));
+    }
     let a = f.arbitration;
     for (name, v) in [("kappa", a.kappa), ("alpha", a.alpha)] {
         if !(0.0..=1.0).contains(&v) {
@@ -105,6 +142,9 @@ pub fn parse(text: &str) -> Result<AssistParams, String> {
         user_threshold: b.user_threshold,
         angular_weight: b.angular_weight,
         min_norm: b.min_norm,
+        likelihood: Likelihood::parse(&b.likelihood).map_err(|e| format!("[belief] {e}"))?,
+        geodesic_cell: b.geodesic_cell,
+        geodesic_clearance: b.geodesic_clearance,
     })
 }
 

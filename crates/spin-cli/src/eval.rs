@@ -2,7 +2,7 @@
 
 use crate::emit;
 use indicatif::{ProgressBar, ProgressStyle};
-use spin_assist::{AssistParams, Method};
+use spin_assist::{AssistParams, Likelihood, Method};
 use spin_rmp::{ActionSpace, RmpParams};
 use spin_scene::Scene;
 use spin_sim::episode::EpisodeConfig;
@@ -32,6 +32,10 @@ pub struct Args {
     /// Action spaces: translation, se3 (comma-separated).
     #[arg(long, default_value = "translation", value_delimiter = ',')]
     action_spaces: Vec<String>,
+    /// Likelihoods to compare: myopic, geodesic (comma-separated); methods that do not
+    /// infer a goal run once.
+    #[arg(long, default_value = "myopic,geodesic", value_delimiter = ',')]
+    likelihoods: Vec<String>,
     /// Seeds per cell (0..N).
     #[arg(long, default_value_t = 2)]
     seeds: u64,
@@ -96,6 +100,14 @@ pub fn run(args: Args) -> Result<(), String> {
             )),
         })
         .collect::<Result<Vec<_>, _>>()?;
+    let likelihoods = args
+        .likelihoods
+        .iter()
+        .map(|l| Likelihood::parse(l))
+        .collect::<Result<Vec<_>, _>>()?;
+    if likelihoods.is_empty() {
+        return Err("--likelihoods needs at least one of myopic, geodesic".into());
+    }
     let backend = match args.backend.as_str() {
         "kinematic" => BackendKind::Kinematic,
         "dynamic" => BackendKind::Dynamic(Mismatch {
@@ -119,6 +131,7 @@ pub fn run(args: Args) -> Result<(), String> {
         methods: &methods,
         operators: &operators,
         action_spaces: &action_spaces,
+        likelihoods: &likelihoods,
         seeds: args.seeds,
         backend,
         episode: EpisodeConfig {
@@ -128,8 +141,10 @@ pub fn run(args: Args) -> Result<(), String> {
         rmp: &rmp,
         assist: &assist,
     };
+    let inferring = methods.iter().filter(|m| m.updates_belief()).count();
+    let variants = inferring * likelihoods.len() + (methods.len() - inferring);
     let total =
-        (scenes.len() * methods.len() * operators.len() * action_spaces.len()) as u64 * args.seeds;
+        (scenes.len() * variants * operators.len() * action_spaces.len()) as u64 * args.seeds;
     let bar = ProgressBar::new(total);
     bar.set_style(
         ProgressStyle::with_template(

@@ -10,11 +10,13 @@ use crate::episode::{self, EpisodeConfig, Outcome};
 use crate::operators::{Operator, Profile};
 use crate::{Backend, DynamicSim, KinematicSim, Mismatch};
 use rayon::prelude::*;
-use spin_assist::{AssistParams, Controller, Method};
+use spin_assist::geodesic::GeodesicField;
+use spin_assist::{AssistParams, Controller, Likelihood, Method};
 use spin_rmp::{ActionSpace, RmpParams};
 use spin_scene::Scene;
 use std::fmt::Write as _;
 use std::path::Path;
+use std::sync::Arc;
 
 /// Which simulation backend an evaluation uses.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -35,6 +37,8 @@ pub struct Grid<'a> {
     pub operators: &'a [Profile],
     /// Action spaces.
     pub action_spaces: &'a [ActionSpace],
+    /// Likelihoods to compare (methods that do not infer run once, with the first).
+    pub likelihoods: &'a [Likelihood],
     /// Seeds `0..seeds` per cell.
     pub seeds: u64,
     /// Backend.
@@ -58,10 +62,19 @@ pub struct Row {
     pub operator: &'static str,
     /// Action space.
     pub action_space: ActionSpace,
+    /// Likelihood.
+    pub likelihood: Likelihood,
     /// Seed.
     pub seed: u64,
     /// The episode.
     pub result: episode::EpisodeResult,
+}
+
+fn likelihood_name(l: Likelihood) -> &'static str {
+    match l {
+        Likelihood::Myopic => "myopic",
+        Likelihood::Geodesic => "geodesic",
+    }
 }
 
 fn space_name(a: ActionSpace) -> &'static str {
@@ -76,31 +89,64 @@ pub fn run(grid: &Grid, progress: &(dyn Fn() + Sync)) -> Vec<Row> {
     let mut cells = Vec::new();
     for (si, _) in grid.scenes.iter().enumerate() {
         for &method in grid.methods {
-            for op in grid.operators {
-                for &space in grid.action_spaces {
-                    for seed in 0..grid.seeds {
-                        cells.push((si, method, *op, space, seed));
+            let likelihoods = if method.updates_belief() {
+                grid.likelihoods
+            } else {
+                &grid.likelihoods[..1]
+            };
+            for &likelihood in likelihoods {
+                for op in grid.operators {
+                    for &space in grid.action_spaces {
+                        for seed in 0..grid.seeds {
+                            cells.push((si, method, likelihood, *op, space, seed));
+                        }
                     }
                 }
             }
         }
     }
+    // One geodesic field per scene, shared by its episodes.
+    let fields: Vec<Option<Arc<GeodesicField>>> = grid
+        .scenes
+        .iter()
+        .map(|scene| {
+            grid.likelihoods.contains(&Likelihood::Geodesic).then(|| {
+                let robot = &scene.robot.robot;
+                let mut data = spin_model::RobotData::new(robot);
+                spin_model::forward_kinematics(robot, &mut data, &scene.start);
+                let tool = spin_model::link_pose(robot, &data, scene.robot.tcp).trans;
+                Arc::new(GeodesicField::new(
+                    scene,
+                    &tool,
+                    grid.assist.geodesic_cell,
+                    grid.assist.geodesic_clearance,
+                ))
+            })
+        })
+        .collect();
     let mut rows: Vec<Row> = cells
         .par_iter()
-        .map(|&(si, method, op, space, seed)| {
+        .map(|&(si, method, likelihood, op, space, seed)| {
             let scene = &grid.scenes[si];
             let cfg = EpisodeConfig {
                 action_space: space,
                 ..grid.episode
+            };
+            let assist = AssistParams {
+                likelihood,
+                ..*grid.assist
             };
             let mut controller = Controller::new(
                 scene,
                 method,
                 space,
                 grid.rmp.clone(),
-                *grid.assist,
+                assist,
                 scene.true_target,
             );
+            if let Some(field) = &fields[si] {
+                controller = controller.with_geodesic_field(field.clone());
+            }
             // Each (scene, operator, seed) gets its own stream, the same for every method.
             let mut operator = Operator::new(
                 op,
@@ -130,26 +176,24 @@ pub fn run(grid: &Grid, progress: &(dyn Fn() + Sync)) -> Vec<Row> {
                 method,
                 operator: op.name,
                 action_space: space,
+                likelihood,
                 seed,
                 result,
             }
         })
         .collect();
     rows.sort_by(|a, b| {
-        (
-            &a.scene,
-            a.method.name(),
-            a.operator,
-            space_name(a.action_space),
-            a.seed,
-        )
-            .cmp(&(
-                &b.scene,
-                b.method.name(),
-                b.operator,
-                space_name(b.action_space),
-                b.seed,
-            ))
+        let key = |r: &Row| {
+            (
+                r.scene.clone(),
+                r.method.name(),
+                likelihood_name(r.likelihood),
+                r.operator,
+                space_name(r.action_space),
+                r.seed,
+            )
+        };
+        key(a).cmp(&key(b))
     });
     rows
 }
@@ -171,14 +215,19 @@ fn opt(v: Option<f64>, digits: usize) -> String {
 
 /// The CSV of the rows.
 pub fn csv(rows: &[Row], params_hash: &str) -> String {
-    let mut s = String::from("scene,method,operator,action_space,seed,outcome,duration_s,tct_s,ts,sparc,al_linear,oe_s,min_clearance_m,params_hash\n");
+    let mut s = String::from("scene,method,likelihood,operator,action_space,seed,outcome,duration_s,tct_s,ts,sparc,al_linear,oe_s,min_clearance_m,params_hash\n");
     for r in rows {
         let m = &r.result.metrics;
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{:.3},{},{:.4},{:.4},{},{:.3},{:.5},{params_hash}",
+            "{},{},{},{},{},{},{},{:.3},{},{:.4},{:.4},{},{:.3},{:.5},{params_hash}",
             r.scene,
             r.method,
+            if r.method.updates_belief() {
+                likelihood_name(r.likelihood)
+            } else {
+                "-"
+            },
             r.operator,
             space_name(r.action_space),
             r.seed,
@@ -223,14 +272,27 @@ pub fn summary(rows: &[Row], params_hash: &str) -> String {
     scenes.dedup();
     for scene in scenes {
         let _ = write!(s, "\n## {scene}\n\n| method | episodes | TSR | TCT (s) | TS (−LDLJ) | SPARC | AL | OE (s) | failures |\n|---|---|---|---|---|---|---|---|---|\n");
-        for method in Method::ALL {
+        let variants: Vec<(Method, Likelihood)> = Method::ALL
+            .iter()
+            .flat_map(|&m| [(m, Likelihood::Myopic), (m, Likelihood::Geodesic)])
+            .collect();
+        let several = rows.iter().any(|r| r.likelihood == Likelihood::Geodesic)
+            && rows
+                .iter()
+                .any(|r| r.likelihood == Likelihood::Myopic && r.method.updates_belief());
+        for (method, likelihood) in variants {
             let sel: Vec<&Row> = rows
                 .iter()
-                .filter(|r| r.scene == scene && r.method == method)
+                .filter(|r| r.scene == scene && r.method == method && r.likelihood == likelihood)
                 .collect();
             if sel.is_empty() {
                 continue;
             }
+            let label = if several && method.updates_belief() {
+                format!("{method} ({})", likelihood_name(likelihood))
+            } else {
+                method.to_string()
+            };
             let n = sel.len();
             let ok = sel
                 .iter()
@@ -248,7 +310,7 @@ pub fn summary(rows: &[Row], params_hash: &str) -> String {
             let failures: Vec<String> = failures.iter().map(|(k, v)| format!("{v} {k}")).collect();
             let _ = writeln!(
                 s,
-                "| {method} | {n} | {:.0} % | {} | {} | {} | {} | {} | {} |",
+                "| {label} | {n} | {:.0} % | {} | {} | {} | {} | {} | {} |",
                 100.0 * ok as f64 / n as f64,
                 cell(&get(&|r| r.result.metrics.tct)),
                 cell(&get(&|r| Some(r.result.metrics.ts))),

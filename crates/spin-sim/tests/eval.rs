@@ -1,6 +1,6 @@
 //! The evaluation harness: the same grid and seeds give a byte-identical CSV.
 
-use spin_assist::{AssistParams, Method};
+use spin_assist::{AssistParams, Likelihood, Method};
 use spin_rmp::{ActionSpace, RmpParams};
 use spin_scene::Scene;
 use spin_sim::episode::EpisodeConfig;
@@ -23,6 +23,7 @@ fn same_seeds_same_csv_and_a_summary_per_method() {
         methods: &methods,
         operators: &operators,
         action_spaces: &[ActionSpace::Translation],
+        likelihoods: &[Likelihood::Myopic, Likelihood::Geodesic],
         seeds: 2,
         backend: BackendKind::Kinematic,
         episode: EpisodeConfig {
@@ -35,13 +36,14 @@ fn same_seeds_same_csv_and_a_summary_per_method() {
     let a = csv(&run(&grid, &|| {}), "h");
     let rows = run(&grid, &|| {});
     assert_eq!(a, csv(&rows, "h"), "the CSV must not depend on scheduling");
-    assert_eq!(a.lines().count(), 1 + 3 * 2 * 2);
+    // B-SPIN under both likelihoods, PT and ORACLE (no inference) once: 4 × 2 operators × 2 seeds.
+    assert_eq!(a.lines().count(), 1 + 4 * 2 * 2);
     assert!(a
         .lines()
         .skip(1)
         .all(|l| l.starts_with("toy,") && l.ends_with(",h")));
     let md = summary(&rows, "h");
-    for m in methods {
-        assert!(md.contains(&format!("| {m} | 4 |")), "{md}");
+    for label in ["B-SPIN (myopic)", "B-SPIN (geodesic)", "PT", "ORACLE"] {
+        assert!(md.contains(&format!("| {label} | 4 |")), "{md}");
     }
 }
