@@ -629,12 +629,225 @@ impl Policy {
     }
 }
 
+/// A simulation backend for a scene's robot: "kinematic" (integrates q̈) or "dynamic"
+/// (computed torque from the model on a plant whose links are `inertia_scale` times heavier,
+/// with viscous and Coulomb joint friction).
+#[pyclass(module = "spin")]
+struct Sim {
+    backend: Box<dyn spin_sim::Backend + Send + Sync>,
+    dynamic: bool,
+    robot: model::Robot,
+}
+
+#[pymethods]
+impl Sim {
+    #[new]
+    #[pyo3(signature = (scene, backend="dynamic", dt=1e-3, inertia_scale=1.0, viscous=0.0, coulomb=0.0))]
+    fn new(
+        scene: &Scene,
+        backend: &str,
+        dt: f64,
+        inertia_scale: f64,
+        viscous: f64,
+        coulomb: f64,
+    ) -> PyResult<Self> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(PyValueError::new_err(format!("dt must be > 0, got {dt}")));
+        }
+        let s = &scene.scene;
+        let (b, dynamic): (Box<dyn spin_sim::Backend + Send + Sync>, bool) = match backend {
+            "kinematic" => (
+                Box::new(spin_sim::KinematicSim::new(s.start.clone(), dt)),
+                false,
+            ),
+            "dynamic" => {
+                let m = spin_sim::Mismatch {
+                    inertia_scale,
+                    viscous,
+                    coulomb,
+                };
+                (
+                    Box::new(spin_sim::DynamicSim::new(
+                        &s.robot.robot,
+                        s.start.clone(),
+                        dt,
+                        m,
+                    )),
+                    true,
+                )
+            }
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "backend '{other}': expected 'kinematic' or 'dynamic'"
+                )))
+            }
+        };
+        Ok(Sim {
+            backend: b,
+            dynamic,
+            robot: s.robot.robot.clone(),
+        })
+    }
+
+    /// Joint positions.
+    #[getter]
+    fn q<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.backend.q())
+    }
+
+    /// Joint velocities.
+    #[getter]
+    fn qd<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.backend.qd())
+    }
+
+    /// Simulated time (s).
+    #[getter]
+    fn t(&self) -> f64 {
+        self.backend.t()
+    }
+
+    /// Whether this is the dynamic backend.
+    #[getter]
+    fn dynamic(&self) -> bool {
+        self.dynamic
+    }
+
+    /// One step with the commanded q̈. Raises ValueError when the simulation fails.
+    fn step(&mut self, qdd: Vector<'_>) -> PyResult<()> {
+        let qdd = joint_vector("qdd", &qdd, &self.robot)?;
+        self.backend
+            .step(&qdd)
+            .map_err(|f| PyValueError::new_err(f.to_string()))
+    }
+}
+
+/// The shared-autonomy controller of a scene: belief, arbitration and resolve in one step.
+#[pyclass(module = "spin")]
+struct Controller {
+    controller: spin_assist::Controller,
+    robot: model::Robot,
+}
+
+#[pymethods]
+impl Controller {
+    /// `method`: B-SPIN, A-SPIN, SC-SPIN, O-SA, PT, PA, ORACLE; `action_space`: "translation"
+    /// or "se3"; `true_target` is given to ORACLE only; `likelihood`: "myopic" or "geodesic"
+    /// (default: the parameter file's).
+    #[new]
+    #[pyo3(signature = (scene, method="B-SPIN", action_space="translation", true_target=None, likelihood=None))]
+    fn new(
+        scene: &Scene,
+        method: &str,
+        action_space: &str,
+        true_target: Option<usize>,
+        likelihood: Option<&str>,
+    ) -> PyResult<Self> {
+        let m = spin_assist::Method::parse(method).map_err(PyValueError::new_err)?;
+        let space = match action_space {
+            "se3" => spin_rmp::ActionSpace::Se3,
+            "translation" => spin_rmp::ActionSpace::Translation,
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "action_space '{other}': expected 'se3' or 'translation'"
+                )))
+            }
+        };
+        let n = scene.scene.targets.len();
+        if true_target.is_some_and(|t| t >= n) {
+            return Err(PyValueError::new_err(format!(
+                "true_target {true_target:?} out of range ({n} targets)"
+            )));
+        }
+        let mut assist = spin_assist::AssistParams::default();
+        if let Some(l) = likelihood {
+            assist.likelihood = spin_assist::Likelihood::parse(l).map_err(PyValueError::new_err)?;
+        }
+        Ok(Controller {
+            controller: spin_assist::Controller::new(
+                &scene.scene,
+                m,
+                space,
+                spin_rmp::RmpParams::default(),
+                assist,
+                true_target,
+            ),
+            robot: scene.scene.robot.robot.clone(),
+        })
+    }
+
+    /// Starts an episode at q.
+    fn reset(&mut self, q: Vector<'_>) -> PyResult<()> {
+        let q = joint_vector("q", &q, &self.robot)?;
+        self.controller.reset(&q);
+        Ok(())
+    }
+
+    /// One control step at time t: q̈ for (q, qd) with the operator's twist [v; ω] (None =
+    /// no input) and its normalised deflection in [0, 1].
+    #[pyo3(signature = (t, q, qd, twist=None, deflection=0.0))]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        t: f64,
+        q: Vector<'py>,
+        qd: Vector<'py>,
+        twist: Option<Vector<'py>>,
+        deflection: f64,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let q = joint_vector("q", &q, &self.robot)?;
+        let qd = joint_vector("qd", &qd, &self.robot)?;
+        finite("t", &[t])?;
+        finite("deflection", &[deflection])?;
+        let twist = match twist {
+            Some(v) => {
+                let a: Vec<f64> = v.as_array().iter().copied().collect();
+                if a.len() != 6 {
+                    return Err(PyValueError::new_err(format!(
+                        "twist has length {}, expected 6",
+                        a.len()
+                    )));
+                }
+                finite("twist", &a)?;
+                Some(nalgebra::Vector6::from_column_slice(&a))
+            }
+            None => None,
+        };
+        let obs = spin_assist::Observation {
+            t,
+            q: &q,
+            qd: &qd,
+            operator_twist: twist,
+            deflection,
+        };
+        Ok(PyArray1::from_slice(
+            py,
+            self.controller.step(&obs).as_slice(),
+        ))
+    }
+
+    /// The belief: (user, goals…) for B-SPIN and A-SPIN, (goals…) for SC-SPIN and O-SA.
+    #[getter]
+    fn belief<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.controller.belief())
+    }
+
+    /// The leaf weights of the last step: (operator weight, goal weights).
+    #[getter]
+    fn weights<'py>(&self, py: Python<'py>) -> (f64, Bound<'py, PyArray1<f64>>) {
+        let w = self.controller.weights();
+        (w.operator, PyArray1::from_slice(py, &w.goals))
+    }
+}
+
 /// SPIN's Python API.
 #[pymodule]
 fn spin(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Robot>()?;
     m.add_class::<Scene>()?;
     m.add_class::<Policy>()?;
+    m.add_class::<Sim>()?;
+    m.add_class::<Controller>()?;
     m.add("SceneError", m.py().get_type::<SceneError>())?;
     m.add("UrdfError", m.py().get_type::<UrdfError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

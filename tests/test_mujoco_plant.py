@@ -1,0 +1,79 @@
+"""MuJoCo as the plant of SPIN's controller, from Python: closed loop, contacts off.
+
+The controller (B-SPIN, belief and all) runs twice on the same operator input: once driving
+SPIN's own `dynamic` backend (computed torque from the model, ABA plant, semi-implicit Euler),
+once driving MuJoCo through the same computed torque (`qfrc_applied`, Euler integrator,
+contacts, limits and the mimic equality off). The two plants' forward dynamics agree to
+~1e-13 (test_mujoco_crosscheck); the controller's feedback is smooth, so over 2 s the
+trajectories must agree to 1e-6 rad — the issue's bar, far above the ~1e-12 rounding
+growth and far below any difference in the plants' physics (gravity or an inertia term
+would show at 1e-3).
+"""
+
+import mujoco
+import numpy as np
+
+import spin
+from conftest import REPO
+from mujoco_model import MjRobot
+
+SCENE = REPO / "scenes" / "shelf-toy.toml"
+
+
+def operator(t):
+    """A person pushing the tool forward and down towards the objects, then sideways."""
+    v = np.array([0.06, 0.0, -0.05, 0.0, 0.0, 0.0]) if t < 1.0 else np.array([0.0, 0.05, -0.02, 0.0, 0.0, 0.0])
+    return v, np.linalg.norm(v[:3]) / 0.15
+
+
+def test_spin_controller_on_mujoco_matches_the_dynamic_backend():
+    scene = spin.Scene.load(SCENE)
+    robot = scene.robot
+    urdf = REPO / "robots" / "panda.urdf"
+    mj = MjRobot(urdf, robot.joint_names)
+    m, d = mj.model, mj.data
+    m.opt.timestep = dt = 1e-3
+    m.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    effort = np.array([87, 87, 87, 87, 12, 12, 12, 100, 100], dtype=float)
+
+    rust_ctl = spin.Controller(scene, method="B-SPIN")
+    mj_ctl = spin.Controller(scene, method="B-SPIN")
+    sim = spin.Sim(scene, backend="dynamic", dt=dt)
+    rust_ctl.reset(sim.q)
+    mj_ctl.reset(scene.start)
+    mj.set_state(scene.start)
+
+    worst = 0.0
+    for k in range(2000):
+        t = k * dt
+        twist, deflection = operator(t)
+        qdd = rust_ctl.step(t, sim.q, sim.qd, twist=twist, deflection=deflection)
+        sim.step(qdd)
+
+        q, qd = mj.to_spin(d.qpos), mj.to_spin(d.qvel)
+        qdd_mj = mj_ctl.step(t, q, qd, twist=twist, deflection=deflection)
+        tau = robot.mass_matrix(q) @ qdd_mj + robot.bias_forces(q, qd)
+        d.qfrc_applied[mj.perm] = np.clip(tau, -effort, effort)
+        mujoco.mj_step(m, d)
+        worst = max(worst, np.abs(sim.q - mj.to_spin(d.qpos)).max())
+    moved = np.abs(sim.q - scene.start).max()
+    print(f"MuJoCo plant vs dynamic backend over 2 s: max |Δq| {worst:.2e} rad (the arm moved {moved:.2f} rad)")
+    assert moved > 0.05
+    assert worst <= 1e-6
+    assert np.all(np.isfinite(rust_ctl.belief)) and abs(rust_ctl.belief.sum() - 1) < 1e-12
+
+
+def test_controller_and_sim_refuse_bad_input():
+    scene = spin.Scene.load(SCENE)
+    import pytest
+
+    with pytest.raises(ValueError, match="valid methods"):
+        spin.Controller(scene, method="nope")
+    with pytest.raises(ValueError, match="backend 'rapier'"):
+        spin.Sim(scene, backend="rapier")
+    c = spin.Controller(scene)
+    with pytest.raises(ValueError, match="q has length 2"):
+        c.step(0.0, [0, 0], [0, 0])
+    s = spin.Sim(scene, backend="kinematic")
+    with pytest.raises(ValueError, match=r"qdd\[0\] is NaN"):
+        s.step(np.full(9, np.nan))
