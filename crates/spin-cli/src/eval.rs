@@ -45,7 +45,8 @@ pub struct Args {
     /// Episode timeout (s).
     #[arg(long, default_value_t = 30.0)]
     timeout: f64,
-    /// Output folder: results.csv and summary.md.
+    /// Output folder: results.csv, summary.md and the figures (tsr, tct, ts, al, oe, belief;
+    /// SVG and PNG).
     #[arg(long, default_value = "out/eval")]
     out: PathBuf,
 }
@@ -164,14 +165,29 @@ pub fn run(args: Args) -> Result<(), String> {
     eval::write_whole(&csv_path, &eval::csv(&rows, &hash))
         .map_err(|e| format!("{}: {e}", csv_path.display()))?;
     eval::write_whole(&md_path, &summary).map_err(|e| format!("{}: {e}", md_path.display()))?;
+    let hypotheses = |scene: &str, with_user: bool| -> Vec<String> {
+        let targets = scenes
+            .iter()
+            .find(|s| s.name == scene)
+            .map(|s| s.targets.iter().map(|t| t.name.clone()).collect::<Vec<_>>())
+            .unwrap_or_default();
+        if with_user {
+            std::iter::once("user".to_string()).chain(targets).collect()
+        } else {
+            targets
+        }
+    };
+    let figures = spin_sim::figures::write_all(&rows, &hypotheses, &args.out)?;
     let simulated: f64 = rows.iter().map(|r| r.result.duration).sum();
     let wall = started.elapsed().as_secs_f64();
     emit(&format!(
-        "{summary}\n{} episodes, {simulated:.0} s simulated in {wall:.1} s on {} threads ({:.0}× real time per thread)\nwrote {} and {}\n",
+        "{summary}\n{} episodes, {simulated:.0} s simulated in {wall:.1} s on {} threads ({:.0}× real time per thread)\nwrote {}, {} and {} figures (SVG and PNG) in {}\n",
         rows.len(),
         rayon::current_num_threads(),
         simulated / wall / rayon::current_num_threads() as f64,
         csv_path.display(),
-        md_path.display()
+        md_path.display(),
+        figures.len(),
+        args.out.display()
     ))
 }

@@ -70,6 +70,26 @@ pub struct Row {
     pub result: episode::EpisodeResult,
 }
 
+impl Row {
+    /// The method's label: with its likelihood in parentheses when `several` are compared
+    /// and the method infers a goal.
+    pub fn label(&self, several: bool) -> String {
+        if several && self.method.updates_belief() {
+            format!("{} ({})", self.method, likelihood_name(self.likelihood))
+        } else {
+            self.method.to_string()
+        }
+    }
+}
+
+/// Whether the rows compare the two likelihoods (then labels name them).
+pub fn compares_likelihoods(rows: &[Row]) -> bool {
+    rows.iter().any(|r| r.likelihood == Likelihood::Geodesic)
+        && rows
+            .iter()
+            .any(|r| r.likelihood == Likelihood::Myopic && r.method.updates_belief())
+}
+
 fn likelihood_name(l: Likelihood) -> &'static str {
     match l {
         Likelihood::Myopic => "myopic",
@@ -276,10 +296,7 @@ pub fn summary(rows: &[Row], params_hash: &str) -> String {
             .iter()
             .flat_map(|&m| [(m, Likelihood::Myopic), (m, Likelihood::Geodesic)])
             .collect();
-        let several = rows.iter().any(|r| r.likelihood == Likelihood::Geodesic)
-            && rows
-                .iter()
-                .any(|r| r.likelihood == Likelihood::Myopic && r.method.updates_belief());
+        let several = compares_likelihoods(rows);
         for (method, likelihood) in variants {
             let sel: Vec<&Row> = rows
                 .iter()
@@ -288,11 +305,7 @@ pub fn summary(rows: &[Row], params_hash: &str) -> String {
             if sel.is_empty() {
                 continue;
             }
-            let label = if several && method.updates_belief() {
-                format!("{method} ({})", likelihood_name(likelihood))
-            } else {
-                method.to_string()
-            };
+            let label = sel[0].label(several);
             let n = sel.len();
             let ok = sel
                 .iter()

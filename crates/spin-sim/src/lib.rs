@@ -8,6 +8,7 @@
 mod dynamic;
 pub mod episode;
 pub mod eval;
+pub mod figures;
 mod kinematic;
 pub mod metrics;
 pub mod operators;

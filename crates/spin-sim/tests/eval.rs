@@ -5,6 +5,7 @@ use spin_rmp::{ActionSpace, RmpParams};
 use spin_scene::Scene;
 use spin_sim::episode::EpisodeConfig;
 use spin_sim::eval::{csv, run, summary, BackendKind, Grid};
+use spin_sim::figures::write_all;
 use spin_sim::operators::profile;
 
 #[test]
@@ -45,5 +46,35 @@ fn same_seeds_same_csv_and_a_summary_per_method() {
     let md = summary(&rows, "h");
     for label in ["B-SPIN (myopic)", "B-SPIN (geodesic)", "PT", "ORACLE"] {
         assert!(md.contains(&format!("| {label} | 4 |")), "{md}");
+    }
+    // The figures: SVG and PNG of TSR, TCT, TS, AL, OE and the belief over time.
+    let dir = std::env::temp_dir().join(format!("spin-figures-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let names = |_: &str, user: bool| {
+        if user {
+            vec![
+                "user".into(),
+                "left".into(),
+                "middle".into(),
+                "right".into(),
+            ]
+        } else {
+            vec!["left".into(), "middle".into(), "right".into()]
+        }
+    };
+    let files = write_all(&rows, &names, &dir).unwrap();
+    assert_eq!(files.len(), 12);
+    for f in &files {
+        let bytes = std::fs::read(f).unwrap();
+        if f.extension().is_some_and(|e| e == "png") {
+            assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{}", f.display());
+        } else {
+            assert!(
+                String::from_utf8_lossy(&bytes).contains("<svg")
+                    && String::from_utf8_lossy(&bytes).contains("B-SPIN"),
+                "{}",
+                f.display()
+            );
+        }
     }
 }

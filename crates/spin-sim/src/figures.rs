@@ -1,0 +1,341 @@
+//! Figures of an evaluation in the style of the paper's Fig. 1–2, as SVG and PNG: the task
+//! success rate per method and scene, box plots of TCT, TS, AL and OE per method and scene,
+//! and the belief over time of one episode per method. Text uses the DejaVu Sans font
+//! bundled by the `dejavu` crate (plotters' `ab_glyph` backend): no system font libraries.
+
+use crate::episode::Outcome;
+use crate::eval::Row;
+use plotters::coord::Shift;
+use plotters::data::Quartiles;
+use plotters::prelude::*;
+use std::path::{Path, PathBuf};
+
+const FONT: &str = "sans-serif";
+
+fn register_font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        // The bytes are a valid TTF shipped by the crate; a failure would only drop text.
+        let _ = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
+    });
+}
+
+type Panel = (String, Vec<(String, Vec<f64>)>);
+
+/// An episode's label and its `(t, belief)` trace.
+type BeliefTrace = (String, Vec<(f64, Vec<f64>)>);
+
+fn err<E: std::fmt::Debug>(e: E) -> String {
+    format!("{e:?}")
+}
+
+/// One row of panels (one per scene); in each, one box per method over `values`.
+fn boxes<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    panels: &[Panel],
+) -> Result<(), String> {
+    root.fill(&WHITE).map_err(err)?;
+    let root = root.titled(title, (FONT, 24)).map_err(err)?;
+    let areas = root.split_evenly((1, panels.len().max(1)));
+    for ((scene, series), area) in panels.iter().zip(areas) {
+        let all: Vec<f64> = series
+            .iter()
+            .flat_map(|(_, v)| v.iter().copied())
+            .filter(|v| v.is_finite())
+            .collect();
+        let (lo, hi) = all
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                (a.min(v), b.max(v))
+            });
+        let (lo, hi) = if lo.is_finite() {
+            (
+                lo - 0.05 * (hi - lo).max(1e-3),
+                hi + 0.05 * (hi - lo).max(1e-3),
+            )
+        } else {
+            (0.0, 1.0)
+        };
+        let n = series.len();
+        let labels: Vec<String> = series.iter().map(|(l, _)| l.clone()).collect();
+        let mut chart = ChartBuilder::on(&area)
+            .caption(scene, (FONT, 18))
+            .margin(8)
+            .x_label_area_size(70)
+            .y_label_area_size(50)
+            .build_cartesian_2d(-0.5f64..n as f64 - 0.5, lo as f32..hi as f32)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(n)
+            .x_label_formatter(&|x| labels.get(x.round() as usize).cloned().unwrap_or_default())
+            .x_label_style((FONT, 10))
+            .label_style((FONT, 12))
+            .draw()
+            .map_err(err)?;
+        for (i, (_, values)) in series.iter().enumerate() {
+            let finite: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
+            if finite.is_empty() {
+                continue;
+            }
+            let colour = Palette99::pick(i).to_rgba();
+            chart
+                .draw_series(std::iter::once(
+                    Boxplot::new_vertical(i as f64, &Quartiles::new(&finite))
+                        .width(18)
+                        .style(colour),
+                ))
+                .map_err(err)?;
+        }
+    }
+    root.present().map_err(err)
+}
+
+/// Task success rate per method, one panel per scene.
+fn success<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    panels: &[(String, Vec<(String, f64)>)],
+) -> Result<(), String> {
+    root.fill(&WHITE).map_err(err)?;
+    let root = root
+        .titled(
+            "Task success rate (TSR); ·m myopic, ·g geodesic likelihood",
+            (FONT, 24),
+        )
+        .map_err(err)?;
+    let areas = root.split_evenly((1, panels.len().max(1)));
+    for ((scene, bars), area) in panels.iter().zip(areas) {
+        let n = bars.len();
+        let labels: Vec<String> = bars.iter().map(|(l, _)| l.clone()).collect();
+        let mut chart = ChartBuilder::on(&area)
+            .caption(scene, (FONT, 18))
+            .margin(8)
+            .x_label_area_size(70)
+            .y_label_area_size(40)
+            .build_cartesian_2d(-0.5f64..n as f64 - 0.5, 0.0f64..1.05)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(n)
+            .x_label_formatter(&|x| labels.get(x.round() as usize).cloned().unwrap_or_default())
+            .x_label_style((FONT, 10))
+            .label_style((FONT, 12))
+            .draw()
+            .map_err(err)?;
+        chart
+            .draw_series(bars.iter().enumerate().map(|(i, (_, v))| {
+                Rectangle::new(
+                    [(i as f64 - 0.35, 0.0), (i as f64 + 0.35, *v)],
+                    Palette99::pick(i).filled(),
+                )
+            }))
+            .map_err(err)?;
+    }
+    root.present().map_err(err)
+}
+
+/// The belief over time of one episode per method (hypothesis names in the legend).
+fn belief<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    episodes: &[BeliefTrace],
+    names: &[Vec<String>],
+) -> Result<(), String> {
+    root.fill(&WHITE).map_err(err)?;
+    let root = root.titled(title, (FONT, 22)).map_err(err)?;
+    let areas = root.split_evenly((1, episodes.len().max(1)));
+    for (((method, trace), area), hyp) in episodes.iter().zip(areas).zip(names) {
+        let t_end = trace.last().map_or(1.0, |(t, _)| t.max(1e-3));
+        let mut chart = ChartBuilder::on(&area)
+            .caption(method, (FONT, 16))
+            .margin(8)
+            .x_label_area_size(30)
+            .y_label_area_size(40)
+            .build_cartesian_2d(0.0..t_end, 0.0..1.0)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("t (s)")
+            .label_style((FONT, 11))
+            .draw()
+            .map_err(err)?;
+        let k = trace.first().map_or(0, |(_, b)| b.len());
+        for h in 0..k {
+            let colour = Palette99::pick(h).to_rgba();
+            chart
+                .draw_series(LineSeries::new(
+                    trace.iter().map(|(t, b)| (*t, b[h])),
+                    colour.stroke_width(2),
+                ))
+                .map_err(err)?
+                .label(hyp.get(h).cloned().unwrap_or_default())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 16, y)], colour.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .label_font((FONT, 11))
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(err)?;
+    }
+    root.present().map_err(err)
+}
+
+/// Writes every figure of `rows` into `dir`; returns the files written.
+pub fn write_all(
+    rows: &[Row],
+    scene_hypotheses: &dyn Fn(&str, bool) -> Vec<String>,
+    dir: &Path,
+) -> Result<Vec<PathBuf>, String> {
+    register_font();
+    let mut scenes: Vec<&str> = rows.iter().map(|r| r.scene.as_str()).collect();
+    scenes.dedup();
+    let several = crate::eval::compares_likelihoods(rows);
+    // Short labels under the boxes: "B-SPIN·m" (myopic), "B-SPIN·g" (geodesic).
+    let label = |r: &Row| {
+        r.label(several)
+            .replace(" (myopic)", "·m")
+            .replace(" (geodesic)", "·g")
+    };
+    // The paper's order of methods, myopic before geodesic.
+    let mut ordered: Vec<&Row> = rows.iter().collect();
+    ordered.sort_by_key(|r| {
+        (
+            spin_assist::Method::ALL.iter().position(|m| *m == r.method),
+            r.likelihood == spin_assist::Likelihood::Geodesic,
+        )
+    });
+    let mut variants: Vec<String> = Vec::new();
+    for r in ordered {
+        let l = label(r);
+        if !variants.contains(&l) {
+            variants.push(l);
+        }
+    }
+    let mut written = Vec::new();
+    let size = ((60 * variants.len() * scenes.len()) as u32 + 120, 560);
+    let tsr: Vec<(String, Vec<(String, f64)>)> = scenes
+        .iter()
+        .map(|s| {
+            let bars = variants
+                .iter()
+                .filter_map(|v| {
+                    let sel: Vec<&Row> = rows
+                        .iter()
+                        .filter(|r| r.scene == *s && &label(r) == v)
+                        .collect();
+                    (!sel.is_empty()).then(|| {
+                        (
+                            v.clone(),
+                            sel.iter()
+                                .filter(|r| matches!(r.result.outcome, Outcome::Success { .. }))
+                                .count() as f64
+                                / sel.len() as f64,
+                        )
+                    })
+                })
+                .collect();
+            (s.to_string(), bars)
+        })
+        .collect();
+    let svg = dir.join("tsr.svg");
+    success(&SVGBackend::new(&svg, size).into_drawing_area(), &tsr)?;
+    let png = dir.join("tsr.png");
+    success(&BitMapBackend::new(&png, size).into_drawing_area(), &tsr)?;
+    written.extend([svg, png]);
+    type Metric = (&'static str, &'static str, fn(&Row) -> Option<f64>);
+    let metrics: [Metric; 4] = [
+        ("tct", "Task completion time (s), successes", |r| {
+            r.result.metrics.tct
+        }),
+        (
+            "ts",
+            "Trajectory smoothness (−LDLJ, higher = less smooth)",
+            |r| Some(r.result.metrics.ts),
+        ),
+        ("al", "Alignment with the operator (mean cosine)", |r| {
+            r.result.metrics.alignment_linear
+        }),
+        ("oe", "Operator effort (s)", |r| {
+            Some(r.result.metrics.effort)
+        }),
+    ];
+    for (stem, title, get) in metrics {
+        let panels: Vec<Panel> = scenes
+            .iter()
+            .map(|s| {
+                let series = variants.iter().filter_map(|v| {
+                    let vals: Vec<f64> = rows
+                        .iter()
+                        .filter(|r| r.scene == *s && &label(r) == v)
+                        .filter_map(get)
+                        .collect();
+                    rows.iter()
+                        .any(|r| r.scene == *s && &label(r) == v)
+                        .then(|| (v.clone(), vals))
+                });
+                (s.to_string(), series.collect())
+            })
+            .collect();
+        let svg = dir.join(format!("{stem}.svg"));
+        boxes(
+            &SVGBackend::new(&svg, size).into_drawing_area(),
+            title,
+            &panels,
+        )?;
+        let png = dir.join(format!("{stem}.png"));
+        boxes(
+            &BitMapBackend::new(&png, size).into_drawing_area(),
+            title,
+            &panels,
+        )?;
+        written.extend([svg, png]);
+    }
+    // Belief over time: the first episode of each inferring method in the first scene.
+    if let Some(scene) = scenes.first() {
+        let picks: Vec<&Row> = variants
+            .iter()
+            .filter_map(|v| {
+                rows.iter()
+                    .find(|r| r.scene == *scene && &label(r) == v && r.method.updates_belief())
+            })
+            .collect();
+        if !picks.is_empty() {
+            let episodes: Vec<BeliefTrace> = picks
+                .iter()
+                .map(|r| (label(r), r.result.belief.clone()))
+                .collect();
+            let names: Vec<Vec<String>> = picks
+                .iter()
+                .map(|r| scene_hypotheses(scene, r.method.models_user()))
+                .collect();
+            let title = format!(
+                "Belief over time, {scene} (operator {}, seed {})",
+                picks[0].operator, picks[0].seed
+            );
+            let bsize = ((300 * picks.len()) as u32 + 60, 360);
+            let svg = dir.join("belief.svg");
+            belief(
+                &SVGBackend::new(&svg, bsize).into_drawing_area(),
+                &title,
+                &episodes,
+                &names,
+            )?;
+            let png = dir.join("belief.png");
+            belief(
+                &BitMapBackend::new(&png, bsize).into_drawing_area(),
+                &title,
+                &episodes,
+                &names,
+            )?;
+            written.extend([svg, png]);
+        }
+    }
+    Ok(written)
+}
