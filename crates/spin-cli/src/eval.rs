@@ -45,6 +45,14 @@ pub struct Args {
     /// Episode timeout (s).
     #[arg(long, default_value_t = 30.0)]
     timeout: f64,
+    /// A parameter file to use instead of the bundled params/spin.toml.
+    #[arg(long, value_name = "FILE")]
+    params: Option<PathBuf>,
+    /// A sensitivity sweep: run the whole grid once per value of one parameter, named by its
+    /// dotted path in the parameter file, e.g. belief.user_threshold=0.3,0.6,0.9 or
+    /// arbitration.kappa=0,0.1,0.3 or rmp.operator.metric_linear=5000,20000,80000.
+    #[arg(long, value_name = "KEY=V1,V2,...")]
+    sweep: Option<String>,
     /// Output folder: results.csv, summary.md and the figures (tsr, tct, ts, al, oe, belief;
     /// SVG and PNG).
     #[arg(long, default_value = "out/eval")]
@@ -125,27 +133,19 @@ pub fn run(args: Args) -> Result<(), String> {
     if args.seeds == 0 || !args.timeout.is_finite() || args.timeout <= 0.0 {
         return Err("--seeds must be ≥ 1 and --timeout > 0".into());
     }
-    let rmp = RmpParams::default();
-    let assist = AssistParams::default();
-    let grid = Grid {
-        scenes: &scenes,
-        methods: &methods,
-        operators: &operators,
-        action_spaces: &action_spaces,
-        likelihoods: &likelihoods,
-        seeds: args.seeds,
-        backend,
-        episode: EpisodeConfig {
-            timeout: args.timeout,
-            ..EpisodeConfig::default()
-        },
-        rmp: &rmp,
-        assist: &assist,
+    let base_text = match &args.params {
+        Some(p) => std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?,
+        None => spin_rmp::params::DEFAULT_PARAMS.to_string(),
+    };
+    let settings: Vec<(String, String)> = match &args.sweep {
+        None => vec![(String::new(), base_text.clone())],
+        Some(spec) => sweep_settings(&base_text, spec)?,
     };
     let inferring = methods.iter().filter(|m| m.updates_belief()).count();
     let variants = inferring * likelihoods.len() + (methods.len() - inferring);
-    let total =
-        (scenes.len() * variants * operators.len() * action_spaces.len()) as u64 * args.seeds;
+    let total = (settings.len() * scenes.len() * variants * operators.len() * action_spaces.len())
+        as u64
+        * args.seeds;
     let bar = ProgressBar::new(total);
     bar.set_style(
         ProgressStyle::with_template(
@@ -155,14 +155,44 @@ pub fn run(args: Args) -> Result<(), String> {
         .progress_chars("=> "),
     );
     let started = std::time::Instant::now();
-    let rows = eval::run(&grid, &|| bar.inc(1));
+    let mut rows = Vec::new();
+    for (setting, text) in &settings {
+        let where_ = if setting.is_empty() {
+            "the parameter file".to_string()
+        } else {
+            format!("--sweep {setting}")
+        };
+        let rmp: RmpParams = spin_rmp::params::parse(text)
+            .map_err(|e| format!("{where_}: {e}"))?
+            .rmp;
+        let assist: AssistParams =
+            spin_assist::params::parse(text).map_err(|e| format!("{where_}: {e}"))?;
+        let hash = eval::fnv1a(text);
+        let grid = Grid {
+            scenes: &scenes,
+            methods: &methods,
+            operators: &operators,
+            action_spaces: &action_spaces,
+            likelihoods: &likelihoods,
+            seeds: args.seeds,
+            backend,
+            episode: EpisodeConfig {
+                timeout: args.timeout,
+                ..EpisodeConfig::default()
+            },
+            rmp: &rmp,
+            assist: &assist,
+            setting,
+            params_hash: &hash,
+        };
+        rows.extend(eval::run(&grid, &|| bar.inc(1)));
+    }
     bar.finish_and_clear();
-    let hash = eval::fnv1a(spin_rmp::params::DEFAULT_PARAMS);
     std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
     let csv_path = args.out.join("results.csv");
     let md_path = args.out.join("summary.md");
-    let summary = eval::summary(&rows, &hash);
-    eval::write_whole(&csv_path, &eval::csv(&rows, &hash))
+    let summary = eval::summary(&rows);
+    eval::write_whole(&csv_path, &eval::csv(&rows))
         .map_err(|e| format!("{}: {e}", csv_path.display()))?;
     eval::write_whole(&md_path, &summary).map_err(|e| format!("{}: {e}", md_path.display()))?;
     let hypotheses = |scene: &str, with_user: bool| -> Vec<String> {
@@ -190,4 +220,54 @@ pub fn run(args: Args) -> Result<(), String> {
         figures.len(),
         args.out.display()
     ))
+}
+
+/// The parameter texts of a sweep `KEY=V1,V2,...`: the base file with the value at the dotted
+/// path `KEY` replaced by each `Vi` (numbers, or strings for string-valued keys).
+fn sweep_settings(base: &str, spec: &str) -> Result<Vec<(String, String)>, String> {
+    let (key, values) = spec
+        .split_once('=')
+        .ok_or_else(|| format!("--sweep '{spec}': expected KEY=V1,V2,..."))?;
+    let doc: toml::Table = base.parse().map_err(|e| format!("parameter file: {e}"))?;
+    let path: Vec<&str> = key.split('.').collect();
+    let mut out = Vec::new();
+    for v in values.split(',').map(str::trim).filter(|v| !v.is_empty()) {
+        let mut d = doc.clone();
+        set_path(&mut d, &path, v).map_err(|e| format!("--sweep {key}: {e}"))?;
+        out.push((
+            format!("{key}={v}"),
+            toml::to_string(&d).map_err(|e| e.to_string())?,
+        ));
+    }
+    if out.is_empty() {
+        return Err(format!("--sweep '{spec}': no values"));
+    }
+    Ok(out)
+}
+
+/// Sets the value at `path` in `table` to `v`, keeping its type (number or string).
+fn set_path(table: &mut toml::Table, path: &[&str], v: &str) -> Result<(), String> {
+    let (first, rest) = path.split_first().ok_or("empty key")?;
+    let entry = table
+        .get_mut(*first)
+        .ok_or_else(|| format!("the parameter file has no key '{first}'"))?;
+    if rest.is_empty() {
+        *entry = match entry {
+            toml::Value::Float(_) | toml::Value::Integer(_) => toml::Value::Float(
+                v.parse::<f64>()
+                    .map_err(|_| format!("'{v}' is not a number"))?,
+            ),
+            toml::Value::String(_) => toml::Value::String(v.to_string()),
+            other => return Err(format!("cannot sweep a {}", other.type_str())),
+        };
+        Ok(())
+    } else {
+        set_path(
+            entry
+                .as_table_mut()
+                .ok_or_else(|| format!("'{first}' is not a table"))?,
+            rest,
+            v,
+        )
+    }
 }

@@ -49,6 +49,10 @@ pub struct Grid<'a> {
     pub rmp: &'a RmpParams,
     /// Belief and arbitration parameters.
     pub assist: &'a AssistParams,
+    /// A label of the parameter setting (a sweep's `key=value`; empty otherwise).
+    pub setting: &'a str,
+    /// The parameter file's hash (recorded in every row).
+    pub params_hash: &'a str,
 }
 
 /// One episode's row.
@@ -66,6 +70,10 @@ pub struct Row {
     pub likelihood: Likelihood,
     /// Seed.
     pub seed: u64,
+    /// The parameter setting's label (empty without a sweep).
+    pub setting: String,
+    /// The parameter file's hash.
+    pub params_hash: String,
     /// The episode.
     pub result: episode::EpisodeResult,
 }
@@ -198,6 +206,8 @@ pub fn run(grid: &Grid, progress: &(dyn Fn() + Sync)) -> Vec<Row> {
                 action_space: space,
                 likelihood,
                 seed,
+                setting: grid.setting.to_string(),
+                params_hash: grid.params_hash.to_string(),
                 result,
             }
         })
@@ -234,13 +244,14 @@ fn opt(v: Option<f64>, digits: usize) -> String {
 }
 
 /// The CSV of the rows.
-pub fn csv(rows: &[Row], params_hash: &str) -> String {
-    let mut s = String::from("scene,method,likelihood,operator,action_space,seed,outcome,duration_s,tct_s,ts,sparc,al_linear,oe_s,min_clearance_m,params_hash\n");
+pub fn csv(rows: &[Row]) -> String {
+    let mut s = String::from("setting,scene,method,likelihood,operator,action_space,seed,outcome,duration_s,tct_s,ts,sparc,al_linear,oe_s,min_clearance_m,params_hash\n");
     for r in rows {
         let m = &r.result.metrics;
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{:.3},{},{:.4},{:.4},{},{:.3},{:.5},{params_hash}",
+            "{},{},{},{},{},{},{},{},{:.3},{},{:.4},{:.4},{},{:.3},{:.5},{}",
+            r.setting,
             r.scene,
             r.method,
             if r.method.updates_belief() {
@@ -258,7 +269,8 @@ pub fn csv(rows: &[Row], params_hash: &str) -> String {
             m.sparc,
             opt(m.alignment_linear, 4),
             m.effort,
-            m.min_clearance
+            m.min_clearance,
+            r.params_hash
         );
     }
     s
@@ -286,8 +298,28 @@ fn cell(v: &[f64]) -> String {
 }
 
 /// The Markdown summary: per scene and method, over all operators, action spaces and seeds.
-pub fn summary(rows: &[Row], params_hash: &str) -> String {
-    let mut s = format!("# Evaluation summary\n\nParameters: `params/spin.toml` hash `{params_hash}`. Each cell: mean ± std (±95 % CI half-width) over the episodes; TCT over successes only. Reported, not asserted.\n");
+pub fn summary(rows: &[Row]) -> String {
+    let mut s = String::from("# Evaluation summary\n\nEach cell: mean ± std (±95 % CI half-width) over the episodes; TCT over successes only. Reported, not asserted.\n");
+    let mut settings: Vec<&str> = rows.iter().map(|r| r.setting.as_str()).collect();
+    settings.dedup();
+    for setting in settings {
+        let rows: Vec<Row> = rows
+            .iter()
+            .filter(|r| r.setting == setting)
+            .cloned()
+            .collect();
+        let hash = rows.first().map_or("", |r| r.params_hash.as_str());
+        if setting.is_empty() {
+            let _ = writeln!(s, "\nParameters: hash `{hash}`.");
+        } else {
+            let _ = writeln!(s, "\n# Setting `{setting}` (parameters hash `{hash}`)");
+        }
+        summary_tables(&mut s, &rows);
+    }
+    s
+}
+
+fn summary_tables(s: &mut String, rows: &[Row]) {
     let mut scenes: Vec<&str> = rows.iter().map(|r| r.scene.as_str()).collect();
     scenes.dedup();
     for scene in scenes {
@@ -338,7 +370,6 @@ pub fn summary(rows: &[Row], params_hash: &str) -> String {
             );
         }
     }
-    s
 }
 
 /// Writes `text` to `path` whole or not at all (temporary file, then rename).

@@ -33,17 +33,19 @@ fn same_seeds_same_csv_and_a_summary_per_method() {
         },
         rmp: &rmp,
         assist: &assist,
+        setting: "",
+        params_hash: "h",
     };
-    let a = csv(&run(&grid, &|| {}), "h");
+    let a = csv(&run(&grid, &|| {}));
     let rows = run(&grid, &|| {});
-    assert_eq!(a, csv(&rows, "h"), "the CSV must not depend on scheduling");
+    assert_eq!(a, csv(&rows), "the CSV must not depend on scheduling");
     // B-SPIN under both likelihoods, PT and ORACLE (no inference) once: 4 × 2 operators × 2 seeds.
     assert_eq!(a.lines().count(), 1 + 4 * 2 * 2);
     assert!(a
         .lines()
         .skip(1)
         .all(|l| l.starts_with("toy,") && l.ends_with(",h")));
-    let md = summary(&rows, "h");
+    let md = summary(&rows);
     for label in ["B-SPIN (myopic)", "B-SPIN (geodesic)", "PT", "ORACLE"] {
         assert!(md.contains(&format!("| {label} | 4 |")), "{md}");
     }
