@@ -44,7 +44,7 @@ fn same_seeds_same_csv_and_a_summary_per_method() {
     assert!(a
         .lines()
         .skip(1)
-        .all(|l| l.starts_with("toy,") && l.ends_with(",h")));
+        .all(|l| l.starts_with(",toy,") && l.ends_with(",h")));
     let md = summary(&rows);
     for label in ["B-SPIN (myopic)", "B-SPIN (geodesic)", "PT", "ORACLE"] {
         assert!(md.contains(&format!("| {label} | 4 |")), "{md}");
