@@ -45,6 +45,10 @@ pub struct Args {
     /// Episode timeout (s).
     #[arg(long, default_value_t = 30.0)]
     timeout: f64,
+    /// Add N random variants of every scene (obstacles and targets moved by up to 3 cm,
+    /// start joints by up to 0.1 rad; invalid draws are redrawn).
+    #[arg(long, default_value_t = 0, value_name = "N")]
+    randomize: u64,
     /// A parameter file to use instead of the bundled params/spin.toml.
     #[arg(long, value_name = "FILE")]
     params: Option<PathBuf>,
@@ -82,6 +86,18 @@ pub fn run(args: Args) -> Result<(), String> {
             Ok(s)
         })
         .collect::<Result<Vec<_>, String>>()?;
+    let mut variants_of = Vec::new();
+    for s in &scenes {
+        for k in 0..args.randomize {
+            variants_of.push(s.randomized(k, 0.03, 0.1).ok_or_else(|| {
+                format!(
+                    "scene '{}': no valid random variant {k} in 50 draws",
+                    s.name
+                )
+            })?);
+        }
+    }
+    let scenes: Vec<Scene> = scenes.into_iter().chain(variants_of).collect();
     let methods = if args.methods.iter().any(|m| m == "all") {
         Method::ALL.to_vec()
     } else {

@@ -88,6 +88,14 @@ impl Part {
         Part { pose, shape, aabb }
     }
 
+    /// The same part moved by `delta` (base frame).
+    pub fn translated(&self, delta: &Vector3<f64>) -> Part {
+        let mut p = self.clone();
+        p.pose.trans += delta;
+        p.aabb = (p.aabb.0 + delta, p.aabb.1 + delta);
+        p
+    }
+
     /// Squared distance from a point to this part's bounding box (0 inside).
     #[inline]
     pub fn aabb_distance_squared(&self, c: &Vector3<f64>) -> f64 {

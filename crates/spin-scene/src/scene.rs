@@ -644,6 +644,61 @@ impl Scene {
         Ok(scene)
     }
 
+    /// A random variant of the scene (`name~k`): every obstacle but half-spaces moved by up
+    /// to `shift` metres in the horizontal plane, every target (with its object and route
+    /// hints) likewise, the start joints perturbed by up to `joint_noise` rad (inside their
+    /// limits). Variants whose start collides or whose targets IK cannot reach are drawn
+    /// again, up to 50 times; `None` if none was valid.
+    pub fn randomized(&self, k: u64, shift: f64, joint_noise: f64) -> Option<Scene> {
+        let mut rng =
+            spin_model::sample::SplitMix64::new(0x5eed ^ k.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let rm = &self.robot;
+        let solver = crate::reach::ReachSolver::new(
+            &rm.urdf,
+            &rm.robot.links()[rm.tcp].name,
+            rm.robot.joints().iter().map(|j| j.name.clone()).collect(),
+        )
+        .ok()?;
+        for _ in 0..50 {
+            let mut draw =
+                || Vector3::new(rng.uniform(-shift, shift), rng.uniform(-shift, shift), 0.0);
+            let mut s = self.clone();
+            s.name = format!("{}~{k}", self.name);
+            for o in &mut s.obstacles {
+                if o.parts
+                    .iter()
+                    .any(|p| matches!(p.shape, Shape::HalfSpace(_)))
+                {
+                    continue;
+                }
+                let d = draw();
+                o.parts = o.parts.iter().map(|p| p.translated(&d)).collect();
+            }
+            for t in &mut s.targets {
+                let d = draw();
+                t.pose.trans += d;
+                t.object = t.object.iter().map(|p| p.translated(&d)).collect();
+                t.waypoints.iter_mut().for_each(|w| *w += d);
+            }
+            for (q, j) in s.start.iter_mut().zip(rm.robot.joints()) {
+                *q = (*q + rng.uniform(-joint_noise, joint_noise))
+                    .clamp(j.limits.lower, j.limits.upper);
+            }
+            if s.nearest_contact(&s.start)
+                .is_some_and(|c| c.distance <= 0.0)
+            {
+                continue;
+            }
+            if s.targets
+                .iter()
+                .all(|t| reach_target(&solver, t, rm, &mut rng).is_some())
+            {
+                return Some(s);
+            }
+        }
+        None
+    }
+
     /// All obstacle parts the arm must avoid, as (obstacle name, part), targets' objects
     /// included (named `target:<name>`).
     pub fn all_parts(&self) -> impl Iterator<Item = (String, &Part)> {

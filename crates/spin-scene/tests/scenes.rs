@@ -147,3 +147,22 @@ fn convex_mesh_obstacles_and_sphere_overrides_load() {
         "{e}"
     );
 }
+
+#[test]
+fn random_variants_move_things_and_stay_valid() {
+    let s = Scene::load(&scenes_dir().join("shelf-l.toml")).unwrap();
+    let v = s.randomized(3, 0.03, 0.1).expect("a valid variant");
+    assert_eq!(v.name, "shelf-l~3");
+    let moved = (v.targets[0].pose.trans - s.targets[0].pose.trans).norm();
+    assert!(
+        moved > 0.0 && moved <= 0.03 * 2f64.sqrt() + 1e-12,
+        "{moved}"
+    );
+    assert!(v.nearest_contact(&v.start).unwrap().distance > 0.0);
+    assert_eq!(
+        v.obstacles[0].parts[0].pose, s.obstacles[0].parts[0].pose,
+        "the table (a half-space) stays"
+    );
+    // Reproducible: the same k gives the same variant.
+    assert_eq!(s.randomized(3, 0.03, 0.1).unwrap().start, v.start);
+}
