@@ -233,6 +233,10 @@ impl Controller {
                 let d = field.direction(g, &tool, &self.goal_positions[g]);
                 motion.fixed_rows_mut::<3>(0).copy_from(&d);
             }
+            if self.params.likelihood == Likelihood::Javdani {
+                let straight = self.goal_positions[g] - self.predict.tcp_pose().trans;
+                motion.fixed_rows_mut::<3>(0).copy_from(&straight);
+            }
             self.costs[g + offset] = goal_cost(
                 &lp,
                 &twist,

@@ -69,18 +69,38 @@ pub enum Likelihood {
     Myopic,
     /// The descent direction of the goal's cost-to-go through free space.
     Geodesic,
+    /// Javdani et al.'s cost-to-go progress with a Euclidean cost-to-go (the baseline):
+    /// `Q_g − V_g = |v|Δt + C_g(x + vΔt) − C_g(x) ≈ |v|Δt (1 − cos∠(v, g − x))`, normalised
+    /// by `|v|Δt`: the misalignment with the straight line to the goal, which ignores both
+    /// the robot and the obstacles.
+    Javdani,
 }
 
 impl Likelihood {
-    /// Parses `myopic` or `geodesic`.
-    pub fn parse(name: &str) -> Result<Likelihood, String> {
-        match name {
-            "myopic" => Ok(Likelihood::Myopic),
-            "geodesic" => Ok(Likelihood::Geodesic),
-            other => Err(format!(
-                "likelihood \"{other}\": expected \"myopic\" or \"geodesic\""
-            )),
+    /// Every likelihood, in the order reports list them.
+    pub const ALL: [Likelihood; 3] = [
+        Likelihood::Myopic,
+        Likelihood::Geodesic,
+        Likelihood::Javdani,
+    ];
+
+    /// The name used in files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Likelihood::Myopic => "myopic",
+            Likelihood::Geodesic => "geodesic",
+            Likelihood::Javdani => "javdani",
         }
+    }
+
+    /// Parses `myopic`, `geodesic` or `javdani`.
+    pub fn parse(name: &str) -> Result<Likelihood, String> {
+        Likelihood::ALL
+            .into_iter()
+            .find(|l| l.name() == name)
+            .ok_or_else(|| {
+                format!("likelihood \"{name}\": expected \"myopic\", \"geodesic\" or \"javdani\"")
+            })
     }
 }
 

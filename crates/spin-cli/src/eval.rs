@@ -32,9 +32,9 @@ pub struct Args {
     /// Action spaces: translation, se3 (comma-separated).
     #[arg(long, default_value = "translation", value_delimiter = ',')]
     action_spaces: Vec<String>,
-    /// Likelihoods to compare: myopic, geodesic (comma-separated); methods that do not
+    /// Likelihoods to compare: myopic, geodesic, javdani (comma-separated); methods that do not
     /// infer a goal run once.
-    #[arg(long, default_value = "myopic,geodesic", value_delimiter = ',')]
+    #[arg(long, default_value = "myopic,geodesic,javdani", value_delimiter = ',')]
     likelihoods: Vec<String>,
     /// Seeds per cell (0..N).
     #[arg(long, default_value_t = 2)]
@@ -131,7 +131,7 @@ pub fn run(args: Args) -> Result<(), String> {
         .map(|l| Likelihood::parse(l))
         .collect::<Result<Vec<_>, _>>()?;
     if likelihoods.is_empty() {
-        return Err("--likelihoods needs at least one of myopic, geodesic".into());
+        return Err("--likelihoods needs at least one of myopic, geodesic, javdani".into());
     }
     let backend = match args.backend.as_str() {
         "kinematic" => BackendKind::Kinematic,

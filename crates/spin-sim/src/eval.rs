@@ -92,17 +92,15 @@ impl Row {
 
 /// Whether the rows compare the two likelihoods (then labels name them).
 pub fn compares_likelihoods(rows: &[Row]) -> bool {
-    rows.iter().any(|r| r.likelihood == Likelihood::Geodesic)
-        && rows
-            .iter()
-            .any(|r| r.likelihood == Likelihood::Myopic && r.method.updates_belief())
+    let mut seen = rows
+        .iter()
+        .filter(|r| r.method.updates_belief())
+        .map(|r| r.likelihood);
+    seen.next().is_some_and(|first| seen.any(|l| l != first))
 }
 
 fn likelihood_name(l: Likelihood) -> &'static str {
-    match l {
-        Likelihood::Myopic => "myopic",
-        Likelihood::Geodesic => "geodesic",
-    }
+    l.name()
 }
 
 fn space_name(a: ActionSpace) -> &'static str {
@@ -326,7 +324,7 @@ fn summary_tables(s: &mut String, rows: &[Row]) {
         let _ = write!(s, "\n## {scene}\n\n| method | episodes | TSR | TCT (s) | TS (−LDLJ) | SPARC | AL | OE (s) | failures |\n|---|---|---|---|---|---|---|---|---|\n");
         let variants: Vec<(Method, Likelihood)> = Method::ALL
             .iter()
-            .flat_map(|&m| [(m, Likelihood::Myopic), (m, Likelihood::Geodesic)])
+            .flat_map(|&m| Likelihood::ALL.map(|l| (m, l)))
             .collect();
         let several = compares_likelihoods(rows);
         for (method, likelihood) in variants {

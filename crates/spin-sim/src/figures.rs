@@ -101,7 +101,7 @@ fn success<DB: DrawingBackend>(
     root.fill(&WHITE).map_err(err)?;
     let root = root
         .titled(
-            "Task success rate (TSR); ·m myopic, ·g geodesic likelihood",
+            "Task success rate (TSR); ·m myopic, ·g geodesic, ·j Javdani likelihood",
             (FONT, 24),
         )
         .map_err(err)?;
@@ -202,13 +202,16 @@ pub fn write_all(
         r.label(several)
             .replace(" (myopic)", "·m")
             .replace(" (geodesic)", "·g")
+            .replace(" (javdani)", "·j")
     };
     // The paper's order of methods, myopic before geodesic.
     let mut ordered: Vec<&Row> = rows.iter().collect();
     ordered.sort_by_key(|r| {
         (
             spin_assist::Method::ALL.iter().position(|m| *m == r.method),
-            r.likelihood == spin_assist::Likelihood::Geodesic,
+            spin_assist::Likelihood::ALL
+                .iter()
+                .position(|l| *l == r.likelihood),
         )
     });
     let mut variants: Vec<String> = Vec::new();
