@@ -29,6 +29,40 @@ fn err<E: std::fmt::Debug>(e: E) -> String {
     format!("{e:?}")
 }
 
+/// A panel with one category (method) per integer x position, labelled under the axis.
+fn category_chart<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    caption: &str,
+    labels: &[String],
+    y: std::ops::Range<f32>,
+) -> Result<
+    ChartContext<
+        'a,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf32>,
+    >,
+    String,
+> {
+    let n = labels.len();
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, (FONT, 18))
+        .margin(8)
+        .x_label_area_size(70)
+        .y_label_area_size(50)
+        .build_cartesian_2d(-0.5f64..n as f64 - 0.5, y)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(n)
+        .x_label_formatter(&|x| labels.get(x.round() as usize).cloned().unwrap_or_default())
+        .x_label_style((FONT, 10))
+        .label_style((FONT, 12))
+        .draw()
+        .map_err(err)?;
+    Ok(chart)
+}
+
 /// One row of panels (one per scene); in each, one box per method over `values`.
 fn boxes<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
@@ -57,24 +91,8 @@ fn boxes<DB: DrawingBackend>(
         } else {
             (0.0, 1.0)
         };
-        let n = series.len();
         let labels: Vec<String> = series.iter().map(|(l, _)| l.clone()).collect();
-        let mut chart = ChartBuilder::on(&area)
-            .caption(scene, (FONT, 18))
-            .margin(8)
-            .x_label_area_size(70)
-            .y_label_area_size(50)
-            .build_cartesian_2d(-0.5f64..n as f64 - 0.5, lo as f32..hi as f32)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .disable_x_mesh()
-            .x_labels(n)
-            .x_label_formatter(&|x| labels.get(x.round() as usize).cloned().unwrap_or_default())
-            .x_label_style((FONT, 10))
-            .label_style((FONT, 12))
-            .draw()
-            .map_err(err)?;
+        let mut chart = category_chart(&area, scene, &labels, lo as f32..hi as f32)?;
         for (i, (_, values)) in series.iter().enumerate() {
             let finite: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
             if finite.is_empty() {
@@ -107,28 +125,12 @@ fn success<DB: DrawingBackend>(
         .map_err(err)?;
     let areas = root.split_evenly((1, panels.len().max(1)));
     for ((scene, bars), area) in panels.iter().zip(areas) {
-        let n = bars.len();
         let labels: Vec<String> = bars.iter().map(|(l, _)| l.clone()).collect();
-        let mut chart = ChartBuilder::on(&area)
-            .caption(scene, (FONT, 18))
-            .margin(8)
-            .x_label_area_size(70)
-            .y_label_area_size(40)
-            .build_cartesian_2d(-0.5f64..n as f64 - 0.5, 0.0f64..1.05)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .disable_x_mesh()
-            .x_labels(n)
-            .x_label_formatter(&|x| labels.get(x.round() as usize).cloned().unwrap_or_default())
-            .x_label_style((FONT, 10))
-            .label_style((FONT, 12))
-            .draw()
-            .map_err(err)?;
+        let mut chart = category_chart(&area, scene, &labels, 0.0f32..1.05)?;
         chart
             .draw_series(bars.iter().enumerate().map(|(i, (_, v))| {
                 Rectangle::new(
-                    [(i as f64 - 0.35, 0.0), (i as f64 + 0.35, *v)],
+                    [(i as f64 - 0.35, 0.0f32), (i as f64 + 0.35, *v as f32)],
                     Palette99::pick(i).filled(),
                 )
             }))
