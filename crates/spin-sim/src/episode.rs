@@ -136,6 +136,7 @@ pub fn run(
     let (mut op_lin, mut exec_lin, mut input_times, mut deflections, mut belief) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut sample = None;
+    let mut qdd = vec![0.0; robot.dof()];
     let mut min_clearance = f64::INFINITY;
     let mut hold_start: Option<f64> = None;
     let mut outcome = Outcome::Timeout;
@@ -157,7 +158,7 @@ pub fn run(
             operator_twist: Some(s.twist),
             deflection: s.magnitude(),
         };
-        let qdd = controller.step(&obs).clone_owned();
+        qdd.copy_from_slice(controller.step(&obs).as_slice());
         let data = controller.policy_data();
         tool = *data.tcp_pose();
         tool_velocity = data.tcp_twist().fixed_rows::<3>(0).into_owned();
@@ -195,7 +196,7 @@ pub fn run(
         } else {
             hold_start = None;
         }
-        if let Err(fault) = backend.step(qdd.as_slice()) {
+        if let Err(fault) = backend.step(&qdd) {
             outcome = Outcome::Fault {
                 time: backend.t(),
                 cause: fault.to_string(),
