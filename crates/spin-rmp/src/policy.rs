@@ -9,8 +9,8 @@
 use crate::params::RmpParams;
 use crate::rmp::{JointRmp, ResolveReport};
 use crate::{leaves, maps};
-use nalgebra::{DVector, Matrix3, Matrix3xX, Matrix6xX, Vector3, Vector6};
-use spin_model::spatial::Se3;
+use nalgebra::{DVector, Matrix3, Matrix3xX, Matrix6, Matrix6xX, Vector3, Vector6};
+use spin_model::spatial::{skew, Se3};
 use spin_model::{
     forward_kinematics_with_velocity, jacobian_dot_qdot, link_pose, point_jacobian, Robot,
     RobotData,
@@ -165,6 +165,8 @@ pub struct Policy {
     /// Spheres grouped by link: (link, sphere range, bounding sphere centre in the link frame,
     /// bounding radius) — one test against a part or another link culls the whole group.
     groups: Vec<LinkGroup>,
+    /// The group of each sphere.
+    sphere_group: Vec<usize>,
     /// Self-collision pairs sorted by link pair, with each link pair's groups and range.
     self_pairs: Vec<(usize, usize)>,
     self_groups: Vec<(usize, usize, std::ops::Range<usize>)>,
@@ -227,12 +229,21 @@ pub struct PolicyData {
     centre: Vec<Vector3<f64>>,
     centre_dot: Vec<Vector3<f64>>,
     centre_jdqd: Vec<Vector3<f64>>,
-    centre_jac: Vec<Matrix3xX<f64>>,
-    has_jac: Vec<bool>,
+    has_kinematics: Vec<bool>,
     sphere_f: Vec<Vector3<f64>>,
     sphere_m: Vec<Matrix3<f64>>,
     sphere_hit: Vec<bool>,
     group_centre: Vec<Vector3<f64>>,
+    /// Per link group: Jacobian of the link origin (6 × n, `[v; ω]`), its twist and
+    /// position, computed once per step when a sphere of the link is near something.
+    group_jac: Vec<Matrix6xX<f64>>,
+    group_twist: Vec<Vector6<f64>>,
+    group_origin: Vec<Vector3<f64>>,
+    group_has_jac: Vec<bool>,
+    /// The link's spheres' collision RMPs gathered at the link origin (`Σ Gᵀ(f − M J̇q̇_c)`,
+    /// `Σ Gᵀ M G`, `G = [I, −[r]×]`).
+    group_f: Vec<Vector6<f64>>,
+    group_m: Vec<Matrix6<f64>>,
     /// The operator's reference pose, when anchored.
     reference: Option<Se3>,
     operator_was_active: bool,
@@ -301,6 +312,7 @@ impl Policy {
             spheres: rm.spheres.clone(),
             moving,
             gripper_sphere,
+            sphere_group: (0..rm.spheres.len()).map(group_of).collect(),
             groups,
             self_pairs,
             self_groups,
@@ -403,34 +415,65 @@ impl Policy {
         for (g, group) in self.groups.iter().enumerate() {
             let pose = link_pose(&self.robot, &data.model, group.link);
             data.group_centre[g] = pose.transform_point(&group.centre);
+            data.group_origin[g] = pose.trans;
+            data.group_has_jac[g] = false;
             for k in group.spheres.clone() {
                 data.centre[k] = pose.transform_point(&self.spheres[k].center);
-                data.has_jac[k] = false;
+                data.has_kinematics[k] = false;
                 data.sphere_hit[k] = false;
             }
         }
     }
 
-    /// The Jacobian, velocity and J̇q̇ of sphere `k`'s centre, computed once per step.
-    fn sphere_kinematics(&self, data: &mut PolicyData, k: usize, qd: &[f64]) {
-        if data.has_jac[k] {
+    /// The Jacobian and twist of group `g`'s link origin, computed once per step.
+    fn group_kinematics(&self, data: &mut PolicyData, g: usize, qd: &[f64]) {
+        if data.group_has_jac[g] {
             return;
         }
-        let s = &self.spheres[k];
-        point_jacobian(&self.robot, &data.model, s.link, &s.center, &mut data.jac6);
-        data.centre_jac[k].copy_from(&data.jac6.fixed_rows::<3>(0));
+        point_jacobian(
+            &self.robot,
+            &data.model,
+            self.groups[g].link,
+            &Vector3::zeros(),
+            &mut data.group_jac[g],
+        );
         let qdv = nalgebra::DVectorView::from_slice(qd, qd.len());
-        data.centre_dot[k] = &data.centre_jac[k] * qdv;
+        data.group_twist[g] = &data.group_jac[g] * qdv;
+        data.group_has_jac[g] = true;
+    }
+
+    /// The velocity `ċ = v_o + ω × r` and `J̇q̇` of sphere `k`'s centre (`r = c − o`, the
+    /// offset from its link's origin), computed once per step.
+    fn sphere_kinematics(&self, data: &mut PolicyData, k: usize, qd: &[f64]) {
+        if data.has_kinematics[k] {
+            return;
+        }
+        let g = self.sphere_group[k];
+        self.group_kinematics(data, g, qd);
+        let s = &self.spheres[k];
+        let r = data.centre[k] - data.group_origin[g];
+        let twist = &data.group_twist[g];
+        data.centre_dot[k] = twist.fixed_rows::<3>(0) + twist.fixed_rows::<3>(3).cross(&r);
         data.centre_jdqd[k] = jacobian_dot_qdot(&self.robot, &data.model, s.link, &s.center)
             .fixed_rows::<3>(0)
             .into_owned();
-        data.has_jac[k] = true;
+        data.has_kinematics[k] = true;
+    }
+
+    /// The 6-vector `Gᵀ v = [v; r × v]` that maps a point quantity at offset `r` from a link's
+    /// origin onto the link's `[v; ω]` Jacobian rows (`J_c = G J_o`, `G = [I, −[r]×]`).
+    #[inline]
+    fn at_origin(r: &Vector3<f64>, v: &Vector3<f64>) -> Vector6<f64> {
+        let m = r.cross(v);
+        Vector6::new(v.x, v.y, v.z, m.x, m.y, m.z)
     }
 
     /// Stage 2: collision leaves, per (sphere, part) on the distance, aggregated per sphere
-    /// into one 3-D RMP at its centre: `f = Σ n m (a − ċᵀHċ)`, `M = Σ m n nᵀ`, then pulled back
-    /// through `J_p` with `J̇q̇` of the centre (the 1-D map's `J = nᵀ J_p`,
-    /// `J̇q̇ = nᵀ J̇_p q̇ + ċᵀ H ċ`, summed).
+    /// into one 3-D RMP at its centre (`f = Σ n m (a − ċᵀHċ)`, `M = Σ m n nᵀ`: the 1-D maps'
+    /// `J = nᵀ J_c`, `J̇q̇ = nᵀ J̇_c q̇ + ċᵀ H ċ`, summed), then gathered per link at its origin
+    /// (`J_c = G J_o`, `G = [I, −[r]×]`: force `Gᵀ(f − M J̇q̇_c)`, metric `Gᵀ M G`) and pulled
+    /// back once per link through `J_o` — the same RMP as a pullback per sphere, with one
+    /// Jacobian per link instead of one per sphere.
     fn collision_leaves(&self, data: &mut PolicyData, qd: &[f64], active_target: Option<usize>) {
         let p = &self.params.collision;
         let targets = self.target_parts.iter().map(|(t, part)| (Some(*t), part));
@@ -455,16 +498,34 @@ impl Policy {
                     self.sphere_obstacle(data, k, part, qd);
                 }
             }
+            // Gather the link's sphere RMPs at its origin and pull back once per link.
+            let mut any = false;
+            data.group_f[g] = Vector6::zeros();
+            data.group_m[g] = Matrix6::zeros();
             for k in group.spheres.clone() {
-                if data.sphere_hit[k] {
-                    data.rmp.add_natural3(
-                        &data.centre_jac[k],
-                        &data.centre_jdqd[k],
-                        1.0,
-                        &data.sphere_f[k],
-                        &data.sphere_m[k],
-                    );
+                if !data.sphere_hit[k] {
+                    continue;
                 }
+                any = true;
+                let r = data.centre[k] - data.group_origin[g];
+                let m = data.sphere_m[k];
+                let effective = data.sphere_f[k] - m * data.centre_jdqd[k];
+                data.group_f[g] += Self::at_origin(&r, &effective);
+                // Gᵀ M G with G = [I, −[r]×]: [[M, −M[r]×], [[r]×M, −[r]×M[r]×]].
+                let rx = skew(&r);
+                let m_rx = m * rx;
+                let mut block = Matrix6::zeros();
+                block.fixed_view_mut::<3, 3>(0, 0).copy_from(&m);
+                block.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-m_rx));
+                block.fixed_view_mut::<3, 3>(3, 0).copy_from(&(rx * m));
+                block
+                    .fixed_view_mut::<3, 3>(3, 3)
+                    .copy_from(&(-(rx * m_rx)));
+                data.group_m[g] += block;
+            }
+            if any {
+                data.rmp
+                    .add_pulled6(&data.group_jac[g], &data.group_f[g], &data.group_m[g]);
             }
         }
     }
@@ -537,8 +598,12 @@ impl Policy {
         if m == 0.0 {
             return;
         }
+        let (gi, gj) = (self.sphere_group[i], self.sphere_group[j]);
+        let wi = Self::at_origin(&(data.centre[i] - data.group_origin[gi]), &n);
+        let wj = Self::at_origin(&(data.centre[j] - data.group_origin[gj]), &n);
         for c in 0..data.row.len() {
-            data.row[c] = n.dot(&(data.centre_jac[i].column(c) - data.centre_jac[j].column(c)));
+            data.row[c] =
+                data.group_jac[gi].column(c).dot(&wi) - data.group_jac[gj].column(c).dot(&wj);
         }
         let row = std::mem::take(&mut data.row);
         data.rmp.add_scalar(&row, jdqd, 1.0, a, m);
@@ -742,12 +807,17 @@ impl PolicyData {
             centre: vec![Vector3::zeros(); s],
             centre_dot: vec![Vector3::zeros(); s],
             centre_jdqd: vec![Vector3::zeros(); s],
-            centre_jac: vec![Matrix3xX::zeros(n); s],
-            has_jac: vec![false; s],
+            has_kinematics: vec![false; s],
             sphere_f: vec![Vector3::zeros(); s],
             sphere_m: vec![Matrix3::zeros(); s],
             sphere_hit: vec![false; s],
             group_centre: vec![Vector3::zeros(); policy.groups.len()],
+            group_jac: vec![Matrix6xX::zeros(n); policy.groups.len()],
+            group_twist: vec![Vector6::zeros(); policy.groups.len()],
+            group_origin: vec![Vector3::zeros(); policy.groups.len()],
+            group_has_jac: vec![false; policy.groups.len()],
+            group_f: vec![Vector6::zeros(); policy.groups.len()],
+            group_m: vec![Matrix6::zeros(); policy.groups.len()],
             reference: None,
             operator_was_active: false,
             held_axes: None,

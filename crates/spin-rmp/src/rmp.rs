@@ -10,7 +10,7 @@
 //! A weight scales `f` and `M` together: it is the exponent of the leaf's Gibbs factor in the
 //! product of experts, so `w = 0` removes the leaf and `w = 1` leaves it as it is.
 
-use nalgebra::{DMatrix, DVector, Matrix3, Matrix3xX, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3, Matrix3xX, Matrix6, Matrix6xX, Vector3, Vector6};
 
 /// The joint-space RMP being accumulated, and the resolve's scratch.
 #[derive(Clone, Debug)]
@@ -23,6 +23,8 @@ pub struct JointRmp {
     chol: DMatrix<f64>,
     /// `M J` scratch for 3-D pullbacks.
     mj: Matrix3xX<f64>,
+    /// `M J` scratch for 6-D pullbacks.
+    mj6: Matrix6xX<f64>,
 }
 
 /// What the last resolve did.
@@ -44,6 +46,7 @@ impl JointRmp {
             m: DMatrix::zeros(n, n),
             chol: DMatrix::zeros(n, n),
             mj: Matrix3xX::zeros(n),
+            mj6: Matrix6xX::zeros(n),
         }
     }
 
@@ -98,6 +101,25 @@ impl JointRmp {
             let jc = j.column(c);
             self.f[c] += jc.dot(&g);
             let mjc = self.mj.column(c);
+            for r in c..n {
+                let v = j.column(r).dot(&mjc);
+                self.m[(r, c)] += v;
+                if r != c {
+                    self.m[(c, r)] += v;
+                }
+            }
+        }
+    }
+
+    /// Adds a 6-D RMP whose curvature term is already folded into its force, with Jacobian
+    /// `J` (6 × n): `f_q += Jᵀ f`, `M_q += Jᵀ M J` (a link's spheres gathered at its origin).
+    pub fn add_pulled6(&mut self, j: &Matrix6xX<f64>, f: &Vector6<f64>, m: &Matrix6<f64>) {
+        self.mj6.gemm(1.0, m, j, 0.0);
+        let n = j.ncols();
+        for c in 0..n {
+            let jc = j.column(c);
+            self.f[c] += jc.dot(f);
+            let mjc = self.mj6.column(c);
             for r in c..n {
                 let v = j.column(r).dot(&mjc);
                 self.m[(r, c)] += v;

@@ -198,3 +198,27 @@ fn sphere_distance_rate_and_curvature() {
         assert!(((dp - 2.0 * d0 + dm) / (H * H) - jdqd).abs() < 1e-5 * (1.0 + jdqd.abs()));
     }
 }
+
+#[test]
+fn a_point_jacobian_is_the_link_origin_jacobian_moved_by_its_offset() {
+    // The identity the per-link aggregation of collision RMPs rests on: J_c = [I, −[r]×] J_o,
+    // r = c − o in the base frame. Both sides sum the same few products: 1e-14.
+    let robot = panda();
+    let mut data = RobotData::new(&robot);
+    let mut rng = SplitMix64::new(24);
+    let (mut jc, mut jo) = (Matrix6xX::zeros(robot.dof()), Matrix6xX::zeros(robot.dof()));
+    for _ in 0..20 {
+        let q = random_configuration(&robot, &mut rng);
+        forward_kinematics(&robot, &mut data, &q);
+        for link in 0..robot.links().len() {
+            let p = Vector3::new(0.03, -0.02, 0.07);
+            point_jacobian(&robot, &data, link, &p, &mut jc);
+            point_jacobian(&robot, &data, link, &Vector3::zeros(), &mut jo);
+            let pose = link_pose(&robot, &data, link);
+            let r = pose.rot * p;
+            let moved =
+                jo.fixed_rows::<3>(0) - spin_model::spatial::skew(&r) * jo.fixed_rows::<3>(3);
+            assert!((jc.fixed_rows::<3>(0) - moved).amax() < 1e-14);
+        }
+    }
+}
