@@ -114,7 +114,12 @@ impl JointRmp {
     /// Adds a 6-D RMP whose curvature term is already folded into its force, with Jacobian
     /// `J` (6 × n): `f_q += Jᵀ f`, `M_q += Jᵀ M J` (a link's spheres gathered at its origin).
     pub fn add_pulled6(&mut self, j: &Matrix6xX<f64>, f: &Vector6<f64>, m: &Matrix6<f64>) {
-        self.mj6.gemm(1.0, m, j, 0.0);
+        // M J column by column (nalgebra's gemm hands 6 × 6 · 6 × n to matrixmultiply, whose
+        // packing buffers allocate).
+        for c in 0..j.ncols() {
+            let col = m * j.fixed_view::<6, 1>(0, c);
+            self.mj6.set_column(c, &col);
+        }
         let n = j.ncols();
         for c in 0..n {
             let jc = j.column(c);

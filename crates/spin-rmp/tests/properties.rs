@@ -31,8 +31,21 @@ fn a_policy_step_allocates_nothing() {
         operator: 0.5,
         goals: vec![0.1; scene.targets.len()],
     };
-    let qd = vec![0.3; scene.start.len()];
     let twist = Some(Vector6::new(0.05, 0.0, -0.05, 0.0, 0.1, 0.0));
+    // States around the start, moving: some bring spheres near the table and the clutter, so
+    // the collision, self-collision and per-link gathering paths all run.
+    let mut rng = spin_model::sample::SplitMix64::new(11);
+    let states: Vec<(Vec<f64>, Vec<f64>)> = (0..40)
+        .map(|_| {
+            let dq = spin_model::sample::random_velocity(policy.robot(), &mut rng, 0.6);
+            let q = scene.start.iter().zip(&dq).map(|(a, b)| a + b).collect();
+            (
+                q,
+                spin_model::sample::random_velocity(policy.robot(), &mut rng, 1.0),
+            )
+        })
+        .collect();
+    let mut active = 0;
     for space in [ActionSpace::Se3, ActionSpace::Translation] {
         let input = StepInput {
             dt: 1e-3,
@@ -41,14 +54,19 @@ fn a_policy_step_allocates_nothing() {
             weights: &weights,
             active_target: Some(1),
         };
-        policy.step(&mut data, &scene.start, &qd, &input); // warm-up: first anchoring
+        policy.step(&mut data, &scene.start, &states[0].1, &input); // warm-up: first anchoring
         let count = spin_testkit::allocations_during(|| {
-            for _ in 0..20 {
-                policy.step(&mut data, &scene.start, &qd, &input);
+            for (q, qd) in &states {
+                policy.step(&mut data, q, qd, &input);
+                active += data.report.active_pairs;
             }
         });
         assert_eq!(count, 0, "{space:?}: the step allocated");
     }
+    assert!(
+        active > 100,
+        "the states must exercise the collision leaves ({active} active pairs)"
+    );
 }
 
 proptest! {
