@@ -4,87 +4,41 @@
 //! way round" an obstacle, where the myopic prediction (one resolve of the goal's attractor)
 //! points into it.
 //!
-//! A voxel is free when its centre is at least `clearance` from every obstacle part (the
-//! targets' own objects do not block: the tool must reach them). The grid covers the robot's
-//! reach around its base (`reach` from the start tool pose's horizontal distance and height,
-//! plus a margin) and every target; a scene whose targets and start share one height (the
-//! planar robots) gets a single layer.
+//! A voxel is free when its centre is at least `clearance` from every obstacle part
+//! ([`VoxelGrid`]: the targets' own objects do not block, the tool must reach them). The grid
+//! covers the start tool position and every target with a 0.15 m margin, and as far above
+//! them; the planar robots' scenes get a single layer.
 
 use nalgebra::Vector3;
+use spin_scene::grid::{GridBounds, Open, VoxelGrid};
 use spin_scene::Scene;
-use std::cmp::Ordering;
 use std::collections::BinaryHeap;
+
+/// How far the field's grid reaches round the start and the targets.
+const BOUNDS: GridBounds = GridBounds {
+    margin: 0.15,
+    headroom: 0.15,
+};
 
 /// Per-goal cost-to-go on a voxel grid.
 #[derive(Clone, Debug)]
 pub struct GeodesicField {
-    origin: Vector3<f64>,
-    cell: f64,
-    dims: [usize; 3],
-    free: Vec<bool>,
+    grid: VoxelGrid,
+    clearance: f64,
     /// `cost[goal][voxel]`: path length to the goal (m), ∞ where unreachable.
     cost: Vec<Vec<f64>>,
-}
-
-#[derive(PartialEq)]
-struct Entry(f64, usize);
-
-impl Eq for Entry {}
-
-impl Ord for Entry {
-    fn cmp(&self, other: &Self) -> Ordering {
-        other.0.total_cmp(&self.0) // min-heap
-    }
-}
-
-impl PartialOrd for Entry {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
-    }
 }
 
 impl GeodesicField {
     /// The field of `scene` with voxels of `cell` metres, keeping `clearance` from obstacles;
     /// `tool` is the tool position at the start (base frame).
     pub fn new(scene: &Scene, tool: &Vector3<f64>, cell: f64, clearance: f64) -> GeodesicField {
-        let margin = 0.15;
-        let mut lo = *tool;
-        let mut hi = *tool;
-        for t in &scene.targets {
-            lo = lo.inf(&t.pose.trans);
-            hi = hi.sup(&t.pose.trans);
-        }
-        let planar = (hi.z - lo.z).abs() < 1e-9;
-        lo -= Vector3::repeat(margin);
-        hi += Vector3::repeat(margin);
-        if planar {
-            lo.z = tool.z;
-            hi.z = tool.z;
-        } else {
-            // Room to pass over what stands between: up to the reach of the start pose.
-            hi.z = hi.z.max(tool.z + margin);
-        }
-        let dims = [0, 1, 2].map(|k| (((hi[k] - lo[k]) / cell).ceil() as usize + 1).max(1));
-        let n = dims[0] * dims[1] * dims[2];
+        let grid = VoxelGrid::new(scene, tool, cell, BOUNDS, clearance);
         let mut field = GeodesicField {
-            origin: lo,
-            cell,
-            dims,
-            free: vec![true; n],
+            grid,
+            clearance,
             cost: Vec::new(),
         };
-        let parts: Vec<&spin_scene::geometry::Part> = scene
-            .obstacles
-            .iter()
-            .flat_map(|o| o.parts.iter())
-            .collect();
-        for v in 0..n {
-            let c = field.centre(v);
-            field.free[v] = parts.iter().all(|p| {
-                p.sphere_proximity(&c, 0.0, clearance)
-                    .is_none_or(|prox| prox.distance >= clearance)
-            });
-        }
         field.cost = scene
             .targets
             .iter()
@@ -93,78 +47,30 @@ impl GeodesicField {
         field
     }
 
-    fn index(&self, i: [usize; 3]) -> usize {
-        (i[2] * self.dims[1] + i[1]) * self.dims[0] + i[0]
-    }
-
-    fn coords(&self, v: usize) -> [usize; 3] {
-        [
-            v % self.dims[0],
-            (v / self.dims[0]) % self.dims[1],
-            v / (self.dims[0] * self.dims[1]),
-        ]
-    }
-
-    fn centre(&self, v: usize) -> Vector3<f64> {
-        let i = self.coords(v);
-        self.origin + Vector3::new(i[0] as f64, i[1] as f64, i[2] as f64) * self.cell
-    }
-
-    /// The voxel containing `p`, if inside the grid.
-    fn voxel(&self, p: &Vector3<f64>) -> Option<usize> {
-        let mut i = [0usize; 3];
-        for k in 0..3 {
-            let x = ((p[k] - self.origin[k]) / self.cell).round();
-            if x < 0.0 || x as usize >= self.dims[k] {
-                return None;
-            }
-            i[k] = x as usize;
-        }
-        Some(self.index(i))
-    }
-
-    fn neighbours(&self, v: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
-        let c = self.coords(v);
-        let d = self.dims;
-        (0..27).filter_map(move |k| {
-            let o = [k % 3, (k / 3) % 3, k / 9];
-            if o == [1, 1, 1] {
-                return None;
-            }
-            let mut n = [0usize; 3];
-            let mut len2 = 0.0;
-            for a in 0..3 {
-                let x = c[a] as i64 + o[a] as i64 - 1;
-                if x < 0 || x >= d[a] as i64 {
-                    return None;
-                }
-                n[a] = x as usize;
-                len2 += ((o[a] as i64 - 1) as f64).powi(2);
-            }
-            Some((self.index(n), len2.sqrt() * self.cell))
-        })
+    fn free(&self, v: usize) -> bool {
+        self.grid.clearance(v) >= self.clearance
     }
 
     fn dijkstra(&self, goal: &Vector3<f64>) -> Vec<f64> {
-        let mut cost = vec![f64::INFINITY; self.free.len()];
-        let Some(start) = self.voxel(goal) else {
+        let mut cost = vec![f64::INFINITY; self.grid.len()];
+        let Some(start) = self.grid.voxel(goal) else {
             return cost;
         };
         let mut heap = BinaryHeap::new();
         cost[start] = 0.0;
-        heap.push(Entry(0.0, start));
-        while let Some(Entry(c, v)) = heap.pop() {
+        heap.push(Open(0.0, start));
+        while let Some(Open(c, v)) = heap.pop() {
             if c > cost[v] {
                 continue;
             }
-            for (n, step) in self.neighbours(v) {
-                if !self.free[n] {
+            for (n, step) in self.grid.neighbours(v) {
+                if !self.free(n) {
                     continue;
                 }
                 let nc = c + step;
                 if nc < cost[n] {
                     cost[n] = nc;
-                    heap.push(Entry(nc, n));
+                    heap.push(Open(nc, n));
                 }
             }
         }
@@ -178,7 +84,7 @@ impl GeodesicField {
         let straight = (goal - p)
             .try_normalize(1e-12)
             .unwrap_or_else(Vector3::zeros);
-        let Some(v) = self.voxel(p) else {
+        let Some(v) = self.grid.voxel(p) else {
             return straight;
         };
         let cost = &self.cost[g];
@@ -186,18 +92,19 @@ impl GeodesicField {
             return straight;
         }
         let best = self
+            .grid
             .neighbours(v)
             .filter(|(n, _)| cost[*n].is_finite())
             .min_by(|a, b| cost[a.0].total_cmp(&cost[b.0]));
         match best {
-            Some((n, _)) if cost[n] < cost[v] => (self.centre(n) - self.centre(v)).normalize(),
+            Some((n, _)) if cost[n] < cost[v] => (self.grid.centre(n) - self.grid.centre(v)).normalize(),
             _ => straight,
         }
     }
 
     /// The cost-to-go of goal `g` at `p` (m), ∞ outside the grid or unreachable.
     pub fn cost_to_go(&self, g: usize, p: &Vector3<f64>) -> f64 {
-        self.voxel(p).map_or(f64::INFINITY, |v| self.cost[g][v])
+        self.grid.voxel(p).map_or(f64::INFINITY, |v| self.cost[g][v])
     }
 }
 

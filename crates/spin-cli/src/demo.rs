@@ -6,6 +6,8 @@ use spin_rmp::{ActionSpace, RmpParams};
 use spin_scene::Scene;
 use spin_sim::episode::{self, EpisodeConfig, Outcome};
 use spin_sim::operators::{profile, Operator};
+use spin_sim::route::RouteMap;
+use std::sync::Arc;
 use spin_sim::{Backend, DynamicSim, KinematicSim, Mismatch};
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -66,7 +68,8 @@ pub fn run(args: Args) -> Result<(), String> {
         AssistParams::default(),
         scene.true_target,
     );
-    let mut operator = Operator::new(profile, &scene, args.seed);
+    let map = Arc::new(RouteMap::new(&scene));
+    let mut operator = Operator::new(profile, &scene, map, cfg.action_space, args.seed);
     let mut backend: Box<dyn Backend> = match args.backend.as_str() {
         "kinematic" => Box::new(KinematicSim::new(scene.start.clone(), cfg.dt)),
         "dynamic" => Box::new(DynamicSim::new(

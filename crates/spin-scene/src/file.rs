@@ -247,10 +247,6 @@ pub struct Target {
     /// the gripper may approach the active target's).
     #[serde(default)]
     pub object: Option<Shape>,
-    /// Route hint for synthetic operators: points (world frame) a person would pass through
-    /// on the way to this target. Never visible to the controller.
-    #[serde(default)]
-    pub waypoints: Vec<Vec3>,
 }
 
 /// A robot-side file: the URDF plus what SPIN needs that URDF does not say.

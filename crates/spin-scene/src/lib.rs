@@ -45,7 +45,6 @@
 //! rpy = [3.14159, 0, 0]              # pointing down
 //! symmetric = true                   # a parallel gripper: π about the approach axis is as good
 //! object = { shape = "cylinder", radius = 0.03, length = 0.1, xyz = [0, 0, 0.02] }
-//! waypoints = [[0.4, 0.3, 0.4], [0.6, 0.2, 0.3]]   # route hint for synthetic operators
 //! ```
 //!
 //! Every table and key is checked: unknown keys, non-finite numbers, sizes ≤ 0, duplicate
@@ -67,6 +66,7 @@ mod convert;
 pub mod error;
 pub mod file;
 pub mod geometry;
+pub mod grid;
 mod mesh;
 pub mod reach;
 mod scene;

@@ -309,8 +309,6 @@ pub struct GraspTarget {
     pub symmetric: bool,
     /// The object's parts (may be empty).
     pub object: Vec<Part>,
-    /// Route hint for synthetic operators (base frame); never given to the controller.
-    pub waypoints: Vec<Vector3<f64>>,
 }
 
 /// Random IK restarts after the home posture when checking a target.
@@ -558,17 +556,11 @@ impl Scene {
                 Some(o) => ctx.parts(o, &pose, at, false)?,
                 None => Vec::new(),
             };
-            let waypoints = spec_t
-                .waypoints
-                .iter()
-                .map(|w| to_base.transform_point(&Vector3::from(v3(w))))
-                .collect();
             targets.push(GraspTarget {
                 name: spec_t.name.clone(),
                 pose,
                 symmetric: spec_t.symmetric,
                 object,
-                waypoints,
             });
         }
         let true_target = match &spec.true_target {
@@ -678,7 +670,6 @@ impl Scene {
                 let d = draw();
                 t.pose.trans += d;
                 t.object = t.object.iter().map(|p| p.translated(&d)).collect();
-                t.waypoints.iter_mut().for_each(|w| *w += d);
             }
             for (q, j) in s.start.iter_mut().zip(rm.robot.joints()) {
                 *q = (*q + rng.uniform(-joint_noise, joint_noise))
@@ -710,6 +701,19 @@ impl Scene {
                     .iter()
                     .map(move |p| (format!("target:{}", t.name), p))
             }))
+    }
+
+    /// The TCP pose at `q` (base frame). Allocates: for setup, not for control steps.
+    pub fn tool_pose(&self, q: &[f64]) -> Se3 {
+        let robot = &self.robot.robot;
+        let mut data = RobotData::new(robot);
+        forward_kinematics(robot, &mut data, q);
+        link_pose(robot, &data, self.robot.tcp)
+    }
+
+    /// The TCP pose at the start configuration (base frame).
+    pub fn start_tool_pose(&self) -> Se3 {
+        self.tool_pose(&self.start)
     }
 
     /// The closest link-sphere ↔ obstacle pair at `q` (obstacles and target objects; self

@@ -75,6 +75,18 @@ pub enum Outcome {
 }
 
 impl Outcome {
+    /// Why an unsuccessful episode ended, in words (empty for a success).
+    pub fn cause(&self) -> String {
+        match self {
+            Outcome::Success { .. } => String::new(),
+            Outcome::Collision { time, depth } => {
+                format!("penetration {:.1} mm at t = {time:.3} s", depth * 1e3)
+            }
+            Outcome::Fault { time, cause } => format!("{cause} at t = {time:.3} s"),
+            Outcome::Timeout => "timeout".into(),
+        }
+    }
+
     /// A short label: `success`, `collision`, `fault`, `timeout`.
     pub fn label(&self) -> &'static str {
         match self {
@@ -96,9 +108,11 @@ pub struct EpisodeMetrics {
     pub ts: f64,
     /// SPARC of the same profile (padlevel 4, fc 10 Hz, threshold 0.05).
     pub sparc: f64,
-    /// Mean cosine between operator and executed linear tool velocity while the operator is
-    /// active.
+    /// Mean cosine between operator and executed linear tool velocity while the operator
+    /// pushes (translation deflection > 0.05).
     pub alignment_linear: Option<f64>,
+    /// The same for the angular velocity while the operator turns (`se3` only).
+    pub alignment_angular: Option<f64>,
     /// Operator effort `∫ ‖u‖ dt` (s).
     pub effort: f64,
     /// Smallest link-sphere clearance to obstacles seen (m).
@@ -133,19 +147,20 @@ pub fn run(
     let steps = (cfg.timeout / cfg.dt).round() as usize;
     let every = ((cfg.input_period / cfg.dt).round() as usize).max(1);
     let (mut times, mut speeds) = (Vec::with_capacity(steps), Vec::with_capacity(steps));
-    let (mut op_lin, mut exec_lin, mut input_times, mut deflections, mut belief) =
-        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut op_lin, mut exec_lin, mut op_ang, mut exec_ang) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut input_times, mut deflections, mut belief) = (Vec::new(), Vec::new(), Vec::new());
     let mut sample = None;
     let mut qdd = vec![0.0; robot.dof()];
     let mut min_clearance = f64::INFINITY;
     let mut hold_start: Option<f64> = None;
     let mut outcome = Outcome::Timeout;
-    let mut tool = *controller.policy_data().tcp_pose();
-    let mut tool_velocity = nalgebra::Vector3::zeros();
+    let mut tool = scene.tool_pose(backend.q());
+    let mut tool_twist = nalgebra::Vector6::zeros();
     for k in 0..steps {
         let t = backend.t();
         if k % every == 0 {
-            let s = operator.act(t, &tool.trans, &tool_velocity, cfg.input_period);
+            let s = operator.act(t, &tool, &tool_twist, cfg.input_period);
             input_times.push(t);
             deflections.push(s.deflection);
             sample = Some(s);
@@ -161,14 +176,19 @@ pub fn run(
         qdd.copy_from_slice(controller.step(&obs).as_slice());
         let data = controller.policy_data();
         tool = *data.tcp_pose();
-        tool_velocity = data.tcp_twist().fixed_rows::<3>(0).into_owned();
+        tool_twist = *data.tcp_twist();
         times.push(t);
-        speeds.push(tool_velocity.norm());
+        speeds.push(tool_twist.fixed_rows::<3>(0).norm());
         if k % every == 0 {
             belief.push((t, controller.belief().to_vec()));
-            if s.magnitude() > 0.05 {
+            let pushes = |axes: &[f64]| axes.iter().map(|x| x * x).sum::<f64>().sqrt() > 0.05;
+            if pushes(&s.deflection[..3]) {
                 op_lin.push([s.twist[0], s.twist[1], s.twist[2]]);
-                exec_lin.push([tool_velocity.x, tool_velocity.y, tool_velocity.z]);
+                exec_lin.push([tool_twist[0], tool_twist[1], tool_twist[2]]);
+            }
+            if pushes(&s.deflection[3..]) {
+                op_ang.push([s.twist[3], s.twist[4], s.twist[5]]);
+                exec_ang.push([tool_twist[3], tool_twist[4], tool_twist[5]]);
             }
         }
         let report = data.report;
@@ -228,6 +248,7 @@ pub fn run(
         ts: -log_dimensionless_jerk(&profile, 100.0),
         sparc: sparc(&profile, 100.0, 4, 10.0, 0.05),
         alignment_linear: alignment(&op_lin, &exec_lin, 1e-6),
+        alignment_angular: alignment(&op_ang, &exec_ang, 1e-6),
         effort: operator_effort(&input_times, &deflections),
         min_clearance,
     };

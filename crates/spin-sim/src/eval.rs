@@ -8,6 +8,7 @@
 
 use crate::episode::{self, EpisodeConfig, Outcome};
 use crate::operators::{Operator, Profile};
+use crate::route::RouteMap;
 use crate::{Backend, DynamicSim, KinematicSim, Mismatch};
 use rayon::prelude::*;
 use spin_assist::geodesic::GeodesicField;
@@ -137,18 +138,20 @@ pub fn run(grid: &Grid, progress: &(dyn Fn() + Sync)) -> Vec<Row> {
         .iter()
         .map(|scene| {
             grid.likelihoods.contains(&Likelihood::Geodesic).then(|| {
-                let robot = &scene.robot.robot;
-                let mut data = spin_model::RobotData::new(robot);
-                spin_model::forward_kinematics(robot, &mut data, &scene.start);
-                let tool = spin_model::link_pose(robot, &data, scene.robot.tcp).trans;
                 Arc::new(GeodesicField::new(
                     scene,
-                    &tool,
+                    &scene.start_tool_pose().trans,
                     grid.assist.geodesic_cell,
                     grid.assist.geodesic_clearance,
                 ))
             })
         })
+        .collect();
+    // One route map per scene, shared by its operators.
+    let maps: Vec<Arc<RouteMap>> = grid
+        .scenes
+        .iter()
+        .map(|scene| Arc::new(RouteMap::new(scene)))
         .collect();
     let mut rows: Vec<Row> = cells
         .par_iter()
@@ -177,6 +180,8 @@ pub fn run(grid: &Grid, progress: &(dyn Fn() + Sync)) -> Vec<Row> {
             let mut operator = Operator::new(
                 op,
                 scene,
+                maps[si].clone(),
+                space,
                 seed.wrapping_mul(0x9E37_79B9)
                     .wrapping_add(si as u64 * 7919),
             );
@@ -241,14 +246,23 @@ fn opt(v: Option<f64>, digits: usize) -> String {
     v.map_or(String::new(), |x| format!("{x:.digits$}"))
 }
 
+/// `text` as one CSV field (RFC 4180): quoted when it holds a comma, quote or line break.
+fn csv_field(text: &str) -> String {
+    if text.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", text.replace('"', "\"\""))
+    } else {
+        text.to_string()
+    }
+}
+
 /// The CSV of the rows.
 pub fn csv(rows: &[Row]) -> String {
-    let mut s = String::from("setting,scene,method,likelihood,operator,action_space,seed,outcome,duration_s,tct_s,ts,sparc,al_linear,oe_s,min_clearance_m,params_hash\n");
+    let mut s = String::from("setting,scene,method,likelihood,operator,action_space,seed,outcome,duration_s,tct_s,ts,sparc,al_linear,al_angular,oe_s,min_clearance_m,cause,params_hash\n");
     for r in rows {
         let m = &r.result.metrics;
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{:.3},{},{:.4},{:.4},{},{:.3},{:.5},{}",
+            "{},{},{},{},{},{},{},{},{:.3},{},{:.4},{:.4},{},{},{:.3},{:.5},{},{}",
             r.setting,
             r.scene,
             r.method,
@@ -266,8 +280,10 @@ pub fn csv(rows: &[Row]) -> String {
             m.ts,
             m.sparc,
             opt(m.alignment_linear, 4),
+            opt(m.alignment_angular, 4),
             m.effort,
             m.min_clearance,
+            csv_field(&r.result.outcome.cause()),
             r.params_hash
         );
     }
@@ -321,7 +337,7 @@ fn summary_tables(s: &mut String, rows: &[Row]) {
     let mut scenes: Vec<&str> = rows.iter().map(|r| r.scene.as_str()).collect();
     scenes.dedup();
     for scene in scenes {
-        let _ = write!(s, "\n## {scene}\n\n| method | episodes | TSR | TCT (s) | TS (−LDLJ) | SPARC | AL | OE (s) | failures |\n|---|---|---|---|---|---|---|---|---|\n");
+        let _ = write!(s, "\n## {scene}\n\n| method | episodes | TSR | TCT (s) | TS (−LDLJ) | SPARC | AL linear | AL angular | OE (s) | failures |\n|---|---|---|---|---|---|---|---|---|---|\n");
         let variants: Vec<(Method, Likelihood)> = Method::ALL
             .iter()
             .flat_map(|&m| Likelihood::ALL.map(|l| (m, l)))
@@ -353,12 +369,13 @@ fn summary_tables(s: &mut String, rows: &[Row]) {
             let failures: Vec<String> = failures.iter().map(|(k, v)| format!("{v} {k}")).collect();
             let _ = writeln!(
                 s,
-                "| {label} | {n} | {:.0} % | {} | {} | {} | {} | {} | {} |",
+                "| {label} | {n} | {:.0} % | {} | {} | {} | {} | {} | {} | {} |",
                 100.0 * ok as f64 / n as f64,
                 cell(&get(&|r| r.result.metrics.tct)),
                 cell(&get(&|r| Some(r.result.metrics.ts))),
                 cell(&get(&|r| Some(r.result.metrics.sparc))),
                 cell(&get(&|r| r.result.metrics.alignment_linear)),
+                cell(&get(&|r| r.result.metrics.alignment_angular)),
                 cell(&get(&|r| Some(r.result.metrics.effort))),
                 if failures.is_empty() {
                     "–".into()

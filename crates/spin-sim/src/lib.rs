@@ -2,7 +2,7 @@
 //!
 //! Simulation for SPIN: backends ([`KinematicSim`] integrates the commanded `q̈`;
 //! [`DynamicSim`] applies computed torque from the controller's model to a rigid-body plant
-//! that may differ from it), synthetic [`operators`], [`episode`]s with a clear end, and
+//! that may differ from it), synthetic [`operators`] with their own [`route`] planning, [`episode`]s with a clear end, and
 //! their [`metrics`], and the [`eval`]uation harness.
 
 mod dynamic;
@@ -12,6 +12,7 @@ pub mod figures;
 mod kinematic;
 pub mod metrics;
 pub mod operators;
+pub mod route;
 
 pub use dynamic::{DynamicSim, Mismatch};
 pub use kinematic::KinematicSim;

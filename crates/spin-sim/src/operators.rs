@@ -1,27 +1,42 @@
 //! Synthetic operators standing in for the paper's participants. They live *outside* the
-//! controller: each knows its true target (and may plan a route round the obstacles); the
-//! controller sees only the device samples they produce.
+//! controller: each knows its true target and plans its own route round the obstacles
+//! ([`crate::route`]); the controller sees only the device samples they produce.
 //!
-//! An operator turns an intended tool velocity into a device deflection `u ∈ [−1, 1]³`
-//! (translation; `u = v / v_full`, saturated, with a deadband), then back into the twist the
-//! device mapping would report (`v = v_full · u`). Profiles differ in how they get there:
+//! An operator turns an intended tool velocity into a device deflection `u ∈ [−1, 1]⁶`
+//! (`u = v / v_full`, saturated, with a deadband; rotation only in the `se3` action space,
+//! towards the nearer of the target's grasp orientations), then back into the twist the device
+//! mapping would report (`v = v_full · u`, [`FULL_SCALE`] and [`FULL_SCALE_ANGULAR`]). Each
+//! keeps its own clearance margin on its route, drawn per seed from [`MARGIN`]. Profiles differ
+//! in how they get there:
 //!
 //! | profile | route | delay | noise (OU σ) | eases off | changes mind |
 //! |---|---|---|---|---|---|
-//! | `planner` | the scene's waypoints (a route round the obstacles) | 0.15 s | 0.05 | yes | no |
-//! | `direct` | straight; detours by the waypoints once stalled for 0.5 s | 0.2 s | 0.05 | yes | no |
-//! | `hesitant` | the waypoints, slow (60 %), wide deadband | 0.35 s | 0.03 | yes | no |
-//! | `eager` | straight, then the waypoints once stalled; always full deflection | 0.15 s | 0.05 | never | no |
-//! | `fickle` | heads for another target first, switches to the true one at 40 % of the way | 0.2 s | 0.05 | yes | yes |
-//! | `novice` | straight, then the waypoints; noisy, overshooting (high gain, no slow-down) | 0.3 s | 0.2 | no | no |
+//! | `planner` | plans a route round the obstacles from the start | 0.15 s | 0.05 | yes | no |
+//! | `direct` | straight; plans a detour from where it is once stalled for 0.5 s | 0.2 s | 0.05 | yes | no |
+//! | `hesitant` | plans from the start, slow (60 %), wide deadband | 0.35 s | 0.03 | yes | no |
+//! | `eager` | straight, then a detour once stalled; always full deflection | 0.15 s | 0.05 | never | no |
+//! | `fickle` | heads for another target first, switches at 40 % of the way and plans from there | 0.2 s | 0.05 | yes | yes |
+//! | `novice` | straight, then a detour; noisy, overshooting (high gain, no slow-down) | 0.3 s | 0.2 | no | no |
 
+use crate::route::RouteMap;
 use nalgebra::{Vector3, Vector6};
+use spin_model::lie::so3_log;
 use spin_model::sample::SplitMix64;
+use spin_model::spatial::Se3;
+use spin_rmp::ActionSpace;
 use spin_scene::Scene;
 use std::collections::VecDeque;
+use std::sync::Arc;
 
 /// Full-scale tool speed of the device mapping (m/s at deflection 1).
 pub const FULL_SCALE: f64 = 0.15;
+/// Full-scale tool turn rate of the device mapping (rad/s at deflection 1).
+pub const FULL_SCALE_ANGULAR: f64 = 0.6;
+/// How far back along the approach axis an operator lines the tool up before closing in on
+/// an object (m).
+pub const APPROACH: f64 = 0.1;
+/// The range an operator's clearance margin is drawn from, per seed (m).
+pub const MARGIN: (f64, f64) = (0.06, 0.1);
 
 /// What the device reports at one sample.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -49,7 +64,7 @@ impl DeviceSample {
 pub struct Profile {
     /// Name.
     pub name: &'static str,
-    /// Follow the waypoints from the start (else head straight, detour once stalled).
+    /// Plan a route from the start (else head straight and plan a detour once stalled).
     pub plans_route: bool,
     /// Reaction delay: the operator acts on what they saw this long ago (s).
     pub delay: f64,
@@ -164,43 +179,63 @@ pub fn profile(name: &str) -> Result<Profile, String> {
 #[derive(Clone, Debug)]
 pub struct Operator {
     profile: Profile,
+    action_space: ActionSpace,
+    map: Arc<RouteMap>,
+    /// Clearance this operator keeps from obstacles on its route (m), drawn per seed.
+    margin: f64,
     rng: SplitMix64,
-    noise: Vector3<f64>,
-    /// (time, tool position) the operator has seen, for the delay.
-    seen: VecDeque<(f64, Vector3<f64>)>,
-    goal: Vector3<f64>,
-    route: Vec<Vector3<f64>>,
+    noise: Vector6<f64>,
+    /// (time, tool pose) the operator has seen, for the delay.
+    seen: VecDeque<(f64, Se3)>,
+    /// Grasp poses of the true target, and of the decoy a `fickle` operator heads for first.
+    goal: Vec<Se3>,
+    decoy: Option<Vec<Se3>>,
+    /// Where the final approach starts: [`APPROACH`] back along the grasp's approach axis, for
+    /// a target with an object to close the fingers round (`None` for a bare point).
+    pre_grasp: Option<Vector3<f64>>,
+    /// The planned route (waypoints, ending at the goal) and the leg being followed.
+    route: Option<Vec<Vector3<f64>>>,
     next: usize,
-    detouring: bool,
     stalled_since: Option<f64>,
-    decoy: Option<Vector3<f64>>,
     start_distance: f64,
     start: Option<Vector3<f64>>,
 }
 
 impl Operator {
     /// An operator of `profile` who wants `scene`'s true target (the first if none is named),
-    /// with its own random seed.
-    pub fn new(profile: Profile, scene: &Scene, seed: u64) -> Operator {
+    /// acting in `action_space`, planning on `map` (the scene's), with its own random seed.
+    pub fn new(
+        profile: Profile,
+        scene: &Scene,
+        map: Arc<RouteMap>,
+        action_space: ActionSpace,
+        seed: u64,
+    ) -> Operator {
         let target = scene.true_target.unwrap_or(0);
-        let goal = scene.targets[target].pose.trans;
-        let route = scene.targets[target].waypoints.clone();
+        let goal: Vec<Se3> = scene.targets[target].grasp_poses().collect();
+        let pre_grasp = (!scene.targets[target].object.is_empty())
+            .then(|| goal[0].trans - goal[0].rot.column(2) * APPROACH);
         let decoy = profile.changes_mind_at.and_then(|_| {
             (0..scene.targets.len())
                 .find(|&i| i != target)
-                .map(|i| scene.targets[i].pose.trans)
+                .map(|i| scene.targets[i].grasp_poses().collect())
         });
+        let mut rng = SplitMix64::new(seed);
+        let margin = rng.uniform(MARGIN.0, MARGIN.1);
         Operator {
             profile,
-            rng: SplitMix64::new(seed),
-            noise: Vector3::zeros(),
+            action_space,
+            map,
+            margin,
+            rng,
+            noise: Vector6::zeros(),
             seen: VecDeque::new(),
             goal,
-            route,
-            next: 0,
-            detouring: profile.plans_route,
-            stalled_since: None,
             decoy,
+            pre_grasp,
+            route: None,
+            next: 0,
+            stalled_since: None,
             start_distance: 0.0,
             start: None,
         }
@@ -211,6 +246,11 @@ impl Operator {
         &self.profile
     }
 
+    /// The route the operator follows, once planned (waypoints ending at the goal).
+    pub fn route(&self) -> Option<&[Vector3<f64>]> {
+        self.route.as_deref()
+    }
+
     /// A standard normal draw (Box–Muller).
     fn gaussian(&mut self) -> f64 {
         let u1 = self.rng.uniform(1e-12, 1.0);
@@ -218,84 +258,117 @@ impl Operator {
         (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
     }
 
-    /// The device sample at time `t`, seeing the tool at `tool` (moving at `tool_velocity`),
-    /// with sample period `dt`.
-    pub fn act(
-        &mut self,
-        t: f64,
-        tool: &Vector3<f64>,
-        tool_velocity: &Vector3<f64>,
-        dt: f64,
-    ) -> DeviceSample {
+    /// Plans the route to the goal from `from`, through the pre-grasp point if there is one;
+    /// heads straight if the map has no way.
+    fn plan(&mut self, from: &Vector3<f64>) {
+        let goal = self.goal[0].trans;
+        let via = self.pre_grasp.unwrap_or(goal);
+        let mut route = self
+            .map
+            .plan(from, &via, self.margin)
+            .unwrap_or_else(|| vec![via]);
+        if via != goal {
+            route.push(goal);
+        }
+        self.route = Some(route);
+        self.next = 0;
+    }
+
+    /// The device sample at time `t`, seeing the tool at `tool` moving with `tool_twist`
+    /// (`[v; ω]`, base frame), with sample period `dt`.
+    pub fn act(&mut self, t: f64, tool: &Se3, tool_twist: &Vector6<f64>, dt: f64) -> DeviceSample {
         let p = self.profile;
         self.seen.push_back((t, *tool));
         while self.seen.len() > 1 && self.seen[1].0 <= t - p.delay {
             self.seen.pop_front();
         }
         let seen = self.seen.front().map_or(*tool, |s| s.1);
-        let start = *self.start.get_or_insert(seen);
+        let at = seen.trans;
+        let start = *self.start.get_or_insert(at);
         if self.start_distance == 0.0 {
-            self.start_distance = (self.goal - start).norm().max(1e-6);
+            self.start_distance = (self.goal[0].trans - start).norm().max(1e-6);
         }
         // Mind change: the decoy until the switch point, then the true goal.
-        let travelled = (seen - start).norm() / self.start_distance;
-        let aim_goal = match (self.decoy, p.changes_mind_at) {
-            (Some(d), Some(at)) if travelled < at => d,
-            _ => self.goal,
+        let travelled = (at - start).norm() / self.start_distance;
+        let on_decoy = p.changes_mind_at.is_some_and(|f| travelled < f) && self.decoy.is_some();
+        if p.plans_route && self.route.is_none() && !on_decoy {
+            self.plan(&at);
+        }
+        let aim = if on_decoy {
+            self.decoy.as_ref().expect("checked")[0]
+        } else {
+            self.goal[0]
         };
-        // Stall detection (straight-line profiles): slow for 0.5 s while far → detour.
-        let far = (aim_goal - seen).norm() > 0.05;
-        if far && tool_velocity.norm() < 0.01 && t > 0.5 {
+        // Stall detection (straight-line profiles): slow for 0.5 s while far → plan a detour
+        // from where the tool is.
+        let velocity = tool_twist.fixed_rows::<3>(0).into_owned();
+        let far = (aim.trans - at).norm() > 0.05;
+        if far && velocity.norm() < 0.01 && t > 0.5 {
             let since = *self.stalled_since.get_or_insert(t);
-            if t - since > 0.5 && !self.route.is_empty() {
-                self.detouring = true;
+            if t - since > 0.5 && self.route.is_none() && !on_decoy {
+                self.plan(&at);
             }
         } else {
             self.stalled_since = None;
         }
-        let target = if self.detouring && aim_goal == self.goal && self.next < self.route.len() {
-            while self.next < self.route.len() && (self.route[self.next] - seen).norm() < 0.03 {
-                self.next += 1;
+        let target = match (&self.route, on_decoy) {
+            (Some(route), false) => {
+                while self.next + 1 < route.len() && (route[self.next] - at).norm() < 0.03 {
+                    self.next += 1;
+                }
+                route[self.next]
             }
-            self.route.get(self.next).copied().unwrap_or(aim_goal)
-        } else {
-            aim_goal
+            _ => aim.trans,
         };
-        let error = target - seen;
-        let final_leg = target == aim_goal;
+        let error = target - at;
+        let final_leg = target == aim.trans;
         let speed = if final_leg {
             (p.gain * error.norm() / FULL_SCALE).min(p.speed)
         } else {
             p.speed
         };
-        let mut u = if error.norm() > 1e-9 {
-            error / error.norm() * speed
-        } else {
-            Vector3::zeros()
-        };
-        if p.eases_off
-            && tool_velocity.norm() > 0.05
-            && tool_velocity.normalize().dot(&error.normalize()) > 0.9
-        {
-            u *= 0.5;
+        let mut u = Vector6::zeros();
+        if let Some(dir) = error.try_normalize(1e-9) {
+            let eases = p.eases_off && velocity.norm() > 0.05 && velocity.normalize().dot(&dir) > 0.9;
+            u.fixed_rows_mut::<3>(0)
+                .copy_from(&(dir * speed * if eases { 0.5 } else { 1.0 }));
         }
-        // Ornstein–Uhlenbeck noise: dn = −θ n dt + σ dW.
-        let draws = Vector3::new(self.gaussian(), self.gaussian(), self.gaussian());
-        self.noise += -self.noise * (p.noise_theta * dt) + draws * (p.noise_sigma * dt.sqrt());
+        if self.action_space == ActionSpace::Se3 {
+            // Turn towards the nearer of the aim's grasp orientations, base frame.
+            let poses = if on_decoy {
+                self.decoy.as_deref().expect("checked")
+            } else {
+                &self.goal
+            };
+            let e = poses
+                .iter()
+                .map(|g| so3_log(&(g.rot * seen.rot.transpose())))
+                .min_by(|a, b| a.norm().total_cmp(&b.norm()))
+                .expect("a target has a grasp pose");
+            let rate = (p.gain * e.norm() / FULL_SCALE_ANGULAR).min(p.speed);
+            if let Some(axis) = e.try_normalize(1e-9) {
+                let omega = tool_twist.fixed_rows::<3>(3).into_owned();
+                let eases =
+                    p.eases_off && omega.norm() > 0.2 && omega.normalize().dot(&axis) > 0.9;
+                u.fixed_rows_mut::<3>(3)
+                    .copy_from(&(axis * rate * if eases { 0.5 } else { 1.0 }));
+            }
+        }
+        // Ornstein–Uhlenbeck noise: dn = −θ n dt + σ dW, on the axes the operator uses.
+        let axes = if self.action_space == ActionSpace::Se3 { 6 } else { 3 };
+        for k in 0..axes {
+            let draw = self.gaussian();
+            self.noise[k] += -self.noise[k] * (p.noise_theta * dt) + draw * (p.noise_sigma * dt.sqrt());
+        }
         let u = u + self.noise;
         let mut deflection = [0.0; 6];
-        for k in 0..3 {
+        for k in 0..axes {
             let v = u[k].clamp(-1.0, 1.0);
             deflection[k] = if v.abs() < p.deadband { 0.0 } else { v };
         }
-        let twist = Vector6::new(
-            deflection[0] * FULL_SCALE,
-            deflection[1] * FULL_SCALE,
-            deflection[2] * FULL_SCALE,
-            0.0,
-            0.0,
-            0.0,
-        );
+        let twist = Vector6::from_fn(|k, _| {
+            deflection[k] * if k < 3 { FULL_SCALE } else { FULL_SCALE_ANGULAR }
+        });
         DeviceSample { deflection, twist }
     }
 }

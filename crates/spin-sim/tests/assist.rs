@@ -5,6 +5,7 @@ use nalgebra::{Vector3, Vector6};
 use spin_assist::{AssistParams, Controller, Method, Observation};
 use spin_rmp::{ActionSpace, RmpParams};
 use spin_scene::Scene;
+use spin_sim::route::RouteMap;
 use spin_sim::KinematicSim;
 use std::path::Path;
 
@@ -102,8 +103,10 @@ fn on_shelf_l_teleoperation_gets_in_and_the_myopic_methods_stall() {
     let scene = Scene::load(&repo().join("scenes/shelf-l.toml")).unwrap();
     let mug = scene.true_target.unwrap();
     let goal = scene.targets[mug].pose.trans;
-    let mut route: Vec<Vector3<f64>> = scene.targets[mug].waypoints.clone();
-    route.push(goal);
+    // The route a person would plan (the synthetic operators' planner, 8 cm margin).
+    let route = RouteMap::new(&scene)
+        .plan(&scene.start_tool_pose().trans, &goal, 0.08)
+        .expect("a way in");
     let follower = |route: Vec<Vector3<f64>>| {
         let mut next = 0;
         move |_: f64, p: &Vector3<f64>| {

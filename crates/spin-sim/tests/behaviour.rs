@@ -10,6 +10,7 @@ use spin_model::sample::SplitMix64;
 use spin_model::spatial::Se3;
 use spin_rmp::{ActionSpace, LeafWeights, Policy, PolicyData, RmpParams, StepInput};
 use spin_scene::Scene;
+use spin_sim::route::RouteMap;
 use spin_sim::KinematicSim;
 use std::path::{Path, PathBuf};
 
@@ -377,11 +378,12 @@ fn shelf_l_traps_the_attractor_and_the_operator_route_gets_out() {
     );
     assert!(trapped.min_clearance > 0.0);
 
-    // A person following the scene's waypoints with the twist leaf (translation mode, the
-    // gripper kept pointing down): head for each waypoint at up to 0.15 m/s, next one within
-    // 2 cm, the mug last.
-    let mut route: Vec<Vector3<f64>> = s.targets[mug].waypoints.clone();
-    route.push(goal.trans);
+    // A person following a planned route (the synthetic operators' planner, 8 cm margin)
+    // with the twist leaf (translation mode, the gripper kept pointing down): head for each
+    // waypoint at up to 0.15 m/s, next one within 2 cm, the mug last.
+    let route = RouteMap::new(&s)
+        .plan(&s.start_tool_pose().trans, &goal.trans, 0.08)
+        .expect("a way in");
     let mut next = 0;
     let follow = |_: f64, pose: &Se3| {
         while next + 1 < route.len() && (route[next] - pose.trans).norm() < 0.02 {
@@ -410,7 +412,7 @@ fn shelf_l_traps_the_attractor_and_the_operator_route_gets_out() {
         follow,
     );
     eprintln!(
-        "shelf-l, following the waypoints: {out:?}; nearest contact at the end: {:?}",
+        "shelf-l, following the planned route: {out:?}; nearest contact at the end: {:?}",
         s.nearest_contact(&end.q)
     );
     assert!(out.position_error < 0.02, "{out:?}");

@@ -5,6 +5,8 @@ use spin_rmp::{ActionSpace, RmpParams};
 use spin_scene::Scene;
 use spin_sim::episode::{run, EpisodeConfig, Outcome};
 use spin_sim::operators::{profile, Operator, PROFILES};
+use spin_sim::route::RouteMap;
+use std::sync::Arc;
 use spin_sim::{Backend, DynamicSim, Fault, KinematicSim, Mismatch};
 
 fn shelf_l() -> Scene {
@@ -34,7 +36,14 @@ fn episode(
         AssistParams::default(),
         scene.true_target,
     );
-    let mut op = Operator::new(profile(operator).unwrap(), scene, seed);
+    let map = Arc::new(RouteMap::new(scene));
+    let mut op = Operator::new(
+        profile(operator).unwrap(),
+        scene,
+        map,
+        ActionSpace::Translation,
+        seed,
+    );
     run(scene, &mut c, &mut op, backend, &cfg)
 }
 
