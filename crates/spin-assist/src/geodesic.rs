@@ -97,14 +97,18 @@ impl GeodesicField {
             .filter(|(n, _)| cost[*n].is_finite())
             .min_by(|a, b| cost[a.0].total_cmp(&cost[b.0]));
         match best {
-            Some((n, _)) if cost[n] < cost[v] => (self.grid.centre(n) - self.grid.centre(v)).normalize(),
+            Some((n, _)) if cost[n] < cost[v] => {
+                (self.grid.centre(n) - self.grid.centre(v)).normalize()
+            }
             _ => straight,
         }
     }
 
     /// The cost-to-go of goal `g` at `p` (m), ∞ outside the grid or unreachable.
     pub fn cost_to_go(&self, g: usize, p: &Vector3<f64>) -> f64 {
-        self.grid.voxel(p).map_or(f64::INFINITY, |v| self.cost[g][v])
+        self.grid
+            .voxel(p)
+            .map_or(f64::INFINITY, |v| self.cost[g][v])
     }
 }
 

@@ -7,10 +7,10 @@ use spin_scene::Scene;
 use spin_sim::episode::{self, EpisodeConfig, Outcome};
 use spin_sim::operators::{profile, Operator};
 use spin_sim::route::RouteMap;
-use std::sync::Arc;
 use spin_sim::{Backend, DynamicSim, KinematicSim, Mismatch};
 use std::fmt::Write as _;
 use std::path::PathBuf;
+use std::sync::Arc;
 
 /// The bundled scene of the demo.
 const DEFAULT_SCENE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes/shelf-l.toml");

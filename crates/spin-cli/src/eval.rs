@@ -29,7 +29,9 @@ pub struct Args {
     /// Operator profiles (comma-separated), or "all".
     #[arg(long, default_value = "all", value_delimiter = ',')]
     operators: Vec<String>,
-    /// Action spaces: translation, se3 (comma-separated).
+    /// Action spaces: translation, se3, or native (comma-separated). native is each scene's
+    /// own task as the paper pairs them: se3 where the tool can turn (the arm, the SE(2)
+    /// body), translation where it cannot (the R² point robot).
     #[arg(long, default_value = "translation", value_delimiter = ',')]
     action_spaces: Vec<String>,
     /// Likelihoods to compare: myopic, geodesic, javdani (comma-separated); methods that do not
@@ -54,9 +56,11 @@ pub struct Args {
     params: Option<PathBuf>,
     /// A sensitivity sweep: run the whole grid once per value of one parameter, named by its
     /// dotted path in the parameter file, e.g. belief.user_threshold=0.3,0.6,0.9 or
-    /// arbitration.kappa=0,0.1,0.3 or rmp.operator.metric_linear=5000,20000,80000.
+    /// arbitration.kappa=0,0.1,0.3 or rmp.operator.metric_linear=5000,20000,80000. Repeat it
+    /// to sweep several parameters jointly (every combination); summary.md then ranks the
+    /// settings per method (TSR over all episodes, then mean TCT) — the calibration table.
     #[arg(long, value_name = "KEY=V1,V2,...")]
-    sweep: Option<String>,
+    sweep: Vec<String>,
     /// Output folder: results.csv, summary.md and the figures (tsr, tct, ts, al, oe, belief;
     /// SVG and PNG).
     #[arg(long, default_value = "out/eval")]
@@ -118,10 +122,11 @@ pub fn run(args: Args) -> Result<(), String> {
         .action_spaces
         .iter()
         .map(|a| match a.as_str() {
-            "translation" => Ok(ActionSpace::Translation),
-            "se3" => Ok(ActionSpace::Se3),
+            "translation" => Ok(Some(ActionSpace::Translation)),
+            "se3" => Ok(Some(ActionSpace::Se3)),
+            "native" => Ok(None),
             other => Err(format!(
-                "unknown action space '{other}'; valid: translation, se3"
+                "unknown action space '{other}'; valid: translation, se3, native"
             )),
         })
         .collect::<Result<Vec<_>, _>>()?;
@@ -153,10 +158,7 @@ pub fn run(args: Args) -> Result<(), String> {
         Some(p) => std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?,
         None => spin_rmp::params::DEFAULT_PARAMS.to_string(),
     };
-    let settings: Vec<(String, String)> = match &args.sweep {
-        None => vec![(String::new(), base_text.clone())],
-        Some(spec) => sweep_settings(&base_text, spec)?,
-    };
+    let settings = sweep_settings(&base_text, &args.sweep)?;
     let inferring = methods.iter().filter(|m| m.updates_belief()).count();
     let variants = inferring * likelihoods.len() + (methods.len() - inferring);
     let total = (settings.len() * scenes.len() * variants * operators.len() * action_spaces.len())
@@ -238,27 +240,49 @@ pub fn run(args: Args) -> Result<(), String> {
     ))
 }
 
-/// The parameter texts of a sweep `KEY=V1,V2,...`: the base file with the value at the dotted
-/// path `KEY` replaced by each `Vi` (numbers, or strings for string-valued keys).
-fn sweep_settings(base: &str, spec: &str) -> Result<Vec<(String, String)>, String> {
-    let (key, values) = spec
-        .split_once('=')
-        .ok_or_else(|| format!("--sweep '{spec}': expected KEY=V1,V2,..."))?;
+/// The parameter texts of the sweeps `KEY=V1,V2,...`: the base file with the value at each
+/// dotted path `KEY` replaced by each `Vi` (numbers, or strings for string-valued keys), every
+/// combination, labelled `KEY=V; KEY=V`. No sweep: the base file, unlabelled.
+fn sweep_settings(base: &str, specs: &[String]) -> Result<Vec<(String, String)>, String> {
     let doc: toml::Table = base.parse().map_err(|e| format!("parameter file: {e}"))?;
-    let path: Vec<&str> = key.split('.').collect();
-    let mut out = Vec::new();
-    for v in values.split(',').map(str::trim).filter(|v| !v.is_empty()) {
-        let mut d = doc.clone();
-        set_path(&mut d, &path, v).map_err(|e| format!("--sweep {key}: {e}"))?;
-        out.push((
-            format!("{key}={v}"),
-            toml::to_string(&d).map_err(|e| e.to_string())?,
-        ));
+    let mut settings = vec![(Vec::<String>::new(), doc)];
+    for spec in specs {
+        let (key, values) = spec
+            .split_once('=')
+            .ok_or_else(|| format!("--sweep '{spec}': expected KEY=V1,V2,..."))?;
+        let path: Vec<&str> = key.split('.').collect();
+        let values: Vec<&str> = values
+            .split(',')
+            .map(str::trim)
+            .filter(|v| !v.is_empty())
+            .collect();
+        if values.is_empty() {
+            return Err(format!("--sweep '{spec}': no values"));
+        }
+        let mut next = Vec::new();
+        for (label, d) in &settings {
+            for v in &values {
+                let mut d = d.clone();
+                set_path(&mut d, &path, v).map_err(|e| format!("--sweep {key}: {e}"))?;
+                let mut label = label.clone();
+                label.push(format!("{key}={v}"));
+                next.push((label, d));
+            }
+        }
+        settings = next;
     }
-    if out.is_empty() {
-        return Err(format!("--sweep '{spec}': no values"));
+    if specs.is_empty() {
+        return Ok(vec![(String::new(), base.to_string())]);
     }
-    Ok(out)
+    settings
+        .into_iter()
+        .map(|(label, d)| {
+            Ok((
+                label.join("; "),
+                toml::to_string(&d).map_err(|e| e.to_string())?,
+            ))
+        })
+        .collect()
 }
 
 /// Sets the value at `path` in `table` to `v`, keeping its type (number or string).

@@ -28,6 +28,22 @@ pub enum BackendKind {
     Dynamic(Mismatch),
 }
 
+/// The action space of a scene's own task, as the paper pairs them: `se3` when the tool can
+/// turn (a revolute joint moves it: the arm, the SE(2) body), `translation` when it cannot
+/// (the R² point robot).
+pub fn native_action_space(scene: &Scene) -> ActionSpace {
+    let robot = &scene.robot.robot;
+    let turns = robot.joints().iter().enumerate().any(|(j, joint)| {
+        matches!(joint.kind, spin_model::JointKind::Revolute { .. })
+            && robot.supports(j, scene.robot.tcp)
+    });
+    if turns {
+        ActionSpace::Se3
+    } else {
+        ActionSpace::Translation
+    }
+}
+
 /// The grid of an evaluation.
 pub struct Grid<'a> {
     /// Scenes (each with a true target).
@@ -36,8 +52,8 @@ pub struct Grid<'a> {
     pub methods: &'a [Method],
     /// Operator profiles.
     pub operators: &'a [Profile],
-    /// Action spaces.
-    pub action_spaces: &'a [ActionSpace],
+    /// Action spaces; `None` is the scene's [`native_action_space`].
+    pub action_spaces: &'a [Option<ActionSpace>],
     /// Likelihoods to compare (methods that do not infer run once, with the first).
     pub likelihoods: &'a [Likelihood],
     /// Seeds `0..seeds` per cell.
@@ -123,7 +139,8 @@ pub fn run(grid: &Grid, progress: &(dyn Fn() + Sync)) -> Vec<Row> {
             };
             for &likelihood in likelihoods {
                 for op in grid.operators {
-                    for &space in grid.action_spaces {
+                    for space in grid.action_spaces {
+                        let space = space.unwrap_or_else(|| native_action_space(&grid.scenes[si]));
                         for seed in 0..grid.seeds {
                             cells.push((si, method, likelihood, *op, space, seed));
                         }
@@ -263,7 +280,7 @@ pub fn csv(rows: &[Row]) -> String {
         let _ = writeln!(
             s,
             "{},{},{},{},{},{},{},{},{:.3},{},{:.4},{:.4},{},{},{:.3},{:.5},{},{}",
-            r.setting,
+            csv_field(&r.setting),
             r.scene,
             r.method,
             if r.method.updates_belief() {
@@ -330,7 +347,55 @@ pub fn summary(rows: &[Row]) -> String {
         }
         summary_tables(&mut s, &rows);
     }
+    if rows.iter().any(|r| !r.setting.is_empty()) {
+        settings_ranked(&mut s, rows);
+    }
     s
+}
+
+/// Per method, the sweep's settings ranked by TSR over all their episodes, then by mean TCT
+/// over the successes: the table a calibration picks from.
+fn settings_ranked(s: &mut String, rows: &[Row]) {
+    let _ = write!(s, "\n# Settings ranked\n\nPer method: TSR over every episode of the setting (all scenes, operators, seeds), ties broken by the mean TCT of its successes.\n");
+    let several = compares_likelihoods(rows);
+    let mut labels: Vec<String> = Vec::new();
+    for r in rows {
+        let l = r.label(several);
+        if !labels.contains(&l) {
+            labels.push(l);
+        }
+    }
+    for label in labels {
+        let _ = write!(s, "\n## {label}\n\n| rank | setting | episodes | TSR | mean TCT (s) |\n|---|---|---|---|---|\n");
+        let mut settings: Vec<&str> = Vec::new();
+        for r in rows.iter().filter(|r| r.label(several) == label) {
+            if !settings.contains(&r.setting.as_str()) {
+                settings.push(&r.setting);
+            }
+        }
+        let mut ranked: Vec<(&str, usize, f64, f64)> = settings
+            .iter()
+            .map(|&setting| {
+                let sel: Vec<&Row> = rows
+                    .iter()
+                    .filter(|r| r.setting == setting && r.label(several) == label)
+                    .collect();
+                let tct: Vec<f64> = sel.iter().filter_map(|r| r.result.metrics.tct).collect();
+                let tsr = tct.len() as f64 / sel.len() as f64;
+                let mean = stats(&tct).map_or(f64::INFINITY, |(m, _, _)| m);
+                (setting, sel.len(), tsr, mean)
+            })
+            .collect();
+        ranked.sort_by(|a, b| b.2.total_cmp(&a.2).then(a.3.total_cmp(&b.3)));
+        for (k, (setting, n, tsr, tct)) in ranked.iter().enumerate() {
+            let _ = writeln!(
+                s,
+                "| {} | `{setting}` | {n} | {:.1} % | {tct:.2} |",
+                k + 1,
+                100.0 * tsr
+            );
+        }
+    }
 }
 
 fn summary_tables(s: &mut String, rows: &[Row]) {

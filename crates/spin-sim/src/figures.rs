@@ -1,5 +1,6 @@
 //! Figures of an evaluation in the style of the paper's Fig. 1–2, as SVG and PNG: the task
-//! success rate per method and scene, box plots of TCT, TS, AL and OE per method and scene,
+//! success rate per method and scene, violin plots (kernel density with the quartile box
+//! inside) of TCT, TS, AL and OE per method and scene,
 //! and the belief over time of one episode per method. Text uses the DejaVu Sans font
 //! bundled by the `dejavu` crate (plotters' `ab_glyph` backend): no system font libraries.
 
@@ -63,7 +64,52 @@ fn category_chart<'a, DB: DrawingBackend>(
     Ok(chart)
 }
 
-/// One row of panels (one per scene); in each, one box per method over `values`.
+/// The outline of a violin at category `x`: a Gaussian kernel density estimate of `values`
+/// (Silverman's rule, `h = 0.9 min(σ, IQR/1.34) n^{-1/5}`), evaluated on 64 points between the
+/// smallest and largest value (no tails past the data, as seaborn's `cut = 0`), scaled to a
+/// half-width of at most `half_width` category units. `None` for fewer than two distinct
+/// values (the inner box shows those).
+fn violin(x: f64, values: &[f64], half_width: f64) -> Option<Vec<(f64, f32)>> {
+    let n = values.len() as f64;
+    let (lo, hi) = values
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
+    if hi <= lo {
+        return None;
+    }
+    let mean = values.iter().sum::<f64>() / n;
+    let sd = (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+    let q = Quartiles::new(values).values();
+    let iqr = (q[3] - q[1]) as f64;
+    let spread = if iqr > 0.0 { sd.min(iqr / 1.34) } else { sd };
+    let h = (0.9 * spread * n.powf(-0.2)).max(1e-3 * (hi - lo));
+    let ys: Vec<f64> = (0..64).map(|k| lo + (hi - lo) * k as f64 / 63.0).collect();
+    let density: Vec<f64> = ys
+        .iter()
+        .map(|y| {
+            values
+                .iter()
+                .map(|v| (-0.5 * ((y - v) / h).powi(2)).exp())
+                .sum()
+        })
+        .collect();
+    let peak = density.iter().cloned().fold(0.0, f64::max);
+    let right = ys
+        .iter()
+        .zip(&density)
+        .map(|(y, d)| (x + half_width * d / peak, *y as f32));
+    let left = ys
+        .iter()
+        .zip(&density)
+        .rev()
+        .map(|(y, d)| (x - half_width * d / peak, *y as f32));
+    Some(right.chain(left).collect())
+}
+
+/// One row of panels (one per scene); in each, one violin (with its quartile box inside) per
+/// method over `values`.
 fn boxes<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     title: &str,
@@ -99,10 +145,22 @@ fn boxes<DB: DrawingBackend>(
                 continue;
             }
             let colour = Palette99::pick(i).to_rgba();
+            if let Some(outline) = violin(i as f64, &finite, 0.4) {
+                chart
+                    .draw_series(std::iter::once(Polygon::new(
+                        outline.clone(),
+                        colour.mix(0.3).filled(),
+                    )))
+                    .map_err(err)?;
+                chart
+                    .draw_series(std::iter::once(PathElement::new(outline, colour)))
+                    .map_err(err)?;
+            }
             chart
                 .draw_series(std::iter::once(
                     Boxplot::new_vertical(i as f64, &Quartiles::new(&finite))
-                        .width(18)
+                        .width(6)
+                        .whisker_width(0.0)
                         .style(colour),
                 ))
                 .map_err(err)?;

@@ -35,6 +35,9 @@ pub const FULL_SCALE_ANGULAR: f64 = 0.6;
 /// How far back along the approach axis an operator lines the tool up before closing in on
 /// an object (m).
 pub const APPROACH: f64 = 0.1;
+/// An operator who eases off halves the deflection while the tool already moves their way
+/// faster than this multiple of what they ask for (the assistance is doing it for them).
+pub const EASE_OFF: f64 = 1.25;
 /// The range an operator's clearance margin is drawn from, per seed (m).
 pub const MARGIN: (f64, f64) = (0.06, 0.1);
 
@@ -78,7 +81,8 @@ pub struct Profile {
     pub speed: f64,
     /// Proportional gain on the distance near the goal (1/s); higher overshoots.
     pub gain: f64,
-    /// Ease off (scale the deflection down) when the robot already moves their way.
+    /// Ease off (halve the deflection) when the tool moves their way faster than they ask
+    /// ([`EASE_OFF`]).
     pub eases_off: bool,
     /// Head for another target first, switching to the true one at this fraction of the way
     /// (distance travelled over start distance); `None` never.
@@ -155,7 +159,7 @@ pub const PROFILES: [Profile; 6] = [
         noise_sigma: 0.2,
         deadband: 0.02,
         speed: 1.0,
-        gain: 8.0,
+        gain: 4.5,
         eases_off: false,
         changes_mind_at: None,
     },
@@ -329,7 +333,7 @@ impl Operator {
         };
         let mut u = Vector6::zeros();
         if let Some(dir) = error.try_normalize(1e-9) {
-            let eases = p.eases_off && velocity.norm() > 0.05 && velocity.normalize().dot(&dir) > 0.9;
+            let eases = p.eases_off && velocity.dot(&dir) > EASE_OFF * speed * FULL_SCALE;
             u.fixed_rows_mut::<3>(0)
                 .copy_from(&(dir * speed * if eases { 0.5 } else { 1.0 }));
         }
@@ -348,17 +352,21 @@ impl Operator {
             let rate = (p.gain * e.norm() / FULL_SCALE_ANGULAR).min(p.speed);
             if let Some(axis) = e.try_normalize(1e-9) {
                 let omega = tool_twist.fixed_rows::<3>(3).into_owned();
-                let eases =
-                    p.eases_off && omega.norm() > 0.2 && omega.normalize().dot(&axis) > 0.9;
+                let eases = p.eases_off && omega.dot(&axis) > EASE_OFF * rate * FULL_SCALE_ANGULAR;
                 u.fixed_rows_mut::<3>(3)
                     .copy_from(&(axis * rate * if eases { 0.5 } else { 1.0 }));
             }
         }
         // Ornstein–Uhlenbeck noise: dn = −θ n dt + σ dW, on the axes the operator uses.
-        let axes = if self.action_space == ActionSpace::Se3 { 6 } else { 3 };
+        let axes = if self.action_space == ActionSpace::Se3 {
+            6
+        } else {
+            3
+        };
         for k in 0..axes {
             let draw = self.gaussian();
-            self.noise[k] += -self.noise[k] * (p.noise_theta * dt) + draw * (p.noise_sigma * dt.sqrt());
+            self.noise[k] +=
+                -self.noise[k] * (p.noise_theta * dt) + draw * (p.noise_sigma * dt.sqrt());
         }
         let u = u + self.noise;
         let mut deflection = [0.0; 6];
@@ -367,7 +375,12 @@ impl Operator {
             deflection[k] = if v.abs() < p.deadband { 0.0 } else { v };
         }
         let twist = Vector6::from_fn(|k, _| {
-            deflection[k] * if k < 3 { FULL_SCALE } else { FULL_SCALE_ANGULAR }
+            deflection[k]
+                * if k < 3 {
+                    FULL_SCALE
+                } else {
+                    FULL_SCALE_ANGULAR
+                }
         });
         DeviceSample { deflection, twist }
     }

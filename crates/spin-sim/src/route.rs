@@ -139,9 +139,10 @@ mod tests {
     use super::*;
 
     fn scene(name: &str) -> Scene {
-        Scene::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!(
-            "../../scenes/{name}.toml"
-        )))
+        Scene::load(
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join(format!("../../scenes/{name}.toml")),
+        )
         .unwrap()
     }
 
@@ -175,7 +176,10 @@ mod tests {
         }
         // Longer than straight (blocked), shorter than a wide loop.
         let straight = (goal - start).norm();
-        assert!(length > straight + 0.2 && length < 2.5 * straight, "{length}");
+        assert!(
+            length > straight + 0.2 && length < 2.5 * straight,
+            "{length}"
+        );
     }
 
     #[test]

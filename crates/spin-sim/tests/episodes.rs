@@ -6,8 +6,8 @@ use spin_scene::Scene;
 use spin_sim::episode::{run, EpisodeConfig, Outcome};
 use spin_sim::operators::{profile, Operator, PROFILES};
 use spin_sim::route::RouteMap;
-use std::sync::Arc;
 use spin_sim::{Backend, DynamicSim, Fault, KinematicSim, Mismatch};
+use std::sync::Arc;
 
 fn shelf_l() -> Scene {
     Scene::load(std::path::Path::new(concat!(

@@ -23,7 +23,7 @@ fn same_seeds_same_csv_and_a_summary_per_method() {
         scenes: &scenes,
         methods: &methods,
         operators: &operators,
-        action_spaces: &[ActionSpace::Translation],
+        action_spaces: &[Some(ActionSpace::Translation)],
         likelihoods: &[Likelihood::Myopic, Likelihood::Geodesic],
         seeds: 2,
         backend: BackendKind::Kinematic,
