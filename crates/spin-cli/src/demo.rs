@@ -1,13 +1,14 @@
 //! `spin demo`: one assisted episode on the built-in defaults, with its metrics.
 
-use crate::emit;
+use crate::{emit, session};
 use spin_assist::{AssistParams, Controller, Method};
+use spin_io::mapping::Mapping;
 use spin_rmp::{ActionSpace, RmpParams};
 use spin_scene::Scene;
 use spin_sim::episode::{self, EpisodeConfig, Outcome};
+use spin_sim::eval::BackendKind;
 use spin_sim::operators::{profile, Operator};
 use spin_sim::route::RouteMap;
-use spin_sim::{Backend, DynamicSim, KinematicSim, Mismatch};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -36,9 +37,13 @@ pub struct Args {
     /// Episode timeout (s).
     #[arg(long, default_value_t = 30.0)]
     timeout: f64,
-    /// Output folder (the belief over time is written there as CSV).
+    /// Output folder: the belief over time (belief.csv) and the session log (session.csv:
+    /// the operator's device samples with the state after each; `spin replay` replays it).
     #[arg(long, default_value = "out/demo")]
     out: PathBuf,
+    /// Where to write the session log instead (.csv or .jsonl).
+    #[arg(long)]
+    log: Option<PathBuf>,
 }
 
 pub fn run(args: Args) -> Result<(), String> {
@@ -58,6 +63,7 @@ pub fn run(args: Args) -> Result<(), String> {
     let cfg = EpisodeConfig {
         timeout: args.timeout,
         action_space: ActionSpace::Translation,
+        record_trace: true,
         ..EpisodeConfig::default()
     };
     let mut controller = Controller::new(
@@ -70,33 +76,38 @@ pub fn run(args: Args) -> Result<(), String> {
     );
     let map = Arc::new(RouteMap::new(&scene));
     let mut operator = Operator::new(profile, &scene, map, cfg.action_space, args.seed);
-    let mut backend: Box<dyn Backend> = match args.backend.as_str() {
-        "kinematic" => Box::new(KinematicSim::new(scene.start.clone(), cfg.dt)),
-        "dynamic" => Box::new(DynamicSim::new(
-            &scene.robot.robot,
-            scene.start.clone(),
-            cfg.dt,
-            Mismatch {
-                inertia_scale: 1.05,
-                viscous: 0.05,
-                coulomb: 0.02,
-            },
-        )),
-        other => {
-            return Err(format!(
-                "unknown backend '{other}'; valid backends: kinematic, dynamic"
-            ))
-        }
-    };
+    let mut backend = BackendKind::parse(&args.backend)?.build(&scene, cfg.dt);
+    let mapping = Mapping::default();
     let started = std::time::Instant::now();
     let result = episode::run(
         &scene,
         &mut controller,
         &mut operator,
+        &mapping,
         backend.as_mut(),
         &cfg,
     );
     let wall = started.elapsed().as_secs_f64();
+    let log_path = args
+        .log
+        .clone()
+        .unwrap_or_else(|| args.out.join("session.csv"));
+    let info = session::SessionInfo {
+        scene_path: &path,
+        scene: &scene,
+        method,
+        assist: &AssistParams::default(),
+        action_space: cfg.action_space,
+        mapping: &mapping.name,
+        params_text: spin_rmp::params::DEFAULT_PARAMS,
+        backend: &args.backend,
+        input: format!("synthetic operator '{}', seed {}", profile.name, args.seed),
+    };
+    let log_path = session::write_log(
+        &log_path,
+        &session::metadata(&info)?,
+        result.trace.as_ref().expect("record_trace was set"),
+    )?;
 
     std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
     let belief_path = args.out.join("belief.csv");
@@ -137,12 +148,7 @@ pub fn run(args: Args) -> Result<(), String> {
     );
     let outcome = match &result.outcome {
         Outcome::Success { time } => format!("success at {time:.2} s"),
-        Outcome::Collision { time, depth } => format!(
-            "failure: collision at {time:.2} s ({:.1} mm deep)",
-            depth * 1e3
-        ),
-        Outcome::Fault { time, cause } => format!("failure at {time:.2} s: {cause}"),
-        Outcome::Timeout => format!("failure: timeout after {:.0} s", args.timeout),
+        other => format!("failure: {}", other.cause()),
     };
     let _ = writeln!(o, "outcome: {outcome}");
     let _ = writeln!(
@@ -178,6 +184,12 @@ pub fn run(args: Args) -> Result<(), String> {
         wall,
         result.duration / wall.max(1e-9),
         belief_path.display()
+    );
+    let _ = writeln!(
+        o,
+        "session log: {} (replay it: spin replay {})",
+        log_path.display(),
+        log_path.display()
     );
     emit(&o)
 }

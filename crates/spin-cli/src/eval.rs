@@ -1,6 +1,6 @@
 //! `spin eval`: the paper-style comparison of the arbitration methods.
 
-use crate::emit;
+use crate::{emit, scene_path};
 use indicatif::{ProgressBar, ProgressStyle};
 use spin_assist::{AssistParams, Likelihood, Method};
 use spin_rmp::{ActionSpace, RmpParams};
@@ -8,11 +8,9 @@ use spin_scene::Scene;
 use spin_sim::episode::EpisodeConfig;
 use spin_sim::eval::{self, BackendKind, Grid};
 use spin_sim::operators::{profile, PROFILES};
-use spin_sim::Mismatch;
 use std::path::PathBuf;
 
 /// The bundled scenes of the default comparison.
-const SCENES_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes");
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -65,15 +63,6 @@ pub struct Args {
     /// SVG and PNG).
     #[arg(long, default_value = "out/eval")]
     out: PathBuf,
-}
-
-fn scene_path(name: &str) -> PathBuf {
-    let p = PathBuf::from(name);
-    if p.extension().is_some() || p.components().count() > 1 {
-        p
-    } else {
-        PathBuf::from(SCENES_DIR).join(format!("{name}.toml"))
-    }
 }
 
 pub fn run(args: Args) -> Result<(), String> {
@@ -138,19 +127,7 @@ pub fn run(args: Args) -> Result<(), String> {
     if likelihoods.is_empty() {
         return Err("--likelihoods needs at least one of myopic, geodesic, javdani".into());
     }
-    let backend = match args.backend.as_str() {
-        "kinematic" => BackendKind::Kinematic,
-        "dynamic" => BackendKind::Dynamic(Mismatch {
-            inertia_scale: 1.05,
-            viscous: 0.05,
-            coulomb: 0.02,
-        }),
-        other => {
-            return Err(format!(
-                "unknown backend '{other}'; valid backends: kinematic, dynamic"
-            ))
-        }
-    };
+    let backend = BackendKind::parse(&args.backend)?;
     if args.seeds == 0 || !args.timeout.is_finite() || args.timeout <= 0.0 {
         return Err("--seeds must be ≥ 1 and --timeout > 0".into());
     }

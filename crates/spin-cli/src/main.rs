@@ -4,10 +4,13 @@ mod bench;
 mod demo;
 mod eval;
 mod inspect;
+mod replay;
 mod scene;
+mod session;
+mod teleop;
 
 use clap::{Parser, Subcommand};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// SPIN: geometry-aware probabilistic shared autonomy with Riemannian Motion Policies.
@@ -37,9 +40,35 @@ enum Command {
     /// (velocity kinematics + J̇q̇ of the TCP), rnea, crba, aba. Build with --release: debug
     /// timings are meaningless.
     Bench(bench::Args),
+    /// Teleoperate the simulated arm: SpaceMouse (hidraw or spacenavd), keyboard, or a log
+    /// played in real time; controller and simulation at 1 kHz; writes the session log.
+    ///
+    /// Keys (keyboard input): w/s a/d r/f move along x/y/z (base frame), u/o i/k j/l roll,
+    /// pitch, yaw; +/- speed; space grasp; t assistance on/off; m next method; backspace
+    /// reset; q, Esc or Ctrl-C quit. Example: spin teleop --scene shelf-l --method B-SPIN
+    Teleop(teleop::Args),
+    /// Replay input logs through a method (or all seven) at the logs' own timing; prints the
+    /// metrics, verifies a session replayed under its own method, writes results and plots.
+    ///
+    /// Example: spin replay out/demo/session.csv --method all --out out/replay
+    Replay(replay::Args),
     /// Scene files: validate, report reachability and clearances.
     #[command(subcommand)]
     Scene(scene::Command),
+}
+
+/// The bundled scenes.
+const SCENES_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes");
+
+/// A scene given by name (a bundled scene) or as a path (anything with an extension or a
+/// folder in it).
+pub fn scene_path(name: &str) -> PathBuf {
+    let p = PathBuf::from(name);
+    if p.extension().is_some() || p.components().count() > 1 {
+        p
+    } else {
+        PathBuf::from(SCENES_DIR).join(format!("{name}.toml"))
+    }
 }
 
 /// The bundled Panda, built into the binary so `spin` works from any directory.
@@ -54,6 +83,8 @@ fn main() -> ExitCode {
         Command::Inspect(args) => inspect::run(args),
         Command::Bench(args) => bench::run(args),
         Command::Scene(command) => scene::run(command),
+        Command::Teleop(args) => teleop::run(args),
+        Command::Replay(args) => replay::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -204,21 +204,23 @@ mod live {
     }
 
     impl HidDevice {
-        /// Waits up to `timeout_ms` for reports and applies them; returns the state.
-        /// `Err` when the device is gone (unplugged).
-        pub fn poll(&mut self, timeout_ms: i32) -> Result<DeviceState, String> {
+        /// Waits up to `timeout_ms` for reports and applies all that are queued; the state if
+        /// any report arrived, `None` if none did. `Err` when the device is gone (unplugged).
+        pub fn poll(&mut self, timeout_ms: i32) -> Result<Option<DeviceState>, String> {
             let mut buf = [0u8; 64];
             let mut timeout = timeout_ms;
+            let mut arrived = false;
             loop {
                 let n = self
                     .device
                     .read_timeout(&mut buf, timeout)
                     .map_err(|e| format!("{}: {e}", self.description))?;
                 if n == 0 {
-                    return Ok(self.state);
+                    return Ok(arrived.then_some(self.state));
                 }
                 if let Ok(report) = parse_report(&buf[..n]) {
                     self.state.apply(report);
+                    arrived = true;
                 }
                 timeout = 0; // drain what is queued, then return
             }

@@ -592,6 +592,26 @@ impl LogWriter {
         })
     }
 
+    /// Flushes and moves the log to its name, with `extra` metadata added to what it started
+    /// with (things known only at the end, such as method switches during a session).
+    pub fn finish_with(mut self, extra: &BTreeMap<String, String>) -> Result<PathBuf, LogError> {
+        if extra.is_empty() {
+            return self.finish();
+        }
+        let io = |e: std::io::Error, p: &Path| LogError {
+            path: p.to_path_buf(),
+            line: None,
+            message: e.to_string(),
+        };
+        self.file.flush().map_err(|e| io(e, &self.partial))?;
+        let text = std::fs::read_to_string(&self.partial).map_err(|e| io(e, &self.partial))?;
+        let (log, _) = parse(&text, self.format, &self.partial, ReadOptions::default())?;
+        let mut metadata = log.metadata.clone();
+        metadata.extend(extra.iter().map(|(k, v)| (k.clone(), v.clone())));
+        std::fs::remove_file(&self.partial).map_err(|e| io(e, &self.partial))?;
+        write(&self.path, &InputLog { metadata, ..log })
+    }
+
     /// Flushes and moves the log to its name.
     pub fn finish(mut self) -> Result<PathBuf, LogError> {
         let io = |e: std::io::Error, p: &Path| LogError {

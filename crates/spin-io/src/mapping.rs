@@ -235,12 +235,17 @@ impl Mapping {
         }
     }
 
+    /// The deflection in twist order after the permutation, clipping to [−1, 1] and the
+    /// deadband: what the twist is made of, and what the belief weighs evidence by.
+    pub fn deflection(&self, axes: &[f64; 6]) -> [f64; 6] {
+        self.permute(axes)
+            .map(|x| self.deadband(x.clamp(-1.0, 1.0)))
+    }
+
     /// The twist `[v; ω]` (base frame) for device axes `axes` (normalised, HID frame) with the
     /// tool at orientation `tool_rotation` (used in the tool frame only).
     pub fn twist(&self, axes: &[f64; 6], tool_rotation: &Matrix3<f64>) -> Vector6<f64> {
-        let u = self
-            .permute(axes)
-            .map(|x| self.deadband(x.clamp(-1.0, 1.0)));
+        let u = self.deflection(axes);
         let mut v = Vector3::new(u[0], u[1], u[2]) * self.linear_scale;
         let mut w = Vector3::new(u[3], u[4], u[5]) * self.angular_scale;
         if self.frame == Frame::Tool {

@@ -105,12 +105,17 @@ impl Spacenavd {
         })
     }
 
-    /// Waits up to `timeout` for events and applies all that arrived; `Err` when the daemon
-    /// closed the connection.
-    pub fn poll(&mut self, timeout: Duration) -> Result<DeviceState, String> {
-        self.stream
-            .set_read_timeout(Some(timeout.max(Duration::from_micros(100))))
-            .map_err(|e| format!("spacenavd: {e}"))?;
+    /// Waits up to `timeout` for events and applies all that arrived: the state if any event
+    /// did, `None` if none; `Err` when the daemon closed the connection.
+    pub fn poll(&mut self, timeout: Duration) -> Result<Option<DeviceState>, String> {
+        let set = if timeout.is_zero() {
+            self.stream.set_nonblocking(true)
+        } else {
+            self.stream
+                .set_nonblocking(false)
+                .and_then(|()| self.stream.set_read_timeout(Some(timeout)))
+        };
+        set.map_err(|e| format!("spacenavd: {e}"))?;
         let mut buf = [0u8; 256];
         match self.stream.read(&mut buf) {
             Ok(0) => return Err("spacenavd closed the connection".into()),
@@ -123,6 +128,7 @@ impl Spacenavd {
             Err(e) => return Err(format!("spacenavd: {e}")),
         }
         let whole = self.pending.len() / 32 * 32;
+        let arrived = whole > 0;
         for chunk in self.pending[..whole].chunks_exact(32) {
             let event: &[u8; 32] = chunk.try_into().expect("32-byte chunk");
             if let Some(e) = parse_event(event) {
@@ -130,7 +136,7 @@ impl Spacenavd {
             }
         }
         self.pending.drain(..whole);
-        Ok(self.state)
+        Ok(arrived.then_some(self.state))
     }
 }
 
@@ -197,7 +203,9 @@ mod tests {
         let mut d = Spacenavd::connect(&path).unwrap();
         let mut got = DeviceState::default();
         for _ in 0..50 {
-            got = d.poll(Duration::from_millis(10)).unwrap();
+            if let Some(s) = d.poll(Duration::from_millis(10)).unwrap() {
+                got = s;
+            }
             if got.counts[0] == 350 {
                 break;
             }

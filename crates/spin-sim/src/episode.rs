@@ -1,5 +1,7 @@
-//! One episode: a synthetic operator, the controller and a backend in closed loop until
-//! success, collision, a fault or the timeout — with the cause recorded and the metrics.
+//! One episode: an input source (a synthetic operator, a log, a live device), the controller
+//! and a backend in closed loop until success, collision, a fault, the end of the input or the
+//! timeout — with the cause recorded and the metrics. Every source goes through the same
+//! device [`Mapping`], so a session replayed from its log is the session.
 //!
 //! Success: the tool within `success_radius` of the true target (and, in `se3`, within
 //! `success_angle` of its orientation, either of the two π-symmetric grasps) for `hold`
@@ -8,20 +10,21 @@
 //! the timeout.
 
 use crate::metrics::{alignment, log_dimensionless_jerk, operator_effort, resample, sparc};
-use crate::operators::Operator;
 use crate::Backend;
+use nalgebra::Vector6;
 use spin_assist::{Controller, Observation};
+use spin_io::log::{Sample, StepState};
+use spin_io::mapping::Mapping;
 use spin_model::lie::so3_log;
+use spin_model::spatial::Se3;
 use spin_rmp::ActionSpace;
-use spin_scene::Scene;
+use spin_scene::{GraspTarget, Scene};
 
 /// Episode settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EpisodeConfig {
     /// Control period (s).
     pub dt: f64,
-    /// Operator input period (s).
-    pub input_period: f64,
     /// Give up after this long (s).
     pub timeout: f64,
     /// Position tolerance of success (m).
@@ -32,18 +35,20 @@ pub struct EpisodeConfig {
     pub hold: f64,
     /// The operator's action space.
     pub action_space: ActionSpace,
+    /// Record the [`Trace`] (state at every input sample).
+    pub record_trace: bool,
 }
 
 impl Default for EpisodeConfig {
     fn default() -> Self {
         EpisodeConfig {
             dt: 1e-3,
-            input_period: 0.01,
             timeout: 30.0,
             success_radius: 0.02,
             success_angle: 0.15,
             hold: 0.3,
             action_space: ActionSpace::Translation,
+            record_trace: false,
         }
     }
 }
@@ -72,6 +77,11 @@ pub enum Outcome {
     },
     /// Time ran out.
     Timeout,
+    /// The input ended (a log played out) before success.
+    InputEnded {
+        /// When (s).
+        time: f64,
+    },
 }
 
 impl Outcome {
@@ -84,16 +94,18 @@ impl Outcome {
             }
             Outcome::Fault { time, cause } => format!("{cause} at t = {time:.3} s"),
             Outcome::Timeout => "timeout".into(),
+            Outcome::InputEnded { time } => format!("the input ended at t = {time:.3} s"),
         }
     }
 
-    /// A short label: `success`, `collision`, `fault`, `timeout`.
+    /// A short label: `success`, `collision`, `fault`, `timeout`, `input-ended`.
     pub fn label(&self) -> &'static str {
         match self {
             Outcome::Success { .. } => "success",
             Outcome::Collision { .. } => "collision",
             Outcome::Fault { .. } => "fault",
             Outcome::Timeout => "timeout",
+            Outcome::InputEnded { .. } => "input-ended",
         }
     }
 }
@@ -119,7 +131,23 @@ pub struct EpisodeMetrics {
     pub min_clearance: f64,
 }
 
-/// An episode's outcome, metrics and 100 Hz trace.
+/// The state at every input sample: what a session log records after each sample, and what
+/// replays and plots are made of.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Trace {
+    /// The samples as the episode received them.
+    pub samples: Vec<Sample>,
+    /// Joint positions when the sample arrived, and the belief after the step that used it.
+    pub states: Vec<StepState>,
+    /// Tool position then (base frame).
+    pub tool: Vec<[f64; 3]>,
+    /// The operator's twist `[v; ω]` the mapping made of the sample.
+    pub operator_twist: Vec<[f64; 6]>,
+    /// The tool's twist after that step.
+    pub executed_twist: Vec<[f64; 6]>,
+}
+
+/// An episode's outcome, metrics and traces.
 #[derive(Clone, Debug)]
 pub struct EpisodeResult {
     /// How it ended.
@@ -130,132 +158,290 @@ pub struct EpisodeResult {
     pub metrics: EpisodeMetrics,
     /// `(t, belief)` at every input sample.
     pub belief: Vec<(f64, Vec<f64>)>,
+    /// The full trace, when [`EpisodeConfig::record_trace`] is set.
+    pub trace: Option<Trace>,
 }
 
-/// Runs one episode. `controller` must be built for `scene`; it is reset to the backend's
-/// start state. The operator wants `scene`'s true target.
+/// A source of device samples: a synthetic operator, a log, a live device.
+pub trait InputSource {
+    /// The sample due at time `t` (s from the episode start), if a new one is (else the last
+    /// one stands); the tool is at `tool` moving with `tool_twist` (base frame). `mapping` is
+    /// the device mapping the episode applies (a synthetic operator inverts it to know which
+    /// deflection gives the twist it wants).
+    fn poll(
+        &mut self,
+        t: f64,
+        tool: &Se3,
+        tool_twist: &Vector6<f64>,
+        mapping: &Mapping,
+    ) -> Option<Sample>;
+
+    /// Whether the input has ended at `t` (a log played out); a live operator never ends.
+    fn ended(&self, _t: f64) -> bool {
+        false
+    }
+}
+
+/// Runs one episode to its end. `controller` must be built for `scene`; it is reset to the
+/// backend's start state. Success is judged against `scene`'s true target (the first target
+/// if none is named).
 pub fn run(
     scene: &Scene,
     controller: &mut Controller,
-    operator: &mut Operator,
+    input: &mut dyn InputSource,
+    mapping: &Mapping,
     backend: &mut dyn Backend,
     cfg: &EpisodeConfig,
 ) -> EpisodeResult {
-    let target = &scene.targets[scene.true_target.unwrap_or(0)];
-    let robot = &scene.robot.robot;
-    controller.reset(backend.q());
-    let steps = (cfg.timeout / cfg.dt).round() as usize;
-    let every = ((cfg.input_period / cfg.dt).round() as usize).max(1);
-    let (mut times, mut speeds) = (Vec::with_capacity(steps), Vec::with_capacity(steps));
-    let (mut op_lin, mut exec_lin, mut op_ang, mut exec_ang) =
-        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let (mut input_times, mut deflections, mut belief) = (Vec::new(), Vec::new(), Vec::new());
-    let mut sample = None;
-    let mut qdd = vec![0.0; robot.dof()];
-    let mut min_clearance = f64::INFINITY;
-    let mut hold_start: Option<f64> = None;
-    let mut outcome = Outcome::Timeout;
-    let mut tool = scene.tool_pose(backend.q());
-    let mut tool_twist = nalgebra::Vector6::zeros();
-    for k in 0..steps {
-        let t = backend.t();
-        if k % every == 0 {
-            let s = operator.act(t, &tool, &tool_twist, cfg.input_period);
-            input_times.push(t);
-            deflections.push(s.deflection);
-            sample = Some(s);
+    let mut episode = Episode::new(scene, controller, backend, *cfg);
+    while episode.step(controller, input, mapping, backend).is_none() {}
+    episode.finish()
+}
+
+/// An episode advanced one control step at a time (for live loops that pace, show and switch
+/// between steps); [`run`] runs one through.
+pub struct Episode<'s> {
+    cfg: EpisodeConfig,
+    target: &'s GraspTarget,
+    steps: usize,
+    k: usize,
+    times: Vec<f64>,
+    speeds: Vec<f64>,
+    op_lin: Vec<[f64; 3]>,
+    exec_lin: Vec<[f64; 3]>,
+    op_ang: Vec<[f64; 3]>,
+    exec_ang: Vec<[f64; 3]>,
+    input_times: Vec<f64>,
+    deflections: Vec<[f64; 6]>,
+    belief: Vec<(f64, Vec<f64>)>,
+    trace: Option<Trace>,
+    sample: Sample,
+    twist: Vector6<f64>,
+    deflection: [f64; 6],
+    qdd: Vec<f64>,
+    min_clearance: f64,
+    hold_start: Option<f64>,
+    outcome: Option<Outcome>,
+    tool: Se3,
+    tool_twist: Vector6<f64>,
+    /// Simulated time after the last step (s).
+    now: f64,
+    scene: &'s Scene,
+}
+
+impl<'s> Episode<'s> {
+    /// Starts an episode: resets `controller` to the backend's state.
+    pub fn new(
+        scene: &'s Scene,
+        controller: &mut Controller,
+        backend: &dyn Backend,
+        cfg: EpisodeConfig,
+    ) -> Episode<'s> {
+        controller.reset(backend.q());
+        let steps = (cfg.timeout / cfg.dt).round() as usize;
+        Episode {
+            cfg,
+            target: &scene.targets[scene.true_target.unwrap_or(0)],
+            steps,
+            k: 0,
+            times: Vec::with_capacity(steps),
+            speeds: Vec::with_capacity(steps),
+            op_lin: Vec::new(),
+            exec_lin: Vec::new(),
+            op_ang: Vec::new(),
+            exec_ang: Vec::new(),
+            input_times: Vec::new(),
+            deflections: Vec::new(),
+            belief: Vec::new(),
+            trace: cfg.record_trace.then(Trace::default),
+            sample: Sample {
+                t: 0.0,
+                axes: [0.0; 6],
+                buttons: 0,
+            },
+            twist: Vector6::zeros(),
+            deflection: [0.0; 6],
+            qdd: vec![0.0; scene.robot.robot.dof()],
+            min_clearance: f64::INFINITY,
+            hold_start: None,
+            outcome: None,
+            tool: scene.tool_pose(backend.q()),
+            tool_twist: Vector6::zeros(),
+            now: backend.t(),
+            scene,
         }
-        let s = sample.expect("sampled at k = 0");
+    }
+
+    /// The last sample received.
+    pub fn sample(&self) -> &Sample {
+        &self.sample
+    }
+
+    /// The operator twist now (base frame).
+    pub fn operator_twist(&self) -> &Vector6<f64> {
+        &self.twist
+    }
+
+    /// The tool pose after the last step.
+    pub fn tool(&self) -> &Se3 {
+        &self.tool
+    }
+
+    /// The trace so far (when [`EpisodeConfig::record_trace`] is set): a live session writes
+    /// its log from it as it grows.
+    pub fn trace(&self) -> Option<&Trace> {
+        self.trace.as_ref()
+    }
+
+    /// The smallest clearance so far (m).
+    pub fn min_clearance(&self) -> f64 {
+        self.min_clearance
+    }
+
+    /// One control step; `Some(outcome)` once the episode has ended (then it stays ended).
+    pub fn step(
+        &mut self,
+        controller: &mut Controller,
+        input: &mut dyn InputSource,
+        mapping: &Mapping,
+        backend: &mut dyn Backend,
+    ) -> Option<&Outcome> {
+        if self.outcome.is_some() || self.k >= self.steps {
+            return Some(self.outcome.get_or_insert(Outcome::Timeout));
+        }
+        self.k += 1;
+        let cfg = self.cfg;
+        let t = backend.t();
+        self.now = t;
+        if input.ended(t) {
+            return Some(self.outcome.insert(Outcome::InputEnded { time: t }));
+        }
+        let fresh = input.poll(t, &self.tool, &self.tool_twist, mapping);
+        if let Some(s) = fresh {
+            self.sample = s;
+            self.deflection = mapping.deflection(&s.axes);
+            self.twist = mapping.twist(&s.axes, &self.tool.rot);
+            self.input_times.push(t);
+            self.deflections.push(self.deflection);
+        }
+        let magnitude = self
+            .deflection
+            .iter()
+            .map(|x| x * x)
+            .sum::<f64>()
+            .sqrt()
+            .min(1.0);
+        let q_before = fresh.is_some() && self.trace.is_some();
+        let q0 = q_before.then(|| backend.q().to_vec());
         let obs = Observation {
             t,
             q: backend.q(),
             qd: backend.qd(),
-            operator_twist: Some(s.twist),
-            deflection: s.magnitude(),
+            operator_twist: Some(self.twist),
+            deflection: magnitude,
         };
-        qdd.copy_from_slice(controller.step(&obs).as_slice());
+        self.qdd.copy_from_slice(controller.step(&obs).as_slice());
         let data = controller.policy_data();
-        tool = *data.tcp_pose();
-        tool_twist = *data.tcp_twist();
-        times.push(t);
-        speeds.push(tool_twist.fixed_rows::<3>(0).norm());
-        if k % every == 0 {
-            belief.push((t, controller.belief().to_vec()));
+        self.tool = *data.tcp_pose();
+        self.tool_twist = *data.tcp_twist();
+        self.times.push(t);
+        self.speeds.push(self.tool_twist.fixed_rows::<3>(0).norm());
+        if let Some(s) = fresh {
+            self.belief.push((t, controller.belief().to_vec()));
             let pushes = |axes: &[f64]| axes.iter().map(|x| x * x).sum::<f64>().sqrt() > 0.05;
-            if pushes(&s.deflection[..3]) {
-                op_lin.push([s.twist[0], s.twist[1], s.twist[2]]);
-                exec_lin.push([tool_twist[0], tool_twist[1], tool_twist[2]]);
+            let (op, ex) = (&self.twist, &self.tool_twist);
+            if pushes(&self.deflection[..3]) {
+                self.op_lin.push([op[0], op[1], op[2]]);
+                self.exec_lin.push([ex[0], ex[1], ex[2]]);
             }
-            if pushes(&s.deflection[3..]) {
-                op_ang.push([s.twist[3], s.twist[4], s.twist[5]]);
-                exec_ang.push([tool_twist[3], tool_twist[4], tool_twist[5]]);
+            if pushes(&self.deflection[3..]) {
+                self.op_ang.push([op[3], op[4], op[5]]);
+                self.exec_ang.push([ex[3], ex[4], ex[5]]);
+            }
+            if let Some(trace) = &mut self.trace {
+                trace.samples.push(s);
+                trace.states.push(StepState {
+                    q: q0.expect("recorded with the trace"),
+                    belief: controller.belief().to_vec(),
+                });
+                trace.tool.push(self.tool.trans.into());
+                trace.operator_twist.push((*op).into());
+                trace.executed_twist.push((*ex).into());
             }
         }
         let report = data.report;
-        min_clearance = min_clearance.min(report.min_clearance);
+        self.min_clearance = self.min_clearance.min(report.min_clearance);
         let worst = report.min_clearance.min(report.min_self_clearance);
         if worst < 0.0 {
-            outcome = Outcome::Collision {
+            return Some(self.outcome.insert(Outcome::Collision {
                 time: t,
                 depth: -worst,
-            };
-            break;
+            }));
         }
         // Success bookkeeping on the state the controller just saw.
-        let near = (tool.trans - target.pose.trans).norm() <= cfg.success_radius;
+        let near = (self.tool.trans - self.target.pose.trans).norm() <= cfg.success_radius;
         let aligned = cfg.action_space == ActionSpace::Translation
-            || target
+            || self
+                .target
                 .grasp_poses()
-                .any(|g| so3_log(&(g.rot * tool.rot.transpose())).norm() <= cfg.success_angle);
+                .any(|g| so3_log(&(g.rot * self.tool.rot.transpose())).norm() <= cfg.success_angle);
         if near && aligned {
-            let since = *hold_start.get_or_insert(t);
+            let since = *self.hold_start.get_or_insert(t);
             if t - since >= cfg.hold {
-                outcome = Outcome::Success { time: since };
-                break;
+                return Some(self.outcome.insert(Outcome::Success { time: since }));
             }
         } else {
-            hold_start = None;
+            self.hold_start = None;
         }
-        if let Err(fault) = backend.step(&qdd) {
-            outcome = Outcome::Fault {
-                time: backend.t(),
+        let stepped = backend.step(&self.qdd);
+        self.now = backend.t();
+        if let Err(fault) = stepped {
+            return Some(self.outcome.insert(Outcome::Fault {
+                time: self.now,
                 cause: fault.to_string(),
-            };
-            break;
+            }));
         }
+        let robot = &self.scene.robot.robot;
         if let Some((j, v)) = robot
             .joints()
             .iter()
             .zip(backend.qd())
             .find(|(j, v)| v.abs() > 1.05 * j.limits.velocity)
         {
-            outcome = Outcome::Fault {
+            return Some(self.outcome.insert(Outcome::Fault {
                 time: backend.t(),
                 cause: format!(
                     "joint '{}' at {v:.2} exceeds its velocity limit {}",
                     j.name, j.limits.velocity
                 ),
-            };
-            break;
+            }));
         }
+        None
     }
-    let profile = resample(&times, &speeds, 100.0);
-    let metrics = EpisodeMetrics {
-        tct: match outcome {
-            Outcome::Success { time } => Some(time),
-            _ => None,
-        },
-        ts: -log_dimensionless_jerk(&profile, 100.0),
-        sparc: sparc(&profile, 100.0, 4, 10.0, 0.05),
-        alignment_linear: alignment(&op_lin, &exec_lin, 1e-6),
-        alignment_angular: alignment(&op_ang, &exec_ang, 1e-6),
-        effort: operator_effort(&input_times, &deflections),
-        min_clearance,
-    };
-    EpisodeResult {
-        outcome,
-        duration: backend.t(),
-        metrics,
-        belief,
+
+    /// The result: outcome (timeout if it has not ended), metrics and traces.
+    pub fn finish(self) -> EpisodeResult {
+        let outcome = self.outcome.unwrap_or(Outcome::Timeout);
+        let duration = self.now;
+        let profile = resample(&self.times, &self.speeds, 100.0);
+        let metrics = EpisodeMetrics {
+            tct: match outcome {
+                Outcome::Success { time } => Some(time),
+                _ => None,
+            },
+            ts: -log_dimensionless_jerk(&profile, 100.0),
+            sparc: sparc(&profile, 100.0, 4, 10.0, 0.05),
+            alignment_linear: alignment(&self.op_lin, &self.exec_lin, 1e-6),
+            alignment_angular: alignment(&self.op_ang, &self.exec_ang, 1e-6),
+            effort: operator_effort(&self.input_times, &self.deflections),
+            min_clearance: self.min_clearance,
+        };
+        EpisodeResult {
+            outcome,
+            duration,
+            metrics,
+            belief: self.belief,
+            trace: self.trace,
+        }
     }
 }

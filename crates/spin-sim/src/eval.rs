@@ -13,6 +13,7 @@ use crate::{Backend, DynamicSim, KinematicSim, Mismatch};
 use rayon::prelude::*;
 use spin_assist::geodesic::GeodesicField;
 use spin_assist::{AssistParams, Controller, Likelihood, Method};
+use spin_io::mapping::Mapping;
 use spin_rmp::{ActionSpace, RmpParams};
 use spin_scene::Scene;
 use std::fmt::Write as _;
@@ -26,6 +27,40 @@ pub enum BackendKind {
     Kinematic,
     /// [`DynamicSim`] with this mismatch.
     Dynamic(Mismatch),
+}
+
+impl BackendKind {
+    /// The mismatch of the `dynamic` backend as the CLI names it: a plant 5 % heavier than
+    /// the controller's model, with viscous (0.05 N·m·s/rad) and Coulomb (0.02 N·m) friction.
+    pub const DYNAMIC: BackendKind = BackendKind::Dynamic(Mismatch {
+        inertia_scale: 1.05,
+        viscous: 0.05,
+        coulomb: 0.02,
+    });
+
+    /// By name: `kinematic` or `dynamic` ([`BackendKind::DYNAMIC`]); the error lists both.
+    pub fn parse(name: &str) -> Result<BackendKind, String> {
+        match name {
+            "kinematic" => Ok(BackendKind::Kinematic),
+            "dynamic" => Ok(BackendKind::DYNAMIC),
+            other => Err(format!(
+                "unknown backend '{other}'; valid backends: kinematic, dynamic"
+            )),
+        }
+    }
+
+    /// A backend of this kind at `scene`'s start state with step `dt`.
+    pub fn build(&self, scene: &Scene, dt: f64) -> Box<dyn Backend> {
+        match *self {
+            BackendKind::Kinematic => Box::new(KinematicSim::new(scene.start.clone(), dt)),
+            BackendKind::Dynamic(m) => Box::new(DynamicSim::new(
+                &scene.robot.robot,
+                scene.start.clone(),
+                dt,
+                m,
+            )),
+        }
+    }
 }
 
 /// The action space of a scene's own task, as the paper pairs them: `se3` when the tool can
@@ -164,6 +199,8 @@ pub fn run(grid: &Grid, progress: &(dyn Fn() + Sync)) -> Vec<Row> {
             })
         })
         .collect();
+    // The device mapping the synthetic operators move the device through.
+    let mapping = Mapping::default();
     // One route map per scene, shared by its operators.
     let maps: Vec<Arc<RouteMap>> = grid
         .scenes
@@ -202,19 +239,12 @@ pub fn run(grid: &Grid, progress: &(dyn Fn() + Sync)) -> Vec<Row> {
                 seed.wrapping_mul(0x9E37_79B9)
                     .wrapping_add(si as u64 * 7919),
             );
-            let mut backend: Box<dyn Backend> = match grid.backend {
-                BackendKind::Kinematic => Box::new(KinematicSim::new(scene.start.clone(), cfg.dt)),
-                BackendKind::Dynamic(m) => Box::new(DynamicSim::new(
-                    &scene.robot.robot,
-                    scene.start.clone(),
-                    cfg.dt,
-                    m,
-                )),
-            };
+            let mut backend = grid.backend.build(scene, cfg.dt);
             let result = episode::run(
                 scene,
                 &mut controller,
                 &mut operator,
+                &mapping,
                 backend.as_mut(),
                 &cfg,
             );
@@ -353,22 +383,18 @@ pub fn summary(rows: &[Row]) -> String {
     s
 }
 
-/// Per method, the sweep's settings ranked by TSR over all their episodes, then by mean TCT
-/// over the successes: the table a calibration picks from.
+/// Per method (pooled over the likelihoods compared), the sweep's settings ranked by TSR over
+/// all their episodes, then by mean TCT over the successes: the table a calibration picks from.
 fn settings_ranked(s: &mut String, rows: &[Row]) {
-    let _ = write!(s, "\n# Settings ranked\n\nPer method: TSR over every episode of the setting (all scenes, operators, seeds), ties broken by the mean TCT of its successes.\n");
-    let several = compares_likelihoods(rows);
-    let mut labels: Vec<String> = Vec::new();
-    for r in rows {
-        let l = r.label(several);
-        if !labels.contains(&l) {
-            labels.push(l);
+    let _ = write!(s, "\n# Settings ranked\n\nPer method, pooled over the likelihoods compared: TSR over every episode of the setting (all scenes, operators, seeds), ties broken by the mean TCT of its successes.\n");
+    for method in Method::ALL {
+        let of_method: Vec<&Row> = rows.iter().filter(|r| r.method == method).collect();
+        if of_method.is_empty() {
+            continue;
         }
-    }
-    for label in labels {
-        let _ = write!(s, "\n## {label}\n\n| rank | setting | episodes | TSR | mean TCT (s) |\n|---|---|---|---|---|\n");
+        let _ = write!(s, "\n## {method}\n\n| rank | setting | episodes | TSR | mean TCT (s) |\n|---|---|---|---|---|\n");
         let mut settings: Vec<&str> = Vec::new();
-        for r in rows.iter().filter(|r| r.label(several) == label) {
+        for r in &of_method {
             if !settings.contains(&r.setting.as_str()) {
                 settings.push(&r.setting);
             }
@@ -376,10 +402,7 @@ fn settings_ranked(s: &mut String, rows: &[Row]) {
         let mut ranked: Vec<(&str, usize, f64, f64)> = settings
             .iter()
             .map(|&setting| {
-                let sel: Vec<&Row> = rows
-                    .iter()
-                    .filter(|r| r.setting == setting && r.label(several) == label)
-                    .collect();
+                let sel: Vec<&&Row> = of_method.iter().filter(|r| r.setting == setting).collect();
                 let tct: Vec<f64> = sel.iter().filter_map(|r| r.result.metrics.tct).collect();
                 let tsr = tct.len() as f64 / sel.len() as f64;
                 let mean = stats(&tct).map_or(f64::INFINITY, |(m, _, _)| m);

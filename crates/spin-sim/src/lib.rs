@@ -3,15 +3,18 @@
 //! Simulation for SPIN: backends ([`KinematicSim`] integrates the commanded `q̈`;
 //! [`DynamicSim`] applies computed torque from the controller's model to a rigid-body plant
 //! that may differ from it), synthetic [`operators`] with their own [`route`] planning, [`episode`]s with a clear end, and
-//! their [`metrics`], and the [`eval`]uation harness.
+//! their [`metrics`], the [`eval`]uation harness, and [`replay`] of input logs (with the
+//! [`input`] watchdog every session runs behind).
 
 mod dynamic;
 pub mod episode;
 pub mod eval;
 pub mod figures;
+pub mod input;
 mod kinematic;
 pub mod metrics;
 pub mod operators;
+pub mod replay;
 pub mod route;
 
 pub use dynamic::{DynamicSim, Mismatch};

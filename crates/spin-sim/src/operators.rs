@@ -2,10 +2,11 @@
 //! controller: each knows its true target and plans its own route round the obstacles
 //! ([`crate::route`]); the controller sees only the device samples they produce.
 //!
-//! An operator turns an intended tool velocity into a device deflection `u ∈ [−1, 1]⁶`
-//! (`u = v / v_full`, saturated, with a deadband; rotation only in the `se3` action space,
-//! towards the nearer of the target's grasp orientations), then back into the twist the device
-//! mapping would report (`v = v_full · u`, [`FULL_SCALE`] and [`FULL_SCALE_ANGULAR`]). Each
+//! An operator turns an intended tool velocity into a deflection `u ∈ [−1, 1]⁶` of the
+//! mapping's full scale (saturated, with the person's own deadband; rotation only in the `se3`
+//! action space, towards the nearer of the target's grasp orientations), and moves the device
+//! so that the episode's [`Mapping`] reports that twist ([`Mapping::deflection_for`]): synthetic
+//! input takes the same path as a live device or a log, at [`INPUT_RATE`]. Each
 //! keeps its own clearance margin on its route, drawn per seed from [`MARGIN`]. Profiles differ
 //! in how they get there:
 //!
@@ -18,8 +19,11 @@
 //! | `fickle` | heads for another target first, switches at 40 % of the way and plans from there | 0.2 s | 0.05 | yes | yes |
 //! | `novice` | straight, then a detour; noisy, overshooting (high gain, no slow-down) | 0.3 s | 0.2 | no | no |
 
+use crate::episode::InputSource;
 use crate::route::RouteMap;
 use nalgebra::{Vector3, Vector6};
+use spin_io::log::Sample;
+use spin_io::mapping::Mapping;
 use spin_model::lie::so3_log;
 use spin_model::sample::SplitMix64;
 use spin_model::spatial::Se3;
@@ -28,10 +32,6 @@ use spin_scene::Scene;
 use std::collections::VecDeque;
 use std::sync::Arc;
 
-/// Full-scale tool speed of the device mapping (m/s at deflection 1).
-pub const FULL_SCALE: f64 = 0.15;
-/// Full-scale tool turn rate of the device mapping (rad/s at deflection 1).
-pub const FULL_SCALE_ANGULAR: f64 = 0.6;
 /// How far back along the approach axis an operator lines the tool up before closing in on
 /// an object (m).
 pub const APPROACH: f64 = 0.1;
@@ -41,26 +41,8 @@ pub const EASE_OFF: f64 = 1.25;
 /// The range an operator's clearance margin is drawn from, per seed (m).
 pub const MARGIN: (f64, f64) = (0.06, 0.1);
 
-/// What the device reports at one sample.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct DeviceSample {
-    /// Normalised deflection `u ∈ [−1, 1]⁶` (translation, rotation).
-    pub deflection: [f64; 6],
-    /// The twist the mapping makes of it, `[v; ω]`, base frame.
-    pub twist: Vector6<f64>,
-}
-
-impl DeviceSample {
-    /// `‖u‖` clipped to 1: the deflection magnitude the belief weighs evidence by.
-    pub fn magnitude(&self) -> f64 {
-        self.deflection
-            .iter()
-            .map(|x| x * x)
-            .sum::<f64>()
-            .sqrt()
-            .min(1.0)
-    }
-}
+/// Input samples per second of a synthetic operator (a SpaceMouse reports at 60–120 Hz).
+pub const INPUT_RATE: f64 = 100.0;
 
 /// The behavioural parameters of a profile.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -203,6 +185,8 @@ pub struct Operator {
     stalled_since: Option<f64>,
     start_distance: f64,
     start: Option<Vector3<f64>>,
+    /// When the next sample is due (s).
+    next_sample: f64,
 }
 
 impl Operator {
@@ -242,6 +226,7 @@ impl Operator {
             stalled_since: None,
             start_distance: 0.0,
             start: None,
+            next_sample: 0.0,
         }
     }
 
@@ -279,8 +264,16 @@ impl Operator {
     }
 
     /// The device sample at time `t`, seeing the tool at `tool` moving with `tool_twist`
-    /// (`[v; ω]`, base frame), with sample period `dt`.
-    pub fn act(&mut self, t: f64, tool: &Se3, tool_twist: &Vector6<f64>, dt: f64) -> DeviceSample {
+    /// (`[v; ω]`, base frame), with sample period `dt`, through `mapping`.
+    pub fn act(
+        &mut self,
+        t: f64,
+        tool: &Se3,
+        tool_twist: &Vector6<f64>,
+        dt: f64,
+        mapping: &Mapping,
+    ) -> Sample {
+        let (full_linear, full_angular) = (mapping.linear_scale, mapping.angular_scale);
         let p = self.profile;
         self.seen.push_back((t, *tool));
         while self.seen.len() > 1 && self.seen[1].0 <= t - p.delay {
@@ -327,13 +320,13 @@ impl Operator {
         let error = target - at;
         let final_leg = target == aim.trans;
         let speed = if final_leg {
-            (p.gain * error.norm() / FULL_SCALE).min(p.speed)
+            (p.gain * error.norm() / full_linear).min(p.speed)
         } else {
             p.speed
         };
         let mut u = Vector6::zeros();
         if let Some(dir) = error.try_normalize(1e-9) {
-            let eases = p.eases_off && velocity.dot(&dir) > EASE_OFF * speed * FULL_SCALE;
+            let eases = p.eases_off && velocity.dot(&dir) > EASE_OFF * speed * full_linear;
             u.fixed_rows_mut::<3>(0)
                 .copy_from(&(dir * speed * if eases { 0.5 } else { 1.0 }));
         }
@@ -349,10 +342,10 @@ impl Operator {
                 .map(|g| so3_log(&(g.rot * seen.rot.transpose())))
                 .min_by(|a, b| a.norm().total_cmp(&b.norm()))
                 .expect("a target has a grasp pose");
-            let rate = (p.gain * e.norm() / FULL_SCALE_ANGULAR).min(p.speed);
+            let rate = (p.gain * e.norm() / full_angular).min(p.speed);
             if let Some(axis) = e.try_normalize(1e-9) {
                 let omega = tool_twist.fixed_rows::<3>(3).into_owned();
-                let eases = p.eases_off && omega.dot(&axis) > EASE_OFF * rate * FULL_SCALE_ANGULAR;
+                let eases = p.eases_off && omega.dot(&axis) > EASE_OFF * rate * full_angular;
                 u.fixed_rows_mut::<3>(3)
                     .copy_from(&(axis * rate * if eases { 0.5 } else { 1.0 }));
             }
@@ -374,14 +367,29 @@ impl Operator {
             let v = u[k].clamp(-1.0, 1.0);
             deflection[k] = if v.abs() < p.deadband { 0.0 } else { v };
         }
-        let twist = Vector6::from_fn(|k, _| {
-            deflection[k]
-                * if k < 3 {
-                    FULL_SCALE
-                } else {
-                    FULL_SCALE_ANGULAR
-                }
-        });
-        DeviceSample { deflection, twist }
+        let twist =
+            Vector6::from_fn(|k, _| deflection[k] * if k < 3 { full_linear } else { full_angular });
+        Sample {
+            t,
+            axes: mapping.deflection_for(&twist, &seen.rot),
+            buttons: 0,
+        }
+    }
+}
+
+impl InputSource for Operator {
+    fn poll(
+        &mut self,
+        t: f64,
+        tool: &Se3,
+        tool_twist: &Vector6<f64>,
+        mapping: &Mapping,
+    ) -> Option<Sample> {
+        let period = 1.0 / INPUT_RATE;
+        if t + 1e-9 < self.next_sample {
+            return None;
+        }
+        self.next_sample += period;
+        Some(self.act(t, tool, tool_twist, period, mapping))
     }
 }

@@ -1,6 +1,7 @@
 //! Episodes end with a recorded cause, on both backends; faults never panic.
 
 use spin_assist::{AssistParams, Controller, Method};
+use spin_io::mapping::Mapping;
 use spin_rmp::{ActionSpace, RmpParams};
 use spin_scene::Scene;
 use spin_sim::episode::{run, EpisodeConfig, Outcome};
@@ -44,7 +45,7 @@ fn episode(
         ActionSpace::Translation,
         seed,
     );
-    run(scene, &mut c, &mut op, backend, &cfg)
+    run(scene, &mut c, &mut op, &Mapping::default(), backend, &cfg)
 }
 
 #[test]

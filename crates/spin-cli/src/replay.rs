@@ -1,0 +1,425 @@
+//! `spin replay`: feed input logs through the controller and a simulator at the logs' own
+//! timing, and report the metrics per method.
+
+use crate::session::{self, parse_space};
+use crate::{emit, scene_path};
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+use spin_assist::{AssistParams, Likelihood, Method};
+use spin_io::log::{self, InputLog, ReadOptions};
+use spin_io::mapping::{self, Mapping};
+use spin_rmp::RmpParams;
+use spin_scene::Scene;
+use spin_sim::episode::Outcome;
+use spin_sim::eval::{fnv1a, write_whole, BackendKind};
+use spin_sim::input::Verification;
+use spin_sim::replay::{replay, Replay, ReplaySpec};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Logs to replay (.csv, .jsonl), or folders of them (replayed in parallel).
+    #[arg(required = true)]
+    logs: Vec<PathBuf>,
+    /// Scene: a bundled scene's name or a scene file. Default: the scene the log names.
+    #[arg(long)]
+    scene: Option<String>,
+    /// Method(s) to replay through (comma-separated), or "all". Default: the recorded one.
+    /// Another method than the recorded one is an open-loop counterfactual: the person
+    /// reacted to the original run, not to this one.
+    #[arg(long, value_delimiter = ',')]
+    method: Vec<String>,
+    /// Likelihood of the inferring methods: myopic, geodesic, javdani. Default: recorded, else
+    /// the parameter file's.
+    #[arg(long)]
+    likelihood: Option<String>,
+    /// Action space: translation or se3. Default: recorded, else translation.
+    #[arg(long)]
+    action_space: Option<String>,
+    /// Backend: kinematic or dynamic. Default: recorded, else kinematic.
+    #[arg(long)]
+    backend: Option<String>,
+    /// Device mapping preset (see crates/spin-io/presets.toml). Default: recorded, else spin.
+    #[arg(long)]
+    mapping: Option<String>,
+    /// A presets file of your own to take --mapping and --log-convention from.
+    #[arg(long, value_name = "FILE")]
+    mapping_file: Option<PathBuf>,
+    /// The convention the log's axis columns are in, as a preset name: a log written by
+    /// another tool (pyspacemouse, robosuite) is converted back to device axes with it.
+    /// Default: device axes (SPIN's own logs).
+    #[arg(long, value_name = "PRESET")]
+    log_convention: Option<String>,
+    /// The axes are raw device counts: divide by this (e.g. 350) and clip to [−1, 1].
+    #[arg(long, value_name = "COUNTS")]
+    raw_scale: Option<f64>,
+    /// Skip and count malformed lines instead of failing.
+    #[arg(long)]
+    lenient: bool,
+    /// A parameter file instead of the bundled params/spin.toml.
+    #[arg(long, value_name = "FILE")]
+    params: Option<PathBuf>,
+    /// Output folder: results.csv (one row per log and method) and one figure per replay
+    /// (belief over time, tool path, operator vs executed velocity; SVG and PNG).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+/// The log files named by `paths` (folders expanded to their .csv / .jsonl / .ndjson files,
+/// sorted).
+fn expand(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
+    let mut out = Vec::new();
+    for p in paths {
+        if p.is_dir() {
+            let mut found: Vec<PathBuf> = std::fs::read_dir(p)
+                .map_err(|e| format!("{}: {e}", p.display()))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|f| {
+                    f.extension()
+                        .and_then(|e| e.to_str())
+                        .is_some_and(|e| ["csv", "jsonl", "ndjson"].contains(&e))
+                })
+                .collect();
+            if found.is_empty() {
+                return Err(format!(
+                    "{}: no .csv, .jsonl or .ndjson logs in this folder",
+                    p.display()
+                ));
+            }
+            found.sort();
+            out.extend(found);
+        } else {
+            out.push(p.clone());
+        }
+    }
+    Ok(out)
+}
+
+/// One log, read and resolved.
+struct Job {
+    path: PathBuf,
+    log: InputLog,
+    skipped: usize,
+    scene_path: PathBuf,
+    scene: Scene,
+}
+
+/// One replay's row.
+struct Done {
+    job: usize,
+    method: Method,
+    replay: Replay,
+    counterfactual: bool,
+    differences: Vec<String>,
+    wall: f64,
+}
+
+fn presets(args: &Args) -> Result<BTreeMap<String, Mapping>, String> {
+    let mut all = mapping::parse_presets(mapping::PRESETS, "bundled presets").map_err(|e| e.0)?;
+    if let Some(f) = &args.mapping_file {
+        let text = std::fs::read_to_string(f).map_err(|e| format!("{}: {e}", f.display()))?;
+        all.extend(mapping::parse_presets(&text, &f.display().to_string()).map_err(|e| e.0)?);
+    }
+    Ok(all)
+}
+
+fn pick<'a>(all: &'a BTreeMap<String, Mapping>, name: &str) -> Result<&'a Mapping, String> {
+    all.get(name).ok_or_else(|| {
+        format!(
+            "unknown mapping preset '{name}'; valid presets: {}",
+            all.keys().cloned().collect::<Vec<_>>().join(", ")
+        )
+    })
+}
+
+pub fn run(args: Args) -> Result<(), String> {
+    let files = expand(&args.logs)?;
+    let presets = presets(&args)?;
+    let convention = args
+        .log_convention
+        .as_deref()
+        .map(|c| pick(&presets, c))
+        .transpose()?;
+    let options = ReadOptions {
+        lenient: args.lenient,
+        raw_scale: args.raw_scale,
+    };
+    let params_text = match &args.params {
+        Some(p) => std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?,
+        None => spin_rmp::params::DEFAULT_PARAMS.to_string(),
+    };
+    let rmp: RmpParams = spin_rmp::params::parse(&params_text)
+        .map_err(|e| e.to_string())?
+        .rmp;
+    let base_assist: AssistParams =
+        spin_assist::params::parse(&params_text).map_err(|e| e.to_string())?;
+    let mut jobs = Vec::new();
+    let mut notes = String::new();
+    for path in files {
+        let (mut log, skipped) = log::read(&path, options).map_err(|e| e.to_string())?;
+        if !skipped.is_empty() {
+            let _ = writeln!(
+                notes,
+                "{}: skipped {} malformed line(s) (--lenient), the first: line {}: {}",
+                path.display(),
+                skipped.len(),
+                skipped[0].line,
+                skipped[0].reason
+            );
+        }
+        if let Some(c) = convention {
+            for s in &mut log.samples {
+                s.axes = c.unpermute(&s.axes);
+            }
+        }
+        let name = args
+            .scene
+            .clone()
+            .or_else(|| log.metadata.get("scene_file").cloned())
+            .or_else(|| log.metadata.get("scene").cloned())
+            .ok_or_else(|| {
+                format!(
+                    "{}: the log names no scene (no metadata): give --scene",
+                    path.display()
+                )
+            })?;
+        let scene_path = scene_path(&name);
+        let scene = Scene::load(&scene_path).map_err(|e| e.to_string())?;
+        jobs.push(Job {
+            path,
+            log,
+            skipped: skipped.len(),
+            scene_path,
+            scene,
+        });
+    }
+    // (job, method) pairs.
+    let mut cells = Vec::new();
+    for (j, job) in jobs.iter().enumerate() {
+        let recorded = job.log.metadata.get("method");
+        let methods: Vec<Method> = if args.method.iter().any(|m| m == "all") {
+            Method::ALL.to_vec()
+        } else if !args.method.is_empty() {
+            args.method
+                .iter()
+                .map(|m| Method::parse(m))
+                .collect::<Result<_, _>>()?
+        } else {
+            vec![Method::parse(recorded.ok_or_else(|| {
+                format!(
+                    "{}: the log records no method: give --method (or all)",
+                    job.path.display()
+                )
+            })?)?]
+        };
+        for m in methods {
+            cells.push((j, m));
+        }
+    }
+    let bar = ProgressBar::new(cells.len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} replays")
+            .map_err(|e| e.to_string())?
+            .progress_chars("=> "),
+    );
+    let started = std::time::Instant::now();
+    let done: Vec<Result<Done, String>> = cells
+        .par_iter()
+        .map(|&(j, method)| {
+            let job = &jobs[j];
+            let meta = &job.log.metadata;
+            let or_meta = |explicit: &Option<String>, key: &str, fallback: &str| {
+                explicit
+                    .clone()
+                    .or_else(|| meta.get(key).cloned())
+                    .unwrap_or_else(|| fallback.to_string())
+            };
+            let likelihood = match or_meta(&args.likelihood, "likelihood", "") {
+                l if l.is_empty() => base_assist.likelihood,
+                l => Likelihood::parse(&l)?,
+            };
+            let assist = AssistParams {
+                likelihood,
+                ..base_assist
+            };
+            let space = parse_space(&or_meta(&args.action_space, "action_space", "translation"))?;
+            let backend_name = or_meta(&args.backend, "backend", "kinematic");
+            let backend = BackendKind::parse(&backend_name)?;
+            let mapping_name = or_meta(&args.mapping, "mapping", mapping::DEFAULT_PRESET);
+            let mapping = pick(&presets, &mapping_name)?;
+            let t0 = std::time::Instant::now();
+            let replay = replay(&ReplaySpec {
+                scene: &job.scene,
+                log: &job.log,
+                mapping,
+                method,
+                action_space: space,
+                rmp: &rmp,
+                assist: &assist,
+                backend,
+                field: None,
+            });
+            let wall = t0.elapsed().as_secs_f64();
+            let mine = session::metadata(&session::SessionInfo {
+                scene_path: &job.scene_path,
+                scene: &job.scene,
+                method,
+                assist: &assist,
+                action_space: space,
+                mapping: &mapping_name,
+                params_text: &params_text,
+                backend: &backend_name,
+                input: String::new(),
+            })?;
+            let counterfactual = meta
+                .get("method")
+                .is_some_and(|m| Method::parse(m).ok() != Some(method));
+            bar.inc(1);
+            Ok(Done {
+                job: j,
+                method,
+                differences: session::differences(&job.log, &mine),
+                counterfactual,
+                replay,
+                wall,
+            })
+        })
+        .collect();
+    bar.finish_and_clear();
+    let done = done.into_iter().collect::<Result<Vec<_>, _>>()?;
+    let wall = started.elapsed().as_secs_f64();
+    report(&args, &jobs, &done, &notes, wall)
+}
+
+fn report(args: &Args, jobs: &[Job], done: &[Done], notes: &str, wall: f64) -> Result<(), String> {
+    let mut o = String::from(notes);
+    let mut csv = String::from("log,method,outcome,tct_s,ts,sparc,al_linear,al_angular,oe_s,min_clearance_m,duration_s,counterfactual,verification,cause\n");
+    let mut any_counterfactual = false;
+    for d in done {
+        let job = &jobs[d.job];
+        let r = &d.replay.result;
+        let m = &r.metrics;
+        let verification = match (&d.replay.verification, d.differences.is_empty()) {
+            (Verification::NoState, _) => "no recorded state".to_string(),
+            (_, false) => format!("not comparable ({})", d.differences.join("; ")),
+            (Verification::Identical { states }, true) => {
+                format!("reproduced: {states} recorded states identical bit for bit")
+            }
+            (Verification::Differs { index, t, max_q_difference, compared }, true) => format!(
+                "DIFFERS from the recording at sample {index} (t = {t:.3} s, max |Δq| {max_q_difference:.3e}) after {compared} identical states"
+            ),
+        };
+        any_counterfactual |= d.counterfactual;
+        let _ = writeln!(
+            o,
+            "{} · {}{}: {}  TCT {}  TS {:.2}  AL {}  OE {:.2} s  min clearance {:.1} mm  ({:.1} s of log in {:.2} s, {:.0}× real time)\n    {verification}{}",
+            job.path.display(),
+            d.method,
+            if d.counterfactual { " (counterfactual)" } else { "" },
+            match &r.outcome {
+                Outcome::Success { time } => format!("success at {time:.2} s"),
+                other => other.cause(),
+            },
+            m.tct.map_or("-".into(), |t| format!("{t:.2} s")),
+            m.ts,
+            m.alignment_linear.map_or("-".into(), |a| format!("{a:.2}")),
+            m.effort,
+            m.min_clearance * 1e3,
+            job.log.duration(),
+            d.wall,
+            r.duration / d.wall.max(1e-9),
+            if d.replay.watchdog_trips > 0 {
+                format!("\n    the input watchdog zeroed the input {} time(s) (no sample for 0.1 s: a gap, or the end of the log)", d.replay.watchdog_trips)
+            } else {
+                String::new()
+            }
+        );
+        let opt = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x:.4}"));
+        let quote = |s: &str| format!("\"{}\"", s.replace('"', "\"\""));
+        let _ = writeln!(
+            csv,
+            "{},{},{},{},{:.4},{:.4},{},{},{:.3},{:.5},{:.3},{},{},{}",
+            quote(&job.path.display().to_string()),
+            d.method,
+            r.outcome.label(),
+            opt(m.tct),
+            m.ts,
+            m.sparc,
+            opt(m.alignment_linear),
+            opt(m.alignment_angular),
+            m.effort,
+            m.min_clearance,
+            r.duration,
+            d.counterfactual,
+            quote(&verification),
+            quote(&r.outcome.cause()),
+        );
+    }
+    if any_counterfactual {
+        o.push_str("note: a replay through another method than the recorded one is an open-loop counterfactual — the person reacted to the original run, not to this one; its metrics say what the method does with that input, not what the person would have achieved with it.\n");
+    }
+    let skipped: usize = jobs.iter().map(|j| j.skipped).sum();
+    let _ = writeln!(
+        o,
+        "{} replay(s) of {} log(s) in {wall:.1} s on {} threads{}",
+        done.len(),
+        jobs.len(),
+        rayon::current_num_threads(),
+        if skipped > 0 {
+            format!("; {skipped} malformed line(s) skipped")
+        } else {
+            String::new()
+        }
+    );
+    if let Some(dir) = &args.out {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        let path = dir.join("results.csv");
+        write_whole(&path, &csv).map_err(|e| format!("{}: {e}", path.display()))?;
+        let mut figures = 0;
+        for d in done {
+            let job = &jobs[d.job];
+            let stem_name = job
+                .path
+                .file_stem()
+                .and_then(|s| s.to_str())
+                .unwrap_or("log");
+            let stem = dir.join(format!(
+                "{stem_name}-{}-{}",
+                d.method.to_string().to_lowercase(),
+                fnv1a(&job.path.display().to_string())
+                    .get(..6)
+                    .unwrap_or("")
+            ));
+            let hypotheses: Vec<String> = d
+                .method
+                .models_user()
+                .then(|| "user".to_string())
+                .into_iter()
+                .chain(job.scene.targets.iter().map(|t| t.name.clone()))
+                .collect();
+            let title = format!(
+                "{} through {}{} on {}",
+                job.path.display(),
+                d.method,
+                if d.counterfactual {
+                    " (counterfactual)"
+                } else {
+                    ""
+                },
+                job.scene.name
+            );
+            figures +=
+                spin_sim::figures::write_replay(d.replay.trace(), &title, &hypotheses, &stem)?
+                    .len();
+        }
+        let _ = writeln!(
+            o,
+            "wrote {} and {figures} figure files (SVG and PNG) in {}",
+            path.display(),
+            dir.display()
+        );
+    }
+    emit(&o)
+}

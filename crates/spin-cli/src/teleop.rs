@@ -1,0 +1,536 @@
+//! `spin teleop`: the live loop. Simulation and controller at 1 kHz in real time, input at the
+//! device's rate behind the watchdog, a status line, the method switchable while running; the
+//! session log is written when the session ends (quit, Ctrl-C, success, failure, device lost).
+
+use crate::session::{self, parse_space};
+use crate::{emit, scene_path};
+use spin_assist::{AssistParams, Controller, Method};
+use spin_io::hid::{DeviceState, FULL_SCALE_COUNTS};
+use spin_io::keyboard::{KeyCommand, KeyboardState, Terminal};
+use spin_io::log::{self, InputLog, LogWriter, ReadOptions, Sample};
+use spin_io::mapping::{self, ButtonAction, Mapping};
+use spin_model::spatial::Se3;
+use spin_rmp::RmpParams;
+use spin_scene::Scene;
+use spin_sim::episode::{Episode, EpisodeConfig, InputSource, Outcome};
+use spin_sim::eval::BackendKind;
+use spin_sim::input::{LogInput, Watchdog};
+use spin_sim::replay::GRACE;
+use std::collections::BTreeMap;
+use std::io::Write as _;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Scene: a bundled scene's name or a scene file.
+    #[arg(long, default_value = "shelf-l")]
+    scene: String,
+    /// Method to start with: B-SPIN, A-SPIN, SC-SPIN, O-SA, PT, PA, ORACLE (m cycles through
+    /// them while running).
+    #[arg(long, default_value = "B-SPIN")]
+    method: String,
+    /// Input: keyboard (see the key map below), spacemouse (hidraw; build with --features
+    /// hid), spacenavd (the daemon's socket), or log:FILE (a log played in real time).
+    #[arg(long, default_value = "keyboard")]
+    input: String,
+    /// Device mapping preset (crates/spin-io/presets.toml), or one from --mapping-file.
+    #[arg(long, default_value = mapping::DEFAULT_PRESET)]
+    mapping: String,
+    /// A presets file of your own.
+    #[arg(long, value_name = "FILE")]
+    mapping_file: Option<PathBuf>,
+    /// Action space: translation or se3.
+    #[arg(long, default_value = "se3")]
+    action_space: String,
+    /// Backend: kinematic or dynamic.
+    #[arg(long, default_value = "dynamic")]
+    backend: String,
+    /// End the session after this long (s); default: when it ends by itself or on quit.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// The session log (.csv or .jsonl); the state after each sample is recorded, so
+    /// `spin replay` can verify it.
+    #[arg(long, default_value = "out/teleop/session.csv")]
+    log: PathBuf,
+    /// spacenavd's socket.
+    #[arg(long, default_value = spin_io::spacenavd::SOCKET)]
+    spacenavd_socket: PathBuf,
+}
+
+/// Set by Ctrl-C (outside raw mode; in raw mode Ctrl-C arrives as a key).
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+/// Where live samples come from.
+enum Device {
+    Keyboard {
+        terminal: Terminal,
+        keys: KeyboardState,
+        next: f64,
+    },
+    #[cfg(feature = "hid")]
+    Hid(spin_io::hid::HidDevice),
+    Spacenavd(spin_io::spacenavd::Spacenavd),
+}
+
+/// The live input: polls the device every control step and makes a sample when it reported.
+struct Live {
+    device: Device,
+    /// When the device was lost, and why.
+    lost: Option<(f64, String)>,
+    /// Keyboard commands not yet acted on.
+    commands: Vec<KeyCommand>,
+}
+
+/// A device state as a sample at `t`.
+fn device_sample(t: f64, state: DeviceState) -> Sample {
+    Sample {
+        t,
+        axes: state.axes(FULL_SCALE_COUNTS),
+        buttons: state.buttons,
+    }
+}
+
+impl InputSource for Live {
+    fn poll(&mut self, t: f64, _: &Se3, _: &nalgebra::Vector6<f64>, m: &Mapping) -> Option<Sample> {
+        if self.lost.is_some() {
+            return None;
+        }
+        let got: Result<Option<Sample>, String> = match &mut self.device {
+            Device::Keyboard {
+                terminal,
+                keys,
+                next,
+            } => {
+                if t + 1e-9 < *next {
+                    return None;
+                }
+                *next = t + 0.01;
+                terminal
+                    .poll(keys, t, Duration::ZERO)
+                    .map(|cmds| {
+                        self.commands.extend(cmds);
+                        // The keys give a deflection in twist order; the mapping's inverse
+                        // makes device axes of it, so keyboard sessions log like devices.
+                        let u = keys.deflection(t);
+                        let twist = nalgebra::Vector6::from_fn(|k, _| {
+                            u[k] * if k < 3 {
+                                m.linear_scale
+                            } else {
+                                m.angular_scale
+                            }
+                        });
+                        Some(Sample {
+                            t,
+                            axes: m.deflection_for(&twist, &nalgebra::Matrix3::identity()),
+                            buttons: 0,
+                        })
+                    })
+                    .map_err(|e| format!("terminal: {e}"))
+            }
+            #[cfg(feature = "hid")]
+            Device::Hid(d) => d.poll(0).map(|s| s.map(|s| device_sample(t, s))),
+            Device::Spacenavd(d) => d
+                .poll(Duration::ZERO)
+                .map(|s| s.map(|s| device_sample(t, s))),
+        };
+        got.unwrap_or_else(|why| {
+            self.lost = Some((t, why));
+            None
+        })
+    }
+}
+
+/// The input of a session: live, or a log in real time.
+enum SessionInput<'a> {
+    Live(Box<Watchdog<Live>>),
+    Log(Watchdog<LogInput<'a>>),
+}
+
+impl InputSource for SessionInput<'_> {
+    fn poll(
+        &mut self,
+        t: f64,
+        tool: &Se3,
+        twist: &nalgebra::Vector6<f64>,
+        m: &Mapping,
+    ) -> Option<Sample> {
+        match self {
+            SessionInput::Live(w) => w.poll(t, tool, twist, m),
+            SessionInput::Log(w) => w.poll(t, tool, twist, m),
+        }
+    }
+
+    fn ended(&self, t: f64) -> bool {
+        match self {
+            SessionInput::Live(w) => w.ended(t),
+            SessionInput::Log(w) => w.ended(t),
+        }
+    }
+}
+
+fn open_device(args: &Args) -> Result<Device, String> {
+    match args.input.as_str() {
+        "keyboard" => {
+            let terminal = Terminal::enter().map_err(|e| {
+                format!("keyboard input needs a terminal ({e}); use --input log:FILE to play a log")
+            })?;
+            let release = terminal.release_events();
+            Ok(Device::Keyboard {
+                terminal,
+                keys: KeyboardState::new(release),
+                next: 0.0,
+            })
+        }
+        "spacenavd" => Ok(Device::Spacenavd(spin_io::spacenavd::Spacenavd::connect(
+            &args.spacenavd_socket,
+        )?)),
+        "spacemouse" => {
+            #[cfg(feature = "hid")]
+            {
+                Ok(Device::Hid(spin_io::hid::open_first()?))
+            }
+            #[cfg(not(feature = "hid"))]
+            {
+                Err("this spin was built without the live SpaceMouse: rebuild with `cargo run --release -p spin-cli --features hid -- teleop --input spacemouse`, or use --input spacenavd if the daemon runs".into())
+            }
+        }
+        other => Err(format!(
+            "unknown input '{other}'; valid: keyboard, spacemouse, spacenavd, log:FILE"
+        )),
+    }
+}
+
+const KEYS: &str = "keys: w/s a/d r/f move x/y/z, u/o i/k j/l roll/pitch/yaw, +/- speed, space grasp, t assistance, m method, backspace reset, q quit";
+
+/// How a session segment ended.
+enum End {
+    /// The episode ended by itself (success, failure, the input ended), or time ran out.
+    Episode(String),
+    /// Quit, Ctrl-C, or the device lost.
+    Quit(String),
+    /// Reset requested: another segment follows.
+    Reset,
+}
+
+pub fn run(args: Args) -> Result<(), String> {
+    let path = scene_path(&args.scene);
+    let scene = Scene::load(&path).map_err(|e| e.to_string())?;
+    if scene.targets.is_empty() {
+        return Err(format!("{}: the scene has no targets", path.display()));
+    }
+    let first_method = Method::parse(&args.method)?;
+    let space = parse_space(&args.action_space)?;
+    let backend_kind = BackendKind::parse(&args.backend)?;
+    let mut presets =
+        mapping::parse_presets(mapping::PRESETS, "bundled presets").map_err(|e| e.0)?;
+    if let Some(f) = &args.mapping_file {
+        let text = std::fs::read_to_string(f).map_err(|e| format!("{}: {e}", f.display()))?;
+        presets.extend(mapping::parse_presets(&text, &f.display().to_string()).map_err(|e| e.0)?);
+    }
+    let mapping = presets.get(&args.mapping).cloned().ok_or_else(|| {
+        format!(
+            "unknown mapping preset '{}'; valid presets: {}",
+            args.mapping,
+            presets.keys().cloned().collect::<Vec<_>>().join(", ")
+        )
+    })?;
+    if let Some(d) = args.duration {
+        if !(d.is_finite() && d > 0.0) {
+            return Err("--duration must be > 0".into());
+        }
+    }
+    let played: Option<InputLog> = match args.input.strip_prefix("log:") {
+        Some(file) => Some(
+            log::read(std::path::Path::new(file), ReadOptions::default())
+                .map_err(|e| e.to_string())?
+                .0,
+        ),
+        None => None,
+    };
+    let mut input = match &played {
+        Some(l) => SessionInput::Log(Watchdog::new(LogInput::new(l, GRACE))),
+        None => SessionInput::Live(Box::new(Watchdog::new(Live {
+            device: open_device(&args)?,
+            lost: None,
+            commands: Vec::new(),
+        }))),
+    };
+    let raw_mode = matches!(
+        &input,
+        SessionInput::Live(w) if matches!(w.inner.device, Device::Keyboard { .. })
+    );
+    if !raw_mode {
+        ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::SeqCst))
+            .map_err(|e| format!("cannot catch Ctrl-C: {e}"))?;
+    }
+    let nl = if raw_mode { "\r\n" } else { "\n" };
+    let mut out = std::io::stdout();
+    let _ = write!(
+        out,
+        "teleop: scene '{}', method {first_method}, input {}, mapping '{}', {} backend, {} action space{nl}{}{nl}",
+        scene.name,
+        args.input,
+        mapping.name,
+        args.backend,
+        session::space_name(space),
+        if raw_mode { KEYS } else { "Ctrl-C ends the session" }
+    );
+    let _ = out.flush();
+    let mut report = String::new();
+    let mut segment = 1;
+    loop {
+        let log_path = if segment == 1 {
+            args.log.clone()
+        } else {
+            let stem = args
+                .log
+                .file_stem()
+                .and_then(|s| s.to_str())
+                .unwrap_or("session");
+            let ext = args
+                .log
+                .extension()
+                .and_then(|s| s.to_str())
+                .unwrap_or("csv");
+            args.log.with_file_name(format!("{stem}-{segment}.{ext}"))
+        };
+        let end = run_segment(
+            &args,
+            &path,
+            &scene,
+            first_method,
+            space,
+            backend_kind,
+            &mapping,
+            &mut input,
+            &log_path,
+            nl,
+            &mut report,
+        )?;
+        match end {
+            End::Reset => {
+                segment += 1;
+                let _ = write!(out, "{nl}reset: a new episode from the start{nl}");
+            }
+            End::Episode(_) | End::Quit(_) => break,
+        }
+    }
+    drop(input); // leaves raw mode before the summary
+    emit(&report)
+}
+
+/// One episode of a session, from the scene's start to its end; appends its summary to
+/// `report`.
+#[allow(clippy::too_many_arguments)]
+fn run_segment(
+    args: &Args,
+    path: &std::path::Path,
+    scene: &Scene,
+    first_method: Method,
+    space: spin_rmp::ActionSpace,
+    backend_kind: BackendKind,
+    mapping: &Mapping,
+    input: &mut SessionInput,
+    log_path: &std::path::Path,
+    nl: &str,
+    report: &mut String,
+) -> Result<End, String> {
+    use std::fmt::Write as _;
+    let assist = AssistParams::default();
+    let mut method = first_method;
+    let info = session::SessionInfo {
+        scene_path: path,
+        scene,
+        method,
+        assist: &assist,
+        action_space: space,
+        mapping: &mapping.name,
+        params_text: spin_rmp::params::DEFAULT_PARAMS,
+        backend: &args.backend,
+        input: args.input.clone(),
+    };
+    let metadata = session::metadata(&info)?;
+    let cfg = EpisodeConfig {
+        timeout: args.duration.unwrap_or(3600.0),
+        action_space: space,
+        record_trace: true,
+        ..EpisodeConfig::default()
+    };
+    let new_controller = |m: Method, q: &[f64]| {
+        let mut c = Controller::new(
+            scene,
+            m,
+            space,
+            RmpParams::default(),
+            assist,
+            scene.true_target,
+        );
+        c.reset(q);
+        c
+    };
+    let mut backend = backend_kind.build(scene, cfg.dt);
+    let mut controller = new_controller(method, backend.q());
+    let mut episode = Episode::new(scene, &mut controller, backend.as_ref(), cfg);
+    let state = Some((scene.robot.robot.dof(), controller.belief().len()));
+    let mut writer = LogWriter::create(log_path, &metadata, state).map_err(|e| e.to_string())?;
+    let mut written = 0usize;
+    let (mut assisted, mut grasp, mut last_buttons) = (true, false, 0u32);
+    let mut switches: Vec<String> = Vec::new();
+    let (mut worst_step, mut overruns) = (Duration::ZERO, 0usize);
+    let mut out = std::io::stdout();
+    let start = Instant::now();
+    let mut k: u64 = 0;
+    let mut last_status = f64::NEG_INFINITY;
+    let end = loop {
+        if INTERRUPTED.load(Ordering::SeqCst) {
+            break End::Quit("interrupted (Ctrl-C)".into());
+        }
+        let tick = Instant::now();
+        let t = k as f64 * cfg.dt;
+        let outcome = episode
+            .step(&mut controller, input, mapping, backend.as_mut())
+            .cloned();
+        // New samples: into the log with their state; their buttons acted on.
+        let mut commands = Vec::new();
+        if let Some(trace) = episode.trace() {
+            while written < trace.samples.len() {
+                let s = trace.samples[written];
+                writer
+                    .push(&s, Some(&trace.states[written]))
+                    .map_err(|e| e.to_string())?;
+                written += 1;
+                let pressed = s.buttons & !last_buttons;
+                last_buttons = s.buttons;
+                for b in (0..32).filter(|b| pressed & (1 << b) != 0) {
+                    commands.extend(match mapping.button(b) {
+                        Some(ButtonAction::Grasp) => Some(KeyCommand::Grasp),
+                        Some(ButtonAction::Assist) => Some(KeyCommand::Assist),
+                        Some(ButtonAction::Reset) => Some(KeyCommand::Reset),
+                        None => None,
+                    });
+                }
+            }
+        }
+        if let Some(o) = outcome {
+            break End::Episode(match o {
+                Outcome::Success { time } => {
+                    format!("success: the true target reached and held from {time:.2} s")
+                }
+                other => other.cause(),
+            });
+        }
+        if let SessionInput::Live(w) = input {
+            commands.append(&mut w.inner.commands);
+            if let Some((at, why)) = &w.inner.lost {
+                if t - at > 1.0 {
+                    break End::Quit(format!(
+                        "input lost at t = {at:.2} s ({why}); the watchdog stopped the arm"
+                    ));
+                }
+            }
+        }
+        let mut quit = None;
+        for c in commands {
+            let before = (method, assisted);
+            match c {
+                KeyCommand::Quit => quit = Some(End::Quit("quit".into())),
+                KeyCommand::Reset => quit = Some(End::Reset),
+                KeyCommand::Grasp => grasp = !grasp,
+                KeyCommand::Assist => assisted = !assisted,
+                KeyCommand::NextMethod => {
+                    let i = Method::ALL.iter().position(|m| *m == method).unwrap_or(0);
+                    method = Method::ALL[(i + 1) % Method::ALL.len()];
+                }
+                _ => {}
+            }
+            if (method, assisted) != before {
+                // Assistance off is pure teleoperation; a new controller starts from here.
+                let running = if assisted { method } else { Method::Pt };
+                switches.push(format!("{t:.3}s:{running}"));
+                controller = new_controller(running, backend.q());
+            }
+        }
+        if let Some(q) = quit {
+            break q;
+        }
+        if t - last_status >= 0.1 {
+            last_status = t;
+            let running = controller.method();
+            let b = controller.belief();
+            let offset = usize::from(running.models_user());
+            let goals = &b[offset.min(b.len())..];
+            let lead = (0..goals.len().min(scene.targets.len()))
+                .max_by(|&x, &y| goals[x].total_cmp(&goals[y]))
+                .map_or("-", |i| scene.targets[i].name.as_str());
+            let beliefs: Vec<String> = scene
+                .targets
+                .iter()
+                .zip(goals)
+                .map(|(tg, p)| format!("{} {p:.2}", tg.name))
+                .collect();
+            let _ = write!(
+                out,
+                "\r\x1b[2Kt {t:6.2} s  {running}{}  w_c {}  {}  lead {lead}  clearance {:.0} mm  grasp {}  step ≤ {:.0} µs, {overruns} late",
+                if assisted { "" } else { " (assistance off)" },
+                if running.models_user() { format!("{:.2}", b[0]) } else { "-".into() },
+                beliefs.join(" "),
+                controller.policy_data().report.min_clearance.min(9.999) * 1e3,
+                if grasp { "closed" } else { "open" },
+                worst_step.as_secs_f64() * 1e6,
+            );
+            let _ = out.flush();
+        }
+        k += 1;
+        worst_step = worst_step.max(tick.elapsed());
+        let due = start + Duration::from_secs_f64(k as f64 * cfg.dt);
+        match due.checked_duration_since(Instant::now()) {
+            Some(wait) => std::thread::sleep(wait),
+            None => overruns += 1,
+        }
+    };
+    let _ = write!(out, "{nl}");
+    let result = episode.finish();
+    let why = match &end {
+        End::Episode(w) | End::Quit(w) => w.clone(),
+        End::Reset => "reset".into(),
+    };
+    let m = &result.metrics;
+    let _ = writeln!(report, "session ended: {why}");
+    let _ = writeln!(
+        report,
+        "metrics: TCT {}  TS {:.2}  AL {}  OE {:.2} s  min clearance {:.1} mm; loop: worst step {:.0} µs, {overruns} late ticks of {k}",
+        m.tct.map_or("-".into(), |t| format!("{t:.2} s")),
+        m.ts,
+        m.alignment_linear.map_or("-".into(), |a| format!("{a:.2}")),
+        m.effort,
+        m.min_clearance * 1e3,
+        worst_step.as_secs_f64() * 1e6
+    );
+    if written == 0 {
+        let _ = writeln!(report, "no input arrived: no session log written");
+        return Ok(end);
+    }
+    let mut extra = BTreeMap::new();
+    extra.insert("end".to_string(), why);
+    if !switches.is_empty() {
+        extra.insert("method_switches".to_string(), switches.join(" "));
+    }
+    let log_written = writer.finish_with(&extra).map_err(|e| e.to_string())?;
+    let _ = writeln!(
+        report,
+        "session log: {} ({written} samples{}); replay it: spin replay {}",
+        log_written.display(),
+        if switches.is_empty() {
+            String::new()
+        } else {
+            format!(
+                "; the method changed {} time(s), which a replay does not reproduce",
+                switches.len()
+            )
+        },
+        log_written.display()
+    );
+    Ok(end)
+}
