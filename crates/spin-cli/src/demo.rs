@@ -3,7 +3,7 @@
 use crate::{emit, session};
 use spin_assist::{AssistParams, Controller, Method};
 use spin_io::mapping::Mapping;
-use spin_rmp::{ActionSpace, RmpParams};
+use spin_rmp::RmpParams;
 use spin_scene::Scene;
 use spin_sim::episode::{self, EpisodeConfig, Outcome};
 use spin_sim::eval::BackendKind;
@@ -34,6 +34,9 @@ pub struct Args {
     /// links and joint friction).
     #[arg(long, default_value = "dynamic")]
     backend: String,
+    /// Action space of the operator: translation, or se3 (the operator turns the tool too).
+    #[arg(long, default_value = "translation")]
+    action_space: String,
     /// Episode timeout (s).
     #[arg(long, default_value_t = 30.0)]
     timeout: f64,
@@ -62,7 +65,7 @@ pub fn run(args: Args) -> Result<(), String> {
     }
     let cfg = EpisodeConfig {
         timeout: args.timeout,
-        action_space: ActionSpace::Translation,
+        action_space: session::parse_space(&args.action_space)?,
         record_trace: true,
         ..EpisodeConfig::default()
     };
@@ -153,13 +156,13 @@ pub fn run(args: Args) -> Result<(), String> {
     let _ = writeln!(o, "outcome: {outcome}");
     let _ = writeln!(
         o,
-        "metrics: TCT {}  TS {:.2}  SPARC {:.3}  AL {}  OE {:.2} s  min clearance {:.1} mm",
+        "metrics: TCT {}  TS {:.2}  SPARC {:.3}  AL {}  OE {:.2} s  min clearance {}",
         m.tct.map_or("-".into(), |t| format!("{t:.2} s")),
         m.ts,
         m.sparc,
         m.alignment_linear.map_or("-".into(), |a| format!("{a:.2}")),
         m.effort,
-        m.min_clearance * 1e3
+        session::millimetres(m.min_clearance)
     );
     if let Some((_, last)) = result.belief.last() {
         let names: Vec<String> = (if method.models_user() {

@@ -174,10 +174,17 @@ pub fn run(args: Args) -> Result<(), String> {
                 s.axes = c.unpermute(&s.axes);
             }
         }
+        // --scene, else the recorded scene file where it still is, else the bundled scene of
+        // the recorded name (the scene hash tells whether it is the same scene).
         let name = args
             .scene
             .clone()
-            .or_else(|| log.metadata.get("scene_file").cloned())
+            .or_else(|| {
+                log.metadata
+                    .get("scene_file")
+                    .filter(|f| std::path::Path::new(f).is_file())
+                    .cloned()
+            })
             .or_else(|| log.metadata.get("scene").cloned())
             .ok_or_else(|| {
                 format!(
@@ -314,7 +321,7 @@ fn report(args: &Args, jobs: &[Job], done: &[Done], notes: &str, wall: f64) -> R
         any_counterfactual |= d.counterfactual;
         let _ = writeln!(
             o,
-            "{} · {}{}: {}  TCT {}  TS {:.2}  AL {}  OE {:.2} s  min clearance {:.1} mm  ({:.1} s of log in {:.2} s, {:.0}× real time)\n    {verification}{}",
+            "{} · {}{}: {}  TCT {}  TS {:.2}  AL {}  OE {:.2} s  min clearance {}  ({:.1} s of log in {:.2} s, {:.0}× real time)\n    {verification}{}",
             job.path.display(),
             d.method,
             if d.counterfactual { " (counterfactual)" } else { "" },
@@ -326,7 +333,7 @@ fn report(args: &Args, jobs: &[Job], done: &[Done], notes: &str, wall: f64) -> R
             m.ts,
             m.alignment_linear.map_or("-".into(), |a| format!("{a:.2}")),
             m.effort,
-            m.min_clearance * 1e3,
+            session::millimetres(m.min_clearance),
             job.log.duration(),
             d.wall,
             r.duration / d.wall.max(1e-9),

@@ -43,6 +43,15 @@ pub struct SessionInfo<'a> {
     pub input: String,
 }
 
+/// A clearance for people: millimetres, or "none" when nothing was near enough to measure.
+pub fn millimetres(d: f64) -> String {
+    if d.is_finite() {
+        format!("{:.1} mm", d * 1e3)
+    } else {
+        "none (nothing to collide with)".into()
+    }
+}
+
 /// The name of an action space in files and on the command line.
 pub fn space_name(a: ActionSpace) -> &'static str {
     match a {

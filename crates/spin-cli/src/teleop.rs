@@ -500,12 +500,12 @@ fn run_segment(
     let _ = writeln!(report, "session ended: {why}");
     let _ = writeln!(
         report,
-        "metrics: TCT {}  TS {:.2}  AL {}  OE {:.2} s  min clearance {:.1} mm; loop: worst step {:.0} µs, {overruns} late ticks of {k}",
+        "metrics: TCT {}  TS {:.2}  AL {}  OE {:.2} s  min clearance {}; loop: worst step {:.0} µs, {overruns} late ticks of {k}",
         m.tct.map_or("-".into(), |t| format!("{t:.2} s")),
         m.ts,
         m.alignment_linear.map_or("-".into(), |a| format!("{a:.2}")),
         m.effort,
-        m.min_clearance * 1e3,
+        session::millimetres(m.min_clearance),
         worst_step.as_secs_f64() * 1e6
     );
     if written == 0 {

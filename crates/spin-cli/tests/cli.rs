@@ -178,3 +178,160 @@ fn eval_writes_results_and_summary() {
     let (ok, _, err) = spin(&["eval", "--scenes", "toy", "--methods", "XYZ"]);
     assert!(!ok && err.contains("valid methods"), "{err}");
 }
+
+/// A scratch folder of this test process.
+fn scratch(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("spin-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn fixture_logs_replay_bit_for_bit_with_their_recorded_metrics() {
+    // The fixtures are sessions of the synthetic operators (tests/logs/README.md); replayed
+    // under their own method they reproduce every recorded state, and end as recorded.
+    for (log, outcome) in [
+        ("tests/logs/toy-planner.csv", "success at 7.72 s"),
+        ("tests/logs/l-toy-direct.jsonl", "success at 14.36 s"),
+        ("tests/logs/toy-se2-fickle.csv", "success at 9.13 s"),
+    ] {
+        let (ok, out, err) = spin(&["replay", &repo(log)]);
+        assert!(ok, "{log}: {err}");
+        assert!(out.contains(outcome), "{log}: {out}");
+        assert!(
+            out.contains("recorded states identical bit for bit"),
+            "{log}: {out}"
+        );
+    }
+}
+
+#[test]
+fn replay_through_all_methods_writes_results_and_says_counterfactual() {
+    let dir = scratch("replay-all");
+    let (ok, out, err) = spin(&[
+        "replay",
+        &repo("tests/logs/toy-planner.csv"),
+        "--method",
+        "all",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert!(out.contains("open-loop counterfactual"), "{out}");
+    assert!(out.contains("PT (counterfactual)"), "{out}");
+    let csv = std::fs::read_to_string(dir.join("results.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 7, "{csv}");
+    let figures = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .path()
+                .extension()
+                .is_some_and(|x| x == "png")
+        })
+        .count();
+    assert_eq!(figures, 7);
+}
+
+#[test]
+fn replay_reports_bad_logs_by_line_and_lenient_skips() {
+    let dir = scratch("bad-logs");
+    let bad = dir.join("bad.csv");
+    std::fs::write(
+        &bad,
+        "t,x,y,z,roll,pitch,yaw\n0,0,0,0,0,0,0\n0.01,0,NaN,0,0,0,0\n0.02,0,0,0,0,0,0\n",
+    )
+    .unwrap();
+    let (ok, _, err) = spin(&[
+        "replay",
+        bad.to_str().unwrap(),
+        "--scene",
+        "toy",
+        "--method",
+        "pt",
+    ]);
+    assert!(!ok);
+    assert!(err.contains("bad.csv:3: y = NaN: not finite"), "{err}");
+    let (ok, out, err) = spin(&[
+        "replay",
+        bad.to_str().unwrap(),
+        "--scene",
+        "toy",
+        "--method",
+        "pt",
+        "--lenient",
+    ]);
+    assert!(ok, "{err}");
+    assert!(out.contains("skipped 1 malformed line(s)"), "{out}");
+    // Other column order, missing columns, no metadata, empty.
+    let cases = [
+        (
+            "order.csv",
+            "yaw,pitch,roll,z,y,x,t\n0,0,0,0,0,0.5,0\n0,0,0,0,0,0.5,0.01\n",
+            None,
+        ),
+        (
+            "missing.csv",
+            "t,x,y\n0,0,0\n",
+            Some("missing required column(s) z, roll, pitch, yaw"),
+        ),
+        ("empty.jsonl", "", Some("empty log: no samples")),
+    ];
+    for (name, text, error) in cases {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        let (ok, out, err) = spin(&[
+            "replay",
+            p.to_str().unwrap(),
+            "--scene",
+            "toy",
+            "--method",
+            "pt",
+        ]);
+        match error {
+            None => assert!(
+                ok && out.contains("no recorded state"),
+                "{name}: {out}{err}"
+            ),
+            Some(e) => assert!(!ok && err.contains(e), "{name}: {err}"),
+        }
+    }
+    let order = dir.join("order.csv");
+    let (ok, _, err) = spin(&["replay", order.to_str().unwrap(), "--method", "pt"]);
+    assert!(!ok && err.contains("the log names no scene"), "{err}");
+}
+
+#[test]
+fn teleop_plays_a_log_in_real_time_and_its_session_log_replays() {
+    let dir = scratch("teleop");
+    let log = dir.join("session.jsonl");
+    // The first 2 s of a fixture, live: 1 kHz in real time, so this takes about 2 s.
+    let (ok, out, err) = spin(&[
+        "teleop",
+        "--scene",
+        &repo("scenes/toy.toml"),
+        "--input",
+        &format!("log:{}", repo("tests/logs/toy-planner.csv")),
+        "--backend",
+        "kinematic",
+        "--action-space",
+        "translation",
+        "--duration",
+        "2",
+        "--log",
+        log.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert!(out.contains("session ended: timeout"), "{out}");
+    assert!(out.contains("session log:"), "{out}");
+    let (ok, out, err) = spin(&["replay", log.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(out.contains("identical bit for bit"), "{out}");
+    let (ok, _, err) = spin(&["teleop", "--input", "joystick"]);
+    assert!(
+        !ok && err.contains("valid: keyboard, spacemouse, spacenavd, log:FILE"),
+        "{err}"
+    );
+}

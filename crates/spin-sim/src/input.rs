@@ -143,7 +143,8 @@ pub enum Verification {
     },
 }
 
-/// Compares the replay's `trace` with the states recorded in `log`.
+/// Compares the replay's `trace` with the states recorded in `log`, sample by sample, as far
+/// as the recording goes.
 pub fn verify(log: &InputLog, trace: &Trace) -> Verification {
     if log.states.is_empty() {
         return Verification::NoState;
@@ -168,7 +169,9 @@ pub fn verify(log: &InputLog, trace: &Trace) -> Verification {
             };
         }
     }
-    if log.states.len() != trace.states.len() {
+    // A replay may run past the recording's end (the input holds, the watchdog fires): only a
+    // replay that ends before the recording does differs.
+    if trace.states.len() < log.states.len() {
         return Verification::Differs {
             index: n,
             t: log
