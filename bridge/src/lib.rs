@@ -840,6 +840,203 @@ impl Controller {
     }
 }
 
+create_exception!(
+    spin,
+    LogError,
+    PyValueError,
+    "An input log that cannot be read: file:line and the reason."
+);
+
+fn log_error(e: spin_io::log::LogError) -> PyErr {
+    if e.line.is_none() && e.message.contains("No such file") {
+        PyFileNotFoundError::new_err(e.to_string())
+    } else {
+        LogError::new_err(e.to_string())
+    }
+}
+
+/// Rows of equal-length arrays as a 2-D numpy array.
+fn rows<'py, const N: usize>(py: Python<'py>, r: &[[f64; N]]) -> Bound<'py, PyArray2<f64>> {
+    numpy::ndarray::Array2::from_shape_fn((r.len(), N), |(i, j)| r[i][j]).into_pyarray(py)
+}
+
+/// Vectors of one length as a 2-D numpy array (0 columns when empty).
+fn vec_rows<'py>(py: Python<'py>, r: &[&[f64]]) -> Bound<'py, PyArray2<f64>> {
+    let n = r.first().map_or(0, |v| v.len());
+    numpy::ndarray::Array2::from_shape_fn((r.len(), n), |(i, j)| r[i][j]).into_pyarray(py)
+}
+
+/// Reads an input log (.csv or .jsonl): returns a dict with `metadata` (dict of str), `t`
+/// (n), `axes` (n × 6, device axes in [−1, 1]), `buttons` (n, int) and, when the log records
+/// state, `q` and `belief` (n × dof, n × hypotheses). `lenient` skips malformed lines (their
+/// count is `skipped`); `raw_scale` divides raw counts. Raises spin.LogError (file:line) or
+/// FileNotFoundError.
+#[pyfunction]
+#[pyo3(signature = (path, lenient=false, raw_scale=None))]
+fn read_log<'py>(
+    py: Python<'py>,
+    path: std::path::PathBuf,
+    lenient: bool,
+    raw_scale: Option<f64>,
+) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+    let (log, skipped) =
+        spin_io::log::read(&path, spin_io::log::ReadOptions { lenient, raw_scale })
+            .map_err(log_error)?;
+    let d = pyo3::types::PyDict::new(py);
+    d.set_item("metadata", log.metadata.clone())?;
+    let t: Vec<f64> = log.samples.iter().map(|s| s.t).collect();
+    d.set_item("t", PyArray1::from_vec(py, t))?;
+    let axes: Vec<[f64; 6]> = log.samples.iter().map(|s| s.axes).collect();
+    d.set_item("axes", rows(py, &axes))?;
+    let buttons: Vec<u32> = log.samples.iter().map(|s| s.buttons).collect();
+    d.set_item("buttons", PyArray1::from_vec(py, buttons))?;
+    if !log.states.is_empty() {
+        let q: Vec<&[f64]> = log.states.iter().map(|s| s.q.as_slice()).collect();
+        let b: Vec<&[f64]> = log.states.iter().map(|s| s.belief.as_slice()).collect();
+        d.set_item("q", vec_rows(py, &q))?;
+        d.set_item("belief", vec_rows(py, &b))?;
+    }
+    d.set_item("skipped", skipped.len())?;
+    Ok(d)
+}
+
+/// Parses one SpaceMouse HID input report (bytes, report id first): returns a dict with
+/// `kind` ("translation", "rotation", "motion" or "buttons") and `counts` (3 or 6 ints) or
+/// `buttons` (bit field). Raises ValueError for an empty, short or non-motion report.
+#[pyfunction]
+fn parse_hid_report<'py>(
+    py: Python<'py>,
+    report: &[u8],
+) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+    use spin_io::hid::Report;
+    let r = spin_io::hid::parse_report(report).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let d = pyo3::types::PyDict::new(py);
+    match r {
+        Report::Translation(c) => {
+            d.set_item("kind", "translation")?;
+            d.set_item("counts", c.to_vec())?;
+        }
+        Report::Rotation(c) => {
+            d.set_item("kind", "rotation")?;
+            d.set_item("counts", c.to_vec())?;
+        }
+        Report::Motion(c) => {
+            d.set_item("kind", "motion")?;
+            d.set_item("counts", c.to_vec())?;
+        }
+        Report::Buttons(b) => {
+            d.set_item("kind", "buttons")?;
+            d.set_item("buttons", b)?;
+        }
+    }
+    Ok(d)
+}
+
+/// Replays an input log through a method at the log's own timing (as `spin replay`).
+///
+/// `scene` is a scene file (default: the file the log names); `method`, `backend`
+/// ("kinematic" or "dynamic"), `action_space` and `mapping` (a preset name) default to what
+/// the log recorded, else B-SPIN's defaults. Returns `(metrics, trace)`: `metrics` a dict
+/// (outcome, cause, tct, ts, sparc, al_linear, al_angular, oe, min_clearance, duration,
+/// verification), `trace` a dict of numpy arrays at every input sample: `t` (n), `q` (n × dof),
+/// `belief`, `tool` (n × 3), `operator_twist` and `executed_twist` (n × 6).
+#[pyfunction]
+#[pyo3(signature = (log, scene=None, method=None, backend=None, action_space=None, mapping=None))]
+fn replay<'py>(
+    py: Python<'py>,
+    log: std::path::PathBuf,
+    scene: Option<std::path::PathBuf>,
+    method: Option<String>,
+    backend: Option<String>,
+    action_space: Option<String>,
+    mapping: Option<String>,
+) -> PyResult<(
+    Bound<'py, pyo3::types::PyDict>,
+    Bound<'py, pyo3::types::PyDict>,
+)> {
+    let (input, _) =
+        spin_io::log::read(&log, spin_io::log::ReadOptions::default()).map_err(log_error)?;
+    let meta = &input.metadata;
+    let pick = |given: Option<String>, key: &str, default: &str| {
+        given
+            .or_else(|| meta.get(key).cloned())
+            .unwrap_or_else(|| default.to_string())
+    };
+    let scene_path = scene
+        .or_else(|| meta.get("scene_file").map(std::path::PathBuf::from))
+        .ok_or_else(|| PyValueError::new_err("the log names no scene file: give scene=..."))?;
+    let scene = spin_scene::Scene::load(&scene_path).map_err(scene_error)?;
+    let method = spin_assist::Method::parse(&pick(method, "method", "B-SPIN"))
+        .map_err(PyValueError::new_err)?;
+    let backend = spin_sim::eval::BackendKind::parse(&pick(backend, "backend", "kinematic"))
+        .map_err(PyValueError::new_err)?;
+    let space = match pick(action_space, "action_space", "translation").as_str() {
+        "translation" => spin_rmp::ActionSpace::Translation,
+        "se3" => spin_rmp::ActionSpace::Se3,
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "unknown action space '{other}'; valid: translation, se3"
+            )))
+        }
+    };
+    let mapping = spin_io::mapping::preset(&pick(mapping, "mapping", "spin"))
+        .map_err(|e| PyValueError::new_err(e.0))?;
+    let mut assist = spin_assist::AssistParams::default();
+    if let Some(l) = meta.get("likelihood") {
+        assist.likelihood = spin_assist::Likelihood::parse(l).map_err(PyValueError::new_err)?;
+    }
+    let rmp = spin_rmp::RmpParams::default();
+    let r = py.detach(|| {
+        spin_sim::replay::replay(&spin_sim::replay::ReplaySpec {
+            scene: &scene,
+            log: &input,
+            mapping: &mapping,
+            method,
+            action_space: space,
+            rmp: &rmp,
+            assist: &assist,
+            backend,
+            field: None,
+        })
+    });
+    let m = &r.result.metrics;
+    let metrics = pyo3::types::PyDict::new(py);
+    metrics.set_item("outcome", r.result.outcome.label())?;
+    metrics.set_item("cause", r.result.outcome.cause())?;
+    metrics.set_item("tct", m.tct)?;
+    metrics.set_item("ts", m.ts)?;
+    metrics.set_item("sparc", m.sparc)?;
+    metrics.set_item("al_linear", m.alignment_linear)?;
+    metrics.set_item("al_angular", m.alignment_angular)?;
+    metrics.set_item("oe", m.effort)?;
+    metrics.set_item("min_clearance", m.min_clearance)?;
+    metrics.set_item("duration", r.result.duration)?;
+    metrics.set_item(
+        "verification",
+        match &r.verification {
+            spin_sim::input::Verification::NoState => "no recorded state".to_string(),
+            spin_sim::input::Verification::Identical { states } => {
+                format!("identical ({states} states)")
+            }
+            spin_sim::input::Verification::Differs { index, .. } => {
+                format!("differs from sample {index}")
+            }
+        },
+    )?;
+    let tr = r.trace();
+    let trace = pyo3::types::PyDict::new(py);
+    let t: Vec<f64> = tr.samples.iter().map(|s| s.t).collect();
+    trace.set_item("t", PyArray1::from_vec(py, t))?;
+    let q: Vec<&[f64]> = tr.states.iter().map(|s| s.q.as_slice()).collect();
+    let b: Vec<&[f64]> = tr.states.iter().map(|s| s.belief.as_slice()).collect();
+    trace.set_item("q", vec_rows(py, &q))?;
+    trace.set_item("belief", vec_rows(py, &b))?;
+    trace.set_item("tool", rows(py, &tr.tool))?;
+    trace.set_item("operator_twist", rows(py, &tr.operator_twist))?;
+    trace.set_item("executed_twist", rows(py, &tr.executed_twist))?;
+    Ok((metrics, trace))
+}
+
 /// SPIN's Python API.
 #[pymodule]
 fn spin(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -850,6 +1047,10 @@ fn spin(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Controller>()?;
     m.add("SceneError", m.py().get_type::<SceneError>())?;
     m.add("UrdfError", m.py().get_type::<UrdfError>())?;
+    m.add("LogError", m.py().get_type::<LogError>())?;
+    m.add_function(wrap_pyfunction!(read_log, m)?)?;
+    m.add_function(wrap_pyfunction!(parse_hid_report, m)?)?;
+    m.add_function(wrap_pyfunction!(replay, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
