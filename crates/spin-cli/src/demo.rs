@@ -47,6 +47,10 @@ pub struct Args {
     /// Where to write the session log instead (.csv or .jsonl).
     #[arg(long)]
     log: Option<PathBuf>,
+    /// Also write a recording for the Rerun viewer (.rrd; build with --features rerun);
+    /// open it with `rerun FILE`.
+    #[arg(long, value_name = "FILE")]
+    rerun: Option<PathBuf>,
 }
 
 pub fn run(args: Args) -> Result<(), String> {
@@ -106,11 +110,11 @@ pub fn run(args: Args) -> Result<(), String> {
         backend: &args.backend,
         input: format!("synthetic operator '{}', seed {}", profile.name, args.seed),
     };
-    let log_path = session::write_log(
-        &log_path,
-        &session::metadata(&info)?,
-        result.trace.as_ref().expect("record_trace was set"),
-    )?;
+    let trace = result.trace.as_ref().expect("record_trace was set");
+    if let Some(rrd) = &args.rerun {
+        crate::write_recording(rrd, &scene, trace, method.models_user())?;
+    }
+    let log_path = session::write_log(&log_path, &session::metadata(&info)?, trace)?;
 
     std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
     let belief_path = args.out.join("belief.csv");
@@ -194,5 +198,13 @@ pub fn run(args: Args) -> Result<(), String> {
         log_path.display(),
         log_path.display()
     );
+    if let Some(rrd) = &args.rerun {
+        let _ = writeln!(
+            o,
+            "Rerun recording: {} (open it: rerun {})",
+            rrd.display(),
+            rrd.display()
+        );
+    }
     emit(&o)
 }

@@ -4,6 +4,8 @@ mod bench;
 mod demo;
 mod eval;
 mod inspect;
+#[cfg(feature = "rerun")]
+mod recording;
 mod replay;
 mod scene;
 mod session;
@@ -56,6 +58,33 @@ enum Command {
     #[command(subcommand)]
     Scene(scene::Command),
 }
+
+/// Writes the Rerun recording of `trace` to `path`, or says how to get the feature.
+pub fn write_recording(
+    path: &Path,
+    scene: &spin_scene::Scene,
+    trace: &spin_sim::episode::Trace,
+    models_user: bool,
+) -> Result<(), String> {
+    let hypotheses: Vec<String> = models_user
+        .then(|| "user".to_string())
+        .into_iter()
+        .chain(scene.targets.iter().map(|t| t.name.clone()))
+        .collect();
+    #[cfg(feature = "rerun")]
+    {
+        recording::write_trace(path, scene, trace, hypotheses)
+    }
+    #[cfg(not(feature = "rerun"))]
+    {
+        let _ = (path, scene, trace, hypotheses);
+        Err(NO_RERUN.into())
+    }
+}
+
+/// What `--rerun` says in a build without the feature.
+#[cfg(not(feature = "rerun"))]
+pub const NO_RERUN: &str = "this spin was built without Rerun recordings: rebuild with `--features rerun` (the Rerun SDK takes 6–10 minutes to build), e.g. cargo run --release -p spin-cli --features rerun -- demo --rerun out/demo/demo.rrd";
 
 /// The bundled scenes.
 const SCENES_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes");

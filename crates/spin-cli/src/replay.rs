@@ -65,6 +65,9 @@ pub struct Args {
     /// (belief over time, tool path, operator vs executed velocity; SVG and PNG).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// With --out: also a Rerun recording (.rrd) per replay (build with --features rerun).
+    #[arg(long, requires = "out")]
+    rerun: bool,
 }
 
 /// The log files named by `paths` (folders expanded to their .csv / .jsonl / .ndjson files,
@@ -423,8 +426,9 @@ fn report(args: &Args, jobs: &[Job], done: &[Done], notes: &str, wall: f64) -> R
         }
         let _ = writeln!(
             o,
-            "wrote {} and {figures} figure files (SVG and PNG) in {}",
+            "wrote {} and {figures} figure files (SVG and PNG{}) in {}",
             path.display(),
+            if args.rerun { ", Rerun .rrd" } else { "" },
             dir.display()
         );
     }

@@ -54,6 +54,11 @@ pub struct Args {
     /// `spin replay` can verify it.
     #[arg(long, default_value = "out/teleop/session.csv")]
     log: PathBuf,
+    /// Rerun: stream to a viewer running on this machine (port 9876) while the session runs,
+    /// and write the session's recording next to the log (<log>.rrd). Build with
+    /// --features rerun.
+    #[arg(long)]
+    rerun: bool,
     /// spacenavd's socket.
     #[arg(long, default_value = spin_io::spacenavd::SOCKET)]
     spacenavd_socket: PathBuf,
@@ -221,6 +226,10 @@ pub fn run(args: Args) -> Result<(), String> {
         return Err(format!("{}: the scene has no targets", path.display()));
     }
     let first_method = Method::parse(&args.method)?;
+    #[cfg(not(feature = "rerun"))]
+    if args.rerun {
+        return Err(crate::NO_RERUN.into());
+    }
     let space = parse_space(&args.action_space)?;
     let backend_kind = BackendKind::parse(&args.backend)?;
     let mut presets =
@@ -375,6 +384,26 @@ fn run_segment(
     let mut episode = Episode::new(scene, &mut controller, backend.as_ref(), cfg);
     let state = Some((scene.robot.robot.dof(), controller.belief().len()));
     let mut writer = LogWriter::create(log_path, &metadata, state).map_err(|e| e.to_string())?;
+    #[cfg(feature = "rerun")]
+    let mut viewer = if args.rerun
+        && std::net::TcpStream::connect_timeout(
+            &([127, 0, 0, 1], 9876).into(),
+            Duration::from_millis(200),
+        )
+        .is_ok()
+    {
+        let hypotheses = first_method
+            .models_user()
+            .then(|| "user".to_string())
+            .into_iter()
+            .chain(scene.targets.iter().map(|t| t.name.clone()))
+            .collect();
+        Some(crate::recording::Recorder::to_viewer(scene, hypotheses)?)
+    } else {
+        None
+    };
+    #[cfg(feature = "rerun")]
+    let mut last_frame = f64::NEG_INFINITY;
     let mut written = 0usize;
     let (mut assisted, mut grasp, mut last_buttons) = (true, false, 0u32);
     let mut switches: Vec<String> = Vec::new();
@@ -411,6 +440,23 @@ fn run_segment(
                         None => None,
                     });
                 }
+            }
+        }
+        #[cfg(feature = "rerun")]
+        if let (Some(v), Some(tr)) = (&mut viewer, episode.trace()) {
+            if t - last_frame >= 1.0 / 30.0 && !tr.samples.is_empty() {
+                last_frame = t;
+                let k = tr.samples.len() - 1;
+                v.frame(
+                    scene,
+                    t,
+                    &tr.states[k].q,
+                    &tr.states[k].belief,
+                    &tr.weights[k],
+                    &tr.tool[k],
+                    &tr.operator_twist[k],
+                    &tr.executed_twist[k],
+                )?;
             }
         }
         if let Some(o) = outcome {
@@ -491,7 +537,23 @@ fn run_segment(
         }
     };
     let _ = write!(out, "{nl}");
+    #[cfg(feature = "rerun")]
+    if let Some(v) = viewer {
+        v.finish()?;
+    }
     let result = episode.finish();
+    if args.rerun {
+        if let Some(trace) = &result.trace {
+            let rrd = log_path.with_extension("rrd");
+            crate::write_recording(&rrd, scene, trace, first_method.models_user())?;
+            let _ = writeln!(
+                report,
+                "Rerun recording: {} (open it: rerun {})",
+                rrd.display(),
+                rrd.display()
+            );
+        }
+    }
     let why = match &end {
         End::Episode(w) | End::Quit(w) => w.clone(),
         End::Reset => "reset".into(),

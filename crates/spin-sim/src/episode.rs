@@ -145,6 +145,8 @@ pub struct Trace {
     pub operator_twist: Vec<[f64; 6]>,
     /// The tool's twist after that step.
     pub executed_twist: Vec<[f64; 6]>,
+    /// The leaf weights of that step: the operator's, then one per goal.
+    pub weights: Vec<Vec<f64>>,
 }
 
 /// An episode's outcome, metrics and traces.
@@ -367,6 +369,12 @@ impl<'s> Episode<'s> {
                 trace.tool.push(self.tool.trans.into());
                 trace.operator_twist.push((*op).into());
                 trace.executed_twist.push((*ex).into());
+                let w = controller.weights();
+                trace.weights.push(
+                    std::iter::once(w.operator)
+                        .chain(w.goals.iter().copied())
+                        .collect(),
+                );
             }
         }
         let report = data.report;

@@ -1,0 +1,375 @@
+//! Recordings for the Rerun viewer (cargo feature `rerun`): the scene, the robot links from
+//! the URDF geometry with their poses over time, the grasp targets coloured and sized by
+//! belief, the tool's trace, the operator's and the executed twist as arrows, and time series
+//! of the belief, `w_c` and the leaf weights — written to an `.rrd` file, or streamed to a
+//! running viewer.
+//!
+//! Entities: `world/obstacles/<name>`, `world/targets/<name>` (and `…/object`),
+//! `world/robot/<link>` (a transform per frame, the link's geometry beneath), `world/tool/trace`,
+//! `world/tool/operator_twist`, `world/tool/executed_twist`, `plots/belief/<hypothesis>`,
+//! `plots/w_c`, `plots/weights/<leaf>`. Timeline `sim_time` (s).
+
+use rerun::external::glam::{Quat, Vec3};
+use rerun::RecordingStream;
+use spin_model::spatial::Se3;
+use spin_model::{forward_kinematics, link_pose, Geometry, RobotData};
+use spin_scene::geometry::{Part, Shape};
+use spin_scene::Scene;
+use spin_sim::episode::Trace;
+use std::path::Path;
+
+const TIMELINE: &str = "sim_time";
+
+fn vec3(v: &nalgebra::Vector3<f64>) -> Vec3 {
+    Vec3::new(v.x as f32, v.y as f32, v.z as f32)
+}
+
+fn quat(p: &Se3) -> Quat {
+    let q = nalgebra::UnitQuaternion::from_matrix(&p.rot);
+    Quat::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32)
+}
+
+fn err(e: impl std::fmt::Display) -> String {
+    format!("rerun: {e}")
+}
+
+/// One convex scene part as the matching rerun primitive, in the base frame.
+fn log_part(
+    rec: &RecordingStream,
+    path: &str,
+    part: &Part,
+    colour: rerun::Color,
+) -> Result<(), String> {
+    let c = vec3(&part.pose.trans);
+    let r = quat(&part.pose);
+    match &part.shape {
+        Shape::Ball(b) => rec.log_static(
+            path,
+            &rerun::Ellipsoids3D::from_centers_and_radii([c], [b.radius as f32])
+                .with_colors([colour])
+                .with_fill_mode(rerun::FillMode::Solid),
+        ),
+        Shape::Cuboid(b) => rec.log_static(
+            path,
+            &rerun::Boxes3D::from_centers_and_half_sizes([c], [vec3(&b.half_extents)])
+                .with_quaternions([r])
+                .with_colors([colour])
+                .with_fill_mode(rerun::FillMode::Solid),
+        ),
+        Shape::Capsule {
+            half_length,
+            radius,
+        } => {
+            // Rerun's capsule runs from its origin along +z: start at the lower cap centre.
+            let start = part.pose.trans - part.pose.rot.column(2) * *half_length;
+            rec.log_static(
+                path,
+                &rerun::Capsules3D::from_lengths_and_radii(
+                    [2.0 * *half_length as f32],
+                    [*radius as f32],
+                )
+                .with_translations([vec3(&start)])
+                .with_quaternions([r])
+                .with_colors([colour]),
+            )
+        }
+        Shape::Cylinder(cyl) => rec.log_static(
+            path,
+            &rerun::Cylinders3D::from_lengths_and_radii(
+                [2.0 * cyl.half_height as f32],
+                [cyl.radius as f32],
+            )
+            .with_centers([c])
+            .with_quaternions([r])
+            .with_colors([colour]),
+        ),
+        Shape::HalfSpace(_) => {
+            // A 2 m × 2 m slab 1 mm thick under the plane.
+            let n = part.pose.rot * nalgebra::Vector3::z();
+            let centre = part.pose.trans - n * 0.0005;
+            rec.log_static(
+                path,
+                &rerun::Boxes3D::from_centers_and_half_sizes(
+                    [vec3(&centre)],
+                    [Vec3::new(1.0, 1.0, 0.0005)],
+                )
+                .with_quaternions([r])
+                .with_colors([rerun::Color::from_unmultiplied_rgba(200, 200, 200, 120)])
+                .with_fill_mode(rerun::FillMode::Solid),
+            )
+        }
+        Shape::Convex(hull) => {
+            let points: Vec<Vec3> = hull
+                .points()
+                .iter()
+                .map(|p| {
+                    vec3(
+                        &part
+                            .pose
+                            .transform_point(&nalgebra::Vector3::new(p.x, p.y, p.z)),
+                    )
+                })
+                .collect();
+            rec.log_static(
+                path,
+                &rerun::Points3D::new(points)
+                    .with_radii([0.003])
+                    .with_colors([colour]),
+            )
+        }
+    }
+    .map_err(err)
+}
+
+/// A recording of one scene.
+pub struct Recorder {
+    rec: RecordingStream,
+    data: RobotData,
+    links: Vec<(usize, String)>,
+    hypotheses: Vec<String>,
+    trace: Vec<Vec3>,
+    last_trace: f64,
+}
+
+impl Recorder {
+    /// A recording written to `path` (.rrd).
+    pub fn to_file(
+        path: &Path,
+        scene: &Scene,
+        hypotheses: Vec<String>,
+    ) -> Result<Recorder, String> {
+        let rec = rerun::RecordingStreamBuilder::new("spin")
+            .save(path)
+            .map_err(err)?;
+        Recorder::new(rec, scene, hypotheses)
+    }
+
+    /// A recording streamed to a running viewer (gRPC on the default address).
+    pub fn to_viewer(scene: &Scene, hypotheses: Vec<String>) -> Result<Recorder, String> {
+        let rec = rerun::RecordingStreamBuilder::new("spin")
+            .connect_grpc()
+            .map_err(err)?;
+        Recorder::new(rec, scene, hypotheses)
+    }
+
+    fn new(
+        rec: RecordingStream,
+        scene: &Scene,
+        hypotheses: Vec<String>,
+    ) -> Result<Recorder, String> {
+        rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())
+            .map_err(err)?;
+        for o in &scene.obstacles {
+            for (k, part) in o.parts.iter().enumerate() {
+                let colour = rerun::Color::from_unmultiplied_rgba(150, 110, 80, 200);
+                log_part(
+                    &rec,
+                    &format!("world/obstacles/{}/{k}", o.name),
+                    part,
+                    colour,
+                )?;
+            }
+        }
+        for t in &scene.targets {
+            for (k, part) in t.object.iter().enumerate() {
+                let colour = rerun::Color::from_unmultiplied_rgba(90, 140, 220, 160);
+                log_part(
+                    &rec,
+                    &format!("world/targets/{}/object/{k}", t.name),
+                    part,
+                    colour,
+                )?;
+            }
+        }
+        let robot = &scene.robot.robot;
+        let mut links = Vec::new();
+        for (i, link) in robot.links().iter().enumerate() {
+            if link.collisions.is_empty() {
+                continue;
+            }
+            let path = format!("world/robot/{}", link.name);
+            for (k, c) in link.collisions.iter().enumerate() {
+                let geometry = format!("{path}/geometry/{k}");
+                let (p, r) = (vec3(&c.origin.trans), quat(&c.origin));
+                let grey = rerun::Color::from_unmultiplied_rgba(210, 210, 215, 255);
+                let logged = match &c.geometry {
+                    Geometry::Box { size } => rec.log_static(
+                        geometry,
+                        &rerun::Boxes3D::from_centers_and_half_sizes([p], [vec3(&(size * 0.5))])
+                            .with_quaternions([r])
+                            .with_colors([grey])
+                            .with_fill_mode(rerun::FillMode::Solid),
+                    ),
+                    Geometry::Cylinder { radius, length } => rec.log_static(
+                        geometry,
+                        &rerun::Cylinders3D::from_lengths_and_radii(
+                            [*length as f32],
+                            [*radius as f32],
+                        )
+                        .with_centers([p])
+                        .with_quaternions([r])
+                        .with_colors([grey]),
+                    ),
+                    Geometry::Capsule { radius, length } => {
+                        let start = c.origin.trans - c.origin.rot.column(2) * (length / 2.0);
+                        rec.log_static(
+                            geometry,
+                            &rerun::Capsules3D::from_lengths_and_radii(
+                                [*length as f32],
+                                [*radius as f32],
+                            )
+                            .with_translations([vec3(&start)])
+                            .with_quaternions([r])
+                            .with_colors([grey]),
+                        )
+                    }
+                    Geometry::Sphere { radius } => rec.log_static(
+                        geometry,
+                        &rerun::Ellipsoids3D::from_centers_and_radii([p], [*radius as f32])
+                            .with_colors([grey])
+                            .with_fill_mode(rerun::FillMode::Solid),
+                    ),
+                    Geometry::Mesh { filename, .. } => rec.log_static(
+                        geometry,
+                        &rerun::TextDocument::new(format!("mesh {filename} (not loaded)")),
+                    ),
+                };
+                logged.map_err(err)?;
+            }
+            links.push((i, path));
+        }
+        Ok(Recorder {
+            rec,
+            data: RobotData::new(robot),
+            links,
+            hypotheses,
+            trace: Vec::new(),
+            last_trace: f64::NEG_INFINITY,
+        })
+    }
+
+    /// One frame at time `t`: the robot at `q`, the belief, the leaf weights (operator first,
+    /// then one per goal), the tool and the two twists.
+    #[allow(clippy::too_many_arguments)]
+    pub fn frame(
+        &mut self,
+        scene: &Scene,
+        t: f64,
+        q: &[f64],
+        belief: &[f64],
+        weights: &[f64],
+        tool: &[f64; 3],
+        operator_twist: &[f64; 6],
+        executed_twist: &[f64; 6],
+    ) -> Result<(), String> {
+        let rec = &self.rec;
+        rec.set_duration_secs(TIMELINE, t);
+        let robot = &scene.robot.robot;
+        forward_kinematics(robot, &mut self.data, q);
+        for (i, path) in &self.links {
+            let p = link_pose(robot, &self.data, *i);
+            rec.log(
+                path.as_str(),
+                &rerun::Transform3D::from_translation_rotation(vec3(&p.trans), quat(&p)),
+            )
+            .map_err(err)?;
+        }
+        // Targets sized and coloured by their belief (the "user" hypothesis, if any, first).
+        let offset = belief.len().saturating_sub(scene.targets.len());
+        for (k, target) in scene.targets.iter().enumerate() {
+            let b = belief.get(k + offset).copied().unwrap_or(0.0) as f32;
+            let shade = (255.0 * b) as u8;
+            rec.log(
+                format!("world/targets/{}", target.name),
+                &rerun::Points3D::new([vec3(&target.pose.trans)])
+                    .with_radii([0.01 + 0.04 * b])
+                    .with_colors([rerun::Color::from_rgb(255 - shade, 160 + shade / 3, 60)])
+                    .with_labels([format!("{} {b:.2}", target.name)]),
+            )
+            .map_err(err)?;
+        }
+        let at = Vec3::new(tool[0] as f32, tool[1] as f32, tool[2] as f32);
+        self.trace.push(at);
+        if t - self.last_trace >= 0.1 {
+            self.last_trace = t;
+            rec.log(
+                "world/tool/trace",
+                &rerun::LineStrips3D::new([self.trace.clone()])
+                    .with_colors([rerun::Color::from_rgb(40, 90, 220)]),
+            )
+            .map_err(err)?;
+        }
+        for (path, w, colour) in [
+            (
+                "world/tool/operator_twist",
+                operator_twist,
+                rerun::Color::from_rgb(230, 120, 20),
+            ),
+            (
+                "world/tool/executed_twist",
+                executed_twist,
+                rerun::Color::from_rgb(30, 160, 60),
+            ),
+        ] {
+            // Linear velocity as an arrow of the distance covered in 1 s.
+            rec.log(
+                path,
+                &rerun::Arrows3D::from_vectors([Vec3::new(w[0] as f32, w[1] as f32, w[2] as f32)])
+                    .with_origins([at])
+                    .with_colors([colour]),
+            )
+            .map_err(err)?;
+        }
+        for (name, b) in self.hypotheses.iter().zip(belief) {
+            rec.log(format!("plots/belief/{name}"), &rerun::Scalars::single(*b))
+                .map_err(err)?;
+        }
+        if let (Some(first), true) = (belief.first(), offset > 0) {
+            rec.log("plots/w_c", &rerun::Scalars::single(*first))
+                .map_err(err)?;
+        }
+        if let Some((op, goals)) = weights.split_first() {
+            rec.log("plots/weights/operator", &rerun::Scalars::single(*op))
+                .map_err(err)?;
+            for (target, w) in scene.targets.iter().zip(goals) {
+                rec.log(
+                    format!("plots/weights/{}", target.name),
+                    &rerun::Scalars::single(*w),
+                )
+                .map_err(err)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Flushes everything to the sink.
+    pub fn finish(self) -> Result<(), String> {
+        self.rec.flush_blocking().map_err(err)
+    }
+}
+
+/// Writes the recording of an episode's `trace` in `scene` to `path`.
+pub fn write_trace(
+    path: &Path,
+    scene: &Scene,
+    trace: &Trace,
+    hypotheses: Vec<String>,
+) -> Result<(), String> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    }
+    let mut r = Recorder::to_file(path, scene, hypotheses)?;
+    for k in 0..trace.samples.len() {
+        r.frame(
+            scene,
+            trace.samples[k].t,
+            &trace.states[k].q,
+            &trace.states[k].belief,
+            trace.weights.get(k).map_or(&[][..], Vec::as_slice),
+            &trace.tool[k],
+            &trace.operator_twist[k],
+            &trace.executed_twist[k],
+        )?;
+    }
+    r.finish()
+}

@@ -1,0 +1,84 @@
+"""Rerun recordings: the .rrd file `spin` writes is valid and holds the expected entities.
+
+Needs `spin` built with the `rerun` feature (scripts/test builds it and sets SPIN_RERUN_BIN)
+and the Rerun SDK's command line (`rerun rrd verify`, `rerun rrd print`, from rerun-sdk in
+tests/requirements.txt).
+"""
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import REPO
+
+
+def rerun_cli() -> list:
+    exe = Path(sys.executable).with_name("rerun")
+    if exe.exists():
+        return [str(exe)]
+    found = shutil.which("rerun")
+    if found is None:
+        pytest.fail("the rerun command line is missing: pip install rerun-sdk==0.36.3")
+    return [found]
+
+
+@pytest.fixture(scope="module")
+def spin_with_rerun() -> str:
+    exe = os.environ.get("SPIN_RERUN_BIN")
+    if not exe or not Path(exe).exists():
+        pytest.fail(
+            "set SPIN_RERUN_BIN to a spin built with `cargo build --release -p spin-cli "
+            "--features rerun` (scripts/test does)"
+        )
+    return exe
+
+
+def test_demo_recording_is_valid_and_has_the_entities(spin_with_rerun, tmp_path):
+    rrd = tmp_path / "demo.rrd"
+    out = subprocess.run(
+        [
+            spin_with_rerun, "demo", "--scene", str(REPO / "scenes" / "shelf-toy.toml"),
+            "--backend", "kinematic", "--out", str(tmp_path), "--rerun", str(rrd),
+        ],
+        capture_output=True, text=True, check=True,
+    ).stdout
+    assert "Rerun recording:" in out
+    assert rrd.stat().st_size > 10_000
+    subprocess.run(rerun_cli() + ["rrd", "verify", str(rrd)], check=True, capture_output=True)
+    printed = subprocess.run(
+        rerun_cli() + ["rrd", "print", "--verbose", str(rrd)],
+        check=True, capture_output=True, text=True,
+    )
+    text = printed.stdout + printed.stderr
+    for entity in [
+        "/world/robot/panda_link3",
+        "/world/robot/panda_hand",
+        "/world/obstacles/table",
+        "/world/targets/a",
+        "/plots/weights/a",
+        "/world/tool/trace",
+        "/world/tool/operator_twist",
+        "/world/tool/executed_twist",
+        "/plots/belief/user",
+        "/plots/w_c",
+        "/plots/weights/operator",
+    ]:
+        assert entity in text, f"{entity} missing from the recording"
+
+
+def test_replay_writes_one_recording_per_replay(spin_with_rerun, tmp_path):
+    subprocess.run(
+        [
+            spin_with_rerun, "replay", str(REPO / "tests" / "logs" / "toy-planner.csv"),
+            "--method", "B-SPIN,PT", "--out", str(tmp_path), "--rerun",
+        ],
+        capture_output=True, text=True, check=True,
+    )
+    recordings = sorted(tmp_path.glob("*.rrd"))
+    assert len(recordings) == 2
+    for r in recordings:
+        subprocess.run(rerun_cli() + ["rrd", "verify", str(r)], check=True, capture_output=True)
