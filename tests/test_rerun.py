@@ -26,6 +26,12 @@ def rerun_cli() -> list:
     return [found]
 
 
+@pytest.fixture(scope="module", autouse=True)
+def no_analytics():
+    # The Rerun CLI asks to send usage data; this machine has no network for it anyway.
+    subprocess.run(rerun_cli() + ["analytics", "disable"], capture_output=True)
+
+
 @pytest.fixture(scope="module")
 def spin_with_rerun() -> str:
     exe = os.environ.get("SPIN_RERUN_BIN")
@@ -50,7 +56,7 @@ def test_demo_recording_is_valid_and_has_the_entities(spin_with_rerun, tmp_path)
     assert rrd.stat().st_size > 10_000
     subprocess.run(rerun_cli() + ["rrd", "verify", str(rrd)], check=True, capture_output=True)
     printed = subprocess.run(
-        rerun_cli() + ["rrd", "print", "--verbose", str(rrd)],
+        rerun_cli() + ["rrd", "print", str(rrd)],
         check=True, capture_output=True, text=True,
     )
     text = printed.stdout + printed.stderr

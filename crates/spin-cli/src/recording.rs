@@ -51,10 +51,17 @@ fn log_part(
         ),
         Shape::Cuboid(b) => rec.log_static(
             path,
-            &rerun::Boxes3D::from_centers_and_half_sizes([c], [vec3(&b.half_extents)])
-                .with_quaternions([r])
-                .with_colors([colour])
-                .with_fill_mode(rerun::FillMode::Solid),
+            &rerun::Boxes3D::from_centers_and_half_sizes(
+                [c],
+                [Vec3::new(
+                    b.half_extents.x as f32,
+                    b.half_extents.y as f32,
+                    b.half_extents.z as f32,
+                )],
+            )
+            .with_quaternions([r])
+            .with_colors([colour])
+            .with_fill_mode(rerun::FillMode::Solid),
         ),
         Shape::Capsule {
             half_length,

@@ -423,6 +423,15 @@ fn report(args: &Args, jobs: &[Job], done: &[Done], notes: &str, wall: f64) -> R
             figures +=
                 spin_sim::figures::write_replay(d.replay.trace(), &title, &hypotheses, &stem)?
                     .len();
+            if args.rerun {
+                crate::write_recording(
+                    &stem.with_extension("rrd"),
+                    &job.scene,
+                    d.replay.trace(),
+                    d.method.models_user(),
+                )?;
+                figures += 1;
+            }
         }
         let _ = writeln!(
             o,

@@ -518,11 +518,14 @@ fn run_segment(
                 .collect();
             let _ = write!(
                 out,
-                "\r\x1b[2Kt {t:6.2} s  {running}{}  w_c {}  {}  lead {lead}  clearance {:.0} mm  grasp {}  step ≤ {:.0} µs, {overruns} late",
+                "\r\x1b[2Kt {t:6.2} s  {running}{}  w_c {}  {}  lead {lead}  clearance {}  grasp {}  step ≤ {:.0} µs, {overruns} late",
                 if assisted { "" } else { " (assistance off)" },
                 if running.models_user() { format!("{:.2}", b[0]) } else { "-".into() },
                 beliefs.join(" "),
-                controller.policy_data().report.min_clearance.min(9.999) * 1e3,
+                {
+                    let c = controller.policy_data().report.min_clearance;
+                    if c.is_finite() { format!("{:.0} mm", c * 1e3) } else { "–".into() }
+                },
                 if grasp { "closed" } else { "open" },
                 worst_step.as_secs_f64() * 1e6,
             );
@@ -542,13 +545,13 @@ fn run_segment(
         v.finish()?;
     }
     let result = episode.finish();
+    let mut recorded = String::new();
     if args.rerun {
         if let Some(trace) = &result.trace {
             let rrd = log_path.with_extension("rrd");
             crate::write_recording(&rrd, scene, trace, first_method.models_user())?;
-            let _ = writeln!(
-                report,
-                "Rerun recording: {} (open it: rerun {})",
+            recorded = format!(
+                "Rerun recording: {} (open it: rerun {})\n",
                 rrd.display(),
                 rrd.display()
             );
@@ -572,6 +575,7 @@ fn run_segment(
     );
     if written == 0 {
         let _ = writeln!(report, "no input arrived: no session log written");
+        report.push_str(&recorded);
         return Ok(end);
     }
     let mut extra = BTreeMap::new();
@@ -594,5 +598,6 @@ fn run_segment(
         },
         log_written.display()
     );
+    report.push_str(&recorded);
     Ok(end)
 }
