@@ -335,3 +335,60 @@ fn teleop_plays_a_log_in_real_time_and_its_session_log_replays() {
         "{err}"
     );
 }
+
+#[test]
+fn a_device_lost_mid_session_stops_the_arm_and_keeps_the_log() {
+    use std::io::Write as _;
+    // A stand-in spacenavd: pushes the cap for 0.3 s of events, then disappears.
+    let dir = scratch("unplugged");
+    let socket = dir.join("spnav.sock");
+    let listener = std::os::unix::net::UnixListener::bind(&socket).unwrap();
+    let server = std::thread::spawn(move || {
+        let (mut c, _) = listener.accept().unwrap();
+        for _ in 0..20 {
+            let mut e = [0u8; 32];
+            for (k, v) in [0i32, 0, 0, 175, 0, 0, 0, 16].iter().enumerate() {
+                e[4 * k..4 * k + 4].copy_from_slice(&v.to_ne_bytes());
+            }
+            if c.write_all(&e).is_err() {
+                return;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(16));
+        }
+    });
+    let log = dir.join("session.csv");
+    let (ok, out, err) = spin(&[
+        "teleop",
+        "--scene",
+        "shelf-toy",
+        "--input",
+        "spacenavd",
+        "--spacenavd-socket",
+        socket.to_str().unwrap(),
+        "--backend",
+        "kinematic",
+        "--duration",
+        "10",
+        "--log",
+        log.to_str().unwrap(),
+    ]);
+    server.join().unwrap();
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("input lost") && out.contains("the watchdog stopped the arm"),
+        "{out}"
+    );
+    // The log is whole and ends with the watchdog's zero sample.
+    let text = std::fs::read_to_string(&log).unwrap();
+    assert!(text.contains("# end: input lost"), "{text:.300}");
+    let last = text.lines().last().unwrap();
+    let fields: Vec<&str> = last.split(',').collect();
+    assert!(
+        fields[1..7]
+            .iter()
+            .all(|v| v.parse::<f64>().unwrap() == 0.0),
+        "{last}"
+    );
+    let (ok, out, err) = spin(&["replay", log.to_str().unwrap()]);
+    assert!(ok && out.contains("identical bit for bit"), "{out}{err}");
+}
