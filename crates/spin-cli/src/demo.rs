@@ -109,6 +109,7 @@ pub fn run(args: Args) -> Result<(), String> {
         params_text: spin_rmp::params::DEFAULT_PARAMS,
         backend: &args.backend,
         input: format!("synthetic operator '{}', seed {}", profile.name, args.seed),
+        seed: Some(args.seed),
     };
     let trace = result.trace.as_ref().expect("record_trace was set");
     if let Some(rrd) = &args.rerun {

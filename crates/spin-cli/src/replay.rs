@@ -282,6 +282,7 @@ pub fn run(args: Args) -> Result<(), String> {
                 params_text: &params_text,
                 backend: &backend_name,
                 input: String::new(),
+                seed: None,
             })?;
             let counterfactual = meta
                 .get("method")

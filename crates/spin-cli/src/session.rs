@@ -39,8 +39,10 @@ pub struct SessionInfo<'a> {
     pub params_text: &'a str,
     /// The backend's name.
     pub backend: &'a str,
-    /// Where the input came from (`synthetic:direct seed 1`, `keyboard`, `spacemouse …`).
+    /// Where the input came from (`synthetic operator 'direct', seed 1`, `keyboard`, …).
     pub input: String,
+    /// The random seed of a synthetic operator (none for people).
+    pub seed: Option<u64>,
 }
 
 /// A clearance for people: millimetres, or "none" when nothing was near enough to measure.
@@ -90,6 +92,9 @@ pub fn metadata(info: &SessionInfo) -> Result<BTreeMap<String, String>, String> 
     put("params_hash", fnv1a(info.params_text));
     put("backend", info.backend.to_string());
     put("input", info.input.clone());
+    if let Some(seed) = info.seed {
+        put("seed", seed.to_string());
+    }
     put(
         "state",
         "q after each sample's arrival, belief after its step".to_string(),

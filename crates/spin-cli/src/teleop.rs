@@ -359,6 +359,7 @@ fn run_segment(
         params_text: spin_rmp::params::DEFAULT_PARAMS,
         backend: &args.backend,
         input: args.input.clone(),
+        seed: None,
     };
     let metadata = session::metadata(&info)?;
     let cfg = EpisodeConfig {
