@@ -31,7 +31,7 @@ pub struct Args {
     /// them while running).
     #[arg(long, default_value = "B-SPIN")]
     method: String,
-    /// Input: keyboard (see the key map below), spacemouse (hidraw; build with --features
+    /// Input: keyboard (the key map is above), spacemouse (hidraw; build with --features
     /// hid), spacenavd (the daemon's socket), or log:FILE (a log played in real time).
     #[arg(long, default_value = "keyboard")]
     input: String,
