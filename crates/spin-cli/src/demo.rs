@@ -30,7 +30,8 @@ pub struct Args {
     /// Random seed of the operator.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Simulation backend: kinematic, or dynamic (computed torque on a plant with 5 % heavier
+    /// Simulation backend: kinematic, rapier (the arm as a rapier multibody among the scene's
+    /// colliders; first part of issue 6), or dynamic (computed torque on a plant with 5 % heavier
     /// links and joint friction).
     #[arg(long, default_value = "dynamic")]
     backend: String,

@@ -39,7 +39,8 @@ pub struct Args {
     /// Seeds per cell (0..N).
     #[arg(long, default_value_t = 2)]
     seeds: u64,
-    /// Backend: kinematic, or dynamic (5 % heavier plant with joint friction).
+    /// Backend: kinematic, dynamic (5 % heavier plant with joint friction), or rapier (the arm
+    /// as a rapier multibody among the scene's static colliders).
     #[arg(long, default_value = "kinematic")]
     backend: String,
     /// Episode timeout (s).

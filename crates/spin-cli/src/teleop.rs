@@ -44,7 +44,7 @@ pub struct Args {
     /// Action space: translation or se3.
     #[arg(long, default_value = "se3")]
     action_space: String,
-    /// Backend: kinematic or dynamic.
+    /// Backend: kinematic, dynamic or rapier.
     #[arg(long, default_value = "dynamic")]
     backend: String,
     /// End the session after this long (s); default: when it ends by itself or on quit.

@@ -142,9 +142,9 @@ fn demo_refuses_unknown_names_and_lists_the_valid_ones() {
         !ok && err.contains("valid profiles: planner, direct"),
         "{err}"
     );
-    let (ok, _, err) = spin(&["demo", "--backend", "rapier"]);
+    let (ok, _, err) = spin(&["demo", "--backend", "bullet"]);
     assert!(
-        !ok && err.contains("valid backends: kinematic, dynamic"),
+        !ok && err.contains("valid backends: kinematic, dynamic, rapier"),
         "{err}"
     );
 }

@@ -25,6 +25,28 @@ impl Mismatch {
     };
 }
 
+/// Computed torque from the controller's model, clipped to the URDF effort limits:
+/// `τ = clip(M̂(q) q̈* + ĥ(q, q̇), ±τ_max)`, into `tau`.
+pub(crate) fn computed_torque(
+    model: &Robot,
+    data: &mut RobotData,
+    q: &[f64],
+    qd: &[f64],
+    qdd: &[f64],
+    tau: &mut [f64],
+) {
+    let m = crba(model, data, q);
+    let n = q.len();
+    for i in 0..n {
+        tau[i] = (0..n).map(|j| m[(i, j)] * qdd[j]).sum();
+    }
+    let h = bias_forces(model, data, q, qd);
+    for (i, joint) in model.joints().iter().enumerate() {
+        let limit = joint.limits.effort;
+        tau[i] = (tau[i] + h[i]).clamp(-limit, limit);
+    }
+}
+
 /// Computed-torque control of a rigid-body plant.
 #[derive(Clone, Debug)]
 pub struct DynamicSim {
@@ -79,17 +101,18 @@ impl Backend for DynamicSim {
     /// `τ = clip(M̂(q) q̈* + ĥ(q, q̇), ±τ_max)` from the model; the plant's
     /// `q̈ = ABA(q, q̇, τ − τ_friction)`; then `q̇ ← q̇ + Δt q̈`, `q ← q + Δt q̇`.
     fn step(&mut self, qdd: &[f64]) -> Result<(), Fault> {
-        let m = crba(&self.model, &mut self.model_data, &self.q);
-        let n = self.q.len();
-        for i in 0..n {
-            self.tau[i] = (0..n).map(|j| m[(i, j)] * qdd[j]).sum();
-        }
-        let h = bias_forces(&self.model, &mut self.model_data, &self.q, &self.qd);
-        for (i, joint) in self.model.joints().iter().enumerate() {
-            let limit = joint.limits.effort;
+        computed_torque(
+            &self.model,
+            &mut self.model_data,
+            &self.q,
+            &self.qd,
+            qdd,
+            &mut self.tau,
+        );
+        for i in 0..self.q.len() {
             let friction = self.mismatch.viscous * self.qd[i]
                 + self.mismatch.coulomb * (self.qd[i] / 0.01).tanh();
-            self.tau[i] = (self.tau[i] + h[i]).clamp(-limit, limit) - friction;
+            self.tau[i] -= friction;
         }
         let acc = aba(
             &self.plant,
@@ -99,7 +122,7 @@ impl Backend for DynamicSim {
             &self.tau,
         )
         .map_err(|e| Fault::Dynamics(e.to_string()))?;
-        for i in 0..n {
+        for i in 0..self.q.len() {
             self.qd[i] += self.dt * acc[i];
             self.q[i] += self.dt * self.qd[i];
         }

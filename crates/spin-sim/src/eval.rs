@@ -9,7 +9,7 @@
 use crate::episode::{self, EpisodeConfig, Outcome};
 use crate::operators::{Operator, Profile};
 use crate::route::RouteMap;
-use crate::{Backend, DynamicSim, KinematicSim, Mismatch};
+use crate::{Backend, DynamicSim, KinematicSim, Mismatch, RapierSim};
 use rayon::prelude::*;
 use spin_assist::geodesic::GeodesicField;
 use spin_assist::{AssistParams, Controller, Likelihood, Method};
@@ -27,6 +27,8 @@ pub enum BackendKind {
     Kinematic,
     /// [`DynamicSim`] with this mismatch.
     Dynamic(Mismatch),
+    /// [`RapierSim`]: the arm as a rapier multibody among the scene's static colliders.
+    Rapier,
 }
 
 impl BackendKind {
@@ -38,13 +40,15 @@ impl BackendKind {
         coulomb: 0.02,
     });
 
-    /// By name: `kinematic` or `dynamic` ([`BackendKind::DYNAMIC`]); the error lists both.
+    /// By name: `kinematic`, `dynamic` ([`BackendKind::DYNAMIC`]) or `rapier`; the error
+    /// lists them.
     pub fn parse(name: &str) -> Result<BackendKind, String> {
         match name {
             "kinematic" => Ok(BackendKind::Kinematic),
             "dynamic" => Ok(BackendKind::DYNAMIC),
+            "rapier" => Ok(BackendKind::Rapier),
             other => Err(format!(
-                "unknown backend '{other}'; valid backends: kinematic, dynamic"
+                "unknown backend '{other}'; valid backends: kinematic, dynamic, rapier"
             )),
         }
     }
@@ -59,6 +63,7 @@ impl BackendKind {
                 dt,
                 m,
             )),
+            BackendKind::Rapier => Box::new(RapierSim::new(scene, scene.start.clone(), dt)),
         }
     }
 }

@@ -14,11 +14,13 @@ pub mod input;
 mod kinematic;
 pub mod metrics;
 pub mod operators;
+mod rapier;
 pub mod replay;
 pub mod route;
 
 pub use dynamic::{DynamicSim, Mismatch};
 pub use kinematic::KinematicSim;
+pub use rapier::RapierSim;
 
 /// Why a simulation step failed.
 #[derive(Clone, Debug, PartialEq)]

@@ -1,0 +1,298 @@
+//! The `rapier` backend (issue 6, first part): the arm as a reduced-coordinate multibody of
+//! `rapier3d-f64`, built from the one [`Robot`] model (no second URDF parse), driven by
+//! computed torque from the controller's model exactly as [`crate::DynamicSim`] is, with the
+//! scene's obstacles as static colliders so the arm can touch them.
+//!
+//! Joint torques: rapier has no generalised-force input for multibody joints; a pure couple
+//! `±τ a` on the child and parent bodies of joint `i` (a force pair `±f a` at the joint origin
+//! for a prismatic joint) projects to exactly `τ` on that degree of freedom and to zero on every
+//! other (`Jᵀ` of a couple across one joint), so the torques are applied that way. Rapier's
+//! default multibody joint damping (0.1) is set to zero, link colliders carry no mass (the
+//! inertias are the URDF's, set explicitly), and contacts between the arm's own links are off
+//! (self-collision is the controller's business).
+//!
+//! Not yet here (issue 6 stays open): dynamic graspable objects, the gripper closing, the
+//! grasp rule, contact cross-checks against MuJoCo, and the fault detectors beyond NaN.
+
+use crate::{Backend, Fault};
+use rapier3d_f64::prelude::*;
+use spin_model::spatial::Se3;
+use spin_model::{JointKind, Robot, RobotData};
+use spin_scene::geometry::{Part, Shape};
+use spin_scene::Scene;
+
+fn v(x: &nalgebra::Vector3<f64>) -> Vector {
+    Vector::new(x.x, x.y, x.z)
+}
+
+fn rot(m: &nalgebra::Matrix3<f64>) -> Rotation {
+    let q = nalgebra::UnitQuaternion::from_matrix(m);
+    Rotation::from_xyzw(q.i, q.j, q.k, q.w)
+}
+
+fn pose(p: &Se3) -> Pose {
+    Pose::from_parts(v(&p.trans), rot(&p.rot))
+}
+
+/// The rotation taking local X onto the unit `axis` (rapier's free joint axis is X).
+fn axis_frame(axis: &nalgebra::Vector3<f64>) -> Rotation {
+    Rotation::from_rotation_arc(Vector::X, v(axis))
+}
+
+/// A scene part as a static collider, or `None` for a shape rapier is not given here.
+fn part_collider(part: &Part) -> Option<ColliderBuilder> {
+    let at = pose(&part.pose);
+    let builder = match &part.shape {
+        Shape::Ball(b) => ColliderBuilder::ball(b.radius),
+        Shape::Cuboid(c) => {
+            ColliderBuilder::cuboid(c.half_extents.x, c.half_extents.y, c.half_extents.z)
+        }
+        Shape::Capsule {
+            half_length,
+            radius,
+        } => ColliderBuilder::capsule_z(*half_length, *radius),
+        // parry's cylinder runs along y; the scene's along the part's z.
+        Shape::Cylinder(c) => {
+            let to_z = Rotation::from_rotation_arc(Vector::Y, Vector::Z);
+            return Some(
+                ColliderBuilder::cylinder(c.half_height, c.radius)
+                    .position(at * Pose::from_rotation(to_z)),
+            );
+        }
+        Shape::HalfSpace(_) => {
+            ColliderBuilder::halfspace(rapier3d_f64::na::Unit::new_unchecked(Vector::Z))
+        }
+        Shape::Convex(hull) => {
+            let points: Vec<Vector> = hull
+                .points()
+                .iter()
+                .map(|p| Vector::new(p.x, p.y, p.z))
+                .collect();
+            ColliderBuilder::convex_hull(&points)?
+        }
+    };
+    Some(builder.position(at))
+}
+
+/// The arm in rapier, driven by computed torque.
+pub struct RapierSim {
+    model: Robot,
+    model_data: RobotData,
+    world: PhysicsWorld,
+    /// Per joint: its body, its parent's body (the base for root joints), its multibody joint.
+    bodies: Vec<(RigidBodyHandle, RigidBodyHandle, MultibodyJointHandle)>,
+    base: RigidBodyHandle,
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    tau: Vec<f64>,
+    dt: f64,
+    t: f64,
+}
+
+impl RapierSim {
+    /// The robot of `scene` at rest at `q`, the scene's obstacles static, step `dt`.
+    pub fn new(scene: &Scene, q: Vec<f64>, dt: f64) -> RapierSim {
+        let model = scene.robot.robot.clone();
+        let mut world = PhysicsWorld::new();
+        world.gravity = v(&model.gravity);
+        world.integration_parameters.dt = dt;
+        world.integration_parameters.num_solver_iterations = 1;
+        let base = world.insert_body(RigidBodyBuilder::fixed());
+        let mut bodies: Vec<(RigidBodyHandle, RigidBodyHandle, MultibodyJointHandle)> = Vec::new();
+        for joint in model.joints() {
+            let inertia = &joint.inertia;
+            let mass = inertia.mass.max(1e-6);
+            let com = inertia.first_moment / mass;
+            // Inertia about the COM: I_c = I_o − m (|c|² 1 − c cᵀ).
+            let ic = inertia.rot_origin
+                - (nalgebra::Matrix3::identity() * com.norm_squared() - com * com.transpose())
+                    * mass;
+            let i3 = Matrix::from_cols(
+                Vector::new(ic[(0, 0)], ic[(1, 0)], ic[(2, 0)]),
+                Vector::new(ic[(0, 1)], ic[(1, 1)], ic[(2, 1)]),
+                Vector::new(ic[(0, 2)], ic[(1, 2)], ic[(2, 2)]),
+            );
+            let body = world.insert_body(
+                RigidBodyBuilder::dynamic()
+                    .can_sleep(false)
+                    .additional_mass_properties(MassProperties::with_inertia_matrix(
+                        v(&com),
+                        mass,
+                        i3,
+                    )),
+            );
+            // Collision geometry of every link rigidly attached to this joint.
+            for link in model
+                .links()
+                .iter()
+                .filter(|l| l.joint == Some(bodies.len()))
+            {
+                for c in &link.collisions {
+                    let local = pose(&link.placement.compose(&c.origin));
+                    let shape = match &c.geometry {
+                        spin_model::Geometry::Box { size } => {
+                            ColliderBuilder::cuboid(size.x / 2.0, size.y / 2.0, size.z / 2.0)
+                        }
+                        spin_model::Geometry::Sphere { radius } => ColliderBuilder::ball(*radius),
+                        spin_model::Geometry::Capsule { radius, length } => {
+                            ColliderBuilder::capsule_z(length / 2.0, *radius)
+                        }
+                        spin_model::Geometry::Cylinder { radius, length } => {
+                            let to_z = Rotation::from_rotation_arc(Vector::Y, Vector::Z);
+                            world.insert_collider(
+                                ColliderBuilder::cylinder(length / 2.0, *radius)
+                                    .density(0.0)
+                                    .position(local * Pose::from_rotation(to_z)),
+                                Some(body),
+                            );
+                            continue;
+                        }
+                        spin_model::Geometry::Mesh { .. } => continue,
+                    };
+                    world.insert_collider(shape.density(0.0).position(local), Some(body));
+                }
+            }
+            let parent = joint.parent.map_or(base, |p| bodies[p].0);
+            let (mask, axis) = match joint.kind {
+                JointKind::Revolute { axis } => (JointAxesMask::LOCKED_REVOLUTE_AXES, axis),
+                JointKind::Prismatic { axis } => (JointAxesMask::LOCKED_PRISMATIC_AXES, axis),
+            };
+            let r_ax = axis_frame(&axis);
+            let data = GenericJointBuilder::new(mask)
+                .local_frame1(pose(&joint.placement) * Pose::from_rotation(r_ax))
+                .local_frame2(Pose::from_rotation(r_ax))
+                .contacts_enabled(false);
+            let handle = world
+                .insert_multibody_joint(parent, body, data)
+                .expect("a tree: every joint has one parent");
+            bodies.push((body, parent, handle));
+        }
+        for o in &scene.obstacles {
+            for part in &o.parts {
+                if let Some(c) = part_collider(part) {
+                    world.insert_collider(c, None);
+                }
+            }
+        }
+        let mut sim = RapierSim {
+            model_data: RobotData::new(&model),
+            model,
+            world,
+            bodies,
+            base,
+            qd: vec![0.0; q.len()],
+            tau: vec![0.0; q.len()],
+            q,
+            dt,
+            t: 0.0,
+        };
+        sim.set_state();
+        sim
+    }
+
+    /// Puts the multibody at `self.q` (velocities zero), zeroes its joint damping and turns
+    /// off contacts between its own links.
+    fn set_state(&mut self) {
+        let Some(&(_, _, root)) = self.bodies.first() else {
+            return;
+        };
+        // Each joint's generalised coordinate sits at its link's assembly id.
+        let slots: Vec<usize> = self
+            .bodies
+            .iter()
+            .map(|&(_, _, h)| {
+                let (mb, id) = self.world.multibody_joints.get(h).expect("inserted");
+                mb.link(id).expect("its link").assembly_id()
+            })
+            .collect();
+        let (mb, _) = self
+            .world
+            .multibody_joints
+            .get_mut(root)
+            .expect("the arm's multibody");
+        mb.damping_mut().fill(0.0);
+        mb.set_self_contacts_enabled(false);
+        let mut disp = vec![0.0; mb.ndofs()];
+        for (j, &slot) in slots.iter().enumerate() {
+            disp[slot] = self.q[j];
+        }
+        mb.apply_displacements(&disp);
+        mb.forward_kinematics(&self.world.bodies, false);
+        mb.update_rigid_bodies(&mut self.world.bodies, true);
+    }
+
+    /// Reads q and q̇ back from the multibody.
+    fn read_state(&mut self) {
+        for (j, &(_, _, h)) in self.bodies.iter().enumerate() {
+            let (mb, id) = self.world.multibody_joints.get(h).expect("inserted");
+            let link = mb.link(id).expect("its link");
+            let coords = link.joint().coords();
+            self.q[j] = match self.model.joints()[j].kind {
+                JointKind::Revolute { .. } => coords[3],
+                JointKind::Prismatic { .. } => coords[0],
+            };
+            self.qd[j] = mb.joint_velocity(link)[0];
+        }
+    }
+
+    /// The last applied joint torques (after the effort limits).
+    pub fn torque(&self) -> &[f64] {
+        &self.tau
+    }
+}
+
+impl Backend for RapierSim {
+    fn q(&self) -> &[f64] {
+        &self.q
+    }
+    fn qd(&self) -> &[f64] {
+        &self.qd
+    }
+    fn t(&self) -> f64 {
+        self.t
+    }
+
+    /// `τ = clip(M̂(q) q̈* + ĥ(q, q̇), ±τ_max)` from the model, applied as joint couples; one
+    /// rapier step.
+    fn step(&mut self, qdd: &[f64]) -> Result<(), Fault> {
+        crate::dynamic::computed_torque(
+            &self.model,
+            &mut self.model_data,
+            &self.q,
+            &self.qd,
+            qdd,
+            &mut self.tau,
+        );
+        for &(body, _, _) in &self.bodies {
+            let rb = &mut self.world.bodies[body];
+            rb.reset_forces(true);
+            rb.reset_torques(true);
+        }
+        for (i, joint) in self.model.joints().iter().enumerate() {
+            let (body, parent, _) = self.bodies[i];
+            let rb = &self.world.bodies[body];
+            let frame = *rb.position();
+            match joint.kind {
+                JointKind::Revolute { axis } => {
+                    let a = frame.rotation * v(&axis) * self.tau[i];
+                    self.world.bodies[body].add_torque(a, true);
+                    if parent != self.base {
+                        self.world.bodies[parent].add_torque(-a, true);
+                    }
+                }
+                JointKind::Prismatic { axis } => {
+                    let f = frame.rotation * v(&axis) * self.tau[i];
+                    let at = frame.translation;
+                    self.world.bodies[body].add_force_at_point(f, at, true);
+                    if parent != self.base {
+                        self.world.bodies[parent].add_force_at_point(-f, at, true);
+                    }
+                }
+            }
+        }
+        self.world.step();
+        self.read_state();
+        self.t += self.dt;
+        crate::finite_state(&self.q, &self.qd)
+    }
+}

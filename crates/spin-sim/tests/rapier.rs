@@ -1,0 +1,69 @@
+//! The rapier backend against the ABA plant: with no contact, the same commanded q̈ must give
+//! the same joint trajectory, up to the difference of the two integrators.
+
+use spin_scene::Scene;
+use spin_sim::{Backend, DynamicSim, Mismatch, RapierSim};
+
+fn free_panda() -> (Scene, std::path::PathBuf) {
+    let dir = std::env::temp_dir().join(format!("spin-rapier-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let robot = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../robots/panda.toml");
+    let path = dir.join("free.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "name = \"free\"\nrobot = \"{}\"\nstart = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785, 0.035, 0.035]\n\n[[target]]\nname = \"t\"\nxyz = [0.5, 0.0, 0.4]\nrpy = [3.141592653589793, 0, 0]\n",
+            robot.display()
+        ),
+    )
+    .unwrap();
+    (Scene::load(&path).unwrap(), dir)
+}
+
+/// Max |Δq| over the 7 arm joints between rapier and the ABA plant after `t_end` seconds of
+/// the same open-loop q̈ command (a different sinusoid per joint) at step `dt`.
+fn divergence(scene: &Scene, dt: f64, t_end: f64) -> f64 {
+    let q0 = scene.start.clone();
+    let n = q0.len();
+    let mut rapier = RapierSim::new(scene, q0.clone(), dt);
+    let mut aba = DynamicSim::new(&scene.robot.robot, q0, dt, Mismatch::NONE);
+    let mut worst = 0.0f64;
+    for k in 0..(t_end / dt).round() as usize {
+        let t = k as f64 * dt;
+        let qdd: Vec<f64> = (0..n)
+            .map(|j| 2.0 * ((1.0 + j as f64) * t * 3.0).sin() * if j >= 7 { 0.01 } else { 1.0 })
+            .collect();
+        rapier.step(&qdd).unwrap();
+        aba.step(&qdd).unwrap();
+        let e = rapier
+            .q()
+            .iter()
+            .zip(aba.q())
+            .take(7)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        worst = worst.max(e);
+    }
+    worst
+}
+
+#[test]
+fn contact_free_torque_driven_trajectory_matches_the_aba_plant() {
+    let (scene, dir) = free_panda();
+    let coarse = divergence(&scene, 1e-3, 1.0);
+    let fine = divergence(&scene, 5e-4, 1.0);
+    eprintln!(
+        "rapier vs ABA plant, 1 s torque-driven, max |Δq| (7 arm joints): {coarse:.3e} rad at 1 kHz, {fine:.3e} rad at 2 kHz"
+    );
+    // Both are first-order semi-implicit integrators of the same dynamics, but rapier treats
+    // the Coriolis and gyroscopic terms linearly implicitly: the two differ by O(Δt). The
+    // model itself (frames, axes, inertias) must therefore agree: halving Δt must halve the
+    // gap (ratio ≤ 0.6 allows for the second-order remainder), and at 1 kHz it stays within
+    // 2e-3 rad (|q̈| ≤ 2 rad/s², |q̇| ≤ 0.7 rad/s over 1 s).
+    assert!(coarse < 2e-3, "{coarse}");
+    assert!(
+        fine < 0.6 * coarse,
+        "{fine} vs {coarse}: not first order in Δt"
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}
