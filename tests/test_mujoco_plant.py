@@ -69,11 +69,51 @@ def test_controller_and_sim_refuse_bad_input():
 
     with pytest.raises(ValueError, match="valid methods"):
         spin.Controller(scene, method="nope")
-    with pytest.raises(ValueError, match="backend 'rapier'"):
-        spin.Sim(scene, backend="rapier")
+    with pytest.raises(ValueError, match="backend 'bullet'.*'rapier'"):
+        spin.Sim(scene, backend="bullet")
     c = spin.Controller(scene)
     with pytest.raises(ValueError, match="q has length 2"):
         c.step(0.0, [0, 0], [0, 0])
     s = spin.Sim(scene, backend="kinematic")
     with pytest.raises(ValueError, match=r"qdd\[0\] is NaN"):
         s.step(np.full(9, np.nan))
+
+
+def test_rapier_backend_against_mujoco_contact_free(tmp_path):
+    """The rapier multibody under computed torque against MuJoCo under the same torques.
+
+    Both are driven by the same open-loop q̈ command (a sinusoid per arm joint) through
+    computed torque from SPIN's model (clipped to the same effort limits); contacts off in
+    MuJoCo, and a scene with no obstacles for rapier. MuJoCo's Euler step equals SPIN's
+    dynamic backend (test above, ~1e-16); rapier treats Coriolis and gyroscopic terms linearly implicitly, a first-order difference in Δt
+    (the Rust test shows it halving with Δt): 1.3e-3 rad after 1 s at 1 kHz, so the bar is
+    2e-3 rad; a wrong frame, axis or inertia would show at 1e-1.
+    """
+    free = tmp_path / "free.toml"
+    free.write_text(
+        f'name = "free"\nrobot = "{REPO / "robots" / "panda.toml"}"\n'
+        "start = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785, 0.035, 0.035]\n\n"
+        '[[target]]\nname = "t"\nxyz = [0.5, 0.0, 0.4]\nrpy = [3.141592653589793, 0, 0]\n'
+    )
+    panda = spin.Scene.load(free)
+    robot = panda.robot
+    mj = MjRobot(REPO / "robots" / "panda.urdf", robot.joint_names)
+    m, d = mj.model, mj.data
+    m.opt.timestep = dt = 1e-3
+    m.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    effort = np.array([87, 87, 87, 87, 12, 12, 12, 100, 100], dtype=float)
+    sim = spin.Sim(panda, backend="rapier", dt=dt)
+    mj.set_state(panda.start)
+    n = robot.dof
+    worst = 0.0
+    for k in range(1000):
+        t = k * dt
+        qdd = np.array([2.0 * np.sin((1 + j) * 3.0 * t) * (0.01 if j >= 7 else 1.0) for j in range(n)])
+        sim.step(qdd)
+        q, qd = mj.to_spin(d.qpos), mj.to_spin(d.qvel)
+        tau = robot.mass_matrix(q) @ qdd + robot.bias_forces(q, qd)
+        d.qfrc_applied[mj.perm] = np.clip(tau, -effort, effort)
+        mujoco.mj_step(m, d)
+        worst = max(worst, np.abs(sim.q[:7] - mj.to_spin(d.qpos)[:7]).max())
+    print(f"rapier vs MuJoCo, 1 s torque-driven, contacts off: max |Δq| {worst:.2e} rad")
+    assert worst < 2e-3

@@ -629,9 +629,11 @@ impl Policy {
     }
 }
 
-/// A simulation backend for a scene's robot: "kinematic" (integrates q̈) or "dynamic"
+/// A simulation backend for a scene's robot: "kinematic" (integrates q̈), "dynamic"
 /// (computed torque from the model on a plant whose links are `inertia_scale` times heavier,
-/// with viscous and Coulomb joint friction).
+/// with viscous and Coulomb joint friction) or "rapier" (computed torque on the arm as a
+/// rapier3d multibody among the scene's static colliders; the mismatch arguments are not
+/// used there).
 #[pyclass(module = "spin")]
 struct Sim {
     backend: Box<dyn spin_sim::Backend + Send + Sync>,
@@ -676,9 +678,13 @@ impl Sim {
                     true,
                 )
             }
+            "rapier" => (
+                Box::new(spin_sim::RapierSim::new(s, s.start.clone(), dt)),
+                true,
+            ),
             other => {
                 return Err(PyValueError::new_err(format!(
-                    "backend '{other}': expected 'kinematic' or 'dynamic'"
+                    "backend '{other}': expected 'kinematic', 'dynamic' or 'rapier'"
                 )))
             }
         };
@@ -707,7 +713,7 @@ impl Sim {
         self.backend.t()
     }
 
-    /// Whether this is the dynamic backend.
+    /// Whether this backend is torque-driven (dynamic or rapier).
     #[getter]
     fn dynamic(&self) -> bool {
         self.dynamic
