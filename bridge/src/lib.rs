@@ -726,6 +726,22 @@ impl Sim {
             .step(&qdd)
             .map_err(|f| PyValueError::new_err(f.to_string()))
     }
+
+    /// The simulated objects (the targets' objects; only the rapier backend simulates them):
+    /// a dict name → (position (3,), rotation (3, 3)), base frame.
+    fn object_poses<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+        let d = pyo3::types::PyDict::new(py);
+        for (name, p) in self.backend.object_poses() {
+            d.set_item(
+                name,
+                (
+                    PyArray1::from_slice(py, p.trans.as_slice()),
+                    matrix(py, &p.rot),
+                ),
+            )?;
+        }
+        Ok(d)
+    }
 }
 
 /// The shared-autonomy controller of a scene: belief, arbitration and resolve in one step.

@@ -80,16 +80,23 @@ fn log_part(
                 .with_colors([colour]),
             )
         }
-        Shape::Cylinder(cyl) => rec.log_static(
-            path,
-            &rerun::Cylinders3D::from_lengths_and_radii(
-                [2.0 * cyl.half_height as f32],
-                [cyl.radius as f32],
+        Shape::Cylinder(cyl) => {
+            // The part's pose is parry's (axis along its y); rerun's cylinders run along z.
+            let along_z = part.pose.compose(&Se3::from_xyz_rpy(
+                [0.0; 3],
+                [-std::f64::consts::FRAC_PI_2, 0.0, 0.0],
+            ));
+            rec.log_static(
+                path,
+                &rerun::Cylinders3D::from_lengths_and_radii(
+                    [2.0 * cyl.half_height as f32],
+                    [cyl.radius as f32],
+                )
+                .with_centers([c])
+                .with_quaternions([quat(&along_z)])
+                .with_colors([colour]),
             )
-            .with_centers([c])
-            .with_quaternions([r])
-            .with_colors([colour]),
-        ),
+        }
         Shape::HalfSpace(_) => {
             // A 2 m × 2 m slab 1 mm thick under the plane.
             let n = part.pose.rot * nalgebra::Vector3::z();

@@ -247,6 +247,13 @@ pub struct Target {
     /// the gripper may approach the active target's).
     #[serde(default)]
     pub object: Option<Shape>,
+    /// The object's mass (kg) where it is simulated as a body (the `rapier` backend).
+    #[serde(default)]
+    pub object_mass: Option<Finite>,
+    /// The object's friction coefficient there (Coulomb, combined with the other surface's by
+    /// the mean).
+    #[serde(default)]
+    pub object_friction: Option<Finite>,
 }
 
 /// A robot-side file: the URDF plus what SPIN needs that URDF does not say.

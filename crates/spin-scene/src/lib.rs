@@ -45,6 +45,8 @@
 //! rpy = [3.14159, 0, 0]              # pointing down
 //! symmetric = true                   # a parallel gripper: π about the approach axis is as good
 //! object = { shape = "cylinder", radius = 0.03, length = 0.1, xyz = [0, 0, 0.02] }
+//! object_mass = 0.3                 # kg, where objects are bodies (the rapier backend)
+//! object_friction = 0.8
 //! ```
 //!
 //! Every table and key is checked: unknown keys, non-finite numbers, sizes ≤ 0, duplicate
@@ -75,5 +77,5 @@ pub mod spheres;
 pub use error::SceneError;
 pub use scene::{
     check_configuration, reach_target, Contact, GraspTarget, Obstacle, RobotModel, Scene,
-    REACH_RESTARTS,
+    DEFAULT_OBJECT_FRICTION, DEFAULT_OBJECT_MASS, REACH_RESTARTS,
 };

@@ -309,7 +309,16 @@ pub struct GraspTarget {
     pub symmetric: bool,
     /// The object's parts (may be empty).
     pub object: Vec<Part>,
+    /// The object's mass (kg), where it is simulated as a body.
+    pub object_mass: f64,
+    /// Its friction coefficient.
+    pub object_friction: f64,
 }
+
+/// An object's mass when the scene does not give one (kg): a filled mug.
+pub const DEFAULT_OBJECT_MASS: f64 = 0.3;
+/// An object's friction coefficient when the scene does not give one (plastic on rubber).
+pub const DEFAULT_OBJECT_FRICTION: f64 = 0.8;
 
 /// Random IK restarts after the home posture when checking a target.
 pub const REACH_RESTARTS: usize = 30;
@@ -556,11 +565,25 @@ impl Scene {
                 Some(o) => ctx.parts(o, &pose, at, false)?,
                 None => Vec::new(),
             };
+            let positive = |v: &Option<Finite>, default: f64, what: &str| match v {
+                None => Ok(default),
+                Some(Finite(x)) if *x > 0.0 => Ok(*x),
+                Some(Finite(x)) => Err(ctx.err(
+                    at,
+                    format!("target '{}': {what} = {x} must be > 0", spec_t.name),
+                )),
+            };
             targets.push(GraspTarget {
                 name: spec_t.name.clone(),
                 pose,
                 symmetric: spec_t.symmetric,
                 object,
+                object_mass: positive(&spec_t.object_mass, DEFAULT_OBJECT_MASS, "object_mass")?,
+                object_friction: positive(
+                    &spec_t.object_friction,
+                    DEFAULT_OBJECT_FRICTION,
+                    "object_friction",
+                )?,
             });
         }
         let true_target = match &spec.true_target {

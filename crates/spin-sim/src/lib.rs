@@ -59,4 +59,10 @@ pub trait Backend {
     fn t(&self) -> f64;
     /// Advances one step with the commanded `q̈`.
     fn step(&mut self, qdd: &[f64]) -> Result<(), Fault>;
+
+    /// The objects this backend simulates as bodies, by target name, with their poses (base
+    /// frame); none unless the backend has physics for them.
+    fn object_poses(&self) -> Vec<(String, spin_model::spatial::Se3)> {
+        Vec::new()
+    }
 }

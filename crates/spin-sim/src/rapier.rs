@@ -11,8 +11,12 @@
 //! inertias are the URDF's, set explicitly), and contacts between the arm's own links are off
 //! (self-collision is the controller's business).
 //!
-//! Not yet here (issue 6 stays open): dynamic graspable objects, the gripper closing, the
-//! grasp rule, contact cross-checks against MuJoCo, and the fault detectors beyond NaN.
+//! The targets' objects are dynamic bodies (mass and friction from the scene file, defaults
+//! [`spin_scene::DEFAULT_OBJECT_MASS`] and [`spin_scene::DEFAULT_OBJECT_FRICTION`]) that fall
+//! onto what is under them and can be pushed.
+//!
+//! Not yet here (issue 6 stays open): the gripper closing, the grasp rule and the lifted-target
+//! success, and fault detectors beyond NaN.
 
 use crate::{Backend, Fault};
 use rapier3d_f64::prelude::*;
@@ -39,9 +43,9 @@ fn axis_frame(axis: &nalgebra::Vector3<f64>) -> Rotation {
     Rotation::from_rotation_arc(Vector::X, v(axis))
 }
 
-/// A scene part as a static collider, or `None` for a shape rapier is not given here.
-fn part_collider(part: &Part) -> Option<ColliderBuilder> {
-    let at = pose(&part.pose);
+/// A scene part's collider, posed at `at` (the part's pose in the frame of the body it is
+/// attached to); `None` for a mesh whose hull rapier cannot build.
+fn part_collider(part: &Part, at: Pose) -> Option<ColliderBuilder> {
     let builder = match &part.shape {
         Shape::Ball(b) => ColliderBuilder::ball(b.radius),
         Shape::Cuboid(c) => {
@@ -51,14 +55,8 @@ fn part_collider(part: &Part) -> Option<ColliderBuilder> {
             half_length,
             radius,
         } => ColliderBuilder::capsule_z(*half_length, *radius),
-        // parry's cylinder runs along y; the scene's along the part's z.
-        Shape::Cylinder(c) => {
-            let to_z = Rotation::from_rotation_arc(Vector::Y, Vector::Z);
-            return Some(
-                ColliderBuilder::cylinder(c.half_height, c.radius)
-                    .position(at * Pose::from_rotation(to_z)),
-            );
-        }
+        // A scene part's cylinder pose is already parry's (axis along its y).
+        Shape::Cylinder(c) => ColliderBuilder::cylinder(c.half_height, c.radius),
         Shape::HalfSpace(_) => {
             ColliderBuilder::halfspace(rapier3d_f64::na::Unit::new_unchecked(Vector::Z))
         }
@@ -82,6 +80,8 @@ pub struct RapierSim {
     /// Per joint: its body, its parent's body (the base for root joints), its multibody joint.
     bodies: Vec<(RigidBodyHandle, RigidBodyHandle, MultibodyJointHandle)>,
     base: RigidBodyHandle,
+    /// The targets' objects: name and body.
+    objects: Vec<(String, RigidBodyHandle)>,
     q: Vec<f64>,
     qd: Vec<f64>,
     tau: Vec<f64>,
@@ -169,10 +169,31 @@ impl RapierSim {
         }
         for o in &scene.obstacles {
             for part in &o.parts {
-                if let Some(c) = part_collider(part) {
+                if let Some(c) = part_collider(part, pose(&part.pose)) {
                     world.insert_collider(c, None);
                 }
             }
+        }
+        // Each target's object: a dynamic body at its first part, the parts attached.
+        let mut objects = Vec::new();
+        for t in &scene.targets {
+            let Some(first) = t.object.first() else {
+                continue;
+            };
+            let frame = first.pose;
+            let body = world.insert_body(
+                RigidBodyBuilder::dynamic()
+                    .pose(pose(&frame))
+                    .can_sleep(false),
+            );
+            let share = t.object_mass / t.object.len() as f64;
+            for part in &t.object {
+                let local = frame.inverse().compose(&part.pose);
+                if let Some(c) = part_collider(part, pose(&local)) {
+                    world.insert_collider(c.mass(share).friction(t.object_friction), Some(body));
+                }
+            }
+            objects.push((t.name.clone(), body));
         }
         let mut sim = RapierSim {
             model_data: RobotData::new(&model),
@@ -180,6 +201,7 @@ impl RapierSim {
             world,
             bodies,
             base,
+            objects,
             qd: vec![0.0; q.len()],
             tau: vec![0.0; q.len()],
             q,
@@ -242,6 +264,28 @@ impl RapierSim {
 }
 
 impl Backend for RapierSim {
+    /// Each target object's name and pose (of its first part's frame, base frame) now.
+    fn object_poses(&self) -> Vec<(String, Se3)> {
+        self.objects
+            .iter()
+            .map(|(name, h)| {
+                let p = self.world.bodies[*h].position();
+                let q = p.rotation;
+                let r = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                    q.w, q.x, q.y, q.z,
+                ));
+                let t = p.translation;
+                (
+                    name.clone(),
+                    Se3::new(
+                        *r.to_rotation_matrix().matrix(),
+                        nalgebra::Vector3::new(t.x, t.y, t.z),
+                    ),
+                )
+            })
+            .collect()
+    }
+
     fn q(&self) -> &[f64] {
         &self.q
     }

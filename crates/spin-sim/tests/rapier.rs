@@ -67,3 +67,45 @@ fn contact_free_torque_driven_trajectory_matches_the_aba_plant() {
     );
     let _ = std::fs::remove_dir_all(dir);
 }
+
+#[test]
+fn objects_fall_onto_the_table_and_rest_there() {
+    let scene = Scene::load(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/shelf-l.toml"),
+    )
+    .unwrap();
+    let mut sim = RapierSim::new(&scene, scene.start.clone(), 1e-3);
+    let hold = vec![0.0; scene.start.len()];
+    for _ in 0..1500 {
+        sim.step(&hold).unwrap();
+    }
+    // shelf-l's objects are 0.1 m tall, centred 0.02 m above their grasp points at z = 0.07:
+    // they start 4 cm above the table and must come to rest with their centre at 0.05 m.
+    // Rapier keeps contacts within its allowed linear error (1 mm at the default length unit)
+    // and a prediction distance: the bar is 2 mm.
+    for (name, pose) in Backend::object_poses(&sim) {
+        eprintln!("{name}: rests at z = {:.4} m", pose.trans.z);
+        assert!(
+            (pose.trans.z - 0.05).abs() < 2e-3,
+            "{name}: {}",
+            pose.trans.z
+        );
+        // Upright still: its orientation is the scene's.
+        let start = &scene
+            .targets
+            .iter()
+            .find(|t| t.name == name)
+            .unwrap()
+            .object[0]
+            .pose;
+        assert!((pose.rot - start.rot).norm() < 1e-3, "{name} tipped over");
+    }
+    // The arm held still under computed torque meanwhile (q̈ = 0 from rest).
+    let moved = sim
+        .q()
+        .iter()
+        .zip(&scene.start)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(moved < 1e-6, "{moved}");
+}
