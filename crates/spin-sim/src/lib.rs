@@ -29,6 +29,9 @@ pub enum Fault {
     NonFinite,
     /// The dynamics could not be evaluated (a singular mass matrix).
     Dynamics(String),
+    /// The physics engine's state is not physical: bodies interpenetrate, or a body moves
+    /// faster than anything in the scene can drive it (an exploding step).
+    Physics(String),
 }
 
 impl std::fmt::Display for Fault {
@@ -36,6 +39,7 @@ impl std::fmt::Display for Fault {
         match self {
             Fault::NonFinite => write!(f, "the state became non-finite"),
             Fault::Dynamics(why) => write!(f, "dynamics failed: {why}"),
+            Fault::Physics(why) => write!(f, "physics failed: {why}"),
         }
     }
 }

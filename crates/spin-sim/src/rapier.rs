@@ -261,7 +261,58 @@ impl RapierSim {
     pub fn torque(&self) -> &[f64] {
         &self.tau
     }
+
+    /// [`Fault::Physics`] when two colliders interpenetrate by more than
+    /// [`MAX_PENETRATION`] (the solver keeps resting contacts within about 1 mm) or an object
+    /// moves faster than [`MAX_OBJECT_SPEED`] (nothing in a table-top scene throws things at
+    /// that speed: a step that does has exploded).
+    fn check_physics(&self) -> Result<(), Fault> {
+        for pair in self.world.contact_pairs() {
+            if let Some((_, c)) = pair.find_deepest_contact() {
+                if -c.dist > MAX_PENETRATION {
+                    let name = |h: ColliderHandle| {
+                        self.world
+                            .colliders
+                            .get(h)
+                            .and_then(|c| c.parent())
+                            .map_or("a static obstacle".to_string(), |b| self.body_name(b))
+                    };
+                    return Err(Fault::Physics(format!(
+                        "{} and {} interpenetrate by {:.1} mm",
+                        name(pair.collider1),
+                        name(pair.collider2),
+                        -c.dist * 1e3
+                    )));
+                }
+            }
+        }
+        for (name, h) in &self.objects {
+            let v = self.world.bodies[*h].linvel().length();
+            if !(v <= MAX_OBJECT_SPEED) {
+                return Err(Fault::Physics(format!(
+                    "object '{name}' moves at {v:.1} m/s (an exploding step)"
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// A body's name for messages: its joint's link, or its object.
+    fn body_name(&self, b: RigidBodyHandle) -> String {
+        if let Some(j) = self.bodies.iter().position(|(h, _, _)| *h == b) {
+            return format!("link of joint '{}'", self.model.joints()[j].name);
+        }
+        self.objects
+            .iter()
+            .find(|(_, h)| *h == b)
+            .map_or("a body".to_string(), |(n, _)| format!("object '{n}'"))
+    }
 }
+
+/// Deepest interpenetration tolerated before the step counts as failed (m).
+pub const MAX_PENETRATION: f64 = 0.01;
+/// Fastest an object may move before the step counts as exploded (m/s).
+pub const MAX_OBJECT_SPEED: f64 = 5.0;
 
 impl Backend for RapierSim {
     /// Each target object's name and pose (of its first part's frame, base frame) now.
@@ -337,6 +388,7 @@ impl Backend for RapierSim {
         self.world.step();
         self.read_state();
         self.t += self.dt;
-        crate::finite_state(&self.q, &self.qd)
+        crate::finite_state(&self.q, &self.qd)?;
+        self.check_physics()
     }
 }

@@ -109,3 +109,29 @@ fn objects_fall_onto_the_table_and_rest_there() {
         .fold(0.0, f64::max);
     assert!(moved < 1e-6, "{moved}");
 }
+
+#[test]
+fn interpenetration_ends_the_step_with_a_physics_fault() {
+    // A box placed 3 cm into the table: the first step reports it instead of launching it.
+    let dir = std::env::temp_dir().join(format!("spin-rapier-fault-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let robot = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../robots/panda.toml");
+    let path = dir.join("sunk.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "name = \"sunk\"\nrobot = \"{}\"\nstart = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785, 0.035, 0.035]\n\n[[obstacle]]\nname = \"table\"\nshape = \"halfspace\"\nnormal = [0, 0, 1]\n\n[[target]]\nname = \"box\"\nxyz = [0.5, 0.3, 0.07]\nrpy = [3.141592653589793, 0, 0]\nobject = {{ shape = \"box\", size = [0.05, 0.05, 0.1], xyz = [0, 0, 0.05] }}\n",
+            robot.display()
+        ),
+    )
+    .unwrap();
+    let scene = Scene::load(&path).unwrap();
+    let mut sim = RapierSim::new(&scene, scene.start.clone(), 1e-3);
+    let err = sim.step(&vec![0.0; scene.start.len()]).unwrap_err();
+    let text = err.to_string();
+    assert!(
+        text.contains("interpenetrate by 30.0 mm") && text.contains("object 'box'"),
+        "{text}"
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}
