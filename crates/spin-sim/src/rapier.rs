@@ -288,7 +288,7 @@ impl RapierSim {
         }
         for (name, h) in &self.objects {
             let v = self.world.bodies[*h].linvel().length();
-            if !(v <= MAX_OBJECT_SPEED) {
+            if v.is_nan() || v > MAX_OBJECT_SPEED {
                 return Err(Fault::Physics(format!(
                     "object '{name}' moves at {v:.1} m/s (an exploding step)"
                 )));

@@ -4,20 +4,29 @@
 use spin_scene::Scene;
 use spin_sim::{Backend, DynamicSim, Mismatch, RapierSim};
 
-fn free_panda() -> (Scene, std::path::PathBuf) {
-    let dir = std::env::temp_dir().join(format!("spin-rapier-{}", std::process::id()));
+/// A scene file `name` for the Panda at its home posture with `rest` (obstacles, targets)
+/// appended, loaded; and the temporary folder holding it.
+fn panda_scene(name: &str, rest: &str) -> (Scene, std::path::PathBuf) {
+    let dir = std::env::temp_dir().join(format!("spin-rapier-{name}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let robot = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../robots/panda.toml");
-    let path = dir.join("free.toml");
+    let path = dir.join(format!("{name}.toml"));
     std::fs::write(
         &path,
         format!(
-            "name = \"free\"\nrobot = \"{}\"\nstart = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785, 0.035, 0.035]\n\n[[target]]\nname = \"t\"\nxyz = [0.5, 0.0, 0.4]\nrpy = [3.141592653589793, 0, 0]\n",
+            "name = \"{name}\"\nrobot = \"{}\"\nstart = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785, 0.035, 0.035]\n\n{rest}",
             robot.display()
         ),
     )
     .unwrap();
     (Scene::load(&path).unwrap(), dir)
+}
+
+fn free_panda() -> (Scene, std::path::PathBuf) {
+    panda_scene(
+        "free",
+        "[[target]]\nname = \"t\"\nxyz = [0.5, 0.0, 0.4]\nrpy = [3.141592653589793, 0, 0]\n",
+    )
 }
 
 /// Max |Δq| over the 7 arm joints between rapier and the ABA plant after `t_end` seconds of
@@ -113,19 +122,10 @@ fn objects_fall_onto_the_table_and_rest_there() {
 #[test]
 fn interpenetration_ends_the_step_with_a_physics_fault() {
     // A box placed 3 cm into the table: the first step reports it instead of launching it.
-    let dir = std::env::temp_dir().join(format!("spin-rapier-fault-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let robot = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../robots/panda.toml");
-    let path = dir.join("sunk.toml");
-    std::fs::write(
-        &path,
-        format!(
-            "name = \"sunk\"\nrobot = \"{}\"\nstart = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785, 0.035, 0.035]\n\n[[obstacle]]\nname = \"table\"\nshape = \"halfspace\"\nnormal = [0, 0, 1]\n\n[[target]]\nname = \"box\"\nxyz = [0.5, 0.3, 0.07]\nrpy = [3.141592653589793, 0, 0]\nobject = {{ shape = \"box\", size = [0.05, 0.05, 0.1], xyz = [0, 0, 0.05] }}\n",
-            robot.display()
-        ),
-    )
-    .unwrap();
-    let scene = Scene::load(&path).unwrap();
+    let (scene, dir) = panda_scene(
+        "sunk",
+        "[[obstacle]]\nname = \"table\"\nshape = \"halfspace\"\nnormal = [0, 0, 1]\n\n[[target]]\nname = \"box\"\nxyz = [0.5, 0.3, 0.07]\nrpy = [3.141592653589793, 0, 0]\nobject = { shape = \"box\", size = [0.05, 0.05, 0.1], xyz = [0, 0, 0.05] }\n",
+    );
     let mut sim = RapierSim::new(&scene, scene.start.clone(), 1e-3);
     let err = sim.step(&vec![0.0; scene.start.len()]).unwrap_err();
     let text = err.to_string();
