@@ -55,3 +55,95 @@ def test_a_dropped_box_rests_at_the_same_height_as_in_mujoco(tmp_path):
     print(f"box at rest: rapier z = {z_rapier:.5f} m, MuJoCo z = {z_mujoco:.5f} m, difference {abs(z_rapier - z_mujoco) * 1e3:.2f} mm")
     assert abs(z_rapier - z_mujoco) < 1e-3
     assert abs(z_rapier - 0.05) < 2e-3 and abs(z_mujoco - 0.05) < 2e-3
+
+
+def test_the_arm_pushing_a_box_moves_it_the_same_way_in_both_engines(tmp_path):
+    """The hand sweeps sideways (joint 1 servoed to turn at 0.3 rad/s, the other joints held)
+    into a box standing on a small table beside it, in both engines under the same joint
+    servo through computed torque from SPIN's model.
+
+    Contact models differ (rapier: rigid contacts within ~1 mm; MuJoCo: soft contacts, here
+    with the box's inertia from its geometry), so the box's paths are not expected to match
+    point for point; what a user sees must agree: the box is pushed the same way (+y,
+    tangential to the sweep) by a similar distance. Measured: about 11 cm in both, direction
+    cosine 0.98; they differ in the sideways drift (x: −1 cm vs −3 cm) as the box tips.
+    """
+    import re
+
+    from mujoco_model import mujoco_xml
+
+    table_z = 0.44
+    box = np.array([0.26, 0.18, table_z + 0.05])
+    scene_file = tmp_path / "push.toml"
+    scene_file.write_text(
+        f'name = "push"\nrobot = "{REPO / "robots" / "panda.toml"}"\n'
+        "start = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785, 0.035, 0.035]\n\n"
+        f'[[obstacle]]\nname = "table"\nshape = "box"\nsize = [0.3, 0.4, 0.02]\nxyz = [0.3, 0.2, {table_z - 0.01}]\n\n'
+        f'[[target]]\nname = "box"\nxyz = [{box[0]}, {box[1]}, {box[2]}]\nrpy = [3.141592653589793, 0, 0]\n'
+        'object = { shape = "box", size = [0.06, 0.06, 0.1] }\nobject_mass = 0.3\nobject_friction = 0.8\n'
+    )
+    scene = spin.Scene.load(scene_file)
+    robot = scene.robot
+    start = np.array(scene.start)
+
+    def servo(t, q, qd):
+        """Joint 1 follows a 0.3 s ramp to 0.3 rad/s; the others hold the start."""
+        q_ref, qd_ref = start.copy(), np.zeros_like(start)
+        q_ref[0] = 0.5 * t * t if t < 0.3 else 0.045 + 0.3 * (t - 0.3)
+        qd_ref[0] = t if t < 0.3 else 0.3
+        return 400.0 * (q_ref - q) + 40.0 * (qd_ref - qd)
+
+    steps = 1750
+    sim = spin.Sim(scene, backend="rapier", dt=1e-3)
+    for k in range(steps):
+        sim.step(servo(k * 1e-3, sim.q, sim.qd))
+    moved_rapier = sim.object_poses()["box"][0] - box
+
+    # MuJoCo: the arm from the same URDF (mujoco_model's import), written out as MJCF so the
+    # table and a free box can be added; the arm touches the box only.
+    urdf_model = mujoco.MjModel.from_xml_string(mujoco_xml((REPO / "robots" / "panda.urdf").read_text()))
+    path = tmp_path / "panda.xml"
+    mujoco.mj_saveLastXML(str(path), urdf_model)
+    xml = re.sub(r'inertiafromgeom="false"', 'inertiafromgeom="auto"', path.read_text())
+    extra = (
+        f'<geom name="table" type="box" size="0.15 0.2 0.01" pos="0.3 0.2 {table_z - 0.01}" friction="0.8 0.005 0.0001"/>'
+        f'<body name="box" pos="{box[0]} {box[1]} {box[2]}"><freejoint name="box_free"/>'
+        '<geom type="box" size="0.03 0.03 0.05" mass="0.3" friction="0.8 0.005 0.0001"/></body>'
+    )
+    end = xml.rindex("</worldbody>")
+    m = mujoco.MjModel.from_xml_string(xml[:end] + extra + xml[end:])
+    box_id = m.body("box").id
+    for g in range(m.ngeom):
+        b = m.geom_bodyid[g]
+        if b == box_id:
+            m.geom_contype[g], m.geom_conaffinity[g] = 1, 3
+        elif b == 0:
+            m.geom_contype[g], m.geom_conaffinity[g] = 1, 1
+        else:  # the arm: touches the box, not itself or the table
+            m.geom_contype[g], m.geom_conaffinity[g] = 2, 0
+    m.dof_armature[:] = 0.0
+    m.dof_damping[:] = 0.0
+    m.dof_frictionloss[:] = 0.0
+    m.opt.timestep = 1e-3
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_LIMIT | mujoco.mjtDisableBit.mjDSBL_EQUALITY
+    d = mujoco.MjData(m)
+    dof = np.array([m.joint(name).dofadr[0] for name in robot.joint_names])
+    qpos = np.array([m.joint(name).qposadr[0] for name in robot.joint_names])
+    d.qpos[qpos] = start
+    mujoco.mj_forward(m, d)
+    for k in range(steps):
+        q, qd = d.qpos[qpos].copy(), d.qvel[dof].copy()
+        d.qfrc_applied[dof] = robot.mass_matrix(q) @ servo(k * 1e-3, q, qd) + robot.bias_forces(q, qd)
+        mujoco.mj_step(m, d)
+    moved_mujoco = d.xpos[box_id] - box
+
+    a, b = moved_rapier[:2], moved_mujoco[:2]
+    cos = a @ b / (np.linalg.norm(a) * np.linalg.norm(b))
+    print(
+        f"box pushed: rapier {a.round(4)} m, MuJoCo {b.round(4)} m, "
+        f"direction cosine {cos:.3f}, distance ratio {np.linalg.norm(a) / np.linalg.norm(b):.2f}"
+    )
+    assert np.linalg.norm(a) > 0.05 and np.linalg.norm(b) > 0.05
+    assert a[1] > 0 and b[1] > 0
+    assert cos > 0.9
+    assert 0.5 < np.linalg.norm(a) / np.linalg.norm(b) < 2.0
