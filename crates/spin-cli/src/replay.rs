@@ -7,14 +7,13 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use spin_assist::{AssistParams, Likelihood, Method};
 use spin_io::log::{self, InputLog, ReadOptions};
-use spin_io::mapping::{self, Mapping};
+use spin_io::mapping;
 use spin_rmp::RmpParams;
 use spin_scene::Scene;
 use spin_sim::episode::Outcome;
 use spin_sim::eval::{fnv1a, write_whole, BackendKind};
 use spin_sim::input::Verification;
 use spin_sim::replay::{replay, Replay, ReplaySpec};
-use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -119,31 +118,13 @@ struct Done {
     wall: f64,
 }
 
-fn presets(args: &Args) -> Result<BTreeMap<String, Mapping>, String> {
-    let mut all = mapping::parse_presets(mapping::PRESETS, "bundled presets").map_err(|e| e.0)?;
-    if let Some(f) = &args.mapping_file {
-        let text = std::fs::read_to_string(f).map_err(|e| format!("{}: {e}", f.display()))?;
-        all.extend(mapping::parse_presets(&text, &f.display().to_string()).map_err(|e| e.0)?);
-    }
-    Ok(all)
-}
-
-fn pick<'a>(all: &'a BTreeMap<String, Mapping>, name: &str) -> Result<&'a Mapping, String> {
-    all.get(name).ok_or_else(|| {
-        format!(
-            "unknown mapping preset '{name}'; valid presets: {}",
-            all.keys().cloned().collect::<Vec<_>>().join(", ")
-        )
-    })
-}
-
 pub fn run(args: Args) -> Result<(), String> {
     let files = expand(&args.logs)?;
-    let presets = presets(&args)?;
+    let presets = session::presets(args.mapping_file.as_deref())?;
     let convention = args
         .log_convention
         .as_deref()
-        .map(|c| pick(&presets, c))
+        .map(|c| session::pick(&presets, c))
         .transpose()?;
     let options = ReadOptions {
         lenient: args.lenient,
@@ -258,7 +239,7 @@ pub fn run(args: Args) -> Result<(), String> {
             let backend_name = or_meta(&args.backend, "backend", "kinematic");
             let backend = BackendKind::parse(&backend_name)?;
             let mapping_name = or_meta(&args.mapping, "mapping", mapping::DEFAULT_PRESET);
-            let mapping = pick(&presets, &mapping_name)?;
+            let mapping = session::pick(&presets, &mapping_name)?;
             let t0 = std::time::Instant::now();
             let replay = replay(&ReplaySpec {
                 scene: &job.scene,

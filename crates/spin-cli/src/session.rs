@@ -3,6 +3,7 @@
 
 use spin_assist::{AssistParams, Method};
 use spin_io::log::{InputLog, LogWriter};
+use spin_io::mapping::{self, Mapping};
 use spin_rmp::ActionSpace;
 use spin_scene::Scene;
 use spin_sim::episode::Trace;
@@ -43,6 +44,26 @@ pub struct SessionInfo<'a> {
     pub input: String,
     /// The random seed of a synthetic operator (none for people).
     pub seed: Option<u64>,
+}
+
+/// The bundled mapping presets, with those of `file` (a presets file of the user's) added.
+pub fn presets(file: Option<&Path>) -> Result<BTreeMap<String, Mapping>, String> {
+    let mut all = mapping::parse_presets(mapping::PRESETS, "bundled presets").map_err(|e| e.0)?;
+    if let Some(f) = file {
+        let text = std::fs::read_to_string(f).map_err(|e| format!("{}: {e}", f.display()))?;
+        all.extend(mapping::parse_presets(&text, &f.display().to_string()).map_err(|e| e.0)?);
+    }
+    Ok(all)
+}
+
+/// The preset `name` of `all`; the error lists the valid ones.
+pub fn pick<'a>(all: &'a BTreeMap<String, Mapping>, name: &str) -> Result<&'a Mapping, String> {
+    all.get(name).ok_or_else(|| {
+        format!(
+            "unknown mapping preset '{name}'; valid presets: {}",
+            all.keys().cloned().collect::<Vec<_>>().join(", ")
+        )
+    })
 }
 
 /// A clearance for people: millimetres, or "none" when nothing was near enough to measure.

@@ -232,19 +232,8 @@ pub fn run(args: Args) -> Result<(), String> {
     }
     let space = parse_space(&args.action_space)?;
     let backend_kind = BackendKind::parse(&args.backend)?;
-    let mut presets =
-        mapping::parse_presets(mapping::PRESETS, "bundled presets").map_err(|e| e.0)?;
-    if let Some(f) = &args.mapping_file {
-        let text = std::fs::read_to_string(f).map_err(|e| format!("{}: {e}", f.display()))?;
-        presets.extend(mapping::parse_presets(&text, &f.display().to_string()).map_err(|e| e.0)?);
-    }
-    let mapping = presets.get(&args.mapping).cloned().ok_or_else(|| {
-        format!(
-            "unknown mapping preset '{}'; valid presets: {}",
-            args.mapping,
-            presets.keys().cloned().collect::<Vec<_>>().join(", ")
-        )
-    })?;
+    let presets = session::presets(args.mapping_file.as_deref())?;
+    let mapping = session::pick(&presets, &args.mapping)?.clone();
     if let Some(d) = args.duration {
         if !(d.is_finite() && d > 0.0) {
             return Err("--duration must be > 0".into());
