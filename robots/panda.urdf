@@ -20,7 +20,9 @@
   Collision geometry: primitives (cylinders, spheres, boxes) sized to enclose the links; no
   meshes. The hand: fixed to the flange at -pi/4 about z; fingers are prismatic joints along
   +/-y, panda_finger_joint2 mimics panda_finger_joint1. panda_tcp is the tool centre point
-  between the fingertips, 0.1034 m beyond the hand flange.
+  between the fingertips, 0.1034 m beyond the hand flange. The hand's box ends where the
+  fingers begin (0.058 m), so that an object held at the TCP clears the palm; each finger's
+  inner face is at its joint value from the centre line (the opening is twice the value).
 -->
 <robot name="panda">
   <link name="panda_link0">
@@ -197,8 +199,8 @@
       <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.0025" iyz="0" izz="0.0017"/>
     </inertial>
     <collision>
-      <origin xyz="0 0 0.04" rpy="0 0 0"/>
-      <geometry><box size="0.05 0.2 0.08"/></geometry>
+      <origin xyz="0 0 0.029" rpy="0 0 0"/>
+      <geometry><box size="0.05 0.2 0.058"/></geometry>
     </collision>
   </link>
   <joint name="panda_hand_joint" type="fixed">

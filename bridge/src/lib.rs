@@ -513,9 +513,9 @@ impl Policy {
 
     /// One step: q̈ for (q, qd) with the operator twist [v; ω] (base frame, None = no input),
     /// the operator leaf weight, one weight per goal (default all 0), the action space
-    /// ("se3" or "translation"), the target whose object the gripper may approach, and the
-    /// time since the last step.
-    #[pyo3(signature = (q, qd, twist=None, operator_weight=1.0, goal_weights=None, action_space="se3", active_target=None, dt=1e-3))]
+    /// ("se3" or "translation"), the target whose object the gripper may approach, the
+    /// time since the last step, and the grasp command (the hand closing).
+    #[pyo3(signature = (q, qd, twist=None, operator_weight=1.0, goal_weights=None, action_space="se3", active_target=None, dt=1e-3, grasp=false))]
     #[allow(clippy::too_many_arguments)]
     fn step<'py>(
         &mut self,
@@ -528,6 +528,7 @@ impl Policy {
         action_space: &str,
         active_target: Option<usize>,
         dt: f64,
+        grasp: bool,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let robot = self.policy.robot();
         let q = joint_vector("q", &q, robot)?;
@@ -594,6 +595,7 @@ impl Policy {
             action_space: space,
             weights: &weights,
             active_target,
+            grasp,
         };
         Ok(PyArray1::from_slice(
             py,
@@ -806,8 +808,8 @@ impl Controller {
     }
 
     /// One control step at time t: q̈ for (q, qd) with the operator's twist [v; ω] (None =
-    /// no input) and its normalised deflection in [0, 1].
-    #[pyo3(signature = (t, q, qd, twist=None, deflection=0.0))]
+    /// no input), its normalised deflection in [0, 1] and the grasp command (the hand closed).
+    #[pyo3(signature = (t, q, qd, twist=None, deflection=0.0, grasp=false))]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
@@ -816,6 +818,7 @@ impl Controller {
         qd: Vector<'py>,
         twist: Option<Vector<'py>>,
         deflection: f64,
+        grasp: bool,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let q = joint_vector("q", &q, &self.robot)?;
         let qd = joint_vector("qd", &qd, &self.robot)?;
@@ -841,6 +844,7 @@ impl Controller {
             qd: &qd,
             operator_twist: twist,
             deflection,
+            grasp,
         };
         Ok(PyArray1::from_slice(
             py,

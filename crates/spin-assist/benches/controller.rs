@@ -39,6 +39,7 @@ fn controller_step_clutter(bencher: Bencher) {
             qd: &qd,
             operator_twist: twist,
             deflection: 0.5,
+            grasp: false,
         };
         black_box(c.step(&obs));
     });

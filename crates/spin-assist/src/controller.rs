@@ -33,6 +33,8 @@ pub struct Observation<'a> {
     pub operator_twist: Option<Vector6<f64>>,
     /// The device's normalised deflection `s ∈ [0, 1]` behind that twist.
     pub deflection: f64,
+    /// The grasp command: the operator has closed the hand.
+    pub grasp: bool,
 }
 
 /// The shared-autonomy controller of one scene and method.
@@ -52,6 +54,8 @@ pub struct Controller {
     goal_positions: Vec<nalgebra::Vector3<f64>>,
     last_update: Option<f64>,
     last_step: Option<f64>,
+    /// While the hand is closed: the target it closed at (its object is in the hand).
+    holding: Option<Option<usize>>,
     /// The geodesic likelihood's field (built at the first reset, or given).
     field: Option<Arc<GeodesicField>>,
     scene: Option<Box<Scene>>,
@@ -88,6 +92,7 @@ impl Controller {
             goal_positions: scene.targets.iter().map(|t| t.pose.trans).collect(),
             last_update: None,
             last_step: None,
+            holding: None,
             field: None,
             scene: (params.likelihood == Likelihood::Geodesic).then(|| Box::new(scene.clone())),
             policy,
@@ -107,6 +112,7 @@ impl Controller {
         self.policy.reset(&mut self.data);
         self.last_update = None;
         self.last_step = None;
+        self.holding = None;
         let zero = vec![0.0; q.len()];
         let input = StepInput {
             dt: 0.0,
@@ -114,6 +120,7 @@ impl Controller {
             action_space: self.action_space,
             weights: &self.goal_only,
             active_target: None,
+            grasp: false,
         };
         self.policy.step(&mut self.predict, q, &zero, &input);
         let tool = self.predict.tcp_pose().trans;
@@ -136,7 +143,10 @@ impl Controller {
             .unwrap_or(0);
     }
 
-    /// One control step; returns `q̈`.
+    /// One control step; returns `q̈`. While the hand is closed ([`Observation::grasp`]) the
+    /// operator has taken the grasp: the goal attractors are off (the operator's leaf alone
+    /// carries what is in the hand, for every method) and the target the hand closed at stays
+    /// the one whose object the gripper may touch.
     pub fn step(&mut self, obs: &Observation) -> &DVector<f64> {
         self.update_belief(obs);
         leaf_weights(
@@ -146,6 +156,10 @@ impl Controller {
             &self.fixed,
             &mut self.weights,
         );
+        if obs.grasp {
+            self.weights.operator = 1.0;
+            self.weights.goals.fill(0.0);
+        }
         // The target whose object the gripper may approach — geometry, not the true target:
         // the one the tool is already at (within AT_TARGET of its grasp point, so that a
         // shift of the weights never turns the object in the hand into an obstacle), else
@@ -161,6 +175,12 @@ impl Controller {
             Some(i) if distance(i) < AT_TARGET => Some(i),
             _ => weighted.or(nearest),
         };
+        let active = if obs.grasp {
+            *self.holding.get_or_insert(active)
+        } else {
+            self.holding = None;
+            active
+        };
         let dt = self.last_step.map_or(0.0, |t| (obs.t - t).max(0.0));
         self.last_step = Some(obs.t);
         let twist = obs
@@ -172,6 +192,7 @@ impl Controller {
             action_space: self.action_space,
             weights: &self.weights,
             active_target: active,
+            grasp: obs.grasp,
         };
         self.policy.step(&mut self.data, obs.q, obs.qd, &input)
     }
@@ -219,6 +240,7 @@ impl Controller {
                 action_space: self.action_space,
                 weights: &self.goal_only,
                 active_target: Some(g),
+                grasp: obs.grasp,
             };
             self.policy.step(&mut self.predict, obs.q, obs.qd, &input);
             let mut motion = self.predict.tool_motion(&self.predict.qdd);

@@ -32,6 +32,7 @@ fn controller_steps_allocate_nothing() {
             qd: &qd,
             operator_twist: twist,
             deflection: 0.5,
+            grasp: false,
         };
         c.step(&obs(0.0));
         let count = spin_testkit::allocations_during(|| {

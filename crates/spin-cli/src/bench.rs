@@ -119,6 +119,7 @@ fn policy_samples(scene: &spin_scene::Scene, samples: usize) -> (Vec<f64>, Vec<V
         action_space: ActionSpace::Se3,
         weights: &weights,
         active_target: Some(0),
+        grasp: false,
     };
     let mut whole = Vec::with_capacity(samples);
     let mut stages: Vec<Vec<f64>> = (0..6).map(|_| Vec::with_capacity(samples)).collect();
@@ -185,6 +186,7 @@ fn controller_samples(scene: &spin_scene::Scene, samples: usize) -> Vec<f64> {
                     qd: &qd,
                     operator_twist: twist,
                     deflection: 0.5,
+                    grasp: false,
                 };
                 black_box(c.step(&obs));
             }

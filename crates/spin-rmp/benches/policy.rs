@@ -46,6 +46,7 @@ fn policy_step_clutter(bencher: Bencher) {
             action_space: ActionSpace::Se3,
             weights: &weights,
             active_target: Some(2),
+            grasp: false,
         };
         black_box(policy.step(&mut data, q, qd, &input));
     });

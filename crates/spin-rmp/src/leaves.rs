@@ -137,6 +137,13 @@ pub fn cspace(p: &CspaceParams, error: f64, qd: f64) -> (f64, f64) {
     (p.kp * error - p.kd * qd, p.metric)
 }
 
+/// A finger joint's servo towards `target` (open or closed): `v* = clip(kp (q* − q), ±speed)`,
+/// `ẍ = kv (v* − q̇)`, metric `μ` — the hand moving at its own speed.
+pub fn hand(p: &HandParams, target: f64, q: f64, qd: f64, speed: f64) -> (f64, f64) {
+    let v = (p.kp * (target - q)).clamp(-speed, speed);
+    (p.kv * (v - qd), p.metric)
+}
+
 /// Nonlinear damping: `ẍ = −kd |q̇| q̇`, `m = μ |q̇|`.
 pub fn damping(p: &DampingParams, qd: f64) -> (f64, f64) {
     (-p.kd * qd.abs() * qd, p.metric * qd.abs())

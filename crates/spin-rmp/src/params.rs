@@ -35,6 +35,7 @@ pub struct RmpParams {
     pub joint_limits: JointLimitParams,
     pub velocity_cap: VelocityCapParams,
     pub cspace: CspaceParams,
+    pub hand: HandParams,
     pub damping: DampingParams,
     pub mimic: MimicParams,
 }
@@ -148,6 +149,15 @@ pub struct CspaceParams {
     pub kd: f64,
     pub metric: f64,
     pub theta_cap: f64,
+}
+
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct HandParams {
+    pub kp: f64,
+    pub kv: f64,
+    pub metric: f64,
 }
 
 #[derive(Clone, Debug, Deserialize, PartialEq)]

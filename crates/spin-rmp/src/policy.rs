@@ -17,7 +17,7 @@ use spin_model::{
 };
 use spin_scene::geometry::Part;
 use spin_scene::spheres::LinkSphere;
-use spin_scene::Scene;
+use spin_scene::{Hand, Scene};
 
 /// What the operator commands.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -134,6 +134,8 @@ pub struct StepInput<'a> {
     pub weights: &'a LeafWeights,
     /// The grasp target whose object the gripper may approach.
     pub active_target: Option<usize>,
+    /// The grasp command: the hand's fingers closing (else opening).
+    pub grasp: bool,
 }
 
 /// What the last step found, beyond `q̈`.
@@ -158,6 +160,9 @@ pub struct Policy {
     robot: Robot,
     tcp: usize,
     home: Vec<f64>,
+    /// The hand, if the robot has one; per joint, its finger slot in the hand.
+    hand: Option<Hand>,
+    hand_slot: Vec<Option<usize>>,
     spheres: Vec<LinkSphere>,
     /// Spheres that move (on links that are not fixed to the base).
     moving: Vec<bool>,
@@ -309,6 +314,10 @@ impl Policy {
             robot: rm.robot.clone(),
             tcp: rm.tcp,
             home: rm.home.clone(),
+            hand: rm.hand.clone(),
+            hand_slot: (0..rm.robot.dof())
+                .map(|j| rm.hand.as_ref()?.joints.iter().position(|&h| h == j))
+                .collect(),
             spheres: rm.spheres.clone(),
             moving,
             gripper_sphere,
@@ -377,7 +386,7 @@ impl Policy {
         self.operator_leaf(data, input);
         self.goal_leaves(data, input.weights);
         clock.lap(Stage::TaskLeaves);
-        self.joint_leaves(data, q, qd);
+        self.joint_leaves(data, q, qd, input.grasp);
         clock.lap(Stage::JointLeaves);
         data.report.resolve = data.rmp.resolve(
             self.params.regularization,
@@ -728,14 +737,17 @@ impl Policy {
         }
     }
 
-    /// Stage 6: joint limits (both sides, normalised), velocity cap, c-space target and
-    /// damping, and mimic relations — all joint-space leaves.
-    fn joint_leaves(&self, data: &mut PolicyData, q: &[f64], qd: &[f64]) {
+    /// Stage 6: joint limits (both sides, normalised), velocity cap, c-space target (the
+    /// hand's servo for finger joints, towards closed while `grasp`, else open) and damping,
+    /// and mimic relations — all joint-space leaves.
+    fn joint_leaves(&self, data: &mut PolicyData, q: &[f64], qd: &[f64], grasp: bool) {
         let p = &self.params;
         let error_norm = q
             .iter()
             .zip(&self.home)
-            .map(|(a, b)| (b - a).powi(2))
+            .zip(&self.hand_slot)
+            .filter(|(_, slot)| slot.is_none())
+            .map(|((a, b), _)| (b - a).powi(2))
             .sum::<f64>()
             .sqrt();
         let cap = if error_norm > p.cspace.theta_cap {
@@ -761,7 +773,13 @@ impl Policy {
             }
             let (a, m) = leaves::velocity_cap(&p.velocity_cap, qd[i], lim.velocity);
             data.rmp.add_joint(i, 1.0, a, m);
-            let (a, m) = leaves::cspace(&p.cspace, (self.home[i] - q[i]) * cap, qd[i]);
+            let (a, m) = match (&self.hand, self.hand_slot[i]) {
+                (Some(hand), Some(k)) => {
+                    let target = if grasp { hand.closed[k] } else { hand.open[k] };
+                    leaves::hand(&p.hand, target, q[i], qd[i], hand.speed)
+                }
+                _ => leaves::cspace(&p.cspace, (self.home[i] - q[i]) * cap, qd[i]),
+            };
             data.rmp.add_joint(i, 1.0, a, m);
             let (a, m) = leaves::damping(&p.damping, qd[i]);
             data.rmp.add_joint(i, 1.0, a, m);

@@ -276,6 +276,23 @@ pub struct RobotFile {
     /// Spheres that replace a link's generated ones.
     #[serde(default)]
     pub link_spheres: Vec<Spanned<LinkSpheres>>,
+    /// The hand: which joints open and close it, and how it grasps.
+    #[serde(default)]
+    pub hand: Option<Spanned<HandFile>>,
+}
+
+/// A parallel hand: its finger joints open at `home`, closed at `closed`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HandFile {
+    /// The finger joints (a mimic follower listed with its leader).
+    pub joints: Vec<Spanned<String>>,
+    /// Each finger joint's value with the hand closed (its open value is `home`'s).
+    pub closed: Spanned<Vec<Finite>>,
+    /// Closing speed of each finger joint (m/s or rad/s), as the hand's own servo moves it.
+    pub speed: Finite,
+    /// Largest force (N, or torque N·m) each finger joint's servo applies: the grip.
+    pub force: Finite,
 }
 
 /// Spheres `[x, y, z, radius]` (link frame) for one link.

@@ -62,6 +62,12 @@
 //! gripper_links = ["panda_hand", "panda_leftfinger", "panda_rightfinger"]
 //! allowed_self_collisions = [["panda_link5", "panda_hand"]]
 //! link_spheres = [{ link = "panda_link0", spheres = [[0.0, 0.0, 0.05, 0.09]] }]
+//!
+//! [hand]                             # the grasp command moves these between home and closed
+//! joints = ["panda_finger_joint1", "panda_finger_joint2"]
+//! closed = [0.0, 0.0]
+//! speed = 0.05                       # per finger joint, m/s (rad/s for a revolute finger)
+//! force = 20.0                       # the grip of each finger's servo, N (N·m)
 //! ```
 
 mod convert;
@@ -76,6 +82,6 @@ pub mod spheres;
 
 pub use error::SceneError;
 pub use scene::{
-    check_configuration, reach_target, Contact, GraspTarget, Obstacle, RobotModel, Scene,
+    check_configuration, reach_target, Contact, GraspTarget, Hand, Obstacle, RobotModel, Scene,
     DEFAULT_OBJECT_FRICTION, DEFAULT_OBJECT_MASS, REACH_RESTARTS,
 };

@@ -28,10 +28,118 @@ pub struct RobotModel {
     pub spheres: Vec<LinkSphere>,
     /// Per link: is it part of the gripper?
     pub gripper: Vec<bool>,
+    /// The hand's finger joints and how they grasp, if the robot file names them.
+    pub hand: Option<Hand>,
     /// Sphere index pairs checked for self-collision.
     pub self_pairs: Vec<(usize, usize)>,
     /// Things worth knowing that did not stop the load (missing meshes, auto-allowed pairs).
     pub warnings: Vec<String>,
+}
+
+/// A parallel hand: finger joints that the grasp command moves between `open` (their home
+/// values) and `closed`, at `speed`, gripping with at most `force` — the model of a hand's own
+/// servo (a Franka Hand grasps at a speed and a force).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Hand {
+    /// Joint indices of the fingers.
+    pub joints: Vec<usize>,
+    /// Their values with the hand open (from `home`).
+    pub open: Vec<f64>,
+    /// Their values with the hand closed.
+    pub closed: Vec<f64>,
+    /// Closing speed of each finger joint (m/s or rad/s).
+    pub speed: f64,
+    /// Largest force (or torque) of each finger joint's servo (N or N·m).
+    pub force: f64,
+}
+
+impl Hand {
+    /// Reads a robot file's `[hand]`: known movable joints, `closed` within the limits, both
+    /// `open` and `closed` keeping every listed mimic relation (a follower listed with its
+    /// leader), speed and force > 0.
+    fn from_file(
+        robot: &Robot,
+        home: &[f64],
+        spec: &file::HandFile,
+    ) -> Result<Hand, (Option<usize>, String)> {
+        let mut joints = Vec::new();
+        for name in &spec.joints {
+            let j = robot
+                .joints()
+                .iter()
+                .position(|j| &j.name == name.get_ref())
+                .ok_or_else(|| {
+                    (
+                        Some(name.span().start),
+                        format!("hand: unknown movable joint '{}'", name.get_ref()),
+                    )
+                })?;
+            joints.push(j);
+        }
+        let at_closed = Some(spec.closed.span().start);
+        let closed = finite_vec(spec.closed.get_ref());
+        if closed.len() != joints.len() {
+            return Err((
+                at_closed,
+                format!(
+                    "hand: {} closed values for {} joints",
+                    closed.len(),
+                    joints.len()
+                ),
+            ));
+        }
+        let open: Vec<f64> = joints.iter().map(|&j| home[j]).collect();
+        for (k, &j) in joints.iter().enumerate() {
+            let joint = &robot.joints()[j];
+            if closed[k] < joint.limits.lower || closed[k] > joint.limits.upper {
+                return Err((
+                    at_closed,
+                    format!(
+                        "hand: closed '{}' = {} is outside its limits [{}, {}]",
+                        joint.name, closed[k], joint.limits.lower, joint.limits.upper
+                    ),
+                ));
+            }
+            if let Some(m) = joint.mimic {
+                let leader = joints.iter().position(|&l| l == m.leader).ok_or_else(|| {
+                    (
+                        None,
+                        format!(
+                            "hand: '{}' mimics '{}', which the hand must list too",
+                            joint.name,
+                            robot.joints()[m.leader].name
+                        ),
+                    )
+                })?;
+                for (what, v) in [("open", &open), ("closed", &closed)] {
+                    if (v[k] - (m.multiplier * v[leader] + m.offset)).abs() > 1e-9 {
+                        return Err((
+                            at_closed,
+                            format!(
+                                "hand: {what} '{}' = {} breaks its mimic of '{}' ({} × {} + {})",
+                                joint.name,
+                                v[k],
+                                robot.joints()[m.leader].name,
+                                m.multiplier,
+                                v[leader],
+                                m.offset
+                            ),
+                        ));
+                    }
+                }
+            }
+        }
+        if spec.speed.0 <= 0.0 || spec.force.0 <= 0.0 {
+            return Err((None, "hand: speed and force must be > 0".into()));
+        }
+        Ok(Hand {
+            joints,
+            open,
+            closed,
+            speed: spec.speed.0,
+            force: spec.force.0,
+        })
+    }
 }
 
 fn read(path: &Path) -> Result<String, SceneError> {
@@ -88,6 +196,13 @@ impl RobotModel {
         for g in &spec.gripper_links {
             gripper[link(g)?] = true;
         }
+        let hand =
+            match &spec.hand {
+                Some(h) => Some(Hand::from_file(&robot, &home, h.get_ref()).map_err(
+                    |(at, why)| SceneError::at(path, &text, at.or(Some(h.span().start)), why),
+                )?),
+                None => None,
+            };
         let mut allowed = Vec::new();
         for pair in &spec.allowed_self_collisions {
             let [a, b] = pair.get_ref();
@@ -138,9 +253,10 @@ impl RobotModel {
             }
         }
         spheres.sort_by_key(|s| s.link);
-        Ok(Self::assemble(
-            robot, urdf, tcp, home, spheres, gripper, &allowed, warnings,
-        ))
+        let mut model =
+            Self::assemble(robot, urdf, tcp, home, spheres, gripper, &allowed, warnings);
+        model.hand = hand;
+        Ok(model)
     }
 
     /// A robot from a URDF alone, with the defaults described at [`RobotModel::load`].
@@ -252,6 +368,7 @@ impl RobotModel {
             home,
             spheres,
             gripper,
+            hand: None,
             self_pairs: pairs,
             warnings,
         }

@@ -5,7 +5,12 @@
 //!
 //! Success: the tool within `success_radius` of the true target (and, in `se3`, within
 //! `success_angle` of its orientation, either of the two π-symmetric grasps) for `hold`
-//! seconds; TCT is the time that hold began. Failure: a link sphere penetrating an obstacle or
+//! seconds; TCT is the time that hold began. Where the backend simulates the true target's
+//! object as a body ([`Backend::has_object`], the rapier backend), success is instead that
+//! object held between the fingers and lifted [`crate::LIFT_HEIGHT`] (TCT: that moment), and
+//! lifting another target's object ends the episode as a failure ([`Outcome::WrongObject`]).
+//! The grasp command toggles at each press of a button the mapping calls `grasp`, in the
+//! samples themselves, so a replayed log grasps where the session did. Failure: a link sphere penetrating an obstacle or
 //! another link (clearance < 0), a non-finite state, a joint faster than its URDF limit, or
 //! the timeout.
 
@@ -14,7 +19,7 @@ use crate::Backend;
 use nalgebra::Vector6;
 use spin_assist::{Controller, Observation};
 use spin_io::log::{Sample, StepState};
-use spin_io::mapping::Mapping;
+use spin_io::mapping::{ButtonAction::Grasp, Mapping};
 use spin_model::lie::so3_log;
 use spin_model::spatial::Se3;
 use spin_rmp::ActionSpace;
@@ -82,6 +87,13 @@ pub enum Outcome {
         /// When (s).
         time: f64,
     },
+    /// Another target's object was picked up.
+    WrongObject {
+        /// When (s).
+        time: f64,
+        /// The target lifted.
+        target: String,
+    },
 }
 
 impl Outcome {
@@ -95,10 +107,14 @@ impl Outcome {
             Outcome::Fault { time, cause } => format!("{cause} at t = {time:.3} s"),
             Outcome::Timeout => "timeout".into(),
             Outcome::InputEnded { time } => format!("the input ended at t = {time:.3} s"),
+            Outcome::WrongObject { time, target } => {
+                format!("lifted '{target}', not the true target, at t = {time:.3} s")
+            }
         }
     }
 
-    /// A short label: `success`, `collision`, `fault`, `timeout`, `input-ended`.
+    /// A short label: `success`, `collision`, `fault`, `timeout`, `input-ended`,
+    /// `wrong-object`.
     pub fn label(&self) -> &'static str {
         match self {
             Outcome::Success { .. } => "success",
@@ -106,6 +122,7 @@ impl Outcome {
             Outcome::Fault { .. } => "fault",
             Outcome::Timeout => "timeout",
             Outcome::InputEnded { .. } => "input-ended",
+            Outcome::WrongObject { .. } => "wrong-object",
         }
     }
 }
@@ -205,6 +222,11 @@ pub fn run(
 pub struct Episode<'s> {
     cfg: EpisodeConfig,
     target: &'s GraspTarget,
+    /// Success is lifting the true target's object (the backend simulates it).
+    lift: bool,
+    /// The grasp command, and the buttons of the last sample (presses toggle it).
+    grasp: bool,
+    buttons: u32,
     steps: usize,
     k: usize,
     times: Vec<f64>,
@@ -241,9 +263,13 @@ impl<'s> Episode<'s> {
     ) -> Episode<'s> {
         controller.reset(backend.q());
         let steps = (cfg.timeout / cfg.dt).round() as usize;
+        let true_target = scene.true_target.unwrap_or(0);
         Episode {
             cfg,
-            target: &scene.targets[scene.true_target.unwrap_or(0)],
+            target: &scene.targets[true_target],
+            lift: backend.has_object(true_target),
+            grasp: false,
+            buttons: 0,
             steps,
             k: 0,
             times: Vec::with_capacity(steps),
@@ -295,6 +321,11 @@ impl<'s> Episode<'s> {
         self.trace.as_ref()
     }
 
+    /// Whether the grasp command is on (the hand closing or closed).
+    pub fn grasp(&self) -> bool {
+        self.grasp
+    }
+
     /// The smallest clearance so far (m).
     pub fn min_clearance(&self) -> f64 {
         self.min_clearance
@@ -325,6 +356,12 @@ impl<'s> Episode<'s> {
             self.twist = mapping.twist(&s.axes, &self.tool.rot);
             self.input_times.push(t);
             self.deflections.push(self.deflection);
+            let pressed = s.buttons & !self.buttons;
+            self.buttons = s.buttons;
+            if (0..32).any(|b| pressed & (1 << b) != 0 && mapping.button(b) == Some(Grasp)) {
+                self.grasp = !self.grasp;
+                backend.set_grasp(self.grasp);
+            }
         }
         let magnitude = self
             .deflection
@@ -341,6 +378,7 @@ impl<'s> Episode<'s> {
             qd: backend.qd(),
             operator_twist: Some(self.twist),
             deflection: magnitude,
+            grasp: self.grasp,
         };
         self.qdd.copy_from_slice(controller.step(&obs).as_slice());
         let data = controller.policy_data();
@@ -393,7 +431,7 @@ impl<'s> Episode<'s> {
                 .target
                 .grasp_poses()
                 .any(|g| so3_log(&(g.rot * self.tool.rot.transpose())).norm() <= cfg.success_angle);
-        if near && aligned {
+        if near && aligned && !self.lift {
             let since = *self.hold_start.get_or_insert(t);
             if t - since >= cfg.hold {
                 return Some(self.outcome.insert(Outcome::Success { time: since }));
@@ -407,6 +445,17 @@ impl<'s> Episode<'s> {
             return Some(self.outcome.insert(Outcome::Fault {
                 time: self.now,
                 cause: fault.to_string(),
+            }));
+        }
+        if let Some(i) = backend.lifted().filter(|_| self.lift) {
+            let target = &self.scene.targets[i];
+            return Some(self.outcome.insert(if std::ptr::eq(target, self.target) {
+                Outcome::Success { time: self.now }
+            } else {
+                Outcome::WrongObject {
+                    time: self.now,
+                    target: target.name.clone(),
+                }
             }));
         }
         let robot = &self.scene.robot.robot;

@@ -69,4 +69,28 @@ pub trait Backend {
     fn object_poses(&self) -> Vec<(String, spin_model::spatial::Se3)> {
         Vec::new()
     }
+
+    /// The grasp command: close the hand (`true`) or open it. A backend without a hand of its
+    /// own ignores it: there the policy's hand leaf moves the fingers like any other joint.
+    fn set_grasp(&mut self, _closed: bool) {}
+
+    /// Whether target `target`'s object is a body here: then the task is to lift it, and an
+    /// episode succeeds by [`Backend::lifted`] instead of by reaching the grasp pose.
+    fn has_object(&self, _target: usize) -> bool {
+        false
+    }
+
+    /// The target whose object is held between the fingers and lifted at least
+    /// [`LIFT_HEIGHT`] above where it rested, if one is.
+    fn lifted(&self) -> Option<usize> {
+        None
+    }
+
+    /// Contact points now (base frame), for recordings; none without physics.
+    fn contact_points(&self) -> Vec<[f64; 3]> {
+        Vec::new()
+    }
 }
+
+/// How high an object must be lifted off its rest to count as picked (m, issue 6).
+pub const LIFT_HEIGHT: f64 = 0.05;

@@ -15,8 +15,25 @@
 //! [`spin_scene::DEFAULT_OBJECT_MASS`] and [`spin_scene::DEFAULT_OBJECT_FRICTION`]) that fall
 //! onto what is under them and can be pushed.
 //!
-//! Not yet here (issue 6 stays open): the gripper closing, the grasp rule and the lifted-target
-//! success, and fault detectors beyond NaN.
+//! **The hand** (the robot file's `[hand]`) is not torque-driven: its finger joints are
+//! rapier joint motors, the model of a hand's own servo (a Franka Hand's `grasp(speed,
+//! force)`). The grasp command sets each finger's motor to close at the hand's speed with at
+//! most its force; opening is a position motor back to the open value. Computed torque cannot
+//! grip: a 15 g finger's `M̂ q̈*` is a fraction of a newton at any stable gain, and a
+//! constraint-level motor is solved implicitly with the contacts, so a 20 N grip is stable at
+//! 1 kHz. The mimic relation holds because both fingers start equal and are driven alike; a
+//! finger that meets the object first pushes it (the grip exceeds its friction on the table)
+//! until the other meets it, as the coupled fingers of a real parallel hand do.
+//!
+//! **The grasp rule** is friction: the object is held by the fingers' contact forces alone
+//! (no attachment). [`Backend::lifted`] reports a target once its object touches both fingers
+//! and rests [`crate::LIFT_HEIGHT`] above where it started.
+//!
+//! **Faults**: interpenetration beyond [`MAX_PENETRATION`], an object faster than
+//! [`MAX_OBJECT_SPEED`], and an energy gain: the mechanical energy of all bodies (kinetic plus
+//! gravitational) may grow in a step only by the work the joint torques and the hand's motors
+//! did (`Σ τᵢ Δqᵢ + Σ F |Δq_f|`, an upper bound for the motors); more than
+//! [`MAX_ENERGY_GAIN`] beyond that is an exploding step.
 
 use crate::{Backend, Fault};
 use rapier3d_f64::prelude::*;
@@ -72,7 +89,17 @@ fn part_collider(part: &Part, at: Pose) -> Option<ColliderBuilder> {
     Some(builder.position(at))
 }
 
-/// The arm in rapier, driven by computed torque.
+/// A target's object as a body.
+struct Object {
+    /// The target's index and name.
+    target: usize,
+    name: String,
+    body: RigidBodyHandle,
+    /// Height of its body frame at the start (m).
+    rest_z: f64,
+}
+
+/// The arm in rapier, driven by computed torque, its hand by motors.
 pub struct RapierSim {
     model: Robot,
     model_data: RobotData,
@@ -80,8 +107,15 @@ pub struct RapierSim {
     /// Per joint: its body, its parent's body (the base for root joints), its multibody joint.
     bodies: Vec<(RigidBodyHandle, RigidBodyHandle, MultibodyJointHandle)>,
     base: RigidBodyHandle,
-    /// The targets' objects: name and body.
-    objects: Vec<(String, RigidBodyHandle)>,
+    objects: Vec<Object>,
+    /// The hand, and per joint whether it is one of its fingers.
+    hand: Option<spin_scene::Hand>,
+    finger: Vec<bool>,
+    grasp: bool,
+    /// Mechanical energy after the last step (J; none before the first: rapier sets the
+    /// bodies' mass properties in it), and q before it.
+    energy: Option<f64>,
+    q_before: Vec<f64>,
     q: Vec<f64>,
     qd: Vec<f64>,
     tau: Vec<f64>,
@@ -97,6 +131,13 @@ impl RapierSim {
         world.gravity = v(&model.gravity);
         world.integration_parameters.dt = dt;
         world.integration_parameters.num_solver_iterations = 1;
+        // Rapier softens contacts in proportion to the bodies' effective mass: at its default
+        // 30 Hz a 15 g finger pressed by the hand's 20 N sinks 1.1 cm into what it grips; at
+        // 300 Hz (ω Δt = 1.9 at 1 kHz, within the implicit formulation's range) 0.2 mm.
+        world
+            .integration_parameters
+            .contact_softness
+            .natural_frequency = CONTACT_FREQUENCY;
         let base = world.insert_body(RigidBodyBuilder::fixed());
         let mut bodies: Vec<(RigidBodyHandle, RigidBodyHandle, MultibodyJointHandle)> = Vec::new();
         for joint in model.joints() {
@@ -158,10 +199,19 @@ impl RapierSim {
                 JointKind::Prismatic { axis } => (JointAxesMask::LOCKED_PRISMATIC_AXES, axis),
             };
             let r_ax = axis_frame(&axis);
-            let data = GenericJointBuilder::new(mask)
+            let free = match joint.kind {
+                JointKind::Revolute { .. } => JointAxis::AngX,
+                JointKind::Prismatic { .. } => JointAxis::LinX,
+            };
+            let mut data = GenericJointBuilder::new(mask)
                 .local_frame1(pose(&joint.placement) * Pose::from_rotation(r_ax))
                 .local_frame2(Pose::from_rotation(r_ax))
                 .contacts_enabled(false);
+            // The URDF limits are the mechanical stops.
+            let lim = &joint.limits;
+            if lim.lower.is_finite() && lim.upper.is_finite() {
+                data = data.limits(free, [lim.lower, lim.upper]);
+            }
             let handle = world
                 .insert_multibody_joint(parent, body, data)
                 .expect("a tree: every joint has one parent");
@@ -176,7 +226,7 @@ impl RapierSim {
         }
         // Each target's object: a dynamic body at its first part, the parts attached.
         let mut objects = Vec::new();
-        for t in &scene.targets {
+        for (i, t) in scene.targets.iter().enumerate() {
             let Some(first) = t.object.first() else {
                 continue;
             };
@@ -193,8 +243,17 @@ impl RapierSim {
                     world.insert_collider(c.mass(share).friction(t.object_friction), Some(body));
                 }
             }
-            objects.push((t.name.clone(), body));
+            objects.push(Object {
+                target: i,
+                name: t.name.clone(),
+                body,
+                rest_z: frame.trans.z,
+            });
         }
+        let hand = scene.robot.hand.clone();
+        let finger = (0..model.dof())
+            .map(|j| hand.as_ref().is_some_and(|h| h.joints.contains(&j)))
+            .collect();
         let mut sim = RapierSim {
             model_data: RobotData::new(&model),
             model,
@@ -202,6 +261,11 @@ impl RapierSim {
             bodies,
             base,
             objects,
+            hand,
+            finger,
+            grasp: false,
+            energy: None,
+            q_before: q.clone(),
             qd: vec![0.0; q.len()],
             tau: vec![0.0; q.len()],
             q,
@@ -209,7 +273,46 @@ impl RapierSim {
             t: 0.0,
         };
         sim.set_state();
+        sim.drive_hand();
         sim
+    }
+
+    /// Sets the finger motors from the grasp command: closing at the hand's speed with at most
+    /// its force, or a position motor back to open (stiff enough to hold the fingers against
+    /// the arm's motion, limited to the same force).
+    fn drive_hand(&mut self) {
+        let Some(hand) = &self.hand else {
+            return;
+        };
+        for (k, &j) in hand.joints.iter().enumerate() {
+            let (_, _, h) = self.bodies[j];
+            let axis = match self.model.joints()[j].kind {
+                JointKind::Revolute { .. } => JointAxis::AngX,
+                JointKind::Prismatic { .. } => JointAxis::LinX,
+            };
+            let (mb, id) = self.world.multibody_joints.get_mut(h).expect("inserted");
+            let joint = &mut mb.link_mut(id).expect("its link").joint.data;
+            joint.set_motor_model(axis, MotorModel::ForceBased);
+            joint.set_motor_max_force(axis, hand.force);
+            let (open, closed) = (hand.open[k], hand.closed[k]);
+            if self.grasp {
+                let v = hand.speed * (closed - open).signum();
+                joint.set_motor(axis, closed, v, 0.0, HAND_DAMPING);
+            } else {
+                joint.set_motor(axis, open, 0.0, HAND_STIFFNESS, HAND_DAMPING);
+            }
+        }
+    }
+
+    /// Kinetic plus gravitational energy of every dynamic body (J).
+    fn mechanical_energy(&self) -> f64 {
+        let g = self.world.gravity;
+        let dt = self.dt;
+        self.world
+            .rigid_bodies()
+            .filter(|(_, b)| b.is_dynamic())
+            .map(|(_, b)| b.kinetic_energy() + b.gravitational_potential_energy(dt, g))
+            .sum()
     }
 
     /// Puts the multibody at `self.q` (velocities zero), zeroes its joint damping and turns
@@ -286,11 +389,12 @@ impl RapierSim {
                 }
             }
         }
-        for (name, h) in &self.objects {
-            let v = self.world.bodies[*h].linvel().length();
+        for o in &self.objects {
+            let v = self.world.bodies[o.body].linvel().length();
             if v.is_nan() || v > MAX_OBJECT_SPEED {
                 return Err(Fault::Physics(format!(
-                    "object '{name}' moves at {v:.1} m/s (an exploding step)"
+                    "object '{}' moves at {v:.1} m/s (an exploding step)",
+                    o.name
                 )));
             }
         }
@@ -304,10 +408,62 @@ impl RapierSim {
         }
         self.objects
             .iter()
-            .find(|(_, h)| *h == b)
-            .map_or("a body".to_string(), |(n, _)| format!("object '{n}'"))
+            .find(|o| o.body == b)
+            .map_or("a body".to_string(), |o| format!("object '{}'", o.name))
+    }
+
+    /// Whether body `b` touches body `other` (an active contact between any of their
+    /// colliders).
+    fn touches(&self, b: RigidBodyHandle, other: RigidBodyHandle) -> bool {
+        self.world.bodies[b].colliders().iter().any(|&c| {
+            self.world.contact_pairs_with(c).any(|pair| {
+                let o = if pair.collider1 == c {
+                    pair.collider2
+                } else {
+                    pair.collider1
+                };
+                pair.has_any_active_contact()
+                    && self.world.colliders.get(o).and_then(|c| c.parent()) == Some(other)
+            })
+        })
+    }
+
+    /// [`Fault::Physics`] when the bodies' energy grew by more than the work done on them
+    /// allows ([`MAX_ENERGY_GAIN`]); keeps the new energy.
+    fn check_energy(&mut self) -> Result<(), Fault> {
+        let mut work = 0.0;
+        for j in 0..self.q.len() {
+            let dq = self.q[j] - self.q_before[j];
+            work += if self.finger[j] {
+                self.hand.as_ref().map_or(0.0, |h| h.force) * dq.abs()
+            } else {
+                self.tau[j] * dq
+            };
+        }
+        let energy = self.mechanical_energy();
+        let Some(before) = self.energy.replace(energy) else {
+            return Ok(());
+        };
+        let gain = energy - before - work;
+        if gain.is_nan() || gain > MAX_ENERGY_GAIN {
+            return Err(Fault::Physics(format!(
+                "the bodies gained {gain:.2} J in one step beyond the work done on them (an exploding step)"
+            )));
+        }
+        Ok(())
     }
 }
+
+/// Natural frequency of contacts between moving bodies (Hz; rapier's default is 30).
+const CONTACT_FREQUENCY: f64 = 300.0;
+/// Damping of the hand's motors (N·s/m): a 1 mm/s lag already pulls 10 N.
+const HAND_DAMPING: f64 = 1e4;
+/// Stiffness of the open hand's position motor (N/m).
+const HAND_STIFFNESS: f64 = 2e4;
+/// Largest unexplained energy gain in one step (J): the tests' steps (free motion, objects
+/// settling, grasping and lifting) stay below 5·10⁻⁵ J, the integrators' own error; an
+/// exploding step gains joules.
+pub const MAX_ENERGY_GAIN: f64 = 0.5;
 
 /// Deepest interpenetration tolerated before the step counts as failed (m).
 pub const MAX_PENETRATION: f64 = 0.01;
@@ -319,15 +475,15 @@ impl Backend for RapierSim {
     fn object_poses(&self) -> Vec<(String, Se3)> {
         self.objects
             .iter()
-            .map(|(name, h)| {
-                let p = self.world.bodies[*h].position();
+            .map(|o| {
+                let p = self.world.bodies[o.body].position();
                 let q = p.rotation;
                 let r = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
                     q.w, q.x, q.y, q.z,
                 ));
                 let t = p.translation;
                 (
-                    name.clone(),
+                    o.name.clone(),
                     Se3::new(
                         *r.to_rotation_matrix().matrix(),
                         nalgebra::Vector3::new(t.x, t.y, t.z),
@@ -363,7 +519,13 @@ impl Backend for RapierSim {
             rb.reset_forces(true);
             rb.reset_torques(true);
         }
+        self.q_before.copy_from_slice(&self.q);
         for (i, joint) in self.model.joints().iter().enumerate() {
+            if self.finger[i] {
+                // The hand's motors drive it.
+                self.tau[i] = 0.0;
+                continue;
+            }
             let (body, parent, _) = self.bodies[i];
             let rb = &self.world.bodies[body];
             let frame = *rb.position();
@@ -389,6 +551,76 @@ impl Backend for RapierSim {
         self.read_state();
         self.t += self.dt;
         crate::finite_state(&self.q, &self.qd)?;
-        self.check_physics()
+        self.check_physics()?;
+        self.check_energy()
+    }
+
+    fn set_grasp(&mut self, closed: bool) {
+        if closed != self.grasp {
+            self.grasp = closed;
+            self.drive_hand();
+        }
+    }
+
+    /// A target's object is a body to lift when the robot has a hand to lift it with.
+    fn has_object(&self, target: usize) -> bool {
+        self.hand.is_some() && self.objects.iter().any(|o| o.target == target)
+    }
+
+    /// The first target whose object touches both fingers and is [`crate::LIFT_HEIGHT`] above
+    /// its start.
+    fn lifted(&self) -> Option<usize> {
+        let hand = self.hand.as_ref()?;
+        self.objects
+            .iter()
+            .find(|o| {
+                let rb = &self.world.bodies[o.body];
+                rb.position().translation.z >= o.rest_z + crate::LIFT_HEIGHT
+                    && hand
+                        .joints
+                        .iter()
+                        .all(|&j| self.touches(self.bodies[j].0, o.body))
+            })
+            .map(|o| o.target)
+    }
+
+    /// The deepest point of every touching pair (on the first collider, base frame).
+    fn contact_points(&self) -> Vec<[f64; 3]> {
+        self.world
+            .contact_pairs()
+            .filter(|p| p.has_any_active_contact())
+            .filter_map(|p| {
+                let (_, c) = p.find_deepest_contact()?;
+                let at = self.world.colliders.get(p.collider1)?.position() * c.local_p1;
+                Some([at.x, at.y, at.z])
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_energy_gain_no_work_explains_is_a_fault() {
+        let scene = Scene::load(
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/shelf-l.toml"),
+        )
+        .unwrap();
+        let mut sim = RapierSim::new(&scene, scene.start.clone(), 1e-3);
+        let hold = vec![0.0; scene.start.len()];
+        for _ in 0..10 {
+            sim.step(&hold).unwrap();
+        }
+        // The mug spun up to 100 rad/s about its axis between two steps (½ I ω² = 0.68 J
+        // with I = ½ m r² = 1.35·10⁻⁴ kg m²), its centre still: only the energy check sees it.
+        let mug = sim.objects[0].body;
+        sim.world.bodies[mug].set_angvel(Vector::new(0.0, 0.0, 100.0), true);
+        let err = sim.step(&hold).unwrap_err().to_string();
+        assert!(
+            err.contains("gained 0.6") && err.contains("J in one step"),
+            "{err}"
+        );
     }
 }

@@ -48,6 +48,7 @@ fn episode(
             qd: &sim.qd,
             operator_twist: Some(v),
             deflection,
+            grasp: false,
         };
         let qdd = c.step(&obs).clone();
         tool = c.policy_data().tcp_pose().trans;

@@ -173,6 +173,7 @@ fn run(
             action_space: space,
             weights,
             active_target: active,
+            grasp: false,
         };
         policy.step(&mut data, &sim.q, &sim.qd, &input);
         min_clearance = min_clearance.min(data.report.min_clearance);
@@ -294,6 +295,7 @@ fn twist_tracking_and_zero_twist_hold() {
                 action_space: space,
                 weights: &weights,
                 active_target: None,
+                grasp: false,
             };
             policy.step(&mut data, &sim.q, &sim.qd, &input);
             if k >= 200 {

@@ -135,3 +135,87 @@ fn interpenetration_ends_the_step_with_a_physics_fault() {
     );
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// A table and a mug (radius 3 cm, 0.3 kg) in the open, for the grasp tests.
+fn mug_on_table() -> (Scene, std::path::PathBuf) {
+    panda_scene(
+        "mug",
+        "[[obstacle]]\nname = \"table\"\nshape = \"halfspace\"\nnormal = [0, 0, 1]\n\n[[target]]\nname = \"mug\"\nxyz = [0.5, 0.0, 0.07]\nrpy = [3.141592653589793, 0, 0]\nobject = { shape = \"cylinder\", radius = 0.03, length = 0.1, xyz = [0, 0, 0.02] }\n",
+    )
+}
+
+/// IK for `pose` from `seed` (the fingers keep the seed's values).
+fn ik(scene: &Scene, pose: &spin_model::spatial::Se3, seed: &[f64]) -> Vec<f64> {
+    let rm = &scene.robot;
+    let names = rm.robot.joints().iter().map(|j| j.name.clone()).collect();
+    let tcp = &rm.robot.links()[rm.tcp].name;
+    let solver = spin_scene::reach::ReachSolver::new(&rm.urdf, tcp, names).unwrap();
+    let mut rng = spin_model::sample::SplitMix64::new(1);
+    solver
+        .reach(pose, seed, 10, &mut rng, &rm.robot)
+        .q
+        .expect("reachable")
+}
+
+/// Steps `sim` for `seconds` with a joint PD servo (ω = 20 rad/s, critically damped) towards
+/// `target(t)` on the arm joints; returns the first fault.
+fn servo(
+    sim: &mut RapierSim,
+    seconds: f64,
+    target: impl Fn(f64) -> Vec<f64>,
+) -> Result<(), spin_sim::Fault> {
+    let t0 = sim.t();
+    while sim.t() - t0 < seconds - 1e-9 {
+        let r = target(sim.t() - t0);
+        let qdd: Vec<f64> = (0..r.len())
+            .map(|j| 400.0 * (r[j] - sim.q()[j]) - 40.0 * sim.qd()[j])
+            .collect();
+        sim.step(&qdd)?;
+    }
+    Ok(())
+}
+
+#[test]
+fn the_hand_grips_the_mug_by_friction_and_lifts_it() {
+    let (scene, dir) = mug_on_table();
+    let grasp = scene.targets[0].pose;
+    let q_grasp = ik(&scene, &grasp, &scene.start);
+    let mut up = grasp;
+    up.trans.z += 0.08;
+    let q_up = ik(&scene, &up, &q_grasp);
+    let mut sim = RapierSim::new(&scene, q_grasp.clone(), 1e-3);
+    servo(&mut sim, 0.3, |_| q_grasp.clone()).unwrap();
+    let mug_z = |sim: &RapierSim| Backend::object_poses(sim)[0].1.trans.z;
+    let rest = mug_z(&sim);
+    sim.set_grasp(true);
+    servo(&mut sim, 0.6, |_| q_grasp.clone()).unwrap();
+    let (f1, f2) = (sim.q()[7], sim.q()[8]);
+    eprintln!("closed on the mug: fingers at {f1:.5} and {f2:.5} m (mug radius 0.03)");
+    // Each finger's inner face is at its joint value from the centre line: closed on a 6 cm
+    // mug they stop at 3 cm, less the contacts' compliance under the 20 N grip (0.2 mm at
+    // the backend's 300 Hz contact frequency; the bar is 1 mm, rapier's allowed linear error
+    // being 5 mm), and equal (the mimic) to within the same.
+    assert!(
+        (f1 - 0.03).abs() < 1e-3 && (f2 - 0.03).abs() < 1e-3,
+        "{f1} {f2}"
+    );
+    assert!((f1 - f2).abs() < 1e-3, "mimic broken: {f1} vs {f2}");
+    assert_eq!(sim.lifted(), None, "not lifted yet");
+    // Lift 8 cm over 1 s (a smooth-step joint path), hold 0.5 s.
+    let path = |t: f64| {
+        let s = (t / 1.0).min(1.0);
+        let s = s * s * (3.0 - 2.0 * s);
+        (0..q_grasp.len())
+            .map(|j| q_grasp[j] + s * (q_up[j] - q_grasp[j]))
+            .collect::<Vec<f64>>()
+    };
+    servo(&mut sim, 1.5, path).unwrap();
+    let risen = mug_z(&sim) - rest;
+    let tool = scene.tool_pose(sim.q()).trans.z - grasp.trans.z;
+    eprintln!("lifted: mug rose {risen:.4} m, tool {tool:.4} m");
+    // Held by friction (μ 0.8 on the mug, 20 N a finger against 2.9 N of weight): it rises
+    // with the tool, slipping less than 5 mm.
+    assert!((risen - tool).abs() < 5e-3, "slipped: {risen} vs {tool}");
+    assert_eq!(sim.lifted(), Some(0));
+    let _ = std::fs::remove_dir_all(dir);
+}
