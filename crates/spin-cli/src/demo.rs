@@ -83,8 +83,9 @@ pub fn run(args: Args) -> Result<(), String> {
         scene.true_target,
     );
     let map = Arc::new(RouteMap::new(&scene));
-    let mut operator = Operator::new(profile, &scene, map, cfg.action_space, args.seed);
     let mut backend = BackendKind::parse(&args.backend)?.build(&scene, cfg.dt);
+    let mut operator = Operator::new(profile, &scene, map, cfg.action_space, args.seed)
+        .grasping(backend.has_object(scene.true_target.unwrap_or(0)));
     let mapping = Mapping::default();
     let started = std::time::Instant::now();
     let result = episode::run(

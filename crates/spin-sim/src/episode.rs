@@ -11,7 +11,7 @@
 //! lifting another target's object ends the episode as a failure ([`Outcome::WrongObject`]).
 //! The grasp command toggles at each press of a button the mapping calls `grasp`, in the
 //! samples themselves, so a replayed log grasps where the session did. Failure: a link sphere penetrating an obstacle or
-//! another link (clearance < 0), a non-finite state, a joint faster than its URDF limit, or
+//! another link (clearance < 0), a non-finite state, an arm joint faster than its URDF limit, or
 //! the timeout.
 
 use crate::metrics::{alignment, log_dimensionless_jerk, operator_effort, resample, sparc};
@@ -458,12 +458,17 @@ impl<'s> Episode<'s> {
                 }
             }));
         }
+        // The hand's fingers are its own servo's (and, in rapier, jolted by what they touch):
+        // the limit is the controller's to keep on the arm.
         let robot = &self.scene.robot.robot;
-        if let Some((j, v)) = robot
+        let hand = self.scene.robot.hand.as_ref();
+        if let Some((_, (j, v))) = robot
             .joints()
             .iter()
             .zip(backend.qd())
-            .find(|(j, v)| v.abs() > 1.05 * j.limits.velocity)
+            .enumerate()
+            .filter(|(i, _)| !hand.is_some_and(|h| h.joints.contains(i)))
+            .find(|(_, (j, v))| v.abs() > 1.05 * j.limits.velocity)
         {
             return Some(self.outcome.insert(Outcome::Fault {
                 time: backend.t(),

@@ -236,6 +236,8 @@ pub fn run(grid: &Grid, progress: &(dyn Fn() + Sync)) -> Vec<Row> {
                 controller = controller.with_geodesic_field(field.clone());
             }
             // Each (scene, operator, seed) gets its own stream, the same for every method.
+            let mut backend = grid.backend.build(scene, cfg.dt);
+            // Where the backend has the true target's object as a body, the task is to lift it.
             let mut operator = Operator::new(
                 op,
                 scene,
@@ -243,8 +245,8 @@ pub fn run(grid: &Grid, progress: &(dyn Fn() + Sync)) -> Vec<Row> {
                 space,
                 seed.wrapping_mul(0x9E37_79B9)
                     .wrapping_add(si as u64 * 7919),
-            );
-            let mut backend = grid.backend.build(scene, cfg.dt);
+            )
+            .grasping(backend.has_object(scene.true_target.unwrap_or(0)));
             let result = episode::run(
                 scene,
                 &mut controller,

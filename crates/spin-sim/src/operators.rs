@@ -18,12 +18,19 @@
 //! | `eager` | straight, then a detour once stalled; always full deflection | 0.15 s | 0.05 | never | no |
 //! | `fickle` | heads for another target first, switches at 40 % of the way and plans from there | 0.2 s | 0.05 | yes | yes |
 //! | `novice` | straight, then a detour; noisy, overshooting (high gain, no slow-down) | 0.3 s | 0.2 | no | no |
+//!
+//! Where the task is to pick the object up ([`Operator::grasping`], the rapier backend), an
+//! operator lines the tool up within [`LINE_UP`] above the object before descending (the
+//! open fingers clear a 6 cm mug by 5 mm a side), descends slowly centring the fingers on the
+//! object ([`DESCENT`]), presses the mapping's grasp button once the
+//! tool is within [`GRASP_RADIUS`] of the grasp point and nearly still, waits [`CLOSE_WAIT`]
+//! for the hand to close, then lifts straight up at half speed.
 
 use crate::episode::InputSource;
 use crate::route::RouteMap;
 use nalgebra::{Vector3, Vector6};
 use spin_io::log::Sample;
-use spin_io::mapping::Mapping;
+use spin_io::mapping::{ButtonAction, Mapping};
 use spin_model::lie::so3_log;
 use spin_model::sample::SplitMix64;
 use spin_model::spatial::Se3;
@@ -40,6 +47,34 @@ pub const APPROACH: f64 = 0.1;
 pub const EASE_OFF: f64 = 1.25;
 /// The range an operator's clearance margin is drawn from, per seed (m).
 pub const MARGIN: (f64, f64) = (0.06, 0.1);
+
+/// How close to the pre-grasp point above the object a grasping operator comes, slowing down
+/// as on a final approach and then nearly still ([`STILL`]) for longer than its reaction
+/// delay, before the descent (m).
+pub const LINE_UP: f64 = 0.005;
+/// The fraction of full deflection a grasping operator descends onto the object at, at most;
+/// it centres the fingers first, descending only as the lateral error falls below
+/// [`LINE_UP`].
+pub const DESCENT: f64 = 0.3;
+/// How close to the grasp point the tool must be, moving slower than [`STILL`], before a
+/// grasping operator presses grasp (m).
+pub const GRASP_RADIUS: f64 = 0.01;
+/// "Nearly still" (m/s).
+pub const STILL: f64 = 0.02;
+/// How long a grasping operator waits after the press before lifting (s): the hand closes
+/// 3.5 cm at 5 cm/s in 0.7 s.
+pub const CLOSE_WAIT: f64 = 0.8;
+
+/// Where a grasping operator is in the pick.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Pick {
+    /// Not grasping yet (or the task is only to reach).
+    Reaching,
+    /// Grasp pressed at this time; the hand is closing.
+    Closing(f64),
+    /// Lifting.
+    Lifting,
+}
 
 /// Input samples per second of a synthetic operator (a SpaceMouse reports at 60–120 Hz).
 pub const INPUT_RATE: f64 = 100.0;
@@ -187,6 +222,11 @@ pub struct Operator {
     start: Option<Vector3<f64>>,
     /// When the next sample is due (s).
     next_sample: f64,
+    /// Whether the task is to pick the object up, and how far the pick has got.
+    grasps: bool,
+    pick: Pick,
+    /// Since when the tool has been lined up above the object, nearly still.
+    lined_up_since: Option<f64>,
 }
 
 impl Operator {
@@ -227,7 +267,17 @@ impl Operator {
             start_distance: 0.0,
             start: None,
             next_sample: 0.0,
+            grasps: false,
+            pick: Pick::Reaching,
+            lined_up_since: None,
         }
+    }
+
+    /// This operator picks the object up: grasp at the target, then lift (see the module
+    /// docs). A target without an object is only reached.
+    pub fn grasping(mut self, grasps: bool) -> Operator {
+        self.grasps = grasps && self.pre_grasp.is_some();
+        self
     }
 
     /// The profile.
@@ -310,7 +360,25 @@ impl Operator {
         }
         let target = match (&self.route, on_decoy) {
             (Some(route), false) => {
-                while self.next + 1 < route.len() && (route[self.next] - at).norm() < 0.03 {
+                // A grasping operator stops above the object before the descent, and stays
+                // lined up for longer than its delay (it acts on what it saw).
+                let w = route[self.next];
+                if self.grasps && Some(w) == self.pre_grasp {
+                    if (w - at).norm() < LINE_UP && velocity.norm() < STILL {
+                        self.lined_up_since.get_or_insert(t);
+                    } else {
+                        self.lined_up_since = None;
+                    }
+                }
+                let passed = |w: &Vector3<f64>, since: Option<f64>| {
+                    if self.grasps && Some(*w) == self.pre_grasp {
+                        since.is_some_and(|s| t - s > p.delay)
+                    } else {
+                        (w - at).norm() < 0.03
+                    }
+                };
+                while self.next + 1 < route.len() && passed(&route[self.next], self.lined_up_since)
+                {
                     self.next += 1;
                 }
                 route[self.next]
@@ -318,14 +386,25 @@ impl Operator {
             _ => aim.trans,
         };
         let error = target - at;
-        let final_leg = target == aim.trans;
+        let final_leg = target == aim.trans || (self.grasps && Some(target) == self.pre_grasp);
         let speed = if final_leg {
             (p.gain * error.norm() / full_linear).min(p.speed)
         } else {
             p.speed
         };
         let mut u = Vector6::zeros();
-        if let Some(dir) = error.try_normalize(1e-9) {
+        let descending = self.grasps && !on_decoy && target == aim.trans;
+        if descending {
+            // Fingers round the object: centre first, then down, slowly.
+            let axis: Vector3<f64> = aim.rot.column(2).into();
+            let along = error.dot(&axis);
+            let lateral = error - axis * along;
+            let sideways = (lateral * (p.gain / full_linear)).cap_magnitude(DESCENT);
+            let centred = (1.0 - lateral.norm() / LINE_UP).max(0.0);
+            let down = (along * p.gain / full_linear).clamp(-DESCENT, DESCENT) * centred;
+            u.fixed_rows_mut::<3>(0)
+                .copy_from(&(sideways + axis * down));
+        } else if let Some(dir) = error.try_normalize(1e-9) {
             let eases = p.eases_off && velocity.dot(&dir) > EASE_OFF * speed * full_linear;
             u.fixed_rows_mut::<3>(0)
                 .copy_from(&(dir * speed * if eases { 0.5 } else { 1.0 }));
@@ -350,6 +429,30 @@ impl Operator {
                     .copy_from(&(axis * rate * if eases { 0.5 } else { 1.0 }));
             }
         }
+        let mut buttons = 0;
+        if self.grasps && !on_decoy {
+            match self.pick {
+                Pick::Reaching => {
+                    if (self.goal[0].trans - at).norm() < GRASP_RADIUS && velocity.norm() < STILL {
+                        buttons = mapping
+                            .buttons
+                            .iter()
+                            .find(|(_, a)| **a == ButtonAction::Grasp)
+                            .map_or(0, |(b, _)| 1 << b);
+                        self.pick = Pick::Closing(t);
+                    }
+                }
+                Pick::Closing(since) => {
+                    if t - since >= CLOSE_WAIT {
+                        self.pick = Pick::Lifting;
+                    }
+                }
+                Pick::Lifting => {
+                    u = Vector6::zeros();
+                    u[2] = 0.5 * p.speed;
+                }
+            }
+        }
         // Ornstein–Uhlenbeck noise: dn = −θ n dt + σ dW, on the axes the operator uses.
         let axes = if self.action_space == ActionSpace::Se3 {
             6
@@ -372,7 +475,7 @@ impl Operator {
         Sample {
             t,
             axes: mapping.deflection_for(&twist, &seen.rot),
-            buttons: 0,
+            buttons,
         }
     }
 }

@@ -60,6 +60,25 @@ fn axis_frame(axis: &nalgebra::Vector3<f64>) -> Rotation {
     Rotation::from_rotation_arc(Vector::X, v(axis))
 }
 
+/// Sides of the prism that stands in for a cylinder in rapier: with more, the contact manifold
+/// between its base and the table (reduced to four points) is no longer symmetric and the
+/// object creeps across the table by millimetres a second (measured with 16, 24 and 32 sides
+/// on shelf-l); 12 rest still. Its flats are at `cos(π/12) = 0.966` of the radius.
+const PRISM_SIDES: usize = 12;
+
+/// The vertices of a [`PRISM_SIDES`]-sided prism round the local y axis: a cylinder of
+/// `radius` (at the vertices) and half-height `half`.
+fn prism(radius: f64, half: f64) -> Vec<Vector> {
+    let sides = PRISM_SIDES;
+    (0..2 * sides)
+        .map(|k| {
+            let a = (k % sides) as f64 * std::f64::consts::TAU / sides as f64;
+            let y = if k < sides { -half } else { half };
+            Vector::new(radius * a.cos(), y, radius * a.sin())
+        })
+        .collect()
+}
+
 /// A scene part's collider, posed at `at` (the part's pose in the frame of the body it is
 /// attached to); `None` for a mesh whose hull rapier cannot build.
 fn part_collider(part: &Part, at: Pose) -> Option<ColliderBuilder> {
@@ -72,10 +91,17 @@ fn part_collider(part: &Part, at: Pose) -> Option<ColliderBuilder> {
             half_length,
             radius,
         } => ColliderBuilder::capsule_z(*half_length, *radius),
-        // A scene part's cylinder pose is already parry's (axis along its y).
-        Shape::Cylinder(c) => ColliderBuilder::cylinder(c.half_height, c.radius),
+        // A scene part's cylinder pose is already parry's (axis along its y). Rapier's own
+        // cylinder pushes on boxes that do not touch it (fingers 5–9 mm off a mug's side
+        // stopped the hand and pressed the mug into the table), so it gets a prism.
+        Shape::Cylinder(c) => ColliderBuilder::convex_hull(&prism(c.radius, c.half_height))?,
+        // Rapier's half-space against a convex polyhedron reports centimetres of penetration
+        // at rest; a slab 1 m thick and 10 m wide with its top on the plane behaves.
         Shape::HalfSpace(_) => {
-            ColliderBuilder::halfspace(rapier3d_f64::na::Unit::new_unchecked(Vector::Z))
+            return Some(
+                ColliderBuilder::cuboid(5.0, 5.0, 0.5)
+                    .position(at * Pose::from_translation(Vector::new(0.0, 0.0, -0.5))),
+            )
         }
         Shape::Convex(hull) => {
             let points: Vec<Vector> = hull
@@ -116,6 +142,8 @@ pub struct RapierSim {
     /// bodies' mass properties in it), and q before it.
     energy: Option<f64>,
     q_before: Vec<f64>,
+    /// The commanded q̈ with the fingers' entries zeroed.
+    qdd_arm: Vec<f64>,
     q: Vec<f64>,
     qd: Vec<f64>,
     tau: Vec<f64>,
@@ -140,6 +168,12 @@ impl RapierSim {
             .natural_frequency = CONTACT_FREQUENCY;
         let base = world.insert_body(RigidBodyBuilder::fixed());
         let mut bodies: Vec<(RigidBodyHandle, RigidBodyHandle, MultibodyJointHandle)> = Vec::new();
+        // Each body's frame is its link's, moved to the centre of mass (same axes): rapier
+        // keeps contact anchors of multibody links in the body frame and of other bodies
+        // CoM-centred, and a link whose COM is off its frame had contacts push from a
+        // centimetre away (a 15 g finger, COM 2.9 cm off its frame, pressed 45 N on a mug
+        // 1.6 cm from it). With the two frames one, the conventions agree.
+        let mut coms: Vec<Pose> = Vec::new();
         for joint in model.joints() {
             let inertia = &joint.inertia;
             let mass = inertia.mass.max(1e-6);
@@ -148,20 +182,20 @@ impl RapierSim {
             let ic = inertia.rot_origin
                 - (nalgebra::Matrix3::identity() * com.norm_squared() - com * com.transpose())
                     * mass;
-            let i3 = Matrix::from_cols(
-                Vector::new(ic[(0, 0)], ic[(1, 0)], ic[(2, 0)]),
-                Vector::new(ic[(0, 1)], ic[(1, 1)], ic[(2, 1)]),
-                Vector::new(ic[(0, 2)], ic[(1, 2)], ic[(2, 2)]),
-            );
             let body = world.insert_body(
                 RigidBodyBuilder::dynamic()
                     .can_sleep(false)
                     .additional_mass_properties(MassProperties::with_inertia_matrix(
-                        v(&com),
+                        Vector::ZERO,
                         mass,
-                        i3,
+                        Matrix::from_cols(
+                            Vector::new(ic[(0, 0)], ic[(1, 0)], ic[(2, 0)]),
+                            Vector::new(ic[(0, 1)], ic[(1, 1)], ic[(2, 1)]),
+                            Vector::new(ic[(0, 2)], ic[(1, 2)], ic[(2, 2)]),
+                        ),
                     )),
             );
+            let to_com = Pose::from_translation(-v(&com));
             // Collision geometry of every link rigidly attached to this joint.
             for link in model
                 .links()
@@ -169,7 +203,7 @@ impl RapierSim {
                 .filter(|l| l.joint == Some(bodies.len()))
             {
                 for c in &link.collisions {
-                    let local = pose(&link.placement.compose(&c.origin));
+                    let local = to_com * pose(&link.placement.compose(&c.origin));
                     let shape = match &c.geometry {
                         spin_model::Geometry::Box { size } => {
                             ColliderBuilder::cuboid(size.x / 2.0, size.y / 2.0, size.z / 2.0)
@@ -180,9 +214,15 @@ impl RapierSim {
                         }
                         spin_model::Geometry::Cylinder { radius, length } => {
                             let to_z = Rotation::from_rotation_arc(Vector::Y, Vector::Z);
+                            let Some(prism) =
+                                ColliderBuilder::convex_hull(&prism(*radius, length / 2.0))
+                            else {
+                                continue;
+                            };
                             world.insert_collider(
-                                ColliderBuilder::cylinder(length / 2.0, *radius)
+                                prism
                                     .density(0.0)
+                                    .active_hooks(SPECULATIVE_CUT)
                                     .position(local * Pose::from_rotation(to_z)),
                                 Some(body),
                             );
@@ -190,10 +230,18 @@ impl RapierSim {
                         }
                         spin_model::Geometry::Mesh { .. } => continue,
                     };
-                    world.insert_collider(shape.density(0.0).position(local), Some(body));
+                    world.insert_collider(
+                        shape
+                            .density(0.0)
+                            .position(local)
+                            .active_hooks(SPECULATIVE_CUT),
+                        Some(body),
+                    );
                 }
             }
-            let parent = joint.parent.map_or(base, |p| bodies[p].0);
+            let (parent, parent_com) = joint
+                .parent
+                .map_or((base, Pose::IDENTITY), |p| (bodies[p].0, coms[p]));
             let (mask, axis) = match joint.kind {
                 JointKind::Revolute { axis } => (JointAxesMask::LOCKED_REVOLUTE_AXES, axis),
                 JointKind::Prismatic { axis } => (JointAxesMask::LOCKED_PRISMATIC_AXES, axis),
@@ -204,8 +252,8 @@ impl RapierSim {
                 JointKind::Prismatic { .. } => JointAxis::LinX,
             };
             let mut data = GenericJointBuilder::new(mask)
-                .local_frame1(pose(&joint.placement) * Pose::from_rotation(r_ax))
-                .local_frame2(Pose::from_rotation(r_ax))
+                .local_frame1(parent_com * pose(&joint.placement) * Pose::from_rotation(r_ax))
+                .local_frame2(to_com * Pose::from_rotation(r_ax))
                 .contacts_enabled(false);
             // The URDF limits are the mechanical stops.
             let lim = &joint.limits;
@@ -216,6 +264,7 @@ impl RapierSim {
                 .insert_multibody_joint(parent, body, data)
                 .expect("a tree: every joint has one parent");
             bodies.push((body, parent, handle));
+            coms.push(to_com);
         }
         for o in &scene.obstacles {
             for part in &o.parts {
@@ -240,7 +289,26 @@ impl RapierSim {
             for part in &t.object {
                 let local = frame.inverse().compose(&part.pose);
                 if let Some(c) = part_collider(part, pose(&local)) {
-                    world.insert_collider(c.mass(share).friction(t.object_friction), Some(body));
+                    // The prism standing in for a cylinder carries the cylinder's inertia
+                    // (axial ½ m r², transverse m (3 r² + h²)/12, principal axes its own):
+                    // parry 0.31 computes the prism's with the axial value about a
+                    // horizontal axis (a spin about the upright axis came out 1.57 J instead
+                    // of 0.68). Other shapes take theirs from rapier for their share.
+                    let c = match &part.shape {
+                        Shape::Cylinder(cyl) => {
+                            let (r, h) = (cyl.radius, 2.0 * cyl.half_height);
+                            let axial = 0.5 * share * r * r;
+                            let transverse = share * (3.0 * r * r + h * h) / 12.0;
+                            c.mass_properties(MassProperties::with_principal_inertia_frame(
+                                Vector::ZERO,
+                                share,
+                                Vector::new(transverse, axial, transverse),
+                                Rotation::IDENTITY,
+                            ))
+                        }
+                        _ => c.mass(share),
+                    };
+                    world.insert_collider(c.friction(t.object_friction), Some(body));
                 }
             }
             objects.push(Object {
@@ -266,6 +334,7 @@ impl RapierSim {
             grasp: false,
             energy: None,
             q_before: q.clone(),
+            qdd_arm: vec![0.0; q.len()],
             qd: vec![0.0; q.len()],
             tau: vec![0.0; q.len()],
             q,
@@ -280,12 +349,17 @@ impl RapierSim {
     /// Sets the finger motors from the grasp command: closing at the hand's speed with at most
     /// its force, or a position motor back to open (stiff enough to hold the fingers against
     /// the arm's motion, limited to the same force).
+    ///
+    /// A mimic finger is servoed to its leader's value and velocity instead (updated every
+    /// step): the fingers move as one mechanism, so a finger that meets the object first
+    /// pushes it (the grip beats its friction on the table) until the other meets it.
     fn drive_hand(&mut self) {
         let Some(hand) = &self.hand else {
             return;
         };
         for (k, &j) in hand.joints.iter().enumerate() {
             let (_, _, h) = self.bodies[j];
+            let mimic = self.model.joints()[j].mimic;
             let axis = match self.model.joints()[j].kind {
                 JointKind::Revolute { .. } => JointAxis::AngX,
                 JointKind::Prismatic { .. } => JointAxis::LinX,
@@ -295,7 +369,14 @@ impl RapierSim {
             joint.set_motor_model(axis, MotorModel::ForceBased);
             joint.set_motor_max_force(axis, hand.force);
             let (open, closed) = (hand.open[k], hand.closed[k]);
-            if self.grasp {
+            if let Some(m) = mimic {
+                // The coupling is the mechanism's, not a second grip: stiff, and strong
+                // enough to hold against the leader's.
+                let target = m.multiplier * self.q[m.leader] + m.offset;
+                let v = m.multiplier * self.qd[m.leader];
+                joint.set_motor_max_force(axis, MIMIC_STRENGTH * hand.force);
+                joint.set_motor(axis, target, v, MIMIC_STIFFNESS, HAND_DAMPING);
+            } else if self.grasp {
                 let v = hand.speed * (closed - open).signum();
                 joint.set_motor(axis, closed, v, 0.0, HAND_DAMPING);
             } else {
@@ -454,10 +535,34 @@ impl RapierSim {
     }
 }
 
+/// The arm's colliders go through [`ArmContacts`].
+const SPECULATIVE_CUT: ActiveHooks = ActiveHooks::MODIFY_SOLVER_CONTACTS;
+
+/// Drops the speculative contacts (separation above [`SPECULATIVE_GAP`]) of the arm's links:
+/// rapier 0.36 pushes through them for multibody links — fingers 1.1–1.3 cm from a mug's
+/// side pressed it 45 N into the table and held the hand up (measured on shelf-l). At 1 kHz a
+/// link at 2 m/s closes 2 mm in a step, so the contact is made when it is needed.
+struct ArmContacts;
+
+/// Largest separation (m) at which an arm link's contact is kept.
+const SPECULATIVE_GAP: f64 = 2e-3;
+
+impl PhysicsHooks for ArmContacts {
+    fn modify_solver_contacts(&self, context: &mut ContactModificationContext) {
+        if let Some(m) = context.rigid_mut() {
+            m.solver_contacts.retain(|c| c.dist <= SPECULATIVE_GAP);
+        }
+    }
+}
+
 /// Natural frequency of contacts between moving bodies (Hz; rapier's default is 30).
 const CONTACT_FREQUENCY: f64 = 300.0;
 /// Damping of the hand's motors (N·s/m): a 1 mm/s lag already pulls 10 N.
 const HAND_DAMPING: f64 = 1e4;
+/// Stiffness of a mimic finger's coupling to its leader (N/m): 0.1 mm under a 20 N grip.
+const MIMIC_STIFFNESS: f64 = 2e5;
+/// The coupling's strength as a multiple of the grip.
+const MIMIC_STRENGTH: f64 = 10.0;
 /// Stiffness of the open hand's position motor (N/m).
 const HAND_STIFFNESS: f64 = 2e4;
 /// Largest unexplained energy gain in one step (J): the tests' steps (free motion, objects
@@ -506,12 +611,17 @@ impl Backend for RapierSim {
     /// `τ = clip(M̂(q) q̈* + ĥ(q, q̇), ±τ_max)` from the model, applied as joint couples; one
     /// rapier step.
     fn step(&mut self, qdd: &[f64]) -> Result<(), Fault> {
+        // The fingers follow their motors, not the policy's q̈: the arm's torques must not
+        // carry the reaction (M̂'s arm–finger coupling) to an acceleration they will not have.
+        for (j, a) in qdd.iter().enumerate() {
+            self.qdd_arm[j] = if self.finger[j] { 0.0 } else { *a };
+        }
         crate::dynamic::computed_torque(
             &self.model,
             &mut self.model_data,
             &self.q,
             &self.qd,
-            qdd,
+            &self.qdd_arm,
             &mut self.tau,
         );
         for &(body, _, _) in &self.bodies {
@@ -547,7 +657,8 @@ impl Backend for RapierSim {
                 }
             }
         }
-        self.world.step();
+        self.drive_hand();
+        self.world.step_with_events(&ArmContacts, &());
         self.read_state();
         self.t += self.dt;
         crate::finite_state(&self.q, &self.qd)?;
@@ -613,14 +724,25 @@ mod tests {
         for _ in 0..10 {
             sim.step(&hold).unwrap();
         }
-        // The mug spun up to 100 rad/s about its axis between two steps (½ I ω² = 0.68 J
-        // with I = ½ m r² = 1.35·10⁻⁴ kg m²), its centre still: only the energy check sees it.
+        // The mug spun up to 100 rad/s about its axis between two steps, its centre still:
+        // only the energy check sees it, and it reports the kinetic energy given, ½ ω I ω.
         let mug = sim.objects[0].body;
-        sim.world.bodies[mug].set_angvel(Vector::new(0.0, 0.0, 100.0), true);
+        let body = &mut sim.world.bodies[mug];
+        body.set_angvel(Vector::new(0.0, 0.0, 100.0), true);
+        let given = body.kinetic_energy();
         let err = sim.step(&hold).unwrap_err().to_string();
+        let reported: f64 = err
+            .split("gained ")
+            .nth(1)
+            .and_then(|r| r.split(' ').next())
+            .and_then(|x| x.parse().ok())
+            .expect("the gain in the message");
+        // The step itself takes a little off (the mug's friction on the table).
         assert!(
-            err.contains("gained 0.6") && err.contains("J in one step"),
-            "{err}"
+            given > MAX_ENERGY_GAIN && (reported - given).abs() < 0.1 * given,
+            "given {given} J: {err}"
         );
+        assert!(err.contains("J in one step"), "{err}");
+        eprintln!("spun-up mug: {given:.3} J given, {err}");
     }
 }

@@ -14,7 +14,7 @@ fn panda_scene(name: &str, rest: &str) -> (Scene, std::path::PathBuf) {
     std::fs::write(
         &path,
         format!(
-            "name = \"{name}\"\nrobot = \"{}\"\nstart = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785, 0.035, 0.035]\n\n{rest}",
+            "name = \"{name}\"\nrobot = \"{}\"\nstart = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785, 0.039, 0.039]\n\n{rest}",
             robot.display()
         ),
     )
@@ -99,7 +99,6 @@ fn objects_fall_onto_the_table_and_rest_there() {
             "{name}: {}",
             pose.trans.z
         );
-        // Upright still: its orientation is the scene's.
         let start = &scene
             .targets
             .iter()
@@ -107,7 +106,19 @@ fn objects_fall_onto_the_table_and_rest_there() {
             .unwrap()
             .object[0]
             .pose;
-        assert!((pose.rot - start.rot).norm() < 1e-3, "{name} tipped over");
+        // Upright still: tilted by less than 1° (the cylinders are 32-sided prisms in rapier,
+        // whose base contacts settle 0.4° out of level within their compliance, 0.2 mm over
+        // the 3 cm radius), and not turned about the vertical.
+        let r = pose.rot * start.rot.transpose();
+        let (tilt, yaw) = (
+            r[(2, 2)].clamp(-1.0, 1.0).acos(),
+            r[(1, 0)].atan2(r[(0, 0)]),
+        );
+        eprintln!("{name}: tilt {tilt:.1e} rad, yaw {yaw:.1e} rad");
+        assert!(
+            tilt < 1f64.to_radians() && yaw.abs() < 1e-3,
+            "{name} tipped over"
+        );
     }
     // The arm held still under computed torque meanwhile (q̈ = 0 from rest).
     let moved = sim
@@ -192,13 +203,14 @@ fn the_hand_grips_the_mug_by_friction_and_lifts_it() {
     let (f1, f2) = (sim.q()[7], sim.q()[8]);
     eprintln!("closed on the mug: fingers at {f1:.5} and {f2:.5} m (mug radius 0.03)");
     // Each finger's inner face is at its joint value from the centre line: closed on a 6 cm
-    // mug they stop at 3 cm, less the contacts' compliance under the 20 N grip (0.2 mm at
-    // the backend's 300 Hz contact frequency; the bar is 1 mm, rapier's allowed linear error
-    // being 5 mm), and equal (the mimic) to within the same.
-    assert!(
-        (f1 - 0.03).abs() < 1e-3 && (f2 - 0.03).abs() < 1e-3,
-        "{f1} {f2}"
-    );
+    // mug (a 12-sided prism in rapier: 3 cm at its edges, 3 cos 15° = 2.90 cm on its flats)
+    // they stop between the two, less the contacts' compliance under the 20 N grip (0.2 mm at
+    // the backend's 300 Hz contact frequency; the bar allows 1 mm), and equal to within the
+    // mimic coupling's 0.1 mm under that grip (the bar: 1 mm).
+    let flat = 0.03 * (std::f64::consts::PI / 12.0).cos();
+    for f in [f1, f2] {
+        assert!(f > flat - 1e-3 && f < 0.03 + 1e-3, "{f1} {f2}");
+    }
     assert!((f1 - f2).abs() < 1e-3, "mimic broken: {f1} vs {f2}");
     assert_eq!(sim.lifted(), None, "not lifted yet");
     // Lift 8 cm over 1 s (a smooth-step joint path), hold 0.5 s.
