@@ -19,6 +19,12 @@ use std::sync::Arc;
 
 /// Within this distance (m) of a target's grasp point the gripper is "at" that target.
 const AT_TARGET: f64 = 0.05;
+/// The approach corridor of a target: within this distance (m) of the grasp point's
+/// approach axis, and up to [`CORRIDOR_LENGTH`] back along it, the gripper is coming in to
+/// grasp that target (the fingers straddle the object before they reach the grasp point).
+const CORRIDOR_RADIUS: f64 = 0.02;
+/// Length of the approach corridor behind the grasp point (m).
+const CORRIDOR_LENGTH: f64 = 0.15;
 
 /// What the controller observes at one control step.
 #[derive(Clone, Copy, Debug)]
@@ -52,6 +58,8 @@ pub struct Controller {
     goal_only: LeafWeights,
     fixed: FixedTargets,
     goal_positions: Vec<nalgebra::Vector3<f64>>,
+    /// Each target's approach axis (the grasp pose's z, towards the object).
+    approach_axes: Vec<nalgebra::Vector3<f64>>,
     last_update: Option<f64>,
     last_step: Option<f64>,
     /// While the hand is closed: the target it closed at (its object is in the hand).
@@ -90,6 +98,11 @@ impl Controller {
                 true_target,
             },
             goal_positions: scene.targets.iter().map(|t| t.pose.trans).collect(),
+            approach_axes: scene
+                .targets
+                .iter()
+                .map(|t| t.pose.rot.column(2).into())
+                .collect(),
             last_update: None,
             last_step: None,
             holding: None,
@@ -145,8 +158,9 @@ impl Controller {
 
     /// One control step; returns `q̈`. While the hand is closed ([`Observation::grasp`]) the
     /// operator has taken the grasp: the goal attractors are off (the operator's leaf alone
-    /// carries what is in the hand, for every method) and the target the hand closed at stays
-    /// the one whose object the gripper may touch.
+    /// carries what is in the hand, for every method, its reference re-anchored at the tool
+    /// when the hand closes) and the target the hand closed at stays the one whose object the
+    /// gripper may touch.
     pub fn step(&mut self, obs: &Observation) -> &DVector<f64> {
         self.update_belief(obs);
         leaf_weights(
@@ -157,13 +171,17 @@ impl Controller {
             &mut self.weights,
         );
         if obs.grasp {
+            if self.holding.is_none() {
+                self.policy.reanchor(&mut self.data);
+            }
             self.weights.operator = 1.0;
             self.weights.goals.fill(0.0);
         }
         // The target whose object the gripper may approach — geometry, not the true target:
-        // the one the tool is already at (within AT_TARGET of its grasp point, so that a
-        // shift of the weights never turns the object in the hand into an obstacle), else
-        // the most weighted goal, else (PT: none weighted) the nearest.
+        // the one whose approach corridor the tool is in (coming down onto it), else the one
+        // the tool is already at (within AT_TARGET of its grasp point, so that a shift of the
+        // weights never turns the object in the hand into an obstacle), else the most
+        // weighted goal, else (PT: none weighted) the nearest.
         let tool = self.data.tcp_pose().trans;
         let distance = |i: usize| (self.goal_positions[i] - tool).norm();
         let nearest =
@@ -171,8 +189,18 @@ impl Controller {
         let weighted = (0..self.weights.goals.len())
             .filter(|&i| self.weights.goals[i] > 0.0)
             .max_by(|&a, &b| self.weights.goals[a].total_cmp(&self.weights.goals[b]));
-        let active = match nearest {
-            Some(i) if distance(i) < AT_TARGET => Some(i),
+        let in_corridor = |i: usize| {
+            let d = tool - self.goal_positions[i];
+            let back = -d.dot(&self.approach_axes[i]);
+            let off_axis = (d + self.approach_axes[i] * back).norm();
+            (-AT_TARGET..=CORRIDOR_LENGTH).contains(&back) && off_axis < CORRIDOR_RADIUS
+        };
+        let coming_in = (0..self.goal_positions.len())
+            .filter(|&i| in_corridor(i))
+            .min_by(|&a, &b| distance(a).total_cmp(&distance(b)));
+        let active = match (coming_in, nearest) {
+            (Some(i), _) => Some(i),
+            (None, Some(i)) if distance(i) < AT_TARGET => Some(i),
             _ => weighted.or(nearest),
         };
         let active = if obs.grasp {

@@ -404,6 +404,12 @@ impl Policy {
         data.held_axes = None;
     }
 
+    /// Re-anchors the operator's reference at the tool at the next step (control handed to
+    /// the operator: what the assistance did is not undone).
+    pub fn reanchor(&self, data: &mut PolicyData) {
+        data.reference = None;
+    }
+
     /// Stage 1: forward kinematics with velocities, the tool's pose, Jacobian, twist, J̇q̇,
     /// and every sphere centre.
     fn kinematics(&self, data: &mut PolicyData, q: &[f64], qd: &[f64]) {

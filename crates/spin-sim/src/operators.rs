@@ -20,10 +20,11 @@
 //! | `novice` | straight, then a detour; noisy, overshooting (high gain, no slow-down) | 0.3 s | 0.2 | no | no |
 //!
 //! Where the task is to pick the object up ([`Operator::grasping`], the rapier backend), an
-//! operator lines the tool up within [`LINE_UP`] above the object before descending (the
+//! operator (of any profile: straight-line ones head straight for the point above the object)
+//! lines the tool up within [`LINE_UP`] above the object before descending (the
 //! open fingers clear a 6 cm mug by 5 mm a side), descends slowly centring the fingers on the
-//! object ([`DESCENT`]), presses the mapping's grasp button once the
-//! tool is within [`GRASP_RADIUS`] of the grasp point and nearly still, waits [`CLOSE_WAIT`]
+//! object ([`DESCENT`]), presses the mapping's grasp button once the tool has been within
+//! [`GRASP_RADIUS`] of the grasp point and nearly still for its reaction delay, waits [`CLOSE_WAIT`]
 //! for the hand to close, then lifts straight up at half speed.
 
 use crate::episode::InputSource;
@@ -48,10 +49,10 @@ pub const EASE_OFF: f64 = 1.25;
 /// The range an operator's clearance margin is drawn from, per seed (m).
 pub const MARGIN: (f64, f64) = (0.06, 0.1);
 
-/// How close to the pre-grasp point above the object a grasping operator comes, slowing down
-/// as on a final approach and then nearly still ([`STILL`]) for longer than its reaction
-/// delay, before the descent (m).
-pub const LINE_UP: f64 = 0.005;
+/// How close to the approach axis above the object a grasping operator brings the tool
+/// (slowing down as on a final approach to the pre-grasp point) before the descent, and the
+/// lateral error at which the descent stops to centre the fingers first (m).
+pub const LINE_UP: f64 = 0.007;
 /// The fraction of full deflection a grasping operator descends onto the object at, at most;
 /// it centres the fingers first, descending only as the lateral error falls below
 /// [`LINE_UP`].
@@ -225,8 +226,10 @@ pub struct Operator {
     /// Whether the task is to pick the object up, and how far the pick has got.
     grasps: bool,
     pick: Pick,
-    /// Since when the tool has been lined up above the object, nearly still.
-    lined_up_since: Option<f64>,
+    /// Whether the route was planned on the map (else it is straight, or none).
+    planned: bool,
+    /// Since when the tool has been at the grasp point, nearly still.
+    settled_since: Option<f64>,
 }
 
 impl Operator {
@@ -269,7 +272,8 @@ impl Operator {
             next_sample: 0.0,
             grasps: false,
             pick: Pick::Reaching,
-            lined_up_since: None,
+            planned: false,
+            settled_since: None,
         }
     }
 
@@ -311,6 +315,7 @@ impl Operator {
         }
         self.route = Some(route);
         self.next = 0;
+        self.planned = true;
     }
 
     /// The device sample at time `t`, seeing the tool at `tool` moving with `tool_twist`
@@ -341,6 +346,14 @@ impl Operator {
         if p.plans_route && self.route.is_none() && !on_decoy {
             self.plan(&at);
         }
+        // Straight-line profiles head straight for the pre-grasp point when they are to pick
+        // the object up (not through the object, from the side), then down.
+        if self.grasps && self.route.is_none() && !on_decoy {
+            if let Some(via) = self.pre_grasp {
+                self.route = Some(vec![via, self.goal[0].trans]);
+                self.next = 0;
+            }
+        }
         let aim = if on_decoy {
             self.decoy.as_ref().expect("checked")[0]
         } else {
@@ -352,7 +365,7 @@ impl Operator {
         let far = (aim.trans - at).norm() > 0.05;
         if far && velocity.norm() < 0.01 && t > 0.5 {
             let since = *self.stalled_since.get_or_insert(t);
-            if t - since > 0.5 && self.route.is_none() && !on_decoy {
+            if t - since > 0.5 && !self.planned && !on_decoy {
                 self.plan(&at);
             }
         } else {
@@ -360,25 +373,21 @@ impl Operator {
         }
         let target = match (&self.route, on_decoy) {
             (Some(route), false) => {
-                // A grasping operator stops above the object before the descent, and stays
-                // lined up for longer than its delay (it acts on what it saw).
-                let w = route[self.next];
-                if self.grasps && Some(w) == self.pre_grasp {
-                    if (w - at).norm() < LINE_UP && velocity.norm() < STILL {
-                        self.lined_up_since.get_or_insert(t);
-                    } else {
-                        self.lined_up_since = None;
-                    }
-                }
-                let passed = |w: &Vector3<f64>, since: Option<f64>| {
+                // A grasping operator starts the descent once the tool is on the approach
+                // axis above the object (within LINE_UP of it, no higher than the pre-grasp
+                // point): however it got there, at its own pace or the assistance's.
+                let grasp = &self.goal[0];
+                let axis: Vector3<f64> = grasp.rot.column(2).into();
+                let passed = |w: &Vector3<f64>| {
                     if self.grasps && Some(*w) == self.pre_grasp {
-                        since.is_some_and(|s| t - s > p.delay)
+                        let d = at - grasp.trans;
+                        let back = -d.dot(&axis);
+                        (d + axis * back).norm() < LINE_UP && back <= APPROACH + 0.01
                     } else {
                         (w - at).norm() < 0.03
                     }
                 };
-                while self.next + 1 < route.len() && passed(&route[self.next], self.lined_up_since)
-                {
+                while self.next + 1 < route.len() && passed(&route[self.next]) {
                     self.next += 1;
                 }
                 route[self.next]
@@ -433,7 +442,17 @@ impl Operator {
         if self.grasps && !on_decoy {
             match self.pick {
                 Pick::Reaching => {
-                    if (self.goal[0].trans - at).norm() < GRASP_RADIUS && velocity.norm() < STILL {
+                    // At the grasp point and settled there for longer than the operator's
+                    // reaction delay (it acts on what it saw).
+                    let settled =
+                        (self.goal[0].trans - at).norm() < GRASP_RADIUS && velocity.norm() < STILL;
+                    let since = if settled {
+                        *self.settled_since.get_or_insert(t)
+                    } else {
+                        self.settled_since = None;
+                        f64::INFINITY
+                    };
+                    if t - since > p.delay {
                         buttons = mapping
                             .buttons
                             .iter()
