@@ -88,3 +88,30 @@ def test_replay_writes_one_recording_per_replay(spin_with_rerun, tmp_path):
     assert len(recordings) == 2
     for r in recordings:
         subprocess.run(rerun_cli() + ["rrd", "verify", str(r)], check=True, capture_output=True)
+
+
+def test_rapier_recording_moves_the_objects_and_shows_the_contacts(spin_with_rerun, tmp_path):
+    # PT picks clutter's true target up on the rapier backend: the recording has the objects'
+    # poses over time (a transform per frame on each object) and the contact points.
+    rrd = tmp_path / "rapier.rrd"
+    out = subprocess.run(
+        [
+            spin_with_rerun, "demo", "--scene", str(REPO / "scenes" / "clutter.toml"),
+            "--backend", "rapier", "--method", "PT", "--operator", "planner",
+            "--out", str(tmp_path), "--rerun", str(rrd),
+        ],
+        capture_output=True, text=True, check=True,
+    ).stdout
+    assert "outcome: success" in out, out
+    subprocess.run(rerun_cli() + ["rrd", "verify", str(rrd)], check=True, capture_output=True)
+    printed = subprocess.run(
+        rerun_cli() + ["rrd", "print", str(rrd)],
+        check=True, capture_output=True, text=True,
+    )
+    lines = (printed.stdout + printed.stderr).splitlines()
+    moving = [
+        line for line in lines
+        if "/object - " in line and "Transform3D" in line and " with 1 rows" not in line
+    ]
+    assert len(moving) == 5, "one transform series per object expected:\n" + "\n".join(moving)
+    assert any("/world/contacts - " in line and "Points3D" in line for line in lines)

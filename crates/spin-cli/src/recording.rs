@@ -4,7 +4,9 @@
 //! of the belief, `w_c` and the leaf weights — written to an `.rrd` file, or streamed to a
 //! running viewer.
 //!
-//! Entities: `world/obstacles/<name>`, `world/targets/<name>` (and `…/object`),
+//! Entities: `world/obstacles/<name>`, `world/targets/<name>` (and `…/object`, which moves
+//! with the object's body where the backend simulates it), `world/contacts` (the contact
+//! points, rapier backend),
 //! `world/robot/<link>` (a transform per frame, the link's geometry beneath), `world/tool/trace`,
 //! `world/tool/operator_twist`, `world/tool/executed_twist`, `plots/belief/<hypothesis>`,
 //! `plots/w_c`, `plots/weights/<leaf>`. Timeline `sim_time` (s).
@@ -184,15 +186,25 @@ impl Recorder {
                 )?;
             }
         }
+        // Each object's parts in the frame of its first part (the body the physics moves),
+        // under a transform that starts at that frame.
         for t in &scene.targets {
+            let Some(frame) = t.object.first().map(|p| p.pose) else {
+                continue;
+            };
+            let entity = format!("world/targets/{}/object", t.name);
+            rec.log_static(
+                entity.as_str(),
+                &rerun::Transform3D::from_translation_rotation(vec3(&frame.trans), quat(&frame)),
+            )
+            .map_err(err)?;
             for (k, part) in t.object.iter().enumerate() {
                 let colour = rerun::Color::from_unmultiplied_rgba(90, 140, 220, 160);
-                log_part(
-                    &rec,
-                    &format!("world/targets/{}/object/{k}", t.name),
-                    part,
-                    colour,
-                )?;
+                let local = Part {
+                    pose: frame.inverse().compose(&part.pose),
+                    ..part.clone()
+                };
+                log_part(&rec, &format!("{entity}/{k}"), &local, colour)?;
             }
         }
         let robot = &scene.robot.robot;
@@ -262,22 +274,42 @@ impl Recorder {
         })
     }
 
-    /// One frame at time `t`: the robot at `q`, the belief, the leaf weights (operator first,
-    /// then one per goal), the tool and the two twists.
-    #[allow(clippy::too_many_arguments)]
-    pub fn frame(
-        &mut self,
-        scene: &Scene,
-        t: f64,
-        q: &[f64],
-        belief: &[f64],
-        weights: &[f64],
-        tool: &[f64; 3],
-        operator_twist: &[f64; 6],
-        executed_twist: &[f64; 6],
-    ) -> Result<(), String> {
+    /// One frame at sample `k` of `trace` (time `t`): the robot, the objects that move and
+    /// the contact points, the belief, the leaf weights (operator first, then one per goal),
+    /// the tool and the two twists.
+    pub fn frame(&mut self, scene: &Scene, trace: &Trace, k: usize) -> Result<(), String> {
+        let t = trace.samples[k].t;
+        let q = &trace.states[k].q;
+        let belief = &trace.states[k].belief;
+        let weights = trace.weights.get(k).map_or(&[][..], Vec::as_slice);
+        let (tool, operator_twist, executed_twist) = (
+            &trace.tool[k],
+            &trace.operator_twist[k],
+            &trace.executed_twist[k],
+        );
         let rec = &self.rec;
         rec.set_duration_secs(TIMELINE, t);
+        for (name, pose) in trace.objects.get(k).into_iter().flatten() {
+            rec.log(
+                format!("world/targets/{name}/object"),
+                &rerun::Transform3D::from_translation_rotation(vec3(&pose.trans), quat(pose)),
+            )
+            .map_err(err)?;
+        }
+        let moving = trace.objects.get(k).is_some_and(|o| !o.is_empty());
+        if let Some(points) = trace.contacts.get(k).filter(|_| moving) {
+            rec.log(
+                "world/contacts",
+                &rerun::Points3D::new(
+                    points
+                        .iter()
+                        .map(|p| Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32)),
+                )
+                .with_radii([0.004])
+                .with_colors([rerun::Color::from_rgb(220, 30, 30)]),
+            )
+            .map_err(err)?;
+        }
         let robot = &scene.robot.robot;
         forward_kinematics(robot, &mut self.data, q);
         for (i, path) in &self.links {
@@ -374,16 +406,7 @@ pub fn write_trace(
     }
     let mut r = Recorder::to_file(path, scene, hypotheses)?;
     for k in 0..trace.samples.len() {
-        r.frame(
-            scene,
-            trace.samples[k].t,
-            &trace.states[k].q,
-            &trace.states[k].belief,
-            trace.weights.get(k).map_or(&[][..], Vec::as_slice),
-            &trace.tool[k],
-            &trace.operator_twist[k],
-            &trace.executed_twist[k],
-        )?;
+        r.frame(scene, trace, k)?;
     }
     r.finish()
 }

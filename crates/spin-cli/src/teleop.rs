@@ -115,7 +115,11 @@ impl InputSource for Live {
                 terminal
                     .poll(keys, t, Duration::ZERO)
                     .map(|cmds| {
-                        self.commands.extend(cmds);
+                        // Grasp is a press of the mapping's grasp button in the sample, as on
+                        // a device: the episode toggles the hand on it and the log keeps it.
+                        let grasp = cmds.contains(&KeyCommand::Grasp);
+                        self.commands
+                            .extend(cmds.into_iter().filter(|c| *c != KeyCommand::Grasp));
                         // The keys give a deflection in twist order; the mapping's inverse
                         // makes device axes of it, so keyboard sessions log like devices.
                         let u = keys.deflection(t);
@@ -129,7 +133,11 @@ impl InputSource for Live {
                         Some(Sample {
                             t,
                             axes: m.deflection_for(&twist, &nalgebra::Matrix3::identity()),
-                            buttons: 0,
+                            buttons: if grasp {
+                                m.button_bit(ButtonAction::Grasp)
+                            } else {
+                                0
+                            },
                         })
                     })
                     .map_err(|e| format!("terminal: {e}"))
@@ -395,7 +403,8 @@ fn run_segment(
     #[cfg(feature = "rerun")]
     let mut last_frame = f64::NEG_INFINITY;
     let mut written = 0usize;
-    let (mut assisted, mut grasp, mut last_buttons) = (true, false, 0u32);
+    let (mut assisted, mut last_buttons) = (true, 0u32);
+    let lifts = backend.has_object(scene.true_target.unwrap_or(0));
     let mut switches: Vec<String> = Vec::new();
     let (mut worst_step, mut overruns) = (Duration::ZERO, 0usize);
     let mut out = std::io::stdout();
@@ -424,7 +433,8 @@ fn run_segment(
                 last_buttons = s.buttons;
                 for b in (0..32).filter(|b| pressed & (1 << b) != 0) {
                     commands.extend(match mapping.button(b) {
-                        Some(ButtonAction::Grasp) => Some(KeyCommand::Grasp),
+                        // The episode toggles the hand on its own.
+                        Some(ButtonAction::Grasp) => None,
                         Some(ButtonAction::Assist) => Some(KeyCommand::Assist),
                         Some(ButtonAction::Reset) => Some(KeyCommand::Reset),
                         None => None,
@@ -437,20 +447,14 @@ fn run_segment(
             if t - last_frame >= 1.0 / 30.0 && !tr.samples.is_empty() {
                 last_frame = t;
                 let k = tr.samples.len() - 1;
-                v.frame(
-                    scene,
-                    t,
-                    &tr.states[k].q,
-                    &tr.states[k].belief,
-                    &tr.weights[k],
-                    &tr.tool[k],
-                    &tr.operator_twist[k],
-                    &tr.executed_twist[k],
-                )?;
+                v.frame(scene, tr, k)?;
             }
         }
         if let Some(o) = outcome {
             break End::Episode(match o {
+                Outcome::Success { time } if lifts => {
+                    format!("success: the true target lifted at {time:.2} s")
+                }
                 Outcome::Success { time } => {
                     format!("success: the true target reached and held from {time:.2} s")
                 }
@@ -473,7 +477,6 @@ fn run_segment(
             match c {
                 KeyCommand::Quit => quit = Some(End::Quit("quit".into())),
                 KeyCommand::Reset => quit = Some(End::Reset),
-                KeyCommand::Grasp => grasp = !grasp,
                 KeyCommand::Assist => assisted = !assisted,
                 KeyCommand::NextMethod => {
                     let i = Method::ALL.iter().position(|m| *m == method).unwrap_or(0);
@@ -516,7 +519,7 @@ fn run_segment(
                     let c = controller.policy_data().report.min_clearance;
                     if c.is_finite() { format!("{:.0} mm", c * 1e3) } else { "–".into() }
                 },
-                if grasp { "closed" } else { "open" },
+                if episode.grasp() { "closed" } else { "open" },
                 worst_step.as_secs_f64() * 1e6,
             );
             let _ = out.flush();

@@ -289,6 +289,14 @@ impl Mapping {
     pub fn button(&self, b: u32) -> Option<ButtonAction> {
         self.buttons.get(&b).copied()
     }
+
+    /// The bit (`1 << button`) of the first button that does `action`, or 0 if none does.
+    pub fn button_bit(&self, action: ButtonAction) -> u32 {
+        self.buttons
+            .iter()
+            .find(|(_, a)| **a == action)
+            .map_or(0, |(b, _)| 1 << b)
+    }
 }
 
 #[cfg(test)]

@@ -164,6 +164,11 @@ pub struct Trace {
     pub executed_twist: Vec<[f64; 6]>,
     /// The leaf weights of that step: the operator's, then one per goal.
     pub weights: Vec<Vec<f64>>,
+    /// The objects the backend simulates as bodies, by target name, and their poses after
+    /// that step (empty without physics).
+    pub objects: Vec<Vec<(String, Se3)>>,
+    /// The contact points then (base frame; empty without physics).
+    pub contacts: Vec<Vec<[f64; 3]>>,
 }
 
 /// An episode's outcome, metrics and traces.
@@ -413,6 +418,8 @@ impl<'s> Episode<'s> {
                         .chain(w.goals.iter().copied())
                         .collect(),
                 );
+                trace.objects.push(backend.object_poses());
+                trace.contacts.push(backend.contact_points());
             }
         }
         let report = data.report;

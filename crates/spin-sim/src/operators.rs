@@ -453,11 +453,7 @@ impl Operator {
                         f64::INFINITY
                     };
                     if t - since > p.delay {
-                        buttons = mapping
-                            .buttons
-                            .iter()
-                            .find(|(_, a)| **a == ButtonAction::Grasp)
-                            .map_or(0, |(b, _)| 1 << b);
+                        buttons = mapping.button_bit(ButtonAction::Grasp);
                         self.pick = Pick::Closing(t);
                     }
                 }

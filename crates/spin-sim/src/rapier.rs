@@ -678,10 +678,11 @@ impl Backend for RapierSim {
         self.hand.is_some() && self.objects.iter().any(|o| o.target == target)
     }
 
-    /// The first target whose object touches both fingers and is [`crate::LIFT_HEIGHT`] above
-    /// its start.
+    /// The first target whose object touches both fingers of the closed hand and is
+    /// [`crate::LIFT_HEIGHT`] above its start.
     fn lifted(&self) -> Option<usize> {
-        let hand = self.hand.as_ref()?;
+        // Only a closed hand holds anything.
+        let hand = self.hand.as_ref().filter(|_| self.grasp)?;
         self.objects
             .iter()
             .find(|o| {

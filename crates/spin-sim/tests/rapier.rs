@@ -231,3 +231,74 @@ fn the_hand_grips_the_mug_by_friction_and_lifts_it() {
     assert_eq!(sim.lifted(), Some(0));
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// A table with a mug and a can, 25 cm apart, the true target `truth`.
+fn mug_and_can(truth: &str) -> (Scene, std::path::PathBuf) {
+    panda_scene(
+        &format!("two-{truth}"),
+        &format!(
+            "true_target = \"{truth}\"\n[[obstacle]]\nname = \"table\"\nshape = \"halfspace\"\nnormal = [0, 0, 1]\n\n[[target]]\nname = \"mug\"\nxyz = [0.5, 0.12, 0.07]\nrpy = [3.141592653589793, 0, 0]\nobject = {{ shape = \"cylinder\", radius = 0.03, length = 0.1, xyz = [0, 0, 0.02] }}\n\n[[target]]\nname = \"can\"\nxyz = [0.5, -0.13, 0.07]\nrpy = [3.141592653589793, 0, 0]\nobject = {{ shape = \"cylinder\", radius = 0.03, length = 0.1, xyz = [0, 0, 0.02] }}\n"
+        ),
+    )
+}
+
+/// One rapier episode: PT, a `planner` operator who wants `wants`'s true target (it grasps:
+/// the backend has the object), judged against `judge`'s.
+fn pick(judge: &Scene, wants: &Scene) -> spin_sim::episode::EpisodeResult {
+    use spin_sim::episode::{run, EpisodeConfig};
+    use spin_sim::operators::{profile, Operator};
+    let cfg = EpisodeConfig::default();
+    let mut controller = spin_assist::Controller::new(
+        judge,
+        spin_assist::Method::Pt,
+        spin_rmp::ActionSpace::Translation,
+        spin_rmp::RmpParams::default(),
+        spin_assist::AssistParams::default(),
+        None,
+    );
+    let mut backend = RapierSim::new(judge, judge.start.clone(), cfg.dt);
+    let map = std::sync::Arc::new(spin_sim::route::RouteMap::new(wants));
+    let mut operator =
+        Operator::new(profile("planner").unwrap(), wants, map, cfg.action_space, 1).grasping(true);
+    run(
+        judge,
+        &mut controller,
+        &mut operator,
+        &spin_io::mapping::Mapping::default(),
+        &mut backend,
+        &cfg,
+    )
+}
+
+#[test]
+fn an_operator_picks_the_true_target_up_and_that_is_success() {
+    let (scene, dir) = mug_and_can("mug");
+    let result = pick(&scene, &scene);
+    eprintln!("picked the mug: {:?}", result.outcome);
+    assert!(
+        matches!(result.outcome, spin_sim::episode::Outcome::Success { .. }),
+        "{:?}",
+        result.outcome
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn lifting_another_target_is_a_recorded_failure() {
+    let (judge, dir) = mug_and_can("can");
+    let (wants, dir2) = mug_and_can("mug");
+    let result = pick(&judge, &wants);
+    eprintln!("picked the mug, the can was wanted: {:?}", result.outcome);
+    assert!(
+        matches!(&result.outcome, spin_sim::episode::Outcome::WrongObject { target, .. } if target == "mug"),
+        "{:?}",
+        result.outcome
+    );
+    assert_eq!(result.outcome.label(), "wrong-object");
+    assert!(result
+        .outcome
+        .cause()
+        .contains("lifted 'mug', not the true target"));
+    let _ = std::fs::remove_dir_all(dir);
+    let _ = std::fs::remove_dir_all(dir2);
+}
