@@ -65,8 +65,8 @@ def test_the_arm_pushing_a_box_moves_it_the_same_way_in_both_engines(tmp_path):
     Contact models differ (rapier: rigid contacts within ~1 mm; MuJoCo: soft contacts, here
     with the box's inertia from its geometry), so the box's paths are not expected to match
     point for point; what a user sees must agree: the box is pushed the same way (+y,
-    tangential to the sweep) by a similar distance. Measured: about 11 cm in both, direction
-    cosine 0.98; they differ in the sideways drift (x: −1 cm vs −3 cm) as the box tips.
+    tangential to the sweep) by a similar distance. Measured: 8.1 cm in rapier, 8.4 cm in
+    MuJoCo, direction cosine 0.999; they differ in the sideways drift (x: +0.1 cm vs −0.3 cm).
     """
     import re
 
@@ -147,3 +147,31 @@ def test_the_arm_pushing_a_box_moves_it_the_same_way_in_both_engines(tmp_path):
     assert a[1] > 0 and b[1] > 0
     assert cos > 0.9
     assert 0.5 < np.linalg.norm(a) / np.linalg.norm(b) < 2.0
+
+
+def test_the_grasp_command_closes_both_fingers_together_through_the_bridge(tmp_path):
+    # Nothing between the fingers: the hand closes at its 5 cm/s to its closed stop, the
+    # mimic finger with its leader, and lifts nothing.
+    scene_file = tmp_path / "free.toml"
+    scene_file.write_text(
+        f'name = "free"\nrobot = "{REPO / "robots" / "panda.toml"}"\n'
+        "start = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785, 0.039, 0.039]\n\n"
+        '[[target]]\nname = "t"\nxyz = [0.5, 0.0, 0.4]\nrpy = [3.141592653589793, 0, 0]\n'
+    )
+    scene = spin.Scene.load(scene_file)
+    sim = spin.Sim(scene, backend="rapier", dt=1e-3)
+    hold = np.zeros(scene.robot.dof)
+    sim.set_grasp(True)
+    widths = []
+    for k in range(1000):
+        sim.step(hold)
+        if k in (199, 999):
+            widths.append((sim.q[7], sim.q[8]))
+    (a0, b0), (a1, b1) = widths
+    print(f"fingers after 0.2 s: {a0:.4f} {b0:.4f} m; after 1 s: {a1:.4f} {b1:.4f} m")
+    # 0.2 s at 5 cm/s: 1 cm closed of the 3.9 cm (the motor's lag at its 1e4 N s/m: < 1 mm).
+    assert abs(a0 - 0.029) < 1e-3 and abs(b0 - a0) < 2e-4
+    # At the closed stop (joint limit 0) within the limit constraint's slack.
+    assert abs(a1) < 1e-3 and abs(b1) < 1e-3
+    assert sim.lifted() is None
+    assert sim.contact_points().shape[1] == 3

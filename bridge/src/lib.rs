@@ -744,6 +744,28 @@ impl Sim {
         }
         Ok(d)
     }
+
+    /// The grasp command: close the hand (True) or open it. The rapier backend drives its
+    /// finger motors; the others leave the fingers to the commanded q̈.
+    fn set_grasp(&mut self, closed: bool) {
+        self.backend.set_grasp(closed);
+    }
+
+    /// The index of the target whose object is held between the fingers and lifted 5 cm,
+    /// if one is (rapier backend), else None.
+    fn lifted(&self) -> Option<usize> {
+        self.backend.lifted()
+    }
+
+    /// The contact points now, an (n, 3) array, base frame (empty without physics).
+    fn contact_points<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let points = self.backend.contact_points();
+        let rows: Vec<Vec<f64>> = points.iter().map(|p| p.to_vec()).collect();
+        if rows.is_empty() {
+            return Ok(PyArray2::zeros(py, [0, 3], false));
+        }
+        PyArray2::from_vec2(py, &rows).map_err(|e| PyValueError::new_err(e.to_string()))
+    }
 }
 
 /// The shared-autonomy controller of a scene: belief, arbitration and resolve in one step.
@@ -810,6 +832,7 @@ impl Controller {
     /// One control step at time t: q̈ for (q, qd) with the operator's twist [v; ω] (None =
     /// no input), its normalised deflection in [0, 1] and the grasp command (the hand closed).
     #[pyo3(signature = (t, q, qd, twist=None, deflection=0.0, grasp=false))]
+    #[allow(clippy::too_many_arguments)]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
