@@ -50,8 +50,10 @@ def test_zero_twist_holds_and_bad_arguments_are_value_errors():
     q, qd = s.start.copy(), np.zeros(s.robot.dof)
     qdd = p.step(q, qd, twist=np.zeros(6))
     # At rest at home with zero input only weak pushes remain: the table 18 mm under link 1's
-    # spheres on the arm joints (mrad/s²), the limit barrier 5 mm away on the fingers.
-    assert np.all(np.isfinite(qdd)) and np.abs(qdd[:7]).max() < 0.01 and np.abs(qdd[7:]).max() < 0.1
+    # spheres on the arm joints (mrad/s²); on the fingers, open 1 mm inside their 4 cm stop,
+    # the limit barrier (0.55 m/s² inwards), which the hand leaf (kv·kp = 1000 s⁻² per metre
+    # off its open value) balances 0.55 mm further in — under 1 m/s².
+    assert np.all(np.isfinite(qdd)) and np.abs(qdd[:7]).max() < 0.01 and np.abs(qdd[7:]).max() < 1.0
     with pytest.raises(ValueError, match="twist has length 3"):
         p.step(q, qd, twist=[0, 0, 0])
     with pytest.raises(ValueError, match="goal_weights has length 2 but the scene has 5"):
