@@ -30,9 +30,10 @@ pub struct Args {
     /// Random seed of the operator.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Simulation backend: kinematic, rapier (the arm as a rapier multibody among the scene's
-    /// colliders; first part of issue 6), or dynamic (computed torque on a plant with 5 % heavier
-    /// links and joint friction).
+    /// Simulation backend: kinematic, dynamic (computed torque on a plant with 5 % heavier
+    /// links and joint friction), or rapier (physics: the arm touches the scene, the targets'
+    /// objects are bodies, and success is picking the true target up — the operator presses
+    /// grasp at it and lifts).
     #[arg(long, default_value = "dynamic")]
     backend: String,
     /// Action space of the operator: translation, or se3 (the operator turns the tool too).

@@ -39,8 +39,9 @@ pub struct Args {
     /// Seeds per cell (0..N).
     #[arg(long, default_value_t = 2)]
     seeds: u64,
-    /// Backend: kinematic, dynamic (5 % heavier plant with joint friction), or rapier (the arm
-    /// as a rapier multibody among the scene's static colliders).
+    /// Backend: kinematic, dynamic (5 % heavier plant with joint friction), or rapier (physics:
+    /// contacts, the targets' objects as bodies; success is lifting the true target 5 cm,
+    /// lifting another is a wrong-object failure).
     #[arg(long, default_value = "kinematic")]
     backend: String,
     /// Episode timeout (s).

@@ -37,7 +37,8 @@ pub struct Args {
     /// Action space: translation or se3. Default: recorded, else translation.
     #[arg(long)]
     action_space: Option<String>,
-    /// Backend: kinematic, dynamic or rapier. Default: recorded, else kinematic.
+    /// Backend: kinematic, dynamic or rapier (success = the true target lifted). Default:
+    /// recorded, else kinematic.
     #[arg(long)]
     backend: Option<String>,
     /// Device mapping preset (see crates/spin-io/presets.toml). Default: recorded, else spin.

@@ -44,7 +44,8 @@ pub struct Args {
     /// Action space: translation or se3.
     #[arg(long, default_value = "se3")]
     action_space: String,
-    /// Backend: kinematic, dynamic or rapier.
+    /// Backend: kinematic, dynamic or rapier (contacts; the grasp button closes the hand and
+    /// lifting the true target 5 cm is success).
     #[arg(long, default_value = "dynamic")]
     backend: String,
     /// End the session after this long (s); default: when it ends by itself or on quit.

@@ -1,4 +1,4 @@
-//! The `rapier` backend (issue 6, first part): the arm as a reduced-coordinate multibody of
+//! The `rapier` backend: the arm as a reduced-coordinate multibody of
 //! `rapier3d-f64`, built from the one [`Robot`] model (no second URDF parse), driven by
 //! computed torque from the controller's model exactly as [`crate::DynamicSim`] is, with the
 //! scene's obstacles as static colliders so the arm can touch them.
@@ -21,9 +21,19 @@
 //! most its force; opening is a position motor back to the open value. Computed torque cannot
 //! grip: a 15 g finger's `M̂ q̈*` is a fraction of a newton at any stable gain, and a
 //! constraint-level motor is solved implicitly with the contacts, so a 20 N grip is stable at
-//! 1 kHz. The mimic relation holds because both fingers start equal and are driven alike; a
-//! finger that meets the object first pushes it (the grip exceeds its friction on the table)
-//! until the other meets it, as the coupled fingers of a real parallel hand do.
+//! 1 kHz. The mimic finger is servoed to its leader (stiff, and stronger than the grip), so
+//! the fingers move as one mechanism: a finger that meets the object first pushes it (the grip
+//! exceeds its friction on the table) until the other meets it, as the coupled fingers of a
+//! real parallel hand do (measured: 0.1 mm apart closed on a mug).
+//!
+//! **Where rapier 0.36 needed working round** (each measured, each noted where it is done):
+//! its cylinder pushes on boxes that do not touch it, so cylinders are 12-sided prisms with
+//! the cylinder's inertia; its half-space against a convex polyhedron reports centimetres of
+//! penetration at rest, so a half-space is a 1 m slab; speculative contacts (separation
+//! > 2 mm) of multibody links pushed from a centimetre away, so a contact hook drops them for
+//! the arm's colliders; each link's body frame sits at its centre of mass; contacts between
+//! moving bodies are stiffened to 300 Hz so that a light finger does not sink into what it
+//! grips.
 //!
 //! **The grasp rule** is friction: the object is held by the fingers' contact forces alone
 //! (no attachment). [`Backend::lifted`] reports a target once its object touches both fingers

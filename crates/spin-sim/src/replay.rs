@@ -2,7 +2,7 @@
 //! behind the [`Watchdog`], into the controller and a backend, with the full [`Trace`].
 //!
 //! Under the method the log was recorded with (same scene, parameters and backend) a replay
-//! of a SPIN session log reproduces the session, and [`verify`](crate::input::verify) checks it
+//! of a SPIN session log reproduces the session, and [`crate::input::verify`] checks it
 //! state by state. Under another method it is an *open-loop counterfactual*: the person
 //! reacted to what the original run did, not to this one — a replay can say what the method
 //! does with that input, not what the person would have done with that method.
