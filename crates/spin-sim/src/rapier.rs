@@ -29,11 +29,10 @@
 //! **Where rapier 0.36 needed working round** (each measured, each noted where it is done):
 //! its cylinder pushes on boxes that do not touch it, so cylinders are 12-sided prisms with
 //! the cylinder's inertia; its half-space against a convex polyhedron reports centimetres of
-//! penetration at rest, so a half-space is a 1 m slab; speculative contacts (separation
-//! > 2 mm) of multibody links pushed from a centimetre away, so a contact hook drops them for
-//! the arm's colliders; each link's body frame sits at its centre of mass; contacts between
-//! moving bodies are stiffened to 300 Hz so that a light finger does not sink into what it
-//! grips.
+//! penetration at rest, so a half-space is a 1 m slab; the speculative contacts of multibody
+//! links (separation above 2 mm) pushed from a centimetre away, so a contact hook drops them
+//! for the arm's colliders; contacts between moving bodies are stiffened to 300 Hz so that a
+//! light finger does not sink into what it grips.
 //!
 //! **The grasp rule** is friction: the object is held by the fingers' contact forces alone
 //! (no attachment). [`Backend::lifted`] reports a target once its object touches both fingers
@@ -178,12 +177,6 @@ impl RapierSim {
             .natural_frequency = CONTACT_FREQUENCY;
         let base = world.insert_body(RigidBodyBuilder::fixed());
         let mut bodies: Vec<(RigidBodyHandle, RigidBodyHandle, MultibodyJointHandle)> = Vec::new();
-        // Each body's frame is its link's, moved to the centre of mass (same axes): rapier
-        // keeps contact anchors of multibody links in the body frame and of other bodies
-        // CoM-centred, and a link whose COM is off its frame had contacts push from a
-        // centimetre away (a 15 g finger, COM 2.9 cm off its frame, pressed 45 N on a mug
-        // 1.6 cm from it). With the two frames one, the conventions agree.
-        let mut coms: Vec<Pose> = Vec::new();
         for joint in model.joints() {
             let inertia = &joint.inertia;
             let mass = inertia.mass.max(1e-6);
@@ -196,7 +189,7 @@ impl RapierSim {
                 RigidBodyBuilder::dynamic()
                     .can_sleep(false)
                     .additional_mass_properties(MassProperties::with_inertia_matrix(
-                        Vector::ZERO,
+                        v(&com),
                         mass,
                         Matrix::from_cols(
                             Vector::new(ic[(0, 0)], ic[(1, 0)], ic[(2, 0)]),
@@ -205,7 +198,6 @@ impl RapierSim {
                         ),
                     )),
             );
-            let to_com = Pose::from_translation(-v(&com));
             // Collision geometry of every link rigidly attached to this joint.
             for link in model
                 .links()
@@ -213,7 +205,7 @@ impl RapierSim {
                 .filter(|l| l.joint == Some(bodies.len()))
             {
                 for c in &link.collisions {
-                    let local = to_com * pose(&link.placement.compose(&c.origin));
+                    let local = pose(&link.placement.compose(&c.origin));
                     let shape = match &c.geometry {
                         spin_model::Geometry::Box { size } => {
                             ColliderBuilder::cuboid(size.x / 2.0, size.y / 2.0, size.z / 2.0)
@@ -249,9 +241,7 @@ impl RapierSim {
                     );
                 }
             }
-            let (parent, parent_com) = joint
-                .parent
-                .map_or((base, Pose::IDENTITY), |p| (bodies[p].0, coms[p]));
+            let parent = joint.parent.map_or(base, |p| bodies[p].0);
             let (mask, axis) = match joint.kind {
                 JointKind::Revolute { axis } => (JointAxesMask::LOCKED_REVOLUTE_AXES, axis),
                 JointKind::Prismatic { axis } => (JointAxesMask::LOCKED_PRISMATIC_AXES, axis),
@@ -262,8 +252,8 @@ impl RapierSim {
                 JointKind::Prismatic { .. } => JointAxis::LinX,
             };
             let mut data = GenericJointBuilder::new(mask)
-                .local_frame1(parent_com * pose(&joint.placement) * Pose::from_rotation(r_ax))
-                .local_frame2(to_com * Pose::from_rotation(r_ax))
+                .local_frame1(pose(&joint.placement) * Pose::from_rotation(r_ax))
+                .local_frame2(Pose::from_rotation(r_ax))
                 .contacts_enabled(false);
             // The URDF limits are the mechanical stops.
             let lim = &joint.limits;
@@ -274,7 +264,6 @@ impl RapierSim {
                 .insert_multibody_joint(parent, body, data)
                 .expect("a tree: every joint has one parent");
             bodies.push((body, parent, handle));
-            coms.push(to_com);
         }
         for o in &scene.obstacles {
             for part in &o.parts {
