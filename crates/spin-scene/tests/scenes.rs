@@ -166,3 +166,70 @@ fn random_variants_move_things_and_stay_valid() {
     // Reproducible: the same k gives the same variant.
     assert_eq!(s.randomized(3, 0.03, 0.1).unwrap().start, v.start);
 }
+
+#[test]
+fn the_panda_hand_loads_and_bad_hands_are_refused_with_the_place() {
+    let s = Scene::load(&scenes_dir().join("shelf-l.toml")).unwrap();
+    let hand = s.robot.hand.as_ref().expect("panda.toml declares its hand");
+    let names: Vec<&str> = hand
+        .joints
+        .iter()
+        .map(|&j| s.robot.robot.joints()[j].name.as_str())
+        .collect();
+    assert_eq!(names, ["panda_finger_joint1", "panda_finger_joint2"]);
+    assert_eq!(
+        (hand.open.clone(), hand.closed.clone()),
+        (vec![0.039; 2], vec![0.0; 2])
+    );
+    assert_eq!((hand.speed, hand.force), (0.05, 20.0));
+
+    // The bundled robot file with its [hand] replaced.
+    let dir = std::env::temp_dir().join(format!("spin-scene-hand-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let repo = scenes_dir().join("..");
+    let original = std::fs::read_to_string(repo.join("robots/panda.toml")).unwrap();
+    let head = &original[..original.find("[hand]").unwrap()];
+    let head = head.replace(
+        "urdf = \"panda.urdf\"",
+        &format!("urdf = \"{}\"", repo.join("robots/panda.urdf").display()),
+    );
+    let refuse = |tag: &str, hand: &str| {
+        let path = dir.join(format!("{tag}.toml"));
+        std::fs::write(&path, format!("{head}[hand]\n{hand}")).unwrap();
+        spin_scene::RobotModel::load(&path).unwrap_err().to_string()
+    };
+    let base = "speed = 0.05\nforce = 20.0\n";
+    let e = refuse(
+        "ghost",
+        &format!("joints = [\"panda_finger_joint9\"]\nclosed = [0.0]\n{base}"),
+    );
+    assert!(
+        e.contains("ghost.toml:") && e.contains("unknown movable joint 'panda_finger_joint9'"),
+        "{e}"
+    );
+    let e = refuse("wide", &format!("joints = [\"panda_finger_joint1\", \"panda_finger_joint2\"]\nclosed = [0.05, 0.05]\n{base}"));
+    assert!(e.contains("outside its limits [0, 0.04]"), "{e}");
+    let e = refuse("skew", &format!("joints = [\"panda_finger_joint1\", \"panda_finger_joint2\"]\nclosed = [0.0, 0.01]\n{base}"));
+    assert!(
+        e.contains("breaks its mimic of 'panda_finger_joint1'"),
+        "{e}"
+    );
+    let e = refuse(
+        "alone",
+        &format!("joints = [\"panda_finger_joint2\"]\nclosed = [0.0]\n{base}"),
+    );
+    assert!(
+        e.contains("mimics 'panda_finger_joint1', which the hand must list too"),
+        "{e}"
+    );
+    let e = refuse(
+        "count",
+        &format!(
+            "joints = [\"panda_finger_joint1\", \"panda_finger_joint2\"]\nclosed = [0.0]\n{base}"
+        ),
+    );
+    assert!(e.contains("1 closed values for 2 joints"), "{e}");
+    let e = refuse("weak", "joints = [\"panda_finger_joint1\", \"panda_finger_joint2\"]\nclosed = [0.0, 0.0]\nspeed = 0.05\nforce = 0.0\n");
+    assert!(e.contains("speed and force must be > 0"), "{e}");
+    let _ = std::fs::remove_dir_all(dir);
+}
