@@ -173,5 +173,5 @@ def test_the_grasp_command_closes_both_fingers_together_through_the_bridge(tmp_p
     assert abs(a0 - 0.029) < 1e-3 and abs(b0 - a0) < 2e-4
     # At the closed stop (joint limit 0) within the limit constraint's slack.
     assert abs(a1) < 1e-3 and abs(b1) < 1e-3
-    assert sim.lifted() is None
+    assert sim.lifted() == []
     assert sim.contact_points().shape[1] == 3

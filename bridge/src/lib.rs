@@ -641,6 +641,8 @@ struct Sim {
     backend: Box<dyn spin_sim::Backend + Send + Sync>,
     dynamic: bool,
     robot: model::Robot,
+    /// Number of the scene's targets.
+    targets: usize,
 }
 
 #[pymethods]
@@ -694,6 +696,7 @@ impl Sim {
             backend: b,
             dynamic,
             robot: s.robot.robot.clone(),
+            targets: s.targets.len(),
         })
     }
 
@@ -751,10 +754,12 @@ impl Sim {
         self.backend.set_grasp(closed);
     }
 
-    /// The index of the target whose object is held between the fingers and lifted 5 cm,
-    /// if one is (rapier backend), else None.
-    fn lifted(&self) -> Option<usize> {
-        self.backend.lifted()
+    /// The indices of the targets whose objects are held between the fingers and lifted 5 cm
+    /// (rapier backend; empty otherwise).
+    fn lifted(&self) -> Vec<usize> {
+        (0..self.targets)
+            .filter(|&i| self.backend.lifted(i))
+            .collect()
     }
 
     /// The contact points now, an (n, 3) array, base frame (empty without physics).

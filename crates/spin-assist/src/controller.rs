@@ -170,13 +170,6 @@ impl Controller {
             &self.fixed,
             &mut self.weights,
         );
-        if obs.grasp {
-            if self.holding.is_none() {
-                self.policy.reanchor(&mut self.data);
-            }
-            self.weights.operator = 1.0;
-            self.weights.goals.fill(0.0);
-        }
         // The target whose object the gripper may approach — geometry, not the true target:
         // the one whose approach corridor the tool is in (coming down onto it), else the one
         // the tool is already at (within AT_TARGET of its grasp point, so that a shift of the
@@ -203,7 +196,14 @@ impl Controller {
             (None, Some(i)) if distance(i) < AT_TARGET => Some(i),
             _ => weighted.or(nearest),
         };
+        // The hand closed: the target is the one it closed at (chosen with the weights as they
+        // were), and the operator takes over.
         let active = if obs.grasp {
+            if self.holding.is_none() {
+                self.policy.reanchor(&mut self.data);
+            }
+            self.weights.operator = 1.0;
+            self.weights.goals.fill(0.0);
             *self.holding.get_or_insert(active)
         } else {
             self.holding = None;

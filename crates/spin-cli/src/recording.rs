@@ -192,8 +192,11 @@ impl Recorder {
             let Some(frame) = t.object.first().map(|p| p.pose) else {
                 continue;
             };
+            // At t = 0 on the timeline, not static: static data would hide the poses the
+            // frames log later.
             let entity = format!("world/targets/{}/object", t.name);
-            rec.log_static(
+            rec.set_duration_secs(TIMELINE, 0.0);
+            rec.log(
                 entity.as_str(),
                 &rerun::Transform3D::from_translation_rotation(vec3(&frame.trans), quat(&frame)),
             )

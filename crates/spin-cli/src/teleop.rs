@@ -406,6 +406,12 @@ fn run_segment(
     let mut written = 0usize;
     let (mut assisted, mut last_buttons) = (true, 0u32);
     let lifts = backend.has_object(scene.true_target.unwrap_or(0));
+    if mapping.button_bit(ButtonAction::Grasp) == 0 {
+        eprintln!(
+            "warning: mapping '{}' has no grasp button: the hand cannot close this session",
+            mapping.name
+        );
+    }
     let mut switches: Vec<String> = Vec::new();
     let (mut worst_step, mut overruns) = (Duration::ZERO, 0usize);
     let mut out = std::io::stdout();

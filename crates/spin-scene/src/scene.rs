@@ -129,6 +129,16 @@ impl Hand {
                 }
             }
         }
+        if let Some(k) = (0..joints.len()).find(|&k| closed[k] == open[k]) {
+            return Err((
+                at_closed,
+                format!(
+                    "hand: closed '{}' = {} is its open (home) value: the grasp would not move it",
+                    robot.joints()[joints[k]].name,
+                    closed[k]
+                ),
+            ));
+        }
         if spec.speed.0 <= 0.0 || spec.force.0 <= 0.0 {
             return Err((None, "hand: speed and force must be > 0".into()));
         }

@@ -229,6 +229,11 @@ fn the_panda_hand_loads_and_bad_hands_are_refused_with_the_place() {
         ),
     );
     assert!(e.contains("1 closed values for 2 joints"), "{e}");
+    let e = refuse(
+        "still",
+        &format!("joints = [\"panda_finger_joint1\", \"panda_finger_joint2\"]\nclosed = [0.039, 0.039]\n{base}"),
+    );
+    assert!(e.contains("is its open (home) value"), "{e}");
     let e = refuse("weak", "joints = [\"panda_finger_joint1\", \"panda_finger_joint2\"]\nclosed = [0.0, 0.0]\nspeed = 0.05\nforce = 0.0\n");
     assert!(e.contains("speed and force must be > 0"), "{e}");
     let _ = std::fs::remove_dir_all(dir);

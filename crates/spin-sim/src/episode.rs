@@ -454,16 +454,20 @@ impl<'s> Episode<'s> {
                 cause: fault.to_string(),
             }));
         }
-        if let Some(i) = backend.lifted().filter(|_| self.lift) {
-            let target = &self.scene.targets[i];
-            return Some(self.outcome.insert(if std::ptr::eq(target, self.target) {
-                Outcome::Success { time: self.now }
-            } else {
-                Outcome::WrongObject {
+        // Another target's object in the hand is a failure even if the true one is lifted
+        // with it.
+        if self.lift && self.grasp {
+            let truth = self.scene.true_target.unwrap_or(0);
+            let targets = 0..self.scene.targets.len();
+            if let Some(i) = targets.filter(|&i| i != truth).find(|&i| backend.lifted(i)) {
+                return Some(self.outcome.insert(Outcome::WrongObject {
                     time: self.now,
-                    target: target.name.clone(),
-                }
-            }));
+                    target: self.scene.targets[i].name.clone(),
+                }));
+            }
+            if backend.lifted(truth) {
+                return Some(self.outcome.insert(Outcome::Success { time: self.now }));
+            }
         }
         // The hand's fingers are its own servo's (and, in rapier, jolted by what they touch):
         // the limit is the controller's to keep on the arm.

@@ -80,10 +80,10 @@ pub trait Backend {
         false
     }
 
-    /// The target whose object is held between the fingers and lifted at least
-    /// [`LIFT_HEIGHT`] above where it rested, if one is.
-    fn lifted(&self) -> Option<usize> {
-        None
+    /// Whether target `target`'s object is held between the fingers and lifted at least
+    /// [`LIFT_HEIGHT`] above where it rested.
+    fn lifted(&self, _target: usize) -> bool {
+        false
     }
 
     /// Contact points now (base frame), for recordings; none without physics.

@@ -22,7 +22,7 @@
 //! Where the task is to pick the object up ([`Operator::grasping`], the rapier backend), an
 //! operator (of any profile: straight-line ones head straight for the point above the object)
 //! lines the tool up within [`LINE_UP`] above the object before descending (the
-//! open fingers clear a 6 cm mug by 5 mm a side), descends slowly centring the fingers on the
+//! open fingers clear a 6 cm mug by 9 mm a side), descends slowly centring the fingers on the
 //! object ([`DESCENT`]), presses the mapping's grasp button once the tool has been within
 //! [`GRASP_RADIUS`] of the grasp point and nearly still for its reaction delay, waits [`CLOSE_WAIT`]
 //! for the hand to close, then lifts straight up at half speed.
@@ -63,7 +63,8 @@ pub const GRASP_RADIUS: f64 = 0.01;
 /// "Nearly still" (m/s).
 pub const STILL: f64 = 0.02;
 /// How long a grasping operator waits after the press before lifting (s): the hand closes
-/// 3.5 cm at 5 cm/s in 0.7 s.
+/// onto a 6 cm mug (0.9 cm a finger at 5 cm/s) in 0.2 s, onto a 4 cm can in 0.4 s, all the
+/// way (3.9 cm) in 0.8 s.
 pub const CLOSE_WAIT: f64 = 0.8;
 
 /// Where a grasping operator is in the pick.
@@ -278,7 +279,8 @@ impl Operator {
     }
 
     /// This operator picks the object up: grasp at the target, then lift (see the module
-    /// docs). A target without an object is only reached.
+    /// docs). A target without an object is only reached. The press goes to the button the
+    /// episode's mapping calls `grasp`; a mapping without one cannot close the hand.
     pub fn grasping(mut self, grasps: bool) -> Operator {
         self.grasps = grasps && self.pre_grasp.is_some();
         self

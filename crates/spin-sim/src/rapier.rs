@@ -17,8 +17,9 @@
 //!
 //! **The hand** (the robot file's `[hand]`) is not torque-driven: its finger joints are
 //! rapier joint motors, the model of a hand's own servo (a Franka Hand's `grasp(speed,
-//! force)`). The grasp command sets each finger's motor to close at the hand's speed with at
-//! most its force; opening is a position motor back to the open value. Computed torque cannot
+//! force)`). The grasp command sets the finger's motor to close at the hand's speed (slowing
+//! near its closed value) with at most its force; opening is a position motor back to the
+//! open value. Computed torque cannot
 //! grip: a 15 g finger's `M̂ q̈*` is a fraction of a newton at any stable gain, and a
 //! constraint-level motor is solved implicitly with the contacts, so a 20 N grip is stable at
 //! 1 kHz. The mimic finger is servoed to its leader (stiff, and stronger than the grip), so
@@ -35,13 +36,14 @@
 //! light finger does not sink into what it grips.
 //!
 //! **The grasp rule** is friction: the object is held by the fingers' contact forces alone
-//! (no attachment). [`Backend::lifted`] reports a target once its object touches both fingers
+//! (no attachment). [`Backend::lifted`] holds for a target once its object touches both fingers
 //! and rests [`crate::LIFT_HEIGHT`] above where it started.
 //!
 //! **Faults**: interpenetration beyond [`MAX_PENETRATION`], an object faster than
 //! [`MAX_OBJECT_SPEED`], and an energy gain: the mechanical energy of all bodies (kinetic plus
 //! gravitational) may grow in a step only by the work the joint torques and the hand's motors
-//! did (`Σ τᵢ Δqᵢ + Σ F |Δq_f|`, an upper bound for the motors); more than
+//! did (`Σ τᵢ Δqᵢ + Σ F_f |Δq_f|`, `F_f` the most a finger's motor can push: an upper bound);
+//! more than
 //! [`MAX_ENERGY_GAIN`] beyond that is an exploding step.
 
 use crate::{Backend, Fault};
@@ -376,7 +378,9 @@ impl RapierSim {
                 joint.set_motor_max_force(axis, MIMIC_STRENGTH * hand.force);
                 joint.set_motor(axis, target, v, MIMIC_STIFFNESS, HAND_DAMPING);
             } else if self.grasp {
-                let v = hand.speed * (closed - open).signum();
+                // Towards closed at the hand's speed, slowing within speed/HAND_GAIN of it
+                // (the policy's hand leaf ramps the same way); held off by what it grips.
+                let v = (HAND_GAIN * (closed - self.q[j])).clamp(-hand.speed, hand.speed);
                 joint.set_motor(axis, closed, v, 0.0, HAND_DAMPING);
             } else {
                 joint.set_motor(axis, open, 0.0, HAND_STIFFNESS, HAND_DAMPING);
@@ -515,7 +519,13 @@ impl RapierSim {
         for j in 0..self.q.len() {
             let dq = self.q[j] - self.q_before[j];
             work += if self.finger[j] {
-                self.hand.as_ref().map_or(0.0, |h| h.force) * dq.abs()
+                // A mimic finger's coupling may push harder than the grip.
+                let strength = if self.model.joints()[j].mimic.is_some() {
+                    MIMIC_STRENGTH
+                } else {
+                    1.0
+                };
+                self.hand.as_ref().map_or(0.0, |h| strength * h.force) * dq.abs()
             } else {
                 self.tau[j] * dq
             };
@@ -558,6 +568,9 @@ impl PhysicsHooks for ArmContacts {
 const CONTACT_FREQUENCY: f64 = 300.0;
 /// Damping of the hand's motors (N·s/m): a 1 mm/s lag already pulls 10 N.
 const HAND_DAMPING: f64 = 1e4;
+/// The closing ramp (1/s): the velocity target is `clip(HAND_GAIN (closed − q), ±speed)`;
+/// the grip stays whole down to `force / (HAND_DAMPING · HAND_GAIN)` = 0.1 mm from closed.
+const HAND_GAIN: f64 = 20.0;
 /// Stiffness of a mimic finger's coupling to its leader (N/m): 0.1 mm under a 20 N grip.
 const MIMIC_STIFFNESS: f64 = 2e5;
 /// The coupling's strength as a multiple of the grip.
@@ -677,22 +690,21 @@ impl Backend for RapierSim {
         self.hand.is_some() && self.objects.iter().any(|o| o.target == target)
     }
 
-    /// The first target whose object touches both fingers of the closed hand and is
+    /// Whether `target`'s object touches both fingers of the closed hand and is
     /// [`crate::LIFT_HEIGHT`] above its start.
-    fn lifted(&self) -> Option<usize> {
+    fn lifted(&self, target: usize) -> bool {
         // Only a closed hand holds anything.
-        let hand = self.hand.as_ref().filter(|_| self.grasp)?;
-        self.objects
-            .iter()
-            .find(|o| {
-                let rb = &self.world.bodies[o.body];
-                rb.position().translation.z >= o.rest_z + crate::LIFT_HEIGHT
-                    && hand
-                        .joints
-                        .iter()
-                        .all(|&j| self.touches(self.bodies[j].0, o.body))
-            })
-            .map(|o| o.target)
+        let Some(hand) = self.hand.as_ref().filter(|_| self.grasp) else {
+            return false;
+        };
+        self.objects.iter().filter(|o| o.target == target).any(|o| {
+            let rb = &self.world.bodies[o.body];
+            rb.position().translation.z >= o.rest_z + crate::LIFT_HEIGHT
+                && hand
+                    .joints
+                    .iter()
+                    .all(|&j| self.touches(self.bodies[j].0, o.body))
+        })
     }
 
     /// The deepest point of every touching pair (on the first collider, base frame).
