@@ -115,3 +115,12 @@ def test_rapier_recording_moves_the_objects_and_shows_the_contacts(spin_with_rer
     ]
     assert len(moving) == 5, "one transform series per object expected:\n" + "\n".join(moving)
     assert any("/world/contacts - " in line and "Points3D" in line for line in lines)
+    # No object transform may be static: static data hides every pose logged over time.
+    verbose = subprocess.run(
+        rerun_cli() + ["rrd", "print", "-vv", str(rrd)],
+        check=True, capture_output=True, text=True,
+    ).stdout
+    for chunk in verbose.split("Chunk(")[1:]:
+        header = chunk.splitlines()[0]
+        if "/object - " in header and "Transform3D" in chunk:
+            assert "sim_time" in chunk, "a static object transform: " + header
