@@ -590,12 +590,13 @@ impl Policy {
             goals,
         };
         let input = spin_rmp::StepInput {
-            dt,
+            dt: dt,
             operator_twist: twist,
             action_space: space,
             weights: &weights,
             active_target,
             grasp,
+            goal_points: None,
         };
         Ok(PyArray1::from_slice(
             py,

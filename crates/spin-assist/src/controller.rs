@@ -1,19 +1,30 @@
 //! One control step of shared autonomy: observation in, joint acceleration out.
 //!
-//! The stages, in order: **belief** (at the operator's input rate: predict each goal's tool
-//! motion with a resolve of that goal's attractor and the geometry leaves, compare with the
-//! operator's twist, update the belief) → **arbitration** (belief → leaf weights, by the
-//! method) → **resolve** (one policy step with those weights). The controller knows the
-//! scene's geometry and targets, never the operator model, its route or the true target
-//! (ORACLE alone is *told* the true target by whoever runs it). It allocates nothing per step.
+//! The stages, in order (MuJoCo-style, each a method below):
+//!
+//! 1. **state** — kinematics, distances, the geometry and joint-space leaves, evaluated once
+//!    ([`Policy::prepare`]);
+//! 2. **guidance** — each goal's attractor point: a look-ahead point on the geodesic field's
+//!    way in, low-passed, and the goal's fade (0 where the field has no way) ([`crate::geodesic`]);
+//! 3. **belief** — at the operator's input rate: each goal's predicted tool velocity (its
+//!    guided attractor added to the shared state, one resolve: [`Policy::predict_goal`]),
+//!    compared with the operator's twist; the tracking deficit as the `user` evidence
+//!    ([`crate::likelihood`]); the mirror-descent update ([`crate::belief`]);
+//! 4. **arbitration** — belief → leaf weights, by the method ([`crate::methods`]);
+//! 5. **resolve** — the operator and goal leaves added to the shared state, one resolve
+//!    ([`Policy::finish`]).
+//!
+//! The controller knows the scene's geometry and targets, never the operator model, its route
+//! or the true target (ORACLE alone is *told* the true target by whoever runs it). It
+//! allocates nothing per step.
 
 use crate::belief::Belief;
 use crate::geodesic::GeodesicField;
-use crate::likelihood::{goal_cost, user_cost, LikelihoodParams};
+use crate::likelihood::{goal_cost, tracking_deficit, user_cost, LikelihoodParams};
 use crate::methods::{leaf_weights, FixedTargets, Method};
-use crate::params::{AssistParams, Likelihood};
-use nalgebra::{DVector, Vector6};
-use spin_rmp::{ActionSpace, LeafWeights, Policy, PolicyData, RmpParams, StepInput};
+use crate::params::{AssistParams, Attractor, Likelihood};
+use nalgebra::{DVector, Vector3, Vector6};
+use spin_rmp::{ActionSpace, LeafWeights, NoClock, Policy, PolicyData, RmpParams, StepInput};
 use spin_scene::Scene;
 use std::sync::Arc;
 
@@ -48,23 +59,29 @@ pub struct Observation<'a> {
 pub struct Controller {
     policy: Policy,
     data: PolicyData,
-    predict: PolicyData,
     method: Method,
     action_space: ActionSpace,
     params: AssistParams,
     belief: Belief,
     costs: Vec<f64>,
     weights: LeafWeights,
-    goal_only: LeafWeights,
     fixed: FixedTargets,
-    goal_positions: Vec<nalgebra::Vector3<f64>>,
+    goal_positions: Vec<Vector3<f64>>,
     /// Each target's approach axis (the grasp pose's z, towards the object).
-    approach_axes: Vec<nalgebra::Vector3<f64>>,
+    approach_axes: Vec<Vector3<f64>>,
+    /// Each goal's attractor point (low-passed look-ahead point, or the grasp point).
+    goal_points: Vec<Vector3<f64>>,
+    /// Each goal's fade ∈ [0, 1]: 0 where the field has no way from the tool.
+    fade: Vec<f64>,
+    /// Whether each goal's field had a way at the last guidance update.
+    has_way: Vec<bool>,
+    /// The low-passed tracking deficit δ̄ of the `user` evidence.
+    deficit: f64,
     last_update: Option<f64>,
     last_step: Option<f64>,
     /// While the hand is closed: the target it closed at (its object is in the hand).
     holding: Option<Option<usize>>,
-    /// The geodesic likelihood's field (built at the first reset, or given).
+    /// The geodesic field (built at the first reset, or given).
     field: Option<Arc<GeodesicField>>,
     scene: Option<Box<Scene>>,
 }
@@ -83,31 +100,37 @@ impl Controller {
         let policy = Policy::new(scene, rmp);
         let m = scene.targets.len();
         let hypotheses = if method.models_user() { m + 1 } else { m };
+        let goal_positions: Vec<Vector3<f64>> =
+            scene.targets.iter().map(|t| t.pose.trans).collect();
+        let needs_field = params.likelihood == Likelihood::Geodesic
+            || params.guidance.attractor == Attractor::Geodesic;
         Controller {
             data: PolicyData::new(&policy),
-            predict: PolicyData::new(&policy),
             method,
             action_space,
             params,
             belief: Belief::uniform(hypotheses.max(1)),
             costs: vec![0.0; hypotheses.max(1)],
             weights: LeafWeights::operator_only(m),
-            goal_only: LeafWeights::operator_only(m),
             fixed: FixedTargets {
                 nearest_at_start: 0,
                 true_target,
             },
-            goal_positions: scene.targets.iter().map(|t| t.pose.trans).collect(),
+            goal_points: goal_positions.clone(),
+            fade: vec![1.0; m],
+            has_way: vec![true; m],
+            goal_positions,
             approach_axes: scene
                 .targets
                 .iter()
                 .map(|t| t.pose.rot.column(2).into())
                 .collect(),
+            deficit: 0.0,
             last_update: None,
             last_step: None,
             holding: None,
             field: None,
-            scene: (params.likelihood == Likelihood::Geodesic).then(|| Box::new(scene.clone())),
+            scene: needs_field.then(|| Box::new(scene.clone())),
             policy,
         }
     }
@@ -118,35 +141,48 @@ impl Controller {
         self
     }
 
-    /// Starts an episode at `q`: uniform belief, no operator reference, and PA's guess (the
-    /// target nearest the tool now); with the geodesic likelihood and no field yet, builds it.
+    /// The geodesic field of `scene` as the controller builds it from `params`, with the tool
+    /// at `tool` (for an evaluation to build once per scene and share).
+    pub fn geodesic_field(
+        scene: &Scene,
+        tool: &Vector3<f64>,
+        params: &AssistParams,
+    ) -> GeodesicField {
+        let g = &params.guidance;
+        GeodesicField::new(scene, tool, g.cell, g.clearance, g.pregrasp)
+    }
+
+    /// Starts an episode at `q`: uniform belief, no operator hold, attractors at their way
+    /// points, and PA's guess (the target nearest the tool now); with a geodesic likelihood or
+    /// attractor and no field yet, builds the field.
     pub fn reset(&mut self, q: &[f64]) {
         self.belief.reset();
         self.policy.reset(&mut self.data);
         self.last_update = None;
         self.last_step = None;
         self.holding = None;
+        self.deficit = 0.0;
         let zero = vec![0.0; q.len()];
         let input = StepInput {
             dt: 0.0,
             operator_twist: None,
             action_space: self.action_space,
-            weights: &self.goal_only,
+            weights: &self.weights,
             active_target: None,
             grasp: false,
+            goal_points: None,
         };
-        self.policy.step(&mut self.predict, q, &zero, &input);
-        let tool = self.predict.tcp_pose().trans;
+        self.policy
+            .prepare(&mut self.data, q, &zero, &input, &mut NoClock);
+        self.policy.reset(&mut self.data);
+        let tool = self.data.tcp_pose().trans;
         if self.field.is_none() {
             if let Some(scene) = &self.scene {
-                self.field = Some(Arc::new(GeodesicField::new(
-                    scene,
-                    &tool,
-                    self.params.geodesic_cell,
-                    self.params.geodesic_clearance,
-                )));
+                self.field = Some(Arc::new(Self::geodesic_field(scene, &tool, &self.params)));
             }
         }
+        self.fade.fill(1.0);
+        self.update_guidance(&tool, None);
         self.fixed.nearest_at_start = (0..self.goal_positions.len())
             .min_by(|&a, &b| {
                 (self.goal_positions[a] - tool)
@@ -156,54 +192,48 @@ impl Controller {
             .unwrap_or(0);
     }
 
-    /// One control step; returns `q̈`. While the hand is closed ([`Observation::grasp`]) the
-    /// operator has taken the grasp: the goal attractors are off (the operator's leaf alone
-    /// carries what is in the hand, for every method, its reference re-anchored at the tool
-    /// when the hand closes) and the target the hand closed at stays the one whose object the
-    /// gripper may touch.
-    pub fn step(&mut self, obs: &Observation) -> &DVector<f64> {
-        self.update_belief(obs);
-        leaf_weights(
-            self.method,
-            self.belief.probs(),
-            &self.params.arbitration,
-            &self.fixed,
-            &mut self.weights,
-        );
-        // The target whose object the gripper may approach — geometry, not the true target:
-        // the one whose approach corridor the tool is in (coming down onto it), else the one
-        // the tool is already at (within AT_TARGET of its grasp point, so that a shift of the
-        // weights never turns the object in the hand into an obstacle), else the most
-        // weighted goal, else (PT: none weighted) the nearest.
-        let tool = self.data.tcp_pose().trans;
+    /// Whether the tool at `tool` is in target `i`'s approach corridor.
+    fn in_corridor(&self, i: usize, tool: &Vector3<f64>) -> bool {
+        let d = tool - self.goal_positions[i];
+        let back = -d.dot(&self.approach_axes[i]);
+        let off_axis = (d + self.approach_axes[i] * back).norm();
+        (-AT_TARGET..=CORRIDOR_LENGTH).contains(&back) && off_axis < CORRIDOR_RADIUS
+    }
+
+    /// The target whose object the gripper may approach — geometry, not the true target: the
+    /// one whose approach corridor the tool is in (coming down onto it), else the one the tool
+    /// is already at (within [`AT_TARGET`] of its grasp point, so that a shift of the weights
+    /// never turns the object in the hand into an obstacle), else the most weighted goal of
+    /// the last step, else (PT: none weighted) the nearest.
+    fn active_target(&self, tool: &Vector3<f64>) -> Option<usize> {
         let distance = |i: usize| (self.goal_positions[i] - tool).norm();
         let nearest =
             (0..self.goal_positions.len()).min_by(|&a, &b| distance(a).total_cmp(&distance(b)));
         let weighted = (0..self.weights.goals.len())
             .filter(|&i| self.weights.goals[i] > 0.0)
             .max_by(|&a, &b| self.weights.goals[a].total_cmp(&self.weights.goals[b]));
-        let in_corridor = |i: usize| {
-            let d = tool - self.goal_positions[i];
-            let back = -d.dot(&self.approach_axes[i]);
-            let off_axis = (d + self.approach_axes[i] * back).norm();
-            (-AT_TARGET..=CORRIDOR_LENGTH).contains(&back) && off_axis < CORRIDOR_RADIUS
-        };
         let coming_in = (0..self.goal_positions.len())
-            .filter(|&i| in_corridor(i))
+            .filter(|&i| self.in_corridor(i, tool))
             .min_by(|&a, &b| distance(a).total_cmp(&distance(b)));
-        let active = match (coming_in, nearest) {
+        match (coming_in, nearest) {
             (Some(i), _) => Some(i),
             (None, Some(i)) if distance(i) < AT_TARGET => Some(i),
             _ => weighted.or(nearest),
-        };
-        // The hand closed: the target is the one it closed at (chosen with the weights as they
-        // were), and the operator takes over.
+        }
+    }
+
+    /// One control step; returns `q̈`. While the hand is closed ([`Observation::grasp`]) the
+    /// operator has taken the grasp: the goal attractors are off (the operator's leaf alone
+    /// carries what is in the hand, for every method, its hold re-anchored at the tool when
+    /// the hand closes) and the target the hand closed at stays the one whose object the
+    /// gripper may touch.
+    pub fn step(&mut self, obs: &Observation) -> &DVector<f64> {
+        let tool = self.data.tcp_pose().trans;
+        let active = self.active_target(&tool);
         let active = if obs.grasp {
             if self.holding.is_none() {
                 self.policy.reanchor(&mut self.data);
             }
-            self.weights.operator = 1.0;
-            self.weights.goals.fill(0.0);
             *self.holding.get_or_insert(active)
         } else {
             self.holding = None;
@@ -214,6 +244,49 @@ impl Controller {
         let twist = obs
             .operator_twist
             .filter(|_| obs.deflection >= self.params.deadband);
+        // Stage 1: the state, once.
+        let shared = StepInput {
+            dt,
+            operator_twist: twist,
+            action_space: self.action_space,
+            weights: &self.weights,
+            active_target: active,
+            grasp: obs.grasp,
+            goal_points: None,
+        };
+        self.policy
+            .prepare(&mut self.data, obs.q, obs.qd, &shared, &mut NoClock);
+        let tool = self.data.tcp_pose().trans;
+        // Stages 2–3 at the input rate; the fades and the low-pass at every step.
+        let period = self.params.update_period;
+        let due = match self.last_update {
+            Some(t) => obs.t - t >= period,
+            None => true,
+        };
+        if due {
+            let elapsed = self.last_update.map_or(period, |t| obs.t - t);
+            self.last_update = Some(obs.t);
+            self.update_guidance(&tool, Some(elapsed));
+            self.update_belief(obs, twist, elapsed);
+        }
+        self.advance_fades(dt);
+        // Stage 4: arbitration.
+        leaf_weights(
+            self.method,
+            self.belief.probs(),
+            &self.params.arbitration,
+            &self.fixed,
+            &mut self.weights,
+        );
+        for (w, f) in self.weights.goals.iter_mut().zip(&self.fade) {
+            *w *= f;
+        }
+        if obs.grasp {
+            self.weights.operator = 1.0;
+            self.weights.goals.fill(0.0);
+        }
+        // Stage 5: the resolve.
+        let guided = self.params.guidance.attractor == Attractor::Geodesic;
         let input = StepInput {
             dt,
             operator_twist: twist,
@@ -221,81 +294,121 @@ impl Controller {
             weights: &self.weights,
             active_target: active,
             grasp: obs.grasp,
+            goal_points: guided.then_some(self.goal_points.as_slice()),
         };
-        self.policy.step(&mut self.data, obs.q, obs.qd, &input)
+        self.policy.finish(&mut self.data, &input, &mut NoClock)
     }
 
-    /// Stage 1: the belief, at most once per `update_period` of time.
-    fn update_belief(&mut self, obs: &Observation) {
+    /// Stage 2: each goal's attractor point and whether its field has a way from `tool`. The
+    /// point is the grasp point itself in the goal's approach corridor (or with a straight
+    /// attractor); elsewhere the look-ahead point on the field's way in, low-passed with the
+    /// time constant `smoothing` over `elapsed` seconds (`None`: jump to it, at a reset).
+    fn update_guidance(&mut self, tool: &Vector3<f64>, elapsed: Option<f64>) {
+        let g = self.params.guidance;
+        let field = self
+            .field
+            .as_ref()
+            .filter(|_| g.attractor == Attractor::Geodesic);
+        for i in 0..self.goal_positions.len() {
+            let target = match field {
+                _ if self.in_corridor(i, tool) => Some(self.goal_positions[i]),
+                Some(field) => field.lookahead(i, tool, g.lookahead),
+                None => Some(self.goal_positions[i]),
+            };
+            self.has_way[i] = target.is_some();
+            let Some(target) = target else { continue };
+            let k = match elapsed {
+                Some(dt) if g.smoothing > 0.0 => 1.0 - (-dt / g.smoothing).exp(),
+                _ => 1.0,
+            };
+            let delta = (target - self.goal_points[i]) * k;
+            self.goal_points[i] += delta;
+            if elapsed.is_none() {
+                self.fade[i] = if self.has_way[i] { 1.0 } else { 0.0 };
+            }
+        }
+    }
+
+    /// Moves each goal's fade towards 1 where its field has a way, 0 where not, at the rate
+    /// `1/fade_time`.
+    fn advance_fades(&mut self, dt: f64) {
+        let rate = if self.params.guidance.fade_time > 0.0 {
+            dt / self.params.guidance.fade_time
+        } else {
+            1.0
+        };
+        for (f, &way) in self.fade.iter_mut().zip(&self.has_way) {
+            let target = if way { 1.0 } else { 0.0 };
+            *f += (target - *f).clamp(-rate, rate);
+        }
+    }
+
+    /// Stage 3: the belief, from the operator's twist (above the deadband) over `dt` seconds.
+    fn update_belief(&mut self, obs: &Observation, twist: Option<Vector6<f64>>, dt: f64) {
         if !self.method.updates_belief() || self.goal_positions.is_empty() {
             return;
         }
-        let period = self.params.update_period;
-        let dt = match self.last_update {
-            Some(t) if obs.t - t < period => return,
-            Some(t) => obs.t - t,
-            None => period,
-        };
-        self.last_update = Some(obs.t);
         let belief = &self.params.belief;
-        let Some(twist) = obs
-            .operator_twist
-            .filter(|_| obs.deflection >= self.params.deadband)
-        else {
+        let Some(twist) = twist else {
             self.belief.predict(belief, dt);
             return;
         };
         let s = obs.deflection.min(1.0);
-        let offset = usize::from(self.method.models_user());
         let lp = LikelihoodParams {
             user_threshold: self.params.user_threshold,
             angular_weight: self.params.angular_weight,
             min_norm: self.params.min_norm,
+            min_speed: self.params.min_speed,
         };
+        let offset = usize::from(self.method.models_user());
         if offset == 1 {
-            self.costs[0] = user_cost(&lp, s);
+            let commanded = twist.fixed_rows::<3>(0).into_owned();
+            let executed = self.data.tcp_twist().fixed_rows::<3>(0).into_owned();
+            if let Some(d) = tracking_deficit(&lp, &commanded, &executed) {
+                let k = 1.0 - (-dt / self.params.stall_time).exp();
+                self.deficit += (d - self.deficit) * k;
+            }
+            self.costs[0] = user_cost(&lp, s, self.deficit);
         }
+        // The horizon at which the attractor alone reaches its desired velocity.
+        let horizon = 1.0 / self.policy.params.goal_position.kd;
+        let guided = self.params.guidance.attractor == Attractor::Geodesic;
+        let tool = self.data.tcp_pose().trans;
         for g in 0..self.goal_positions.len() {
-            self.goal_only.operator = 0.0;
-            self.goal_only
-                .goals
-                .iter_mut()
-                .enumerate()
-                .for_each(|(i, w)| *w = if i == g { 1.0 } else { 0.0 });
-            let input = StepInput {
-                dt: 0.0,
-                operator_twist: None,
-                action_space: self.action_space,
-                weights: &self.goal_only,
-                active_target: Some(g),
-                grasp: obs.grasp,
+            let mut v = if self.has_way[g] {
+                let point = guided.then_some(&self.goal_points[g]);
+                self.policy.predict_goal(&mut self.data, g, point, horizon)
+            } else {
+                Vector6::zeros()
             };
-            self.policy.step(&mut self.predict, obs.q, obs.qd, &input);
-            let mut motion = self.predict.tool_motion(&self.predict.qdd);
-            if let Some(field) = self
-                .field
-                .as_ref()
-                .filter(|_| self.params.likelihood == Likelihood::Geodesic)
-            {
-                // Geodesic: the linear part from the cost-to-go's descent, scaled like the
-                // myopic one (only its direction counts).
-                let tool = self.predict.tcp_pose().trans;
-                let d = field.direction(g, &tool, &self.goal_positions[g]);
-                motion.fixed_rows_mut::<3>(0).copy_from(&d);
+            match (self.params.likelihood, &self.field) {
+                (Likelihood::Geodesic, Some(field)) => {
+                    // The linear part from the cost-to-go's descent, at the predicted speed.
+                    let d = field.direction(g, &tool, &self.goal_positions[g]);
+                    let speed = v.fixed_rows::<3>(0).norm();
+                    v.fixed_rows_mut::<3>(0).copy_from(&(d * speed));
+                }
+                (Likelihood::Javdani, _) => {
+                    // The straight line to the goal, whatever the robot and the obstacles.
+                    let straight = self.goal_positions[g] - tool;
+                    v.fixed_rows_mut::<3>(0).copy_from(&straight);
+                }
+                _ => {}
             }
-            if self.params.likelihood == Likelihood::Javdani {
-                let straight = self.goal_positions[g] - self.predict.tcp_pose().trans;
-                motion.fixed_rows_mut::<3>(0).copy_from(&straight);
-            }
-            self.costs[g + offset] = goal_cost(
-                &lp,
-                &twist,
-                s,
-                &motion,
-                self.action_space == ActionSpace::Se3,
-            );
+            self.costs[g + offset] =
+                goal_cost(&lp, &twist, s, &v, self.action_space == ActionSpace::Se3);
         }
         self.belief.update(belief, dt, &self.costs);
+    }
+
+    /// The low-passed tracking deficit δ̄ (the `user` evidence) at the last belief update.
+    pub fn tracking_deficit(&self) -> f64 {
+        self.deficit
+    }
+
+    /// Each goal's attractor point at the last step (base frame).
+    pub fn goal_points(&self) -> &[Vector3<f64>] {
+        &self.goal_points
     }
 
     /// The belief: `(user, goals…)` for B-SPIN and A-SPIN, `(goals…)` for SC-SPIN and O-SA.

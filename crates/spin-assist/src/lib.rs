@@ -4,10 +4,11 @@
 //! and the grasp goals (entropic mirror descent with an optional KL bound), and the seven
 //! arbitration [`methods`] that turn the belief into leaf weights for the motion policy.
 //!
-//! The [`Controller`] runs one control step from an observation: belief update at the input
-//! rate with the *myopic* [`likelihood`] (each goal's predicted tool motion from a resolve
-//! with its attractor), arbitration, and the policy's resolve. Not yet here: the geodesic
-//! likelihood and the Javdani-style baseline.
+//! The [`Controller`] runs one control step from an observation: the state evaluated once
+//! (kinematics, distances, geometry leaves), the goal attractors' way points from the
+//! [`geodesic`] field, the belief update at the input rate ([`likelihood`]: each goal's
+//! predicted tool velocity against the operator's twist, and the tracking deficit as the
+//! evidence that the operator wants control), arbitration, and the policy's resolve.
 
 pub mod belief;
 mod controller;
@@ -19,4 +20,4 @@ pub mod params;
 pub use belief::{Belief, BeliefParams, StepSize};
 pub use controller::{Controller, Observation};
 pub use methods::{leaf_weights, ArbitrationParams, FixedTargets, Method};
-pub use params::{AssistParams, Likelihood};
+pub use params::{AssistParams, Attractor, GuidanceParams, Likelihood};

@@ -7,13 +7,19 @@
 //!
 //! | method | operator weight | goal i weight | belief from operator |
 //! |---|---|---|---|
-//! | B-SPIN | `w^c₁ + κ w^c₂` | `w^c₂ w^g_i` | yes |
-//! | A-SPIN | `w^c₁ + κ w^c₂` | `w^c₂` on `argmax w^g` (ties: lowest index) | yes |
+//! | B-SPIN | `w^c₁ + κ (1 − c) w^c₂` | `w^c₂ w^g_i` | yes |
+//! | A-SPIN | `w^c₁ + κ (1 − c) w^c₂` | `w^c₂` on `argmax w^g` (ties: lowest index) | yes |
 //! | SC-SPIN | `α` | `(1 − α) w^g_i` | goals only |
 //! | O-SA | 0 | `w^g_i` | goals only |
 //! | PT | 1 | 0 | no |
 //! | PA | 0 | 1 on the target nearest the tool at the start | no |
 //! | ORACLE | 0 | 1 on the true target (told to it, not inferred) | no |
+//!
+//! `c = (max_i w^g_i − 1/m)/(1 − 1/m)` is the confidence of the goal belief (1 with a single
+//! goal): under an undecided belief the operator keeps the floor `κ` of the assistance's
+//! share, under a certain one none — autonomy may lead fully, and the operator takes control
+//! back by asking for what it does not do (the tracking deficit raises `w^c₁`,
+//! [`crate::likelihood`]).
 
 use spin_rmp::LeafWeights;
 use std::fmt;
@@ -102,7 +108,7 @@ impl fmt::Display for Method {
 /// Parameters of the arbitration.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ArbitrationParams {
-    /// κ: the operator's floor weight under assistance (so they can always correct).
+    /// κ: the operator's floor weight under assistance while the goal belief is undecided.
     pub kappa: f64,
     /// α: SC-SPIN's constant operator share.
     pub alpha: f64,
@@ -143,15 +149,22 @@ pub fn leaf_weights(
         }
     };
     weights.goals.iter_mut().for_each(|w| *w = 0.0);
+    let confidence = if m > 1 {
+        let top = (0..m).map(wg).fold(0.0, f64::max);
+        ((top - 1.0 / m as f64) / (1.0 - 1.0 / m as f64)).clamp(0.0, 1.0)
+    } else {
+        1.0
+    };
+    let floor = p.kappa * (1.0 - confidence);
     match method {
         Method::BSpin => {
-            weights.operator = user + p.kappa * assist;
+            weights.operator = user + floor * assist;
             for i in 0..m {
                 weights.goals[i] = assist * wg(i);
             }
         }
         Method::ASpin => {
-            weights.operator = user + p.kappa * assist;
+            weights.operator = user + floor * assist;
             let best = (0..m).fold(0, |best, i| if wg(i) > wg(best) { i } else { best });
             weights.goals[best] = assist;
         }
@@ -207,12 +220,19 @@ mod tests {
     fn the_table_of_design_section_6() {
         let b = [0.4, 0.3, 0.2, 0.1]; // user, g1, g2, g3
         let w = weights(Method::BSpin, &b);
-        assert!((w.operator - (0.4 + 0.1 * 0.6)).abs() < 1e-15);
+        // w^g = (0.5, 1/3, 1/6): confidence c = (0.5 − 1/3)/(2/3) = 0.25.
+        assert!((w.operator - (0.4 + 0.1 * 0.75 * 0.6)).abs() < 1e-15);
         assert!((w.goals[0] - 0.3).abs() < 1e-15 && (w.goals[2] - 0.1).abs() < 1e-15);
         let w = weights(Method::ASpin, &b);
         assert_eq!(w.goals, vec![0.6, 0.0, 0.0]);
         let w = weights(Method::ASpin, &[0.4, 0.2, 0.2, 0.2]);
         assert_eq!(w.goals, vec![0.6, 0.0, 0.0], "ties go to the lowest index");
+        assert!(
+            (w.operator - (0.4 + 0.1 * 0.6)).abs() < 1e-15,
+            "undecided: κ"
+        );
+        let w = weights(Method::BSpin, &[0.1, 0.9, 0.0, 0.0]);
+        assert!((w.operator - 0.1).abs() < 1e-15, "certain: no floor");
         let g = [0.5, 0.3, 0.2]; // goals only
         let w = weights(Method::ScSpin, &g);
         assert_eq!((w.operator, w.goals.clone()), (0.5, vec![0.25, 0.15, 0.1]));

@@ -8,6 +8,7 @@ use serde::Deserialize;
 #[derive(Deserialize)]
 struct File {
     belief: BeliefSection,
+    guidance: GuidanceSection,
     arbitration: ArbitrationSection,
 }
 
@@ -25,9 +26,21 @@ struct BeliefSection {
     user_threshold: f64,
     angular_weight: f64,
     min_norm: f64,
+    min_speed: f64,
+    stall_time: f64,
     likelihood: String,
-    geodesic_cell: f64,
-    geodesic_clearance: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct GuidanceSection {
+    attractor: String,
+    lookahead: f64,
+    pregrasp: f64,
+    smoothing: f64,
+    fade_time: f64,
+    cell: f64,
+    clearance: f64,
 }
 
 #[derive(Deserialize)]
@@ -52,14 +65,45 @@ pub struct AssistParams {
     pub user_threshold: f64,
     /// c_ω of the angular cost term.
     pub angular_weight: f64,
-    /// Below this norm a velocity has no direction.
+    /// Below this norm an operator velocity has no direction.
     pub min_norm: f64,
+    /// A goal predicting a slower tool than this (m/s) predicts nothing.
+    pub min_speed: f64,
+    /// Time constant of the tracking deficit (s).
+    pub stall_time: f64,
     /// Where the goals' predicted motion comes from.
     pub likelihood: Likelihood,
+    /// The goal attractors and their geodesic field.
+    pub guidance: GuidanceParams,
+}
+
+/// Where the goal attractors pull (the `[guidance]` section).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GuidanceParams {
+    /// Straight at the grasp point, or along the geodesic field's way in.
+    pub attractor: Attractor,
+    /// How far ahead on the way the guided attractor pulls (m).
+    pub lookahead: f64,
+    /// The pre-grasp point's distance back along the approach axis (m).
+    pub pregrasp: f64,
+    /// Time constant of the look-ahead point's low-pass (s).
+    pub smoothing: f64,
+    /// Time over which a goal without a way fades out, or back in (s).
+    pub fade_time: f64,
     /// Voxel size of the geodesic field (m).
-    pub geodesic_cell: f64,
-    /// Clearance of the geodesic field's free voxels (m).
-    pub geodesic_clearance: f64,
+    pub cell: f64,
+    /// Clearance of the field's free voxels (m).
+    pub clearance: f64,
+}
+
+/// Where a goal's position attractor pulls.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Attractor {
+    /// At the grasp point (the paper's attractor).
+    Straight,
+    /// At a look-ahead point on the geodesic field's way to the pre-grasp point, then down
+    /// the approach axis.
+    Geodesic,
 }
 
 /// The source of each goal's predicted linear tool motion in the likelihood.
@@ -134,11 +178,37 @@ pub fn parse(text: &str) -> Result<AssistParams, String> {
             return Err(format!("[belief] {name} = {v} must be a finite number ≥ 0"));
         }
     }
-    if b.geodesic_cell <= 0.0 {
-        return Err(format!(
-            "[belief] geodesic_cell = {} must be > 0",
-            b.geodesic_cell
-        ));
+    let g = f.guidance;
+    let attractor = match g.attractor.as_str() {
+        "straight" => Attractor::Straight,
+        "geodesic" => Attractor::Geodesic,
+        other => {
+            return Err(format!(
+                "[guidance] attractor = \"{other}\": expected \"straight\" or \"geodesic\""
+            ))
+        }
+    };
+    for (name, v) in [
+        ("[belief] min_speed", b.min_speed),
+        ("[belief] stall_time", b.stall_time),
+        ("[guidance] lookahead", g.lookahead),
+        ("[guidance] cell", g.cell),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(format!("{name} = {v} must be a finite number > 0"));
+        }
+    }
+    for (name, v) in [
+        ("pregrasp", g.pregrasp),
+        ("smoothing", g.smoothing),
+        ("fade_time", g.fade_time),
+        ("clearance", g.clearance),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(format!(
+                "[guidance] {name} = {v} must be a finite number ≥ 0"
+            ));
+        }
     }
     let a = f.arbitration;
     for (name, v) in [("kappa", a.kappa), ("alpha", a.alpha)] {
@@ -162,9 +232,18 @@ pub fn parse(text: &str) -> Result<AssistParams, String> {
         user_threshold: b.user_threshold,
         angular_weight: b.angular_weight,
         min_norm: b.min_norm,
+        min_speed: b.min_speed,
+        stall_time: b.stall_time,
         likelihood: Likelihood::parse(&b.likelihood).map_err(|e| format!("[belief] {e}"))?,
-        geodesic_cell: b.geodesic_cell,
-        geodesic_clearance: b.geodesic_clearance,
+        guidance: GuidanceParams {
+            attractor,
+            lookahead: g.lookahead,
+            pregrasp: g.pregrasp,
+            smoothing: g.smoothing,
+            fade_time: g.fade_time,
+            cell: g.cell,
+            clearance: g.clearance,
+        },
     })
 }
 
@@ -186,5 +265,11 @@ mod tests {
         assert!(parse(&bad)
             .unwrap_err()
             .contains("expected \"kl_bound\" or \"fixed\""));
+        assert_eq!(p.guidance.attractor, Attractor::Geodesic);
+        let bad = spin_rmp::params::DEFAULT_PARAMS
+            .replace("attractor = \"geodesic\"", "attractor = \"magnetic\"");
+        assert!(parse(&bad)
+            .unwrap_err()
+            .contains("[guidance] attractor = \"magnetic\""));
     }
 }

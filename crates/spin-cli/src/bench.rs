@@ -120,6 +120,7 @@ fn policy_samples(scene: &spin_scene::Scene, samples: usize) -> (Vec<f64>, Vec<V
         weights: &weights,
         active_target: Some(0),
         grasp: false,
+        goal_points: None,
     };
     let mut whole = Vec::with_capacity(samples);
     let mut stages: Vec<Vec<f64>> = (0..6).map(|_| Vec::with_capacity(samples)).collect();

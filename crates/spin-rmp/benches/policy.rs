@@ -47,6 +47,7 @@ fn policy_step_clutter(bencher: Bencher) {
             weights: &weights,
             active_target: Some(2),
             grasp: false,
+            goal_points: None,
         };
         black_box(policy.step(&mut data, q, qd, &input));
     });

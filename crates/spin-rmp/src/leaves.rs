@@ -17,11 +17,11 @@ pub fn sigmoid(x: f64) -> f64 {
 }
 
 /// Operator twist tracking in the tool's tangent space (rows `[linear; angular]`, base frame
-/// at the tool): `a = K_v (V_h − V_ee) + K_p e` with the pose error
-/// `e = [p_ref − p; log(R_ref R_eeᵀ)]`; metric `diag(μ_v I₃, μ_ω I₃)`.
+/// at the tool): `a = K_v (V_h − V_ee) + K_p e`; metric `diag(μ_v I₃, μ_ω I₃)`.
 ///
-/// The reference pose is integrated from the operator's twist by the caller, so zero input
-/// holds the pose the reference was anchored at (DESIGN §5).
+/// `e = [p_ref − p; log(R_ref R_eeᵀ)]` is the error to the caller's reference pose, integrated
+/// from the operator's twist and never ahead of the tool along it, so zero input holds the
+/// pose (DESIGN §5).
 pub fn operator_twist(
     p: &OperatorParams,
     error: &Vector6<f64>,
@@ -56,12 +56,17 @@ pub fn axis_target(
 ///
 /// Far from the goal the metric is directional (`n nᵀ`): the attractor insists only along
 /// the line to the goal and leaves the other directions to the collision leaves, so the arm
-/// does not drag along obstacles; near it the metric is isotropic for a precise stop.
+/// does not drag along obstacles; near it the metric is isotropic for a precise stop. With
+/// `directional = false` the far part is isotropic too (`n nᵀ` → `I`): for a guided
+/// attractor, whose look-ahead point already goes round the obstacles, so that it holds
+/// the tool on its way (across it as well as along it) against the collision leaves of links
+/// passing an edge.
 pub fn goal_position(
     p: &GoalPositionParams,
     x: &Vector3<f64>,
     x_dot: &Vector3<f64>,
     goal: &Vector3<f64>,
+    directional: bool,
 ) -> (Vector3<f64>, Matrix3<f64>) {
     let diff = goal - x;
     let d = diff.norm();
@@ -74,9 +79,12 @@ pub fn goal_position(
     } else {
         Vector3::zeros()
     };
-    let directional = n * n.transpose();
-    let m = (Matrix3::identity() * (alpha * p.metric_near)
-        + directional * ((1.0 - alpha) * p.metric_far))
+    let far = if directional {
+        n * n.transpose()
+    } else {
+        Matrix3::identity()
+    };
+    let m = (Matrix3::identity() * (alpha * p.metric_near) + far * ((1.0 - alpha) * p.metric_far))
         * (beta * p.boost + 1.0 - beta);
     (a, m)
 }
@@ -176,6 +184,7 @@ mod tests {
             &Vector3::zeros(),
             &Vector3::zeros(),
             &Vector3::new(1.0, 0.0, 0.0),
+            true,
         );
         // 1 m away α = α_min: along the line α_min μ_near + (1 − α_min) μ_far, across it
         // α_min μ_near — a ratio of 25.75 with the bundled values.
@@ -185,6 +194,7 @@ mod tests {
             &Vector3::zeros(),
             &Vector3::zeros(),
             &Vector3::new(1e-4, 0.0, 0.0),
+            true,
         );
         assert!((near[(0, 0)] - near[(1, 1)]).abs() < 0.01 * near[(0, 0)]);
         assert!(a_near.x > 0.0);
@@ -202,7 +212,7 @@ mod tests {
 
         #[test]
         fn goal_metric_is_positive_semidefinite(x in -1.0..1.0f64, y in -1.0..1.0f64, z in -1.0..1.0f64) {
-            let (a, m) = goal_position(&params().goal_position, &Vector3::new(x, y, z), &Vector3::zeros(), &Vector3::zeros());
+            let (a, m) = goal_position(&params().goal_position, &Vector3::new(x, y, z), &Vector3::zeros(), &Vector3::zeros(), x > 0.0);
             prop_assert!(a.iter().all(|v| v.is_finite()));
             prop_assert!(m.symmetric_eigenvalues().iter().all(|&e| e >= -1e-9));
         }

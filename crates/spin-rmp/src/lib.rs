@@ -11,7 +11,7 @@
 //! let policy = Policy::new(&scene, RmpParams::default());
 //! let mut data = PolicyData::new(&policy);
 //! let weights = LeafWeights::goal_only(scene.targets.len(), 2);
-//! let input = StepInput { dt: 1e-3, operator_twist: None, action_space: ActionSpace::Se3, weights: &weights, active_target: Some(2), grasp: false };
+//! let input = StepInput { dt: 1e-3, operator_twist: None, action_space: ActionSpace::Se3, weights: &weights, active_target: Some(2), grasp: false , goal_points: None};
 //! let qdd = policy.step(&mut data, &scene.start, &vec![0.0; 9], &input);
 //! assert!(qdd.iter().all(|a| a.is_finite()));
 //! # Ok::<(), spin_scene::SceneError>(())

@@ -2,14 +2,16 @@
 //! resolved into a joint acceleration (the RMPflow tree with one level of leaves).
 //!
 //! One [`Policy::step`] reads as a pipeline (MuJoCo-style stages, each a method below):
-//! kinematics → spheres → collision leaves → self-collision leaves → operator leaf → goal
-//! leaves → joint-space leaves → resolve. It allocates nothing: every buffer is in
+//! kinematics → spheres → collision leaves → self-collision leaves → joint-space leaves
+//! (together the *base* RMP, [`Policy::prepare`]) → operator leaf → goal leaves → resolve
+//! ([`Policy::finish`]). Goal predictions ([`Policy::predict_goal`]) reuse the base RMP: the
+//! state is evaluated once per step, each hypothesis adds only its own leaves and a resolve. It allocates nothing: every buffer is in
 //! [`PolicyData`], made once by [`PolicyData::new`].
 
 use crate::params::RmpParams;
 use crate::rmp::{JointRmp, ResolveReport};
 use crate::{leaves, maps};
-use nalgebra::{DVector, Matrix3, Matrix3xX, Matrix6, Matrix6xX, Vector3, Vector6};
+use nalgebra::{DMatrix, DVector, Matrix3, Matrix3xX, Matrix6, Matrix6xX, Vector3, Vector6};
 use spin_model::spatial::{skew, Se3};
 use spin_model::{
     forward_kinematics_with_velocity, jacobian_dot_qdot, link_pose, point_jacobian, Robot,
@@ -136,6 +138,10 @@ pub struct StepInput<'a> {
     pub active_target: Option<usize>,
     /// The grasp command: the hand's fingers closing (else opening).
     pub grasp: bool,
+    /// Where each goal's position attractor pulls, one point per target (base frame): a
+    /// guide's look-ahead point on the way to the grasp (see `spin_assist::guide`); `None`
+    /// pulls straight at each target's grasp point (the paper's attractor).
+    pub goal_points: Option<&'a [Vector3<f64>]>,
 }
 
 /// What the last step found, beyond `q̈`.
@@ -178,6 +184,15 @@ pub struct Policy {
     obstacle_parts: Vec<Part>,
     target_parts: Vec<(usize, Part)>,
     goals: Vec<Goal>,
+}
+
+/// The part of the reference error `e` that lies behind the tool along the command `c`:
+/// `min(0, ĉᵀe) ĉ` (zero without a command) — what the operator leaf must not pull back.
+fn not_ahead(c: &Vector3<f64>, e: &Vector3<f64>) -> Vector3<f64> {
+    match c.try_normalize(1e-12) {
+        Some(dir) => dir * dir.dot(e).min(0.0),
+        None => Vector3::zeros(),
+    }
 }
 
 /// The spheres of one link and a sphere bounding them all.
@@ -249,6 +264,11 @@ pub struct PolicyData {
     /// `Σ Gᵀ M G`, `G = [I, −[r]×]`).
     group_f: Vec<Vector6<f64>>,
     group_m: Vec<Matrix6<f64>>,
+    /// The base RMP of the step ([`Policy::prepare`]): geometry and joint-space leaves.
+    base_f: DVector<f64>,
+    base_m: DMatrix<f64>,
+    /// The last goal prediction's `q̈_g` ([`Policy::predict_goal`]).
+    predicted_qdd: DVector<f64>,
     /// The operator's reference pose, when anchored.
     reference: Option<Se3>,
     operator_was_active: bool,
@@ -358,6 +378,7 @@ impl Policy {
     }
 
     /// [`Policy::step`], calling `clock.lap(stage)` as each stage ends (for benchmarks).
+    /// Equivalent to [`Policy::prepare`] then [`Policy::finish`].
     pub fn step_with<'d>(
         &self,
         data: &'d mut PolicyData,
@@ -366,11 +387,25 @@ impl Policy {
         input: &StepInput,
         clock: &mut impl StageClock,
     ) -> &'d DVector<f64> {
-        assert_eq!(
-            input.weights.goals.len(),
-            self.goals.len(),
-            "one goal weight per target"
-        );
+        self.prepare(data, q, qd, input, clock);
+        self.finish(data, input, clock)
+    }
+
+    /// The part of a step every hypothesis shares: kinematics, the geometry leaves
+    /// (collision, self-collision, the orientation hold of `translation` mode) and the
+    /// joint-space leaves, accumulated once into `data` (the *base* RMP). Then
+    /// [`Policy::predict_goal`] any number of times and [`Policy::finish`] once, each adding
+    /// its own leaves to a copy of the base: the state is evaluated once per step, however
+    /// many goals are predicted (DESIGN §6). Reads `input.active_target`, `input.grasp` and
+    /// `input.action_space`.
+    pub fn prepare(
+        &self,
+        data: &mut PolicyData,
+        q: &[f64],
+        qd: &[f64],
+        input: &StepInput,
+        clock: &mut impl StageClock,
+    ) {
         data.rmp.clear();
         data.report = StepReport {
             min_clearance: f64::INFINITY,
@@ -383,11 +418,36 @@ impl Policy {
         clock.lap(Stage::Collision);
         self.self_collision_leaves(data, qd);
         clock.lap(Stage::SelfCollision);
-        self.operator_leaf(data, input);
-        self.goal_leaves(data, input.weights);
-        clock.lap(Stage::TaskLeaves);
+        if input.action_space == ActionSpace::Translation {
+            self.orientation_hold(data);
+        }
         self.joint_leaves(data, q, qd, input.grasp);
         clock.lap(Stage::JointLeaves);
+        data.base_f.copy_from(&data.rmp.f);
+        data.base_m.copy_from(&data.rmp.m);
+    }
+
+    /// The rest of a step after [`Policy::prepare`] at the same state: the operator's leaf
+    /// and the goal leaves with `input.weights`, added to the base RMP, and the resolve into
+    /// `data.qdd`.
+    pub fn finish<'d>(
+        &self,
+        data: &'d mut PolicyData,
+        input: &StepInput,
+        clock: &mut impl StageClock,
+    ) -> &'d DVector<f64> {
+        assert_eq!(
+            input.weights.goals.len(),
+            self.goals.len(),
+            "one goal weight per target"
+        );
+        data.restore_base();
+        self.operator_leaf(data, input);
+        for g in 0..self.goals.len() {
+            let point = input.goal_points.map(|p| p[g]);
+            self.goal_leaf(data, g, input.weights.goals[g], point.as_ref());
+        }
+        clock.lap(Stage::TaskLeaves);
         data.report.resolve = data.rmp.resolve(
             self.params.regularization,
             self.params.max_joint_acceleration,
@@ -395,6 +455,35 @@ impl Policy {
         );
         clock.lap(Stage::Resolve);
         &data.qdd
+    }
+
+    /// The tool twist goal `g`'s policy would produce, after [`Policy::prepare`] at the same
+    /// state: the base RMP plus goal `g`'s leaves alone (position attractor at `point`, or
+    /// the grasp point), resolved to `q̈_g`, and the tool velocity that `q̈_g` reaches after
+    /// the horizon `h`: `V_g = J (q̇ + h q̈_g)` (rows `[v; ω]`).
+    ///
+    /// With `h = 1/k_d` of the position attractor this is the attractor's own desired
+    /// velocity, `k_p/k_d · (x₀ − x)/(‖x₀ − x‖ + ε)`, wherever the attractor acts alone (its
+    /// braking term `−k_d ẋ` cancels the current velocity), and that velocity as the geometry
+    /// leaves bend it elsewhere: a velocity, comparable with the operator's twist, not an
+    /// acceleration (DESIGN §6).
+    pub fn predict_goal(
+        &self,
+        data: &mut PolicyData,
+        g: usize,
+        point: Option<&Vector3<f64>>,
+        h: f64,
+    ) -> Vector6<f64> {
+        data.restore_base();
+        self.goal_leaf(data, g, 1.0, point);
+        data.rmp.resolve(
+            self.params.regularization,
+            self.params.max_joint_acceleration,
+            &mut data.predicted_qdd,
+        );
+        let lin = &data.tcp_lin * &data.predicted_qdd;
+        let ang = &data.tcp_ang * &data.predicted_qdd;
+        data.tcp_twist + Vector6::new(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z) * h
     }
 
     /// Forgets the operator reference and the held orientation (start of an episode).
@@ -625,14 +714,25 @@ impl Policy {
         data.row = row;
     }
 
-    /// Stage 4: the operator's twist-tracking leaf (and, in `translation` mode, the
-    /// orientation-hold leaf at geometry weight).
+    /// Stage 4: the operator's twist-tracking leaf (the paper's velocity-tracking policy in
+    /// the tool's tangent space): `a = K_v (V_h − V_ee) + K_p e(X_ref, X_ee)`, metric
+    /// `diag(μ_v I₃, μ_ω I₃)` (in `translation` mode the linear part only).
+    ///
+    /// `X_ref` is anchored at the tool when input (re)starts, integrated from the operator's
+    /// twist while it lasts and held when it stops (zero input holds the pose), kept within
+    /// `e_max` of the tool (no wind-up) — and **never ahead of the tool along the operator's
+    /// own direction**: where the tool has gone further along `ĥ = v_h/‖v_h‖` than the
+    /// reference (the assistance adds speed the operator's way), the reference moves up to it
+    /// (`e ← e − min(0, ĥᵀe) ĥ`, and likewise about `ω̂_h`). So the leaf pushes a tool that
+    /// lags behind the command and pulls a tool pushed off the operator's line back towards
+    /// it (integral action against resisting leaves and an imperfect plant), but does not
+    /// pull back motion the assistance adds along the operator's direction: with the
+    /// first reference, in steady state the tool moved at exactly the operator's speed, so
+    /// assistance could never be faster than the operator (DESIGN §5).
     fn operator_leaf(&self, data: &mut PolicyData, input: &StepInput) {
         let po = &self.params.operator;
         let pose = data.tcp_pose;
         let twist = input.operator_twist.filter(|t| t.iter().any(|v| *v != 0.0));
-        // The reference: anchored at the tool when input (re)starts, integrated while it lasts,
-        // held when it stops, and kept within reach of the tool (no wind-up).
         if data.reference.is_none() || (twist.is_some() && !data.operator_was_active) {
             data.reference = Some(pose);
         }
@@ -646,15 +746,17 @@ impl Policy {
         reference.rot =
             spin_model::lie::so3_exp(&(v_h.fixed_rows::<3>(3) * input.dt)) * reference.rot;
         let mut e_p = reference.trans - pose.trans;
+        e_p -= not_ahead(&v_h.fixed_rows::<3>(0).into_owned(), &e_p);
         if e_p.norm() > po.max_position_error {
             e_p *= po.max_position_error / e_p.norm();
-            reference.trans = pose.trans + e_p;
         }
+        reference.trans = pose.trans + e_p;
         let mut e_r = spin_model::lie::so3_log(&(reference.rot * pose.rot.transpose()));
+        e_r -= not_ahead(&v_h.fixed_rows::<3>(3).into_owned(), &e_r);
         if e_r.norm() > po.max_rotation_error {
             e_r *= po.max_rotation_error / e_r.norm();
-            reference.rot = spin_model::lie::so3_exp(&e_r) * pose.rot;
         }
+        reference.rot = spin_model::lie::so3_exp(&e_r) * pose.rot;
         data.reference = Some(reference);
         let mut error = Vector6::zeros();
         error.fixed_rows_mut::<3>(0).copy_from(&e_p);
@@ -664,25 +766,27 @@ impl Policy {
         let (a, m) = leaves::operator_twist(po, &error, &data.tcp_twist, &v_h);
         let w = input.weights.operator;
         let m_l: Matrix3<f64> = m.fixed_view::<3, 3>(0, 0).into_owned();
-        let m_a: Matrix3<f64> = m.fixed_view::<3, 3>(3, 3).into_owned();
         let jd_l = data.tcp_jdqd.fixed_rows::<3>(0).into_owned();
-        let jd_a = data.tcp_jdqd.fixed_rows::<3>(3).into_owned();
         data.rmp
             .add_natural3(&data.tcp_lin, &jd_l, w, &(m_l * a.fixed_rows::<3>(0)), &m_l);
-        match input.action_space {
-            ActionSpace::Se3 => {
-                data.rmp
-                    .add_natural3(&data.tcp_ang, &jd_a, w, &(m_a * a.fixed_rows::<3>(3)), &m_a)
-            }
-            ActionSpace::Translation => {
-                let held = *data
-                    .held_axes
-                    .get_or_insert((pose.rot.column(0).into(), pose.rot.column(2).into()));
-                let ph = &self.params.orientation_hold;
-                for (k, goal) in [(0, held.0), (2, held.1)] {
-                    self.axis_leaf(data, k, &goal, 1.0, ph.kp, ph.kd, ph.metric);
-                }
-            }
+        if input.action_space == ActionSpace::Se3 {
+            let m_a: Matrix3<f64> = m.fixed_view::<3, 3>(3, 3).into_owned();
+            let jd_a = data.tcp_jdqd.fixed_rows::<3>(3).into_owned();
+            data.rmp
+                .add_natural3(&data.tcp_ang, &jd_a, w, &(m_a * a.fixed_rows::<3>(3)), &m_a);
+        }
+    }
+
+    /// The orientation-hold leaf of `translation` mode (geometry weight): the tool's x and z
+    /// axes held at their directions at the first step of the episode.
+    fn orientation_hold(&self, data: &mut PolicyData) {
+        let pose = data.tcp_pose;
+        let held = *data
+            .held_axes
+            .get_or_insert((pose.rot.column(0).into(), pose.rot.column(2).into()));
+        let ph = &self.params.orientation_hold;
+        for (k, goal) in [(0, held.0), (2, held.1)] {
+            self.axis_leaf(data, k, &goal, 1.0, ph.kp, ph.kd, ph.metric);
         }
     }
 
@@ -716,31 +820,37 @@ impl Policy {
             .add_natural3(&data.axis_jac, &jdqd, w, &(m * a), &m);
     }
 
-    /// Stage 5: each goal's attractor — tool position (soft-normalised, directional far
-    /// metric) and the approach and x axes (the nearer of the two π-symmetric grasps).
-    fn goal_leaves(&self, data: &mut PolicyData, weights: &LeafWeights) {
+    /// Stage 5: goal `g`'s attractor at weight `w` — tool position (soft-normalised,
+    /// directional far metric) towards `point` (default: the grasp point), and the approach
+    /// and x axes (the nearer of the two π-symmetric grasps), whose metric grows as the tool
+    /// nears the grasp point itself.
+    fn goal_leaf(&self, data: &mut PolicyData, g: usize, w: f64, point: Option<&Vector3<f64>>) {
+        if w == 0.0 {
+            return;
+        }
+        let goal = &self.goals[g];
         let pp = &self.params.goal_position;
         let po = &self.params.goal_orientation;
         let x = data.tcp_pose.trans;
         let x_dot = data.tcp_twist.fixed_rows::<3>(0).into_owned();
         let jd_l = data.tcp_jdqd.fixed_rows::<3>(0).into_owned();
-        for (g, goal) in self.goals.iter().enumerate() {
-            let w = weights.goals[g];
-            if w == 0.0 {
-                continue;
-            }
-            let (a, m) = leaves::goal_position(pp, &x, &x_dot, &goal.position);
-            data.rmp.add_natural3(&data.tcp_lin, &jd_l, w, &(m * a), &m);
-            let scale = leaves::goal_orientation_scale(po, (goal.position - x).norm());
-            let current_x: Vector3<f64> = data.tcp_pose.rot.column(0).into();
-            let x_goal = if goal.symmetric && current_x.dot(&goal.x_axis) < 0.0 {
-                -goal.x_axis
-            } else {
-                goal.x_axis
-            };
-            self.axis_leaf(data, 2, &goal.approach, w, po.kp, po.kd, po.metric * scale);
-            self.axis_leaf(data, 0, &x_goal, w, po.kp, po.kd, po.metric * scale);
-        }
+        let (a, m) = leaves::goal_position(
+            pp,
+            &x,
+            &x_dot,
+            point.unwrap_or(&goal.position),
+            point.is_none(),
+        );
+        data.rmp.add_natural3(&data.tcp_lin, &jd_l, w, &(m * a), &m);
+        let scale = leaves::goal_orientation_scale(po, (goal.position - x).norm());
+        let current_x: Vector3<f64> = data.tcp_pose.rot.column(0).into();
+        let x_goal = if goal.symmetric && current_x.dot(&goal.x_axis) < 0.0 {
+            -goal.x_axis
+        } else {
+            goal.x_axis
+        };
+        self.axis_leaf(data, 2, &goal.approach, w, po.kp, po.kd, po.metric * scale);
+        self.axis_leaf(data, 0, &x_goal, w, po.kp, po.kd, po.metric * scale);
     }
 
     /// Stage 6: joint limits (both sides, normalised), velocity cap, c-space target (the
@@ -842,6 +952,9 @@ impl PolicyData {
             group_has_jac: vec![false; policy.groups.len()],
             group_f: vec![Vector6::zeros(); policy.groups.len()],
             group_m: vec![Matrix6::zeros(); policy.groups.len()],
+            base_f: DVector::zeros(n),
+            base_m: DMatrix::zeros(n, n),
+            predicted_qdd: DVector::zeros(n),
             reference: None,
             operator_was_active: false,
             held_axes: None,
@@ -858,12 +971,10 @@ impl PolicyData {
         &self.tcp_twist
     }
 
-    /// The tool motion `J q̈` (rows `[linear; angular]`) a joint acceleration produces at the
-    /// last step's state (the part of the tool's acceleration the policy chooses).
-    pub fn tool_motion(&self, qdd: &DVector<f64>) -> Vector6<f64> {
-        let lin = &self.tcp_lin * qdd;
-        let ang = &self.tcp_ang * qdd;
-        Vector6::new(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)
+    /// Puts the base RMP of [`Policy::prepare`] back into the accumulator.
+    fn restore_base(&mut self) {
+        self.rmp.f.copy_from(&self.base_f);
+        self.rmp.m.copy_from(&self.base_m);
     }
 
     /// Sphere centres at the last step (base frame).

@@ -54,6 +54,7 @@ fn a_policy_step_allocates_nothing() {
             weights: &weights,
             active_target: Some(1),
             grasp: false,
+            goal_points: None,
         };
         policy.step(&mut data, &scene.start, &states[0].1, &input); // warm-up: first anchoring
         let count = spin_testkit::allocations_during(|| {
@@ -89,7 +90,7 @@ proptest! {
         let q: Vec<f64> = scene.start.iter().zip(&dq).map(|(a, b)| a + b).collect();
         let weights = LeafWeights { operator: w_op, goals: w_goals };
         let space = if translation { ActionSpace::Translation } else { ActionSpace::Se3 };
-        let input = StepInput { dt: 1e-3, operator_twist: Some(Vector6::from_column_slice(&twist)), action_space: space, weights: &weights, active_target: Some(0), grasp: false };
+        let input = StepInput { dt: 1e-3, operator_twist: Some(Vector6::from_column_slice(&twist)), action_space: space, weights: &weights, active_target: Some(0), grasp: false , goal_points: None};
         let qdd = policy.step(&mut data, &q, &qd, &input);
         prop_assert!(qdd.iter().all(|a| a.is_finite()));
         prop_assert!(qdd.amax() <= policy.params.max_joint_acceleration * (1.0 + 1e-12));

@@ -43,6 +43,17 @@ impl VoxelGrid {
         bounds: GridBounds,
         max_clearance: f64,
     ) -> VoxelGrid {
+        let (lo, hi) = Self::task_box(scene, tool, bounds);
+        Self::over_box(scene, lo, hi, cell, max_clearance)
+    }
+
+    /// The box `(lo, hi)` that [`VoxelGrid::new`] covers: the start tool position and every
+    /// target, widened by `bounds` (a single layer at the tool's height when they all share it).
+    pub fn task_box(
+        scene: &Scene,
+        tool: &Vector3<f64>,
+        bounds: GridBounds,
+    ) -> (Vector3<f64>, Vector3<f64>) {
         let mut lo = *tool;
         let mut hi = *tool;
         for t in &scene.targets {
@@ -58,6 +69,18 @@ impl VoxelGrid {
         } else {
             hi.z += (bounds.headroom - bounds.margin).max(0.0);
         }
+        (lo, hi)
+    }
+
+    /// The grid over the box `lo..=hi` (base frame; `lo.z = hi.z` gives one layer) with
+    /// voxels of `cell` metres, clearances computed up to `max_clearance`.
+    pub fn over_box(
+        scene: &Scene,
+        lo: Vector3<f64>,
+        hi: Vector3<f64>,
+        cell: f64,
+        max_clearance: f64,
+    ) -> VoxelGrid {
         let dims = [0, 1, 2].map(|k| (((hi[k] - lo[k]) / cell).ceil() as usize + 1).max(1));
         let parts: Vec<&Part> = scene
             .obstacles
@@ -81,6 +104,11 @@ impl VoxelGrid {
             })
             .collect();
         grid
+    }
+
+    /// Whether the grid is a single layer (a planar robot's scene).
+    pub fn planar(&self) -> bool {
+        self.dims[2] == 1
     }
 
     /// Number of voxels.
@@ -132,6 +160,25 @@ impl VoxelGrid {
             i[k] = x as usize;
         }
         Some(self.index(i))
+    }
+
+    /// The voxels of the cube of `rings` voxels round `v` on each side (`v` included).
+    pub fn cube(&self, v: usize, rings: usize) -> impl Iterator<Item = usize> + '_ {
+        let c = self.coords(v);
+        let r = rings as i64;
+        let side = 2 * rings + 1;
+        (0..side * side * side).filter_map(move |k| {
+            let o = [k % side, (k / side) % side, k / (side * side)];
+            let mut n = [0usize; 3];
+            for a in 0..3 {
+                let x = c[a] as i64 + o[a] as i64 - r;
+                if x < 0 || x >= self.dims[a] as i64 {
+                    return None;
+                }
+                n[a] = x as usize;
+            }
+            Some(self.index(n))
+        })
     }
 
     /// The 26-connected neighbours of `v` with the Euclidean step length to each (m).

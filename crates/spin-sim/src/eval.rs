@@ -12,7 +12,7 @@ use crate::route::RouteMap;
 use crate::{Backend, DynamicSim, KinematicSim, Mismatch, RapierSim};
 use rayon::prelude::*;
 use spin_assist::geodesic::GeodesicField;
-use spin_assist::{AssistParams, Controller, Likelihood, Method};
+use spin_assist::{AssistParams, Attractor, Controller, Likelihood, Method};
 use spin_io::mapping::Mapping;
 use spin_rmp::{ActionSpace, RmpParams};
 use spin_scene::Scene;
@@ -190,16 +190,17 @@ pub fn run(grid: &Grid, progress: &(dyn Fn() + Sync)) -> Vec<Row> {
         }
     }
     // One geodesic field per scene, shared by its episodes.
+    let needs_field = grid.likelihoods.contains(&Likelihood::Geodesic)
+        || grid.assist.guidance.attractor == Attractor::Geodesic;
     let fields: Vec<Option<Arc<GeodesicField>>> = grid
         .scenes
         .iter()
         .map(|scene| {
-            grid.likelihoods.contains(&Likelihood::Geodesic).then(|| {
-                Arc::new(GeodesicField::new(
+            needs_field.then(|| {
+                Arc::new(Controller::geodesic_field(
                     scene,
                     &scene.start_tool_pose().trans,
-                    grid.assist.geodesic_cell,
-                    grid.assist.geodesic_clearance,
+                    grid.assist,
                 ))
             })
         })

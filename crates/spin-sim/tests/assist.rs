@@ -2,7 +2,7 @@
 //! the machinery, they are not the paper's findings).
 
 use nalgebra::{Vector3, Vector6};
-use spin_assist::{AssistParams, Controller, Method, Observation};
+use spin_assist::{AssistParams, Attractor, Controller, Method, Observation};
 use spin_rmp::{ActionSpace, RmpParams};
 use spin_scene::Scene;
 use spin_sim::route::RouteMap;
@@ -21,6 +21,18 @@ fn episode(
     scene: &Scene,
     method: Method,
     seconds: f64,
+    twist: impl FnMut(f64, &Vector3<f64>) -> Vector6<f64>,
+    each: impl FnMut(f64, &Controller),
+) -> Vector3<f64> {
+    episode_with(scene, method, AssistParams::default(), seconds, twist, each)
+}
+
+/// [`episode`] with the given assistance parameters.
+fn episode_with(
+    scene: &Scene,
+    method: Method,
+    params: AssistParams,
+    seconds: f64,
     mut twist: impl FnMut(f64, &Vector3<f64>) -> Vector6<f64>,
     mut each: impl FnMut(f64, &Controller),
 ) -> Vector3<f64> {
@@ -29,7 +41,7 @@ fn episode(
         method,
         ActionSpace::Translation,
         RmpParams::default(),
-        AssistParams::default(),
+        params,
         scene.true_target,
     );
     let mut sim = KinematicSim::new(scene.start.clone(), DT);
@@ -71,13 +83,12 @@ fn straight(goal: Vector3<f64>) -> impl FnMut(f64, &Vector3<f64>) -> Vector6<f64
     }
 }
 
-#[test]
-fn heading_straight_for_one_of_four_targets_makes_it_likely_within_a_second() {
+/// Four targets ≥ 20 cm apart on the table, around the tool's start (0.31, 0, 0.49).
+fn four_targets() -> Scene {
     let dir = std::env::temp_dir().join(format!("spin-assist-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("four.toml");
     let mut text = format!("name = \"four\"\nrobot = \"{}\"\nstart = [0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398, 0.035, 0.035]\n[[obstacle]]\nname = \"table\"\nshape = \"halfspace\"\nnormal = [0, 0, 1]\n", repo().join("robots/panda.toml").display());
-    // Four targets ≥ 20 cm apart on the table, around the tool's start (0.31, 0, 0.49).
     for (i, (x, y)) in [(0.55, -0.25), (0.60, 0.0), (0.55, 0.25), (0.30, 0.35)]
         .iter()
         .enumerate()
@@ -85,22 +96,129 @@ fn heading_straight_for_one_of_four_targets_makes_it_likely_within_a_second() {
         text += &format!("[[target]]\nname = \"g{i}\"\nxyz = [{x}, {y}, 0.07]\nrpy = [3.141592653589793, 0, 0]\n");
     }
     std::fs::write(&path, text).unwrap();
-    let scene = Scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    Scene::load(&path).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The take-over: an operator heading straight for one of four targets at 0.15 m/s makes it
+/// the leading hypothesis at ≥ 0.8 within 1.0 s, and the assistance then leads (operator
+/// weight ≤ 0.2). Measured here: 0.45–0.52 s to 0.8 (the bound leaves twice that); what sets
+/// it is β τ = 6/s of log-odds against `user` and the misalignment of the other goals,
+/// through the KL bound ε = 1 nat/s.
+#[test]
+fn a_clean_approach_gives_the_goal_the_lead_within_a_second() {
+    let scene = four_targets();
     for g in 0..4 {
         let goal = scene.targets[g].pose.trans;
-        let mut first = None;
-        episode(&scene, Method::BSpin, 1.0, straight(goal), |t, c| {
-            if first.is_none() && c.belief()[1 + g] > 0.6 {
-                first = Some(t);
+        let (mut confident, mut leads) = (None, None);
+        episode(&scene, Method::BSpin, 1.5, straight(goal), |t, c| {
+            if confident.is_none() && c.belief()[1 + g] >= 0.8 {
+                confident = Some(t);
+            }
+            if leads.is_none() && c.weights().operator <= 0.2 {
+                leads = Some(t);
             }
         });
-        eprintln!("target g{g}: belief > 0.6 after {first:?} s");
-        assert!(first.is_some_and(|t| t <= 1.0), "g{g}: {first:?}");
+        eprintln!("target g{g}: belief ≥ 0.8 after {confident:?} s, operator weight ≤ 0.2 after {leads:?} s");
+        assert!(confident.is_some_and(|t| t <= 1.0), "g{g}: {confident:?}");
+        assert!(leads.is_some_and(|t| t <= 1.0), "g{g}: {leads:?}");
     }
 }
 
+/// The hand-back: once the assistance leads towards g1, the operator asks for what it does not
+/// do — straight up, where no target is. The command is not executed (the tracking deficit),
+/// so `user` gains and the tool follows the operator again: operator weight ≥ 0.5 and the tool
+/// rising at ≥ half the commanded speed within 1.0 s of the switch (measured: 0.2–0.4 s).
 #[test]
-fn on_shelf_l_teleoperation_gets_in_and_the_myopic_methods_stall() {
+fn asking_for_what_the_assistance_does_not_do_hands_control_back_within_a_second() {
+    let scene = four_targets();
+    let goal = scene.targets[1].pose.trans;
+    let switch = 1.5;
+    let mut towards = straight(goal);
+    let (mut weight_back, mut moving_up, mut led) = (None, None, false);
+    episode(
+        &scene,
+        Method::BSpin,
+        3.0,
+        |t, p| {
+            if t < switch {
+                towards(t, p)
+            } else {
+                Vector6::new(0.0, 0.0, 0.15, 0.0, 0.0, 0.0)
+            }
+        },
+        |t, c| {
+            if t < switch {
+                led = c.weights().operator < 0.2;
+                return;
+            }
+            if weight_back.is_none() && c.weights().operator >= 0.5 {
+                weight_back = Some(t - switch);
+            }
+            if moving_up.is_none() && c.policy_data().tcp_twist()[2] >= 0.075 {
+                moving_up = Some(t - switch);
+            }
+        },
+    );
+    eprintln!("hand-back: operator weight ≥ 0.5 after {weight_back:?} s, tool rising after {moving_up:?} s");
+    assert!(led, "the assistance should lead before the switch");
+    assert!(weight_back.is_some_and(|t| t <= 1.0), "{weight_back:?}");
+    assert!(moving_up.is_some_and(|t| t <= 1.0), "{moving_up:?}");
+}
+
+/// The stall: with the paper's straight attractor, heading for the mug behind shelf-l's
+/// board makes the mug the leading goal and the attractor drives the tool into the board,
+/// where it stops. The operator's command is not executed there, so control comes back to
+/// them: operator weight ≥ 0.5 within 1.0 s of the stall (the tool slower than 1 cm/s while
+/// the operator pushes; measured: already at the stall, the deficit grows as the tool slows
+/// down before it), and the operator's way up over the board then gets the tool out.
+#[test]
+fn a_stall_behind_the_shelf_hands_control_back_within_a_second() {
+    let scene = Scene::load(&repo().join("scenes/shelf-l.toml")).unwrap();
+    let mug = scene.true_target.unwrap();
+    let goal = scene.targets[mug].pose.trans;
+    let mut params = AssistParams::default();
+    params.guidance.attractor = Attractor::Straight;
+    let mut towards = straight(goal);
+    let (mut stall, mut back, mut mug_led) = (None, None, false);
+    let switch = 4.0;
+    let end = episode_with(
+        &scene,
+        Method::BSpin,
+        params,
+        8.0,
+        |t, p| {
+            if t < switch {
+                towards(t, p)
+            } else {
+                Vector6::new(0.0, 0.0, 0.15, 0.0, 0.0, 0.0)
+            }
+        },
+        |t, c| {
+            let b = c.belief();
+            mug_led |= (1..b.len()).all(|i| b[1 + mug] >= b[i]) && b[1 + mug] > 0.3;
+            let speed = c.policy_data().tcp_twist().fixed_rows::<3>(0).norm();
+            if stall.is_none() && t > 0.5 && speed < 0.01 {
+                stall = Some(t);
+            }
+            if let (Some(s), None) = (stall, back) {
+                if c.weights().operator >= 0.5 {
+                    back = Some(t - s);
+                }
+            }
+        },
+    );
+    eprintln!("shelf-l stall at {stall:?} s (mug led: {mug_led}), operator weight ≥ 0.5 after {back:?} s; tool ends at z = {:.3}", end.z);
+    assert!(mug_led, "the mug should have led the goals");
+    assert!(stall.is_some_and(|t| t < switch), "{stall:?}");
+    assert!(back.is_some_and(|t| t <= 1.0), "{back:?}");
+    assert!(
+        end.z > 0.30,
+        "the operator should get the tool up over the board: {end:?}"
+    );
+}
+
+#[test]
+fn on_shelf_l_teleoperation_gets_in_the_straight_attractors_stall_and_the_guided_one_does_not() {
     let scene = Scene::load(&repo().join("scenes/shelf-l.toml")).unwrap();
     let mug = scene.true_target.unwrap();
     let goal = scene.targets[mug].pose.trans;
@@ -119,14 +237,46 @@ fn on_shelf_l_teleoperation_gets_in_and_the_myopic_methods_stall() {
             Vector6::new(v.x, v.y, v.z, 0.0, 0.0, 0.0)
         }
     };
+    let mut straight_attractors = AssistParams::default();
+    straight_attractors.guidance.attractor = Attractor::Straight;
     for method in [Method::Pt, Method::Oracle, Method::Pa, Method::OSa] {
-        let end = episode(&scene, method, 20.0, follower(route.clone()), |_, _| {});
+        let end = episode_with(
+            &scene,
+            method,
+            straight_attractors,
+            20.0,
+            follower(route.clone()),
+            |_, _| {},
+        );
         let d = (end - goal).norm();
-        eprintln!("shelf-l, {method}: ends {:.1} cm from the mug", d * 100.0);
+        eprintln!(
+            "shelf-l, {method}, straight attractor: ends {:.1} cm from the mug",
+            d * 100.0
+        );
         if method == Method::Pt {
             assert!(d < 0.02, "{method}: {d}");
         } else {
             assert!(d > 0.10, "{method} should stall behind the L: {d}");
         }
     }
+    // The guided attractor knows the way over the board: ORACLE alone gets over it and down
+    // behind it, beside the mug (measured: 5.9 cm from the grasp point, where the hand stops
+    // against the mug's top — the last centimetres are the operator's), where the straight
+    // attractor stalls 24 cm away in front of the board.
+    let end = episode(
+        &scene,
+        Method::Oracle,
+        20.0,
+        |_, _| Vector6::zeros(),
+        |_, _| {},
+    );
+    let d = (end - goal).norm();
+    eprintln!(
+        "shelf-l, ORACLE, guided attractor: ends {:.1} cm from the mug",
+        d * 100.0
+    );
+    assert!(
+        end.x > 0.52 && d < 0.08,
+        "the guided ORACLE should get behind the board: {end:?}"
+    );
 }

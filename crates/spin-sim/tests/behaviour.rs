@@ -174,6 +174,7 @@ fn run(
             weights,
             active_target: active,
             grasp: false,
+            goal_points: None,
         };
         policy.step(&mut data, &sim.q, &sim.qd, &input);
         min_clearance = min_clearance.min(data.report.min_clearance);
@@ -296,6 +297,7 @@ fn twist_tracking_and_zero_twist_hold() {
                 weights: &weights,
                 active_target: None,
                 grasp: false,
+                goal_points: None,
             };
             policy.step(&mut data, &sim.q, &sim.qd, &input);
             if k >= 200 {
