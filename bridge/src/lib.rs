@@ -590,7 +590,7 @@ impl Policy {
             goals,
         };
         let input = spin_rmp::StepInput {
-            dt: dt,
+            dt,
             operator_twist: twist,
             action_space: space,
             weights: &weights,

@@ -162,6 +162,8 @@ impl Controller {
         self.last_step = None;
         self.holding = None;
         self.deficit = 0.0;
+        self.weights.operator = 1.0;
+        self.weights.goals.fill(0.0);
         let zero = vec![0.0; q.len()];
         let input = StepInput {
             dt: 0.0,
@@ -182,7 +184,7 @@ impl Controller {
             }
         }
         self.fade.fill(1.0);
-        self.update_guidance(&tool, None);
+        self.update_guidance(&tool, 0.0, true);
         self.fixed.nearest_at_start = (0..self.goal_positions.len())
             .min_by(|&a, &b| {
                 (self.goal_positions[a] - tool)
@@ -257,7 +259,8 @@ impl Controller {
         self.policy
             .prepare(&mut self.data, obs.q, obs.qd, &shared, &mut NoClock);
         let tool = self.data.tcp_pose().trans;
-        // Stages 2–3 at the input rate; the fades and the low-pass at every step.
+        // Stage 2 at every step, stage 3 at the input rate.
+        self.update_guidance(&tool, dt, false);
         let period = self.params.update_period;
         let due = match self.last_update {
             Some(t) => obs.t - t >= period,
@@ -266,7 +269,6 @@ impl Controller {
         if due {
             let elapsed = self.last_update.map_or(period, |t| obs.t - t);
             self.last_update = Some(obs.t);
-            self.update_guidance(&tool, Some(elapsed));
             self.update_belief(obs, twist, elapsed);
         }
         self.advance_fades(dt);
@@ -302,8 +304,10 @@ impl Controller {
     /// Stage 2: each goal's attractor point and whether its field has a way from `tool`. The
     /// point is the grasp point itself in the goal's approach corridor (or with a straight
     /// attractor); elsewhere the look-ahead point on the field's way in, low-passed with the
-    /// time constant `smoothing` over `elapsed` seconds (`None`: jump to it, at a reset).
-    fn update_guidance(&mut self, tool: &Vector3<f64>, elapsed: Option<f64>) {
+    /// time constant `smoothing` over the step `dt` (`first`: jump to it, at a reset). At
+    /// every control step: a schedule at the input rate would depend on the last bits of
+    /// the time stamps, which a live session and its replay do not share.
+    fn update_guidance(&mut self, tool: &Vector3<f64>, dt: f64, first: bool) {
         let g = self.params.guidance;
         let field = self
             .field
@@ -317,13 +321,13 @@ impl Controller {
             };
             self.has_way[i] = target.is_some();
             let Some(target) = target else { continue };
-            let k = match elapsed {
-                Some(dt) if g.smoothing > 0.0 => 1.0 - (-dt / g.smoothing).exp(),
+            let k = match first {
+                false if g.smoothing > 0.0 => 1.0 - (-dt / g.smoothing).exp(),
                 _ => 1.0,
             };
             let delta = (target - self.goal_points[i]) * k;
             self.goal_points[i] += delta;
-            if elapsed.is_none() {
+            if first {
                 self.fade[i] = if self.has_way[i] { 1.0 } else { 0.0 };
             }
         }

@@ -254,9 +254,9 @@ mod tests {
     #[test]
     fn bundled_defaults_and_bad_values() {
         let p = AssistParams::default();
-        assert_eq!(p.belief.step, StepSize::KlBound(1.0));
+        assert_eq!(p.belief.step, StepSize::KlBound(0.3));
         assert_eq!(p.arbitration.alpha, 0.5);
-        let bad = spin_rmp::params::DEFAULT_PARAMS.replace("kappa = 0.1", "kappa = 1.5");
+        let bad = spin_rmp::params::DEFAULT_PARAMS.replace("kappa = 0.05", "kappa = 1.5");
         assert!(parse(&bad)
             .unwrap_err()
             .contains("[arbitration] kappa = 1.5"));
