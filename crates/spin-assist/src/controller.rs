@@ -138,6 +138,7 @@ impl Controller {
     /// Uses a prebuilt geodesic field (an evaluation builds one per scene and shares it).
     pub fn with_geodesic_field(mut self, field: Arc<GeodesicField>) -> Self {
         self.field = Some(field);
+        self.scene = None; // kept only to build the field
         self
     }
 
@@ -184,7 +185,7 @@ impl Controller {
             }
         }
         self.fade.fill(1.0);
-        self.update_guidance(&tool, 0.0, true);
+        self.update_guidance(&tool, None);
         self.fixed.nearest_at_start = (0..self.goal_positions.len())
             .min_by(|&a, &b| {
                 (self.goal_positions[a] - tool)
@@ -259,8 +260,7 @@ impl Controller {
         self.policy
             .prepare(&mut self.data, obs.q, obs.qd, &shared, &mut NoClock);
         let tool = self.data.tcp_pose().trans;
-        // Stage 2 at every step, stage 3 at the input rate.
-        self.update_guidance(&tool, dt, false);
+        // Stages 2–3 at the input rate; the fades at every step.
         let period = self.params.update_period;
         let due = match self.last_update {
             Some(t) => obs.t - t >= period,
@@ -269,6 +269,7 @@ impl Controller {
         if due {
             let elapsed = self.last_update.map_or(period, |t| obs.t - t);
             self.last_update = Some(obs.t);
+            self.update_guidance(&tool, Some(elapsed));
             self.update_belief(obs, twist, elapsed);
         }
         self.advance_fades(dt);
@@ -304,10 +305,10 @@ impl Controller {
     /// Stage 2: each goal's attractor point and whether its field has a way from `tool`. The
     /// point is the grasp point itself in the goal's approach corridor (or with a straight
     /// attractor); elsewhere the look-ahead point on the field's way in, low-passed with the
-    /// time constant `smoothing` over the step `dt` (`first`: jump to it, at a reset). At
-    /// every control step: a schedule at the input rate would depend on the last bits of
-    /// the time stamps, which a live session and its replay do not share.
-    fn update_guidance(&mut self, tool: &Vector3<f64>, dt: f64, first: bool) {
+    /// time constant `smoothing` over `elapsed` seconds. `None` (a reset): the point is set to
+    /// it exactly — `x + (t − x)·1` is not `t` in floating point, and a controller reset twice
+    /// must not differ from one reset once (a live session and its replay).
+    fn update_guidance(&mut self, tool: &Vector3<f64>, elapsed: Option<f64>) {
         let g = self.params.guidance;
         let field = self
             .field
@@ -320,14 +321,15 @@ impl Controller {
                 None => Some(self.goal_positions[i]),
             };
             self.has_way[i] = target.is_some();
-            let Some(target) = target else { continue };
-            let k = match first {
-                false if g.smoothing > 0.0 => 1.0 - (-dt / g.smoothing).exp(),
-                _ => 1.0,
-            };
-            let delta = (target - self.goal_points[i]) * k;
-            self.goal_points[i] += delta;
-            if first {
+            match (target, elapsed) {
+                (Some(target), Some(dt)) if g.smoothing > 0.0 => {
+                    let delta = (target - self.goal_points[i]) * (1.0 - (-dt / g.smoothing).exp());
+                    self.goal_points[i] += delta;
+                }
+                (Some(target), _) => self.goal_points[i] = target,
+                (None, _) => {}
+            }
+            if elapsed.is_none() {
                 self.fade[i] = if self.has_way[i] { 1.0 } else { 0.0 };
             }
         }

@@ -1,7 +1,8 @@
 //! The geodesic field (beyond the paper; DESIGN §6): for each goal, the cost-to-go of the
-//! tool through free space to the goal's **pre-grasp point** (`pregrasp` back along the
-//! approach axis from the grasp point), computed once per scene on a voxel grid by
-//! Dijkstra's algorithm with 26-connected Euclidean steps. Its descent "knows the way round"
+//! tool through free space to the goal's **approach segment** (from the pre-grasp point,
+//! `pregrasp` back along the approach axis, to the grasp point; each voxel on it seeded at
+//! its distance to the grasp point), computed once per scene on a voxel grid by Dijkstra's
+//! algorithm with 26-connected Euclidean steps. Its descent "knows the way round"
 //! — and over — an obstacle, where a straight attractor points into it.
 //!
 //! Two uses: the *geodesic* likelihood takes the descent direction as a goal's predicted
@@ -14,8 +15,8 @@
 //! covers the start tool position and every target with a [`MARGIN`] on each side, and
 //! reaches [`HEADROOM`] above the highest obstacle top within that footprint, so the way
 //! over a shelf is in it (the first field stopped 4 cm above a 30 cm board, so no voxel
-//! above the board was free and the cost-to-go ran round the end of the L: 0.85 m where the
-//! way over is 0.29 m). The planar robots' scenes get a single layer, and no pre-grasp
+//! above the board was free and the cost-to-go ran round the end of the L, 0.85 m; over the
+//! board it is 0.61 m, against 0.29 m in a straight line). The planar robots' scenes get a single layer, and no pre-grasp
 //! offset (their approach axis leaves the plane).
 
 use nalgebra::Vector3;
@@ -155,7 +156,7 @@ impl GeodesicField {
 
     /// The unit direction of steepest descent of goal `g`'s cost-to-go at `p` (towards the
     /// lowest-cost neighbouring voxel); the straight direction to `goal` where the field has
-    /// none (outside the grid, in an obstacle, unreachable, or at the pre-grasp voxel).
+    /// none (outside the grid, in an obstacle, unreachable, or at the grasp point's voxel).
     pub fn direction(&self, g: usize, p: &Vector3<f64>, goal: &Vector3<f64>) -> Vector3<f64> {
         let straight = (goal - p)
             .try_normalize(1e-12)

@@ -5,8 +5,8 @@
 //! kinematics → spheres → collision leaves → self-collision leaves → joint-space leaves
 //! (together the *base* RMP, [`Policy::prepare`]) → operator leaf → goal leaves → resolve
 //! ([`Policy::finish`]). Goal predictions ([`Policy::predict_goal`]) reuse the base RMP: the
-//! state is evaluated once per step, each hypothesis adds only its own leaves and a resolve. It allocates nothing: every buffer is in
-//! [`PolicyData`], made once by [`PolicyData::new`].
+//! state is evaluated once per step, each hypothesis adds only its own leaves and a resolve.
+//! It allocates nothing: every buffer is in [`PolicyData`], made once by [`PolicyData::new`].
 
 use crate::params::RmpParams;
 use crate::rmp::{JointRmp, ResolveReport};
@@ -39,10 +39,10 @@ pub enum Stage {
     Collision,
     /// Sphere ↔ sphere self-collision leaves.
     SelfCollision,
-    /// Operator, orientation-hold and goal leaves.
-    TaskLeaves,
-    /// Joint limits, velocity cap, c-space, damping, mimic.
+    /// Orientation hold (`translation`), joint limits, velocity cap, c-space, damping, mimic.
     JointLeaves,
+    /// Operator and goal leaves.
+    TaskLeaves,
     /// Cholesky resolve.
     Resolve,
 }
@@ -53,8 +53,8 @@ impl Stage {
         Stage::Kinematics,
         Stage::Collision,
         Stage::SelfCollision,
-        Stage::TaskLeaves,
         Stage::JointLeaves,
+        Stage::TaskLeaves,
         Stage::Resolve,
     ];
 
@@ -139,7 +139,7 @@ pub struct StepInput<'a> {
     /// The grasp command: the hand's fingers closing (else opening).
     pub grasp: bool,
     /// Where each goal's position attractor pulls, one point per target (base frame): a
-    /// guide's look-ahead point on the way to the grasp (see `spin_assist::guide`); `None`
+    /// guide's look-ahead point on the way to the grasp (see `spin_assist::geodesic`); `None`
     /// pulls straight at each target's grasp point (the paper's attractor).
     pub goal_points: Option<&'a [Vector3<f64>]>,
 }

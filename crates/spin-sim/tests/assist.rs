@@ -85,10 +85,15 @@ fn straight(goal: Vector3<f64>) -> impl FnMut(f64, &Vector3<f64>) -> Vector6<f64
 
 /// Four targets ≥ 20 cm apart on the table, around the tool's start (0.31, 0, 0.49).
 fn four_targets() -> Scene {
+    four_targets_with("four", "")
+}
+
+/// [`four_targets`] with more obstacles (scene-file text), as scene `name`.
+fn four_targets_with(name: &str, obstacles: &str) -> Scene {
     let dir = std::env::temp_dir().join(format!("spin-assist-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("four.toml");
-    let mut text = format!("name = \"four\"\nrobot = \"{}\"\nstart = [0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398, 0.035, 0.035]\n[[obstacle]]\nname = \"table\"\nshape = \"halfspace\"\nnormal = [0, 0, 1]\n", repo().join("robots/panda.toml").display());
+    let path = dir.join(format!("{name}.toml"));
+    let mut text = format!("name = \"{name}\"\nrobot = \"{}\"\nstart = [0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398, 0.035, 0.035]\n[[obstacle]]\nname = \"table\"\nshape = \"halfspace\"\nnormal = [0, 0, 1]\n{obstacles}", repo().join("robots/panda.toml").display());
     for (i, (x, y)) in [(0.55, -0.25), (0.60, 0.0), (0.55, 0.25), (0.30, 0.35)]
         .iter()
         .enumerate()
@@ -102,7 +107,7 @@ fn four_targets() -> Scene {
 /// The take-over: an operator heading straight for one of four targets at 0.15 m/s hands
 /// the lead to the assistance within 0.5 s (operator weight ≤ 0.2: `user` loses at
 /// β τ = 6/s of log-odds once no deficit shows) and makes the target the leading hypothesis
-/// at ≥ 0.8 within 2.5 s. Measured: 0.14–0.16 s and 0.96–2.0 s; the slowest is the target
+/// at ≥ 0.8 within 2.5 s. Measured: 0.15–0.22 s and 1.04–2.03 s; the slowest is the target
 /// between two others, whose neighbours' predicted velocities are only ~30° off the
 /// operator's (1 − cos = 0.13), so its log-odds against each grow at β s · 0.13 ≈ 0.7/s.
 #[test]
@@ -125,28 +130,36 @@ fn a_clean_approach_gives_the_assistance_the_lead_and_the_goal_the_belief() {
     }
 }
 
+/// A person heading for `goal` until `switch` seconds, then straight up at 0.15 m/s.
+fn towards_then_up(
+    goal: Vector3<f64>,
+    switch: f64,
+) -> impl FnMut(f64, &Vector3<f64>) -> Vector6<f64> {
+    let mut towards = straight(goal);
+    move |t, p| {
+        if t < switch {
+            towards(t, p)
+        } else {
+            Vector6::new(0.0, 0.0, 0.15, 0.0, 0.0, 0.0)
+        }
+    }
+}
+
 /// The hand-back: once the assistance leads towards g1, the operator asks for what it does not
 /// do — straight up, where no target is. The command is not executed (the tracking deficit),
 /// so `user` gains and the tool follows the operator again: operator weight ≥ 0.5 and the tool
-/// rising at ≥ half the commanded speed within 1.0 s of the switch (measured: 0.2–0.4 s).
+/// rising at ≥ half the commanded speed within 1.0 s of the switch (measured: 0.61 s and 0.28 s).
 #[test]
 fn asking_for_what_the_assistance_does_not_do_hands_control_back_within_a_second() {
     let scene = four_targets();
     let goal = scene.targets[1].pose.trans;
     let switch = 1.5;
-    let mut towards = straight(goal);
     let (mut weight_back, mut moving_up, mut led) = (None, None, false);
     episode(
         &scene,
         Method::BSpin,
         3.0,
-        |t, p| {
-            if t < switch {
-                towards(t, p)
-            } else {
-                Vector6::new(0.0, 0.0, 0.15, 0.0, 0.0, 0.0)
-            }
-        },
+        towards_then_up(goal, switch),
         |t, c| {
             if t < switch {
                 led = c.weights().operator < 0.2;
@@ -166,40 +179,36 @@ fn asking_for_what_the_assistance_does_not_do_hands_control_back_within_a_second
     assert!(moving_up.is_some_and(|t| t <= 1.0), "{moving_up:?}");
 }
 
-/// The stall: with the paper's straight attractor, heading for the mug behind shelf-l's
-/// board makes the mug the leading goal and the attractor drives the tool into the board,
-/// where it stops. The operator's command is not executed there, so control comes back to
-/// them: operator weight ≥ 0.5 within 1.0 s of the stall (the tool slower than 1 cm/s while
-/// the operator pushes; measured: already at the stall, the deficit grows as the tool slows
-/// down before it), and the operator's way up over the board then gets the tool out.
+/// The stall: a wall (top 0.30 m) stands on the straight line from the start to g1. With the
+/// paper's straight attractor, heading for g1 hands the lead to the assistance in free space,
+/// and the attractor then drives the tool into the wall, where it stops. The operator's
+/// command is not executed there (the tracking deficit), so control comes back to them:
+/// operator weight ≥ 0.5 within 1.0 s of the stall (the tool no longer moving towards the wall,
+/// faster than 1 cm/s, while the operator pushes on; it slides down the wall's face at
+/// 4–7 cm/s; measured: 0.74 s), and the operator's way up then gets the tool over the wall.
 #[test]
-fn a_stall_behind_the_shelf_hands_control_back_within_a_second() {
-    let scene = Scene::load(&repo().join("scenes/shelf-l.toml")).unwrap();
-    let mug = scene.true_target.unwrap();
-    let goal = scene.targets[mug].pose.trans;
+fn a_stall_at_a_wall_hands_control_back_within_a_second() {
+    let wall = "[[obstacle]]\nname = \"wall\"\nshape = \"box\"\nsize = [0.02, 0.4, 0.3]\nxyz = [0.47, 0.0, 0.15]\n";
+    let scene = four_targets_with("wall", wall);
+    let goal = scene.targets[1].pose.trans;
     let mut params = AssistParams::default();
     params.guidance.attractor = Attractor::Straight;
-    let mut towards = straight(goal);
-    let (mut stall, mut back, mut mug_led) = (None, None, false);
+    let (mut led, mut stall, mut back) = (false, None, None);
     let switch = 4.0;
     let end = episode_with(
         &scene,
         Method::BSpin,
         params,
-        8.0,
-        |t, p| {
-            if t < switch {
-                towards(t, p)
-            } else {
-                Vector6::new(0.0, 0.0, 0.15, 0.0, 0.0, 0.0)
-            }
-        },
+        7.0,
+        towards_then_up(goal, switch),
         |t, c| {
-            let b = c.belief();
-            mug_led |= (1..b.len()).all(|i| b[1 + mug] >= b[i]) && b[1 + mug] > 0.3;
-            let speed = c.policy_data().tcp_twist().fixed_rows::<3>(0).norm();
-            if stall.is_none() && t > 0.5 && speed < 0.01 {
-                stall = Some(t);
+            // Towards the wall (+x): the wall stops that, the tool slides down its face.
+            let towards_wall = c.policy_data().tcp_twist()[0];
+            if stall.is_none() {
+                led |= c.weights().operator <= 0.2;
+                if led && towards_wall < 0.01 {
+                    stall = Some(t);
+                }
             }
             if let (Some(s), None) = (stall, back) {
                 if c.weights().operator >= 0.5 {
@@ -208,13 +217,13 @@ fn a_stall_behind_the_shelf_hands_control_back_within_a_second() {
             }
         },
     );
-    eprintln!("shelf-l stall at {stall:?} s (mug led: {mug_led}), operator weight ≥ 0.5 after {back:?} s; tool ends at z = {:.3}", end.z);
-    assert!(mug_led, "the mug should have led the goals");
+    eprintln!("wall: stall at {stall:?} s (assistance led before it: {led}), operator weight ≥ 0.5 after {back:?} s; tool ends at z = {:.3}", end.z);
+    assert!(led, "the assistance should lead before the stall");
     assert!(stall.is_some_and(|t| t < switch), "{stall:?}");
     assert!(back.is_some_and(|t| t <= 1.0), "{back:?}");
     assert!(
-        end.z > 0.30,
-        "the operator should get the tool up over the board: {end:?}"
+        end.z > 0.32,
+        "the operator should get the tool over the wall: {end:?}"
     );
 }
 
