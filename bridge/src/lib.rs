@@ -822,8 +822,8 @@ impl Controller {
                 space,
                 spin_rmp::RmpParams::default(),
                 assist,
-                true_target,
-            ),
+            )
+            .with_oracle_target(true_target),
             robot: scene.scene.robot.robot.clone(),
         })
     }

@@ -25,7 +25,6 @@ fn controller_step_clutter(bencher: Bencher) {
         ActionSpace::Se3,
         RmpParams::default(),
         AssistParams::default(),
-        None,
     );
     c.reset(&scene.start);
     let qd = vec![0.1; scene.start.len()];

@@ -25,7 +25,7 @@ use crate::methods::{leaf_weights, FixedTargets, Method};
 use crate::params::{AssistParams, Attractor, Likelihood};
 use nalgebra::{DVector, Vector3, Vector6};
 use spin_rmp::{ActionSpace, LeafWeights, NoClock, Policy, PolicyData, RmpParams, StepInput};
-use spin_scene::Scene;
+use spin_scene::World;
 use std::sync::Arc;
 
 /// Within this distance (m) of a target's grasp point the gripper is "at" that target.
@@ -83,25 +83,25 @@ pub struct Controller {
     holding: Option<Option<usize>>,
     /// The geodesic field (built at the first reset, or given).
     field: Option<Arc<GeodesicField>>,
-    scene: Option<Box<Scene>>,
+    world: Option<Box<World>>,
 }
 
 impl Controller {
-    /// A controller for `scene` (its geometry and targets) with `method`. `true_target` is
-    /// used by ORACLE only (and ignored by the others).
+    /// A controller for `world` (its geometry and candidate targets) with `method`. It is not
+    /// told which target the operator wants (a [`World`] does not hold it); ORACLE is, by
+    /// [`Controller::with_oracle_target`].
     pub fn new(
-        scene: &Scene,
+        world: &World,
         method: Method,
         action_space: ActionSpace,
         rmp: RmpParams,
         params: AssistParams,
-        true_target: Option<usize>,
     ) -> Self {
-        let policy = Policy::new(scene, rmp);
-        let m = scene.targets.len();
+        let policy = Policy::new(world, rmp);
+        let m = world.targets.len();
         let hypotheses = if method.models_user() { m + 1 } else { m };
         let goal_positions: Vec<Vector3<f64>> =
-            scene.targets.iter().map(|t| t.pose.trans).collect();
+            world.targets.iter().map(|t| t.pose.trans).collect();
         let needs_field = params.likelihood == Likelihood::Geodesic
             || params.guidance.attractor == Attractor::Geodesic;
         Controller {
@@ -114,13 +114,13 @@ impl Controller {
             weights: LeafWeights::operator_only(m),
             fixed: FixedTargets {
                 nearest_at_start: 0,
-                true_target,
+                true_target: None,
             },
             goal_points: goal_positions.clone(),
             fade: vec![1.0; m],
             has_way: vec![true; m],
             goal_positions,
-            approach_axes: scene
+            approach_axes: world
                 .targets
                 .iter()
                 .map(|t| t.pose.rot.column(2).into())
@@ -130,7 +130,7 @@ impl Controller {
             last_step: None,
             holding: None,
             field: None,
-            scene: needs_field.then(|| Box::new(scene.clone())),
+            world: needs_field.then(|| Box::new(world.clone())),
             policy,
         }
     }
@@ -138,14 +138,23 @@ impl Controller {
     /// Uses a prebuilt geodesic field (an evaluation builds one per scene and shares it).
     pub fn with_geodesic_field(mut self, field: Arc<GeodesicField>) -> Self {
         self.field = Some(field);
-        self.scene = None; // kept only to build the field
+        self.world = None; // kept only to build the field
+        self
+    }
+
+    /// ORACLE's target, told by whoever runs it (the definition of ORACLE: the true goal,
+    /// not inferred). A controller of any other method does not keep it.
+    pub fn with_oracle_target(mut self, target: Option<usize>) -> Self {
+        if self.method == Method::Oracle {
+            self.fixed.true_target = target;
+        }
         self
     }
 
     /// The geodesic field of `scene` as the controller builds it from `params`, with the tool
     /// at `tool` (for an evaluation to build once per scene and share).
     pub fn geodesic_field(
-        scene: &Scene,
+        scene: &World,
         tool: &Vector3<f64>,
         params: &AssistParams,
     ) -> GeodesicField {
@@ -180,7 +189,7 @@ impl Controller {
         self.policy.reset(&mut self.data);
         let tool = self.data.tcp_pose().trans;
         if self.field.is_none() {
-            if let Some(scene) = &self.scene {
+            if let Some(scene) = &self.world {
                 self.field = Some(Arc::new(Self::geodesic_field(scene, &tool, &self.params)));
             }
         }

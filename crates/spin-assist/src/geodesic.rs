@@ -21,7 +21,7 @@
 
 use nalgebra::Vector3;
 use spin_scene::grid::{GridBounds, Open, VoxelGrid};
-use spin_scene::Scene;
+use spin_scene::World;
 use std::collections::BinaryHeap;
 
 /// Added round the start and the targets on every side (m).
@@ -50,7 +50,7 @@ impl GeodesicField {
     /// with pre-grasp points `pregrasp` metres back along each approach axis; `tool` is the
     /// tool position at the start (base frame).
     pub fn new(
-        scene: &Scene,
+        scene: &World,
         tool: &Vector3<f64>,
         cell: f64,
         clearance: f64,
@@ -249,8 +249,8 @@ impl GeodesicField {
 mod tests {
     use super::*;
 
-    fn scene(name: &str) -> Scene {
-        Scene::load(std::path::Path::new(&format!(
+    fn scene(name: &str) -> spin_scene::Scene {
+        spin_scene::Scene::load(std::path::Path::new(&format!(
             "{}/../../scenes/{name}.toml",
             env!("CARGO_MANIFEST_DIR")
         )))

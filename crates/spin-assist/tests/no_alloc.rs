@@ -21,8 +21,8 @@ fn controller_steps_allocate_nothing() {
             ActionSpace::Se3,
             RmpParams::default(),
             AssistParams::default(),
-            Some(2),
-        );
+        )
+        .with_oracle_target(Some(2));
         c.reset(&scene.start);
         let qd = vec![0.1; scene.start.len()];
         let twist = Some(Vector6::new(0.05, 0.02, -0.05, 0.0, 0.0, 0.1));

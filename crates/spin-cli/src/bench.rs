@@ -165,7 +165,6 @@ fn controller_samples(scene: &spin_scene::Scene, samples: usize) -> Vec<f64> {
         spin_rmp::ActionSpace::Se3,
         spin_rmp::RmpParams::default(),
         AssistParams::default(),
-        None,
     );
     c.reset(&scene.start);
     let qd = vec![0.1; scene.start.len()];

@@ -81,8 +81,8 @@ pub fn run(args: Args) -> Result<(), String> {
         cfg.action_space,
         RmpParams::default(),
         AssistParams::default(),
-        scene.true_target,
-    );
+    )
+    .with_oracle_target(scene.true_target);
     let map = Arc::new(RouteMap::new(&scene));
     let mut backend = BackendKind::parse(&args.backend)?.build(&scene, cfg.dt);
     let mut operator = Operator::new(profile, &scene, map, cfg.action_space, args.seed)

@@ -367,14 +367,8 @@ fn run_segment(
         ..EpisodeConfig::default()
     };
     let new_controller = |m: Method, q: &[f64]| {
-        let mut c = Controller::new(
-            scene,
-            m,
-            space,
-            RmpParams::default(),
-            assist,
-            scene.true_target,
-        );
+        let mut c = Controller::new(scene, m, space, RmpParams::default(), assist)
+            .with_oracle_target(scene.true_target);
         c.reset(q);
         c
     };

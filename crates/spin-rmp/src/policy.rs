@@ -19,7 +19,7 @@ use spin_model::{
 };
 use spin_scene::geometry::Part;
 use spin_scene::spheres::LinkSphere;
-use spin_scene::{Hand, Scene};
+use spin_scene::{Hand, World};
 
 /// What the operator commands.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -278,7 +278,7 @@ pub struct PolicyData {
 
 impl Policy {
     /// The policy for `scene`'s robot among its obstacles and targets.
-    pub fn new(scene: &Scene, params: RmpParams) -> Policy {
+    pub fn new(scene: &World, params: RmpParams) -> Policy {
         let rm = &scene.robot;
         let links = rm.robot.links();
         let moving = rm

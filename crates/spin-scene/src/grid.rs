@@ -9,7 +9,7 @@
 //! The targets' own objects are not obstacles here: the tool must reach them.
 
 use crate::geometry::Part;
-use crate::Scene;
+use crate::World;
 use nalgebra::Vector3;
 use std::cmp::Ordering;
 
@@ -37,7 +37,7 @@ impl VoxelGrid {
     /// The grid of `scene` around `tool` (start tool position, base frame) with voxels of
     /// `cell` metres; clearances are computed up to `max_clearance`.
     pub fn new(
-        scene: &Scene,
+        scene: &World,
         tool: &Vector3<f64>,
         cell: f64,
         bounds: GridBounds,
@@ -50,7 +50,7 @@ impl VoxelGrid {
     /// The box `(lo, hi)` that [`VoxelGrid::new`] covers: the start tool position and every
     /// target, widened by `bounds` (a single layer at the tool's height when they all share it).
     pub fn task_box(
-        scene: &Scene,
+        scene: &World,
         tool: &Vector3<f64>,
         bounds: GridBounds,
     ) -> (Vector3<f64>, Vector3<f64>) {
@@ -75,7 +75,7 @@ impl VoxelGrid {
     /// The grid over the box `lo..=hi` (base frame; `lo.z = hi.z` gives one layer) with
     /// voxels of `cell` metres, clearances computed up to `max_clearance`.
     pub fn over_box(
-        scene: &Scene,
+        scene: &World,
         lo: Vector3<f64>,
         hi: Vector3<f64>,
         cell: f64,
@@ -229,7 +229,7 @@ mod tests {
 
     #[test]
     fn clearances_match_the_geometry_and_voxels_round_trip() {
-        let scene = Scene::load(std::path::Path::new(concat!(
+        let scene = crate::Scene::load(std::path::Path::new(concat!(
             env!("CARGO_MANIFEST_DIR"),
             "/../../scenes/l-toy.toml"
         )))

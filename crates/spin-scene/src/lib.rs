@@ -83,5 +83,5 @@ pub mod spheres;
 pub use error::SceneError;
 pub use scene::{
     check_configuration, reach_target, Contact, GraspTarget, Hand, Obstacle, RobotModel, Scene,
-    DEFAULT_OBJECT_FRICTION, DEFAULT_OBJECT_MASS, REACH_RESTARTS,
+    World, DEFAULT_OBJECT_FRICTION, DEFAULT_OBJECT_MASS, REACH_RESTARTS,
 };

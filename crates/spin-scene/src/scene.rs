@@ -476,9 +476,12 @@ pub fn reach_target(
     })
 }
 
-/// A validated scene: robot, obstacles, targets and start, all in the robot base frame.
+/// What a controller may know of a scene: the robot, its start, the obstacles and the
+/// candidate grasp targets, all in the robot base frame — everything but which target the
+/// operator wants. The controller and the motion policy take a `World`; the evaluation-only
+/// [`Scene::true_target`] stays out of their reach by type.
 #[derive(Clone, Debug)]
-pub struct Scene {
+pub struct World {
     /// Name.
     pub name: String,
     /// Free text.
@@ -495,8 +498,30 @@ pub struct Scene {
     pub obstacles: Vec<Obstacle>,
     /// Grasp targets.
     pub targets: Vec<GraspTarget>,
+}
+
+/// A validated scene: its [`World`] (which it dereferences to) and the target the operator
+/// wants, known to the synthetic operators and the evaluation, never to the controller.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    /// Robot, start, obstacles and targets.
+    pub world: World,
     /// The target the operator wants (evaluation only).
     pub true_target: Option<usize>,
+}
+
+impl std::ops::Deref for Scene {
+    type Target = World;
+
+    fn deref(&self) -> &World {
+        &self.world
+    }
+}
+
+impl std::ops::DerefMut for Scene {
+    fn deref_mut(&mut self) -> &mut World {
+        &mut self.world
+    }
 }
 
 struct Ctx<'a> {
@@ -759,14 +784,16 @@ impl Scene {
             }
         }
         let scene = Scene {
-            name: spec.name,
-            description: spec.description,
-            file: path.to_path_buf(),
-            robot,
-            base,
-            start,
-            obstacles,
-            targets,
+            world: World {
+                name: spec.name,
+                description: spec.description,
+                file: path.to_path_buf(),
+                robot,
+                base,
+                start,
+                obstacles,
+                targets,
+            },
             true_target,
         };
         if let Some(c) = scene
@@ -839,7 +866,9 @@ impl Scene {
         }
         None
     }
+}
 
+impl World {
     /// All obstacle parts the arm must avoid, as (obstacle name, part), targets' objects
     /// included (named `target:<name>`).
     pub fn all_parts(&self) -> impl Iterator<Item = (String, &Part)> {

@@ -47,7 +47,6 @@ fn closed_loop_step(bencher: Bencher) {
         ActionSpace::Translation,
         RmpParams::default(),
         AssistParams::default(),
-        None,
     );
     c.reset(&scene.start);
     let mut qdd = vec![0.0; scene.start.len()];

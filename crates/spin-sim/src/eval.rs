@@ -225,14 +225,8 @@ pub fn run(grid: &Grid, progress: &(dyn Fn() + Sync)) -> Vec<Row> {
                 likelihood,
                 ..*grid.assist
             };
-            let mut controller = Controller::new(
-                scene,
-                method,
-                space,
-                grid.rmp.clone(),
-                assist,
-                scene.true_target,
-            );
+            let mut controller = Controller::new(scene, method, space, grid.rmp.clone(), assist)
+                .with_oracle_target(scene.true_target);
             if let Some(field) = &fields[si] {
                 controller = controller.with_geodesic_field(field.clone());
             }

@@ -80,8 +80,8 @@ pub fn replay(spec: &ReplaySpec) -> Replay {
         spec.action_space,
         spec.rmp.clone(),
         *spec.assist,
-        scene.true_target,
-    );
+    )
+    .with_oracle_target(scene.true_target);
     if let Some(field) = &spec.field {
         controller = controller.with_geodesic_field(field.clone());
     }

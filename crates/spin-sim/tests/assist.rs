@@ -42,8 +42,8 @@ fn episode_with(
         ActionSpace::Translation,
         RmpParams::default(),
         params,
-        scene.true_target,
-    );
+    )
+    .with_oracle_target(scene.true_target);
     let mut sim = KinematicSim::new(scene.start.clone(), DT);
     c.reset(&sim.q);
     let mut tool = scene.targets[0].pose.trans; // overwritten after the first step

@@ -35,8 +35,8 @@ fn episode(
         ActionSpace::Translation,
         RmpParams::default(),
         AssistParams::default(),
-        scene.true_target,
-    );
+    )
+    .with_oracle_target(scene.true_target);
     let map = Arc::new(RouteMap::new(scene));
     let mut op = Operator::new(
         profile(operator).unwrap(),

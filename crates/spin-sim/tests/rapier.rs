@@ -254,7 +254,6 @@ fn pick(judge: &Scene, wants: &Scene) -> spin_sim::episode::EpisodeResult {
         spin_rmp::ActionSpace::Translation,
         spin_rmp::RmpParams::default(),
         spin_assist::AssistParams::default(),
-        None,
     );
     let mut backend = RapierSim::new(judge, judge.start.clone(), cfg.dt);
     let map = std::sync::Arc::new(spin_sim::route::RouteMap::new(wants));
