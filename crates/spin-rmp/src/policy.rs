@@ -195,6 +195,47 @@ fn not_ahead(c: &Vector3<f64>, e: &Vector3<f64>) -> Vector3<f64> {
     }
 }
 
+/// One tool axis `n = R e_k` as a task map: its Jacobian `−[n]× J_ω`, rate `ṅ` and curvature.
+#[derive(Clone, Debug)]
+struct AxisMap {
+    jac: Matrix3xX<f64>,
+    n: Vector3<f64>,
+    n_dot: Vector3<f64>,
+    jdqd: Vector3<f64>,
+}
+
+impl AxisMap {
+    fn new(dof: usize) -> Self {
+        AxisMap {
+            jac: Matrix3xX::zeros(dof),
+            n: Vector3::zeros(),
+            n_dot: Vector3::zeros(),
+            jdqd: Vector3::zeros(),
+        }
+    }
+}
+
+/// The leaves that share a task map, summed in its task space before one pullback: for
+/// leaves `(fᵢ, Mᵢ)` of weights `wᵢ` on the same map `(J, J̇q̇)`,
+/// `Σ wᵢ Jᵀ(fᵢ − Mᵢ J̇q̇) = Jᵀ(F − M J̇q̇)` and `Σ wᵢ JᵀMᵢJ = Jᵀ M J` with `F = Σ wᵢ fᵢ`,
+/// `M = Σ wᵢ Mᵢ` — the same RMP as one pullback per leaf, at one pullback per map (the
+/// operator's linear leaf and every goal's position attractor share the tool position; every
+/// goal's axis leaves and the orientation hold share the tool's two axes).
+#[derive(Clone, Debug, Default)]
+struct TaskSums {
+    position_f: Vector3<f64>,
+    position_m: Matrix3<f64>,
+    axis_f: [Vector3<f64>; 2],
+    axis_m: [Matrix3<f64>; 2],
+}
+
+impl TaskSums {
+    fn add_position(&mut self, w: f64, f: &Vector3<f64>, m: &Matrix3<f64>) {
+        self.position_f += f * w;
+        self.position_m += m * w;
+    }
+}
+
 /// The spheres of one link and a sphere bounding them all.
 #[derive(Clone, Debug)]
 struct LinkGroup {
@@ -241,7 +282,10 @@ pub struct PolicyData {
     jac6: Matrix6xX<f64>,
     tcp_lin: Matrix3xX<f64>,
     tcp_ang: Matrix3xX<f64>,
-    axis_jac: Matrix3xX<f64>,
+    /// The tool's x and z axes as task maps ([`maps::axis`]), evaluated once per step.
+    axes: [AxisMap; 2],
+    /// Task-space sums of the leaves on the tool position and axes, pulled back once each.
+    sums: TaskSums,
     row: Vec<f64>,
     tcp_pose: Se3,
     tcp_twist: Vector6<f64>,
@@ -420,6 +464,7 @@ impl Policy {
         clock.lap(Stage::SelfCollision);
         if input.action_space == ActionSpace::Translation {
             self.orientation_hold(data);
+            data.flush_sums();
         }
         self.joint_leaves(data, q, qd, input.grasp);
         clock.lap(Stage::JointLeaves);
@@ -447,6 +492,7 @@ impl Policy {
             let point = input.goal_points.map(|p| p[g]);
             self.goal_leaf(data, g, input.weights.goals[g], point.as_ref());
         }
+        data.flush_sums();
         clock.lap(Stage::TaskLeaves);
         data.report.resolve = data.rmp.resolve(
             self.params.regularization,
@@ -476,6 +522,7 @@ impl Policy {
     ) -> Vector6<f64> {
         data.restore_base();
         self.goal_leaf(data, g, 1.0, point);
+        data.flush_sums();
         data.rmp.resolve(
             self.params.regularization,
             self.params.max_joint_acceleration,
@@ -516,6 +563,18 @@ impl Policy {
         let qdv = nalgebra::DVectorView::from_slice(qd, qd.len());
         data.tcp_twist = &data.jac6 * qdv;
         data.tcp_jdqd = jacobian_dot_qdot(&self.robot, &data.model, self.tcp, &Vector3::zeros());
+        let omega = data.tcp_twist.fixed_rows::<3>(3).into_owned();
+        let alpha = data.tcp_jdqd.fixed_rows::<3>(3).into_owned();
+        for (axis, k) in data.axes.iter_mut().zip([0, 2]) {
+            (axis.n, axis.n_dot, axis.jdqd) = maps::axis(
+                &data.tcp_pose.rot,
+                k,
+                &data.tcp_ang,
+                &omega,
+                &alpha,
+                &mut axis.jac,
+            );
+        }
         for (g, group) in self.groups.iter().enumerate() {
             let pose = link_pose(&self.robot, &data.model, group.link);
             data.group_centre[g] = pose.transform_point(&group.centre);
@@ -766,9 +825,8 @@ impl Policy {
         let (a, m) = leaves::operator_twist(po, &error, &data.tcp_twist, &v_h);
         let w = input.weights.operator;
         let m_l: Matrix3<f64> = m.fixed_view::<3, 3>(0, 0).into_owned();
-        let jd_l = data.tcp_jdqd.fixed_rows::<3>(0).into_owned();
-        data.rmp
-            .add_natural3(&data.tcp_lin, &jd_l, w, &(m_l * a.fixed_rows::<3>(0)), &m_l);
+        data.sums
+            .add_position(w, &(m_l * a.fixed_rows::<3>(0)), &m_l);
         if input.action_space == ActionSpace::Se3 {
             let m_a: Matrix3<f64> = m.fixed_view::<3, 3>(3, 3).into_owned();
             let jd_a = data.tcp_jdqd.fixed_rows::<3>(3).into_owned();
@@ -785,45 +843,15 @@ impl Policy {
             .held_axes
             .get_or_insert((pose.rot.column(0).into(), pose.rot.column(2).into()));
         let ph = &self.params.orientation_hold;
-        for (k, goal) in [(0, held.0), (2, held.1)] {
-            self.axis_leaf(data, k, &goal, 1.0, ph.kp, ph.kd, ph.metric);
+        for (slot, goal) in [(0, held.0), (1, held.1)] {
+            data.axis_target(slot, &goal, 1.0, ph.kp, ph.kd, ph.metric);
         }
-    }
-
-    /// An axis-target leaf on the tool axis `R e_k` (task map [`maps::axis`]).
-    #[allow(clippy::too_many_arguments)]
-    fn axis_leaf(
-        &self,
-        data: &mut PolicyData,
-        k: usize,
-        goal: &Vector3<f64>,
-        w: f64,
-        kp: f64,
-        kd: f64,
-        metric: f64,
-    ) {
-        if w == 0.0 {
-            return;
-        }
-        let omega = data.tcp_twist.fixed_rows::<3>(3).into_owned();
-        let alpha = data.tcp_jdqd.fixed_rows::<3>(3).into_owned();
-        let (n, n_dot, jdqd) = maps::axis(
-            &data.tcp_pose.rot,
-            k,
-            &data.tcp_ang,
-            &omega,
-            &alpha,
-            &mut data.axis_jac,
-        );
-        let (a, m) = leaves::axis_target(kp, kd, metric, &n, &n_dot, goal);
-        data.rmp
-            .add_natural3(&data.axis_jac, &jdqd, w, &(m * a), &m);
     }
 
     /// Stage 5: goal `g`'s attractor at weight `w` — tool position (soft-normalised,
     /// directional far metric) towards `point` (default: the grasp point), and the approach
     /// and x axes (the nearer of the two π-symmetric grasps), whose metric grows as the tool
-    /// nears the grasp point itself.
+    /// nears the grasp point itself. Accumulated in task space ([`TaskSums`]).
     fn goal_leaf(&self, data: &mut PolicyData, g: usize, w: f64, point: Option<&Vector3<f64>>) {
         if w == 0.0 {
             return;
@@ -833,7 +861,6 @@ impl Policy {
         let po = &self.params.goal_orientation;
         let x = data.tcp_pose.trans;
         let x_dot = data.tcp_twist.fixed_rows::<3>(0).into_owned();
-        let jd_l = data.tcp_jdqd.fixed_rows::<3>(0).into_owned();
         let (a, m) = leaves::goal_position(
             pp,
             &x,
@@ -841,7 +868,7 @@ impl Policy {
             point.unwrap_or(&goal.position),
             point.is_none(),
         );
-        data.rmp.add_natural3(&data.tcp_lin, &jd_l, w, &(m * a), &m);
+        data.sums.add_position(w, &(m * a), &m);
         let scale = leaves::goal_orientation_scale(po, (goal.position - x).norm());
         let current_x: Vector3<f64> = data.tcp_pose.rot.column(0).into();
         let x_goal = if goal.symmetric && current_x.dot(&goal.x_axis) < 0.0 {
@@ -849,8 +876,8 @@ impl Policy {
         } else {
             goal.x_axis
         };
-        self.axis_leaf(data, 2, &goal.approach, w, po.kp, po.kd, po.metric * scale);
-        self.axis_leaf(data, 0, &x_goal, w, po.kp, po.kd, po.metric * scale);
+        data.axis_target(1, &goal.approach, w, po.kp, po.kd, po.metric * scale);
+        data.axis_target(0, &x_goal, w, po.kp, po.kd, po.metric * scale);
     }
 
     /// Stage 6: joint limits (both sides, normalised), velocity cap, c-space target (the
@@ -933,7 +960,8 @@ impl PolicyData {
             jac6: Matrix6xX::zeros(n),
             tcp_lin: Matrix3xX::zeros(n),
             tcp_ang: Matrix3xX::zeros(n),
-            axis_jac: Matrix3xX::zeros(n),
+            axes: [AxisMap::new(n), AxisMap::new(n)],
+            sums: TaskSums::default(),
             row: vec![0.0; n],
             tcp_pose: Se3::identity(),
             tcp_twist: Vector6::zeros(),
@@ -969,6 +997,53 @@ impl PolicyData {
     /// The tool twist `[v; ω]` at the last step.
     pub fn tcp_twist(&self) -> &Vector6<f64> {
         &self.tcp_twist
+    }
+
+    /// An axis-target leaf at weight `w` on tool axis `slot` (0: x, 1: z), added to its sum:
+    /// `n̈ = kp (n₀ − n) − kd ṅ`, metric `μ I` ([`leaves::axis_target`]).
+    fn axis_target(
+        &mut self,
+        slot: usize,
+        goal: &Vector3<f64>,
+        w: f64,
+        kp: f64,
+        kd: f64,
+        metric: f64,
+    ) {
+        if w == 0.0 {
+            return;
+        }
+        let axis = &self.axes[slot];
+        let (a, m) = leaves::axis_target(kp, kd, metric, &axis.n, &axis.n_dot, goal);
+        self.sums.axis_f[slot] += m * a * w;
+        self.sums.axis_m[slot] += m * w;
+    }
+
+    /// Pulls back the task-space sums (tool position, the two axes) once each and clears
+    /// them.
+    fn flush_sums(&mut self) {
+        let sums = std::mem::take(&mut self.sums);
+        if sums.position_m != Matrix3::zeros() {
+            let jd_l = self.tcp_jdqd.fixed_rows::<3>(0).into_owned();
+            self.rmp.add_natural3(
+                &self.tcp_lin,
+                &jd_l,
+                1.0,
+                &sums.position_f,
+                &sums.position_m,
+            );
+        }
+        for (slot, axis) in self.axes.iter().enumerate() {
+            if sums.axis_m[slot] != Matrix3::zeros() {
+                self.rmp.add_natural3(
+                    &axis.jac,
+                    &axis.jdqd,
+                    1.0,
+                    &sums.axis_f[slot],
+                    &sums.axis_m[slot],
+                );
+            }
+        }
     }
 
     /// Puts the base RMP of [`Policy::prepare`] back into the accumulator.
