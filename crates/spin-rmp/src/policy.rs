@@ -994,6 +994,12 @@ impl PolicyData {
         &self.tcp_pose
     }
 
+    /// The pose of `link` at the last step (base frame); `robot` is the policy's
+    /// ([`Policy::robot`]).
+    pub fn link_pose(&self, robot: &Robot, link: usize) -> Se3 {
+        link_pose(robot, &self.model, link)
+    }
+
     /// The tool twist `[v; ω]` at the last step.
     pub fn tcp_twist(&self) -> &Vector6<f64> {
         &self.tcp_twist

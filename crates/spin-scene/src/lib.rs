@@ -74,6 +74,7 @@ mod convert;
 pub mod error;
 pub mod file;
 pub mod geometry;
+pub mod grasp;
 pub mod grid;
 mod mesh;
 pub mod reach;
@@ -81,6 +82,7 @@ mod scene;
 pub mod spheres;
 
 pub use error::SceneError;
+pub use grasp::{GraspState, GraspTest};
 pub use scene::{
     check_configuration, reach_target, Contact, GraspTarget, Hand, Obstacle, RobotModel, Scene,
     World, DEFAULT_OBJECT_FRICTION, DEFAULT_OBJECT_MASS, REACH_RESTARTS,

@@ -3,12 +3,18 @@
 //! timeout — with the cause recorded and the metrics. Every source goes through the same
 //! device [`Mapping`], so a session replayed from its log is the session.
 //!
-//! Success: the tool within `success_radius` of the true target (and, in `se3`, within
-//! `success_angle` of its orientation, either of the two π-symmetric grasps) for `hold`
-//! seconds; TCT is the time that hold began. Where the backend simulates the true target's
-//! object as a body ([`Backend::has_object`], the rapier backend), success is instead that
-//! object held between the fingers and lifted [`crate::LIFT_HEIGHT`] (TCT: that moment), and
-//! lifting another target's object ends the episode as a failure ([`Outcome::WrongObject`]).
+//! Success: the open hand placed to grasp the true target's object — the
+//! [`GraspTest`]: approach axis within `success_angle` of the grasp's (in `se3` the whole
+//! rotation, either of the two π-symmetric grasps), the tool off the approach axis by no more
+//! than the open hand's clearance round the object, within `success_radius` of the grasp
+//! point along it, the gripper not in the object — for `hold` seconds; TCT is the time that
+//! hold began. A target without an object keeps the reach test (within `success_radius`).
+//! The open hand touching the true target's object before the grasp ends the episode
+//! ([`Outcome::TouchedObject`]): a real hand would have pushed it. Where the backend
+//! simulates the true target's object as a body ([`Backend::has_object`], the rapier
+//! backend), the physics decides instead: success is that object held between the fingers
+//! and lifted [`crate::LIFT_HEIGHT`] (TCT: that moment), and lifting another target's object
+//! ends the episode as a failure ([`Outcome::WrongObject`]).
 //! The grasp command toggles at each press of a button the mapping calls `grasp`, in the
 //! samples themselves, so a replayed log grasps where the session did. Failure: a link sphere penetrating an obstacle or
 //! another link (clearance < 0), a non-finite state, an arm joint faster than its URDF limit, or
@@ -20,10 +26,9 @@ use nalgebra::Vector6;
 use spin_assist::{Controller, Observation};
 use spin_io::log::{Sample, StepState};
 use spin_io::mapping::{ButtonAction::Grasp, Mapping};
-use spin_model::lie::so3_log;
 use spin_model::spatial::Se3;
 use spin_rmp::ActionSpace;
-use spin_scene::{GraspTarget, Scene};
+use spin_scene::{GraspTarget, GraspTest, Scene};
 
 /// Episode settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -32,9 +37,10 @@ pub struct EpisodeConfig {
     pub dt: f64,
     /// Give up after this long (s).
     pub timeout: f64,
-    /// Position tolerance of success (m).
+    /// Position tolerance of success along the approach axis, and of the reach test for a
+    /// target without an object (m).
     pub success_radius: f64,
-    /// Orientation tolerance of success in `se3` (rad).
+    /// Orientation tolerance of success (rad): the approach axis, in `se3` the rotation.
     pub success_angle: f64,
     /// How long the tolerance must hold (s).
     pub hold: f64,
@@ -87,6 +93,14 @@ pub enum Outcome {
         /// When (s).
         time: f64,
     },
+    /// The open hand touched the true target's object before the grasp (where nothing
+    /// simulates the object, it would have passed through it).
+    TouchedObject {
+        /// When (s).
+        time: f64,
+        /// The target.
+        target: String,
+    },
     /// Another target's object was picked up.
     WrongObject {
         /// When (s).
@@ -107,6 +121,9 @@ impl Outcome {
             Outcome::Fault { time, cause } => format!("{cause} at t = {time:.3} s"),
             Outcome::Timeout => "timeout".into(),
             Outcome::InputEnded { time } => format!("the input ended at t = {time:.3} s"),
+            Outcome::TouchedObject { time, target } => {
+                format!("the open hand touched '{target}' before the grasp at t = {time:.3} s")
+            }
             Outcome::WrongObject { time, target } => {
                 format!("lifted '{target}', not the true target, at t = {time:.3} s")
             }
@@ -114,7 +131,7 @@ impl Outcome {
     }
 
     /// A short label: `success`, `collision`, `fault`, `timeout`, `input-ended`,
-    /// `wrong-object`.
+    /// `touched-object`, `wrong-object`.
     pub fn label(&self) -> &'static str {
         match self {
             Outcome::Success { .. } => "success",
@@ -122,6 +139,7 @@ impl Outcome {
             Outcome::Fault { .. } => "fault",
             Outcome::Timeout => "timeout",
             Outcome::InputEnded { .. } => "input-ended",
+            Outcome::TouchedObject { .. } => "touched-object",
             Outcome::WrongObject { .. } => "wrong-object",
         }
     }
@@ -227,6 +245,9 @@ pub fn run(
 pub struct Episode<'s> {
     cfg: EpisodeConfig,
     target: &'s GraspTarget,
+    /// The grasp test of the true target (an error if its object cannot fit the open hand:
+    /// the episode then ends at its first step with that fault).
+    grasp_test: Result<GraspTest, String>,
     /// Success is lifting the true target's object (the backend simulates it).
     lift: bool,
     /// The grasp command, and the buttons of the last sample (presses toggle it).
@@ -269,9 +290,18 @@ impl<'s> Episode<'s> {
         controller.reset(backend.q());
         let steps = (cfg.timeout / cfg.dt).round() as usize;
         let true_target = scene.true_target.unwrap_or(0);
+        let target = &scene.targets[true_target];
+        let full_rotation = cfg.action_space != ActionSpace::Translation;
         Episode {
             cfg,
-            target: &scene.targets[true_target],
+            target,
+            grasp_test: GraspTest::new(
+                &scene.robot,
+                target,
+                cfg.success_radius,
+                cfg.success_angle,
+                full_rotation,
+            ),
             lift: backend.has_object(true_target),
             grasp: false,
             buttons: 0,
@@ -432,19 +462,30 @@ impl<'s> Episode<'s> {
             }));
         }
         // Success bookkeeping on the state the controller just saw.
-        let near = (self.tool.trans - self.target.pose.trans).norm() <= cfg.success_radius;
-        let aligned = cfg.action_space == ActionSpace::Translation
-            || self
-                .target
-                .grasp_poses()
-                .any(|g| so3_log(&(g.rot * self.tool.rot.transpose())).norm() <= cfg.success_angle);
-        if near && aligned && !self.lift {
-            let since = *self.hold_start.get_or_insert(t);
-            if t - since >= cfg.hold {
-                return Some(self.outcome.insert(Outcome::Success { time: since }));
+        if !self.lift {
+            let test = match &self.grasp_test {
+                Ok(test) => test,
+                Err(cause) => {
+                    let cause = cause.clone();
+                    return Some(self.outcome.insert(Outcome::Fault { time: t, cause }));
+                }
+            };
+            let robot = &self.scene.robot.robot;
+            let touching = !self.grasp && test.touching(|l| data.link_pose(robot, l));
+            if touching {
+                return Some(self.outcome.insert(Outcome::TouchedObject {
+                    time: t,
+                    target: self.target.name.clone(),
+                }));
             }
-        } else {
-            self.hold_start = None;
+            if test.check(&self.tool, touching).ready {
+                let since = *self.hold_start.get_or_insert(t);
+                if t - since >= cfg.hold {
+                    return Some(self.outcome.insert(Outcome::Success { time: since }));
+                }
+            } else {
+                self.hold_start = None;
+            }
         }
         let stepped = backend.step(&self.qdd);
         self.now = backend.t();

@@ -270,9 +270,8 @@ fn on_shelf_l_teleoperation_gets_in_the_straight_attractors_stall_and_the_guided
         }
     }
     // The guided attractor knows the way over the board: ORACLE alone gets over it and down
-    // behind it, beside the mug (measured: 5.9 cm from the grasp point, where the hand stops
-    // against the mug's top — the last centimetres are the operator's), where the straight
-    // attractor stalls 24 cm away in front of the board.
+    // behind it to the mug (measured: 0.6 cm from the grasp point; the success radius is
+    // 2 cm), where the straight attractor stalls 30 cm away in front of the board.
     let end = episode(
         &scene,
         Method::Oracle,
@@ -286,7 +285,7 @@ fn on_shelf_l_teleoperation_gets_in_the_straight_attractors_stall_and_the_guided
         d * 100.0
     );
     assert!(
-        end.x > 0.52 && d < 0.08,
-        "the guided ORACLE should get behind the board: {end:?}"
+        d < 0.02,
+        "the guided ORACLE should get over the board to the mug: {end:?}"
     );
 }

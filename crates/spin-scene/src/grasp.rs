@@ -1,0 +1,180 @@
+//! The geometric grasp test every backend shares: the open hand in a pose from which closing
+//! it grasps the object.
+//!
+//! With `X_l = T_tcp(home)⁻¹ T_l(home)` the pose of gripper link `l` relative to the tool at
+//! the robot's home posture (hand open), and `G` a grasp pose of the target, the test holds at
+//! a tool pose `T` when
+//!
+//! - **along the axis:** the tool's approach axis is within `angle` of the grasp's
+//!   (`arccos(z_Tᵀ z_G) ≤ angle`; in `se3`, the whole rotation `‖log(R_G R_Tᵀ)‖ ≤ angle`, for
+//!   either grasp of a symmetric target);
+//! - **straddling:** with `e = R_Gᵀ(p_T − p_G)`, the lateral error `‖(e_x, e_y)‖ ≤ c` and the
+//!   depth error `|e_z| ≤ depth`, where `c` is the **clearance of the open hand**: the smallest
+//!   distance between the gripper links' URDF collision primitives, placed at `G · X_l`, and
+//!   the object's parts (9 mm a side for the Panda's 7.8 cm opening round a 6 cm mug);
+//! - **not through the object:** no gripper primitive at its actual pose overlaps the object.
+//!
+//! A target without an object, or a robot whose gripper links have no collision primitives,
+//! has no clearance to measure: [`GraspTest::new`] then keeps the reach test (the tool within
+//! `depth` of the grasp point). The test is geometry only, so it means the same on a kinematic
+//! backend, where nothing stops the fingers passing through an object, as on a physical one.
+
+use crate::geometry::Part;
+use crate::scene::{GraspTarget, RobotModel};
+use spin_model::lie::so3_log;
+use spin_model::spatial::Se3;
+use spin_model::{forward_kinematics, link_pose, Collision, RobotData};
+
+/// What the test found at one tool pose.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GraspState {
+    /// Distance from the grasp's approach axis (m).
+    pub lateral: f64,
+    /// Signed distance along the approach axis, positive past the grasp point (m).
+    pub depth: f64,
+    /// Angle to the nearest grasp (rad): of the approach axis, or in `se3` of the rotation.
+    pub angle: f64,
+    /// A gripper primitive overlaps the object.
+    pub touching: bool,
+    /// Everything holds: the hand can close on the object.
+    pub ready: bool,
+}
+
+/// The grasp test for one robot and one target.
+#[derive(Clone, Debug)]
+pub struct GraspTest {
+    grasps: Vec<Se3>,
+    object: Vec<Part>,
+    /// Gripper links' collision primitives.
+    gripper: Vec<(usize, Collision)>,
+    /// The open hand's clearance `c` (m); `None`: the reach test.
+    clearance: Option<f64>,
+    depth: f64,
+    angle: f64,
+    full_rotation: bool,
+}
+
+impl GraspTest {
+    /// The test of `target` for `robot`: `depth` is the depth tolerance (m), `angle` the
+    /// orientation tolerance (rad), `full_rotation` whether the whole rotation counts (`se3`)
+    /// or only the approach axis. An object that does not fit between the open fingers at the
+    /// grasp pose is an error naming the target.
+    pub fn new(
+        robot: &RobotModel,
+        target: &GraspTarget,
+        depth: f64,
+        angle: f64,
+        full_rotation: bool,
+    ) -> Result<GraspTest, String> {
+        let model = &robot.robot;
+        let gripper: Vec<(usize, Collision)> = (0..model.links().len())
+            .filter(|&l| robot.gripper[l])
+            .flat_map(|l| {
+                model.links()[l]
+                    .collisions
+                    .iter()
+                    .map(move |c| (l, c.clone()))
+            })
+            .collect();
+        let grasps: Vec<Se3> = target.grasp_poses().collect();
+        let mut test = GraspTest {
+            grasps,
+            object: target.object.clone(),
+            gripper,
+            clearance: None,
+            depth,
+            angle,
+            full_rotation,
+        };
+        if test.object.is_empty() || test.gripper.is_empty() {
+            return Ok(test);
+        }
+        let mut data = RobotData::new(model);
+        forward_kinematics(model, &mut data, &robot.home);
+        let tool_inv = link_pose(model, &data, robot.tcp).inverse();
+        let relative: Vec<Se3> = test
+            .gripper
+            .iter()
+            .map(|(l, _)| tool_inv.compose(&link_pose(model, &data, *l)))
+            .collect();
+        let at_grasp = test.grasps[0];
+        let clearance = test.object_distance(|k| at_grasp.compose(&relative[k]));
+        if clearance <= 0.0 {
+            return Err(format!(
+                "target '{}': its object does not fit between the open fingers at the grasp \
+                 pose (the gripper's collision primitives overlap it at the robot's home \
+                 opening)",
+                target.name
+            ));
+        }
+        test.clearance = Some(clearance);
+        Ok(test)
+    }
+
+    /// The open hand's clearance round the object (m), if the test measures one.
+    pub fn clearance(&self) -> Option<f64> {
+        self.clearance
+    }
+
+    /// Whether the test looks at the object (else it is the reach test).
+    pub fn has_object(&self) -> bool {
+        self.clearance.is_some()
+    }
+
+    /// Whether any gripper primitive, its link at `link_poses[l]` (base frame), overlaps the
+    /// object. Always `false` for the reach test.
+    pub fn touching(&self, link_poses: impl Fn(usize) -> Se3) -> bool {
+        if !self.has_object() {
+            return false;
+        }
+        self.object_distance(|k| link_poses(self.gripper[k].0)) <= 0.0
+    }
+
+    /// The test at tool pose `tool`, given whether the gripper touches the object
+    /// ([`GraspTest::touching`]).
+    pub fn check(&self, tool: &Se3, touching: bool) -> GraspState {
+        let mut best: Option<GraspState> = None;
+        for g in &self.grasps {
+            let e = g.rot.transpose() * (tool.trans - g.trans);
+            let angle = if self.full_rotation {
+                so3_log(&(g.rot * tool.rot.transpose())).norm()
+            } else {
+                let cos = g.rot.column(2).dot(&tool.rot.column(2));
+                cos.clamp(-1.0, 1.0).acos()
+            };
+            let lateral = e.x.hypot(e.y);
+            let placed = match self.clearance {
+                Some(c) => lateral <= c && e.z.abs() <= self.depth,
+                None => e.norm() <= self.depth,
+            };
+            let state = GraspState {
+                lateral,
+                depth: e.z,
+                angle,
+                touching,
+                ready: placed && angle <= self.angle && !touching,
+            };
+            if best.is_none_or(|b| (state.ready, -state.angle) > (b.ready, -b.angle)) {
+                best = Some(state);
+            }
+        }
+        best.expect("a target has at least one grasp pose")
+    }
+
+    /// Smallest distance between the object's parts and the gripper primitives, the `k`-th
+    /// on its link at `link_pose(k)`.
+    fn object_distance(&self, link_pose: impl Fn(usize) -> Se3) -> f64 {
+        let mut nearest = f64::INFINITY;
+        for (k, (_, collision)) in self.gripper.iter().enumerate() {
+            let Some(part) = Part::from_urdf(&link_pose(k), collision) else {
+                continue;
+            };
+            for object in &self.object {
+                if let Some(d) = part.distance_to(object) {
+                    nearest = nearest.min(d);
+                }
+            }
+        }
+        nearest
+    }
+}

@@ -1,0 +1,98 @@
+//! The geometric grasp test on the bundled Panda and shelf-l's mug (a 6 cm cylinder).
+
+use nalgebra::{Rotation3, Vector3};
+use spin_model::spatial::Se3;
+use spin_model::{forward_kinematics, link_pose, RobotData};
+use spin_scene::{GraspTest, Scene};
+use std::path::Path;
+
+fn shelf_l() -> Scene {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/shelf-l.toml");
+    Scene::load(&path).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The open hand (home posture) moved rigidly so that its tool is at `tool`: the pose of
+/// every link.
+fn open_hand_at(scene: &Scene, tool: &Se3) -> impl Fn(usize) -> Se3 {
+    let robot = &scene.robot;
+    let mut data = RobotData::new(&robot.robot);
+    forward_kinematics(&robot.robot, &mut data, &robot.home);
+    let to_tool = tool.compose(&link_pose(&robot.robot, &data, robot.tcp).inverse());
+    let model = robot.robot.clone();
+    move |l| to_tool.compose(&link_pose(&model, &data, l))
+}
+
+/// The grasp pose moved by `offset` (its own frame) and turned by `turn` about its own axes.
+fn moved(grasp: &Se3, offset: [f64; 3], turn: [f64; 3]) -> Se3 {
+    let r = Rotation3::from_euler_angles(turn[0], turn[1], turn[2]);
+    Se3::new(
+        grasp.rot * r.matrix(),
+        grasp.trans + grasp.rot * Vector3::from(offset),
+    )
+}
+
+#[test]
+fn the_open_panda_hand_clears_a_6_cm_mug_by_9_mm_a_side() {
+    let scene = shelf_l();
+    let mug = &scene.targets[0];
+    let test = GraspTest::new(&scene.robot, mug, 0.02, 0.15, false).unwrap();
+    // Each finger's inner face sits at its joint value (0.039 m open) from the centre line;
+    // the mug's radius is 0.03 m; the palm ends 0.0454 m above the tool, the mug 0.03 m: the
+    // fingers are nearest, 0.009 m. GJK on a box and a cylinder stops within 1e-9 m here.
+    let c = test.clearance().unwrap();
+    assert!((c - 0.009).abs() < 1e-9, "clearance {c}");
+
+    let ready = |tool: &Se3| {
+        let touching = test.touching(open_hand_at(&scene, tool));
+        test.check(tool, touching)
+    };
+    assert!(ready(&mug.pose).ready);
+    // Within the clearance sideways, either way, and within 2 cm along the axis.
+    for offset in [[0.0085, 0.0, 0.0], [0.0, -0.0085, 0.0], [0.006, 0.006, 0.0]] {
+        assert!(
+            ready(&moved(&mug.pose, offset, [0.0; 3])).ready,
+            "{offset:?}"
+        );
+    }
+    assert!(ready(&moved(&mug.pose, [0.0, 0.0, -0.019], [0.0; 3])).ready);
+    // Beyond it: off the axis by more than the clearance (a finger in the mug's wall: not
+    // ready, and touching along the closing axis), too high, tilted.
+    let off = ready(&moved(&mug.pose, [0.0, 0.0095, 0.0], [0.0; 3]));
+    assert!(!off.ready && off.touching);
+    assert!(!ready(&moved(&mug.pose, [0.0095, 0.0, 0.0], [0.0; 3])).ready);
+    assert!(!ready(&moved(&mug.pose, [0.0, 0.0, -0.021], [0.0; 3])).ready);
+    let tilted = ready(&moved(&mug.pose, [0.0; 3], [0.16, 0.0, 0.0]));
+    assert!(!tilted.ready && (tilted.angle - 0.16).abs() < 1e-12);
+    // A turn about the approach axis is free in translation (a cylinder looks the same).
+    assert!(ready(&moved(&mug.pose, [0.0; 3], [0.0, 0.0, 0.5])).ready);
+    // Lowered onto the mug: the palm meets its rim 0.0154 m down.
+    assert!(!ready(&moved(&mug.pose, [0.0, 0.0, 0.0150], [0.0; 3])).touching);
+    assert!(ready(&moved(&mug.pose, [0.0, 0.0, 0.0158], [0.0; 3])).touching);
+}
+
+#[test]
+fn in_se3_the_whole_rotation_counts_and_a_symmetric_grasp_either_way() {
+    let scene = shelf_l();
+    let mug = &scene.targets[0];
+    let test = GraspTest::new(&scene.robot, mug, 0.02, 0.15, true).unwrap();
+    let state = |tool: &Se3| test.check(tool, false);
+    assert!(!state(&moved(&mug.pose, [0.0; 3], [0.0, 0.0, 0.5])).ready);
+    let flipped = state(&moved(
+        &mug.pose,
+        [0.0; 3],
+        [0.0, 0.0, std::f64::consts::PI],
+    ));
+    assert!(flipped.ready && flipped.angle < 1e-12);
+}
+
+#[test]
+fn an_object_wider_than_the_open_hand_is_refused_with_its_name() {
+    let mut scene = shelf_l();
+    let mug = &mut scene.world.targets[0];
+    mug.object = vec![spin_scene::geometry::Part::new(
+        mug.pose,
+        spin_scene::geometry::Shape::Cylinder(parry3d_f64::shape::Cylinder::new(0.05, 0.045)),
+    )];
+    let e = GraspTest::new(&scene.robot, &scene.targets[0], 0.02, 0.15, false).unwrap_err();
+    assert!(e.contains("'mug'") && e.contains("open fingers"), "{e}");
+}
