@@ -256,7 +256,17 @@ mod tests {
         let p = AssistParams::default();
         assert_eq!(p.belief.step, StepSize::KlBound(0.3));
         assert_eq!(p.arbitration.alpha, 0.5);
-        let bad = spin_rmp::params::DEFAULT_PARAMS.replace("kappa = 0.05", "kappa = 1.5");
+        let bad: Vec<&str> = spin_rmp::params::DEFAULT_PARAMS
+            .lines()
+            .map(|l| {
+                if l.starts_with("kappa = ") {
+                    "kappa = 1.5"
+                } else {
+                    l
+                }
+            })
+            .collect();
+        let bad = bad.join("\n");
         assert!(parse(&bad)
             .unwrap_err()
             .contains("[arbitration] kappa = 1.5"));

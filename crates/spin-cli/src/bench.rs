@@ -17,8 +17,10 @@ pub struct Args {
     #[arg(long, default_value_t = 2000)]
     samples: usize,
     /// Also time one full policy evaluation + resolve (`policy_step`) in this scene, with every
-    /// goal attractor and the operator leaf active, and where its time goes by stage. The
-    /// robot is the scene's (a ROBOT argument, if given, must be the same URDF).
+    /// goal attractor and the operator leaf active, and where its time goes by stage; and
+    /// B-SPIN's whole `controller_step` at 1 kHz, timed one step at a time (median, p10, p90,
+    /// p99, max: its belief update, every 10th step, is in the tail). The robot is the
+    /// scene's (a ROBOT argument, if given, must be the same URDF).
     #[arg(long, value_name = "SCENE.toml")]
     scene: Option<PathBuf>,
     /// Print JSON: {"robot", "dof", "kernels": {name: {"median_ns", "p10_ns", "p90_ns"}}}.
@@ -154,9 +156,9 @@ fn policy_samples(scene: &spin_scene::Scene, samples: usize) -> (Vec<f64>, Vec<V
     (whole, stages)
 }
 
-/// Times B-SPIN's `Controller::step` at 1 kHz with operator input at 100 Hz: each sample is
-/// the mean over 64 consecutive steps, so belief updates (one per 10 steps, with one
-/// prediction resolve per goal) are amortised as they are in use.
+/// Times B-SPIN's `Controller::step` at 1 kHz with operator input at 100 Hz, **one step per
+/// sample** (`samples × 64` steps): a belief update (every 10th step, one prediction resolve
+/// per goal) is in the distribution as it comes, so the p90 and the tail show its cost.
 fn controller_samples(scene: &spin_scene::Scene, samples: usize) -> Vec<f64> {
     use spin_assist::{AssistParams, Controller, Method, Observation};
     let mut c = Controller::new(
@@ -168,30 +170,23 @@ fn controller_samples(scene: &spin_scene::Scene, samples: usize) -> Vec<f64> {
     );
     c.reset(&scene.start);
     let qd = vec![0.1; scene.start.len()];
-    let twist = Some(nalgebra::Vector6::new(0.05, 0.02, -0.05, 0.0, 0.0, 0.1));
-    let mut t = 0.0;
-    let mut out = Vec::with_capacity(samples);
+    let mut obs = Observation {
+        t: 0.0,
+        q: &scene.start,
+        qd: &qd,
+        operator_twist: Some(nalgebra::Vector6::new(0.05, 0.02, -0.05, 0.0, 0.0, 0.1)),
+        deflection: 0.5,
+        grasp: false,
+    };
+    let steps = samples * STATES;
+    let mut out = Vec::with_capacity(steps);
     for warm in [true, false] {
-        for _ in 0..if warm {
-            (samples / 10).max(10)
-        } else {
-            samples
-        } {
+        for _ in 0..if warm { (steps / 10).max(10) } else { steps } {
+            obs.t += 1e-3;
             let start = Instant::now();
-            for _ in 0..STATES {
-                t += 1e-3;
-                let obs = Observation {
-                    t,
-                    q: &scene.start,
-                    qd: &qd,
-                    operator_twist: twist,
-                    deflection: 0.5,
-                    grasp: false,
-                };
-                black_box(c.step(&obs));
-            }
+            black_box(c.step(&obs));
             if !warm {
-                out.push(start.elapsed().as_nanos() as f64 / STATES as f64);
+                out.push(start.elapsed().as_nanos() as f64);
             }
         }
     }
@@ -272,6 +267,7 @@ pub fn run(args: Args) -> Result<(), String> {
         results.push((name, med, p10, p90));
     }
     let mut stages = Vec::new();
+    let mut tail = None;
     if let Some(s) = &scene {
         let (whole, per_stage) = policy_samples(s, args.samples);
         let (med, p10, p90) = summary(whole);
@@ -279,7 +275,10 @@ pub fn run(args: Args) -> Result<(), String> {
         for (stage, samples) in spin_rmp::Stage::ALL.iter().zip(per_stage) {
             stages.push((stage.name(), summary(samples).0));
         }
-        let (med, p10, p90) = summary(controller_samples(s, args.samples));
+        let mut steps = controller_samples(s, args.samples);
+        steps.sort_by(f64::total_cmp);
+        tail = Some((percentile(&steps, 0.99), steps[steps.len() - 1]));
+        let (med, p10, p90) = summary(steps);
         results.push(("controller_step", med, p10, p90));
     }
     if args.json {
@@ -305,6 +304,10 @@ pub fn run(args: Args) -> Result<(), String> {
                 .collect::<serde_json::Map<_, _>>()
                 .into();
         }
+        if let Some((p99, worst)) = tail {
+            out["controller_step_p99_ns"] = json!(p99);
+            out["controller_step_max_ns"] = json!(worst);
+        }
         emit(&format!(
             "{}\n",
             serde_json::to_string_pretty(&out).map_err(|e| e.to_string())?
@@ -321,6 +324,11 @@ pub fn run(args: Args) -> Result<(), String> {
         );
         for (n, med, p10, p90) in results {
             s += &format!("  {n:<18} {med:>10.1} {p10:>10.1} {p90:>10.1}\n");
+        }
+        if let Some((p99, worst)) = tail {
+            s += &format!(
+                "  controller_step is per single step (its belief update every 10th): p99 {p99:.1}, max {worst:.1}\n"
+            );
         }
         if !stages.is_empty() {
             s += "  policy_step by stage (median ns, timed separately):\n";

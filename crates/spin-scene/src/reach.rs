@@ -38,7 +38,12 @@ fn to_k(x: &Se3) -> k::Isometry3<f64> {
         r[(2, 1)],
         r[(2, 2)],
     );
-    let rot = k::nalgebra::UnitQuaternion::from_matrix(&m);
+    // `from_matrix` is an iterative fit started at the identity, which a half turn defeats
+    // (a tool pointing down came out pointing up); `m` is a rotation already, so convert it
+    // exactly.
+    let rot = k::nalgebra::UnitQuaternion::from_rotation_matrix(
+        &k::nalgebra::Rotation3::from_matrix_unchecked(m),
+    );
     k::Isometry3::from_parts(k::Translation3::new(x.trans.x, x.trans.y, x.trans.z), rot)
 }
 

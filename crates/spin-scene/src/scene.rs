@@ -816,8 +816,10 @@ impl Scene {
     /// A random variant of the scene (`name~k`): every obstacle but half-spaces moved by up
     /// to `shift` metres in the horizontal plane, every target (with its object and route
     /// hints) likewise, the start joints perturbed by up to `joint_noise` rad (inside their
-    /// limits). Variants whose start collides or whose targets IK cannot reach are drawn
-    /// again, up to 50 times; `None` if none was valid.
+    /// limits; the hand's fingers are left open), then the arm's posture solved (IK from the perturbed one) to bring the tool
+    /// back to the start's orientation where the perturbation put it. Variants whose start
+    /// collides or whose targets IK cannot reach are drawn again, up to 50 times; `None` if
+    /// none was valid.
     pub fn randomized(&self, k: u64, shift: f64, joint_noise: f64) -> Option<Scene> {
         let mut rng =
             spin_model::sample::SplitMix64::new(0x5eed ^ k.wrapping_mul(0x9E37_79B9_7F4A_7C15));
@@ -828,6 +830,7 @@ impl Scene {
             rm.robot.joints().iter().map(|j| j.name.clone()).collect(),
         )
         .ok()?;
+        let start_tool = self.start_tool_pose();
         for _ in 0..50 {
             let mut draw =
                 || Vector3::new(rng.uniform(-shift, shift), rng.uniform(-shift, shift), 0.0);
@@ -848,9 +851,20 @@ impl Scene {
                 t.pose.trans += d;
                 t.object = t.object.iter().map(|p| p.translated(&d)).collect();
             }
-            for (q, j) in s.start.iter_mut().zip(rm.robot.joints()) {
-                *q = (*q + rng.uniform(-joint_noise, joint_noise))
-                    .clamp(j.limits.lower, j.limits.upper);
+            let hand = rm.hand.as_ref().map_or(&[][..], |h| &h.joints[..]);
+            for (i, (q, j)) in s.start.iter_mut().zip(rm.robot.joints()).enumerate() {
+                let noise = rng.uniform(-joint_noise, joint_noise);
+                if !hand.contains(&i) {
+                    *q = (*q + noise).clamp(j.limits.lower, j.limits.upper);
+                }
+            }
+            // The tool turned back to the start's orientation, where the perturbed posture
+            // put it: an operator in `translation` cannot turn it, and a tilted hand grasps
+            // nothing.
+            let upright = Se3::new(start_tool.rot, s.tool_pose(&s.start).trans);
+            match solver.reach(&upright, &s.start, 0, &mut rng, &rm.robot).q {
+                Some(q) => s.world.start = q,
+                None => continue,
             }
             if s.nearest_contact(&s.start)
                 .is_some_and(|c| c.distance <= 0.0)

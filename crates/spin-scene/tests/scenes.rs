@@ -165,6 +165,39 @@ fn random_variants_move_things_and_stay_valid() {
     );
     // Reproducible: the same k gives the same variant.
     assert_eq!(s.randomized(3, 0.03, 0.1).unwrap().start, v.start);
+    // The posture moved but not the tool's orientation (within k's IK tolerance, 5e-3 rad),
+    // and the hand is as open as at the start.
+    let (a, b) = (s.start_tool_pose(), v.start_tool_pose());
+    assert!(v.start[..7] != s.start[..7]);
+    let turn = spin_model::lie::so3_log(&(a.rot * b.rot.transpose())).norm();
+    assert!(turn < 5e-3, "{turn}");
+    assert_eq!(v.start[7..], s.start[7..]);
+}
+
+#[test]
+fn reachability_solves_for_the_whole_grasp_pose_even_a_half_turn() {
+    // Every bundled grasp points the tool down: a half turn from the base frame, which an
+    // iterative rotation fit started at the identity gets wrong (the tool came out up).
+    let s = Scene::load(&scenes_dir().join("shelf-l.toml")).unwrap();
+    let rm = &s.robot;
+    let solver = spin_scene::reach::ReachSolver::new(
+        &rm.urdf,
+        &rm.robot.links()[rm.tcp].name,
+        rm.robot.joints().iter().map(|j| j.name.clone()).collect(),
+    )
+    .unwrap();
+    let mut rng = spin_model::sample::SplitMix64::new(1);
+    for t in &s.targets {
+        let q = solver
+            .reach(&t.pose, &rm.home, 30, &mut rng, &rm.robot)
+            .q
+            .expect("reachable");
+        let at = s.tool_pose(&q);
+        // k's tolerances: 1e-3 m, 5e-3 rad.
+        assert!((at.trans - t.pose.trans).norm() < 1e-3, "{}", t.name);
+        let turn = spin_model::lie::so3_log(&(at.rot * t.pose.rot.transpose())).norm();
+        assert!(turn < 5e-3, "{}: {turn}", t.name);
+    }
 }
 
 #[test]

@@ -1,6 +1,7 @@
 //! The evaluation harness: methods × scenes × action spaces × operators × seeds, run in
 //! parallel, written as `results.csv` (one row per episode) and `summary.md` (per scene and
-//! method: TSR, and mean ± std with a 95 % confidence interval of TCT, TS, SPARC, AL, OE).
+//! method: TSR, and mean ± std with a 95 % confidence interval of TCT, TS, SPARC, AL, OE;
+//! with PT in the grid, each method against PT over paired episodes, [`against_pt`]).
 //!
 //! Rows are sorted by their key before writing and numbers printed with fixed precision, so
 //! the same grid and seeds give a byte-identical CSV whatever the thread count. Files are
@@ -378,6 +379,7 @@ pub fn summary(rows: &[Row]) -> String {
             let _ = writeln!(s, "\n# Setting `{setting}` (parameters hash `{hash}`)");
         }
         summary_tables(&mut s, &rows);
+        against_pt(&mut s, &rows);
     }
     if rows.iter().any(|r| !r.setting.is_empty()) {
         settings_ranked(&mut s, rows);
@@ -419,6 +421,90 @@ fn settings_ranked(s: &mut String, rows: &[Row]) {
                 k + 1,
                 100.0 * tsr
             );
+        }
+    }
+}
+
+/// Each method against PT, per scene family (a scene and its `~k` variants) and pooled: the
+/// TSR of both over the same episodes, and over the **pairs** — the same scene, operator,
+/// action space and seed, both successful — the ratios `Σ TCT / Σ TCT_PT` and
+/// `Σ OE / Σ OE_PT` (the method's mean over PT's mean on the same pairs). Nothing is shown
+/// without PT in the grid.
+fn against_pt(s: &mut String, rows: &[Row]) {
+    let family = |r: &Row| r.scene.split('~').next().unwrap_or_default().to_string();
+    let episode = |r: &Row| {
+        (
+            r.scene.clone(),
+            r.operator,
+            space_name(r.action_space),
+            r.seed,
+        )
+    };
+    let pt: std::collections::HashMap<_, &Row> = rows
+        .iter()
+        .filter(|r| r.method == Method::Pt)
+        .map(|r| (episode(r), r))
+        .collect();
+    if pt.is_empty() {
+        return;
+    }
+    let mut families: Vec<String> = rows.iter().map(family).collect();
+    families.sort();
+    families.dedup();
+    let several = compares_likelihoods(rows);
+    let _ = write!(s, "\n## Against PT\n\nPer scene family (a scene with its random variants) and pooled: TSR over the same episodes, then over the pairs of episodes (same scene, operator, action space, seed) that both succeed, the method's total TCT and OE over PT's.\n\n| scene | method | episodes | TSR | TSR of PT | pairs | TCT / PT | OE / PT |\n|---|---|---|---|---|---|---|---|\n");
+    let pooled = "pooled".to_string();
+    for f in families.iter().chain(std::iter::once(&pooled)) {
+        let in_family = |r: &Row| f == &pooled || &family(r) == f;
+        for method in Method::ALL.into_iter().filter(|&m| m != Method::Pt) {
+            for likelihood in Likelihood::ALL {
+                let sel: Vec<&Row> = rows
+                    .iter()
+                    .filter(|r| r.method == method && r.likelihood == likelihood && in_family(r))
+                    .collect();
+                if sel.is_empty() {
+                    continue;
+                }
+                let success = |r: &Row| r.result.metrics.tct.is_some();
+                let (mut n_pt, mut ok_pt, mut pairs) = (0, 0, 0);
+                let (mut tct, mut tct_pt, mut oe, mut oe_pt) = (0.0, 0.0, 0.0, 0.0);
+                for r in &sel {
+                    let Some(p) = pt.get(&episode(r)) else {
+                        continue;
+                    };
+                    n_pt += 1;
+                    ok_pt += usize::from(success(p));
+                    if let (Some(a), Some(b)) = (r.result.metrics.tct, p.result.metrics.tct) {
+                        pairs += 1;
+                        tct += a;
+                        tct_pt += b;
+                        oe += r.result.metrics.effort;
+                        oe_pt += p.result.metrics.effort;
+                    }
+                }
+                let ok = sel.iter().filter(|r| success(r)).count();
+                let ratio = |a: f64, b: f64| {
+                    if pairs > 0 && b > 0.0 {
+                        format!("{:.2}", a / b)
+                    } else {
+                        "–".into()
+                    }
+                };
+                let pt_tsr = if n_pt > 0 {
+                    format!("{:.0} %", 100.0 * ok_pt as f64 / n_pt as f64)
+                } else {
+                    "–".into()
+                };
+                let _ = writeln!(
+                    s,
+                    "| {f} | {} | {} | {:.0} % | {pt_tsr} | {pairs} | {} | {} |",
+                    sel[0].label(several),
+                    sel.len(),
+                    100.0 * ok as f64 / sel.len() as f64,
+                    ratio(tct, tct_pt),
+                    ratio(oe, oe_pt),
+                );
+            }
         }
     }
 }

@@ -49,6 +49,26 @@ fn same_seeds_same_csv_and_a_summary_per_method() {
     for label in ["B-SPIN (myopic)", "B-SPIN (geodesic)", "PT", "ORACLE"] {
         assert!(md.contains(&format!("| {label} | 4 |")), "{md}");
     }
+    // Against PT: ORACLE's time over PT's on the episodes both solve, recomputed here.
+    let (mut tct, mut tct_pt, mut pairs) = (0.0, 0.0, 0);
+    for r in rows.iter().filter(|r| r.method == Method::Oracle) {
+        let pt = rows
+            .iter()
+            .find(|p| p.method == Method::Pt && p.operator == r.operator && p.seed == r.seed)
+            .unwrap();
+        if let (Some(a), Some(b)) = (r.result.metrics.tct, pt.result.metrics.tct) {
+            (tct, tct_pt, pairs) = (tct + a, tct_pt + b, pairs + 1);
+        }
+    }
+    assert!(pairs > 0);
+    let line = md
+        .lines()
+        .find(|l| l.starts_with("| pooled | ORACLE | 4 |"))
+        .unwrap_or_else(|| panic!("{md}"));
+    assert!(
+        line.contains(&format!("| {pairs} | {:.2} |", tct / tct_pt)),
+        "{line}"
+    );
     // The figures: SVG and PNG of TSR, TCT, TS, AL, OE and the belief over time.
     let dir = std::env::temp_dir().join(format!("spin-figures-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
