@@ -1,7 +1,8 @@
 //! # spin-scene
 //!
 //! Scenes read from TOML (obstacles, grasp targets, start state), obstacle geometry on
-//! `parry3d-f64`, and the robot's collision model as spheres on its links.
+//! `parry3d-f64`, the robot's collision model as spheres on its links, and the [`GraspTest`]
+//! every backend judges a grasp by.
 //!
 //! ## Scene files
 //!
