@@ -56,7 +56,7 @@ pub struct Args {
     #[arg(long, default_value = "out/teleop/session.csv")]
     log: PathBuf,
     /// Rerun: stream to a viewer running on this machine (port 9876) while the session runs,
-    /// and write the session's recording next to the log (<log>.rrd). Build with
+    /// and write the session's recording next to the log (LOG.rrd). Build with
     /// --features rerun.
     #[arg(long)]
     rerun: bool,

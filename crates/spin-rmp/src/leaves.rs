@@ -1,6 +1,6 @@
 //! Leaf policies in their task spaces: each returns a desired acceleration `a` and a metric
 //! `M` (the natural form is `f = M a`). Task maps, Jacobians and `J̇q̇` are in
-//! [`crate::policy`]; these are the formulas alone, so each can be read and tested by itself.
+//! [`crate::Policy`]; these are the formulas alone, so each can be read and tested by itself.
 //!
 //! References: Ratliff et al., "Riemannian Motion Policies", arXiv:1801.02854 (2018); Cheng
 //! et al., "RMPflow", WAFR 2018 / T-ASE 2021 (collision and joint-limit leaves, §VI); the

@@ -957,7 +957,7 @@ impl World {
     }
 }
 
-/// The nearest pair found by [`Scene::nearest_contact`].
+/// The nearest pair found by [`World::nearest_contact`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct Contact {
     /// Signed sphere distance (m).

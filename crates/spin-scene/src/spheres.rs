@@ -12,7 +12,7 @@
 //! - mesh (OBJ or STL): its bounding box in the link frame, then as a box. A mesh file that
 //!   cannot be found or read is a warning and the link gets no spheres.
 //!
-//! A robot-side file (see [`RobotConfig`](crate::RobotConfig)) may replace the spheres of any
+//! A robot-side file (see [`RobotModel`](crate::RobotModel)) may replace the spheres of any
 //! link, list the gripper links and the link pairs excluded from self-collision.
 
 use nalgebra::Vector3;

@@ -1,7 +1,7 @@
 //! The evaluation harness: methods × scenes × action spaces × operators × seeds, run in
 //! parallel, written as `results.csv` (one row per episode) and `summary.md` (per scene and
 //! method: TSR, and mean ± std with a 95 % confidence interval of TCT, TS, SPARC, AL, OE;
-//! with PT in the grid, each method against PT over paired episodes, [`against_pt`]).
+//! with PT in the grid, each method against PT over paired episodes).
 //!
 //! Rows are sorted by their key before writing and numbers printed with fixed precision, so
 //! the same grid and seeds give a byte-identical CSV whatever the thread count. Files are
