@@ -5,7 +5,8 @@
 use crate::session::{self, parse_space};
 use crate::{emit, scene_path};
 use spin_assist::{AssistParams, Controller, Method};
-use spin_io::hid::{DeviceState, FULL_SCALE_COUNTS};
+use spin_io::device::Update;
+use spin_io::hid::FULL_SCALE_COUNTS;
 use spin_io::keyboard::{KeyCommand, KeyboardState, Terminal};
 use spin_io::log::{self, InputLog, LogWriter, ReadOptions, Sample};
 use spin_io::mapping::{self, ButtonAction, Mapping};
@@ -89,12 +90,13 @@ struct Live {
     commands: Vec<KeyCommand>,
 }
 
-/// A device state as a sample at `t`.
-fn device_sample(t: f64, state: DeviceState) -> Sample {
+/// A device update as a sample at `t` (counts already clamped and zero when stale; the
+/// axes normalised by full scale and clipped to ±1).
+fn device_sample(t: f64, update: Update) -> Sample {
     Sample {
         t,
-        axes: state.axes(FULL_SCALE_COUNTS),
-        buttons: state.buttons,
+        axes: spin_io::hid::normalised(&update.counts, FULL_SCALE_COUNTS),
+        buttons: update.buttons,
     }
 }
 
@@ -144,14 +146,19 @@ impl InputSource for Live {
                     .map_err(|e| format!("terminal: {e}"))
             }
             #[cfg(feature = "hid")]
-            Device::Hid(d) => d.poll(0).map(|s| s.map(|s| device_sample(t, s))),
+            Device::Hid(d) => d.poll(t, 0).map(|u| u.map(|u| device_sample(t, u))),
             Device::Spacenavd(d) => d
-                .poll(Duration::ZERO)
-                .map(|s| s.map(|s| device_sample(t, s))),
+                .poll(t, Duration::ZERO)
+                .map(|u| u.map(|u| device_sample(t, u))),
         };
         got.unwrap_or_else(|why| {
+            // A lost device stops the arm at once: one zero sample, then nothing.
             self.lost = Some((t, why));
-            None
+            Some(Sample {
+                t,
+                axes: [0.0; 6],
+                buttons: 0,
+            })
         })
     }
 }

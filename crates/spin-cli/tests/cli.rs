@@ -389,6 +389,20 @@ fn a_device_lost_mid_session_stops_the_arm_and_keeps_the_log() {
             .all(|v| v.parse::<f64>().unwrap() == 0.0),
         "{last}"
     );
+    // The arm stops when the connection closes, not a watchdog period later: the first zero
+    // sample follows the last pushed one within one event period (16 ms) and a few control
+    // periods.
+    let rows: Vec<(f64, bool)> = text
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.starts_with('t'))
+        .map(|l| {
+            let f: Vec<f64> = l.split(',').take(7).map(|v| v.parse().unwrap()).collect();
+            (f[0], f[1..].iter().any(|a| *a != 0.0))
+        })
+        .collect();
+    let last_push = rows.iter().rposition(|r| r.1).unwrap();
+    let stop = rows[last_push + 1].0 - rows[last_push].0;
+    assert!(stop <= 0.025, "zero input {stop} s after the last push");
     let (ok, out, err) = spin(&["replay", log.to_str().unwrap()]);
     assert!(ok && out.contains("identical bit for bit"), "{out}{err}");
 }

@@ -133,6 +133,11 @@ fn axes<const N: usize>(payload: &[u8]) -> [i16; N] {
     std::array::from_fn(|k| i16::from_le_bytes([payload[2 * k], payload[2 * k + 1]]))
 }
 
+/// Counts normalised by `full_scale` and clipped to `[−1, 1]`.
+pub fn normalised(counts: &[i16; 6], full_scale: f64) -> [f64; 6] {
+    counts.map(|c| (f64::from(c) / full_scale).clamp(-1.0, 1.0))
+}
+
 /// Parses one input report (`bytes[0]` = report id).
 pub fn parse_report(bytes: &[u8]) -> Result<Report, ReportError> {
     let (&id, payload) = bytes.split_first().ok_or(ReportError::Empty)?;
@@ -180,10 +185,9 @@ impl DeviceState {
         }
     }
 
-    /// The axes normalised by `full_scale` counts and clipped to `[−1, 1]`.
+    /// The axes normalised by `full_scale` counts and clipped to `[−1, 1]` ([`normalised`]).
     pub fn axes(&self, full_scale: f64) -> [f64; 6] {
-        self.counts
-            .map(|c| (f64::from(c) / full_scale).clamp(-1.0, 1.0))
+        normalised(&self.counts, full_scale)
     }
 }
 
@@ -194,36 +198,40 @@ pub use live::{open_first, HidDevice};
 #[cfg(feature = "hid")]
 mod live {
     use super::*;
+    use crate::device::{DeviceInput, Update, DRAIN_LIMIT};
 
-    /// An open SpaceMouse.
+    /// An open SpaceMouse, read under the device stream rules ([`crate::device`]).
     pub struct HidDevice {
         device: hidapi::HidDevice,
         /// What was opened, for messages and logs.
         pub description: String,
-        state: DeviceState,
+        input: DeviceInput,
     }
 
     impl HidDevice {
-        /// Waits up to `timeout_ms` for reports and applies all that are queued; the state if
-        /// any report arrived, `None` if none did. `Err` when the device is gone (unplugged).
-        pub fn poll(&mut self, timeout_ms: i32) -> Result<Option<DeviceState>, String> {
+        /// Waits up to `timeout_ms` for a report, then drains what is queued (up to
+        /// [`DRAIN_LIMIT`] bytes) and applies every report at time `now` (s): one [`Update`]
+        /// if a motion or button report arrived, `None` if none did (reports of other ids —
+        /// LEDs, battery — are not input). `Err` when the device is gone (unplugged).
+        pub fn poll(&mut self, now: f64, timeout_ms: i32) -> Result<Option<Update>, String> {
             let mut buf = [0u8; 64];
             let mut timeout = timeout_ms;
-            let mut arrived = false;
-            loop {
+            let mut drained = 0;
+            while drained < DRAIN_LIMIT {
                 let n = self
                     .device
                     .read_timeout(&mut buf, timeout)
                     .map_err(|e| format!("{}: {e}", self.description))?;
                 if n == 0 {
-                    return Ok(arrived.then_some(self.state));
+                    break;
                 }
+                drained += n;
                 if let Ok(report) = parse_report(&buf[..n]) {
-                    self.state.apply(report);
-                    arrived = true;
+                    self.input.report(now, report);
                 }
                 timeout = 0; // drain what is queued, then return
             }
+            Ok(self.input.take(now))
         }
     }
 
@@ -251,7 +259,7 @@ mod live {
                     return Ok(HidDevice {
                         device,
                         description,
-                        state: DeviceState::default(),
+                        input: DeviceInput::default(),
                     })
                 }
                 Err(e) => errors.push(format!("  {description}: {e}")),

@@ -1,7 +1,8 @@
 //! # spin-io
 //!
 //! Operator input for SPIN, independent of the robot: SpaceMouse [`hid`] reports (and the live
-//! device with the `hid` feature), the [`spacenavd`] daemon's socket, [`keyboard`] teleoperation
+//! device with the `hid` feature), the [`spacenavd`] daemon's socket, both read under the
+//! [`device`] stream rules (only motion carries motion, clamped counts, newest wins), [`keyboard`] teleoperation
 //! in the terminal, the device-to-twist [`mapping`] with its presets, and input [`log`]s in CSV
 //! and JSON Lines.
 //!
@@ -15,6 +16,7 @@
 //! assert!(twist[0] > 0.0); // forward, in the robot base frame
 //! ```
 
+pub mod device;
 pub mod hid;
 pub mod keyboard;
 pub mod log;

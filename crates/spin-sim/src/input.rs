@@ -7,8 +7,9 @@ use spin_io::log::{InputLog, Sample};
 use spin_io::mapping::Mapping;
 use spin_model::spatial::Se3;
 
-/// No sample for this long (s) → the watchdog zeroes the input.
-pub const WATCHDOG: f64 = 0.1;
+/// No sample for this long (s) → the watchdog zeroes the input: the devices' own bound on
+/// a motion's life ([`spin_io::device::MOTION_TIMEOUT`]).
+pub const WATCHDOG: f64 = spin_io::device::MOTION_TIMEOUT;
 
 /// A log played at its own timing: each sample is delivered at the first control step at or
 /// after its time (relative to the log's first sample). After the last sample the input holds
