@@ -497,9 +497,12 @@ impl Policy {
     fn new(scene: &Scene, params: Option<std::path::PathBuf>) -> PyResult<Self> {
         let p = match params {
             Some(path) => {
-                let text = std::fs::read_to_string(&path).map_err(|e| {
-                    PyFileNotFoundError::new_err(format!("{}: {e}", path.display()))
-                })?;
+                let text = spin_model::files::read_text(
+                    &path,
+                    spin_model::files::TEXT_LIMIT,
+                    "parameter file",
+                )
+                .map_err(|e| PyFileNotFoundError::new_err(format!("{}: {e}", path.display())))?;
                 spin_rmp::params::parse(&text)
                     .map_err(|e| PyValueError::new_err(format!("{}: {e}", path.display())))?
                     .rmp
@@ -1011,6 +1014,11 @@ fn replay<'py>(
 )> {
     let (input, _) =
         spin_io::log::read(&log, spin_io::log::ReadOptions::default()).map_err(log_error)?;
+    spin_sim::episode::check_duration(
+        &format!("{}: the log's time span", log.display()),
+        input.duration().max(1e-3),
+    )
+    .map_err(PyValueError::new_err)?;
     let meta = &input.metadata;
     let pick = |given: Option<String>, key: &str, default: &str| {
         given

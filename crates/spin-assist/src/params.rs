@@ -188,11 +188,18 @@ pub fn parse(text: &str) -> Result<AssistParams, String> {
             ))
         }
     };
+    // The field's grid covers the arm's workspace (a couple of metres a side): at 5 mm that
+    // is tens of millions of voxels, the most that fits a laptop's memory.
+    if !(0.005..=1.0).contains(&g.cell) {
+        return Err(format!(
+            "[guidance] cell = {} must be between 0.005 and 1 m (the voxel size of the field)",
+            g.cell
+        ));
+    }
     for (name, v) in [
         ("[belief] min_speed", b.min_speed),
         ("[belief] stall_time", b.stall_time),
         ("[guidance] lookahead", g.lookahead),
-        ("[guidance] cell", g.cell),
     ] {
         if !(v.is_finite() && v > 0.0) {
             return Err(format!("{name} = {v} must be a finite number > 0"));

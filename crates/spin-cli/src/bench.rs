@@ -216,8 +216,8 @@ pub fn run(args: Args) -> Result<(), String> {
         }
         (None, r) => load_robot(r.as_deref())?,
     };
-    if args.samples == 0 {
-        return Err("--samples must be at least 1".into());
+    if !(1..=1_000_000).contains(&args.samples) {
+        return Err("--samples must be between 1 and 1 000 000".into());
     }
     let tcp = tcp_link(&robot, None)?;
     let mut rng = SplitMix64::new(42);

@@ -66,9 +66,7 @@ pub fn run(args: Args) -> Result<(), String> {
     }
     let method = Method::parse(&args.method)?;
     let profile = profile(&args.operator)?;
-    if !args.timeout.is_finite() || args.timeout <= 0.0 {
-        return Err("--timeout must be > 0".into());
-    }
+    spin_sim::episode::check_duration("--timeout", args.timeout)?;
     let cfg = EpisodeConfig {
         timeout: args.timeout,
         action_space: session::parse_space(&args.action_space)?,

@@ -10,7 +10,8 @@ use spin_sim::eval::{self, BackendKind, Grid};
 use spin_sim::operators::{profile, PROFILES};
 use std::path::PathBuf;
 
-/// The bundled scenes of the default comparison.
+/// The most episodes one `spin eval` runs (its rows are kept in memory until written).
+const MAX_EPISODES: u64 = 1_000_000;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -130,11 +131,13 @@ pub fn run(args: Args) -> Result<(), String> {
         return Err("--likelihoods needs at least one of myopic, geodesic, javdani".into());
     }
     let backend = BackendKind::parse(&args.backend)?;
-    if args.seeds == 0 || !args.timeout.is_finite() || args.timeout <= 0.0 {
-        return Err("--seeds must be ≥ 1 and --timeout > 0".into());
+    if args.seeds == 0 {
+        return Err("--seeds must be ≥ 1".into());
     }
+    spin_sim::episode::check_duration("--timeout", args.timeout)?;
     let base_text = match &args.params {
-        Some(p) => std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?,
+        Some(p) => spin_model::files::read_text(p, spin_model::files::TEXT_LIMIT, "parameter file")
+            .map_err(|e| format!("{}: {e}", p.display()))?,
         None => spin_rmp::params::DEFAULT_PARAMS.to_string(),
     };
     let settings = sweep_settings(&base_text, &args.sweep)?;
@@ -143,6 +146,12 @@ pub fn run(args: Args) -> Result<(), String> {
     let total = (settings.len() * scenes.len() * variants * operators.len() * action_spaces.len())
         as u64
         * args.seeds;
+    if total > MAX_EPISODES {
+        return Err(format!(
+            "the grid has {total} episodes; at most {MAX_EPISODES} are run at once (fewer \
+             --seeds, scenes, methods, operators or settings)"
+        ));
+    }
     let bar = ProgressBar::new(total);
     bar.set_style(
         ProgressStyle::with_template(

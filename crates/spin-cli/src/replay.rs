@@ -132,7 +132,8 @@ pub fn run(args: Args) -> Result<(), String> {
         raw_scale: args.raw_scale,
     };
     let params_text = match &args.params {
-        Some(p) => std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?,
+        Some(p) => spin_model::files::read_text(p, spin_model::files::TEXT_LIMIT, "parameter file")
+            .map_err(|e| format!("{}: {e}", p.display()))?,
         None => spin_rmp::params::DEFAULT_PARAMS.to_string(),
     };
     let rmp: RmpParams = spin_rmp::params::parse(&params_text)
@@ -144,6 +145,10 @@ pub fn run(args: Args) -> Result<(), String> {
     let mut notes = String::new();
     for path in files {
         let (mut log, skipped) = log::read(&path, options).map_err(|e| e.to_string())?;
+        spin_sim::episode::check_duration(
+            &format!("{}: the log's time span", path.display()),
+            log.duration().max(1e-3),
+        )?;
         if !skipped.is_empty() {
             let _ = writeln!(
                 notes,

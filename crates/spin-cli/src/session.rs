@@ -50,7 +50,8 @@ pub struct SessionInfo<'a> {
 pub fn presets(file: Option<&Path>) -> Result<BTreeMap<String, Mapping>, String> {
     let mut all = mapping::parse_presets(mapping::PRESETS, "bundled presets").map_err(|e| e.0)?;
     if let Some(f) = file {
-        let text = std::fs::read_to_string(f).map_err(|e| format!("{}: {e}", f.display()))?;
+        let text = spin_model::files::read_text(f, spin_model::files::TEXT_LIMIT, "presets file")
+            .map_err(|e| format!("{}: {e}", f.display()))?;
         all.extend(mapping::parse_presets(&text, &f.display().to_string()).map_err(|e| e.0)?);
     }
     Ok(all)
@@ -96,8 +97,12 @@ pub fn parse_space(name: &str) -> Result<ActionSpace, String> {
 
 /// The metadata a session log starts with.
 pub fn metadata(info: &SessionInfo) -> Result<BTreeMap<String, String>, String> {
-    let scene_text = std::fs::read(info.scene_path)
-        .map_err(|e| format!("{}: {e}", info.scene_path.display()))?;
+    let scene_text = spin_model::files::read_bounded(
+        info.scene_path,
+        spin_model::files::TEXT_LIMIT,
+        "scene file",
+    )
+    .map_err(|e| format!("{}: {e}", info.scene_path.display()))?;
     let mut m = BTreeMap::new();
     let mut put = |k: &str, v: String| {
         m.insert(k.to_string(), v);

@@ -251,16 +251,19 @@ pub fn run(args: Args) -> Result<(), String> {
     let presets = session::presets(args.mapping_file.as_deref())?;
     let mapping = session::pick(&presets, &args.mapping)?.clone();
     if let Some(d) = args.duration {
-        if !(d.is_finite() && d > 0.0) {
-            return Err("--duration must be > 0".into());
-        }
+        spin_sim::episode::check_duration("--duration", d)?;
     }
     let played: Option<InputLog> = match args.input.strip_prefix("log:") {
-        Some(file) => Some(
-            log::read(std::path::Path::new(file), ReadOptions::default())
+        Some(file) => {
+            let played = log::read(std::path::Path::new(file), ReadOptions::default())
                 .map_err(|e| e.to_string())?
-                .0,
-        ),
+                .0;
+            spin_sim::episode::check_duration(
+                &format!("{file}: the log's time span"),
+                played.duration().max(1e-3),
+            )?;
+            Some(played)
+        }
         None => None,
     };
     let mut input = match &played {

@@ -143,11 +143,12 @@ pub struct Skipped {
 /// lenient mode.
 pub fn read(path: &Path, options: ReadOptions) -> Result<(InputLog, Vec<Skipped>), LogError> {
     let format = Format::from_path(path)?;
-    let bytes = std::fs::read(path).map_err(|e| LogError {
-        path: path.to_path_buf(),
-        line: None,
-        message: e.to_string(),
-    })?;
+    let bytes = spin_model::files::read_bounded(path, spin_model::files::LOG_LIMIT, "log")
+        .map_err(|e| LogError {
+            path: path.to_path_buf(),
+            line: None,
+            message: e.to_string(),
+        })?;
     let text = String::from_utf8(bytes).map_err(|e| LogError {
         path: path.to_path_buf(),
         line: None,

@@ -35,6 +35,7 @@
 mod data;
 mod dynamics;
 mod error;
+pub mod files;
 mod kinematics;
 pub mod lie;
 mod model;

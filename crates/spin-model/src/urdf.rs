@@ -25,10 +25,13 @@ impl Robot {
     /// ```
     pub fn from_urdf_file(path: impl AsRef<Path>) -> Result<Robot, ModelError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text =
+            crate::files::read_text(path, crate::files::TEXT_LIMIT, "URDF").map_err(|source| {
+                ModelError::Io {
+                    path: path.to_path_buf(),
+                    source,
+                }
+            })?;
         Self::from_urdf_str_at(&text, path)
     }
 

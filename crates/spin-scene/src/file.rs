@@ -5,35 +5,41 @@
 use serde::{Deserialize, Deserializer};
 use toml::Spanned;
 
-/// A finite number.
+/// The largest magnitude of any number in a scene or robot file (metres, radians,
+/// kilograms, newtons): nothing on a robot's table comes near it, and a bound keeps the
+/// geometry and the inverse kinematics in the range where their arithmetic converges (a
+/// target at 5e307 m made the IK's SVD loop forever).
+pub const MAX_MAGNITUDE: f64 = 1e6;
+
+/// A finite number of magnitude ≤ [`MAX_MAGNITUDE`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Finite(pub f64);
 
 impl<'de> Deserialize<'de> for Finite {
     fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         let v = f64::deserialize(d)?;
-        if v.is_finite() {
+        if v.is_finite() && v.abs() <= MAX_MAGNITUDE {
             Ok(Finite(v))
         } else {
             Err(serde::de::Error::custom(format!(
-                "expected a finite number, found {v}"
+                "expected a finite number of magnitude at most {MAX_MAGNITUDE:e}, found {v:e}"
             )))
         }
     }
 }
 
-/// A finite number > 0 (a size).
+/// A finite number > 0 and ≤ [`MAX_MAGNITUDE`] (a size).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Positive(pub f64);
 
 impl<'de> Deserialize<'de> for Positive {
     fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         let v = f64::deserialize(d)?;
-        if v.is_finite() && v > 0.0 {
+        if v.is_finite() && v > 0.0 && v <= MAX_MAGNITUDE {
             Ok(Positive(v))
         } else {
             Err(serde::de::Error::custom(format!(
-                "expected a size (a finite number > 0), found {v}"
+                "expected a size (a finite number > 0, at most {MAX_MAGNITUDE:e}), found {v:e}"
             )))
         }
     }

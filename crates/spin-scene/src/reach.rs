@@ -50,7 +50,9 @@ fn to_k(x: &Se3) -> k::Isometry3<f64> {
 impl ReachSolver {
     /// Builds the chain from the URDF file (the same file the `Robot` came from).
     pub fn new(urdf: &Path, tcp: &str, dof_names: Vec<String>) -> Result<Self, String> {
-        let robot = urdf_rs::read_file(urdf).map_err(|e| e.to_string())?;
+        let text = spin_model::files::read_text(urdf, spin_model::files::TEXT_LIMIT, "URDF")
+            .map_err(|e| format!("{}: {e}", urdf.display()))?;
+        let robot = urdf_rs::read_from_string(&text).map_err(|e| e.to_string())?;
         let chain = k::Chain::<f64>::from(&robot);
         let end = chain
             .find_link(tcp)

@@ -153,7 +153,8 @@ impl Hand {
 }
 
 fn read(path: &Path) -> Result<String, SceneError> {
-    std::fs::read_to_string(path)
+    use spin_model::files::{read_text, TEXT_LIMIT};
+    read_text(path, TEXT_LIMIT, "scene or robot file")
         .map_err(|e| SceneError::at(path, "", None, format!("cannot read the file: {e}")))
 }
 
@@ -596,8 +597,9 @@ impl Ctx<'_> {
                 ..
             } => {
                 let path = self.dir.join(file);
-                let bytes = std::fs::read(&path)
-                    .map_err(|e| self.err(offset, format!("mesh '{}': {e}", path.display())))?;
+                let bytes =
+                    spin_model::files::read_bounded(&path, spin_model::files::MESH_LIMIT, "mesh")
+                        .map_err(|e| self.err(offset, format!("mesh '{}': {e}", path.display())))?;
                 let pts = crate::mesh::vertices(&bytes, &path)
                     .map_err(|e| self.err(offset, format!("mesh '{}': {e}", path.display())))?;
                 let s = v3(scale);

@@ -4,11 +4,12 @@
 //! primitive, so a positive sphere clearance implies a positive primitive clearance:
 //!
 //! - sphere: itself;
-//! - capsule / cylinder of radius r and length L: `k = ⌈L/r⌉ + 1` centres evenly on the axis
-//!   over `[−L/2, L/2]` (spacing `s = L/(k−1) ≤ r`), radius `√(r² + (s/2)²)`: every point of
-//!   the solid is within that radius of the nearest centre;
-//! - box: a grid on the mid-plane normal to the thinnest side `m`, spacing `s ≤ m` along the
-//!   two others, radius `√((m/2)² + (s_a/2)² + (s_b/2)²)` (the half-diagonal of a grid cell);
+//! - capsule / cylinder of radius r and length L: `k = min(⌈L/r⌉, 15) + 1` centres evenly on
+//!   the axis over `[−L/2, L/2]` (spacing `s = L/(k−1)`, ≤ r unless capped), radius
+//!   `√(r² + (s/2)²)`: every point of the solid is within that radius of the nearest centre;
+//! - box: a grid on the mid-plane normal to the thinnest side `m`, `min(⌈len/m⌉, 16)` cells
+//!   along each of the two others (spacing `s ≤ m` unless capped), radius
+//!   `√((m/2)² + (s_a/2)² + (s_b/2)²)` (the half-diagonal of a grid cell);
 //! - mesh (OBJ or STL): its bounding box in the link frame, then as a box. A mesh file that
 //!   cannot be found or read is a warning and the link gets no spheres.
 //!
@@ -69,11 +70,16 @@ pub fn spheres_for(
         .collect()
 }
 
+/// The most sphere centres along one axis of a primitive: a very long or very flat one gets
+/// fewer, bigger spheres (the radius follows the spacing, so they still enclose it) instead of
+/// millions.
+pub const MAX_ALONG: usize = 16;
+
 fn axis_chain(radius: f64, length: f64) -> Vec<(Vector3<f64>, f64)> {
     if radius <= 0.0 {
         return Vec::new();
     }
-    let k = ((length / radius).ceil() as usize + 1).max(1);
+    let k = (length / radius).ceil().clamp(0.0, (MAX_ALONG - 1) as f64) as usize + 1;
     if k == 1 || length <= 0.0 {
         return vec![(Vector3::zeros(), radius)];
     }
@@ -90,7 +96,7 @@ fn box_grid(size: &Vector3<f64>) -> Vec<(Vector3<f64>, f64)> {
         .unwrap_or(0);
     let (a, b) = ((thin + 1) % 3, (thin + 2) % 3);
     let m = size[thin].max(1e-3);
-    let count = |len: f64| ((len / m).ceil() as usize).max(1);
+    let count = |len: f64| (len / m).ceil().clamp(1.0, MAX_ALONG as f64) as usize;
     let (na, nb) = (count(size[a]), count(size[b]));
     let (sa, sb) = (size[a] / na as f64, size[b] / nb as f64);
     let r = (m * m / 4.0 + sa * sa / 4.0 + sb * sb / 4.0).sqrt();
@@ -132,7 +138,8 @@ fn resolve_mesh(filename: &str, base_dir: &Path) -> Option<std::path::PathBuf> {
 /// Bounding box of the vertices of an OBJ or STL (ASCII or binary) file.
 fn mesh_bounds(filename: &str, base_dir: &Path) -> Result<(Vector3<f64>, Vector3<f64>), String> {
     let path = resolve_mesh(filename, base_dir).ok_or("file not found")?;
-    let bytes = std::fs::read(&path).map_err(|e| e.to_string())?;
+    let bytes = spin_model::files::read_bounded(&path, spin_model::files::MESH_LIMIT, "mesh")
+        .map_err(|e| e.to_string())?;
     let points = crate::mesh::vertices(&bytes, &path)?;
     let mut lo = Vector3::repeat(f64::INFINITY);
     let mut hi = Vector3::repeat(f64::NEG_INFINITY);
@@ -212,5 +219,22 @@ mod tests {
         let s = box_grid(&size);
         assert_eq!(s.len(), 4 * 2);
         encloses(&s, |_| true, size / 2.0);
+    }
+
+    #[test]
+    fn very_long_or_flat_primitives_get_few_bigger_spheres_that_still_enclose() {
+        // A 1 µm thin cylinder 100 m long wanted 10⁸ spheres (a hang, or an abort).
+        let s = axis_chain(1e-6, 100.0);
+        assert_eq!(s.len(), MAX_ALONG);
+        encloses(
+            &s,
+            |p| (p.x * p.x + p.y * p.y).sqrt() <= 1e-6 && p.z.abs() <= 50.0,
+            Vector3::new(1e-6, 1e-6, 50.0),
+        );
+        let size = Vector3::new(1e-9, 10.0, 10.0);
+        let s = box_grid(&size);
+        assert_eq!(s.len(), MAX_ALONG * MAX_ALONG);
+        encloses(&s, |_| true, size / 2.0);
+        assert_eq!(axis_chain(f64::MIN_POSITIVE, 1e6).len(), MAX_ALONG);
     }
 }

@@ -60,6 +60,20 @@ fn bad_scenes_are_refused_with_file_line_and_reason() {
     );
     let e = error_of("nan", &format!("{OK}\n[[obstacle]]\nname = \"b\"\nshape = \"sphere\"\nradius = 0.1\nxyz = [nan, 0, 0]\n"));
     assert!(e.contains("expected a finite number"), "{e}");
+    // Huge but finite: a target at 5e307 m made the IK loop forever in its SVD; a base too.
+    let e = error_of(
+        "huge_target",
+        "name = \"t\"\nstart = [0.0, -0.5]\n[[target]]\nname = \"g\"\nxyz = [5e307, 0.5, 0.0]\n",
+    );
+    assert!(
+        e.contains("huge_target.toml:6:") && e.contains("magnitude at most 1e6"),
+        "{e}"
+    );
+    let e = error_of("huge_base", &format!("{OK}[base]\nxyz = [0, -1e300, 0]\n"));
+    assert!(
+        e.contains("huge_base.toml:8:") && e.contains("found -1e300"),
+        "{e}"
+    );
     let e = error_of("unknown_key", &format!("colour = \"red\"\n{OK}"));
     assert!(
         e.contains("unknown_key.toml:2:1") && e.contains("unknown field `colour`"),

@@ -30,6 +30,22 @@ use spin_model::spatial::Se3;
 use spin_rmp::ActionSpace;
 use spin_scene::{GraspTarget, GraspTest, Scene};
 
+/// The longest episode simulated (s): one day. Timeouts, session durations and the time span
+/// of a replayed log beyond it are refused ([`check_duration`]): an episode's cost follows
+/// its simulated time.
+pub const MAX_DURATION: f64 = 86_400.0;
+
+/// `Ok` if `seconds` is a finite duration in `(0, MAX_DURATION]`; else an error naming `what`.
+pub fn check_duration(what: &str, seconds: f64) -> Result<(), String> {
+    if seconds.is_finite() && seconds > 0.0 && seconds <= MAX_DURATION {
+        Ok(())
+    } else {
+        Err(format!(
+            "{what} is {seconds:e} s; it must be > 0 and at most {MAX_DURATION} s (one day)"
+        ))
+    }
+}
+
 /// Episode settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EpisodeConfig {
@@ -288,7 +304,10 @@ impl<'s> Episode<'s> {
         cfg: EpisodeConfig,
     ) -> Episode<'s> {
         controller.reset(backend.q());
-        let steps = (cfg.timeout / cfg.dt).round() as usize;
+        let steps = (cfg.timeout.min(MAX_DURATION) / cfg.dt).round() as usize;
+        // Reserved for a minute at first, grown as needed: the timeout is a bound, not a
+        // promise.
+        let reserve = steps.min((60.0 / cfg.dt) as usize);
         let true_target = scene.true_target.unwrap_or(0);
         let target = &scene.targets[true_target];
         let full_rotation = cfg.action_space != ActionSpace::Translation;
@@ -307,8 +326,8 @@ impl<'s> Episode<'s> {
             buttons: 0,
             steps,
             k: 0,
-            times: Vec::with_capacity(steps),
-            speeds: Vec::with_capacity(steps),
+            times: Vec::with_capacity(reserve),
+            speeds: Vec::with_capacity(reserve),
             op_lin: Vec::new(),
             exec_lin: Vec::new(),
             op_ang: Vec::new(),

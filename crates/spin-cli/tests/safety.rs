@@ -1,0 +1,204 @@
+//! Bad input that used to hang, abort, panic or read without end (issue 12): each case runs
+//! the `spin` binary under `timeout` and a 2 GiB address-space limit, and must end at once
+//! with exit code 1 and an error naming the problem.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// Runs `spin args` with at most `secs` seconds and 2 GiB of address space: (exit code,
+/// stdout, stderr). Exit code 124 is the timeout, 134 an abort, 101 a panic.
+fn bounded(args: &[&str], secs: u32) -> (i32, String, String) {
+    let quoted: Vec<String> = args.iter().map(|a| format!("'{a}'")).collect();
+    let script = format!(
+        "ulimit -v 2097152; exec timeout -k 2 {secs} '{}' {}",
+        env!("CARGO_BIN_EXE_spin"),
+        quoted.join(" ")
+    );
+    let out = Command::new("sh")
+        .arg("-c")
+        .arg(script)
+        .output()
+        .expect("run sh");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// Exits 1 (a clean error) with every one of `needles` in stderr.
+fn refused(args: &[&str], needles: &[&str]) {
+    let (code, out, err) = bounded(args, 30);
+    assert_eq!(code, 1, "spin {args:?}: exit {code}\n{out}\n{err}");
+    for n in needles {
+        assert!(err.contains(n), "spin {args:?}: no '{n}' in\n{err}");
+    }
+}
+
+fn repo(path: &str) -> String {
+    format!("{}/../../{path}", env!("CARGO_MANIFEST_DIR"))
+}
+
+fn scratch(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("spin-safety-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn mkfifo(path: &Path) -> bool {
+    Command::new("mkfifo")
+        .arg(path)
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Writes a scene file for the planar R² robot with `extra` TOML after its start.
+fn planar_scene(path: &Path, extra: &str) {
+    let robot = repo("robots/planar-r2.toml");
+    let text = format!("name = \"t\"\nrobot = \"{robot}\"\nstart = [0.0, -0.5]\n{extra}");
+    std::fs::write(path, text).unwrap();
+}
+
+#[test]
+fn a_huge_coordinate_is_refused_with_its_place_not_looped_on() {
+    let dir = scratch("huge");
+    let scene = dir.join("huge.toml");
+    planar_scene(
+        &scene,
+        "[[target]]\nname = \"g\"\nxyz = [5e307, 0.5, 0.0]\n",
+    );
+    refused(
+        &["scene", "check", s(&scene)],
+        &["huge.toml:6:", "magnitude at most 1e6"],
+    );
+    refused(&["demo", "--scene", s(&scene)], &["huge.toml:6:"]);
+}
+
+#[test]
+fn a_very_long_thin_collision_cylinder_loads_at_once() {
+    let dir = scratch("needle");
+    let urdf = std::fs::read_to_string(repo("robots/panda.urdf")).unwrap();
+    // Every cylinder of the Panda 1 nm thin and 100 m long: 10¹¹ spheres each before the cap.
+    let needle = regex_free_replace_cylinders(&urdf, "<cylinder radius=\"1e-9\" length=\"100\"/>");
+    assert_ne!(needle, urdf, "the Panda has cylinders");
+    let path = dir.join("needle.urdf");
+    std::fs::write(&path, needle).unwrap();
+    let (code, out, err) = bounded(&["inspect", s(&path)], 30);
+    assert_eq!(code, 0, "{out}{err}");
+    let scene = dir.join("needle.toml");
+    std::fs::write(
+        &scene,
+        format!(
+            "name = \"needle\"\nrobot = \"{}\"\nstart = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785, 0.039, 0.039]\n[[target]]\nname = \"g\"\nxyz = [0.5, 0.0, 0.3]\nrpy = [3.14159, 0, 0]\n",
+            s(&path)
+        ),
+    )
+    .unwrap();
+    // Loaded (valid, or refused for a start in collision with 100 m long links): no hang.
+    let (code, out, err) = bounded(&["scene", "check", s(&scene)], 30);
+    assert!(code == 0 || code == 1, "exit {code}: {out}{err}");
+}
+
+/// `text` with every `<cylinder .../>` element replaced by `with`.
+fn regex_free_replace_cylinders(text: &str, with: &str) -> String {
+    let mut out = String::new();
+    let mut rest = text;
+    while let Some(i) = rest.find("<cylinder") {
+        out.push_str(&rest[..i]);
+        let end = rest[i..].find("/>").expect("self-closing") + i + 2;
+        out.push_str(with);
+        rest = &rest[end..];
+    }
+    out.push_str(rest);
+    out
+}
+
+#[test]
+fn fifos_and_devices_are_not_read() {
+    let dir = scratch("fifo");
+    let fifo = dir.join("scene.toml");
+    if !mkfifo(&fifo) {
+        eprintln!("no mkfifo here: the FIFO cases are not run");
+    } else {
+        refused(&["scene", "check", s(&fifo)], &["not a regular file"]);
+        let log = dir.join("log.csv");
+        assert!(mkfifo(&log));
+        refused(&["replay", s(&log)], &["log.csv", "not a regular file"]);
+        let params = dir.join("params.toml");
+        assert!(mkfifo(&params));
+        refused(
+            &["eval", "--scenes", "toy", "--params", s(&params)],
+            &["params.toml", "not a regular file"],
+        );
+    }
+    // A log whose metadata names /dev/zero as its scene grew memory at 1 GB/s.
+    let log = dir.join("zero.csv");
+    std::fs::write(
+        &log,
+        "# scene: /dev/zero\nt,x,y,z,roll,pitch,yaw\n0,0,0,0,0,0,0\n0.01,0,0,0,0,0,0\n",
+    )
+    .unwrap();
+    refused(&["replay", s(&log)], &["/dev/zero", "not a regular file"]);
+    // A mesh obstacle that is a device.
+    let scene = dir.join("mesh.toml");
+    planar_scene(
+        &scene,
+        "[[obstacle]]\nname = \"z\"\nshape = \"mesh\"\nfile = \"/dev/zero\"\n[[target]]\nname = \"g\"\nxyz = [0.5, 0.5, 0.0]\n",
+    );
+    refused(
+        &["scene", "check", s(&scene)],
+        &["/dev/zero", "not a regular file"],
+    );
+}
+
+#[test]
+fn durations_and_grids_beyond_what_can_run_are_refused_up_front() {
+    refused(
+        &["demo", "--timeout", "1e9"],
+        &["--timeout", "at most 86400"],
+    );
+    refused(&["demo", "--timeout", "1e20"], &["--timeout"]);
+    refused(
+        &["teleop", "--duration", "1e12"],
+        &["--duration", "at most 86400"],
+    );
+    refused(
+        &["eval", "--seeds", "1000000000"],
+        &["episodes", "at most 1000000"],
+    );
+    let dir = scratch("spans");
+    for (tag, last) in [("nine", "1e9"), ("big", "1e300")] {
+        let log = dir.join(format!("{tag}.csv"));
+        std::fs::write(
+            &log,
+            format!("t,x,y,z,roll,pitch,yaw\n0,0,0,0,0,0,0\n{last},0,0,0,0,0,0\n"),
+        )
+        .unwrap();
+        refused(
+            &["replay", s(&log), "--scene", "toy"],
+            &[&format!("{tag}.csv: the log's time span"), "at most 86400"],
+        );
+    }
+    let params = dir.join("params.toml");
+    let text = std::fs::read_to_string(repo("params/spin.toml")).unwrap();
+    let cell: Vec<&str> = text
+        .lines()
+        .map(|l| {
+            if l.starts_with("cell = ") {
+                "cell = 1e-6"
+            } else {
+                l
+            }
+        })
+        .collect();
+    std::fs::write(&params, cell.join("\n")).unwrap();
+    refused(
+        &["eval", "--scenes", "toy", "--params", s(&params)],
+        &["[guidance] cell = 0.000001", "between 0.005 and 1 m"],
+    );
+}

@@ -1,0 +1,113 @@
+//! Reading an input file whole, safely: only a **regular file** is read (a FIFO, a device such
+//! as `/dev/zero`, a socket or a directory would block or never end), and no more than a
+//! limit that fits its kind, with an error naming the file beyond it. Every file SPIN reads —
+//! URDF, robot and scene files, meshes, parameter files, input logs, mapping presets — goes
+//! through [`read_bounded`] (or [`read_text`]).
+
+use std::io::Read;
+use std::path::Path;
+
+/// The largest URDF, robot, scene, parameter or presets file read (bytes): text written by
+/// people or tools, far below this.
+pub const TEXT_LIMIT: u64 = 64 << 20;
+/// The largest mesh file read (bytes).
+pub const MESH_LIMIT: u64 = 512 << 20;
+/// The largest input log read (bytes): a ten-hour session at 100 Hz is about 400 MB.
+pub const LOG_LIMIT: u64 = 2 << 30;
+
+/// The bytes of the regular file at `path`, at most `limit` of them; `what` names the kind of
+/// file in the errors ("scene file", "mesh", …). The errors are the operating system's, or
+/// `InvalidInput` for a file that is not regular or too big; the caller names the path.
+pub fn read_bounded(path: &Path, limit: u64, what: &str) -> std::io::Result<Vec<u8>> {
+    let invalid = |m: String| std::io::Error::new(std::io::ErrorKind::InvalidInput, m);
+    let regular = |m: &std::fs::Metadata| {
+        if m.is_file() {
+            Ok(())
+        } else {
+            let kind = if m.is_dir() {
+                "a directory"
+            } else {
+                "not a regular file (a FIFO, device or socket)"
+            };
+            Err(invalid(format!("{kind}; a {what} must be a regular file")))
+        }
+    };
+    let too_big = |len: u64| {
+        invalid(format!(
+            "{len} bytes; a {what} may be at most {limit} bytes"
+        ))
+    };
+    // Checked before opening: opening a FIFO blocks until a writer comes.
+    let meta = std::fs::metadata(path)?;
+    regular(&meta)?;
+    if meta.len() > limit {
+        return Err(too_big(meta.len()));
+    }
+    let file = std::fs::File::open(path)?;
+    // The file opened may not be the one checked (a swap in between): check it again.
+    regular(&file.metadata()?)?;
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    file.take(limit + 1).read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > limit {
+        return Err(too_big(bytes.len() as u64));
+    }
+    Ok(bytes)
+}
+
+/// [`read_bounded`] as UTF-8 text; invalid UTF-8 is an `InvalidData` error with the byte
+/// where it starts.
+pub fn read_text(path: &Path, limit: u64, what: &str) -> std::io::Result<String> {
+    String::from_utf8(read_bounded(path, limit, what)?).map_err(|e| {
+        std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!("not UTF-8 text (byte {})", e.utf8_error().valid_up_to()),
+        )
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn devices_fifos_directories_and_big_files_are_refused_with_the_path() {
+        let e = read_bounded(Path::new("/dev/zero"), TEXT_LIMIT, "scene file").unwrap_err();
+        let e = e.to_string();
+        assert!(
+            e.contains("not a regular file") && e.contains("scene file"),
+            "{e}"
+        );
+        let dir = std::env::temp_dir().join(format!("spin-files-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let e = read_bounded(&dir, TEXT_LIMIT, "log")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("a directory"), "{e}");
+        let fifo = dir.join("fifo");
+        let _ = std::fs::remove_file(&fifo);
+        let made = std::process::Command::new("mkfifo").arg(&fifo).status();
+        if made.is_ok_and(|s| s.success()) {
+            // Would block forever if opened.
+            let e = read_bounded(&fifo, TEXT_LIMIT, "mesh")
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("not a regular file"), "{e}");
+        }
+        let big = dir.join("big.toml");
+        std::fs::write(&big, vec![b'#'; 2000]).unwrap();
+        let e = read_bounded(&big, 1000, "scene file")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("2000 bytes") && e.contains("at most 1000"),
+            "{e}"
+        );
+        assert_eq!(read_bounded(&big, 2000, "scene file").unwrap().len(), 2000);
+        std::fs::write(&big, [b'a', 0xff, b'b']).unwrap();
+        assert!(read_text(&big, 100, "scene file")
+            .unwrap_err()
+            .to_string()
+            .contains("not UTF-8 text (byte 1)"));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
