@@ -18,9 +18,10 @@ const DEFAULT_SCENE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes/s
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Scene (default: the bundled shelf-l, where a myopic assistant stalls).
+    /// Scene: a bundled scene's name (toy, l-toy, shelf-toy, shelf-l, clutter, …) or a scene
+    /// file (default: the bundled shelf-l, where a myopic assistant stalls).
     #[arg(long)]
-    scene: Option<PathBuf>,
+    scene: Option<String>,
     /// Arbitration method: B-SPIN, A-SPIN, SC-SPIN, O-SA, PT, PA, ORACLE.
     #[arg(long, default_value = "B-SPIN")]
     method: String,
@@ -58,8 +59,8 @@ pub struct Args {
 pub fn run(args: Args) -> Result<(), String> {
     let path = args
         .scene
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(DEFAULT_SCENE));
+        .as_deref()
+        .map_or_else(|| PathBuf::from(DEFAULT_SCENE), crate::scene_path);
     let scene = Scene::load(&path).map_err(|e| e.to_string())?;
     if scene.targets.is_empty() {
         return Err(format!("{}: the scene has no targets", path.display()));
@@ -136,9 +137,7 @@ pub fn run(args: Args) -> Result<(), String> {
         csv.push('\n');
     }
     // Write whole or not at all: a temporary file renamed into place.
-    let tmp = belief_path.with_extension("csv.partial");
-    std::fs::write(&tmp, csv)
-        .and_then(|()| std::fs::rename(&tmp, &belief_path))
+    spin_model::files::write_atomic(&belief_path, csv.as_bytes())
         .map_err(|e| format!("{}: {e}", belief_path.display()))?;
 
     let m = &result.metrics;

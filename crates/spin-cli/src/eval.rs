@@ -198,9 +198,10 @@ pub fn run(args: Args) -> Result<(), String> {
     let csv_path = args.out.join("results.csv");
     let md_path = args.out.join("summary.md");
     let summary = eval::summary(&rows);
-    eval::write_whole(&csv_path, &eval::csv(&rows))
+    spin_model::files::write_atomic(&csv_path, eval::csv(&rows).as_bytes())
         .map_err(|e| format!("{}: {e}", csv_path.display()))?;
-    eval::write_whole(&md_path, &summary).map_err(|e| format!("{}: {e}", md_path.display()))?;
+    spin_model::files::write_atomic(&md_path, summary.as_bytes())
+        .map_err(|e| format!("{}: {e}", md_path.display()))?;
     let hypotheses = |scene: &str, with_user: bool| -> Vec<String> {
         let targets = scenes
             .iter()

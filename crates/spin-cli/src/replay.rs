@@ -11,7 +11,7 @@ use spin_io::mapping;
 use spin_rmp::RmpParams;
 use spin_scene::Scene;
 use spin_sim::episode::Outcome;
-use spin_sim::eval::{fnv1a, write_whole, BackendKind};
+use spin_sim::eval::{fnv1a, BackendKind};
 use spin_sim::input::Verification;
 use spin_sim::replay::{replay, Replay, ReplaySpec};
 use std::fmt::Write as _;
@@ -374,7 +374,8 @@ fn report(args: &Args, jobs: &[Job], done: &[Done], notes: &str, wall: f64) -> R
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         let path = dir.join("results.csv");
-        write_whole(&path, &csv).map_err(|e| format!("{}: {e}", path.display()))?;
+        spin_model::files::write_atomic(&path, csv.as_bytes())
+            .map_err(|e| format!("{}: {e}", path.display()))?;
         let mut figures = 0;
         for d in done {
             let job = &jobs[d.job];

@@ -202,3 +202,52 @@ fn durations_and_grids_beyond_what_can_run_are_refused_up_front() {
         &["[guidance] cell = 0.000001", "between 0.005 and 1 m"],
     );
 }
+
+#[test]
+fn planted_links_are_never_written_through() {
+    let dir = scratch("links");
+    let victim = dir.join("victim.txt");
+    std::fs::write(&victim, "precious").unwrap();
+    let out = dir.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    for name in ["results.csv.partial", "results.csv", "tsr.svg", "tsr.png"] {
+        std::os::unix::fs::symlink(&victim, out.join(name)).unwrap();
+    }
+    let (code, o, e) = bounded(
+        &[
+            "eval",
+            "--scenes",
+            "toy",
+            "--methods",
+            "pt",
+            "--operators",
+            "direct",
+            "--seeds",
+            "1",
+            "--out",
+            s(&out),
+        ],
+        60,
+    );
+    assert_eq!(code, 0, "{o}{e}");
+    assert_eq!(std::fs::read_to_string(&victim).unwrap(), "precious");
+    let tsr = std::fs::symlink_metadata(out.join("tsr.svg")).unwrap();
+    assert!(tsr.is_file(), "the link was replaced by the figure");
+    // A session log's partial name planted as a link: refused, the link's target untouched.
+    let demo = dir.join("demo");
+    std::fs::create_dir_all(&demo).unwrap();
+    std::os::unix::fs::symlink(&victim, demo.join("session.csv.partial")).unwrap();
+    refused(
+        &[
+            "demo",
+            "--scene",
+            "toy",
+            "--backend",
+            "kinematic",
+            "--out",
+            s(&demo),
+        ],
+        &["session.csv.partial", "exists"],
+    );
+    assert_eq!(std::fs::read_to_string(&victim).unwrap(), "precious");
+}

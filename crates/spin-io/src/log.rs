@@ -505,7 +505,23 @@ impl LogWriter {
         let mut partial = path.as_os_str().to_owned();
         partial.push(".partial");
         let partial = PathBuf::from(partial);
-        let file = std::fs::File::create(&partial).map_err(io)?;
+        // Created exclusively: never through a link planted at the name, and never over the
+        // partial log a crashed session left (it may be the only copy of that session).
+        let file = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&partial)
+            .map_err(|e| LogError {
+                path: partial.clone(),
+                line: None,
+                message: if e.kind() == std::io::ErrorKind::AlreadyExists {
+                    "exists: another session is writing it, or one stopped without finishing \
+                     it; move it away (it may be a session's only record) and start again"
+                        .into()
+                } else {
+                    e.to_string()
+                },
+            })?;
         let mut w = LogWriter {
             path: path.to_path_buf(),
             partial,

@@ -1,8 +1,15 @@
-//! Reading an input file whole, safely: only a **regular file** is read (a FIFO, a device such
-//! as `/dev/zero`, a socket or a directory would block or never end), and no more than a
-//! limit that fits its kind, with an error naming the file beyond it. Every file SPIN reads —
-//! URDF, robot and scene files, meshes, parameter files, input logs, mapping presets — goes
-//! through [`read_bounded`] (or [`read_text`]).
+//! Reading and writing files safely.
+//!
+//! **Reading** an input file whole: only a **regular file** is read (a FIFO, a device such as
+//! `/dev/zero`, a socket or a directory would block or never end), and no more than a limit
+//! that fits its kind, with an error naming the file beyond it. Every file SPIN reads — URDF,
+//! robot and scene files, meshes, parameter files, input logs, mapping presets — goes through
+//! [`read_bounded`] (or [`read_text`]).
+//!
+//! **Writing** an output whole or not at all ([`write_atomic`], [`write_atomic_with`]): into a
+//! temporary file of a fresh name in the same folder, created exclusively (`O_EXCL`: it never
+//! opens an existing file or follows a link planted at its name), then renamed over the final
+//! name — which replaces a link there instead of writing through it.
 
 use std::io::Read;
 use std::path::Path;
@@ -65,6 +72,50 @@ pub fn read_text(path: &Path, limit: u64, what: &str) -> std::io::Result<String>
     })
 }
 
+/// A temporary name beside `path` no other writer uses, with the same extension (writers
+/// such as an image encoder choose the format by it): `.NAME.PID.N.partial.EXT`.
+fn temporary_beside(path: &Path) -> std::path::PathBuf {
+    static COUNT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = COUNT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let name = path
+        .file_name()
+        .map_or("out".into(), |n| n.to_string_lossy());
+    let ext = path
+        .extension()
+        .map_or(String::new(), |e| format!(".{}", e.to_string_lossy()));
+    path.with_file_name(format!(".{name}.{}.{n}.partial{ext}", std::process::id()))
+}
+
+/// Writes `path` whole or not at all: `fill` writes the file at the temporary path it is given
+/// (created empty and exclusively beforehand), which is then renamed to `path`. On an error the
+/// temporary file is removed and `path` is left as it was.
+pub fn write_atomic_with(
+    path: &Path,
+    fill: impl FnOnce(&Path) -> std::io::Result<()>,
+) -> std::io::Result<()> {
+    let tmp = temporary_beside(path);
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&tmp)?;
+    let done = fill(&tmp).and_then(|()| std::fs::rename(&tmp, path));
+    if done.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    done
+}
+
+/// Writes `bytes` to `path` whole or not at all ([`write_atomic_with`]), synced to disk before
+/// the rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    use std::io::Write;
+    write_atomic_with(path, |tmp| {
+        let mut f = std::fs::OpenOptions::new().write(true).open(tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -108,6 +159,35 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("not UTF-8 text (byte 1)"));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn atomic_writes_replace_a_planted_link_instead_of_writing_through_it() {
+        let dir = std::env::temp_dir().join(format!("spin-files-w-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let victim = dir.join("victim.txt");
+        std::fs::write(&victim, "precious").unwrap();
+        let out = dir.join("results.csv");
+        std::os::unix::fs::symlink(&victim, &out).unwrap();
+        // The names the old code wrote through, planted as links too.
+        std::os::unix::fs::symlink(&victim, dir.join("results.csv.partial")).unwrap();
+        write_atomic(&out, b"rows").unwrap();
+        assert_eq!(std::fs::read_to_string(&victim).unwrap(), "precious");
+        assert_eq!(std::fs::read_to_string(&out).unwrap(), "rows");
+        assert!(!std::fs::symlink_metadata(&out).unwrap().is_symlink());
+        // A failing writer leaves the old file and no temporary behind.
+        let failed = write_atomic_with(&out, |_| Err(std::io::Error::other("disk full")));
+        assert!(failed.is_err());
+        assert_eq!(std::fs::read_to_string(&out).unwrap(), "rows");
+        let left: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_name().to_string_lossy().contains(".partial"))
+            .map(|e| e.file_name())
+            .collect();
+        assert_eq!(left, vec![std::ffi::OsString::from("results.csv.partial")]);
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -5,7 +5,8 @@
 //!
 //! Rows are sorted by their key before writing and numbers printed with fixed precision, so
 //! the same grid and seeds give a byte-identical CSV whatever the thread count. Files are
-//! written to a temporary name and renamed, so no partial output is left as if whole.
+//! written whole or not at all ([`spin_model::files::write_atomic`]): no partial output is
+//! left as if whole, and no link planted at a name is written through.
 
 use crate::episode::{self, EpisodeConfig, Outcome};
 use crate::operators::{Operator, Profile};
@@ -18,7 +19,6 @@ use spin_io::mapping::Mapping;
 use spin_rmp::{ActionSpace, RmpParams};
 use spin_scene::Scene;
 use std::fmt::Write as _;
-use std::path::Path;
 use std::sync::Arc;
 
 /// Which simulation backend an evaluation uses.
@@ -561,16 +561,6 @@ fn summary_tables(s: &mut String, rows: &[Row]) {
             );
         }
     }
-}
-
-/// Writes `text` to `path` whole or not at all (temporary file, then rename).
-pub fn write_whole(path: &Path, text: &str) -> std::io::Result<()> {
-    let tmp = path.with_extension(format!(
-        "{}.partial",
-        path.extension().and_then(|e| e.to_str()).unwrap_or("")
-    ));
-    std::fs::write(&tmp, text)?;
-    std::fs::rename(&tmp, path)
 }
 
 #[cfg(test)]

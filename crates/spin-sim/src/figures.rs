@@ -30,6 +30,14 @@ fn err<E: std::fmt::Debug>(e: E) -> String {
     format!("{e:?}")
 }
 
+/// Draws the figure file `path` whole or not at all: `draw` renders into a temporary file
+/// beside it (created exclusively), renamed into place ([`spin_model::files::write_atomic_with`]).
+/// Errors name `path`.
+fn atomically(path: &Path, draw: impl FnOnce(&Path) -> Result<(), String>) -> Result<(), String> {
+    spin_model::files::write_atomic_with(path, |tmp| draw(tmp).map_err(std::io::Error::other))
+        .map_err(|e| format!("{}: {e}", path.display()))
+}
+
 /// A panel with one category (method) per integer x position, labelled under the axis.
 fn category_chart<'a, DB: DrawingBackend>(
     area: &'a DrawingArea<DB, Shift>,
@@ -308,9 +316,13 @@ pub fn write_all(
         })
         .collect();
     let svg = dir.join("tsr.svg");
-    success(&SVGBackend::new(&svg, size).into_drawing_area(), &tsr)?;
+    atomically(&svg, |tmp| {
+        success(&SVGBackend::new(tmp, size).into_drawing_area(), &tsr)
+    })?;
     let png = dir.join("tsr.png");
-    success(&BitMapBackend::new(&png, size).into_drawing_area(), &tsr)?;
+    atomically(&png, |tmp| {
+        success(&BitMapBackend::new(tmp, size).into_drawing_area(), &tsr)
+    })?;
     written.extend([svg, png]);
     type Metric = (&'static str, &'static str, fn(&Row) -> Option<f64>);
     let metrics: [Metric; 4] = [
@@ -347,17 +359,21 @@ pub fn write_all(
             })
             .collect();
         let svg = dir.join(format!("{stem}.svg"));
-        boxes(
-            &SVGBackend::new(&svg, size).into_drawing_area(),
-            title,
-            &panels,
-        )?;
+        atomically(&svg, |tmp| {
+            boxes(
+                &SVGBackend::new(tmp, size).into_drawing_area(),
+                title,
+                &panels,
+            )
+        })?;
         let png = dir.join(format!("{stem}.png"));
-        boxes(
-            &BitMapBackend::new(&png, size).into_drawing_area(),
-            title,
-            &panels,
-        )?;
+        atomically(&png, |tmp| {
+            boxes(
+                &BitMapBackend::new(tmp, size).into_drawing_area(),
+                title,
+                &panels,
+            )
+        })?;
         written.extend([svg, png]);
     }
     // Belief over time: the first episode of each inferring method in the first scene.
@@ -384,19 +400,23 @@ pub fn write_all(
             );
             let bsize = ((300 * picks.len()) as u32 + 60, 360);
             let svg = dir.join("belief.svg");
-            belief(
-                &SVGBackend::new(&svg, bsize).into_drawing_area(),
-                &title,
-                &episodes,
-                &names,
-            )?;
+            atomically(&svg, |tmp| {
+                belief(
+                    &SVGBackend::new(tmp, bsize).into_drawing_area(),
+                    &title,
+                    &episodes,
+                    &names,
+                )
+            })?;
             let png = dir.join("belief.png");
-            belief(
-                &BitMapBackend::new(&png, bsize).into_drawing_area(),
-                &title,
-                &episodes,
-                &names,
-            )?;
+            atomically(&png, |tmp| {
+                belief(
+                    &BitMapBackend::new(tmp, bsize).into_drawing_area(),
+                    &title,
+                    &episodes,
+                    &names,
+                )
+            })?;
             written.extend([svg, png]);
         }
     }
@@ -517,18 +537,22 @@ pub fn write_replay(
     register_font();
     let size = (1500, 420);
     let svg = stem.with_extension("svg");
-    replay_panels(
-        &SVGBackend::new(&svg, size).into_drawing_area(),
-        title,
-        trace,
-        hypotheses,
-    )?;
+    atomically(&svg, |tmp| {
+        replay_panels(
+            &SVGBackend::new(tmp, size).into_drawing_area(),
+            title,
+            trace,
+            hypotheses,
+        )
+    })?;
     let png = stem.with_extension("png");
-    replay_panels(
-        &BitMapBackend::new(&png, size).into_drawing_area(),
-        title,
-        trace,
-        hypotheses,
-    )?;
+    atomically(&png, |tmp| {
+        replay_panels(
+            &BitMapBackend::new(tmp, size).into_drawing_area(),
+            title,
+            trace,
+            hypotheses,
+        )
+    })?;
     Ok(vec![svg, png])
 }
