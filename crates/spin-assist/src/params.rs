@@ -178,6 +178,22 @@ pub fn parse(text: &str) -> Result<AssistParams, String> {
             return Err(format!("[belief] {name} = {v} must be a finite number ≥ 0"));
         }
     }
+    // Every hypothesis keeps at least the floor: a dozen of them must fit under 1 with room.
+    if b.floor > 0.05 {
+        return Err(format!(
+            "[belief] floor = {} must be at most 0.05 (each hypothesis keeps it)",
+            b.floor
+        ));
+    }
+    // Without a floor and without switching a hypothesis can reach 0, and the KL step of
+    // the update is then undefined (the belief became NaN).
+    if b.floor == 0.0 && b.switch_rate == 0.0 {
+        return Err(
+            "[belief] floor = 0 with switch_rate = 0: a hypothesis can reach probability 0, \
+             where the update is undefined; give one of them a value > 0"
+                .into(),
+        );
+    }
     let g = f.guidance;
     let attractor = match g.attractor.as_str() {
         "straight" => Attractor::Straight,
@@ -288,5 +304,21 @@ mod tests {
         assert!(parse(&bad)
             .unwrap_err()
             .contains("[guidance] attractor = \"magnetic\""));
+        let line = |start: &str, with: &str| -> String {
+            let text: Vec<&str> = spin_rmp::params::DEFAULT_PARAMS
+                .lines()
+                .map(|l| if l.starts_with(start) { with } else { l })
+                .collect();
+            text.join("\n")
+        };
+        assert!(parse(&line("floor = ", "floor = 1"))
+            .unwrap_err()
+            .contains("[belief] floor = 1 must be at most 0.05"));
+        let none =
+            line("floor = ", "floor = 0").replace("switch_rate = 0.1 ", "switch_rate = 0.0 ");
+        assert!(parse(&none)
+            .unwrap_err()
+            .contains("floor = 0 with switch_rate = 0"));
+        assert!(parse(&line("floor = ", "floor = 0")).is_ok());
     }
 }

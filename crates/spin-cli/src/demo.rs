@@ -1,9 +1,8 @@
 //! `spin demo`: one assisted episode on the built-in defaults, with its metrics.
 
 use crate::{emit, session};
-use spin_assist::{AssistParams, Controller, Method};
+use spin_assist::{Controller, Method};
 use spin_io::mapping::Mapping;
-use spin_rmp::RmpParams;
 use spin_scene::Scene;
 use spin_sim::episode::{self, EpisodeConfig, Outcome};
 use spin_sim::eval::BackendKind;
@@ -22,6 +21,9 @@ pub struct Args {
     /// file (default: the bundled shelf-l, where a myopic assistant stalls).
     #[arg(long)]
     scene: Option<String>,
+    /// A parameter file instead of the bundled params/spin.toml (its hash goes into the log).
+    #[arg(long, value_name = "FILE")]
+    params: Option<PathBuf>,
     /// Arbitration method: B-SPIN, A-SPIN, SC-SPIN, O-SA, PT, PA, ORACLE.
     #[arg(long, default_value = "B-SPIN")]
     method: String,
@@ -68,6 +70,7 @@ pub fn run(args: Args) -> Result<(), String> {
     let method = Method::parse(&args.method)?;
     let profile = profile(&args.operator)?;
     spin_sim::episode::check_duration("--timeout", args.timeout)?;
+    let params = session::Params::load(args.params.as_deref())?;
     let cfg = EpisodeConfig {
         timeout: args.timeout,
         action_space: session::parse_space(&args.action_space)?,
@@ -78,8 +81,8 @@ pub fn run(args: Args) -> Result<(), String> {
         &scene,
         method,
         cfg.action_space,
-        RmpParams::default(),
-        AssistParams::default(),
+        params.rmp.clone(),
+        params.assist,
     )
     .with_oracle_target(scene.true_target);
     let map = Arc::new(RouteMap::new(&scene));
@@ -105,10 +108,10 @@ pub fn run(args: Args) -> Result<(), String> {
         scene_path: &path,
         scene: &scene,
         method,
-        assist: &AssistParams::default(),
+        assist: &params.assist,
         action_space: cfg.action_space,
         mapping: &mapping.name,
-        params_text: spin_rmp::params::DEFAULT_PARAMS,
+        params_text: &params.text,
         backend: &args.backend,
         input: format!("synthetic operator '{}', seed {}", profile.name, args.seed),
         seed: Some(args.seed),

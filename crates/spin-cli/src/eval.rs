@@ -2,8 +2,8 @@
 
 use crate::{emit, scene_path};
 use indicatif::{ProgressBar, ProgressStyle};
-use spin_assist::{AssistParams, Likelihood, Method};
-use spin_rmp::{ActionSpace, RmpParams};
+use spin_assist::{Likelihood, Method};
+use spin_rmp::ActionSpace;
 use spin_scene::Scene;
 use spin_sim::episode::EpisodeConfig;
 use spin_sim::eval::{self, BackendKind, Grid};
@@ -135,11 +135,7 @@ pub fn run(args: Args) -> Result<(), String> {
         return Err("--seeds must be ≥ 1".into());
     }
     spin_sim::episode::check_duration("--timeout", args.timeout)?;
-    let base_text = match &args.params {
-        Some(p) => spin_model::files::read_text(p, spin_model::files::TEXT_LIMIT, "parameter file")
-            .map_err(|e| format!("{}: {e}", p.display()))?,
-        None => spin_rmp::params::DEFAULT_PARAMS.to_string(),
-    };
+    let base_text = crate::session::Params::load(args.params.as_deref())?.text;
     let settings = sweep_settings(&base_text, &args.sweep)?;
     let inferring = methods.iter().filter(|m| m.updates_belief()).count();
     let variants = inferring * likelihoods.len() + (methods.len() - inferring);
@@ -168,11 +164,8 @@ pub fn run(args: Args) -> Result<(), String> {
         } else {
             format!("--sweep {setting}")
         };
-        let rmp: RmpParams = spin_rmp::params::parse(text)
-            .map_err(|e| format!("{where_}: {e}"))?
-            .rmp;
-        let assist: AssistParams =
-            spin_assist::params::parse(text).map_err(|e| format!("{where_}: {e}"))?;
+        let crate::session::Params { rmp, assist, .. } =
+            crate::session::Params::parse(text.clone(), &where_)?;
         let hash = eval::fnv1a(text);
         let grid = Grid {
             scenes: &scenes,

@@ -8,7 +8,6 @@ use rayon::prelude::*;
 use spin_assist::{AssistParams, Likelihood, Method};
 use spin_io::log::{self, InputLog, ReadOptions};
 use spin_io::mapping;
-use spin_rmp::RmpParams;
 use spin_scene::Scene;
 use spin_sim::episode::Outcome;
 use spin_sim::eval::{fnv1a, BackendKind};
@@ -131,16 +130,11 @@ pub fn run(args: Args) -> Result<(), String> {
         lenient: args.lenient,
         raw_scale: args.raw_scale,
     };
-    let params_text = match &args.params {
-        Some(p) => spin_model::files::read_text(p, spin_model::files::TEXT_LIMIT, "parameter file")
-            .map_err(|e| format!("{}: {e}", p.display()))?,
-        None => spin_rmp::params::DEFAULT_PARAMS.to_string(),
-    };
-    let rmp: RmpParams = spin_rmp::params::parse(&params_text)
-        .map_err(|e| e.to_string())?
-        .rmp;
-    let base_assist: AssistParams =
-        spin_assist::params::parse(&params_text).map_err(|e| e.to_string())?;
+    let session::Params {
+        text: params_text,
+        rmp,
+        assist: base_assist,
+    } = session::Params::load(args.params.as_deref())?;
     let mut jobs = Vec::new();
     let mut notes = String::new();
     for path in files {

@@ -11,6 +11,46 @@ use spin_sim::eval::fnv1a;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+/// A parameter file: its text (hashed into every output) and what it sets.
+pub struct Params {
+    /// The file's text.
+    pub text: String,
+    /// The controller's parameters.
+    pub rmp: spin_rmp::RmpParams,
+    /// Belief, arbitration and guidance.
+    pub assist: AssistParams,
+}
+
+impl Params {
+    /// Parses and checks `text`; errors start with `origin` (the file, or a sweep setting).
+    pub fn parse(text: String, origin: &str) -> Result<Params, String> {
+        let rmp = spin_rmp::params::parse(&text)
+            .map_err(|e| format!("{origin}: {e}"))?
+            .rmp;
+        let assist = spin_assist::params::parse(&text).map_err(|e| format!("{origin}: {e}"))?;
+        Ok(Params { text, rmp, assist })
+    }
+
+    /// The file at `path`, else the bundled `params/spin.toml`.
+    pub fn load(path: Option<&Path>) -> Result<Params, String> {
+        match path {
+            Some(p) => {
+                let text = spin_model::files::read_text(
+                    p,
+                    spin_model::files::TEXT_LIMIT,
+                    "parameter file",
+                )
+                .map_err(|e| format!("{}: {e}", p.display()))?;
+                Params::parse(text, &p.display().to_string())
+            }
+            None => Params::parse(
+                spin_rmp::params::DEFAULT_PARAMS.to_string(),
+                "the bundled params/spin.toml",
+            ),
+        }
+    }
+}
+
 /// The metadata keys a replay compares before it verifies a session bit for bit.
 pub const REPRODUCING_KEYS: [&str; 7] = [
     "scene_hash",

@@ -4,14 +4,13 @@
 
 use crate::session::{self, parse_space};
 use crate::{emit, scene_path};
-use spin_assist::{AssistParams, Controller, Method};
+use spin_assist::{Controller, Method};
 use spin_io::device::Update;
 use spin_io::hid::FULL_SCALE_COUNTS;
 use spin_io::keyboard::{KeyCommand, KeyboardState, Terminal};
 use spin_io::log::{self, InputLog, LogWriter, ReadOptions, Sample};
 use spin_io::mapping::{self, ButtonAction, Mapping};
 use spin_model::spatial::Se3;
-use spin_rmp::RmpParams;
 use spin_scene::Scene;
 use spin_sim::episode::{Episode, EpisodeConfig, InputSource, Outcome};
 use spin_sim::eval::BackendKind;
@@ -28,6 +27,9 @@ pub struct Args {
     /// Scene: a bundled scene's name or a scene file.
     #[arg(long, default_value = "shelf-l")]
     scene: String,
+    /// A parameter file instead of the bundled params/spin.toml (its hash goes into the log).
+    #[arg(long, value_name = "FILE")]
+    params: Option<std::path::PathBuf>,
     /// Method to start with: B-SPIN, A-SPIN, SC-SPIN, O-SA, PT, PA, ORACLE (m cycles through
     /// them while running).
     #[arg(long, default_value = "B-SPIN")]
@@ -250,6 +252,7 @@ pub fn run(args: Args) -> Result<(), String> {
     let backend_kind = BackendKind::parse(&args.backend)?;
     let presets = session::presets(args.mapping_file.as_deref())?;
     let mapping = session::pick(&presets, &args.mapping)?.clone();
+    let params = session::Params::load(args.params.as_deref())?;
     if let Some(d) = args.duration {
         spin_sim::episode::check_duration("--duration", d)?;
     }
@@ -315,6 +318,7 @@ pub fn run(args: Args) -> Result<(), String> {
         };
         let end = run_segment(
             &args,
+            &params,
             &path,
             &scene,
             first_method,
@@ -343,6 +347,7 @@ pub fn run(args: Args) -> Result<(), String> {
 #[allow(clippy::too_many_arguments)]
 fn run_segment(
     args: &Args,
+    params: &session::Params,
     path: &std::path::Path,
     scene: &Scene,
     first_method: Method,
@@ -355,7 +360,7 @@ fn run_segment(
     report: &mut String,
 ) -> Result<End, String> {
     use std::fmt::Write as _;
-    let assist = AssistParams::default();
+    let assist = params.assist;
     let mut method = first_method;
     let info = session::SessionInfo {
         scene_path: path,
@@ -364,7 +369,7 @@ fn run_segment(
         assist: &assist,
         action_space: space,
         mapping: &mapping.name,
-        params_text: spin_rmp::params::DEFAULT_PARAMS,
+        params_text: &params.text,
         backend: &args.backend,
         input: args.input.clone(),
         seed: None,
@@ -377,7 +382,7 @@ fn run_segment(
         ..EpisodeConfig::default()
     };
     let new_controller = |m: Method, q: &[f64]| {
-        let mut c = Controller::new(scene, m, space, RmpParams::default(), assist)
+        let mut c = Controller::new(scene, m, space, params.rmp.clone(), assist)
             .with_oracle_target(scene.true_target);
         c.reset(q);
         c

@@ -251,3 +251,62 @@ fn planted_links_are_never_written_through() {
     );
     assert_eq!(std::fs::read_to_string(&victim).unwrap(), "precious");
 }
+
+#[test]
+fn parameter_values_are_checked_by_every_command_that_takes_them() {
+    let dir = scratch("params");
+    let text = std::fs::read_to_string(repo("params/spin.toml")).unwrap();
+    let bad = dir.join("nan.toml");
+    let nan: Vec<&str> = text
+        .lines()
+        .map(|l| {
+            if l.starts_with("kp = 900.0") {
+                "kp = nan"
+            } else {
+                l
+            }
+        })
+        .collect();
+    std::fs::write(&bad, nan.join("\n")).unwrap();
+    let needle = [
+        "nan.toml",
+        "[rmp.operator] kp = NaN: must be a finite number ≥ 0",
+    ];
+    refused(&["demo", "--params", s(&bad)], &needle);
+    refused(&["teleop", "--params", s(&bad)], &needle);
+    refused(&["eval", "--scenes", "toy", "--params", s(&bad)], &needle);
+    refused(
+        &[
+            "replay",
+            &repo("tests/logs/toy-planner.csv"),
+            "--params",
+            s(&bad),
+        ],
+        &needle,
+    );
+    // A good file other than the bundled one: the session log records its hash.
+    let good = dir.join("good.toml");
+    std::fs::write(&good, format!("{text}\n# a copy\n")).unwrap();
+    let out = dir.join("demo");
+    let (code, o, e) = bounded(
+        &[
+            "demo",
+            "--scene",
+            "toy",
+            "--backend",
+            "kinematic",
+            "--params",
+            s(&good),
+            "--out",
+            s(&out),
+        ],
+        60,
+    );
+    assert_eq!(code, 0, "{o}{e}");
+    let log = std::fs::read_to_string(out.join("session.csv")).unwrap();
+    let bundled = spin_sim::eval::fnv1a(&text);
+    assert!(
+        log.contains("# params_hash: ") && !log.contains(&bundled),
+        "{log:.400}"
+    );
+}

@@ -48,9 +48,78 @@ impl Default for RmpParams {
     }
 }
 
-/// Parses a parameter file's text.
-pub fn parse(text: &str) -> Result<ParamsFile, toml::de::Error> {
-    toml::from_str(text)
+/// The parameter file format this program reads.
+pub const VERSION: u32 = 1;
+
+/// Parses a parameter file's text and checks it: `version` is [`VERSION`], and every number of
+/// the `[rmp]` section is finite and ≥ 0 — and > 0 where it divides or bounds (the
+/// regulariser, the acceleration bound, length scales, epsilons, gates, radii, margins), with
+/// `alpha_min` ≤ 1. (`kp = nan` froze the arm and was reported as a timeout.) Errors name the
+/// key as `[section] key`.
+pub fn parse(text: &str) -> Result<ParamsFile, String> {
+    let file: ParamsFile = toml::from_str(text).map_err(|e| e.to_string())?;
+    if file.version != VERSION {
+        return Err(format!(
+            "version = {}: this spin reads parameter files of version {VERSION}",
+            file.version
+        ));
+    }
+    let table: toml::Table = toml::from_str(text).map_err(|e| e.to_string())?;
+    if let Some(rmp) = table.get("rmp") {
+        check_numbers("rmp", rmp)?;
+    }
+    Ok(file)
+}
+
+/// Keys that must be > 0 (they divide, or bound something that must not vanish).
+fn strictly_positive(key: &str) -> bool {
+    [
+        "length_",
+        "sigma_",
+        "epsilon",
+        "velocity_gate",
+        "radius",
+        "distance_min",
+    ]
+    .iter()
+    .any(|p| key.starts_with(p))
+        || [
+            "regularization",
+            "max_joint_acceleration",
+            "theta_cap",
+            "margin",
+        ]
+        .contains(&key)
+}
+
+fn check_numbers(section: &str, v: &toml::Value) -> Result<(), String> {
+    let toml::Value::Table(t) = v else {
+        return Ok(());
+    };
+    for (key, v) in t {
+        let x = match v {
+            toml::Value::Table(_) => {
+                check_numbers(&format!("{section}.{key}"), v)?;
+                continue;
+            }
+            toml::Value::Float(x) => *x,
+            toml::Value::Integer(i) => *i as f64,
+            _ => continue,
+        };
+        let bad = if !x.is_finite() || x < 0.0 {
+            Some("a finite number ≥ 0")
+        } else if x == 0.0 && strictly_positive(key) {
+            Some("> 0")
+        } else if key == "alpha_min" && x > 1.0 {
+            Some("in [0, 1]")
+        } else {
+            None
+        };
+        if let Some(must) = bad {
+            return Err(format!("[{section}] {key} = {x}: must be {must}"));
+        }
+    }
+    Ok(())
 }
 
 #[derive(Clone, Debug, Deserialize, PartialEq)]
@@ -175,4 +244,54 @@ pub struct MimicParams {
     pub kp: f64,
     pub kd: f64,
     pub metric: f64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn with(line_start: &str, replacement: &str) -> String {
+        let mut done = false;
+        let text: Vec<String> = DEFAULT_PARAMS
+            .lines()
+            .map(|l| {
+                if !done && l.starts_with(line_start) {
+                    done = true;
+                    replacement.to_string()
+                } else {
+                    l.to_string()
+                }
+            })
+            .collect();
+        assert!(done, "no line starts with {line_start}");
+        text.join("\n")
+    }
+
+    #[test]
+    fn bad_numbers_and_versions_are_refused_with_the_key() {
+        assert!(parse(DEFAULT_PARAMS).is_ok());
+        let e = parse(&with("kp = 900.0", "kp = nan")).unwrap_err();
+        assert!(
+            e.contains("[rmp.operator] kp = NaN: must be a finite number ≥ 0"),
+            "{e}"
+        );
+        let e = parse(&with(
+            "max_joint_acceleration",
+            "max_joint_acceleration = 0",
+        ))
+        .unwrap_err();
+        assert!(
+            e.contains("[rmp] max_joint_acceleration = 0: must be > 0"),
+            "{e}"
+        );
+        let e = parse(&with("epsilon = 0.075", "epsilon = 0.0")).unwrap_err();
+        assert!(
+            e.contains("[rmp.goal_position] epsilon = 0: must be > 0"),
+            "{e}"
+        );
+        let e = parse(&with("kd = 85.0", "kd = -1.0")).unwrap_err();
+        assert!(e.contains("[rmp.goal_position] kd = -1"), "{e}");
+        let e = parse(&with("version = 1", "version = 99")).unwrap_err();
+        assert!(e.contains("version = 99") && e.contains("version 1"), "{e}");
+    }
 }
