@@ -57,6 +57,16 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
+/// The bundled parameter file with the lines starting with `start` replaced by `with`.
+fn params_with(start: &str, with: &str) -> String {
+    let text = std::fs::read_to_string(repo("params/spin.toml")).unwrap();
+    let lines: Vec<&str> = text
+        .lines()
+        .map(|l| if l.starts_with(start) { with } else { l })
+        .collect();
+    lines.join("\n")
+}
+
 /// Writes a scene file for the planar R² robot with `extra` TOML after its start.
 fn planar_scene(path: &Path, extra: &str) {
     let robot = repo("robots/planar-r2.toml");
@@ -185,18 +195,7 @@ fn durations_and_grids_beyond_what_can_run_are_refused_up_front() {
         );
     }
     let params = dir.join("params.toml");
-    let text = std::fs::read_to_string(repo("params/spin.toml")).unwrap();
-    let cell: Vec<&str> = text
-        .lines()
-        .map(|l| {
-            if l.starts_with("cell = ") {
-                "cell = 1e-6"
-            } else {
-                l
-            }
-        })
-        .collect();
-    std::fs::write(&params, cell.join("\n")).unwrap();
+    std::fs::write(&params, params_with("cell = ", "cell = 1e-6")).unwrap();
     refused(
         &["eval", "--scenes", "toy", "--params", s(&params)],
         &["[guidance] cell = 0.000001", "between 0.005 and 1 m"],
@@ -257,17 +256,7 @@ fn parameter_values_are_checked_by_every_command_that_takes_them() {
     let dir = scratch("params");
     let text = std::fs::read_to_string(repo("params/spin.toml")).unwrap();
     let bad = dir.join("nan.toml");
-    let nan: Vec<&str> = text
-        .lines()
-        .map(|l| {
-            if l.starts_with("kp = 900.0") {
-                "kp = nan"
-            } else {
-                l
-            }
-        })
-        .collect();
-    std::fs::write(&bad, nan.join("\n")).unwrap();
+    std::fs::write(&bad, params_with("kp = 900.0", "kp = nan")).unwrap();
     let needle = [
         "nan.toml",
         "[rmp.operator] kp = NaN: must be a finite number ≥ 0",
