@@ -42,6 +42,17 @@ impl Robot {
 
     /// Builds a robot from URDF text that was read from `path` (used in error messages).
     pub fn from_urdf_str_at(text: &str, path: &Path) -> Result<Robot, ModelError> {
+        // The XML parser behind urdf-rs recurses per element: 30 000 nested elements overflowed
+        // the stack (an abort no `catch_unwind` contains). A URDF nests four deep.
+        let depth = xml_depth(text);
+        if depth > MAX_XML_DEPTH {
+            return Err(ModelError::Parse {
+                path: path.to_path_buf(),
+                message: format!(
+                    "elements nested {depth} deep (at most {MAX_XML_DEPTH} are read): not a URDF"
+                ),
+            });
+        }
         // urdf-rs reports missing required attributes and bad numbers; it must not panic on
         // any input, but it is a dependency: contain a panic as a parse error all the same.
         let parsed = std::panic::catch_unwind(|| urdf_rs::read_from_string(text));
@@ -581,6 +592,58 @@ fn find_element(text: &str, tag: &str, name: &str, nth: usize) -> Option<(usize,
     None
 }
 
+/// The deepest XML element nesting read (a URDF's is four).
+pub const MAX_XML_DEPTH: usize = 256;
+
+/// The deepest element nesting of an XML text, by a scan of its tags (comments, processing
+/// instructions, declarations and CDATA skipped; quoted attribute values may hold `>`).
+fn xml_depth(text: &str) -> usize {
+    let b = text.as_bytes();
+    let (mut i, mut depth, mut deepest) = (0, 0usize, 0usize);
+    let skip_to = |from: usize, end: &[u8]| {
+        b[from..]
+            .windows(end.len())
+            .position(|w| w == end)
+            .map_or(b.len(), |k| from + k + end.len())
+    };
+    while i < b.len() {
+        if b[i] != b'<' {
+            i += 1;
+            continue;
+        }
+        let rest = &b[i + 1..];
+        if rest.starts_with(b"!--") {
+            i = skip_to(i, b"-->");
+        } else if rest.starts_with(b"![CDATA[") {
+            i = skip_to(i, b"]]>");
+        } else if rest.starts_with(b"?") || rest.starts_with(b"!") {
+            i = skip_to(i, b">");
+        } else if rest.starts_with(b"/") {
+            depth = depth.saturating_sub(1);
+            i = skip_to(i, b">");
+        } else {
+            // A start tag: to its '>' outside quotes; self-closing if "/>".
+            let mut j = i + 1;
+            let mut quote = None;
+            while j < b.len() {
+                match (quote, b[j]) {
+                    (None, q @ (b'"' | b'\'')) => quote = Some(q),
+                    (Some(q), c) if c == q => quote = None,
+                    (None, b'>') => break,
+                    _ => {}
+                }
+                j += 1;
+            }
+            if j < b.len() && b[j - 1] != b'/' {
+                depth += 1;
+                deepest = deepest.max(depth);
+            }
+            i = j + 1;
+        }
+    }
+    deepest
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -596,6 +659,25 @@ mod tests {
 
     fn error_of(text: &str) -> String {
         Robot::from_urdf_str(text).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn deep_nesting_is_refused_before_the_parser_recurses() {
+        // 30 000 nested elements overflowed the stack in the XML parser (an abort).
+        let deep = format!(
+            "<robot name=\"r\"><link name=\"a\"/>{}{}</robot>",
+            "<x>".repeat(30_000),
+            "</x>".repeat(30_000)
+        );
+        let e = error_of(&deep);
+        assert!(
+            e.contains("nested 30001 deep") && e.contains("not a URDF"),
+            "{e}"
+        );
+        // Comments, declarations, quoted '>' and self-closing tags do not count.
+        let text = "<?xml version=\"1.0\"?><!-- <a><b> --><robot name=\"a>b\"><link name=\"x\"/><![CDATA[<c><d>]]></robot>";
+        assert_eq!(xml_depth(text), 1);
+        assert_eq!(xml_depth(TWO_LINK), 3);
     }
 
     #[test]
