@@ -71,6 +71,8 @@ pub fn run(args: Args) -> Result<(), String> {
     let profile = profile(&args.operator)?;
     spin_sim::episode::check_duration("--timeout", args.timeout)?;
     let params = session::Params::load(args.params.as_deref())?;
+    spin_model::files::prepare_output_dir(&args.out)
+        .map_err(|e| format!("{}: {e} (the output folder)", args.out.display()))?;
     let cfg = EpisodeConfig {
         timeout: args.timeout,
         action_space: session::parse_space(&args.action_space)?,
@@ -122,7 +124,6 @@ pub fn run(args: Args) -> Result<(), String> {
     }
     let log_path = session::write_log(&log_path, &session::metadata(&info)?, trace)?;
 
-    std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
     let belief_path = args.out.join("belief.csv");
     let mut csv = String::from("t");
     if method.models_user() {

@@ -148,6 +148,9 @@ pub fn run(args: Args) -> Result<(), String> {
              --seeds, scenes, methods, operators or settings)"
         ));
     }
+    // The output folder first: not found unwritable after the simulation.
+    spin_model::files::prepare_output_dir(&args.out)
+        .map_err(|e| format!("{}: {e} (the output folder)", args.out.display()))?;
     let bar = ProgressBar::new(total);
     bar.set_style(
         ProgressStyle::with_template(
@@ -187,7 +190,6 @@ pub fn run(args: Args) -> Result<(), String> {
         rows.extend(eval::run(&grid, &|| bar.inc(1)));
     }
     bar.finish_and_clear();
-    std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
     let csv_path = args.out.join("results.csv");
     let md_path = args.out.join("summary.md");
     let summary = eval::summary(&rows);

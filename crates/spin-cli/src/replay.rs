@@ -130,6 +130,10 @@ pub fn run(args: Args) -> Result<(), String> {
         lenient: args.lenient,
         raw_scale: args.raw_scale,
     };
+    if let Some(dir) = &args.out {
+        spin_model::files::prepare_output_dir(dir)
+            .map_err(|e| format!("{}: {e} (the output folder)", dir.display()))?;
+    }
     let session::Params {
         text: params_text,
         rmp,
@@ -366,7 +370,6 @@ fn report(args: &Args, jobs: &[Job], done: &[Done], notes: &str, wall: f64) -> R
         }
     );
     if let Some(dir) = &args.out {
-        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         let path = dir.join("results.csv");
         spin_model::files::write_atomic(&path, csv.as_bytes())
             .map_err(|e| format!("{}: {e}", path.display()))?;

@@ -299,3 +299,30 @@ fn parameter_values_are_checked_by_every_command_that_takes_them() {
         "{log:.400}"
     );
 }
+
+#[test]
+fn an_unwritable_output_folder_is_found_before_the_work() {
+    // Under a regular file no folder can be made, whoever runs the test (root writes a
+    // read-only folder).
+    let dir = scratch("unwritable");
+    let file = dir.join("a-file");
+    std::fs::write(&file, "x").unwrap();
+    let out = file.join("out");
+    let started = std::time::Instant::now();
+    refused(
+        &["eval", "--seeds", "20", "--out", s(&out)],
+        &["a-file/out", "the output folder"],
+    );
+    // Before the 9000 episodes of that grid, not after them.
+    assert!(started.elapsed().as_secs_f64() < 5.0);
+    refused(&["demo", "--out", s(&out)], &["the output folder"]);
+    refused(
+        &[
+            "replay",
+            &repo("tests/logs/toy-planner.csv"),
+            "--out",
+            s(&out),
+        ],
+        &["the output folder"],
+    );
+}

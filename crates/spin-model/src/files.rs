@@ -86,6 +86,19 @@ fn temporary_beside(path: &Path) -> std::path::PathBuf {
     path.with_file_name(format!(".{name}.{}.{n}.partial{ext}", std::process::id()))
 }
 
+/// Makes `dir` (and its parents) and checks that a file can be created in it — before any
+/// work whose results it is to hold (a read-only folder found after an hour of simulation
+/// lost the hour).
+pub fn prepare_output_dir(dir: &Path) -> std::io::Result<()> {
+    std::fs::create_dir_all(dir)?;
+    let probe = temporary_beside(&dir.join("probe"));
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)?;
+    std::fs::remove_file(&probe)
+}
+
 /// Writes `path` whole or not at all: `fill` writes the file at the temporary path it is given
 /// (created empty and exclusively beforehand), which is then renamed to `path`. On an error the
 /// temporary file is removed and `path` is left as it was.
