@@ -118,10 +118,35 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(message) => {
-            eprintln!("error: {message}");
+            eprintln!("error: {}", printable(&message, MAX_ERROR));
             ExitCode::FAILURE
         }
     }
+}
+
+/// The longest error message printed (bytes): an error quoting a 50 MB field printed 50 MB.
+const MAX_ERROR: usize = 4000;
+
+/// `text` safe for a terminal: control characters other than newline, carriage return and
+/// tab shown escaped (`\u{1b}`: a scene name or log metadata could carry escape sequences),
+/// and cut after `limit` bytes with the length of the rest.
+pub fn printable(text: &str, limit: usize) -> String {
+    let mut out = String::with_capacity(text.len().min(limit) + 32);
+    for (i, c) in text.char_indices() {
+        if i >= limit {
+            let _ = std::fmt::Write::write_fmt(
+                &mut out,
+                format_args!("… ({} more bytes)", text.len() - i),
+            );
+            break;
+        }
+        if c.is_control() && !matches!(c, '\n' | '\r' | '\t') {
+            out.extend(c.escape_unicode());
+        } else {
+            out.push(c);
+        }
+    }
+    out
 }
 
 /// Parses a joint vector given as `a,b,c` (commas and/or spaces) of length `n`.
@@ -170,14 +195,30 @@ pub fn tcp_link(robot: &spin_model::Robot, name: Option<&str>) -> Result<usize, 
     }
 }
 
-/// Writes the command's output to stdout; a closed pipe (`spin … | head`) is not an error.
+/// Writes the command's output to stdout ([`printable`]: control characters escaped); a
+/// closed pipe (`spin … | head`) is not an error.
 pub fn emit(text: &str) -> Result<(), String> {
     use std::io::Write;
     let mut out = std::io::stdout().lock();
+    let text = printable(text, usize::MAX);
     match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
         Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
             Err(format!("cannot write the output: {e}"))
         }
         _ => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn printable_escapes_control_characters_and_cuts_long_text() {
+        assert_eq!(
+            super::printable("scene '\u{1b}[2Jx'\tok\n", 100),
+            "scene '\\u{1b}[2Jx'\tok\n"
+        );
+        let long = "a".repeat(10_000);
+        let cut = super::printable(&long, 4000);
+        assert!(cut.starts_with(&"a".repeat(4000)) && cut.ends_with("… (6000 more bytes)"));
     }
 }

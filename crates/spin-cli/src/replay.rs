@@ -293,6 +293,7 @@ fn report(args: &Args, jobs: &[Job], done: &[Done], notes: &str, wall: f64) -> R
     let mut o = String::from(notes);
     let mut csv = String::from("log,method,outcome,tct_s,ts,sparc,al_linear,al_angular,oe_s,min_clearance_m,duration_s,counterfactual,verification,cause\n");
     let mut any_counterfactual = false;
+    let mut differing = 0;
     for d in done {
         let job = &jobs[d.job];
         let r = &d.replay.result;
@@ -303,9 +304,20 @@ fn report(args: &Args, jobs: &[Job], done: &[Done], notes: &str, wall: f64) -> R
             (Verification::Identical { states }, true) => {
                 format!("reproduced: {states} recorded states identical bit for bit")
             }
-            (Verification::Differs { index, t, max_q_difference, compared }, true) => format!(
-                "DIFFERS from the recording at sample {index} (t = {t:.3} s, max |Δq| {max_q_difference:.3e}) after {compared} identical states"
-            ),
+            (
+                Verification::Differs {
+                    index,
+                    t,
+                    max_q_difference,
+                    compared,
+                },
+                true,
+            ) => {
+                differing += 1;
+                format!(
+                    "DIFFERS from the recording at sample {index} (t = {t:.3} s, max |Δq| {max_q_difference:.3e}) after {compared} identical states"
+                )
+            }
         };
         any_counterfactual |= d.counterfactual;
         let _ = writeln!(
@@ -411,7 +423,7 @@ fn report(args: &Args, jobs: &[Job], done: &[Done], notes: &str, wall: f64) -> R
                     .len();
             if args.rerun {
                 crate::write_recording(
-                    &stem.with_extension("rrd"),
+                    &spin_sim::figures::with_suffix(&stem, ".rrd"),
                     &job.scene,
                     d.replay.trace(),
                     d.method.models_user(),
@@ -427,5 +439,12 @@ fn report(args: &Args, jobs: &[Job], done: &[Done], notes: &str, wall: f64) -> R
             dir.display()
         );
     }
-    emit(&o)
+    emit(&o)?;
+    // A replay that should reproduce its recording and does not is a failure of the run.
+    if differing > 0 {
+        return Err(format!(
+            "{differing} replay(s) differ from their recording (above)"
+        ));
+    }
+    Ok(())
 }

@@ -68,7 +68,7 @@ pub struct Args {
     spacenavd_socket: PathBuf,
 }
 
-/// Set by Ctrl-C (outside raw mode; in raw mode Ctrl-C arrives as a key).
+/// Set by Ctrl-C (outside raw mode; in raw mode Ctrl-C arrives as a key), SIGTERM or SIGHUP.
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 
 /// Where live samples come from.
@@ -281,10 +281,10 @@ pub fn run(args: Args) -> Result<(), String> {
         &input,
         SessionInput::Live(w) if matches!(w.inner.device, Device::Keyboard { .. })
     );
-    if !raw_mode {
-        ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::SeqCst))
-            .map_err(|e| format!("cannot catch Ctrl-C: {e}"))?;
-    }
+    // Ctrl-C (outside raw mode), SIGTERM and SIGHUP end the session like a quit: the log is
+    // written whole (a SIGTERM left only the .partial).
+    ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::SeqCst))
+        .map_err(|e| format!("cannot catch Ctrl-C and termination signals: {e}"))?;
     let nl = if raw_mode { "\r\n" } else { "\n" };
     let mut out = std::io::stdout();
     let _ = write!(
@@ -429,7 +429,7 @@ fn run_segment(
     let mut last_status = f64::NEG_INFINITY;
     let end = loop {
         if INTERRUPTED.load(Ordering::SeqCst) {
-            break End::Quit("interrupted (Ctrl-C)".into());
+            break End::Quit("interrupted (Ctrl-C or a termination signal)".into());
         }
         let tick = Instant::now();
         let t = k as f64 * cfg.dt;

@@ -326,3 +326,79 @@ fn an_unwritable_output_folder_is_found_before_the_work() {
         &["the output folder"],
     );
 }
+
+#[test]
+fn a_replay_that_differs_from_its_recording_fails_and_figures_do_not_collide() {
+    let dir = scratch("differs");
+    let text = std::fs::read_to_string(repo("tests/logs/toy-planner.csv")).unwrap();
+    // One recorded joint position changed in the 50th sample.
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let header = lines.iter().position(|l| l.starts_with("t,")).unwrap();
+    let q0 = lines[header].split(',').position(|c| c == "q.0").unwrap();
+    let mut row: Vec<String> = lines[header + 50].split(',').map(str::to_string).collect();
+    row[q0] = format!("{}", row[q0].parse::<f64>().unwrap() + 1e-3);
+    lines[header + 50] = row.join(",");
+    let bad = dir.join("run.1.csv");
+    std::fs::write(&bad, lines.join("\n")).unwrap();
+    std::fs::copy(repo("tests/logs/toy-planner.csv"), dir.join("run.2.csv")).unwrap();
+    let out = dir.join("out");
+    let (code, o, e) = bounded(
+        &[
+            "replay",
+            s(&bad),
+            s(&dir.join("run.2.csv")),
+            "--out",
+            s(&out),
+        ],
+        60,
+    );
+    assert_eq!(code, 1, "{o}{e}");
+    assert!(o.contains("DIFFERS from the recording at sample 49"), "{o}");
+    assert!(e.contains("1 replay(s) differ from their recording"), "{e}");
+    // Both logs' figures, under names of their own (run.1 and run.2 both became run.svg).
+    let svgs = std::fs::read_dir(&out)
+        .unwrap()
+        .filter_map(|f| f.ok())
+        .filter(|f| f.file_name().to_string_lossy().ends_with(".svg"))
+        .count();
+    assert_eq!(svgs, 2, "{o}");
+}
+
+#[test]
+fn sigterm_ends_a_session_like_ctrl_c_and_its_log_is_whole() {
+    let dir = scratch("sigterm");
+    let log = dir.join("session.csv");
+    let child = Command::new(env!("CARGO_BIN_EXE_spin"))
+        .args([
+            "teleop",
+            "--scene",
+            "toy",
+            "--input",
+            &format!("log:{}", repo("tests/logs/toy-planner.csv")),
+            "--backend",
+            "kinematic",
+            "--log",
+            s(&log),
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let killed = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let out = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success() && stdout.contains("termination signal"),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(log.exists(), "the log is written");
+    let mut partial = log.as_os_str().to_owned();
+    partial.push(".partial");
+    assert!(!Path::new(&partial).exists(), "no partial log left");
+}

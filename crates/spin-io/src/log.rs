@@ -157,13 +157,15 @@ pub fn read(path: &Path, options: ReadOptions) -> Result<(InputLog, Vec<Skipped>
     parse(&text, format, path, options)
 }
 
-/// Parses log `text` in `format`; `path` names it in errors.
+/// Parses log `text` in `format`; `path` names it in errors. A UTF-8 byte-order mark at the
+/// start (spreadsheet programs write one) is skipped.
 pub fn parse(
     text: &str,
     format: Format,
     path: &Path,
     options: ReadOptions,
 ) -> Result<(InputLog, Vec<Skipped>), LogError> {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let err = |line: Option<usize>, message: String| LogError {
         path: path.to_path_buf(),
         line,
@@ -662,6 +664,14 @@ mod tests {
 
     fn csv(text: &str) -> Result<(InputLog, Vec<Skipped>), LogError> {
         parse(text, Format::Csv, &p("s.csv"), ReadOptions::default())
+    }
+
+    #[test]
+    fn a_byte_order_mark_is_skipped() {
+        let (log, _) =
+            csv("\u{feff}# scene: toy\nt,x,y,z,roll,pitch,yaw\n0,0.5,0,0,0,0,0\n").unwrap();
+        assert_eq!(log.metadata.get("scene").map(String::as_str), Some("toy"));
+        assert_eq!(log.samples[0].axes[0], 0.5);
     }
 
     #[test]

@@ -527,6 +527,14 @@ fn replay_panels<DB: DrawingBackend>(
     titled.present().map_err(err)
 }
 
+/// `stem` with `suffix` appended (not `with_extension`, which replaces what follows a dot in
+/// the stem: `run.1-…` and `run.2-…` both became `run.svg`).
+pub fn with_suffix(stem: &Path, suffix: &str) -> PathBuf {
+    let mut s = stem.as_os_str().to_owned();
+    s.push(suffix);
+    PathBuf::from(s)
+}
+
 /// Writes the figure of one replay as `<stem>.svg` and `<stem>.png`; returns the files.
 pub fn write_replay(
     trace: &Trace,
@@ -536,7 +544,7 @@ pub fn write_replay(
 ) -> Result<Vec<PathBuf>, String> {
     register_font();
     let size = (1500, 420);
-    let svg = stem.with_extension("svg");
+    let svg = with_suffix(stem, ".svg");
     atomically(&svg, |tmp| {
         replay_panels(
             &SVGBackend::new(tmp, size).into_drawing_area(),
@@ -545,7 +553,7 @@ pub fn write_replay(
             hypotheses,
         )
     })?;
-    let png = stem.with_extension("png");
+    let png = with_suffix(stem, ".png");
     atomically(&png, |tmp| {
         replay_panels(
             &BitMapBackend::new(tmp, size).into_drawing_area(),
