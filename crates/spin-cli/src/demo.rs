@@ -130,7 +130,7 @@ pub fn run(args: Args) -> Result<(), String> {
         csv += ",user";
     }
     for t in &scene.targets {
-        let _ = write!(csv, ",{}", t.name);
+        let _ = write!(csv, ",{}", spin_sim::eval::csv_field(&t.name));
     }
     csv.push('\n');
     for (t, b) in &result.belief {

@@ -345,11 +345,10 @@ fn report(args: &Args, jobs: &[Job], done: &[Done], notes: &str, wall: f64) -> R
             }
         );
         let opt = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x:.4}"));
-        let quote = |s: &str| format!("\"{}\"", s.replace('"', "\"\""));
         let _ = writeln!(
             csv,
             "{},{},{},{},{:.4},{:.4},{},{},{:.3},{:.5},{:.3},{},{},{}",
-            quote(&job.path.display().to_string()),
+            spin_sim::eval::csv_field(&job.path.display().to_string()),
             d.method,
             r.outcome.label(),
             opt(m.tct),
@@ -361,8 +360,8 @@ fn report(args: &Args, jobs: &[Job], done: &[Done], notes: &str, wall: f64) -> R
             m.min_clearance,
             r.duration,
             d.counterfactual,
-            quote(&verification),
-            quote(&r.outcome.cause()),
+            spin_sim::eval::csv_field(&verification),
+            spin_sim::eval::csv_field(&r.outcome.cause()),
         );
     }
     if any_counterfactual {

@@ -297,7 +297,7 @@ fn opt(v: Option<f64>, digits: usize) -> String {
 }
 
 /// `text` as one CSV field (RFC 4180): quoted when it holds a comma, quote or line break.
-fn csv_field(text: &str) -> String {
+pub fn csv_field(text: &str) -> String {
     if text.contains([',', '"', '\n', '\r']) {
         format!("\"{}\"", text.replace('"', "\"\""))
     } else {
@@ -314,7 +314,7 @@ pub fn csv(rows: &[Row]) -> String {
             s,
             "{},{},{},{},{},{},{},{},{:.3},{},{:.4},{:.4},{},{},{:.3},{:.5},{},{}",
             csv_field(&r.setting),
-            r.scene,
+            csv_field(&r.scene),
             r.method,
             if r.method.updates_belief() {
                 likelihood_name(r.likelihood)

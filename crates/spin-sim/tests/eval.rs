@@ -45,6 +45,19 @@ fn same_seeds_same_csv_and_a_summary_per_method() {
         .lines()
         .skip(1)
         .all(|l| l.starts_with(",toy,") && l.ends_with(",h")));
+    // A scene name with a comma, a quote and a line break stays one field.
+    let mut odd = scenes[0].clone();
+    odd.world.name = "toy, \"odd\"\nname".into();
+    let odd_scenes = [odd];
+    let one = Grid {
+        scenes: &odd_scenes,
+        methods: &[Method::Pt],
+        operators: &operators[..1],
+        seeds: 1,
+        ..grid
+    };
+    let text = csv(&run(&one, &|| {}));
+    assert!(text.contains("\n,\"toy, \"\"odd\"\"\nname\",PT,"), "{text}");
     let md = summary(&rows);
     for label in ["B-SPIN (myopic)", "B-SPIN (geodesic)", "PT", "ORACLE"] {
         assert!(md.contains(&format!("| {label} | 4 |")), "{md}");
