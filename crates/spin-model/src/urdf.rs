@@ -120,10 +120,22 @@ impl Builder<'_> {
         what: &str,
         v: [f64; N],
     ) -> Result<(), ModelError> {
-        if v.iter().all(|x| x.is_finite()) {
+        // Bounded too: an axis of 1e300 overflowed to a zero axis in its norm, a mass of 1e308
+        // gave NaN bias forces.
+        if v.iter()
+            .all(|x| x.is_finite() && x.abs() <= MAX_URDF_MAGNITUDE)
+        {
             Ok(())
         } else {
-            Err(self.err(tag, name, what, format!("non-finite value in {v:?}")))
+            Err(self.err(
+                tag,
+                name,
+                what,
+                format!(
+                    "a value in {v:?} is not finite or beyond ±{MAX_URDF_MAGNITUDE:e} (origins, \
+                     axes, masses and inertias)"
+                ),
+            ))
         }
     }
 
@@ -592,6 +604,9 @@ fn find_element(text: &str, tag: &str, name: &str, nth: usize) -> Option<(usize,
     None
 }
 
+/// The largest magnitude of an origin, axis, mass or inertia value in a URDF.
+pub const MAX_URDF_MAGNITUDE: f64 = 1e9;
+
 /// The deepest XML element nesting read (a URDF's is four).
 pub const MAX_XML_DEPTH: usize = 256;
 
@@ -726,6 +741,18 @@ mod tests {
 
     #[test]
     fn bad_inertias_are_rejected() {
+        let huge = TWO_LINK.replace("<mass value=\"1\"/>", "<mass value=\"1e308\"/>");
+        assert!(
+            error_of(&huge).contains("beyond ±1e9"),
+            "{}",
+            error_of(&huge)
+        );
+        let axis = TWO_LINK.replace("0 0 1", "0 0 1e300");
+        assert!(
+            error_of(&axis).contains("joint 'j' <axis>"),
+            "{}",
+            error_of(&axis)
+        );
         let neg = TWO_LINK.replace("<mass value=\"1\"/>", "<mass value=\"-1\"/>");
         assert!(error_of(&neg).contains("negative mass"));
         let npd = TWO_LINK.replace("ixx=\"1\"", "ixx=\"-1\"");
@@ -733,7 +760,11 @@ mod tests {
         let tri = TWO_LINK.replace("izz=\"1\"", "izz=\"3\"");
         assert!(error_of(&tri).contains("triangle inequality"));
         let nan = TWO_LINK.replace("iyy=\"1\"", "iyy=\"nan\"");
-        assert!(error_of(&nan).contains("non-finite"), "{}", error_of(&nan));
+        assert!(
+            error_of(&nan).contains("is not finite"),
+            "{}",
+            error_of(&nan)
+        );
     }
 
     #[test]

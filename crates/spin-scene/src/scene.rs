@@ -463,6 +463,20 @@ impl GraspTarget {
     }
 }
 
+/// The obstacle a point is inside, and how deep (m); `None` if it is in free space.
+pub fn obstacle_around<'o>(
+    obstacles: &'o [Obstacle],
+    point: &Vector3<f64>,
+) -> Option<(&'o Obstacle, f64)> {
+    obstacles.iter().find_map(|o| {
+        o.parts
+            .iter()
+            .filter_map(|p| p.sphere_proximity(point, 0.0, 1.0))
+            .find(|prox| prox.distance < 0.0)
+            .map(|prox| (o, -prox.distance))
+    })
+}
+
 /// Whether `target` is reachable by `solver` (from `model`'s home, then random starts), and
 /// after how many IK starts.
 pub fn reach_target(
@@ -775,6 +789,18 @@ impl Scene {
         .map_err(|e| ctx.err(spec.robot.span().start, format!("robot: {e}")))?;
         let mut rng = spin_model::sample::SplitMix64::new(1);
         for (t, spec_t) in targets.iter().zip(&spec.targets) {
+            // IK ignores obstacles: a grasp point inside one was reported reachable.
+            if let Some((o, depth)) = obstacle_around(&obstacles, &t.pose.trans) {
+                return Err(ctx.err(
+                    spec_t.span().start,
+                    format!(
+                        "target '{}' has its grasp point inside obstacle '{}' ({:.1} mm deep)",
+                        t.name,
+                        o.name,
+                        depth * 1e3
+                    ),
+                ));
+            }
             if reach_target(&reach, t, &robot, &mut rng).is_none() {
                 return Err(ctx.err(
                     spec_t.span().start,
@@ -873,10 +899,10 @@ impl Scene {
             {
                 continue;
             }
-            if s.targets
-                .iter()
-                .all(|t| reach_target(&solver, t, rm, &mut rng).is_some())
-            {
+            if s.targets.iter().all(|t| {
+                obstacle_around(&s.obstacles, &t.pose.trans).is_none()
+                    && reach_target(&solver, t, rm, &mut rng).is_some()
+            }) {
                 return Some(s);
             }
         }

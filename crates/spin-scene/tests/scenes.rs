@@ -60,6 +60,15 @@ fn bad_scenes_are_refused_with_file_line_and_reason() {
     );
     let e = error_of("nan", &format!("{OK}\n[[obstacle]]\nname = \"b\"\nshape = \"sphere\"\nradius = 0.1\nxyz = [nan, 0, 0]\n"));
     assert!(e.contains("expected a finite number"), "{e}");
+    // A grasp point inside an obstacle: IK alone called it reachable.
+    let e = error_of(
+        "inside",
+        &format!("{OK}[[obstacle]]\nname = \"block\"\nshape = \"box\"\nsize = [0.2, 0.2, 0.2]\nxyz = [0.5, 0.5, 0.0]\n"),
+    );
+    assert!(
+        e.contains("inside.toml:4:") && e.contains("inside obstacle 'block' (100.0 mm deep)"),
+        "{e}"
+    );
     // Huge but finite: a target at 5e307 m made the IK loop forever in its SVD; a base too.
     let e = error_of(
         "huge_target",
