@@ -820,8 +820,24 @@ mod tests {
         #![proptest_config(proptest::prelude::ProptestConfig::with_cases(300))]
         #[test]
         fn corrupt_text_never_panics(text in "[-#:,.0-9a-z\\n{}\\[\\]\" ]{0,300}") {
-            let _ = parse(&text, Format::Csv, &p("f.csv"), ReadOptions::default());
+            // An error, if any, names the file and says what (and, past the header, the line).
+            if let Err(e) = parse(&text, Format::Csv, &p("f.csv"), ReadOptions::default()) {
+                proptest::prop_assert!(e.to_string().starts_with("f.csv") && !e.message.is_empty());
+            }
+            if let Err(e) = parse(&text, Format::JsonLines, &p("f.jsonl"), ReadOptions::default()) {
+                proptest::prop_assert!(e.to_string().starts_with("f.jsonl") && !e.message.is_empty());
+            }
             let _ = parse(&text, Format::JsonLines, &p("f.jsonl"), ReadOptions { lenient: true, raw_scale: None });
+        }
+
+        #[test]
+        fn random_bytes_as_a_log_are_an_error_with_the_file(bytes in proptest::collection::vec(proptest::num::u8::ANY, 0..400)) {
+            let text = String::from_utf8_lossy(&bytes);
+            for (format, name) in [(Format::Csv, "r.csv"), (Format::JsonLines, "r.jsonl")] {
+                if let Err(e) = parse(&text, format, &p(name), ReadOptions::default()) {
+                    proptest::prop_assert!(e.to_string().starts_with(name), "{e}");
+                }
+            }
         }
 
         #[test]

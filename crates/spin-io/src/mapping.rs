@@ -301,6 +301,16 @@ impl Mapping {
 
 #[cfg(test)]
 mod tests {
+    proptest::proptest! {
+        /// Any text as a presets file: presets, or an error that starts with the file's name.
+        #[test]
+        fn random_text_as_presets_is_an_error_with_the_origin(text in "[-=\\[\\]a-z0-9.,\" \\n]{0,200}") {
+            if let Err(e) = parse_presets(&text, "my-presets.toml") {
+                proptest::prop_assert!(e.0.starts_with("my-presets.toml"), "{}", e.0);
+            }
+        }
+    }
+
     use super::*;
 
     #[test]

@@ -267,6 +267,22 @@ mod tests {
         text.join("\n")
     }
 
+    proptest::proptest! {
+        /// Random text, and the bundled file with a byte changed: a parse or an error, never
+        /// a panic; an accepted file passes the checks.
+        #[test]
+        fn any_text_parses_or_says_why(pos in 0usize..20_000, byte in 32u8..127) {
+            let mut bytes = DEFAULT_PARAMS.as_bytes().to_vec();
+            let k = pos % bytes.len();
+            bytes[k] = byte;
+            let text = String::from_utf8_lossy(&bytes);
+            match parse(&text) {
+                Ok(f) => proptest::prop_assert!(f.rmp.max_joint_acceleration > 0.0),
+                Err(e) => proptest::prop_assert!(!e.is_empty()),
+            }
+        }
+    }
+
     #[test]
     fn bad_numbers_and_versions_are_refused_with_the_key() {
         assert!(parse(DEFAULT_PARAMS).is_ok());
