@@ -94,6 +94,15 @@ pub fn run(args: Args) -> Result<(), String> {
         }
     }
     let scenes: Vec<Scene> = scenes.into_iter().chain(variants_of).collect();
+    // One row per key: a scene given twice would give two rows of the same key.
+    for (i, s) in scenes.iter().enumerate() {
+        if scenes[..i].iter().any(|o| o.name == s.name) {
+            return Err(format!(
+                "scene '{}' is given twice (scenes are told apart by their names)",
+                s.name
+            ));
+        }
+    }
     let methods = if args.methods.iter().any(|m| m == "all") {
         Method::ALL.to_vec()
     } else {

@@ -402,3 +402,11 @@ fn sigterm_ends_a_session_like_ctrl_c_and_its_log_is_whole() {
     partial.push(".partial");
     assert!(!Path::new(&partial).exists(), "no partial log left");
 }
+
+#[test]
+fn a_scene_given_twice_is_refused() {
+    refused(
+        &["eval", "--scenes", "toy,toy"],
+        &["scene 'toy' is given twice"],
+    );
+}

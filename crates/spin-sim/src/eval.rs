@@ -231,7 +231,6 @@ pub fn run(grid: &Grid, progress: &(dyn Fn() + Sync)) -> Vec<Row> {
             if let Some(field) = &fields[si] {
                 controller = controller.with_geodesic_field(field.clone());
             }
-            // Each (scene, operator, seed) gets its own stream, the same for every method.
             let mut backend = grid.backend.build(scene, cfg.dt);
             // Where the backend has the true target's object as a body, the task is to lift it.
             let mut operator = Operator::new(
@@ -239,8 +238,7 @@ pub fn run(grid: &Grid, progress: &(dyn Fn() + Sync)) -> Vec<Row> {
                 scene,
                 maps[si].clone(),
                 space,
-                seed.wrapping_mul(0x9E37_79B9)
-                    .wrapping_add(si as u64 * 7919),
+                operator_seed(&scene.name, seed),
             )
             .grasping(backend.has_object(scene.true_target.unwrap_or(0)));
             let result = episode::run(
@@ -284,12 +282,24 @@ pub fn run(grid: &Grid, progress: &(dyn Fn() + Sync)) -> Vec<Row> {
 /// FNV-1a 64-bit hash (stable across platforms and releases), as 16 hex digits: the
 /// parameter file's identity in every output.
 pub fn fnv1a(text: &str) -> String {
+    format!("{:016x}", fnv1a_u64(text))
+}
+
+/// FNV-1a 64-bit hash of `text`.
+fn fnv1a_u64(text: &str) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for b in text.bytes() {
         h ^= b as u64;
         h = h.wrapping_mul(0x0000_0100_0000_01b3);
     }
-    format!("{h:016x}")
+    h
+}
+
+/// The synthetic operator's random seed of an episode: a function of its scene's name and
+/// its seed only — not of where the scene stands in the grid (`toy` alone and `toy` after
+/// `l-toy` drew different operators), and the same for every method.
+pub fn operator_seed(scene: &str, seed: u64) -> u64 {
+    fnv1a_u64(scene) ^ seed.wrapping_mul(0x9E37_79B9_7F4A_7C15)
 }
 
 fn opt(v: Option<f64>, digits: usize) -> String {

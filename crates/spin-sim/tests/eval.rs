@@ -113,3 +113,47 @@ fn same_seeds_same_csv_and_a_summary_per_method() {
         }
     }
 }
+
+#[test]
+fn an_episode_depends_on_its_own_key_not_on_the_other_scenes_of_the_grid() {
+    let load = |n: &str| {
+        Scene::load(
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join(format!("../../scenes/{n}.toml")),
+        )
+        .unwrap()
+    };
+    let (toy, l_toy) = (load("toy"), load("l-toy"));
+    let (rmp, assist) = (RmpParams::default(), AssistParams::default());
+    let operators = [profile("novice").unwrap()];
+    let rows_of = |scenes: &[Scene]| {
+        let grid = Grid {
+            scenes,
+            methods: &[Method::Pt],
+            operators: &operators,
+            action_spaces: &[Some(ActionSpace::Translation)],
+            likelihoods: &[Likelihood::Myopic],
+            seeds: 1,
+            backend: BackendKind::Kinematic,
+            episode: EpisodeConfig {
+                timeout: 20.0,
+                ..EpisodeConfig::default()
+            },
+            rmp: &rmp,
+            assist: &assist,
+            setting: "",
+            params_hash: "h",
+        };
+        csv(&run(&grid, &|| {}))
+    };
+    let alone = rows_of(std::slice::from_ref(&toy));
+    let after = rows_of(&[l_toy, toy]);
+    let toy_row = |text: &str| {
+        text.lines()
+            .find(|l| l.starts_with(",toy,"))
+            .unwrap()
+            .to_string()
+    };
+    // Was 8.099 s alone and 8.065 s after l-toy.
+    assert_eq!(toy_row(&alone), toy_row(&after));
+}
