@@ -106,6 +106,18 @@ pub fn run(args: Args) -> Result<(), String> {
         .log
         .clone()
         .unwrap_or_else(|| args.out.join("session.csv"));
+    // The belief and the session log are two files renamed in turn: the previous run's are
+    // removed first, so an interrupted run leaves one file missing, never a new log beside an
+    // old belief.
+    let belief_path = args.out.join("belief.csv");
+    for old in [&belief_path, &log_path] {
+        match std::fs::remove_file(old) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                return Err(format!("{}: {e}", old.display()))
+            }
+            _ => {}
+        }
+    }
     let info = session::SessionInfo {
         scene_path: &path,
         scene: &scene,
@@ -124,7 +136,6 @@ pub fn run(args: Args) -> Result<(), String> {
     }
     let log_path = session::write_log(&log_path, &session::metadata(&info)?, trace)?;
 
-    let belief_path = args.out.join("belief.csv");
     let mut csv = String::from("t");
     if method.models_user() {
         csv += ",user";

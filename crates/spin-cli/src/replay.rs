@@ -120,6 +120,29 @@ struct Done {
 
 pub fn run(args: Args) -> Result<(), String> {
     let files = expand(&args.logs)?;
+    // Results written beside the logs would be read as a log by the next replay of the
+    // folder.
+    if let Some(out) = &args.out {
+        let same = |a: &std::path::Path, b: &std::path::Path| {
+            std::fs::canonicalize(a)
+                .ok()
+                .zip(std::fs::canonicalize(b).ok())
+                .is_some_and(|(a, b)| a == b)
+        };
+        let folders = args.logs.iter().filter(|p| p.is_dir()).cloned().chain(
+            files
+                .iter()
+                .filter_map(|f| f.parent().map(std::path::Path::to_path_buf)),
+        );
+        if let Some(f) = folders.into_iter().find(|d| same(d, out)) {
+            return Err(format!(
+                "--out {} is where the logs are: its results.csv would be read as a log by \
+                 the next replay of {}; choose another folder",
+                out.display(),
+                f.display()
+            ));
+        }
+    }
     let presets = session::presets(args.mapping_file.as_deref())?;
     let convention = args
         .log_convention

@@ -57,6 +57,22 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
+/// `spin demo` on the toy scene into `out` is refused with `needles` in its error.
+fn demo_refused(out: &Path, needles: &[&str]) {
+    refused(
+        &[
+            "demo",
+            "--scene",
+            "toy",
+            "--backend",
+            "kinematic",
+            "--out",
+            s(out),
+        ],
+        needles,
+    );
+}
+
 /// The bundled parameter file with the lines starting with `start` replaced by `with`.
 fn params_with(start: &str, with: &str) -> String {
     let text = std::fs::read_to_string(repo("params/spin.toml")).unwrap();
@@ -236,18 +252,7 @@ fn planted_links_are_never_written_through() {
     let demo = dir.join("demo");
     std::fs::create_dir_all(&demo).unwrap();
     std::os::unix::fs::symlink(&victim, demo.join("session.csv.partial")).unwrap();
-    refused(
-        &[
-            "demo",
-            "--scene",
-            "toy",
-            "--backend",
-            "kinematic",
-            "--out",
-            s(&demo),
-        ],
-        &["session.csv.partial", "exists"],
-    );
+    demo_refused(&demo, &["session.csv.partial", "exists"]);
     assert_eq!(std::fs::read_to_string(&victim).unwrap(), "precious");
 }
 
@@ -408,5 +413,38 @@ fn a_scene_given_twice_is_refused() {
     refused(
         &["eval", "--scenes", "toy,toy"],
         &["scene 'toy' is given twice"],
+    );
+}
+
+#[test]
+fn replay_results_are_not_written_among_the_logs() {
+    let dir = scratch("among");
+    std::fs::copy(repo("tests/logs/toy-planner.csv"), dir.join("a.csv")).unwrap();
+    refused(
+        &["replay", s(&dir), "--out", s(&dir)],
+        &["is where the logs are", "choose another folder"],
+    );
+    refused(
+        &["replay", s(&dir.join("a.csv")), "--out", s(&dir)],
+        &["is where the logs are"],
+    );
+    // Elsewhere it is fine, and the folder replays again afterwards.
+    let out = dir.join("out");
+    let (code, o, e) = bounded(&["replay", s(&dir), "--out", s(&out)], 60);
+    assert_eq!(code, 0, "{o}{e}");
+    let (code, o, e) = bounded(&["replay", s(&dir)], 60);
+    assert_eq!(code, 0, "{o}{e}");
+}
+
+#[test]
+fn an_interrupted_demo_leaves_no_old_belief_beside_a_new_log() {
+    let dir = scratch("pair");
+    std::fs::write(dir.join("belief.csv"), "t,old\n").unwrap();
+    // The session log cannot be written (a partial one is in the way): the run stops there.
+    std::fs::write(dir.join("session.csv.partial"), "").unwrap();
+    demo_refused(&dir, &["session.csv.partial"]);
+    assert!(
+        !dir.join("belief.csv").exists(),
+        "the previous run's belief.csv would pair with whatever log comes next"
     );
 }
