@@ -73,6 +73,8 @@ pub fn run(args: Args) -> Result<(), String> {
     let params = session::Params::load(args.params.as_deref())?;
     spin_model::files::prepare_output_dir(&args.out)
         .map_err(|e| format!("{}: {e} (the output folder)", args.out.display()))?;
+    let _lock = spin_model::files::FolderLock::take(&args.out)
+        .map_err(|e| format!("{}: {e}", args.out.display()))?;
     let cfg = EpisodeConfig {
         timeout: args.timeout,
         action_space: session::parse_space(&args.action_space)?,
@@ -111,12 +113,7 @@ pub fn run(args: Args) -> Result<(), String> {
     // old belief.
     let belief_path = args.out.join("belief.csv");
     for old in [&belief_path, &log_path] {
-        match std::fs::remove_file(old) {
-            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-                return Err(format!("{}: {e}", old.display()))
-            }
-            _ => {}
-        }
+        spin_model::files::remove_if_present(old).map_err(|e| format!("{}: {e}", old.display()))?;
     }
     let info = session::SessionInfo {
         scene_path: &path,

@@ -157,9 +157,24 @@ pub fn run(args: Args) -> Result<(), String> {
              --seeds, scenes, methods, operators or settings)"
         ));
     }
-    // The output folder first: not found unwritable after the simulation.
+    // The output folder first: not found unwritable after the simulation, not shared with
+    // another run, and without what an earlier run left that this one would not overwrite.
     spin_model::files::prepare_output_dir(&args.out)
         .map_err(|e| format!("{}: {e} (the output folder)", args.out.display()))?;
+    let _lock = spin_model::files::FolderLock::take(&args.out)
+        .map_err(|e| format!("{}: {e}", args.out.display()))?;
+    let owned = ["results.csv".to_string(), "summary.md".to_string()]
+        .into_iter()
+        .chain(
+            spin_sim::figures::FIGURE_STEMS
+                .iter()
+                .flat_map(|s| [format!("{s}.svg"), format!("{s}.png")]),
+        );
+    for name in owned {
+        let old = args.out.join(name);
+        spin_model::files::remove_if_present(&old)
+            .map_err(|e| format!("{}: {e}", old.display()))?;
+    }
     let bar = ProgressBar::new(total);
     bar.set_style(
         ProgressStyle::with_template(

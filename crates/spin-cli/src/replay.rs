@@ -153,10 +153,17 @@ pub fn run(args: Args) -> Result<(), String> {
         lenient: args.lenient,
         raw_scale: args.raw_scale,
     };
-    if let Some(dir) = &args.out {
-        spin_model::files::prepare_output_dir(dir)
-            .map_err(|e| format!("{}: {e} (the output folder)", dir.display()))?;
-    }
+    let _lock = match &args.out {
+        Some(dir) => {
+            spin_model::files::prepare_output_dir(dir)
+                .map_err(|e| format!("{}: {e} (the output folder)", dir.display()))?;
+            Some(
+                spin_model::files::FolderLock::take(dir)
+                    .map_err(|e| format!("{}: {e}", dir.display()))?,
+            )
+        }
+        None => None,
+    };
     let session::Params {
         text: params_text,
         rmp,

@@ -57,6 +57,23 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
+/// The arguments of a one-episode `spin eval` (toy, PT, direct, 1 seed) into `out`.
+fn small_eval(out: &Path) -> [&str; 11] {
+    [
+        "eval",
+        "--scenes",
+        "toy",
+        "--methods",
+        "pt",
+        "--operators",
+        "direct",
+        "--seeds",
+        "1",
+        "--out",
+        s(out),
+    ]
+}
+
 /// `spin demo` on the toy scene into `out` is refused with `needles` in its error.
 fn demo_refused(out: &Path, needles: &[&str]) {
     refused(
@@ -228,22 +245,7 @@ fn planted_links_are_never_written_through() {
     for name in ["results.csv.partial", "results.csv", "tsr.svg", "tsr.png"] {
         std::os::unix::fs::symlink(&victim, out.join(name)).unwrap();
     }
-    let (code, o, e) = bounded(
-        &[
-            "eval",
-            "--scenes",
-            "toy",
-            "--methods",
-            "pt",
-            "--operators",
-            "direct",
-            "--seeds",
-            "1",
-            "--out",
-            s(&out),
-        ],
-        60,
-    );
+    let (code, o, e) = bounded(&small_eval(&out), 60);
     assert_eq!(code, 0, "{o}{e}");
     assert_eq!(std::fs::read_to_string(&victim).unwrap(), "precious");
     let tsr = std::fs::symlink_metadata(out.join("tsr.svg")).unwrap();
@@ -447,4 +449,28 @@ fn an_interrupted_demo_leaves_no_old_belief_beside_a_new_log() {
         !dir.join("belief.csv").exists(),
         "the previous run's belief.csv would pair with whatever log comes next"
     );
+}
+
+#[test]
+fn one_run_per_output_folder_and_no_stale_figures() {
+    let dir = scratch("lock");
+    let out = dir.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    // A figure an earlier run wrote and this one will not (PT alone has no belief).
+    std::fs::write(out.join("belief.svg"), "<svg>old</svg>").unwrap();
+    let args = small_eval(&out);
+    let (code, o, e) = bounded(&args, 60);
+    assert_eq!(code, 0, "{o}{e}");
+    assert!(!out.join("belief.svg").exists(), "the stale figure is gone");
+    assert!(out.join("tsr.svg").exists() && !out.join(".spin.lock").exists());
+    // Another run holds the folder (this test's own process stands in for it).
+    let me = std::process::id();
+    std::fs::write(out.join(".spin.lock"), format!("{me}\n")).unwrap();
+    let held = format!("another run is writing this folder (process {me})");
+    refused(&args, &[&held]);
+    assert!(out.join("tsr.svg").exists(), "its files untouched");
+    // A lock left by a process that is gone is taken over.
+    std::fs::write(out.join(".spin.lock"), "999999999\n").unwrap();
+    let (code, o, e) = bounded(&args, 60);
+    assert_eq!(code, 0, "{o}{e}");
 }

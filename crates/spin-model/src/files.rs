@@ -99,6 +99,71 @@ pub fn prepare_output_dir(dir: &Path) -> std::io::Result<()> {
     std::fs::remove_file(&probe)
 }
 
+/// Removes the file (or link) at `path` if there is one.
+pub fn remove_if_present(path: &Path) -> std::io::Result<()> {
+    match std::fs::remove_file(path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(e),
+        _ => Ok(()),
+    }
+}
+
+/// A folder one run writes: the lock file `.spin.lock` in it, created exclusively, holding the
+/// process id, removed when the lock is dropped. A second run into the same folder is refused
+/// instead of tearing the first one's files; a lock whose process is gone (a run killed before
+/// it could remove it) is taken over.
+pub struct FolderLock {
+    path: std::path::PathBuf,
+}
+
+/// Whether the process of a lock file's text runs (Linux: `/proc/PID`; elsewhere it is taken
+/// to run).
+fn holder_runs(text: &str) -> bool {
+    match text.trim().parse::<u32>() {
+        Ok(pid) if cfg!(target_os = "linux") => Path::new(&format!("/proc/{pid}")).exists(),
+        Ok(_) => true,
+        Err(_) => false,
+    }
+}
+
+impl FolderLock {
+    /// Takes the lock of `dir` (which must exist).
+    pub fn take(dir: &Path) -> std::io::Result<FolderLock> {
+        use std::io::Write;
+        let path = dir.join(".spin.lock");
+        if path.exists() && !holder_runs(&std::fs::read_to_string(&path).unwrap_or_default()) {
+            remove_if_present(&path)?;
+        }
+        let mut f = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&path)
+            .map_err(|e| {
+                if e.kind() == std::io::ErrorKind::AlreadyExists {
+                    let holder = std::fs::read_to_string(&path).unwrap_or_default();
+                    std::io::Error::new(
+                        e.kind(),
+                        format!(
+                            "another run is writing this folder (process {}); if none is, \
+                             remove {}",
+                            holder.trim(),
+                            path.display()
+                        ),
+                    )
+                } else {
+                    e
+                }
+            })?;
+        writeln!(f, "{}", std::process::id())?;
+        Ok(FolderLock { path })
+    }
+}
+
+impl Drop for FolderLock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
 /// Writes `path` whole or not at all: `fill` writes the file at the temporary path it is given
 /// (created empty and exclusively beforehand), which is then renamed to `path`. On an error the
 /// temporary file is removed and `path` is left as it was.

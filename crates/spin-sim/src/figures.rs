@@ -23,6 +23,10 @@ fn register_font() {
 
 type Panel = (String, Vec<(String, Vec<f64>)>);
 
+/// The stems of every figure [`write_all`] may write (each as `.svg` and `.png`): what an
+/// evaluation owns in its output folder.
+pub const FIGURE_STEMS: [&str; 6] = ["tsr", "tct", "ts", "al", "oe", "belief"];
+
 /// An episode's label and its `(t, belief)` trace.
 type BeliefTrace = (String, Vec<(f64, Vec<f64>)>);
 
