@@ -50,7 +50,8 @@ pub struct Args {
     timeout: f64,
     /// Add N random variants of every scene (obstacles and targets moved by up to 3 cm,
     /// start joints by up to 0.1 rad; invalid draws are redrawn).
-    #[arg(long, default_value_t = 0, value_name = "N")]
+    /// At most 1000.
+    #[arg(long, default_value_t = 0, value_name = "N", value_parser = clap::value_parser!(u64).range(0..=1000))]
     randomize: u64,
     /// A parameter file to use instead of the bundled params/spin.toml.
     #[arg(long, value_name = "FILE")]

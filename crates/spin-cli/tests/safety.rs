@@ -474,3 +474,37 @@ fn one_run_per_output_folder_and_no_stale_figures() {
     let (code, o, e) = bounded(&args, 60);
     assert_eq!(code, 0, "{o}{e}");
 }
+
+#[test]
+fn inputs_at_a_scale_no_robot_or_session_has_are_refused_at_once() {
+    let dir = scratch("scale");
+    // A 10 000-link chain.
+    let mut urdf = String::from("<robot name=\"long\"><link name=\"l0\"/>");
+    for k in 1..10_000 {
+        urdf.push_str(&format!(
+            "<link name=\"l{k}\"/><joint name=\"j{k}\" type=\"fixed\"><parent link=\"l{}\"/><child link=\"l{k}\"/></joint>",
+            k - 1
+        ));
+    }
+    urdf.push_str("</robot>");
+    let path = dir.join("long.urdf");
+    std::fs::write(&path, urdf).unwrap();
+    refused(&["inspect", s(&path)], &["10000 links", "at most 1024"]);
+    // A log header of 100 000 columns.
+    let mut header: Vec<String> = ["t", "x", "y", "z", "roll", "pitch", "yaw"]
+        .iter()
+        .map(|c| c.to_string())
+        .collect();
+    header.extend((0..100_000).map(|k| format!("c{k}")));
+    let log = dir.join("wide.csv");
+    std::fs::write(&log, format!("{}\n", header.join(","))).unwrap();
+    let started = std::time::Instant::now();
+    refused(
+        &["replay", s(&log), "--scene", "toy"],
+        &["100007 columns", "at most 1024"],
+    );
+    assert!(started.elapsed().as_secs_f64() < 5.0);
+    // A million random variants: refused by the argument parser (exit 2).
+    let (code, _, err) = bounded(&["eval", "--randomize", "1000000"], 30);
+    assert!(code == 2 && err.contains("1000000"), "exit {code}: {err}");
+}

@@ -326,6 +326,10 @@ fn finish_sample(mut s: Sample, raw_scale: Option<f64>) -> Result<Sample, String
     Ok(s)
 }
 
+/// The most columns a CSV log may have (time, six axes, buttons, then a joint state and a
+/// belief: far below this for any robot; a 100 000-column header took 10 s).
+pub const MAX_COLUMNS: usize = 1024;
+
 /// Column positions of a CSV header.
 struct Columns {
     count: usize,
@@ -339,9 +343,16 @@ struct Columns {
 impl Columns {
     fn from_header(line: &str) -> Result<Columns, String> {
         let names: Vec<&str> = line.split(',').map(str::trim).collect();
+        if names.len() > MAX_COLUMNS {
+            return Err(format!(
+                "the header has {} columns; a log has at most {MAX_COLUMNS}",
+                names.len()
+            ));
+        }
         let find = |n: &str| names.iter().position(|c| *c == n);
-        for (i, n) in names.iter().enumerate() {
-            if names[..i].contains(n) {
+        let mut seen = std::collections::HashSet::new();
+        for n in &names {
+            if !seen.insert(*n) {
                 return Err(format!("column '{n}' appears twice"));
             }
         }

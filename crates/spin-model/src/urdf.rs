@@ -156,6 +156,18 @@ impl Builder<'_> {
         if urdf.links.is_empty() {
             return Err(self.err("robot", &robot_name, "", "the robot has no <link>"));
         }
+        if urdf.links.len() > MAX_LINKS {
+            return Err(self.err(
+                "robot",
+                &robot_name,
+                "",
+                format!(
+                    "{} links; SPIN loads robots of at most {MAX_LINKS} (a 10 000-link chain \
+                     made `scene check` run for minutes)",
+                    urdf.links.len()
+                ),
+            ));
+        }
         let mut link_by_name: HashMap<&str, usize> = HashMap::new();
         for (i, l) in urdf.links.iter().enumerate() {
             if link_by_name.insert(l.name.as_str(), i).is_some() {
@@ -603,6 +615,9 @@ fn find_element(text: &str, tag: &str, name: &str, nth: usize) -> Option<(usize,
     }
     None
 }
+
+/// The most links of a robot loaded (an arm with a hand has a few dozen).
+pub const MAX_LINKS: usize = 1024;
 
 /// The largest magnitude of an origin, axis, mass or inertia value in a URDF.
 pub const MAX_URDF_MAGNITUDE: f64 = 1e9;
