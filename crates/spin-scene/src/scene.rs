@@ -464,7 +464,7 @@ impl GraspTarget {
 }
 
 /// The obstacle a point is inside, and how deep (m); `None` if it is in free space.
-pub fn obstacle_around<'o>(
+pub(crate) fn obstacle_around<'o>(
     obstacles: &'o [Obstacle],
     point: &Vector3<f64>,
 ) -> Option<(&'o Obstacle, f64)> {
