@@ -9,6 +9,10 @@ use spin_sim::episode::EpisodeConfig;
 use spin_sim::eval::{self, BackendKind, Grid};
 use spin_sim::operators::{profile, PROFILES};
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Set by Ctrl-C, SIGTERM or SIGHUP: no more episodes are started.
+static STOP: AtomicBool = AtomicBool::new(false);
 
 /// The most episodes one `spin eval` runs (its rows are kept in memory until written).
 const MAX_EPISODES: u64 = 1_000_000;
@@ -164,6 +168,9 @@ pub fn run(args: Args) -> Result<(), String> {
         .map_err(|e| format!("{}: {e} (the output folder)", args.out.display()))?;
     let _lock = spin_model::files::FolderLock::take(&args.out)
         .map_err(|e| format!("{}: {e}", args.out.display()))?;
+    // Ctrl-C (or SIGTERM) starts no more episodes; what finished is written as usual, marked.
+    ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst))
+        .map_err(|e| format!("cannot catch Ctrl-C: {e}"))?;
     let owned = ["results.csv".to_string(), "summary.md".to_string()]
         .into_iter()
         .chain(
@@ -212,12 +219,23 @@ pub fn run(args: Args) -> Result<(), String> {
             setting,
             params_hash: &hash,
         };
-        rows.extend(eval::run(&grid, &|| bar.inc(1)));
+        rows.extend(eval::run_until(&grid, &|| bar.inc(1), &STOP));
     }
     bar.finish_and_clear();
+    let stopped = STOP.load(Ordering::SeqCst);
     let csv_path = args.out.join("results.csv");
     let md_path = args.out.join("summary.md");
-    let summary = eval::summary(&rows);
+    let mut summary = eval::summary(&rows);
+    if stopped {
+        summary.insert_str(
+            0,
+            &format!(
+                "> **Stopped early** (Ctrl-C or a termination signal): {} of {total} episodes \
+                 ran; every figure below is over those only.\n\n",
+                rows.len()
+            ),
+        );
+    }
     spin_model::files::write_atomic(&csv_path, eval::csv(&rows).as_bytes())
         .map_err(|e| format!("{}: {e}", csv_path.display()))?;
     spin_model::files::write_atomic(&md_path, summary.as_bytes())
@@ -246,7 +264,14 @@ pub fn run(args: Args) -> Result<(), String> {
         md_path.display(),
         figures.len(),
         args.out.display()
-    ))
+    ))?;
+    if stopped {
+        return Err(format!(
+            "stopped early: {} of {total} episodes ran; their results are written, marked as such",
+            rows.len()
+        ));
+    }
+    Ok(())
 }
 
 /// The parameter texts of the sweeps `KEY=V1,V2,...`: the base file with the value at each

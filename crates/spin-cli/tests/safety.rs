@@ -508,3 +508,35 @@ fn inputs_at_a_scale_no_robot_or_session_has_are_refused_at_once() {
     let (code, _, err) = bounded(&["eval", "--randomize", "1000000"], 30);
     assert!(code == 2 && err.contains("1000000"), "exit {code}: {err}");
 }
+
+#[test]
+fn an_eval_stopped_early_writes_what_finished_and_says_so() {
+    let dir = scratch("stopped");
+    let out = dir.join("out");
+    // The default grid (900 episodes) stopped after about a second.
+    let child = Command::new(env!("CARGO_BIN_EXE_spin"))
+        .args(["eval", "--out", s(&out)])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let sent = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let done = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&done.stderr);
+    assert_eq!(done.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("stopped early") && err.contains("of 900 episodes"),
+        "{err}"
+    );
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(summary.starts_with("> **Stopped early**"), "{summary:.300}");
+    let rows = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    let n = rows.lines().count() - 1;
+    assert!(n > 0 && n < 900, "{n} rows");
+    assert!(!out.join(".spin.lock").exists());
+}

@@ -170,6 +170,16 @@ fn space_name(a: ActionSpace) -> &'static str {
 
 /// Runs every cell of the grid, in parallel; `progress` is called after each episode.
 pub fn run(grid: &Grid, progress: &(dyn Fn() + Sync)) -> Vec<Row> {
+    run_until(grid, progress, &std::sync::atomic::AtomicBool::new(false))
+}
+
+/// [`run`], starting no more episodes once `stop` is set (Ctrl-C): the rows of the episodes
+/// that finished, sorted as always.
+pub fn run_until(
+    grid: &Grid,
+    progress: &(dyn Fn() + Sync),
+    stop: &std::sync::atomic::AtomicBool,
+) -> Vec<Row> {
     let mut cells = Vec::new();
     for (si, _) in grid.scenes.iter().enumerate() {
         for &method in grid.methods {
@@ -216,6 +226,7 @@ pub fn run(grid: &Grid, progress: &(dyn Fn() + Sync)) -> Vec<Row> {
         .collect();
     let mut rows: Vec<Row> = cells
         .par_iter()
+        .filter(|_| !stop.load(std::sync::atomic::Ordering::SeqCst))
         .map(|&(si, method, likelihood, op, space, seed)| {
             let scene = &grid.scenes[si];
             let cfg = EpisodeConfig {
