@@ -8,6 +8,33 @@ use spin_sim::eval::{csv, run, summary, BackendKind, Grid};
 use spin_sim::figures::write_all;
 use spin_sim::operators::profile;
 
+/// A kinematic grid in translation, myopic likelihood, one seed, 20 s timeout.
+fn kinematic_grid<'a>(
+    scenes: &'a [Scene],
+    methods: &'a [Method],
+    operators: &'a [spin_sim::operators::Profile],
+    rmp: &'a RmpParams,
+    assist: &'a AssistParams,
+) -> Grid<'a> {
+    Grid {
+        scenes,
+        methods,
+        operators,
+        action_spaces: &[Some(ActionSpace::Translation)],
+        likelihoods: &[Likelihood::Myopic],
+        seeds: 1,
+        backend: BackendKind::Kinematic,
+        episode: EpisodeConfig {
+            timeout: 20.0,
+            ..EpisodeConfig::default()
+        },
+        rmp,
+        assist,
+        setting: "",
+        params_hash: "h",
+    }
+}
+
 #[test]
 fn same_seeds_same_csv_and_a_summary_per_method() {
     let scene = Scene::load(std::path::Path::new(concat!(
@@ -20,21 +47,9 @@ fn same_seeds_same_csv_and_a_summary_per_method() {
     let operators = [profile("direct").unwrap(), profile("novice").unwrap()];
     let (rmp, assist) = (RmpParams::default(), AssistParams::default());
     let grid = Grid {
-        scenes: &scenes,
-        methods: &methods,
-        operators: &operators,
-        action_spaces: &[Some(ActionSpace::Translation)],
         likelihoods: &[Likelihood::Myopic, Likelihood::Geodesic],
         seeds: 2,
-        backend: BackendKind::Kinematic,
-        episode: EpisodeConfig {
-            timeout: 20.0,
-            ..EpisodeConfig::default()
-        },
-        rmp: &rmp,
-        assist: &assist,
-        setting: "",
-        params_hash: "h",
+        ..kinematic_grid(&scenes, &methods, &operators, &rmp, &assist)
     };
     let a = csv(&run(&grid, &|| {}));
     let rows = run(&grid, &|| {});
@@ -127,23 +142,7 @@ fn an_episode_depends_on_its_own_key_not_on_the_other_scenes_of_the_grid() {
     let (rmp, assist) = (RmpParams::default(), AssistParams::default());
     let operators = [profile("novice").unwrap()];
     let rows_of = |scenes: &[Scene]| {
-        let grid = Grid {
-            scenes,
-            methods: &[Method::Pt],
-            operators: &operators,
-            action_spaces: &[Some(ActionSpace::Translation)],
-            likelihoods: &[Likelihood::Myopic],
-            seeds: 1,
-            backend: BackendKind::Kinematic,
-            episode: EpisodeConfig {
-                timeout: 20.0,
-                ..EpisodeConfig::default()
-            },
-            rmp: &rmp,
-            assist: &assist,
-            setting: "",
-            params_hash: "h",
-        };
+        let grid = kinematic_grid(scenes, &[Method::Pt], &operators, &rmp, &assist);
         csv(&run(&grid, &|| {}))
     };
     let alone = rows_of(std::slice::from_ref(&toy));
