@@ -133,21 +133,17 @@ pub fn run(args: Args) -> Result<(), String> {
     }
     let log_path = session::write_log(&log_path, &session::metadata(&info)?, trace)?;
 
-    let mut csv = String::from("t");
-    if method.models_user() {
-        csv += ",user";
-    }
-    for t in &scene.targets {
-        let _ = write!(csv, ",{}", spin_sim::eval::csv_field(&t.name));
-    }
-    csv.push('\n');
-    for (t, b) in &result.belief {
-        let _ = write!(csv, "{t:.3}");
-        for p in b {
-            let _ = write!(csv, ",{p:.6}");
-        }
-        csv.push('\n');
-    }
+    let header = std::iter::once("t".to_string())
+        .chain(method.models_user().then(|| "user".to_string()))
+        .chain(scene.targets.iter().map(|t| t.name.clone()))
+        .collect::<Vec<_>>();
+    let csv = spin_sim::eval::csv_text(std::iter::once(header).chain(result.belief.iter().map(
+        |(t, b)| {
+            std::iter::once(format!("{t:.3}"))
+                .chain(b.iter().map(|p| format!("{p:.6}")))
+                .collect::<Vec<_>>()
+        },
+    )));
     // Write whole or not at all: a temporary file renamed into place.
     spin_model::files::write_atomic(&belief_path, csv.as_bytes())
         .map_err(|e| format!("{}: {e}", belief_path.display()))?;

@@ -7,7 +7,9 @@ use spin_rmp::ActionSpace;
 use spin_scene::Scene;
 use spin_sim::episode::EpisodeConfig;
 use spin_sim::eval::{self, BackendKind, Grid};
+use spin_sim::journal::Journal;
 use spin_sim::operators::{profile, PROFILES};
+use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -68,9 +70,78 @@ pub struct Args {
     #[arg(long, value_name = "KEY=V1,V2,...")]
     sweep: Vec<String>,
     /// Output folder: results.csv, summary.md and the figures (tsr, tct, ts, al, oe, belief;
-    /// SVG and PNG).
+    /// SVG and PNG). While the evaluation runs, each finished episode's row is appended to
+    /// its journal there (episodes.journal), removed once the outputs are written.
     #[arg(long, default_value = "out/eval")]
     out: PathBuf,
+    /// Go on with the evaluation a stopped run (killed, crashed, Ctrl-C) left in --out: the
+    /// episodes in its journal are not run again, the rest are, and the outputs are the same,
+    /// byte for byte, as an uninterrupted run's. The journal must be of the same grid,
+    /// parameter file and build (it says so otherwise). Without --resume, a journal in --out
+    /// is an error rather than thrown away.
+    #[arg(long)]
+    resume: bool,
+}
+
+/// The journal's name in the output folder.
+const JOURNAL: &str = "episodes.journal";
+
+/// The identity of an evaluation, for its journal: a hash of this build (the executable's
+/// bytes), the options that shape the grid, the parameter file, and what each scene is
+/// (its file, its robot file, and the loaded world and robot sets a randomised variant
+/// differs by).
+fn fingerprint(args: &Args, params_text: &str, scenes: &[Scene]) -> Result<String, String> {
+    let mut text = String::new();
+    let exe = std::env::current_exe().map_err(|e| format!("this program's file: {e}"))?;
+    let bytes = spin_model::files::read_bounded(&exe, 1 << 31, "this program")
+        .map_err(|e| format!("{}: {e}", exe.display()))?;
+    text.push_str(&eval::fnv1a_bytes(&bytes));
+    let _ = writeln!(
+        text,
+        "{:?}",
+        (
+            &args.scenes,
+            &args.methods,
+            &args.operators,
+            &args.action_spaces,
+            &args.likelihoods,
+            args.seeds,
+            &args.backend,
+            args.timeout.to_bits(),
+            args.randomize,
+            &args.sweep,
+        )
+    );
+    text.push_str(params_text);
+    for s in scenes {
+        for file in [&s.file, &s.robot.urdf] {
+            if let Ok(t) = spin_model::files::read_text(file, 1 << 26, "a scene or robot file") {
+                text.push_str(&t);
+            }
+        }
+        let r = &s.robot;
+        let _ = writeln!(
+            text,
+            "{:?}",
+            (
+                &s.name,
+                &s.base,
+                &s.start,
+                &s.obstacles,
+                &s.targets,
+                s.true_target,
+                (
+                    r.tcp,
+                    &r.home,
+                    &r.spheres,
+                    &r.gripper,
+                    &r.hand,
+                    &r.self_pairs
+                ),
+            )
+        );
+    }
+    Ok(eval::fnv1a(&text))
 }
 
 pub fn run(args: Args) -> Result<(), String> {
@@ -183,6 +254,36 @@ pub fn run(args: Args) -> Result<(), String> {
         spin_model::files::remove_if_present(&old)
             .map_err(|e| format!("{}: {e}", old.display()))?;
     }
+    let journal_path = args.out.join(JOURNAL);
+    let identity = fingerprint(&args, &base_text, &scenes)?;
+    let (journal, mut earlier) = if std::fs::symlink_metadata(&journal_path).is_err() {
+        if args.resume {
+            eprintln!(
+                "--resume: no journal in {}: nothing to resume, starting",
+                args.out.display()
+            );
+        }
+        (Journal::create(&journal_path, &identity)?, Vec::new())
+    } else if args.resume {
+        Journal::resume(&journal_path, &identity)?
+    } else {
+        return Err(format!(
+            "{}: an earlier evaluation stopped here without finishing; --resume goes on with \
+             it (the same options), or remove the file to start again",
+            journal_path.display()
+        ));
+    };
+    if args.resume && !earlier.is_empty() {
+        eprintln!(
+            "--resume: {} of {total} episodes are in {}; running the other {}",
+            earlier.len(),
+            journal_path.display(),
+            total.saturating_sub(earlier.len() as u64)
+        );
+    }
+    let done: std::collections::HashSet<eval::RowKey> = earlier.iter().map(|r| r.key()).collect();
+    // The first error writing the journal stops the run (its rows would be lost to a resume).
+    let journal_error = std::sync::Mutex::new(None::<String>);
     let bar = ProgressBar::new(total);
     bar.set_style(
         ProgressStyle::with_template(
@@ -191,9 +292,10 @@ pub fn run(args: Args) -> Result<(), String> {
         .map_err(|e| e.to_string())?
         .progress_chars("=> "),
     );
+    bar.set_position(done.len() as u64);
     let started = std::time::Instant::now();
     let mut rows = Vec::new();
-    for (setting, text) in &settings {
+    for (index, (setting, text)) in settings.iter().enumerate() {
         let where_ = if setting.is_empty() {
             "the parameter file".to_string()
         } else {
@@ -218,10 +320,35 @@ pub fn run(args: Args) -> Result<(), String> {
             assist: &assist,
             setting,
             params_hash: &hash,
+            belief_traces: index == 0,
         };
-        rows.extend(eval::run_until(&grid, &|| bar.inc(1), &STOP));
+        let on_row = |row: &eval::Row| {
+            bar.inc(1);
+            if let Err(e) = journal.append(row) {
+                journal_error
+                    .lock()
+                    .unwrap_or_else(|p| p.into_inner())
+                    .get_or_insert(e);
+                STOP.store(true, Ordering::SeqCst);
+            }
+        };
+        let hooks = eval::Hooks {
+            skip: &|k| done.contains(k),
+            on_row: &on_row,
+            stop: &STOP,
+        };
+        let mut setting_rows = eval::run_with(&grid, &hooks);
+        let (mine, others): (Vec<_>, Vec<_>) =
+            earlier.into_iter().partition(|r| r.setting == *setting);
+        earlier = others;
+        setting_rows.extend(mine);
+        eval::sort_rows(&mut setting_rows);
+        rows.extend(setting_rows);
     }
     bar.finish_and_clear();
+    let journal_error = journal_error
+        .into_inner()
+        .unwrap_or_else(|p| p.into_inner());
     let stopped = STOP.load(Ordering::SeqCst);
     let csv_path = args.out.join("results.csv");
     let md_path = args.out.join("summary.md");
@@ -230,8 +357,13 @@ pub fn run(args: Args) -> Result<(), String> {
         summary.insert_str(
             0,
             &format!(
-                "> **Stopped early** (Ctrl-C or a termination signal): {} of {total} episodes \
-                 ran; every figure below is over those only.\n\n",
+                "> **Stopped early** ({}): {} of {total} episodes ran; every figure below is \
+                 over those only. `spin eval --resume` with the same options runs the rest.\n\n",
+                if journal_error.is_some() {
+                    "the journal could not be written"
+                } else {
+                    "Ctrl-C or a termination signal"
+                },
                 rows.len()
             ),
         );
@@ -253,11 +385,21 @@ pub fn run(args: Args) -> Result<(), String> {
         }
     };
     let figures = spin_sim::figures::write_all(&rows, &hypotheses, &args.out)?;
-    let simulated: f64 = rows.iter().map(|r| r.result.duration).sum();
+    // The rate is of the episodes this run simulated, not of those it read from its journal.
+    let simulated: f64 = rows
+        .iter()
+        .filter(|r| !done.contains(&r.key()))
+        .map(|r| r.result.duration)
+        .sum();
     let wall = started.elapsed().as_secs_f64();
     emit(&format!(
-        "{summary}\n{} episodes, {simulated:.0} s simulated in {wall:.1} s on {} threads ({:.0}× real time per thread)\nwrote {}, {} and {} figures (SVG and PNG) in {}\n",
+        "{summary}\n{} episodes{}, {simulated:.0} s simulated in {wall:.1} s on {} threads ({:.0}× real time per thread)\nwrote {}, {} and {} figures (SVG and PNG) in {}\n",
         rows.len(),
+        if done.is_empty() {
+            String::new()
+        } else {
+            format!(" ({} of them from the journal)", done.len())
+        },
         rayon::current_num_threads(),
         simulated / wall / rayon::current_num_threads() as f64,
         csv_path.display(),
@@ -267,11 +409,16 @@ pub fn run(args: Args) -> Result<(), String> {
     ))?;
     if stopped {
         return Err(format!(
-            "stopped early: {} of {total} episodes ran; their results are written, marked as such",
-            rows.len()
+            "stopped early{}: {} of {total} episodes ran; their results are written, marked as \
+             such, and --resume with the same options runs the rest (from {})",
+            journal_error.map_or(String::new(), |e| format!(" ({e})")),
+            rows.len(),
+            journal.path().display()
         ));
     }
-    Ok(())
+    // Everything is written: the journal has served.
+    spin_model::files::remove_if_present(journal.path())
+        .map_err(|e| format!("{}: {e}", journal.path().display()))
 }
 
 /// The parameter texts of the sweeps `KEY=V1,V2,...`: the base file with the value at each

@@ -321,7 +321,10 @@ pub fn run(args: Args) -> Result<(), String> {
 
 fn report(args: &Args, jobs: &[Job], done: &[Done], notes: &str, wall: f64) -> Result<(), String> {
     let mut o = String::from(notes);
-    let mut csv = String::from("log,method,outcome,tct_s,ts,sparc,al_linear,al_angular,oe_s,min_clearance_m,duration_s,counterfactual,verification,cause\n");
+    let mut records: Vec<Vec<String>> = vec!["log,method,outcome,tct_s,ts,sparc,al_linear,al_angular,oe_s,min_clearance_m,duration_s,counterfactual,verification,cause"
+        .split(',')
+        .map(String::from)
+        .collect()];
     let mut any_counterfactual = false;
     let mut differing = 0;
     for d in done {
@@ -375,24 +378,22 @@ fn report(args: &Args, jobs: &[Job], done: &[Done], notes: &str, wall: f64) -> R
             }
         );
         let opt = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x:.4}"));
-        let _ = writeln!(
-            csv,
-            "{},{},{},{},{:.4},{:.4},{},{},{:.3},{:.5},{:.3},{},{},{}",
-            spin_sim::eval::csv_field(&job.path.display().to_string()),
-            d.method,
-            r.outcome.label(),
+        records.push(vec![
+            job.path.display().to_string(),
+            d.method.to_string(),
+            r.outcome.label().to_string(),
             opt(m.tct),
-            m.ts,
-            m.sparc,
+            format!("{:.4}", m.ts),
+            format!("{:.4}", m.sparc),
             opt(m.alignment_linear),
             opt(m.alignment_angular),
-            m.effort,
-            m.min_clearance,
-            r.duration,
-            d.counterfactual,
-            spin_sim::eval::csv_field(&verification),
-            spin_sim::eval::csv_field(&r.outcome.cause()),
-        );
+            format!("{:.3}", m.effort),
+            format!("{:.5}", m.min_clearance),
+            format!("{:.3}", r.duration),
+            d.counterfactual.to_string(),
+            verification,
+            r.outcome.cause(),
+        ]);
     }
     if any_counterfactual {
         o.push_str("note: a replay through another method than the recorded one is an open-loop counterfactual — the person reacted to the original run, not to this one; its metrics say what the method does with that input, not what the person would have achieved with it.\n");
@@ -412,7 +413,7 @@ fn report(args: &Args, jobs: &[Job], done: &[Done], notes: &str, wall: f64) -> R
     );
     if let Some(dir) = &args.out {
         let path = dir.join("results.csv");
-        spin_model::files::write_atomic(&path, csv.as_bytes())
+        spin_model::files::write_atomic(&path, spin_sim::eval::csv_text(&records).as_bytes())
             .map_err(|e| format!("{}: {e}", path.display()))?;
         let mut figures = 0;
         for d in done {

@@ -540,3 +540,76 @@ fn an_eval_stopped_early_writes_what_finished_and_says_so() {
     assert!(n > 0 && n < 900, "{n} rows");
     assert!(!out.join(".spin.lock").exists());
 }
+
+#[test]
+fn an_eval_killed_mid_run_resumes_to_the_outputs_of_one_that_never_stopped() {
+    let dir = scratch("resumed");
+    let grid = ["eval", "--scenes", "toy,l-toy", "--seeds", "3", "--out"];
+    let whole = dir.join("whole");
+    let (code, _, err) = bounded(&[&grid[..], &[s(&whole)]].concat(), 300);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        !whole.join("episodes.journal").exists(),
+        "the journal is removed once done"
+    );
+    // The same grid killed outright (no handler runs) part of the way through.
+    let out = dir.join("killed");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_spin"))
+        .args([&grid[..], &[s(&out)]].concat())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let journal = std::fs::read_to_string(out.join("episodes.journal")).unwrap();
+    let kept = journal.lines().count() - 1;
+    assert!(kept > 0 && kept < 540, "{kept} rows in the journal");
+    assert!(!out.join("results.csv").exists());
+    // A record cut short by the kill (as a write torn at any byte would leave it).
+    let torn = format!("{journal},toy,PT,myop");
+    std::fs::write(out.join("episodes.journal"), torn).unwrap();
+    // Without --resume the journal is neither used nor thrown away.
+    let (code, _, err) = bounded(&[&grid[..], &[s(&out)]].concat(), 60);
+    assert!(code == 1 && err.contains("--resume"), "exit {code}: {err}");
+    // Another grid's journal is refused.
+    let (code, _, err) = bounded(
+        &[
+            "eval",
+            "--scenes",
+            "toy",
+            "--seeds",
+            "3",
+            "--resume",
+            "--out",
+            s(&out),
+        ],
+        60,
+    );
+    assert!(
+        code == 1 && err.contains("another evaluation"),
+        "exit {code}: {err}"
+    );
+    let (code, _, err) = bounded(&[&grid[..], &[s(&out), "--resume"]].concat(), 300);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains(&format!("{kept} of 540 episodes are in")),
+        "{err}"
+    );
+    let mut names: Vec<_> = std::fs::read_dir(&whole)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    names.sort();
+    assert_eq!(names.len(), 14, "{names:?}");
+    for name in names {
+        let (a, b) = (whole.join(&name), out.join(&name));
+        assert!(
+            std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap(),
+            "{} differs from the uninterrupted run's",
+            b.display()
+        );
+    }
+    assert!(!out.join("episodes.journal").exists());
+}

@@ -492,10 +492,16 @@ fn json_row(v: &Value) -> Result<(Sample, Option<StepState>), String> {
 pub struct LogWriter {
     path: PathBuf,
     partial: PathBuf,
-    format: Format,
-    file: std::io::BufWriter<std::fs::File>,
+    sink: Sink,
     with_state: bool,
-    line: String,
+    field: String,
+}
+
+/// Where a [`LogWriter`]'s records go: CSV records through the `csv` crate (after the
+/// metadata comments, written raw), JSON lines through a buffer.
+enum Sink {
+    Csv(Box<csv::Writer<std::fs::File>>),
+    JsonLines(std::io::BufWriter<std::fs::File>),
 }
 
 impl LogWriter {
@@ -535,69 +541,84 @@ impl LogWriter {
                     e.to_string()
                 },
             })?;
-        let mut w = LogWriter {
-            path: path.to_path_buf(),
-            partial,
-            format,
-            file: std::io::BufWriter::new(file),
-            with_state: state.is_some(),
-            line: String::new(),
-        };
-        let mut head = String::new();
-        match format {
+        let mut file = file;
+        let sink = match format {
             Format::Csv => {
+                let mut head = String::new();
                 for (k, v) in metadata {
                     let _ = writeln!(head, "# {k}: {}", v.replace('\n', " "));
                 }
-                head.push_str("t,x,y,z,roll,pitch,yaw,buttons");
+                file.write_all(head.as_bytes()).map_err(io)?;
+                let mut columns: Vec<String> = std::iter::once("t")
+                    .chain(AXES)
+                    .chain(["buttons"])
+                    .map(String::from)
+                    .collect();
                 if let Some((nq, nb)) = state {
-                    for k in 0..nq {
-                        let _ = write!(head, ",q.{k}");
-                    }
-                    for k in 0..nb {
-                        let _ = write!(head, ",belief.{k}");
-                    }
+                    columns.extend((0..nq).map(|k| format!("q.{k}")));
+                    columns.extend((0..nb).map(|k| format!("belief.{k}")));
                 }
-                head.push('\n');
+                let mut w = csv::Writer::from_writer(file);
+                w.write_record(&columns).map_err(|e| io(e.into()))?;
+                Sink::Csv(Box::new(w))
             }
             Format::JsonLines => {
+                let mut w = std::io::BufWriter::new(file);
                 if !metadata.is_empty() {
                     let meta: serde_json::Map<String, Value> = metadata
                         .iter()
                         .map(|(k, v)| (k.clone(), Value::String(v.clone())))
                         .collect();
-                    let _ = writeln!(head, "{}", serde_json::json!({ "meta": meta }));
+                    writeln!(w, "{}", serde_json::json!({ "meta": meta })).map_err(io)?;
                 }
+                Sink::JsonLines(w)
             }
-        }
-        w.file.write_all(head.as_bytes()).map_err(io)?;
-        Ok(w)
+        };
+        Ok(LogWriter {
+            path: path.to_path_buf(),
+            partial,
+            sink,
+            with_state: state.is_some(),
+            field: String::new(),
+        })
     }
 
     /// Appends one sample (with the state after it, if this log records state).
     pub fn push(&mut self, s: &Sample, state: Option<&StepState>) -> Result<(), LogError> {
-        self.line.clear();
-        let l = &mut self.line;
-        match self.format {
-            Format::Csv => {
-                let _ = write!(l, "{}", s.t);
+        let state = state.filter(|_| self.with_state);
+        let values = || {
+            state
+                .into_iter()
+                .flat_map(|st| st.q.iter().chain(&st.belief))
+        };
+        let f = &mut self.field;
+        let written = match &mut self.sink {
+            Sink::Csv(w) => {
+                // Every value through the one reused field buffer: no allocation per sample.
+                let mut put = |w: &mut csv::Writer<std::fs::File>, v: &dyn std::fmt::Display| {
+                    f.clear();
+                    let _ = write!(f, "{v}");
+                    w.write_field(f.as_bytes())
+                };
+                let mut r = put(w, &s.t);
                 for a in s.axes {
-                    let _ = write!(l, ",{a}");
+                    r = r.and_then(|()| put(w, &a));
                 }
-                let _ = write!(l, ",{}", s.buttons);
-                if let (true, Some(st)) = (self.with_state, state) {
-                    for v in st.q.iter().chain(&st.belief) {
-                        let _ = write!(l, ",{v}");
-                    }
+                r = r.and_then(|()| put(w, &s.buttons));
+                for v in values() {
+                    r = r.and_then(|()| put(w, v));
                 }
+                r.and_then(|()| w.write_record(std::iter::empty::<&[u8]>()))
+                    .map_err(std::io::Error::from)
             }
-            Format::JsonLines => {
-                let _ = write!(l, "{{\"t\":{}", s.t);
+            Sink::JsonLines(w) => {
+                f.clear();
+                let _ = write!(f, "{{\"t\":{}", s.t);
                 for (k, a) in AXES.iter().zip(s.axes) {
-                    let _ = write!(l, ",\"{k}\":{a}");
+                    let _ = write!(f, ",\"{k}\":{a}");
                 }
-                let _ = write!(l, ",\"buttons\":{}", s.buttons);
-                if let (true, Some(st)) = (self.with_state, state) {
+                let _ = write!(f, ",\"buttons\":{}", s.buttons);
+                if let Some(st) = state {
                     let list = |v: &[f64]| {
                         v.iter()
                             .map(|x| x.to_string())
@@ -605,21 +626,36 @@ impl LogWriter {
                             .join(",")
                     };
                     let _ = write!(
-                        l,
+                        f,
                         ",\"q\":[{}],\"belief\":[{}]",
                         list(&st.q),
                         list(&st.belief)
                     );
                 }
-                l.push('}');
+                f.push_str("}\n");
+                w.write_all(f.as_bytes())
             }
-        }
-        l.push('\n');
-        self.file.write_all(l.as_bytes()).map_err(|e| LogError {
+        };
+        written.map_err(|e| LogError {
             path: self.partial.clone(),
             line: None,
             message: e.to_string(),
         })
+    }
+
+    /// Flushes what is buffered to the partial file.
+    fn flush(&mut self) -> std::io::Result<()> {
+        match &mut self.sink {
+            Sink::Csv(w) => w.flush(),
+            Sink::JsonLines(w) => w.flush(),
+        }
+    }
+
+    fn format(&self) -> Format {
+        match self.sink {
+            Sink::Csv(_) => Format::Csv,
+            Sink::JsonLines(_) => Format::JsonLines,
+        }
     }
 
     /// Flushes and moves the log to its name, with `extra` metadata added to what it started
@@ -633,9 +669,9 @@ impl LogWriter {
             line: None,
             message: e.to_string(),
         };
-        self.file.flush().map_err(|e| io(e, &self.partial))?;
+        self.flush().map_err(|e| io(e, &self.partial))?;
         let text = std::fs::read_to_string(&self.partial).map_err(|e| io(e, &self.partial))?;
-        let (log, _) = parse(&text, self.format, &self.partial, ReadOptions::default())?;
+        let (log, _) = parse(&text, self.format(), &self.partial, ReadOptions::default())?;
         let mut metadata = log.metadata.clone();
         metadata.extend(extra.iter().map(|(k, v)| (k.clone(), v.clone())));
         std::fs::remove_file(&self.partial).map_err(|e| io(e, &self.partial))?;
@@ -649,7 +685,7 @@ impl LogWriter {
             line: None,
             message: e.to_string(),
         };
-        self.file.flush().map_err(|e| io(e, &self.partial))?;
+        self.flush().map_err(|e| io(e, &self.partial))?;
         std::fs::rename(&self.partial, &self.path).map_err(|e| io(e, &self.path))?;
         Ok(self.path)
     }

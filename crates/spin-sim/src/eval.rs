@@ -111,6 +111,41 @@ pub struct Grid<'a> {
     pub setting: &'a str,
     /// The parameter file's hash (recorded in every row).
     pub params_hash: &'a str,
+    /// Whether rows keep the belief traces the belief figure draws: one per inferring method
+    /// and likelihood, the first episode of the first scene by name.
+    /// Every other row drops its trace, so a grid's memory grows with its rows, not with
+    /// their length. `false` in the later settings of a sweep (the figure shows the first).
+    pub belief_traces: bool,
+}
+
+/// An episode's identity in a grid: what its seed and result are a function of.
+#[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct RowKey {
+    /// The parameter setting's label.
+    pub setting: String,
+    /// Scene name.
+    pub scene: String,
+    /// Method name.
+    pub method: &'static str,
+    /// Likelihood name.
+    pub likelihood: &'static str,
+    /// Operator profile name.
+    pub operator: &'static str,
+    /// Action space name.
+    pub action_space: &'static str,
+    /// Seed.
+    pub seed: u64,
+}
+
+/// How [`run_with`] is driven from outside: episodes to leave out, a call per finished row,
+/// and a stop flag.
+pub struct Hooks<'a> {
+    /// Episodes not to run (those a resumed evaluation already has).
+    pub skip: &'a (dyn Fn(&RowKey) -> bool + Sync),
+    /// Called with each row as its episode finishes (from the worker threads).
+    pub on_row: &'a (dyn Fn(&Row) + Sync),
+    /// Once set (Ctrl-C), no more episodes are started.
+    pub stop: &'a std::sync::atomic::AtomicBool,
 }
 
 /// One episode's row.
@@ -137,6 +172,19 @@ pub struct Row {
 }
 
 impl Row {
+    /// The row's [`RowKey`].
+    pub fn key(&self) -> RowKey {
+        RowKey {
+            setting: self.setting.clone(),
+            scene: self.scene.clone(),
+            method: self.method.name(),
+            likelihood: likelihood_name(self.likelihood),
+            operator: self.operator,
+            action_space: space_name(self.action_space),
+            seed: self.seed,
+        }
+    }
+
     /// The method's label: with its likelihood in parentheses when `several` are compared
     /// and the method infers a goal.
     pub fn label(&self, several: bool) -> String {
@@ -161,7 +209,8 @@ fn likelihood_name(l: Likelihood) -> &'static str {
     l.name()
 }
 
-fn space_name(a: ActionSpace) -> &'static str {
+/// The name of an action space, as `--action-spaces` and `results.csv` write it.
+pub fn space_name(a: ActionSpace) -> &'static str {
     match a {
         ActionSpace::Translation => "translation",
         ActionSpace::Se3 => "se3",
@@ -170,36 +219,112 @@ fn space_name(a: ActionSpace) -> &'static str {
 
 /// Runs every cell of the grid, in parallel; `progress` is called after each episode.
 pub fn run(grid: &Grid, progress: &(dyn Fn() + Sync)) -> Vec<Row> {
-    run_until(grid, progress, &std::sync::atomic::AtomicBool::new(false))
+    run_with(
+        grid,
+        &Hooks {
+            skip: &|_| false,
+            on_row: &|_| progress(),
+            stop: &std::sync::atomic::AtomicBool::new(false),
+        },
+    )
 }
 
-/// [`run`], starting no more episodes once `stop` is set (Ctrl-C): the rows of the episodes
-/// that finished, sorted as always.
-pub fn run_until(
-    grid: &Grid,
-    progress: &(dyn Fn() + Sync),
-    stop: &std::sync::atomic::AtomicBool,
-) -> Vec<Row> {
-    let mut cells = Vec::new();
-    for (si, _) in grid.scenes.iter().enumerate() {
-        for &method in grid.methods {
-            let likelihoods = if method.updates_belief() {
-                grid.likelihoods
-            } else {
-                &grid.likelihoods[..1]
-            };
-            for &likelihood in likelihoods {
-                for op in grid.operators {
-                    for space in grid.action_spaces {
-                        let space = space.unwrap_or_else(|| native_action_space(&grid.scenes[si]));
-                        for seed in 0..grid.seeds {
-                            cells.push((si, method, likelihood, *op, space, seed));
+/// One episode of a grid, before it runs.
+#[derive(Clone, Copy)]
+struct Cell {
+    scene: usize,
+    method: Method,
+    likelihood: Likelihood,
+    operator: Profile,
+    action_space: ActionSpace,
+    seed: u64,
+}
+
+impl Grid<'_> {
+    /// Every episode of the grid, in the order of its loops.
+    fn cells(&self) -> Vec<Cell> {
+        let mut cells = Vec::new();
+        for (si, scene) in self.scenes.iter().enumerate() {
+            for &method in self.methods {
+                let likelihoods = if method.updates_belief() {
+                    self.likelihoods
+                } else {
+                    &self.likelihoods[..1]
+                };
+                for &likelihood in likelihoods {
+                    for &operator in self.operators {
+                        for space in self.action_spaces {
+                            let action_space = space.unwrap_or_else(|| native_action_space(scene));
+                            for seed in 0..self.seeds {
+                                cells.push(Cell {
+                                    scene: si,
+                                    method,
+                                    likelihood,
+                                    operator,
+                                    action_space,
+                                    seed,
+                                });
+                            }
                         }
                     }
                 }
             }
         }
+        cells
     }
+
+    fn key(&self, c: &Cell) -> RowKey {
+        RowKey {
+            setting: self.setting.to_string(),
+            scene: self.scenes[c.scene].name.clone(),
+            method: c.method.name(),
+            likelihood: likelihood_name(c.likelihood),
+            operator: c.operator.name,
+            action_space: space_name(c.action_space),
+            seed: c.seed,
+        }
+    }
+
+    /// The episodes whose rows keep their belief traces (with [`Grid::belief_traces`]): each
+    /// inferring method's and likelihood's first episode, in the rows' order, of the first
+    /// scene by name — those the belief figure draws.
+    fn belief_keys(&self) -> Vec<RowKey> {
+        let mut keys: Vec<RowKey> = Vec::new();
+        if !self.belief_traces {
+            return keys;
+        }
+        let Some(first_scene) = self.scenes.iter().map(|s| s.name.as_str()).min() else {
+            return keys;
+        };
+        for c in self.cells() {
+            let k = self.key(&c);
+            if !c.method.updates_belief() || k.scene != first_scene {
+                continue;
+            }
+            match keys
+                .iter_mut()
+                .find(|e| e.method == k.method && e.likelihood == k.likelihood)
+            {
+                Some(e) if k < *e => *e = k,
+                Some(_) => {}
+                None => keys.push(k),
+            }
+        }
+        keys
+    }
+}
+
+/// [`run`] driven by `hooks`: the rows of the episodes that ran (not those skipped), sorted
+/// by [`sort_rows`].
+pub fn run_with(grid: &Grid, hooks: &Hooks) -> Vec<Row> {
+    use std::sync::atomic::Ordering;
+    let belief_keys = grid.belief_keys();
+    let cells: Vec<(Cell, RowKey)> = grid
+        .cells()
+        .into_iter()
+        .map(|c| (c, grid.key(&c)))
+        .filter(|(_, k)| !(hooks.skip)(k))
+        .collect();
     // One geodesic field per scene, shared by its episodes.
     let needs_field = grid.likelihoods.contains(&Likelihood::Geodesic)
         || grid.assist.guidance.attractor == Attractor::Geodesic;
@@ -226,33 +351,34 @@ pub fn run_until(
         .collect();
     let mut rows: Vec<Row> = cells
         .par_iter()
-        .filter(|_| !stop.load(std::sync::atomic::Ordering::SeqCst))
-        .map(|&(si, method, likelihood, op, space, seed)| {
-            let scene = &grid.scenes[si];
+        .filter(|_| !hooks.stop.load(Ordering::SeqCst))
+        .map(|(c, key)| {
+            let scene = &grid.scenes[c.scene];
             let cfg = EpisodeConfig {
-                action_space: space,
+                action_space: c.action_space,
                 ..grid.episode
             };
             let assist = AssistParams {
-                likelihood,
+                likelihood: c.likelihood,
                 ..*grid.assist
             };
-            let mut controller = Controller::new(scene, method, space, grid.rmp.clone(), assist)
-                .with_oracle_target(scene.true_target);
-            if let Some(field) = &fields[si] {
+            let mut controller =
+                Controller::new(scene, c.method, c.action_space, grid.rmp.clone(), assist)
+                    .with_oracle_target(scene.true_target);
+            if let Some(field) = &fields[c.scene] {
                 controller = controller.with_geodesic_field(field.clone());
             }
             let mut backend = grid.backend.build(scene, cfg.dt);
             // Where the backend has the true target's object as a body, the task is to lift it.
             let mut operator = Operator::new(
-                op,
+                c.operator,
                 scene,
-                maps[si].clone(),
-                space,
-                operator_seed(&scene.name, seed),
+                maps[c.scene].clone(),
+                c.action_space,
+                operator_seed(&scene.name, c.seed),
             )
             .grasping(backend.has_object(scene.true_target.unwrap_or(0)));
-            let result = episode::run(
+            let mut result = episode::run(
                 scene,
                 &mut controller,
                 &mut operator,
@@ -260,34 +386,32 @@ pub fn run_until(
                 backend.as_mut(),
                 &cfg,
             );
-            progress();
-            Row {
+            if !belief_keys.contains(key) {
+                result.belief = Vec::new();
+            }
+            let row = Row {
                 scene: scene.name.clone(),
-                method,
-                operator: op.name,
-                action_space: space,
-                likelihood,
-                seed,
+                method: c.method,
+                operator: c.operator.name,
+                action_space: c.action_space,
+                likelihood: c.likelihood,
+                seed: c.seed,
                 setting: grid.setting.to_string(),
                 params_hash: grid.params_hash.to_string(),
                 result,
-            }
+            };
+            (hooks.on_row)(&row);
+            row
         })
         .collect();
-    rows.sort_by(|a, b| {
-        let key = |r: &Row| {
-            (
-                r.scene.clone(),
-                r.method.name(),
-                likelihood_name(r.likelihood),
-                r.operator,
-                space_name(r.action_space),
-                r.seed,
-            )
-        };
-        key(a).cmp(&key(b))
-    });
+    sort_rows(&mut rows);
     rows
+}
+
+/// Sorts rows of one setting as every output lists them: by scene, method, likelihood,
+/// operator, action space and seed.
+pub fn sort_rows(rows: &mut [Row]) {
+    rows.sort_by_cached_key(Row::key);
 }
 
 /// FNV-1a 64-bit hash (stable across platforms and releases), as 16 hex digits: the
@@ -296,11 +420,20 @@ pub fn fnv1a(text: &str) -> String {
     format!("{:016x}", fnv1a_u64(text))
 }
 
+/// [`fnv1a`] of bytes.
+pub fn fnv1a_bytes(bytes: &[u8]) -> String {
+    format!("{:016x}", fnv1a_of(bytes))
+}
+
 /// FNV-1a 64-bit hash of `text`.
 fn fnv1a_u64(text: &str) -> u64 {
+    fnv1a_of(text.as_bytes())
+}
+
+fn fnv1a_of(bytes: &[u8]) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in text.bytes() {
-        h ^= b as u64;
+    for &b in bytes {
+        h ^= u64::from(b);
         h = h.wrapping_mul(0x0000_0100_0000_01b3);
     }
     h
@@ -317,48 +450,79 @@ fn opt(v: Option<f64>, digits: usize) -> String {
     v.map_or(String::new(), |x| format!("{x:.digits$}"))
 }
 
-/// `text` as one CSV field (RFC 4180): quoted when it holds a comma, quote or line break.
-pub fn csv_field(text: &str) -> String {
-    if text.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", text.replace('"', "\"\""))
-    } else {
-        text.to_string()
-    }
+/// The columns of `results.csv`, in order.
+pub const CSV_COLUMNS: [&str; 18] = [
+    "setting",
+    "scene",
+    "method",
+    "likelihood",
+    "operator",
+    "action_space",
+    "seed",
+    "outcome",
+    "duration_s",
+    "tct_s",
+    "ts",
+    "sparc",
+    "al_linear",
+    "al_angular",
+    "oe_s",
+    "min_clearance_m",
+    "cause",
+    "params_hash",
+];
+
+/// One row's fields of `results.csv` (see [`CSV_COLUMNS`]).
+fn csv_record(r: &Row) -> [String; 18] {
+    let m = &r.result.metrics;
+    [
+        r.setting.clone(),
+        r.scene.clone(),
+        r.method.to_string(),
+        if r.method.updates_belief() {
+            likelihood_name(r.likelihood)
+        } else {
+            "-"
+        }
+        .to_string(),
+        r.operator.to_string(),
+        space_name(r.action_space).to_string(),
+        r.seed.to_string(),
+        r.result.outcome.label().to_string(),
+        format!("{:.3}", r.result.duration),
+        opt(m.tct, 3),
+        format!("{:.4}", m.ts),
+        format!("{:.4}", m.sparc),
+        opt(m.alignment_linear, 4),
+        opt(m.alignment_angular, 4),
+        format!("{:.3}", m.effort),
+        format!("{:.5}", m.min_clearance),
+        r.result.outcome.cause(),
+        r.params_hash.clone(),
+    ]
 }
 
 /// The CSV of the rows.
 pub fn csv(rows: &[Row]) -> String {
-    let mut s = String::from("setting,scene,method,likelihood,operator,action_space,seed,outcome,duration_s,tct_s,ts,sparc,al_linear,al_angular,oe_s,min_clearance_m,cause,params_hash\n");
-    for r in rows {
-        let m = &r.result.metrics;
-        let _ = writeln!(
-            s,
-            "{},{},{},{},{},{},{},{},{:.3},{},{:.4},{:.4},{},{},{:.3},{:.5},{},{}",
-            csv_field(&r.setting),
-            csv_field(&r.scene),
-            r.method,
-            if r.method.updates_belief() {
-                likelihood_name(r.likelihood)
-            } else {
-                "-"
-            },
-            r.operator,
-            space_name(r.action_space),
-            r.seed,
-            r.result.outcome.label(),
-            r.result.duration,
-            opt(m.tct, 3),
-            m.ts,
-            m.sparc,
-            opt(m.alignment_linear, 4),
-            opt(m.alignment_angular, 4),
-            m.effort,
-            m.min_clearance,
-            csv_field(&r.result.outcome.cause()),
-            r.params_hash
-        );
+    csv_text(std::iter::once(CSV_COLUMNS.map(String::from)).chain(rows.iter().map(csv_record)))
+}
+
+/// `records` as CSV text (RFC 4180, written by the `csv` crate: a field with a comma, quote or
+/// line break is quoted, a quote doubled) — every table the project writes goes through it.
+pub fn csv_text<R, F>(records: impl IntoIterator<Item = R>) -> String
+where
+    R: IntoIterator<Item = F>,
+    F: AsRef<[u8]>,
+{
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for record in records {
+        // Into memory: the only failure would be a record of another length, which the
+        // callers' fixed columns rule out (the `csv` crate checks it).
+        w.write_record(record)
+            .expect("a CSV record into memory, of the header's length");
     }
-    s
+    let bytes = w.into_inner().expect("an in-memory writer flushes");
+    String::from_utf8(bytes).expect("the fields are UTF-8 text")
 }
 
 /// Mean, standard deviation and 95 % CI half-width (normal approximation, `1.96 s/√n`).

@@ -386,7 +386,7 @@ pub fn write_all(
             .iter()
             .filter_map(|v| {
                 rows.iter()
-                    .find(|r| r.scene == *scene && &label(r) == v && r.method.updates_belief())
+                    .find(|r| r.scene == *scene && &label(r) == v && !r.result.belief.is_empty())
             })
             .collect();
         if !picks.is_empty() {

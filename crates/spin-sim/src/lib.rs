@@ -11,6 +11,7 @@ pub mod episode;
 pub mod eval;
 pub mod figures;
 pub mod input;
+pub mod journal;
 mod kinematic;
 pub mod metrics;
 pub mod operators;

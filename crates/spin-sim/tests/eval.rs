@@ -32,6 +32,7 @@ fn kinematic_grid<'a>(
         assist,
         setting: "",
         params_hash: "h",
+        belief_traces: true,
     }
 }
 
