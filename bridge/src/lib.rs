@@ -17,7 +17,7 @@
 use nalgebra::{Matrix6xX, Vector3};
 use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLike1};
 use pyo3::create_exception;
-use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyValueError};
+use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use spin_model as model;
 
@@ -1060,6 +1060,7 @@ fn replay<'py>(
             assist: &assist,
             backend,
             field: None,
+            keep_trace: true,
         })
     });
     let m = &r.result.metrics;
@@ -1086,7 +1087,9 @@ fn replay<'py>(
             }
         },
     )?;
-    let tr = r.trace();
+    let tr = r
+        .trace()
+        .ok_or_else(|| PyRuntimeError::new_err("the replay kept no trace"))?;
     let trace = pyo3::types::PyDict::new(py);
     let t: Vec<f64> = tr.samples.iter().map(|s| s.t).collect();
     trace.set_item("t", PyArray1::from_vec(py, t))?;

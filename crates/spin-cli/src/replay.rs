@@ -5,7 +5,8 @@ use crate::session::{self, parse_space};
 use crate::{emit, scene_path};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
-use spin_assist::{AssistParams, Likelihood, Method};
+use spin_assist::geodesic::GeodesicField;
+use spin_assist::{AssistParams, Attractor, Controller, Likelihood, Method};
 use spin_io::log::{self, InputLog, ReadOptions};
 use spin_io::mapping;
 use spin_scene::Scene;
@@ -15,6 +16,7 @@ use spin_sim::input::Verification;
 use spin_sim::replay::{replay, Replay, ReplaySpec};
 use std::fmt::Write as _;
 use std::path::PathBuf;
+use std::sync::Arc;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -61,10 +63,14 @@ pub struct Args {
     #[arg(long, value_name = "FILE")]
     params: Option<PathBuf>,
     /// Output folder: results.csv (one row per log and method) and one figure per replay
-    /// (belief over time, tool path, operator vs executed velocity; SVG and PNG).
+    /// (belief over time, tool path, operator vs executed velocity; SVG and PNG). Without
+    /// it a replay keeps no per-sample trace (a 10⁶-row log through every method runs in
+    /// about 200 MB); with it, a trace per replay running at once (~0.5 KB a sample),
+    /// thinned to a figure's 6000 points once it is done.
     #[arg(long)]
     out: Option<PathBuf>,
-    /// With --out: also a Rerun recording (.rrd) per replay (build with --features rerun).
+    /// With --out: also a Rerun recording (.rrd) per replay (build with --features rerun);
+    /// the whole trace of every replay is kept for it until the end.
     #[arg(long, requires = "out")]
     rerun: bool,
 }
@@ -250,6 +256,10 @@ pub fn run(args: Args) -> Result<(), String> {
             .progress_chars("=> "),
     );
     let started = std::time::Instant::now();
+    // One geodesic field per log's scene, built by the first replay that needs it and shared
+    // by the others (it depends on the scene and the guidance parameters only).
+    let fields: Vec<std::sync::OnceLock<Arc<GeodesicField>>> =
+        jobs.iter().map(|_| std::sync::OnceLock::new()).collect();
     let done: Vec<Result<Done, String>> = cells
         .par_iter()
         .map(|&(j, method)| {
@@ -284,7 +294,20 @@ pub fn run(args: Args) -> Result<(), String> {
                 rmp: &rmp,
                 assist: &assist,
                 backend,
-                field: None,
+                field: (assist.likelihood == Likelihood::Geodesic
+                    || assist.guidance.attractor == Attractor::Geodesic)
+                    .then(|| {
+                        fields[j]
+                            .get_or_init(|| {
+                                Arc::new(Controller::geodesic_field(
+                                    &job.scene,
+                                    &job.scene.start_tool_pose().trans,
+                                    &assist,
+                                ))
+                            })
+                            .clone()
+                    }),
+                keep_trace: args.out.is_some(),
             });
             let wall = t0.elapsed().as_secs_f64();
             let mine = session::metadata(&session::SessionInfo {
@@ -302,6 +325,17 @@ pub fn run(args: Args) -> Result<(), String> {
             let counterfactual = meta
                 .get("method")
                 .is_some_and(|m| Method::parse(m).ok() != Some(method));
+            // Of the trace, keep what the outputs draw: all of it for a Rerun recording, a
+            // figure's worth for the figures (none is kept without --out), so memory holds
+            // the replays running at once, not all of them.
+            let mut replay = replay;
+            if !args.rerun {
+                replay.result.trace = replay
+                    .result
+                    .trace
+                    .take()
+                    .map(|t| t.thinned(spin_sim::figures::TRACE_POINTS));
+            }
             bar.inc(1);
             Ok(Done {
                 job: j,
@@ -448,14 +482,16 @@ fn report(args: &Args, jobs: &[Job], done: &[Done], notes: &str, wall: f64) -> R
                 },
                 job.scene.name
             );
-            figures +=
-                spin_sim::figures::write_replay(d.replay.trace(), &title, &hypotheses, &stem)?
-                    .len();
+            let trace = d
+                .replay
+                .trace()
+                .ok_or("a replay with --out keeps its trace")?;
+            figures += spin_sim::figures::write_replay(trace, &title, &hypotheses, &stem)?.len();
             if args.rerun {
                 crate::write_recording(
                     &spin_sim::figures::with_suffix(&stem, ".rrd"),
                     &job.scene,
-                    d.replay.trace(),
+                    trace,
                     d.method.models_user(),
                 )?;
                 figures += 1;

@@ -613,3 +613,44 @@ fn an_eval_killed_mid_run_resumes_to_the_outputs_of_one_that_never_stopped() {
     }
     assert!(!out.join("episodes.journal").exists());
 }
+
+#[test]
+fn a_robot_at_the_link_limit_is_inspected_and_checked_in_seconds_with_output_to_match() {
+    let dir = scratch("link-limit");
+    // 1024 links, 1023 revolute joints, each with a collision box: the largest robot loaded.
+    let mut urdf = String::from(
+        "<robot name=\"long\"><link name=\"l0\"><collision><geometry><box size=\"0.05 0.05 0.05\"/></geometry></collision></link>",
+    );
+    for k in 1..1024 {
+        urdf.push_str(&format!(
+            "<link name=\"l{k}\"><inertial><mass value=\"0.1\"/><inertia ixx=\"1e-3\" iyy=\"1e-3\" izz=\"1e-3\" ixy=\"0\" ixz=\"0\" iyz=\"0\"/></inertial><collision><geometry><box size=\"0.05 0.05 0.05\"/></geometry></collision></link><joint name=\"j{k}\" type=\"revolute\"><origin xyz=\"0 0 0.01\"/><parent link=\"l{}\"/><child link=\"l{k}\"/><axis xyz=\"0 0 1\"/><limit lower=\"-1\" upper=\"1\" effort=\"1\" velocity=\"1\"/></joint>",
+            k - 1
+        ));
+    }
+    urdf.push_str("</robot>");
+    std::fs::write(dir.join("long.urdf"), urdf).unwrap();
+    let home = format!("[{}]", vec!["0.0"; 1023].join(","));
+    std::fs::write(
+        dir.join("long.toml"),
+        format!("urdf = \"long.urdf\"\ntcp = \"l1023\"\nhome = {home}\n"),
+    )
+    .unwrap();
+    let scene = dir.join("scene.toml");
+    std::fs::write(
+        &scene,
+        format!("name = \"long\"\nrobot = \"long.toml\"\nstart = {home}\n[[obstacle]]\nname = \"wall\"\nshape = \"box\"\nsize = [0.1, 0.1, 0.1]\nxyz = [2, 0, 0]\n"),
+    )
+    .unwrap();
+    // A line per joint and link (1.7 MB; 10 000 links printed 151 MB before the limit).
+    let (code, out, err) = bounded(&["inspect", s(&dir.join("long.urdf"))], 60);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.len() < 4 << 20, "{} bytes", out.len());
+    // The scene check: 3 s here in release; the 7133 home-overlapping link pairs are one
+    // warning, not 7133 lines.
+    let started = std::time::Instant::now();
+    let (code, out, err) = bounded(&["scene", "check", s(&scene)], 120);
+    assert_eq!(code, 0, "{err}");
+    assert!(started.elapsed().as_secs_f64() < 60.0);
+    assert!(out.lines().count() < 20 && out.len() < 4096, "{out:.2000}");
+    assert!(out.contains("link pairs whose spheres overlap"), "{out}");
+}

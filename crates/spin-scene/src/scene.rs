@@ -369,8 +369,22 @@ impl RobotModel {
             let (a, b) = (spheres[i].link, spheres[j].link);
             reachable.contains(&(a.min(b), a.max(b)))
         });
-        for (a, b) in overlapping {
-            warnings.push(format!("self-collision between '{}' and '{}' not checked: their spheres overlap at the home configuration", links[a].name, links[b].name));
+        // One warning per pair while they can be read; beyond that, one that counts them (a
+        // long chain of touching links has thousands).
+        const LISTED: usize = 16;
+        let names =
+            |&(a, b): &(usize, usize)| format!("'{}' and '{}'", links[a].name, links[b].name);
+        if overlapping.len() <= LISTED {
+            for pair in &overlapping {
+                warnings.push(format!("self-collision between {} not checked: their spheres overlap at the home configuration", names(pair)));
+            }
+        } else {
+            let first: Vec<String> = overlapping.iter().take(LISTED).map(names).collect();
+            warnings.push(format!(
+                "self-collision not checked between {} link pairs whose spheres overlap at the home configuration; the first {LISTED}: {}",
+                overlapping.len(),
+                first.join(", ")
+            ));
         }
         RobotModel {
             robot,

@@ -20,7 +20,7 @@
 //! another link (clearance < 0), a non-finite state, an arm joint faster than its URDF limit, or
 //! the timeout.
 
-use crate::metrics::{alignment, log_dimensionless_jerk, operator_effort, resample, sparc};
+use crate::metrics::{log_dimensionless_jerk, resample, sparc, Alignment, Effort};
 use crate::Backend;
 use nalgebra::Vector6;
 use spin_assist::{Controller, Observation};
@@ -64,6 +64,8 @@ pub struct EpisodeConfig {
     pub action_space: ActionSpace,
     /// Record the [`Trace`] (state at every input sample).
     pub record_trace: bool,
+    /// Record [`EpisodeResult::belief`] (the belief at every input sample).
+    pub record_belief: bool,
 }
 
 impl Default for EpisodeConfig {
@@ -76,6 +78,7 @@ impl Default for EpisodeConfig {
             hold: 0.3,
             action_space: ActionSpace::Translation,
             record_trace: false,
+            record_belief: true,
         }
     }
 }
@@ -205,6 +208,32 @@ pub struct Trace {
     pub contacts: Vec<Vec<[f64; 3]>>,
 }
 
+impl Trace {
+    /// Every `k`-th step and the last, for the smallest `k` that leaves at most `max` steps
+    /// (`max` ≥ 2): what a figure of a long trace needs.
+    pub fn thinned(&self, max: usize) -> Trace {
+        let n = self.samples.len();
+        let k = n.div_ceil(max.max(2) - 1).max(1);
+        fn pick<T: Clone>(v: &[T], k: usize) -> Vec<T> {
+            let mut out: Vec<T> = v.iter().step_by(k).cloned().collect();
+            if !v.is_empty() && !(v.len() - 1).is_multiple_of(k) {
+                out.push(v[v.len() - 1].clone());
+            }
+            out
+        }
+        Trace {
+            samples: pick(&self.samples, k),
+            states: pick(&self.states, k),
+            tool: pick(&self.tool, k),
+            operator_twist: pick(&self.operator_twist, k),
+            executed_twist: pick(&self.executed_twist, k),
+            weights: pick(&self.weights, k),
+            objects: pick(&self.objects, k),
+            contacts: pick(&self.contacts, k),
+        }
+    }
+}
+
 /// An episode's outcome, metrics and traces.
 #[derive(Clone, Debug)]
 pub struct EpisodeResult {
@@ -214,7 +243,7 @@ pub struct EpisodeResult {
     pub duration: f64,
     /// Metrics.
     pub metrics: EpisodeMetrics,
-    /// `(t, belief)` at every input sample.
+    /// `(t, belief)` at every input sample (empty unless [`EpisodeConfig::record_belief`]).
     pub belief: Vec<(f64, Vec<f64>)>,
     /// The full trace, when [`EpisodeConfig::record_trace`] is set.
     pub trace: Option<Trace>,
@@ -273,12 +302,9 @@ pub struct Episode<'s> {
     k: usize,
     times: Vec<f64>,
     speeds: Vec<f64>,
-    op_lin: Vec<[f64; 3]>,
-    exec_lin: Vec<[f64; 3]>,
-    op_ang: Vec<[f64; 3]>,
-    exec_ang: Vec<[f64; 3]>,
-    input_times: Vec<f64>,
-    deflections: Vec<[f64; 6]>,
+    alignment_linear: Alignment,
+    alignment_angular: Alignment,
+    effort: Effort,
     belief: Vec<(f64, Vec<f64>)>,
     trace: Option<Trace>,
     sample: Sample,
@@ -328,12 +354,9 @@ impl<'s> Episode<'s> {
             k: 0,
             times: Vec::with_capacity(reserve),
             speeds: Vec::with_capacity(reserve),
-            op_lin: Vec::new(),
-            exec_lin: Vec::new(),
-            op_ang: Vec::new(),
-            exec_ang: Vec::new(),
-            input_times: Vec::new(),
-            deflections: Vec::new(),
+            alignment_linear: Alignment::new(1e-6),
+            alignment_angular: Alignment::new(1e-6),
+            effort: Effort::default(),
             belief: Vec::new(),
             trace: cfg.record_trace.then(Trace::default),
             sample: Sample {
@@ -408,8 +431,7 @@ impl<'s> Episode<'s> {
             self.sample = s;
             self.deflection = mapping.deflection(&s.axes);
             self.twist = mapping.twist(&s.axes, &self.tool.rot);
-            self.input_times.push(t);
-            self.deflections.push(self.deflection);
+            self.effort.push(t, &self.deflection);
             let pressed = s.buttons & !self.buttons;
             self.buttons = s.buttons;
             if (0..32).any(|b| pressed & (1 << b) != 0 && mapping.button(b) == Some(Grasp)) {
@@ -441,16 +463,18 @@ impl<'s> Episode<'s> {
         self.times.push(t);
         self.speeds.push(self.tool_twist.fixed_rows::<3>(0).norm());
         if let Some(s) = fresh {
-            self.belief.push((t, controller.belief().to_vec()));
+            if self.cfg.record_belief {
+                self.belief.push((t, controller.belief().to_vec()));
+            }
             let pushes = |axes: &[f64]| axes.iter().map(|x| x * x).sum::<f64>().sqrt() > 0.05;
             let (op, ex) = (&self.twist, &self.tool_twist);
             if pushes(&self.deflection[..3]) {
-                self.op_lin.push([op[0], op[1], op[2]]);
-                self.exec_lin.push([ex[0], ex[1], ex[2]]);
+                self.alignment_linear
+                    .push(&[op[0], op[1], op[2]], &[ex[0], ex[1], ex[2]]);
             }
             if pushes(&self.deflection[3..]) {
-                self.op_ang.push([op[3], op[4], op[5]]);
-                self.exec_ang.push([ex[3], ex[4], ex[5]]);
+                self.alignment_angular
+                    .push(&[op[3], op[4], op[5]], &[ex[3], ex[4], ex[5]]);
             }
             if let Some(trace) = &mut self.trace {
                 trace.samples.push(s);
@@ -564,9 +588,9 @@ impl<'s> Episode<'s> {
             },
             ts: -log_dimensionless_jerk(&profile, 100.0),
             sparc: sparc(&profile, 100.0, 4, 10.0, 0.05),
-            alignment_linear: alignment(&self.op_lin, &self.exec_lin, 1e-6),
-            alignment_angular: alignment(&self.op_ang, &self.exec_ang, 1e-6),
-            effort: operator_effort(&self.input_times, &self.deflections),
+            alignment_linear: self.alignment_linear.mean(),
+            alignment_angular: self.alignment_angular.mean(),
+            effort: self.effort.total(),
             min_clearance: self.min_clearance,
         };
         EpisodeResult {

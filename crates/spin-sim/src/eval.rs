@@ -356,6 +356,7 @@ pub fn run_with(grid: &Grid, hooks: &Hooks) -> Vec<Row> {
             let scene = &grid.scenes[c.scene];
             let cfg = EpisodeConfig {
                 action_space: c.action_space,
+                record_belief: belief_keys.contains(key),
                 ..grid.episode
             };
             let assist = AssistParams {
@@ -378,7 +379,7 @@ pub fn run_with(grid: &Grid, hooks: &Hooks) -> Vec<Row> {
                 operator_seed(&scene.name, c.seed),
             )
             .grasping(backend.has_object(scene.true_target.unwrap_or(0)));
-            let mut result = episode::run(
+            let result = episode::run(
                 scene,
                 &mut controller,
                 &mut operator,
@@ -386,9 +387,6 @@ pub fn run_with(grid: &Grid, hooks: &Hooks) -> Vec<Row> {
                 backend.as_mut(),
                 &cfg,
             );
-            if !belief_keys.contains(key) {
-                result.belief = Vec::new();
-            }
             let row = Row {
                 scene: scene.name.clone(),
                 method: c.method,

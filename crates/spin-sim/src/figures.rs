@@ -23,6 +23,10 @@ fn register_font() {
 
 type Panel = (String, Vec<(String, Vec<f64>)>);
 
+/// The most steps of a trace a replay figure draws (a longer trace is
+/// [thinned](crate::episode::Trace::thinned) to it): a few per pixel of its 1500-pixel width.
+pub const TRACE_POINTS: usize = 6000;
+
 /// The stems of every figure [`write_all`] may write (each as `.svg` and `.png`): what an
 /// evaluation owns in its output folder.
 pub const FIGURE_STEMS: [&str; 6] = ["tsr", "tct", "ts", "al", "oe", "belief"];

@@ -132,28 +132,74 @@ pub fn log_dimensionless_jerk(speed: &[f64], fs: f64) -> f64 {
 }
 
 /// Mean cosine between operator and executed velocities over the samples where the operator
-/// is active (both norms above `min_norm`); `None` if there are none. Linear and angular
-/// parts are passed separately by the caller (never mix m/s and rad/s).
-pub fn alignment(operator: &[[f64; 3]], executed: &[[f64; 3]], min_norm: f64) -> Option<f64> {
-    let norm = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    let cosines: Vec<f64> = operator
-        .iter()
-        .zip(executed)
-        .filter(|(a, b)| norm(a) > min_norm && norm(b) > min_norm)
-        .map(|(a, b)| (a[0] * b[0] + a[1] * b[1] + a[2] * b[2]) / (norm(a) * norm(b)))
-        .collect();
-    (!cosines.is_empty()).then(|| cosines.iter().sum::<f64>() / cosines.len() as f64)
+/// is active (both norms above `min_norm`), accumulated sample by sample (an episode keeps
+/// no history for it). Linear and angular parts are accumulated separately (never mix m/s
+/// and rad/s).
+#[derive(Clone, Copy, Debug)]
+pub struct Alignment {
+    min_norm: f64,
+    sum: f64,
+    count: usize,
 }
 
-/// Operator effort: `∫ ‖u(t)‖ dt` of the normalised device deflection `u ∈ [−1, 1]⁶`
-/// (trapezoidal rule over the samples' own times).
-pub fn operator_effort(times: &[f64], deflection: &[[f64; 6]]) -> f64 {
-    let norm = |u: &[f64; 6]| u.iter().map(|x| x * x).sum::<f64>().sqrt();
-    times
-        .windows(2)
-        .zip(deflection.windows(2))
-        .map(|(t, u)| 0.5 * (t[1] - t[0]) * (norm(&u[0]) + norm(&u[1])))
-        .sum()
+impl Alignment {
+    /// No samples yet; velocities of norm ≤ `min_norm` do not count.
+    pub fn new(min_norm: f64) -> Alignment {
+        // −0.0 is the empty sum of `Iterator::sum`, whose results these repeat bit for bit.
+        Alignment {
+            min_norm,
+            sum: -0.0,
+            count: 0,
+        }
+    }
+
+    /// Adds one sample: the operator's velocity and the executed one.
+    pub fn push(&mut self, operator: &[f64; 3], executed: &[f64; 3]) {
+        let norm = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        let (a, b) = (operator, executed);
+        if norm(a) > self.min_norm && norm(b) > self.min_norm {
+            self.sum += (a[0] * b[0] + a[1] * b[1] + a[2] * b[2]) / (norm(a) * norm(b));
+            self.count += 1;
+        }
+    }
+
+    /// The mean cosine; `None` if no sample counted.
+    pub fn mean(&self) -> Option<f64> {
+        (self.count > 0).then(|| self.sum / self.count as f64)
+    }
+}
+
+/// Operator effort `∫ ‖u(t)‖ dt` of the normalised device deflection `u ∈ [−1, 1]⁶`
+/// (trapezoidal rule over the samples' own times), accumulated sample by sample.
+#[derive(Clone, Copy, Debug)]
+pub struct Effort {
+    last: Option<(f64, f64)>,
+    total: f64,
+}
+
+impl Default for Effort {
+    fn default() -> Effort {
+        Effort {
+            last: None,
+            total: -0.0,
+        }
+    }
+}
+
+impl Effort {
+    /// Adds the deflection `u` sampled at `t`.
+    pub fn push(&mut self, t: f64, u: &[f64; 6]) {
+        let norm = u.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if let Some((t0, n0)) = self.last {
+            self.total += 0.5 * (t - t0) * (n0 + norm);
+        }
+        self.last = Some((t, norm));
+    }
+
+    /// The integral so far (s).
+    pub fn total(&self) -> f64 {
+        self.total
+    }
 }
 
 #[cfg(test)]
@@ -233,16 +279,17 @@ mod tests {
             .iter()
             .enumerate()
             .all(|(i, v)| (v - i as f64 * 0.5).abs() < 1e-12));
-        assert_eq!(
-            alignment(
-                &[[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]],
-                &[[0.0, 2.0, 0.0], [1.0, 0.0, 0.0]],
-                1e-6
-            ),
-            Some(0.0)
-        );
-        assert_eq!(alignment(&[[0.0; 3]], &[[1.0, 0.0, 0.0]], 1e-6), None);
-        let e = operator_effort(&[0.0, 1.0, 3.0], &[[1.0, 0.0, 0.0, 0.0, 0.0, 0.0]; 3]);
-        assert!((e - 3.0).abs() < 1e-12);
+        let mut al = Alignment::new(1e-6);
+        al.push(&[1.0, 0.0, 0.0], &[0.0, 2.0, 0.0]);
+        al.push(&[0.0, 0.0, 0.0], &[1.0, 0.0, 0.0]);
+        assert_eq!(al.mean(), Some(0.0));
+        let mut none = Alignment::new(1e-6);
+        none.push(&[0.0; 3], &[1.0, 0.0, 0.0]);
+        assert_eq!(none.mean(), None);
+        let mut e = Effort::default();
+        for t in [0.0, 1.0, 3.0] {
+            e.push(t, &[1.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        }
+        assert!((e.total() - 3.0).abs() < 1e-12);
     }
 }

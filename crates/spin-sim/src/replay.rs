@@ -42,12 +42,16 @@ pub struct ReplaySpec<'a> {
     pub backend: BackendKind,
     /// A prebuilt geodesic field for the scene (built if `None` and needed).
     pub field: Option<Arc<GeodesicField>>,
+    /// Whether the result keeps the episode's [`Trace`] (for figures and recordings). It is
+    /// recorded anyway when the log has recorded states to verify against, and dropped
+    /// after: a long log replayed only for its metrics costs no memory per step.
+    pub keep_trace: bool,
 }
 
 /// A replay's result.
 #[derive(Clone, Debug)]
 pub struct Replay {
-    /// The episode, its trace included.
+    /// The episode, its trace included if [`ReplaySpec::keep_trace`].
     pub result: EpisodeResult,
     /// Whether it reproduced the recorded states.
     pub verification: Verification,
@@ -56,12 +60,9 @@ pub struct Replay {
 }
 
 impl Replay {
-    /// The trace (always recorded by a replay).
-    pub fn trace(&self) -> &Trace {
-        self.result
-            .trace
-            .as_ref()
-            .expect("replays record their trace")
+    /// The trace, if [`ReplaySpec::keep_trace`] asked for it.
+    pub fn trace(&self) -> Option<&Trace> {
+        self.result.trace.as_ref()
     }
 }
 
@@ -71,7 +72,9 @@ pub fn replay(spec: &ReplaySpec) -> Replay {
     let cfg = EpisodeConfig {
         timeout: spec.log.duration() + GRACE + 1.0,
         action_space: spec.action_space,
-        record_trace: true,
+        record_trace: spec.keep_trace || !spec.log.states.is_empty(),
+        // The trace holds the belief; the result's own copy would double it.
+        record_belief: false,
         ..EpisodeConfig::default()
     };
     let mut controller = Controller::new(
@@ -95,13 +98,91 @@ pub fn replay(spec: &ReplaySpec) -> Replay {
         backend.as_mut(),
         &cfg,
     );
-    let verification = verify(
-        spec.log,
-        result.trace.as_ref().expect("record_trace was set"),
-    );
+    let mut result = result;
+    let verification = match &result.trace {
+        Some(trace) => verify(spec.log, trace),
+        None => Verification::NoState,
+    };
+    if !spec.keep_trace {
+        result.trace = None;
+    }
     Replay {
         result,
         verification,
         watchdog_trips: input.trips,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use spin_io::log::Sample;
+
+    /// 20 s of a device pushed round a circle at 1 kHz, with no recorded state.
+    fn circling() -> InputLog {
+        InputLog {
+            metadata: Default::default(),
+            samples: (0..20_000)
+                .map(|i| {
+                    let t = i as f64 * 1e-3;
+                    Sample {
+                        t,
+                        axes: [-0.5 * t.sin(), 0.5 * t.cos(), 0.0, 0.0, 0.0, 0.0],
+                        buttons: 0,
+                    }
+                })
+                .collect(),
+            states: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn a_replay_for_its_metrics_keeps_no_history_and_gives_the_same_metrics() {
+        let scene = Scene::load(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../scenes/toy.toml"
+        )))
+        .unwrap();
+        let log = circling();
+        let (mapping, rmp, assist) = (
+            Mapping::default(),
+            RmpParams::default(),
+            AssistParams::default(),
+        );
+        let spec = |keep_trace| ReplaySpec {
+            scene: &scene,
+            log: &log,
+            mapping: &mapping,
+            method: Method::Pt,
+            action_space: ActionSpace::Translation,
+            rmp: &rmp,
+            assist: &assist,
+            backend: BackendKind::Kinematic,
+            field: None,
+            keep_trace,
+        };
+        let lean = replay(&spec(false));
+        let full = replay(&spec(true));
+        assert!(lean.trace().is_none() && lean.result.belief.is_empty());
+        assert_eq!(lean.verification, Verification::NoState);
+        assert_eq!(lean.result.outcome, full.result.outcome);
+        assert_eq!(lean.result.metrics, full.result.metrics);
+        assert_eq!(lean.result.duration, full.result.duration);
+        // A figure's worth of the full trace: at most the points asked, the ends kept.
+        let trace = full.trace().unwrap();
+        assert!(trace.samples.len() > 20_000);
+        let thin = trace.thinned(1000);
+        // k = ⌈n/999⌉ ≤ n/999 + 1 keeps n/k ≥ 999/(1 + 999/n) points: 952 for n ≈ 20 500.
+        let n = trace.samples.len() as f64;
+        let least = (999.0 / (1.0 + 999.0 / n)).floor() as usize;
+        assert!(
+            (least..=1000).contains(&thin.samples.len()),
+            "{} of {n}",
+            thin.samples.len()
+        );
+        assert_eq!(thin.samples.first(), trace.samples.first());
+        assert_eq!(thin.samples.last(), trace.samples.last());
+        assert_eq!(thin.states.last(), trace.states.last());
+        assert_eq!(thin.tool.len(), thin.samples.len());
     }
 }
