@@ -1014,7 +1014,7 @@ fn replay<'py>(
 )> {
     let (input, _) =
         spin_io::log::read(&log, spin_io::log::ReadOptions::default()).map_err(log_error)?;
-    spin_sim::episode::check_duration(
+    spin_session::episode::check_duration(
         &format!("{}: the log's time span", log.display()),
         input.duration().max(1e-3),
     )
@@ -1031,7 +1031,7 @@ fn replay<'py>(
     let scene = spin_scene::Scene::load(&scene_path).map_err(scene_error)?;
     let method = spin_assist::Method::parse(&pick(method, "method", "B-SPIN"))
         .map_err(PyValueError::new_err)?;
-    let backend = spin_sim::eval::BackendKind::parse(&pick(backend, "backend", "kinematic"))
+    let backend = spin_sim::BackendKind::parse(&pick(backend, "backend", "kinematic"))
         .map_err(PyValueError::new_err)?;
     let space = match pick(action_space, "action_space", "translation").as_str() {
         "translation" => spin_rmp::ActionSpace::Translation,
@@ -1050,7 +1050,7 @@ fn replay<'py>(
     }
     let rmp = spin_rmp::RmpParams::default();
     let r = py.detach(|| {
-        spin_sim::replay::replay(&spin_sim::replay::ReplaySpec {
+        spin_session::replay::replay(&spin_session::replay::ReplaySpec {
             scene: &scene,
             log: &input,
             mapping: &mapping,
@@ -1078,11 +1078,11 @@ fn replay<'py>(
     metrics.set_item(
         "verification",
         match &r.verification {
-            spin_sim::input::Verification::NoState => "no recorded state".to_string(),
-            spin_sim::input::Verification::Identical { states } => {
+            spin_session::input::Verification::NoState => "no recorded state".to_string(),
+            spin_session::input::Verification::Identical { states } => {
                 format!("identical ({states} states)")
             }
-            spin_sim::input::Verification::Differs { index, .. } => {
+            spin_session::input::Verification::Differs { index, .. } => {
                 format!("differs from sample {index}")
             }
         },

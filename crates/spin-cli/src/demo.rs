@@ -4,10 +4,10 @@ use crate::{emit, session};
 use spin_assist::{Controller, Method};
 use spin_io::mapping::Mapping;
 use spin_scene::Scene;
-use spin_sim::episode::{self, EpisodeConfig, Outcome};
-use spin_sim::eval::BackendKind;
-use spin_sim::operators::{profile, Operator};
-use spin_sim::route::RouteMap;
+use spin_session::episode::{self, EpisodeConfig, Outcome};
+use spin_session::operators::{profile, Operator};
+use spin_session::route::RouteMap;
+use spin_sim::BackendKind;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -69,7 +69,7 @@ pub fn run(args: Args) -> Result<(), String> {
     }
     let method = Method::parse(&args.method)?;
     let profile = profile(&args.operator)?;
-    spin_sim::episode::check_duration("--timeout", args.timeout)?;
+    spin_session::episode::check_duration("--timeout", args.timeout)?;
     let params = session::Params::load(args.params.as_deref())?;
     spin_model::files::prepare_output_dir(&args.out)
         .map_err(|e| format!("{}: {e} (the output folder)", args.out.display()))?;
@@ -137,7 +137,7 @@ pub fn run(args: Args) -> Result<(), String> {
         .chain(method.models_user().then(|| "user".to_string()))
         .chain(scene.targets.iter().map(|t| t.name.clone()))
         .collect::<Vec<_>>();
-    let csv = spin_sim::eval::csv_text(std::iter::once(header).chain(result.belief.iter().map(
+    let csv = spin_eval::eval::csv_text(std::iter::once(header).chain(result.belief.iter().map(
         |(t, b)| {
             std::iter::once(format!("{t:.3}"))
                 .chain(b.iter().map(|p| format!("{p:.6}")))

@@ -3,12 +3,13 @@
 use crate::{emit, scene_path};
 use indicatif::{ProgressBar, ProgressStyle};
 use spin_assist::{Likelihood, Method};
+use spin_eval::eval::{self, Grid};
+use spin_eval::journal::Journal;
 use spin_rmp::ActionSpace;
 use spin_scene::Scene;
-use spin_sim::episode::EpisodeConfig;
-use spin_sim::eval::{self, BackendKind, Grid};
-use spin_sim::journal::Journal;
-use spin_sim::operators::{profile, PROFILES};
+use spin_session::episode::EpisodeConfig;
+use spin_session::operators::{profile, PROFILES};
+use spin_sim::BackendKind;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -219,7 +220,7 @@ pub fn run(args: Args) -> Result<(), String> {
     if args.seeds == 0 {
         return Err("--seeds must be ≥ 1".into());
     }
-    spin_sim::episode::check_duration("--timeout", args.timeout)?;
+    spin_session::episode::check_duration("--timeout", args.timeout)?;
     let base_text = crate::session::Params::load(args.params.as_deref())?.text;
     let settings = sweep_settings(&base_text, &args.sweep)?;
     let inferring = methods.iter().filter(|m| m.updates_belief()).count();
@@ -245,7 +246,7 @@ pub fn run(args: Args) -> Result<(), String> {
     let owned = ["results.csv".to_string(), "summary.md".to_string()]
         .into_iter()
         .chain(
-            spin_sim::figures::FIGURE_STEMS
+            spin_eval::figures::FIGURE_STEMS
                 .iter()
                 .flat_map(|s| [format!("{s}.svg"), format!("{s}.png")]),
         );
@@ -384,7 +385,7 @@ pub fn run(args: Args) -> Result<(), String> {
             targets
         }
     };
-    let figures = spin_sim::figures::write_all(&rows, &hypotheses, &args.out)?;
+    let figures = spin_eval::figures::write_all(&rows, &hypotheses, &args.out)?;
     // The rate is of the episodes this run simulated, not of those it read from its journal.
     let simulated: f64 = rows
         .iter()

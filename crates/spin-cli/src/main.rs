@@ -63,7 +63,7 @@ enum Command {
 pub fn write_recording(
     path: &Path,
     scene: &spin_scene::Scene,
-    trace: &spin_sim::episode::Trace,
+    trace: &spin_session::episode::Trace,
     models_user: bool,
 ) -> Result<(), String> {
     let hypotheses: Vec<String> = models_user

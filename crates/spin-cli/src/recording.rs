@@ -17,7 +17,7 @@ use spin_model::spatial::Se3;
 use spin_model::{forward_kinematics, link_pose, Geometry, RobotData};
 use spin_scene::geometry::{Part, Shape};
 use spin_scene::Scene;
-use spin_sim::episode::Trace;
+use spin_session::episode::Trace;
 use std::path::Path;
 
 const TIMELINE: &str = "sim_time";

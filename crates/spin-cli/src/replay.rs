@@ -7,13 +7,14 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use spin_assist::geodesic::GeodesicField;
 use spin_assist::{AssistParams, Attractor, Controller, Likelihood, Method};
+use spin_eval::eval::fnv1a;
 use spin_io::log::{self, InputLog, ReadOptions};
 use spin_io::mapping;
 use spin_scene::Scene;
-use spin_sim::episode::Outcome;
-use spin_sim::eval::{fnv1a, BackendKind};
-use spin_sim::input::Verification;
-use spin_sim::replay::{replay, Replay, ReplaySpec};
+use spin_session::episode::Outcome;
+use spin_session::input::Verification;
+use spin_session::replay::{replay, Replay, ReplaySpec};
+use spin_sim::BackendKind;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -179,7 +180,7 @@ pub fn run(args: Args) -> Result<(), String> {
     let mut notes = String::new();
     for path in files {
         let (mut log, skipped) = log::read(&path, options).map_err(|e| e.to_string())?;
-        spin_sim::episode::check_duration(
+        spin_session::episode::check_duration(
             &format!("{}: the log's time span", path.display()),
             log.duration().max(1e-3),
         )?;
@@ -334,7 +335,7 @@ pub fn run(args: Args) -> Result<(), String> {
                     .result
                     .trace
                     .take()
-                    .map(|t| t.thinned(spin_sim::figures::TRACE_POINTS));
+                    .map(|t| t.thinned(spin_eval::figures::TRACE_POINTS));
             }
             bar.inc(1);
             Ok(Done {
@@ -447,7 +448,7 @@ fn report(args: &Args, jobs: &[Job], done: &[Done], notes: &str, wall: f64) -> R
     );
     if let Some(dir) = &args.out {
         let path = dir.join("results.csv");
-        spin_model::files::write_atomic(&path, spin_sim::eval::csv_text(&records).as_bytes())
+        spin_model::files::write_atomic(&path, spin_eval::eval::csv_text(&records).as_bytes())
             .map_err(|e| format!("{}: {e}", path.display()))?;
         let mut figures = 0;
         for d in done {
@@ -486,10 +487,10 @@ fn report(args: &Args, jobs: &[Job], done: &[Done], notes: &str, wall: f64) -> R
                 .replay
                 .trace()
                 .ok_or("a replay with --out keeps its trace")?;
-            figures += spin_sim::figures::write_replay(trace, &title, &hypotheses, &stem)?.len();
+            figures += spin_eval::figures::write_replay(trace, &title, &hypotheses, &stem)?.len();
             if args.rerun {
                 crate::write_recording(
-                    &spin_sim::figures::with_suffix(&stem, ".rrd"),
+                    &spin_eval::figures::with_suffix(&stem, ".rrd"),
                     &job.scene,
                     trace,
                     d.method.models_user(),

@@ -2,12 +2,12 @@
 //! same thing) and the log written from an episode's trace.
 
 use spin_assist::{AssistParams, Method};
+use spin_eval::eval::fnv1a;
 use spin_io::log::{InputLog, LogWriter};
 use spin_io::mapping::{self, Mapping};
 use spin_rmp::ActionSpace;
 use spin_scene::Scene;
-use spin_sim::episode::Trace;
-use spin_sim::eval::fnv1a;
+use spin_session::episode::Trace;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 

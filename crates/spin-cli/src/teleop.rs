@@ -12,10 +12,10 @@ use spin_io::log::{self, InputLog, LogWriter, ReadOptions, Sample};
 use spin_io::mapping::{self, ButtonAction, Mapping};
 use spin_model::spatial::Se3;
 use spin_scene::Scene;
-use spin_sim::episode::{Episode, EpisodeConfig, InputSource, Outcome};
-use spin_sim::eval::BackendKind;
-use spin_sim::input::{LogInput, Watchdog};
-use spin_sim::replay::GRACE;
+use spin_session::episode::{Episode, EpisodeConfig, InputSource, Outcome};
+use spin_session::input::{LogInput, Watchdog};
+use spin_session::replay::GRACE;
+use spin_sim::BackendKind;
 use std::collections::BTreeMap;
 use std::io::Write as _;
 use std::path::PathBuf;
@@ -254,14 +254,14 @@ pub fn run(args: Args) -> Result<(), String> {
     let mapping = session::pick(&presets, &args.mapping)?.clone();
     let params = session::Params::load(args.params.as_deref())?;
     if let Some(d) = args.duration {
-        spin_sim::episode::check_duration("--duration", d)?;
+        spin_session::episode::check_duration("--duration", d)?;
     }
     let played: Option<InputLog> = match args.input.strip_prefix("log:") {
         Some(file) => {
             let played = log::read(std::path::Path::new(file), ReadOptions::default())
                 .map_err(|e| e.to_string())?
                 .0;
-            spin_sim::episode::check_duration(
+            spin_session::episode::check_duration(
                 &format!("{file}: the log's time span"),
                 played.duration().max(1e-3),
             )?;

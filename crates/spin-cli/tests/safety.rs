@@ -300,7 +300,7 @@ fn parameter_values_are_checked_by_every_command_that_takes_them() {
     );
     assert_eq!(code, 0, "{o}{e}");
     let log = std::fs::read_to_string(out.join("session.csv")).unwrap();
-    let bundled = spin_sim::eval::fnv1a(&text);
+    let bundled = spin_eval::eval::fnv1a(&text);
     assert!(
         log.contains("# params_hash: ") && !log.contains(&bundled),
         "{log:.400}"

@@ -1,23 +1,18 @@
 //! # spin-sim
 //!
-//! Simulation for SPIN: backends ([`KinematicSim`] integrates the commanded `q̈`;
-//! [`DynamicSim`] applies computed torque from the controller's model to a rigid-body plant
-//! that may differ from it), synthetic [`operators`] with their own [`route`] planning, [`episode`]s with a clear end, and
-//! their [`metrics`], the [`eval`]uation harness, and [`replay`] of input logs (with the
-//! [`input`] watchdog every session runs behind).
+//! The physics SPIN's sessions run on, behind one [`Backend`] trait: [`KinematicSim`]
+//! integrates the commanded `q̈`; [`DynamicSim`] applies computed torque from the
+//! controller's model to a rigid-body plant that may differ from it ([`Mismatch`]);
+//! [`RapierSim`] makes the arm a rapier multibody among the scene's colliders, with the
+//! targets' objects as bodies and a hand that grips. [`BackendKind`] is the one factory.
+//! Episodes, operators and the task judge live above, in `spin-session`.
 
+mod backend;
 mod dynamic;
-pub mod episode;
-pub mod eval;
-pub mod figures;
-pub mod input;
-pub mod journal;
 mod kinematic;
-pub mod metrics;
-pub mod operators;
 mod rapier;
-pub mod replay;
-pub mod route;
+
+pub use backend::BackendKind;
 
 pub use dynamic::{DynamicSim, Mismatch};
 pub use kinematic::KinematicSim;

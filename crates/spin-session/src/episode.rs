@@ -21,7 +21,6 @@
 //! the timeout.
 
 use crate::metrics::{log_dimensionless_jerk, resample, sparc, Alignment, Effort};
-use crate::Backend;
 use nalgebra::Vector6;
 use spin_assist::{Controller, Observation};
 use spin_io::log::{Sample, StepState};
@@ -29,6 +28,7 @@ use spin_io::mapping::{ButtonAction::Grasp, Mapping};
 use spin_model::spatial::Se3;
 use spin_rmp::ActionSpace;
 use spin_scene::{GraspTarget, GraspTest, Scene};
+use spin_sim::Backend;
 
 /// The longest episode simulated (s): one day. Timeouts, session durations and the time span
 /// of a replayed log beyond it are refused ([`check_duration`]): an episode's cost follows

@@ -244,9 +244,9 @@ fn mug_and_can(truth: &str) -> (Scene, std::path::PathBuf) {
 
 /// One rapier episode: PT, a `planner` operator who wants `wants`'s true target (it grasps:
 /// the backend has the object), judged against `judge`'s.
-fn pick(judge: &Scene, wants: &Scene) -> spin_sim::episode::EpisodeResult {
-    use spin_sim::episode::{run, EpisodeConfig};
-    use spin_sim::operators::{profile, Operator};
+fn pick(judge: &Scene, wants: &Scene) -> spin_session::episode::EpisodeResult {
+    use spin_session::episode::{run, EpisodeConfig};
+    use spin_session::operators::{profile, Operator};
     let cfg = EpisodeConfig::default();
     let mut controller = spin_assist::Controller::new(
         judge,
@@ -256,7 +256,7 @@ fn pick(judge: &Scene, wants: &Scene) -> spin_sim::episode::EpisodeResult {
         spin_assist::AssistParams::default(),
     );
     let mut backend = RapierSim::new(judge, judge.start.clone(), cfg.dt);
-    let map = std::sync::Arc::new(spin_sim::route::RouteMap::new(wants));
+    let map = std::sync::Arc::new(spin_session::route::RouteMap::new(wants));
     let mut operator =
         Operator::new(profile("planner").unwrap(), wants, map, cfg.action_space, 1).grasping(true);
     run(
@@ -275,7 +275,10 @@ fn an_operator_picks_the_true_target_up_and_that_is_success() {
     let result = pick(&scene, &scene);
     eprintln!("picked the mug: {:?}", result.outcome);
     assert!(
-        matches!(result.outcome, spin_sim::episode::Outcome::Success { .. }),
+        matches!(
+            result.outcome,
+            spin_session::episode::Outcome::Success { .. }
+        ),
         "{:?}",
         result.outcome
     );
@@ -289,7 +292,7 @@ fn lifting_another_target_is_a_recorded_failure() {
     let result = pick(&judge, &wants);
     eprintln!("picked the mug, the can was wanted: {:?}", result.outcome);
     assert!(
-        matches!(&result.outcome, spin_sim::episode::Outcome::WrongObject { target, .. } if target == "mug"),
+        matches!(&result.outcome, spin_session::episode::Outcome::WrongObject { target, .. } if target == "mug"),
         "{:?}",
         result.outcome
     );

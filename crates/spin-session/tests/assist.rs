@@ -5,7 +5,7 @@ use nalgebra::{Vector3, Vector6};
 use spin_assist::{AssistParams, Attractor, Controller, Method, Observation};
 use spin_rmp::{ActionSpace, RmpParams};
 use spin_scene::Scene;
-use spin_sim::route::RouteMap;
+use spin_session::route::RouteMap;
 use spin_sim::KinematicSim;
 use std::path::Path;
 

@@ -10,7 +10,7 @@ use spin_model::sample::SplitMix64;
 use spin_model::spatial::Se3;
 use spin_rmp::{ActionSpace, LeafWeights, Policy, PolicyData, RmpParams, StepInput};
 use spin_scene::Scene;
-use spin_sim::route::RouteMap;
+use spin_session::route::RouteMap;
 use spin_sim::KinematicSim;
 use std::path::{Path, PathBuf};
 

@@ -1,18 +1,19 @@
 //! The evaluation harness: the same grid and seeds give a byte-identical CSV.
 
 use spin_assist::{AssistParams, Likelihood, Method};
+use spin_eval::eval::{csv, run, summary, Grid};
+use spin_eval::figures::write_all;
 use spin_rmp::{ActionSpace, RmpParams};
 use spin_scene::Scene;
-use spin_sim::episode::EpisodeConfig;
-use spin_sim::eval::{csv, run, summary, BackendKind, Grid};
-use spin_sim::figures::write_all;
-use spin_sim::operators::profile;
+use spin_session::episode::EpisodeConfig;
+use spin_session::operators::profile;
+use spin_sim::BackendKind;
 
 /// A kinematic grid in translation, myopic likelihood, one seed, 20 s timeout.
 fn kinematic_grid<'a>(
     scenes: &'a [Scene],
     methods: &'a [Method],
-    operators: &'a [spin_sim::operators::Profile],
+    operators: &'a [spin_session::operators::Profile],
     rmp: &'a RmpParams,
     assist: &'a AssistParams,
 ) -> Grid<'a> {

@@ -8,7 +8,6 @@
 //! does with that input, not what the person would have done with that method.
 
 use crate::episode::{self, EpisodeConfig, EpisodeResult, Trace};
-use crate::eval::BackendKind;
 use crate::input::{verify, LogInput, Verification, Watchdog};
 use spin_assist::geodesic::GeodesicField;
 use spin_assist::{AssistParams, Controller, Method};
@@ -16,6 +15,7 @@ use spin_io::log::InputLog;
 use spin_io::mapping::Mapping;
 use spin_rmp::{ActionSpace, RmpParams};
 use spin_scene::Scene;
+use spin_sim::BackendKind;
 use std::sync::Arc;
 
 /// How long the input holds after a log's last sample before the replay ends (s): long enough

@@ -4,11 +4,11 @@
 //! and the belief over time of one episode per method. Text uses the DejaVu Sans font
 //! bundled by the `dejavu` crate (plotters' `ab_glyph` backend): no system font libraries.
 
-use crate::episode::{Outcome, Trace};
 use crate::eval::Row;
 use plotters::coord::Shift;
 use plotters::data::Quartiles;
 use plotters::prelude::*;
+use spin_session::episode::{Outcome, Trace};
 use std::path::{Path, PathBuf};
 
 const FONT: &str = "sans-serif";

@@ -4,9 +4,9 @@ use spin_assist::{AssistParams, Controller, Method};
 use spin_io::mapping::Mapping;
 use spin_rmp::{ActionSpace, RmpParams};
 use spin_scene::Scene;
-use spin_sim::episode::{run, EpisodeConfig, Outcome};
-use spin_sim::operators::{profile, Operator, PROFILES};
-use spin_sim::route::RouteMap;
+use spin_session::episode::{run, EpisodeConfig, Outcome};
+use spin_session::operators::{profile, Operator, PROFILES};
+use spin_session::route::RouteMap;
 use spin_sim::{Backend, DynamicSim, Fault, KinematicSim, Mismatch};
 use std::sync::Arc;
 
@@ -24,7 +24,7 @@ fn episode(
     operator: &str,
     seed: u64,
     backend: &mut dyn Backend,
-) -> spin_sim::episode::EpisodeResult {
+) -> spin_session::episode::EpisodeResult {
     let cfg = EpisodeConfig {
         timeout: 30.0,
         ..EpisodeConfig::default()

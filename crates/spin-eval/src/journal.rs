@@ -10,11 +10,11 @@
 //! as one that never stopped. A record cut short by a kill (the last line, without its line
 //! end) is dropped on resume; a malformed record anywhere else is an error naming its line.
 
-use crate::episode::{EpisodeMetrics, EpisodeResult, Outcome};
 use crate::eval::{space_name, Row};
-use crate::operators::profile;
 use spin_assist::{Likelihood, Method};
 use spin_rmp::ActionSpace;
+use spin_session::episode::{EpisodeMetrics, EpisodeResult, Outcome};
+use spin_session::operators::profile;
 use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};

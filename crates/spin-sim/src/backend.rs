@@ -1,0 +1,52 @@
+//! Which backend a session runs on, by name: the one factory of backends.
+
+use crate::{Backend, DynamicSim, KinematicSim, Mismatch, RapierSim};
+use spin_scene::Scene;
+
+/// Which simulation backend a session runs on.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum BackendKind {
+    /// [`KinematicSim`].
+    Kinematic,
+    /// [`DynamicSim`] with this mismatch.
+    Dynamic(Mismatch),
+    /// [`RapierSim`]: the arm as a rapier multibody among the scene's static colliders.
+    Rapier,
+}
+
+impl BackendKind {
+    /// The mismatch of the `dynamic` backend as the CLI names it: a plant 5 % heavier than
+    /// the controller's model, with viscous (0.05 N·m·s/rad) and Coulomb (0.02 N·m) friction.
+    pub const DYNAMIC: BackendKind = BackendKind::Dynamic(Mismatch {
+        inertia_scale: 1.05,
+        viscous: 0.05,
+        coulomb: 0.02,
+    });
+
+    /// By name: `kinematic`, `dynamic` ([`BackendKind::DYNAMIC`]) or `rapier`; the error
+    /// lists them.
+    pub fn parse(name: &str) -> Result<BackendKind, String> {
+        match name {
+            "kinematic" => Ok(BackendKind::Kinematic),
+            "dynamic" => Ok(BackendKind::DYNAMIC),
+            "rapier" => Ok(BackendKind::Rapier),
+            other => Err(format!(
+                "unknown backend '{other}'; valid backends: kinematic, dynamic, rapier"
+            )),
+        }
+    }
+
+    /// A backend of this kind at `scene`'s start state with step `dt`.
+    pub fn build(&self, scene: &Scene, dt: f64) -> Box<dyn Backend> {
+        match *self {
+            BackendKind::Kinematic => Box::new(KinematicSim::new(scene.start.clone(), dt)),
+            BackendKind::Dynamic(m) => Box::new(DynamicSim::new(
+                &scene.robot.robot,
+                scene.start.clone(),
+                dt,
+                m,
+            )),
+            BackendKind::Rapier => Box::new(RapierSim::new(scene, scene.start.clone(), dt)),
+        }
+    }
+}
