@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-import spin
+import spin_sa
 from conftest import REPO
 
 PANDA = REPO / "robots" / "panda.urdf"
@@ -11,7 +11,7 @@ PANDA = REPO / "robots" / "panda.urdf"
 
 @pytest.fixture(scope="module")
 def panda():
-    return spin.Robot.from_urdf(PANDA)
+    return spin_sa.Robot.from_urdf(PANDA)
 
 
 def test_wrong_lengths_name_the_argument(panda):
@@ -48,17 +48,17 @@ def test_lists_and_integer_arrays_are_accepted(panda):
 def test_urdf_errors_name_file_element_and_line(tmp_path):
     bad = tmp_path / "bad.urdf"
     bad.write_text(PANDA.read_text().replace('<axis xyz="0 0 1"/>', '<axis xyz="0 0 0"/>', 1))
-    with pytest.raises(spin.UrdfError, match=r"bad\.urdf:\d+:\d+: joint 'panda_joint1' <axis>: the axis is zero"):
-        spin.Robot.from_urdf(bad)
+    with pytest.raises(spin_sa.UrdfError, match=r"bad\.urdf:\d+:\d+: joint 'panda_joint1' <axis>: the axis is zero"):
+        spin_sa.Robot.from_urdf(bad)
     with pytest.raises(FileNotFoundError, match=r"missing\.urdf"):
-        spin.Robot.from_urdf(tmp_path / "missing.urdf")
-    with pytest.raises(spin.UrdfError, match=r"not a valid URDF"):
-        spin.Robot.from_urdf_string("<robot name='x'><link name='a'>")
-    assert issubclass(spin.UrdfError, ValueError)
+        spin_sa.Robot.from_urdf(tmp_path / "missing.urdf")
+    with pytest.raises(spin_sa.UrdfError, match=r"not a valid URDF"):
+        spin_sa.Robot.from_urdf_string("<robot name='x'><link name='a'>")
+    assert issubclass(spin_sa.UrdfError, ValueError)
 
 
 def test_singular_mass_matrix_is_a_value_error():
-    robot = spin.Robot.from_urdf_string(
+    robot = spin_sa.Robot.from_urdf_string(
         """<robot name="r"><link name="b"/><link name="a"/>
         <joint name="j" type="revolute"><parent link="b"/><child link="a"/><axis xyz="0 0 1"/>
         <limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>"""

@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 import pytest
 
-import spin
+import spin_sa
 from conftest import random_states
 from mujoco_model import MjRobot
 
@@ -24,7 +24,7 @@ POINTS = [np.zeros(3), np.array([0.1, -0.05, 0.2]), np.array([-0.03, 0.08, -0.12
 
 
 def load(urdf):
-    robot = spin.Robot.from_urdf(urdf)
+    robot = spin_sa.Robot.from_urdf(urdf)
     return robot, MjRobot(urdf, robot.joint_names)
 
 

@@ -13,7 +13,7 @@ would show at 1e-3).
 import mujoco
 import numpy as np
 
-import spin
+import spin_sa
 from conftest import REPO
 from mujoco_model import MjRobot
 
@@ -27,7 +27,7 @@ def operator(t):
 
 
 def test_spin_controller_on_mujoco_matches_the_dynamic_backend():
-    scene = spin.Scene.load(SCENE)
+    scene = spin_sa.Scene.load(SCENE)
     robot = scene.robot
     urdf = REPO / "robots" / "panda.urdf"
     mj = MjRobot(urdf, robot.joint_names)
@@ -36,9 +36,9 @@ def test_spin_controller_on_mujoco_matches_the_dynamic_backend():
     m.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
     effort = np.array([87, 87, 87, 87, 12, 12, 12, 100, 100], dtype=float)
 
-    rust_ctl = spin.Controller(scene, method="B-SPIN")
-    mj_ctl = spin.Controller(scene, method="B-SPIN")
-    sim = spin.Sim(scene, backend="dynamic", dt=dt)
+    rust_ctl = spin_sa.Controller(scene, method="B-SPIN")
+    mj_ctl = spin_sa.Controller(scene, method="B-SPIN")
+    sim = spin_sa.Sim(scene, backend="dynamic", dt=dt, inertia_scale=1.0, viscous=0.0, coulomb=0.0)
     rust_ctl.reset(sim.q)
     mj_ctl.reset(scene.start)
     mj.set_state(scene.start)
@@ -64,17 +64,17 @@ def test_spin_controller_on_mujoco_matches_the_dynamic_backend():
 
 
 def test_controller_and_sim_refuse_bad_input():
-    scene = spin.Scene.load(SCENE)
+    scene = spin_sa.Scene.load(SCENE)
     import pytest
 
     with pytest.raises(ValueError, match="valid methods"):
-        spin.Controller(scene, method="nope")
-    with pytest.raises(ValueError, match="backend 'bullet'.*'rapier'"):
-        spin.Sim(scene, backend="bullet")
-    c = spin.Controller(scene)
+        spin_sa.Controller(scene, method="nope")
+    with pytest.raises(ValueError, match="unknown backend 'bullet'.*rapier"):
+        spin_sa.Sim(scene, backend="bullet")
+    c = spin_sa.Controller(scene)
     with pytest.raises(ValueError, match="q has length 2"):
         c.step(0.0, [0, 0], [0, 0])
-    s = spin.Sim(scene, backend="kinematic")
+    s = spin_sa.Sim(scene, backend="kinematic")
     with pytest.raises(ValueError, match=r"qdd\[0\] is NaN"):
         s.step(np.full(9, np.nan))
 
@@ -95,14 +95,14 @@ def test_rapier_backend_against_mujoco_contact_free(tmp_path):
         "start = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785, 0.035, 0.035]\n\n"
         '[[target]]\nname = "t"\nxyz = [0.5, 0.0, 0.4]\nrpy = [3.141592653589793, 0, 0]\n'
     )
-    panda = spin.Scene.load(free)
+    panda = spin_sa.Scene.load(free)
     robot = panda.robot
     mj = MjRobot(REPO / "robots" / "panda.urdf", robot.joint_names)
     m, d = mj.model, mj.data
     m.opt.timestep = dt = 1e-3
     m.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
     effort = np.array([87, 87, 87, 87, 12, 12, 12, 100, 100], dtype=float)
-    sim = spin.Sim(panda, backend="rapier", dt=dt)
+    sim = spin_sa.Sim(panda, backend="rapier", dt=dt)
     mj.set_state(panda.start)
     n = robot.dof
     worst = 0.0
@@ -117,3 +117,24 @@ def test_rapier_backend_against_mujoco_contact_free(tmp_path):
         worst = max(worst, np.abs(sim.q[:7] - mj.to_spin(d.qpos)[:7]).max())
     print(f"rapier vs MuJoCo, 1 s torque-driven, contacts off: max |Δq| {worst:.2e} rad")
     assert worst < 2e-3
+
+
+def test_sim_dynamic_is_the_plant_the_cli_builds():
+    """`Sim(scene, "dynamic")` is `spin-sa replay --backend dynamic`'s plant: 5 % heavier
+    than the model, viscous 0.05 N·m·s/rad and Coulomb 0.02 N·m friction (one factory
+    builds both); the mismatch arguments replace it, and are refused for other backends."""
+    scene = spin_sa.Scene.load(SCENE)
+    named = spin_sa.Sim(scene, backend="dynamic")
+    spelled = spin_sa.Sim(scene, backend="dynamic", inertia_scale=1.05, viscous=0.05, coulomb=0.02)
+    perfect = spin_sa.Sim(scene, backend="dynamic", inertia_scale=1.0, viscous=0.0, coulomb=0.0)
+    n = scene.robot.dof
+    for k in range(300):
+        qdd = np.array([np.sin(0.01 * k * (1 + j)) for j in range(n)])
+        for s in (named, spelled, perfect):
+            s.step(qdd)
+    assert np.array_equal(named.q, spelled.q) and np.array_equal(named.qd, spelled.qd)
+    assert np.max(np.abs(named.q - perfect.q)) > 1e-6
+    import pytest
+
+    with pytest.raises(ValueError, match="dynamic plant"):
+        spin_sa.Sim(scene, backend="kinematic", viscous=0.1)

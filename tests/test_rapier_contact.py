@@ -12,7 +12,7 @@ solimp 0.9–0.95) sinks it by m g / k ≈ 1e-4 m. The issue's bar is 1 mm; both
 import mujoco
 import numpy as np
 
-import spin
+import spin_sa
 from conftest import REPO
 
 BOX_MJCF = """
@@ -39,8 +39,8 @@ def test_a_dropped_box_rests_at_the_same_height_as_in_mujoco(tmp_path):
         'object = { shape = "box", size = [0.05, 0.05, 0.1], xyz = [0, 0, -0.02] }\n'
         "object_mass = 0.3\nobject_friction = 0.8\n"
     )
-    scene = spin.Scene.load(scene_file)
-    sim = spin.Sim(scene, backend="rapier", dt=1e-3)
+    scene = spin_sa.Scene.load(scene_file)
+    sim = spin_sa.Sim(scene, backend="rapier", dt=1e-3)
     hold = np.zeros(scene.robot.dof)
     for _ in range(1500):
         sim.step(hold)
@@ -82,7 +82,7 @@ def test_the_arm_pushing_a_box_moves_it_the_same_way_in_both_engines(tmp_path):
         f'[[target]]\nname = "box"\nxyz = [{box[0]}, {box[1]}, {box[2]}]\nrpy = [3.141592653589793, 0, 0]\n'
         'object = { shape = "box", size = [0.06, 0.06, 0.1] }\nobject_mass = 0.3\nobject_friction = 0.8\n'
     )
-    scene = spin.Scene.load(scene_file)
+    scene = spin_sa.Scene.load(scene_file)
     robot = scene.robot
     start = np.array(scene.start)
 
@@ -94,7 +94,7 @@ def test_the_arm_pushing_a_box_moves_it_the_same_way_in_both_engines(tmp_path):
         return 400.0 * (q_ref - q) + 40.0 * (qd_ref - qd)
 
     steps = 1750
-    sim = spin.Sim(scene, backend="rapier", dt=1e-3)
+    sim = spin_sa.Sim(scene, backend="rapier", dt=1e-3)
     for k in range(steps):
         sim.step(servo(k * 1e-3, sim.q, sim.qd))
     moved_rapier = sim.object_poses()["box"][0] - box
@@ -158,8 +158,8 @@ def test_the_grasp_command_closes_both_fingers_together_through_the_bridge(tmp_p
         "start = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785, 0.039, 0.039]\n\n"
         '[[target]]\nname = "t"\nxyz = [0.5, 0.0, 0.4]\nrpy = [3.141592653589793, 0, 0]\n'
     )
-    scene = spin.Scene.load(scene_file)
-    sim = spin.Sim(scene, backend="rapier", dt=1e-3)
+    scene = spin_sa.Scene.load(scene_file)
+    sim = spin_sa.Sim(scene, backend="rapier", dt=1e-3)
     hold = np.zeros(scene.robot.dof)
     sim.set_grasp(True)
     widths = []

@@ -1,6 +1,6 @@
-"""Rerun recordings: the .rrd file `spin` writes is valid and holds the expected entities.
+"""Rerun recordings: the .rrd file `spin-sa` writes is valid and holds the expected entities.
 
-Needs `spin` built with the `rerun` feature (scripts/test builds it and sets SPIN_RERUN_BIN)
+Needs `spin-sa` built with the `rerun` feature (scripts/test builds it and sets SPIN_RERUN_BIN)
 and the Rerun SDK's command line (`rerun rrd verify`, `rerun rrd print`, from rerun-sdk in
 tests/requirements.txt).
 """
@@ -37,7 +37,7 @@ def spin_with_rerun() -> str:
     exe = os.environ.get("SPIN_RERUN_BIN")
     if not exe or not Path(exe).exists():
         pytest.fail(
-            "set SPIN_RERUN_BIN to a spin built with `cargo build --release -p spin-cli "
+            "set SPIN_RERUN_BIN to a spin-sa built with `cargo build --release -p spin-cli "
             "--features rerun` (scripts/test does)"
         )
     return exe

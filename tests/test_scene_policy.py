@@ -4,7 +4,7 @@ a closed loop in Python, and clear errors on bad input."""
 import numpy as np
 import pytest
 
-import spin
+import spin_sa
 from conftest import REPO
 
 SCENES = REPO / "scenes"
@@ -12,13 +12,13 @@ SCENES = REPO / "scenes"
 
 def test_every_bundled_scene_loads():
     for name in ["toy", "l-toy", "shelf-toy", "shelf-l", "clutter"]:
-        s = spin.Scene.load(SCENES / f"{name}.toml")
+        s = spin_sa.Scene.load(SCENES / f"{name}.toml")
         assert s.name == name and len(s.targets) >= 3
         assert s.start.shape == (s.robot.dof,)
 
 
 def test_distances_agree_with_the_nearest_contact():
-    s = spin.Scene.load(SCENES / "clutter.toml")
+    s = spin_sa.Scene.load(SCENES / "clutter.toml")
     pairs = s.sphere_distances(s.start)
     nearest = min(d for _, _, d, _, _ in pairs)
     # nearest_contact also looks at self-collision pairs: it can only be nearer.
@@ -30,8 +30,8 @@ def test_distances_agree_with_the_nearest_contact():
 
 
 def test_policy_reaches_the_true_target_in_a_python_loop():
-    s = spin.Scene.load(SCENES / "shelf-toy.toml")
-    p = spin.Policy(s)
+    s = spin_sa.Scene.load(SCENES / "shelf-toy.toml")
+    p = spin_sa.Policy(s)
     q, qd = s.start.copy(), np.zeros(s.robot.dof)
     w = np.zeros(len(s.targets))
     w[s.true_target] = 1.0
@@ -45,8 +45,8 @@ def test_policy_reaches_the_true_target_in_a_python_loop():
 
 
 def test_zero_twist_holds_and_bad_arguments_are_value_errors():
-    s = spin.Scene.load(SCENES / "shelf-toy.toml")
-    p = spin.Policy(s)
+    s = spin_sa.Scene.load(SCENES / "shelf-toy.toml")
+    p = spin_sa.Policy(s)
     q, qd = s.start.copy(), np.zeros(s.robot.dof)
     qdd = p.step(q, qd, twist=np.zeros(6))
     # At rest at home with zero input only weak pushes remain: the table 18 mm under link 1's
@@ -69,8 +69,8 @@ def test_zero_twist_holds_and_bad_arguments_are_value_errors():
 def test_scene_errors_name_the_place(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text(f'robot = "{REPO / "robots" / "planar-r2.toml"}"\nname = "x"\nstart = [0.0, 5.0]\n')
-    with pytest.raises(spin.SceneError, match=r"bad\.toml:3:9: start: joint 'y' = 5 is outside its limits"):
-        spin.Scene.load(bad)
+    with pytest.raises(spin_sa.SceneError, match=r"bad\.toml:3:9: start: joint 'y' = 5 is outside its limits"):
+        spin_sa.Scene.load(bad)
     with pytest.raises(FileNotFoundError):
-        spin.Scene.load(tmp_path / "missing.toml")
-    assert issubclass(spin.SceneError, ValueError)
+        spin_sa.Scene.load(tmp_path / "missing.toml")
+    assert issubclass(spin_sa.SceneError, ValueError)

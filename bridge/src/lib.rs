@@ -1,8 +1,8 @@
-//! `spin`: the Python API of SPIN (PyO3 + numpy).
+//! `spin_sa`: the Python API of SPIN (PyO3 + numpy).
 //!
 //! ```python
-//! import numpy as np, spin
-//! robot = spin.Robot.from_urdf("robots/panda.urdf")
+//! import numpy as np, spin_sa
+//! robot = spin_sa.Robot.from_urdf("robots/panda.urdf")
 //! q = np.zeros(robot.dof)
 //! T = robot.link_pose(q, "panda_tcp")          # 4×4 homogeneous transform
 //! J = robot.jacobian(q, "panda_tcp")           # 6×n, rows [linear; angular], world frame
@@ -11,8 +11,8 @@
 //!
 //! Every array argument accepts anything `numpy.asarray(x, dtype=float)` accepts. Wrong
 //! lengths, NaN or infinite entries and unknown link names raise `ValueError` with the
-//! reason; URDF problems raise `spin.UrdfError` (a `ValueError`) naming file, element and
-//! line; scene problems raise `spin.SceneError` (a `ValueError`, file:line:column).
+//! reason; URDF problems raise `spin_sa.UrdfError` (a `ValueError`) naming file, element and
+//! line; scene problems raise `spin_sa.SceneError` (a `ValueError`, file:line:column).
 
 use nalgebra::{Matrix6xX, Vector3};
 use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLike1};
@@ -22,13 +22,13 @@ use pyo3::prelude::*;
 use spin_model as model;
 
 create_exception!(
-    spin,
+    spin_sa,
     UrdfError,
     PyValueError,
     "A URDF file that cannot be loaded: the message names the file, element and reason."
 );
 create_exception!(
-    spin,
+    spin_sa,
     SceneError,
     PyValueError,
     "A scene or robot file that cannot be loaded: file:line:column and the reason."
@@ -50,7 +50,7 @@ fn model_error(e: model::ModelError) -> PyErr {
 }
 
 /// A robot loaded from URDF with its own workspace (`spin_model::Robot` + `RobotData`).
-#[pyclass(module = "spin")]
+#[pyclass(module = "spin_sa")]
 struct Robot {
     robot: model::Robot,
     data: model::RobotData,
@@ -118,7 +118,7 @@ fn finite(name: &str, v: &[f64]) -> PyResult<()> {
 
 #[pymethods]
 impl Robot {
-    /// Loads a URDF file. Raises FileNotFoundError, or spin.UrdfError naming the element.
+    /// Loads a URDF file. Raises FileNotFoundError, or spin_sa.UrdfError naming the element.
     #[staticmethod]
     fn from_urdf(path: std::path::PathBuf) -> PyResult<Self> {
         model::Robot::from_urdf_file(&path)
@@ -319,7 +319,7 @@ impl Robot {
 
     fn __repr__(&self) -> String {
         format!(
-            "<spin.Robot '{}': {} dof, {} links>",
+            "<spin_sa.Robot '{}': {} dof, {} links>",
             self.robot.name(),
             self.robot.dof(),
             self.robot.links().len()
@@ -336,14 +336,14 @@ fn scene_error(e: spin_scene::SceneError) -> PyErr {
 }
 
 /// A validated scene: robot, obstacles, grasp targets and start, in the robot base frame.
-#[pyclass(module = "spin")]
+#[pyclass(module = "spin_sa")]
 struct Scene {
     scene: spin_scene::Scene,
 }
 
 #[pymethods]
 impl Scene {
-    /// Loads and validates a scene file. Raises FileNotFoundError or spin.SceneError
+    /// Loads and validates a scene file. Raises FileNotFoundError or spin_sa.SceneError
     /// (file:line:column and the reason).
     #[staticmethod]
     fn load(path: std::path::PathBuf) -> PyResult<Self> {
@@ -358,7 +358,7 @@ impl Scene {
         &self.scene.name
     }
 
-    /// The scene's robot as a spin.Robot (its own copy, with its own workspace).
+    /// The scene's robot as a spin_sa.Robot (its own copy, with its own workspace).
     #[getter]
     fn robot(&self) -> Robot {
         Robot::wrap(self.scene.robot.robot.clone())
@@ -457,7 +457,7 @@ impl Scene {
 
     fn __repr__(&self) -> String {
         format!(
-            "<spin.Scene '{}': {} obstacles, {} targets>",
+            "<spin_sa.Scene '{}': {} obstacles, {} targets>",
             self.scene.name,
             self.scene.obstacles.len(),
             self.scene.targets.len()
@@ -482,7 +482,7 @@ fn joint_vector(name: &str, v: &Vector<'_>, robot: &model::Robot) -> PyResult<Ve
 }
 
 /// The motion policy of a scene (RMPflow leaves resolved into one q̈).
-#[pyclass(module = "spin")]
+#[pyclass(module = "spin_sa")]
 struct Policy {
     policy: spin_rmp::Policy,
     data: spin_rmp::PolicyData,
@@ -635,12 +635,14 @@ impl Policy {
     }
 }
 
-/// A simulation backend for a scene's robot: "kinematic" (integrates q̈), "dynamic"
-/// (computed torque from the model on a plant whose links are `inertia_scale` times heavier,
-/// with viscous and Coulomb joint friction) or "rapier" (computed torque on the arm as a
-/// rapier3d multibody among the scene's static colliders; the mismatch arguments are not
-/// used there).
-#[pyclass(module = "spin")]
+/// A simulation backend for a scene's robot, the one `spin-sa` builds for the same name:
+/// "kinematic" (integrates q̈), "dynamic" (computed torque from the model on a plant 5 %
+/// heavier than it, with viscous 0.05 N·m·s/rad and Coulomb 0.02 N·m joint friction — as
+/// `spin-sa replay --backend dynamic`) or "rapier" (computed torque on the arm as a rapier3d
+/// multibody among the scene's colliders). `inertia_scale`, `viscous` and `coulomb` replace
+/// the dynamic plant's mismatch (1.0, 0.0, 0.0: a perfect plant); they are an error with
+/// another backend.
+#[pyclass(module = "spin_sa")]
 struct Sim {
     backend: Box<dyn spin_sim::Backend + Send + Sync>,
     dynamic: bool,
@@ -652,50 +654,37 @@ struct Sim {
 #[pymethods]
 impl Sim {
     #[new]
-    #[pyo3(signature = (scene, backend="dynamic", dt=1e-3, inertia_scale=1.0, viscous=0.0, coulomb=0.0))]
+    #[pyo3(signature = (scene, backend="dynamic", dt=1e-3, inertia_scale=None, viscous=None, coulomb=None))]
     fn new(
         scene: &Scene,
         backend: &str,
         dt: f64,
-        inertia_scale: f64,
-        viscous: f64,
-        coulomb: f64,
+        inertia_scale: Option<f64>,
+        viscous: Option<f64>,
+        coulomb: Option<f64>,
     ) -> PyResult<Self> {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(PyValueError::new_err(format!("dt must be > 0, got {dt}")));
         }
         let s = &scene.scene;
-        let (b, dynamic): (Box<dyn spin_sim::Backend + Send + Sync>, bool) = match backend {
-            "kinematic" => (
-                Box::new(spin_sim::KinematicSim::new(s.start.clone(), dt)),
-                false,
-            ),
-            "dynamic" => {
-                let m = spin_sim::Mismatch {
-                    inertia_scale,
-                    viscous,
-                    coulomb,
-                };
-                (
-                    Box::new(spin_sim::DynamicSim::new(
-                        &s.robot.robot,
-                        s.start.clone(),
-                        dt,
-                        m,
-                    )),
-                    true,
-                )
+        let kind = spin_sim::BackendKind::parse(backend).map_err(PyValueError::new_err)?;
+        let kind = match (kind, inertia_scale.or(viscous).or(coulomb)) {
+            (spin_sim::BackendKind::Dynamic(m), Some(_)) => {
+                spin_sim::BackendKind::Dynamic(spin_sim::Mismatch {
+                    inertia_scale: inertia_scale.unwrap_or(m.inertia_scale),
+                    viscous: viscous.unwrap_or(m.viscous),
+                    coulomb: coulomb.unwrap_or(m.coulomb),
+                })
             }
-            "rapier" => (
-                Box::new(spin_sim::RapierSim::new(s, s.start.clone(), dt)),
-                true,
-            ),
-            other => {
+            (_, Some(_)) => {
                 return Err(PyValueError::new_err(format!(
-                    "backend '{other}': expected 'kinematic', 'dynamic' or 'rapier'"
+                    "inertia_scale, viscous and coulomb set the dynamic plant; backend '{backend}' has none"
                 )))
             }
+            (k, None) => k,
         };
+        let b = kind.build(s, dt);
+        let dynamic = kind != spin_sim::BackendKind::Kinematic;
         Ok(Sim {
             backend: b,
             dynamic,
@@ -778,7 +767,7 @@ impl Sim {
 }
 
 /// The shared-autonomy controller of a scene: belief, arbitration and resolve in one step.
-#[pyclass(module = "spin")]
+#[pyclass(module = "spin_sa")]
 struct Controller {
     controller: spin_assist::Controller,
     robot: model::Robot,
@@ -899,14 +888,29 @@ impl Controller {
 }
 
 create_exception!(
-    spin,
+    spin_sa,
     LogError,
     PyValueError,
     "An input log that cannot be read: file:line and the reason."
 );
 
+/// A session error as Python's exception of its kind: FileNotFoundError for a missing file,
+/// OSError for another I/O failure, ValueError for an invalid setting.
+fn session_error(e: spin_session::SessionError) -> PyErr {
+    match &e {
+        spin_session::SessionError::Io { source, .. }
+            if source.kind() == std::io::ErrorKind::NotFound =>
+        {
+            PyFileNotFoundError::new_err(e.to_string())
+        }
+        spin_session::SessionError::Io { .. } => PyOSError::new_err(e.to_string()),
+        _ => PyValueError::new_err(e.to_string()),
+    }
+}
+
 fn log_error(e: spin_io::log::LogError) -> PyErr {
-    if e.line.is_none() && e.message.contains("No such file") {
+    // Told by the file system, not by the message's words.
+    if e.line.is_none() && std::fs::symlink_metadata(&e.path).is_err() {
         PyFileNotFoundError::new_err(e.to_string())
     } else {
         LogError::new_err(e.to_string())
@@ -927,7 +931,7 @@ fn vec_rows<'py>(py: Python<'py>, r: &[&[f64]]) -> Bound<'py, PyArray2<f64>> {
 /// Reads an input log (.csv or .jsonl): returns a dict with `metadata` (dict of str), `t`
 /// (n), `axes` (n × 6, device axes in [−1, 1]), `buttons` (n, int) and, when the log records
 /// state, `q` and `belief` (n × dof, n × hypotheses). `lenient` skips malformed lines (their
-/// count is `skipped`); `raw_scale` divides raw counts. Raises spin.LogError (file:line) or
+/// count is `skipped`); `raw_scale` divides raw counts. Raises spin_sa.LogError (file:line) or
 /// FileNotFoundError.
 #[pyfunction]
 #[pyo3(signature = (path, lenient=false, raw_scale=None))]
@@ -990,16 +994,18 @@ fn parse_hid_report<'py>(
     Ok(d)
 }
 
-/// Replays an input log through a method at the log's own timing (as `spin replay`).
+/// Replays an input log through a method at the log's own timing (as `spin-sa replay`).
 ///
-/// `scene` is a scene file (default: the file the log names); `method`, `backend`
-/// ("kinematic" or "dynamic"), `action_space` and `mapping` (a preset name) default to what
-/// the log recorded, else B-SPIN's defaults. Returns `(metrics, trace)`: `metrics` a dict
+/// The session is built as `spin-sa replay` builds it. `scene` is a scene file (default:
+/// the file the log names); `method`, `backend` ("kinematic", "dynamic" or "rapier"),
+/// `action_space` and `mapping` (a preset name) default to what the log recorded, else
+/// B-SPIN's defaults; `params` is a parameter file (default: the bundled one). Returns `(metrics, trace)`: `metrics` a dict
 /// (outcome, cause, tct, ts, sparc, al_linear, al_angular, oe, min_clearance, duration,
 /// verification), `trace` a dict of numpy arrays at every input sample: `t` (n), `q` (n × dof),
 /// `belief`, `tool` (n × 3), `operator_twist` and `executed_twist` (n × 6).
 #[pyfunction]
-#[pyo3(signature = (log, scene=None, method=None, backend=None, action_space=None, mapping=None))]
+#[pyo3(signature = (log, scene=None, method=None, backend=None, action_space=None, mapping=None, params=None))]
+#[allow(clippy::too_many_arguments)]
 fn replay<'py>(
     py: Python<'py>,
     log: std::path::PathBuf,
@@ -1008,6 +1014,7 @@ fn replay<'py>(
     backend: Option<String>,
     action_space: Option<String>,
     mapping: Option<String>,
+    params: Option<std::path::PathBuf>,
 ) -> PyResult<(
     Bound<'py, pyo3::types::PyDict>,
     Bound<'py, pyo3::types::PyDict>,
@@ -1019,46 +1026,34 @@ fn replay<'py>(
         input.duration().max(1e-3),
     )
     .map_err(PyValueError::new_err)?;
-    let meta = &input.metadata;
-    let pick = |given: Option<String>, key: &str, default: &str| {
-        given
-            .or_else(|| meta.get(key).cloned())
-            .unwrap_or_else(|| default.to_string())
+    let choices = spin_session::spec::LogChoices {
+        scene: scene.map(|p| p.display().to_string()),
+        method: None,
+        likelihood: None,
+        action_space,
+        backend,
+        mapping,
     };
-    let scene_path = scene
-        .or_else(|| meta.get("scene_file").map(std::path::PathBuf::from))
-        .ok_or_else(|| PyValueError::new_err("the log names no scene file: give scene=..."))?;
+    let resolved = choices.resolve(&input, &log).map_err(session_error)?;
+    let scene_path = std::path::PathBuf::from(&resolved.scene);
     let scene = spin_scene::Scene::load(&scene_path).map_err(scene_error)?;
-    let method = spin_assist::Method::parse(&pick(method, "method", "B-SPIN"))
-        .map_err(PyValueError::new_err)?;
-    let backend = spin_sim::BackendKind::parse(&pick(backend, "backend", "kinematic"))
-        .map_err(PyValueError::new_err)?;
-    let space = match pick(action_space, "action_space", "translation").as_str() {
-        "translation" => spin_rmp::ActionSpace::Translation,
-        "se3" => spin_rmp::ActionSpace::Se3,
-        other => {
-            return Err(PyValueError::new_err(format!(
-                "unknown action space '{other}'; valid: translation, se3"
-            )))
-        }
+    let method = method
+        .or_else(|| input.metadata.get("method").cloned())
+        .unwrap_or_else(|| "B-SPIN".to_string());
+    let method = spin_assist::Method::parse(&method).map_err(PyValueError::new_err)?;
+    let mapping =
+        spin_io::mapping::preset(&resolved.mapping).map_err(|e| PyValueError::new_err(e.0))?;
+    let params = spin_session::Params::load(params.as_deref()).map_err(session_error)?;
+    let session = spin_session::SessionSpec {
+        likelihood: resolved.likelihood.unwrap_or(params.assist.likelihood),
+        action_space: resolved.action_space,
+        mapping: &mapping,
+        ..spin_session::SessionSpec::new(&scene_path, &scene, method, &params, resolved.backend)
     };
-    let mapping = spin_io::mapping::preset(&pick(mapping, "mapping", "spin"))
-        .map_err(|e| PyValueError::new_err(e.0))?;
-    let mut assist = spin_assist::AssistParams::default();
-    if let Some(l) = meta.get("likelihood") {
-        assist.likelihood = spin_assist::Likelihood::parse(l).map_err(PyValueError::new_err)?;
-    }
-    let rmp = spin_rmp::RmpParams::default();
     let r = py.detach(|| {
         spin_session::replay::replay(&spin_session::replay::ReplaySpec {
-            scene: &scene,
+            session,
             log: &input,
-            mapping: &mapping,
-            method,
-            action_space: space,
-            rmp: &rmp,
-            assist: &assist,
-            backend,
             field: None,
             keep_trace: true,
         })
@@ -1105,7 +1100,7 @@ fn replay<'py>(
 
 /// SPIN's Python API.
 #[pymodule]
-fn spin(m: &Bound<'_, PyModule>) -> PyResult<()> {
+fn spin_sa(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Robot>()?;
     m.add_class::<Scene>()?;
     m.add_class::<Policy>()?;

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Local, optional: compare `spin bench` with Pinocchio (C++, -O3) on the same URDF in the same
+# Local, optional: compare `spin-sa bench` with Pinocchio (C++, -O3) on the same URDF in the same
 # run. Needs Pinocchio from PyPI (`pin`, ~1 GB, in its own venv) and Eigen's headers
 # and urdfdom's (Debian: libeigen3-dev liburdfdom-headers-dev; Pinocchio's MJCF
 # parser header includes its URDF header). Not part of ./scripts/test or CI.
@@ -36,6 +36,6 @@ if [ ! -x "$bin" ] || [ "$here/bench.cpp" -nt "$bin" ]; then
     -lpinocchio_default -lpinocchio_parsers
 fi
 cargo build --release -q -p spin-cli --manifest-path "$repo/Cargo.toml"
-spin="${CARGO_TARGET_DIR:-$repo/target}/release/spin"
+spin="${CARGO_TARGET_DIR:-$repo/target}/release/spin-sa"
 echo "== pinocchio"; "$bin" "$mjcf" "$samples"
 echo "== spin";      "$spin" bench "$robot" --samples "$samples" --json

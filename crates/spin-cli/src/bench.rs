@@ -1,4 +1,4 @@
-//! `spin bench`: median time per call of each kinematics and dynamics kernel.
+//! `spin-sa bench`: median time per call of each kinematics and dynamics kernel.
 
 use crate::{emit, load_robot, tcp_link};
 use nalgebra::Vector3;

@@ -1,12 +1,13 @@
-//! `spin demo`: one assisted episode on the built-in defaults, with its metrics.
+//! `spin-sa demo`: one assisted episode on the built-in defaults, with its metrics.
 
-use crate::{emit, session};
-use spin_assist::{Controller, Method};
-use spin_io::mapping::Mapping;
+use crate::emit;
+use spin_assist::Method;
+use spin_rmp::ActionSpace;
 use spin_scene::Scene;
-use spin_session::episode::{self, EpisodeConfig, Outcome};
-use spin_session::operators::{profile, Operator};
+use spin_session::episode::{EpisodeConfig, Outcome};
+use spin_session::operators::profile;
 use spin_session::route::RouteMap;
+use spin_session::{Input, Params, SessionSpec, Synthetic};
 use spin_sim::BackendKind;
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -46,7 +47,7 @@ pub struct Args {
     #[arg(long, default_value_t = 30.0)]
     timeout: f64,
     /// Output folder: the belief over time (belief.csv) and the session log (session.csv:
-    /// the operator's device samples with the state after each; `spin replay` replays it).
+    /// the operator's device samples with the state after each; `spin-sa replay` replays it).
     #[arg(long, default_value = "out/demo")]
     out: PathBuf,
     /// Where to write the session log instead (.csv or .jsonl).
@@ -70,39 +71,33 @@ pub fn run(args: Args) -> Result<(), String> {
     let method = Method::parse(&args.method)?;
     let profile = profile(&args.operator)?;
     spin_session::episode::check_duration("--timeout", args.timeout)?;
-    let params = session::Params::load(args.params.as_deref())?;
+    let params = Params::load(args.params.as_deref())?;
     spin_model::files::prepare_output_dir(&args.out)
         .map_err(|e| format!("{}: {e} (the output folder)", args.out.display()))?;
     let _lock = spin_model::files::FolderLock::take(&args.out)
         .map_err(|e| format!("{}: {e}", args.out.display()))?;
-    let cfg = EpisodeConfig {
+    // The session of the matching `spin-sa eval` row: the same spec, operator seed and run.
+    let session = SessionSpec {
+        action_space: ActionSpace::parse(&args.action_space)?,
         timeout: args.timeout,
-        action_space: session::parse_space(&args.action_space)?,
-        record_trace: true,
-        ..EpisodeConfig::default()
+        ..SessionSpec::new(
+            &path,
+            &scene,
+            method,
+            &params,
+            BackendKind::parse(&args.backend)?,
+        )
     };
-    let mut controller = Controller::new(
-        &scene,
-        method,
-        cfg.action_space,
-        params.rmp.clone(),
-        params.assist,
-    )
-    .with_oracle_target(scene.true_target);
-    let map = Arc::new(RouteMap::new(&scene));
-    let mut backend = BackendKind::parse(&args.backend)?.build(&scene, cfg.dt);
-    let mut operator = Operator::new(profile, &scene, map, cfg.action_space, args.seed)
-        .grasping(backend.has_object(scene.true_target.unwrap_or(0)));
-    let mapping = Mapping::default();
+    let operator = Synthetic {
+        profile,
+        seed: args.seed,
+    };
+    let cfg = EpisodeConfig {
+        record_trace: true,
+        ..session.episode_config()
+    };
     let started = std::time::Instant::now();
-    let result = episode::run(
-        &scene,
-        &mut controller,
-        &mut operator,
-        &mapping,
-        backend.as_mut(),
-        &cfg,
-    );
+    let result = session.run_synthetic(operator, &cfg, Arc::new(RouteMap::new(&scene)), None);
     let wall = started.elapsed().as_secs_f64();
     let log_path = args
         .log
@@ -115,23 +110,15 @@ pub fn run(args: Args) -> Result<(), String> {
     for old in [&belief_path, &log_path] {
         spin_model::files::remove_if_present(old).map_err(|e| format!("{}: {e}", old.display()))?;
     }
-    let info = session::SessionInfo {
-        scene_path: &path,
-        scene: &scene,
-        method,
-        assist: &params.assist,
-        action_space: cfg.action_space,
-        mapping: &mapping.name,
-        params_text: &params.text,
-        backend: &args.backend,
-        input: format!("synthetic operator '{}', seed {}", profile.name, args.seed),
-        seed: Some(args.seed),
-    };
-    let trace = result.trace.as_ref().expect("record_trace was set");
+    let trace = result
+        .trace
+        .as_ref()
+        .ok_or("the demo's episode recorded no trace")?;
     if let Some(rrd) = &args.rerun {
         crate::write_recording(rrd, &scene, trace, method.models_user())?;
     }
-    let log_path = session::write_log(&log_path, &session::metadata(&info)?, trace)?;
+    let metadata = session.metadata(Input::Operator(operator))?;
+    let log_path = spin_session::spec::write_log(&log_path, &metadata, trace)?;
 
     let header = std::iter::once("t".to_string())
         .chain(method.models_user().then(|| "user".to_string()))
@@ -167,16 +154,7 @@ pub fn run(args: Args) -> Result<(), String> {
         other => format!("failure: {}", other.cause()),
     };
     let _ = writeln!(o, "outcome: {outcome}");
-    let _ = writeln!(
-        o,
-        "metrics: TCT {}  TS {:.2}  SPARC {:.3}  AL {}  OE {:.2} s  min clearance {}",
-        m.tct.map_or("-".into(), |t| format!("{t:.2} s")),
-        m.ts,
-        m.sparc,
-        m.alignment_linear.map_or("-".into(), |a| format!("{a:.2}")),
-        m.effort,
-        session::millimetres(m.min_clearance)
-    );
+    let _ = writeln!(o, "metrics: {}", m.line());
     if let Some((_, last)) = result.belief.last() {
         let names: Vec<String> = (if method.models_user() {
             Some("user".to_string())
@@ -203,7 +181,7 @@ pub fn run(args: Args) -> Result<(), String> {
     );
     let _ = writeln!(
         o,
-        "session log: {} (replay it: spin replay {})",
+        "session log: {} (replay it: spin-sa replay {})",
         log_path.display(),
         log_path.display()
     );

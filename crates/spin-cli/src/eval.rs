@@ -1,4 +1,4 @@
-//! `spin eval`: the paper-style comparison of the arbitration methods.
+//! `spin-sa eval`: the paper-style comparison of the arbitration methods.
 
 use crate::{emit, scene_path};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -9,6 +9,8 @@ use spin_rmp::ActionSpace;
 use spin_scene::Scene;
 use spin_session::episode::EpisodeConfig;
 use spin_session::operators::{profile, PROFILES};
+use spin_session::spec::{fnv1a, fnv1a_bytes};
+use spin_session::Params;
 use spin_sim::BackendKind;
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -17,7 +19,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 /// Set by Ctrl-C, SIGTERM or SIGHUP: no more episodes are started.
 static STOP: AtomicBool = AtomicBool::new(false);
 
-/// The most episodes one `spin eval` runs (its rows are kept in memory until written).
+/// The most episodes one `spin-sa eval` runs (its rows are kept in memory until written).
 const MAX_EPISODES: u64 = 1_000_000;
 
 #[derive(clap::Args)]
@@ -96,7 +98,7 @@ fn fingerprint(args: &Args, params_text: &str, scenes: &[Scene]) -> Result<Strin
     let exe = std::env::current_exe().map_err(|e| format!("this program's file: {e}"))?;
     let bytes = spin_model::files::read_bounded(&exe, 1 << 31, "this program")
         .map_err(|e| format!("{}: {e}", exe.display()))?;
-    text.push_str(&eval::fnv1a_bytes(&bytes));
+    text.push_str(&fnv1a_bytes(&bytes));
     let _ = writeln!(
         text,
         "{:?}",
@@ -142,7 +144,7 @@ fn fingerprint(args: &Args, params_text: &str, scenes: &[Scene]) -> Result<Strin
             )
         );
     }
-    Ok(eval::fnv1a(&text))
+    Ok(fnv1a(&text))
 }
 
 pub fn run(args: Args) -> Result<(), String> {
@@ -200,12 +202,10 @@ pub fn run(args: Args) -> Result<(), String> {
         .action_spaces
         .iter()
         .map(|a| match a.as_str() {
-            "translation" => Ok(Some(ActionSpace::Translation)),
-            "se3" => Ok(Some(ActionSpace::Se3)),
             "native" => Ok(None),
-            other => Err(format!(
-                "unknown action space '{other}'; valid: translation, se3, native"
-            )),
+            other => ActionSpace::parse(other)
+                .map(Some)
+                .map_err(|e| format!("{e}, native")),
         })
         .collect::<Result<Vec<_>, _>>()?;
     let likelihoods = args
@@ -221,7 +221,7 @@ pub fn run(args: Args) -> Result<(), String> {
         return Err("--seeds must be ≥ 1".into());
     }
     spin_session::episode::check_duration("--timeout", args.timeout)?;
-    let base_text = crate::session::Params::load(args.params.as_deref())?.text;
+    let base_text = Params::load(args.params.as_deref())?.text;
     let settings = sweep_settings(&base_text, &args.sweep)?;
     let inferring = methods.iter().filter(|m| m.updates_belief()).count();
     let variants = inferring * likelihoods.len() + (methods.len() - inferring);
@@ -302,9 +302,7 @@ pub fn run(args: Args) -> Result<(), String> {
         } else {
             format!("--sweep {setting}")
         };
-        let crate::session::Params { rmp, assist, .. } =
-            crate::session::Params::parse(text.clone(), &where_)?;
-        let hash = eval::fnv1a(text);
+        let params = Params::parse(text.clone(), &where_)?;
         let grid = Grid {
             scenes: &scenes,
             methods: &methods,
@@ -317,10 +315,8 @@ pub fn run(args: Args) -> Result<(), String> {
                 timeout: args.timeout,
                 ..EpisodeConfig::default()
             },
-            rmp: &rmp,
-            assist: &assist,
+            params: &params,
             setting,
-            params_hash: &hash,
             belief_traces: index == 0,
         };
         let on_row = |row: &eval::Row| {
@@ -359,7 +355,7 @@ pub fn run(args: Args) -> Result<(), String> {
             0,
             &format!(
                 "> **Stopped early** ({}): {} of {total} episodes ran; every figure below is \
-                 over those only. `spin eval --resume` with the same options runs the rest.\n\n",
+                 over those only. `spin-sa eval --resume` with the same options runs the rest.\n\n",
                 if journal_error.is_some() {
                     "the journal could not be written"
                 } else {

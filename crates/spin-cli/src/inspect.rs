@@ -1,4 +1,4 @@
-//! `spin inspect`: a robot's structure and, optionally, its state at one configuration.
+//! `spin-sa inspect`: a robot's structure and, optionally, its state at one configuration.
 
 use crate::{emit, load_robot, parse_vector, tcp_link};
 use nalgebra::{DMatrix, Matrix6xX, Vector3};

@@ -1,4 +1,4 @@
-//! `spin`: the command-line front end of SPIN.
+//! `spin-sa`: the command-line front end of SPIN.
 
 mod bench;
 mod demo;
@@ -8,7 +8,6 @@ mod inspect;
 mod recording;
 mod replay;
 mod scene;
-mod session;
 mod teleop;
 
 use clap::{Parser, Subcommand};
@@ -17,7 +16,7 @@ use std::process::ExitCode;
 
 /// SPIN: geometry-aware probabilistic shared autonomy with Riemannian Motion Policies.
 #[derive(Parser)]
-#[command(name = "spin", version, about, long_about = None)]
+#[command(name = "spin-sa", version, about, long_about = None)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -34,7 +33,7 @@ enum Command {
     /// Print a robot's joints, limits, masses, link tree and TCP pose.
     ///
     /// With --q, also the TCP pose, its Jacobian, the mass matrix and the bias forces at that
-    /// configuration (and --qd). Example: spin inspect robots/panda.urdf --q 0,-0.785,0,-2.356,0,1.571,0.785,0.02,0.02
+    /// configuration (and --qd). Example: spin-sa inspect robots/panda.urdf --q 0,-0.785,0,-2.356,0,1.571,0.785,0.02,0.02
     Inspect(inspect::Args),
     /// Time the kinematics and dynamics kernels on a robot (median ns per call).
     ///
@@ -47,12 +46,12 @@ enum Command {
     ///
     /// Keys (keyboard input): w/s a/d r/f move along x/y/z (base frame), u/o i/k j/l roll,
     /// pitch, yaw; +/- speed; space grasp; t assistance on/off; m next method; backspace
-    /// reset; q, Esc or Ctrl-C quit. Example: spin teleop --scene shelf-l --method B-SPIN
+    /// reset; q, Esc or Ctrl-C quit. Example: spin-sa teleop --scene shelf-l --method B-SPIN
     Teleop(teleop::Args),
     /// Replay input logs through a method (or all seven) at the logs' own timing; prints the
     /// metrics, verifies a session replayed under its own method, writes results and plots.
     ///
-    /// Example: spin replay out/demo/session.csv --method all --out out/replay
+    /// Example: spin-sa replay out/demo/session.csv --method all --out out/replay
     Replay(replay::Args),
     /// Scene files: validate, report reachability and clearances.
     #[command(subcommand)]
@@ -100,7 +99,7 @@ pub fn scene_path(name: &str) -> PathBuf {
     }
 }
 
-/// The bundled Panda, built into the binary so `spin` works from any directory.
+/// The bundled Panda, built into the binary so `spin-sa` works from any directory.
 const DEFAULT_ROBOT: &str = include_str!("../../../robots/panda.urdf");
 const DEFAULT_ROBOT_NAME: &str = "robots/panda.urdf (built in)";
 

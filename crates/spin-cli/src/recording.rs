@@ -154,7 +154,7 @@ impl Recorder {
         scene: &Scene,
         hypotheses: Vec<String>,
     ) -> Result<Recorder, String> {
-        let rec = rerun::RecordingStreamBuilder::new("spin")
+        let rec = rerun::RecordingStreamBuilder::new("spin-sa")
             .save(path)
             .map_err(err)?;
         Recorder::new(rec, scene, hypotheses)
@@ -162,7 +162,7 @@ impl Recorder {
 
     /// A recording streamed to a running viewer (gRPC on the default address).
     pub fn to_viewer(scene: &Scene, hypotheses: Vec<String>) -> Result<Recorder, String> {
-        let rec = rerun::RecordingStreamBuilder::new("spin")
+        let rec = rerun::RecordingStreamBuilder::new("spin-sa")
             .connect_grpc()
             .map_err(err)?;
         Recorder::new(rec, scene, hypotheses)

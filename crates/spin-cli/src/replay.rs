@@ -1,20 +1,18 @@
-//! `spin replay`: feed input logs through the controller and a simulator at the logs' own
+//! `spin-sa replay`: feed input logs through the controller and a simulator at the logs' own
 //! timing, and report the metrics per method.
 
-use crate::session::{self, parse_space};
 use crate::{emit, scene_path};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use spin_assist::geodesic::GeodesicField;
-use spin_assist::{AssistParams, Attractor, Controller, Likelihood, Method};
-use spin_eval::eval::fnv1a;
+use spin_assist::{Attractor, Controller, Likelihood, Method};
 use spin_io::log::{self, InputLog, ReadOptions};
-use spin_io::mapping;
 use spin_scene::Scene;
 use spin_session::episode::Outcome;
 use spin_session::input::Verification;
 use spin_session::replay::{replay, Replay, ReplaySpec};
-use spin_sim::BackendKind;
+use spin_session::spec::{self, fnv1a, LogChoices, Resolved};
+use spin_session::{Params, SessionSpec};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -113,6 +111,8 @@ struct Job {
     skipped: usize,
     scene_path: PathBuf,
     scene: Scene,
+    /// Its settings: the options given, else what it recorded.
+    resolved: Resolved,
 }
 
 /// One replay's row.
@@ -150,11 +150,11 @@ pub fn run(args: Args) -> Result<(), String> {
             ));
         }
     }
-    let presets = session::presets(args.mapping_file.as_deref())?;
+    let presets = spec::presets(args.mapping_file.as_deref())?;
     let convention = args
         .log_convention
         .as_deref()
-        .map(|c| session::pick(&presets, c))
+        .map(|c| spec::pick(&presets, c))
         .transpose()?;
     let options = ReadOptions {
         lenient: args.lenient,
@@ -171,11 +171,15 @@ pub fn run(args: Args) -> Result<(), String> {
         }
         None => None,
     };
-    let session::Params {
-        text: params_text,
-        rmp,
-        assist: base_assist,
-    } = session::Params::load(args.params.as_deref())?;
+    let params = Params::load(args.params.as_deref())?;
+    let choices = LogChoices {
+        scene: args.scene.clone(),
+        method: None,
+        likelihood: args.likelihood.clone(),
+        action_space: args.action_space.clone(),
+        backend: args.backend.clone(),
+        mapping: args.mapping.clone(),
+    };
     let mut jobs = Vec::new();
     let mut notes = String::new();
     for path in files {
@@ -199,32 +203,18 @@ pub fn run(args: Args) -> Result<(), String> {
                 s.axes = c.unpermute(&s.axes);
             }
         }
-        // --scene, else the recorded scene file where it still is, else the bundled scene of
-        // the recorded name (the scene hash tells whether it is the same scene).
-        let name = args
-            .scene
-            .clone()
-            .or_else(|| {
-                log.metadata
-                    .get("scene_file")
-                    .filter(|f| std::path::Path::new(f).is_file())
-                    .cloned()
-            })
-            .or_else(|| log.metadata.get("scene").cloned())
-            .ok_or_else(|| {
-                format!(
-                    "{}: the log names no scene (no metadata): give --scene",
-                    path.display()
-                )
-            })?;
-        let scene_path = scene_path(&name);
+        // The scene hash in the metadata tells whether a recorded name is the same scene.
+        let resolved = choices.resolve(&log, &path)?;
+        let scene_path = scene_path(&resolved.scene);
         let scene = Scene::load(&scene_path).map_err(|e| e.to_string())?;
+        spec::pick(&presets, &resolved.mapping)?;
         jobs.push(Job {
             path,
             log,
             skipped: skipped.len(),
             scene_path,
             scene,
+            resolved,
         });
     }
     // (job, method) pairs.
@@ -265,65 +255,39 @@ pub fn run(args: Args) -> Result<(), String> {
         .par_iter()
         .map(|&(j, method)| {
             let job = &jobs[j];
-            let meta = &job.log.metadata;
-            let or_meta = |explicit: &Option<String>, key: &str, fallback: &str| {
-                explicit
+            let r = &job.resolved;
+            let session = SessionSpec {
+                likelihood: r.likelihood.unwrap_or(params.assist.likelihood),
+                action_space: r.action_space,
+                mapping: spec::pick(&presets, &r.mapping)?,
+                ..SessionSpec::new(&job.scene_path, &job.scene, method, &params, r.backend)
+            };
+            let assist = session.assist();
+            let needs_field = assist.likelihood == Likelihood::Geodesic
+                || assist.guidance.attractor == Attractor::Geodesic;
+            let field = needs_field.then(|| {
+                fields[j]
+                    .get_or_init(|| {
+                        Arc::new(Controller::geodesic_field(
+                            &job.scene,
+                            &job.scene.start_tool_pose().trans,
+                            &assist,
+                        ))
+                    })
                     .clone()
-                    .or_else(|| meta.get(key).cloned())
-                    .unwrap_or_else(|| fallback.to_string())
-            };
-            let likelihood = match or_meta(&args.likelihood, "likelihood", "") {
-                l if l.is_empty() => base_assist.likelihood,
-                l => Likelihood::parse(&l)?,
-            };
-            let assist = AssistParams {
-                likelihood,
-                ..base_assist
-            };
-            let space = parse_space(&or_meta(&args.action_space, "action_space", "translation"))?;
-            let backend_name = or_meta(&args.backend, "backend", "kinematic");
-            let backend = BackendKind::parse(&backend_name)?;
-            let mapping_name = or_meta(&args.mapping, "mapping", mapping::DEFAULT_PRESET);
-            let mapping = session::pick(&presets, &mapping_name)?;
+            });
             let t0 = std::time::Instant::now();
             let replay = replay(&ReplaySpec {
-                scene: &job.scene,
+                session,
                 log: &job.log,
-                mapping,
-                method,
-                action_space: space,
-                rmp: &rmp,
-                assist: &assist,
-                backend,
-                field: (assist.likelihood == Likelihood::Geodesic
-                    || assist.guidance.attractor == Attractor::Geodesic)
-                    .then(|| {
-                        fields[j]
-                            .get_or_init(|| {
-                                Arc::new(Controller::geodesic_field(
-                                    &job.scene,
-                                    &job.scene.start_tool_pose().trans,
-                                    &assist,
-                                ))
-                            })
-                            .clone()
-                    }),
+                field,
                 keep_trace: args.out.is_some(),
             });
             let wall = t0.elapsed().as_secs_f64();
-            let mine = session::metadata(&session::SessionInfo {
-                scene_path: &job.scene_path,
-                scene: &job.scene,
-                method,
-                assist: &assist,
-                action_space: space,
-                mapping: &mapping_name,
-                params_text: &params_text,
-                backend: &backend_name,
-                input: String::new(),
-                seed: None,
-            })?;
-            let counterfactual = meta
+            let differences = session.differences(&job.log)?;
+            let counterfactual = job
+                .log
+                .metadata
                 .get("method")
                 .is_some_and(|m| Method::parse(m).ok() != Some(method));
             // Of the trace, keep what the outputs draw: all of it for a Rerun recording, a
@@ -341,7 +305,7 @@ pub fn run(args: Args) -> Result<(), String> {
             Ok(Done {
                 job: j,
                 method,
-                differences: session::differences(&job.log, &mine),
+                differences,
                 counterfactual,
                 replay,
                 wall,
@@ -390,7 +354,7 @@ fn report(args: &Args, jobs: &[Job], done: &[Done], notes: &str, wall: f64) -> R
         any_counterfactual |= d.counterfactual;
         let _ = writeln!(
             o,
-            "{} · {}{}: {}  TCT {}  TS {:.2}  AL {}  OE {:.2} s  min clearance {}  ({:.1} s of log in {:.2} s, {:.0}× real time)\n    {verification}{}",
+            "{} · {}{}: {}  {}  ({:.1} s of log in {:.2} s, {:.0}× real time)\n    {verification}{}",
             job.path.display(),
             d.method,
             if d.counterfactual { " (counterfactual)" } else { "" },
@@ -398,11 +362,7 @@ fn report(args: &Args, jobs: &[Job], done: &[Done], notes: &str, wall: f64) -> R
                 Outcome::Success { time } => format!("success at {time:.2} s"),
                 other => other.cause(),
             },
-            m.tct.map_or("-".into(), |t| format!("{t:.2} s")),
-            m.ts,
-            m.alignment_linear.map_or("-".into(), |a| format!("{a:.2}")),
-            m.effort,
-            session::millimetres(m.min_clearance),
+            m.line(),
             job.log.duration(),
             d.wall,
             r.duration / d.wall.max(1e-9),

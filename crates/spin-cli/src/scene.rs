@@ -1,4 +1,4 @@
-//! `spin scene check`: validate a scene and report what a user needs to know about it.
+//! `spin-sa scene check`: validate a scene and report what a user needs to know about it.
 
 use crate::emit;
 use serde_json::json;

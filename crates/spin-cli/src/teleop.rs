@@ -1,20 +1,22 @@
-//! `spin teleop`: the live loop. Simulation and controller at 1 kHz in real time, input at the
+//! `spin-sa teleop`: the live loop. Simulation and controller at 1 kHz in real time, input at the
 //! device's rate behind the watchdog, a status line, the method switchable while running; the
 //! session log is written when the session ends (quit, Ctrl-C, success, failure, device lost).
 
-use crate::session::{self, parse_space};
 use crate::{emit, scene_path};
-use spin_assist::{Controller, Method};
+use spin_assist::Method;
 use spin_io::device::Update;
 use spin_io::hid::FULL_SCALE_COUNTS;
 use spin_io::keyboard::{KeyCommand, KeyboardState, Terminal};
 use spin_io::log::{self, InputLog, LogWriter, ReadOptions, Sample};
 use spin_io::mapping::{self, ButtonAction, Mapping};
 use spin_model::spatial::Se3;
+use spin_rmp::ActionSpace;
 use spin_scene::Scene;
 use spin_session::episode::{Episode, EpisodeConfig, InputSource, Outcome};
 use spin_session::input::{LogInput, Watchdog};
 use spin_session::replay::GRACE;
+use spin_session::spec;
+use spin_session::{Input, Params, SessionSpec};
 use spin_sim::BackendKind;
 use std::collections::BTreeMap;
 use std::io::Write as _;
@@ -55,7 +57,7 @@ pub struct Args {
     #[arg(long)]
     duration: Option<f64>,
     /// The session log (.csv or .jsonl); the state after each sample is recorded, so
-    /// `spin replay` can verify it.
+    /// `spin-sa replay` can verify it.
     #[arg(long, default_value = "out/teleop/session.csv")]
     log: PathBuf,
     /// Rerun: stream to a viewer running on this machine (port 9876) while the session runs,
@@ -248,14 +250,24 @@ pub fn run(args: Args) -> Result<(), String> {
     if args.rerun {
         return Err(crate::NO_RERUN.into());
     }
-    let space = parse_space(&args.action_space)?;
-    let backend_kind = BackendKind::parse(&args.backend)?;
-    let presets = session::presets(args.mapping_file.as_deref())?;
-    let mapping = session::pick(&presets, &args.mapping)?.clone();
-    let params = session::Params::load(args.params.as_deref())?;
+    let presets = spec::presets(args.mapping_file.as_deref())?;
+    let mapping = spec::pick(&presets, &args.mapping)?;
+    let params = Params::load(args.params.as_deref())?;
     if let Some(d) = args.duration {
         spin_session::episode::check_duration("--duration", d)?;
     }
+    let session = SessionSpec {
+        action_space: ActionSpace::parse(&args.action_space)?,
+        mapping,
+        timeout: args.duration.unwrap_or(3600.0),
+        ..SessionSpec::new(
+            &path,
+            &scene,
+            first_method,
+            &params,
+            BackendKind::parse(&args.backend)?,
+        )
+    };
     let played: Option<InputLog> = match args.input.strip_prefix("log:") {
         Some(file) => {
             let played = log::read(std::path::Path::new(file), ReadOptions::default())
@@ -294,7 +306,7 @@ pub fn run(args: Args) -> Result<(), String> {
         args.input,
         mapping.name,
         args.backend,
-        session::space_name(space),
+        session.action_space.name(),
         if raw_mode { KEYS } else { "Ctrl-C ends the session" }
     );
     let _ = out.flush();
@@ -316,20 +328,7 @@ pub fn run(args: Args) -> Result<(), String> {
                 .unwrap_or("csv");
             args.log.with_file_name(format!("{stem}-{segment}.{ext}"))
         };
-        let end = run_segment(
-            &args,
-            &params,
-            &path,
-            &scene,
-            first_method,
-            space,
-            backend_kind,
-            &mapping,
-            &mut input,
-            &log_path,
-            nl,
-            &mut report,
-        )?;
+        let end = run_segment(&args, &session, &mut input, &log_path, nl, &mut report)?;
         match end {
             End::Reset => {
                 segment += 1;
@@ -342,52 +341,34 @@ pub fn run(args: Args) -> Result<(), String> {
     emit(&report)
 }
 
-/// One episode of a session, from the scene's start to its end; appends its summary to
-/// `report`.
-#[allow(clippy::too_many_arguments)]
+/// One episode of `session` (started with its method; the operator may switch), from the
+/// scene's start to its end; appends its summary to `report`.
 fn run_segment(
     args: &Args,
-    params: &session::Params,
-    path: &std::path::Path,
-    scene: &Scene,
-    first_method: Method,
-    space: spin_rmp::ActionSpace,
-    backend_kind: BackendKind,
-    mapping: &Mapping,
+    session: &SessionSpec,
     input: &mut SessionInput,
     log_path: &std::path::Path,
     nl: &str,
     report: &mut String,
 ) -> Result<End, String> {
     use std::fmt::Write as _;
-    let assist = params.assist;
+    let (scene, mapping, first_method) = (session.scene, session.mapping, session.method);
     let mut method = first_method;
-    let info = session::SessionInfo {
-        scene_path: path,
-        scene,
-        method,
-        assist: &assist,
-        action_space: space,
-        mapping: &mapping.name,
-        params_text: &params.text,
-        backend: &args.backend,
-        input: args.input.clone(),
-        seed: None,
-    };
-    let metadata = session::metadata(&info)?;
+    let metadata = session.metadata(Input::Described(&args.input))?;
     let cfg = EpisodeConfig {
-        timeout: args.duration.unwrap_or(3600.0),
-        action_space: space,
         record_trace: true,
-        ..EpisodeConfig::default()
+        ..session.episode_config()
     };
     let new_controller = |m: Method, q: &[f64]| {
-        let mut c = Controller::new(scene, m, space, params.rmp.clone(), assist)
-            .with_oracle_target(scene.true_target);
+        let mut c = SessionSpec {
+            method: m,
+            ..*session
+        }
+        .controller(None);
         c.reset(q);
         c
     };
-    let mut backend = backend_kind.build(scene, cfg.dt);
+    let mut backend = session.backend(cfg.dt);
     let mut controller = new_controller(method, backend.q());
     let mut episode = Episode::new(scene, &mut controller, backend.as_ref(), cfg);
     let state = Some((scene.robot.robot.dof(), controller.belief().len()));
@@ -574,12 +555,8 @@ fn run_segment(
     let _ = writeln!(report, "session ended: {why}");
     let _ = writeln!(
         report,
-        "metrics: TCT {}  TS {:.2}  AL {}  OE {:.2} s  min clearance {}; loop: worst step {:.0} µs, {overruns} late ticks of {k}",
-        m.tct.map_or("-".into(), |t| format!("{t:.2} s")),
-        m.ts,
-        m.alignment_linear.map_or("-".into(), |a| format!("{a:.2}")),
-        m.effort,
-        session::millimetres(m.min_clearance),
+        "metrics: {}; loop: worst step {:.0} µs, {overruns} late ticks of {k}",
+        m.line(),
         worst_step.as_secs_f64() * 1e6
     );
     if written == 0 {
@@ -595,7 +572,7 @@ fn run_segment(
     let log_written = writer.finish_with(&extra).map_err(|e| e.to_string())?;
     let _ = writeln!(
         report,
-        "session log: {} ({written} samples{}); replay it: spin replay {}",
+        "session log: {} ({written} samples{}); replay it: spin-sa replay {}",
         log_written.display(),
         if switches.is_empty() {
             String::new()

@@ -1,9 +1,9 @@
-//! End-to-end tests of the `spin` binary.
+//! End-to-end tests of the `spin-sa` binary.
 
 use std::process::Command;
 
 fn spin(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_spin"))
+    let out = Command::new(env!("CARGO_BIN_EXE_spin-sa"))
         .args(args)
         .output()
         .expect("run spin");
@@ -405,4 +405,64 @@ fn a_device_lost_mid_session_stops_the_arm_and_keeps_the_log() {
     assert!(stop <= 0.025, "zero input {stop} s after the last push");
     let (ok, out, err) = spin(&["replay", log.to_str().unwrap()]);
     assert!(ok && out.contains("identical bit for bit"), "{out}{err}");
+}
+
+#[test]
+fn a_demo_is_the_matching_eval_row() {
+    // The example: shelf-l, B-SPIN, operator 'direct', seed 1, dynamic backend
+    // (demo TCT 11.76 s against the row's 11.718 s when each built its own session).
+    let dir = std::env::temp_dir().join(format!("spin-demo-row-{}", std::process::id()));
+    let (demo, eval) = (dir.join("demo"), dir.join("eval"));
+    let (ok, out, err) = spin(&[
+        "demo",
+        "--scene",
+        "shelf-l",
+        "--method",
+        "B-SPIN",
+        "--operator",
+        "direct",
+        "--seed",
+        "1",
+        "--backend",
+        "dynamic",
+        "--out",
+        demo.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let (ok, _, err) = spin(&[
+        "eval",
+        "--scenes",
+        "shelf-l",
+        "--methods",
+        "B-SPIN",
+        "--operators",
+        "direct",
+        "--seeds",
+        "2",
+        "--backend",
+        "dynamic",
+        "--likelihoods",
+        "myopic",
+        "--out",
+        eval.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let csv = std::fs::read_to_string(eval.join("results.csv")).unwrap();
+    let row: Vec<&str> = csv
+        .lines()
+        .find(|l| l.contains(",direct,translation,1,"))
+        .expect("the seed-1 row")
+        .split(',')
+        .collect();
+    // Columns: ... 9 tct_s, 10 ts, 11 sparc, 12 al_linear, 14 oe_s, 15 min_clearance_m.
+    let clearance_mm = format!("{:.2} mm", row[15].parse::<f64>().unwrap() * 1e3);
+    let want = format!(
+        "metrics: TCT {} s  TS {}  SPARC {}  AL {}  OE {} s  min clearance {clearance_mm}",
+        row[9], row[10], row[11], row[12], row[14]
+    );
+    assert!(
+        out.contains(&want),
+        "demo printed\n{out}\nthe row says\n{want}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -1,5 +1,5 @@
 //! Bad input that used to hang, abort, panic or read without end (issue 12): each case runs
-//! the `spin` binary under `timeout` and a 2 GiB address-space limit, and must end at once
+//! the `spin-sa` binary under `timeout` and a 2 GiB address-space limit, and must end at once
 //! with exit code 1 and an error naming the problem.
 
 use std::path::{Path, PathBuf};
@@ -11,7 +11,7 @@ fn bounded(args: &[&str], secs: u32) -> (i32, String, String) {
     let quoted: Vec<String> = args.iter().map(|a| format!("'{a}'")).collect();
     let script = format!(
         "ulimit -v 2097152; exec timeout -k 2 {secs} '{}' {}",
-        env!("CARGO_BIN_EXE_spin"),
+        env!("CARGO_BIN_EXE_spin-sa"),
         quoted.join(" ")
     );
     let out = Command::new("sh")
@@ -57,7 +57,7 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
-/// The arguments of a one-episode `spin eval` (toy, PT, direct, 1 seed) into `out`.
+/// The arguments of a one-episode `spin-sa eval` (toy, PT, direct, 1 seed) into `out`.
 fn small_eval(out: &Path) -> [&str; 11] {
     [
         "eval",
@@ -74,7 +74,7 @@ fn small_eval(out: &Path) -> [&str; 11] {
     ]
 }
 
-/// `spin demo` on the toy scene into `out` is refused with `needles` in its error.
+/// `spin-sa demo` on the toy scene into `out` is refused with `needles` in its error.
 fn demo_refused(out: &Path, needles: &[&str]) {
     refused(
         &[
@@ -300,7 +300,7 @@ fn parameter_values_are_checked_by_every_command_that_takes_them() {
     );
     assert_eq!(code, 0, "{o}{e}");
     let log = std::fs::read_to_string(out.join("session.csv")).unwrap();
-    let bundled = spin_eval::eval::fnv1a(&text);
+    let bundled = spin_session::spec::fnv1a(&text);
     assert!(
         log.contains("# params_hash: ") && !log.contains(&bundled),
         "{log:.400}"
@@ -375,7 +375,7 @@ fn a_replay_that_differs_from_its_recording_fails_and_figures_do_not_collide() {
 fn sigterm_ends_a_session_like_ctrl_c_and_its_log_is_whole() {
     let dir = scratch("sigterm");
     let log = dir.join("session.csv");
-    let child = Command::new(env!("CARGO_BIN_EXE_spin"))
+    let child = Command::new(env!("CARGO_BIN_EXE_spin-sa"))
         .args([
             "teleop",
             "--scene",
@@ -514,7 +514,7 @@ fn an_eval_stopped_early_writes_what_finished_and_says_so() {
     let dir = scratch("stopped");
     let out = dir.join("out");
     // The default grid (900 episodes) stopped after about a second.
-    let child = Command::new(env!("CARGO_BIN_EXE_spin"))
+    let child = Command::new(env!("CARGO_BIN_EXE_spin-sa"))
         .args(["eval", "--out", s(&out)])
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
@@ -554,7 +554,7 @@ fn an_eval_killed_mid_run_resumes_to_the_outputs_of_one_that_never_stopped() {
     );
     // The same grid killed outright (no handler runs) part of the way through.
     let out = dir.join("killed");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_spin"))
+    let mut child = Command::new(env!("CARGO_BIN_EXE_spin-sa"))
         .args([&grid[..], &[s(&out)]].concat())
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())

@@ -10,13 +10,14 @@
 
 use rayon::prelude::*;
 use spin_assist::geodesic::GeodesicField;
-use spin_assist::{AssistParams, Attractor, Controller, Likelihood, Method};
-use spin_io::mapping::Mapping;
-use spin_rmp::{ActionSpace, RmpParams};
+use spin_assist::{Attractor, Controller, Likelihood, Method};
+use spin_rmp::ActionSpace;
 use spin_scene::Scene;
 use spin_session::episode::{self, EpisodeConfig, Outcome};
-use spin_session::operators::{Operator, Profile};
+use spin_session::operators::Profile;
 use spin_session::route::RouteMap;
+use spin_session::spec::fnv1a;
+use spin_session::{Params, SessionSpec, Synthetic};
 use spin_sim::BackendKind;
 use std::fmt::Write as _;
 use std::sync::Arc;
@@ -55,14 +56,10 @@ pub struct Grid<'a> {
     pub backend: BackendKind,
     /// Episode settings (its action space is overridden per cell).
     pub episode: EpisodeConfig,
-    /// Controller parameters.
-    pub rmp: &'a RmpParams,
-    /// Belief and arbitration parameters.
-    pub assist: &'a AssistParams,
+    /// The parameter file (its hash is recorded in every row).
+    pub params: &'a Params,
     /// A label of the parameter setting (a sweep's `key=value`; empty otherwise).
     pub setting: &'a str,
-    /// The parameter file's hash (recorded in every row).
-    pub params_hash: &'a str,
     /// Whether rows keep the belief traces the belief figure draws: one per inferring method
     /// and likelihood, the first episode of the first scene by name.
     /// Every other row drops its trace, so a grid's memory grows with its rows, not with
@@ -132,7 +129,7 @@ impl Row {
             method: self.method.name(),
             likelihood: likelihood_name(self.likelihood),
             operator: self.operator,
-            action_space: space_name(self.action_space),
+            action_space: self.action_space.name(),
             seed: self.seed,
         }
     }
@@ -159,14 +156,6 @@ pub fn compares_likelihoods(rows: &[Row]) -> bool {
 
 fn likelihood_name(l: Likelihood) -> &'static str {
     l.name()
-}
-
-/// The name of an action space, as `--action-spaces` and `results.csv` write it.
-pub fn space_name(a: ActionSpace) -> &'static str {
-    match a {
-        ActionSpace::Translation => "translation",
-        ActionSpace::Se3 => "se3",
-    }
 }
 
 /// Runs every cell of the grid, in parallel; `progress` is called after each episode.
@@ -232,7 +221,7 @@ impl Grid<'_> {
             method: c.method.name(),
             likelihood: likelihood_name(c.likelihood),
             operator: c.operator.name,
-            action_space: space_name(c.action_space),
+            action_space: c.action_space.name(),
             seed: c.seed,
         }
     }
@@ -279,7 +268,7 @@ pub fn run_with(grid: &Grid, hooks: &Hooks) -> Vec<Row> {
         .collect();
     // One geodesic field per scene, shared by its episodes.
     let needs_field = grid.likelihoods.contains(&Likelihood::Geodesic)
-        || grid.assist.guidance.attractor == Attractor::Geodesic;
+        || grid.params.assist.guidance.attractor == Attractor::Geodesic;
     let fields: Vec<Option<Arc<GeodesicField>>> = grid
         .scenes
         .iter()
@@ -288,56 +277,43 @@ pub fn run_with(grid: &Grid, hooks: &Hooks) -> Vec<Row> {
                 Arc::new(Controller::geodesic_field(
                     scene,
                     &scene.start_tool_pose().trans,
-                    grid.assist,
+                    &grid.params.assist,
                 ))
             })
         })
         .collect();
-    // The device mapping the synthetic operators move the device through.
-    let mapping = Mapping::default();
     // One route map per scene, shared by its operators.
     let maps: Vec<Arc<RouteMap>> = grid
         .scenes
         .iter()
         .map(|scene| Arc::new(RouteMap::new(scene)))
         .collect();
+    let params_hash = fnv1a(&grid.params.text);
     let mut rows: Vec<Row> = cells
         .par_iter()
         .filter(|_| !hooks.stop.load(Ordering::SeqCst))
         .map(|(c, key)| {
             let scene = &grid.scenes[c.scene];
+            let spec = SessionSpec {
+                likelihood: c.likelihood,
+                action_space: c.action_space,
+                timeout: grid.episode.timeout,
+                ..SessionSpec::new(&scene.file, scene, c.method, grid.params, grid.backend)
+            };
             let cfg = EpisodeConfig {
                 action_space: c.action_space,
                 record_belief: belief_keys.contains(key),
                 ..grid.episode
             };
-            let assist = AssistParams {
-                likelihood: c.likelihood,
-                ..*grid.assist
+            let operator = Synthetic {
+                profile: c.operator,
+                seed: c.seed,
             };
-            let mut controller =
-                Controller::new(scene, c.method, c.action_space, grid.rmp.clone(), assist)
-                    .with_oracle_target(scene.true_target);
-            if let Some(field) = &fields[c.scene] {
-                controller = controller.with_geodesic_field(field.clone());
-            }
-            let mut backend = grid.backend.build(scene, cfg.dt);
-            // Where the backend has the true target's object as a body, the task is to lift it.
-            let mut operator = Operator::new(
-                c.operator,
-                scene,
-                maps[c.scene].clone(),
-                c.action_space,
-                operator_seed(&scene.name, c.seed),
-            )
-            .grasping(backend.has_object(scene.true_target.unwrap_or(0)));
-            let result = episode::run(
-                scene,
-                &mut controller,
-                &mut operator,
-                &mapping,
-                backend.as_mut(),
+            let result = spec.run_synthetic(
+                operator,
                 &cfg,
+                maps[c.scene].clone(),
+                fields[c.scene].clone(),
             );
             let row = Row {
                 scene: scene.name.clone(),
@@ -347,7 +323,7 @@ pub fn run_with(grid: &Grid, hooks: &Hooks) -> Vec<Row> {
                 likelihood: c.likelihood,
                 seed: c.seed,
                 setting: grid.setting.to_string(),
-                params_hash: grid.params_hash.to_string(),
+                params_hash: params_hash.clone(),
                 result,
             };
             (hooks.on_row)(&row);
@@ -362,38 +338,6 @@ pub fn run_with(grid: &Grid, hooks: &Hooks) -> Vec<Row> {
 /// operator, action space and seed.
 pub fn sort_rows(rows: &mut [Row]) {
     rows.sort_by_cached_key(Row::key);
-}
-
-/// FNV-1a 64-bit hash (stable across platforms and releases), as 16 hex digits: the
-/// parameter file's identity in every output.
-pub fn fnv1a(text: &str) -> String {
-    format!("{:016x}", fnv1a_u64(text))
-}
-
-/// [`fnv1a`] of bytes.
-pub fn fnv1a_bytes(bytes: &[u8]) -> String {
-    format!("{:016x}", fnv1a_of(bytes))
-}
-
-/// FNV-1a 64-bit hash of `text`.
-fn fnv1a_u64(text: &str) -> u64 {
-    fnv1a_of(text.as_bytes())
-}
-
-fn fnv1a_of(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
-}
-
-/// The synthetic operator's random seed of an episode: a function of its scene's name and
-/// its seed only — not of where the scene stands in the grid (`toy` alone and `toy` after
-/// `l-toy` drew different operators), and the same for every method.
-pub fn operator_seed(scene: &str, seed: u64) -> u64 {
-    fnv1a_u64(scene) ^ seed.wrapping_mul(0x9E37_79B9_7F4A_7C15)
 }
 
 fn opt(v: Option<f64>, digits: usize) -> String {
@@ -436,7 +380,7 @@ fn csv_record(r: &Row) -> [String; 18] {
         }
         .to_string(),
         r.operator.to_string(),
-        space_name(r.action_space).to_string(),
+        r.action_space.name().to_string(),
         r.seed.to_string(),
         r.result.outcome.label().to_string(),
         format!("{:.3}", r.result.duration),
@@ -567,14 +511,7 @@ fn settings_ranked(s: &mut String, rows: &[Row]) {
 /// without PT in the grid.
 fn against_pt(s: &mut String, rows: &[Row]) {
     let family = |r: &Row| r.scene.split('~').next().unwrap_or_default().to_string();
-    let episode = |r: &Row| {
-        (
-            r.scene.clone(),
-            r.operator,
-            space_name(r.action_space),
-            r.seed,
-        )
-    };
+    let episode = |r: &Row| (r.scene.clone(), r.operator, r.action_space.name(), r.seed);
     let pt: std::collections::HashMap<_, &Row> = rows
         .iter()
         .filter(|r| r.method == Method::Pt)

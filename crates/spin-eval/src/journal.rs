@@ -1,8 +1,8 @@
 //! The evaluation journal: every finished episode's row, appended the moment it finishes, so
 //! an evaluation stopped by a kill, a crash, a full disk or Ctrl-C loses at most the episodes
-//! that were running, and `spin eval --resume` runs only what is missing.
+//! that were running, and `spin-sa eval --resume` runs only what is missing.
 //!
-//! The file is a first line `# spin eval journal 1, grid <fingerprint>` (the fingerprint names
+//! The file is a first line `# spin-sa eval journal 1, grid <fingerprint>` (the fingerprint names
 //! the grid, the parameters and the build; a journal of another grid is refused), then one CSV
 //! record per row (the `csv` crate) with every number in Rust's shortest round-trip form
 //! (`NaN` and `inf` included): rows read back are bit-identical to the rows written, so a
@@ -10,7 +10,7 @@
 //! as one that never stopped. A record cut short by a kill (the last line, without its line
 //! end) is dropped on resume; a malformed record anywhere else is an error naming its line.
 
-use crate::eval::{space_name, Row};
+use crate::eval::Row;
 use spin_assist::{Likelihood, Method};
 use spin_rmp::ActionSpace;
 use spin_session::episode::{EpisodeMetrics, EpisodeResult, Outcome};
@@ -36,7 +36,7 @@ pub struct Journal {
 }
 
 fn head(fingerprint: &str) -> String {
-    format!("# spin eval journal {VERSION}, grid {fingerprint}\n")
+    format!("# spin-sa eval journal {VERSION}, grid {fingerprint}\n")
 }
 
 impl Journal {
@@ -150,7 +150,7 @@ fn record(r: &Row) -> [String; COLUMNS] {
         r.method.name().to_string(),
         r.likelihood.name().to_string(),
         r.operator.to_string(),
-        space_name(r.action_space).to_string(),
+        r.action_space.name().to_string(),
         r.seed.to_string(),
         r.params_hash.clone(),
         r.result.outcome.label().to_string(),
@@ -238,11 +238,7 @@ fn row(rec: &csv::StringRecord) -> Result<Row, String> {
         let t = values.next().ok_or("an empty belief step")??;
         belief.push((t, values.collect::<Result<Vec<f64>, String>>()?));
     }
-    let action_space = match f(5) {
-        "translation" => ActionSpace::Translation,
-        "se3" => ActionSpace::Se3,
-        other => return Err(format!("unknown action space '{other}'")),
-    };
+    let action_space = ActionSpace::parse(f(5))?;
     Ok(Row {
         setting: f(0).to_string(),
         scene: f(1).to_string(),

@@ -1,12 +1,14 @@
 //! The evaluation harness: the same grid and seeds give a byte-identical CSV.
 
-use spin_assist::{AssistParams, Likelihood, Method};
+use spin_assist::{Likelihood, Method};
 use spin_eval::eval::{csv, run, summary, Grid};
 use spin_eval::figures::write_all;
-use spin_rmp::{ActionSpace, RmpParams};
+use spin_rmp::ActionSpace;
 use spin_scene::Scene;
 use spin_session::episode::EpisodeConfig;
 use spin_session::operators::profile;
+use spin_session::spec::fnv1a;
+use spin_session::Params;
 use spin_sim::BackendKind;
 
 /// A kinematic grid in translation, myopic likelihood, one seed, 20 s timeout.
@@ -14,8 +16,7 @@ fn kinematic_grid<'a>(
     scenes: &'a [Scene],
     methods: &'a [Method],
     operators: &'a [spin_session::operators::Profile],
-    rmp: &'a RmpParams,
-    assist: &'a AssistParams,
+    params: &'a Params,
 ) -> Grid<'a> {
     Grid {
         scenes,
@@ -29,10 +30,8 @@ fn kinematic_grid<'a>(
             timeout: 20.0,
             ..EpisodeConfig::default()
         },
-        rmp,
-        assist,
+        params,
         setting: "",
-        params_hash: "h",
         belief_traces: true,
     }
 }
@@ -47,11 +46,11 @@ fn same_seeds_same_csv_and_a_summary_per_method() {
     let scenes = [scene];
     let methods = [Method::BSpin, Method::Pt, Method::Oracle];
     let operators = [profile("direct").unwrap(), profile("novice").unwrap()];
-    let (rmp, assist) = (RmpParams::default(), AssistParams::default());
+    let params = Params::load(None).unwrap();
     let grid = Grid {
         likelihoods: &[Likelihood::Myopic, Likelihood::Geodesic],
         seeds: 2,
-        ..kinematic_grid(&scenes, &methods, &operators, &rmp, &assist)
+        ..kinematic_grid(&scenes, &methods, &operators, &params)
     };
     let a = csv(&run(&grid, &|| {}));
     let rows = run(&grid, &|| {});
@@ -61,7 +60,7 @@ fn same_seeds_same_csv_and_a_summary_per_method() {
     assert!(a
         .lines()
         .skip(1)
-        .all(|l| l.starts_with(",toy,") && l.ends_with(",h")));
+        .all(|l| l.starts_with(",toy,") && l.ends_with(&format!(",{}", fnv1a(&params.text)))));
     // A scene name with a comma, a quote and a line break stays one field.
     let mut odd = scenes[0].clone();
     odd.world.name = "toy, \"odd\"\nname".into();
@@ -141,10 +140,10 @@ fn an_episode_depends_on_its_own_key_not_on_the_other_scenes_of_the_grid() {
         .unwrap()
     };
     let (toy, l_toy) = (load("toy"), load("l-toy"));
-    let (rmp, assist) = (RmpParams::default(), AssistParams::default());
+    let params = Params::load(None).unwrap();
     let operators = [profile("novice").unwrap()];
     let rows_of = |scenes: &[Scene]| {
-        let grid = kinematic_grid(scenes, &[Method::Pt], &operators, &rmp, &assist);
+        let grid = kinematic_grid(scenes, &[Method::Pt], &operators, &params);
         csv(&run(&grid, &|| {}))
     };
     let alone = rows_of(std::slice::from_ref(&toy));

@@ -1,5 +1,5 @@
 //! `cargo bench -p spin-model`: the kinematics and dynamics kernels on the bundled Panda,
-//! each over 64 random states per sample (the same kernels `spin bench` reports).
+//! each over 64 random states per sample (the same kernels `spin-sa bench` reports).
 
 use divan::{black_box, Bencher};
 use nalgebra::Vector3;

@@ -30,6 +30,27 @@ pub enum ActionSpace {
     Se3,
 }
 
+impl ActionSpace {
+    /// Both, in the order help texts list them.
+    pub const ALL: [ActionSpace; 2] = [ActionSpace::Translation, ActionSpace::Se3];
+
+    /// The name files and command lines use: `translation` or `se3`.
+    pub fn name(self) -> &'static str {
+        match self {
+            ActionSpace::Translation => "translation",
+            ActionSpace::Se3 => "se3",
+        }
+    }
+
+    /// By [`ActionSpace::name`]; the error lists the valid names.
+    pub fn parse(name: &str) -> Result<ActionSpace, String> {
+        Self::ALL
+            .into_iter()
+            .find(|a| a.name() == name)
+            .ok_or_else(|| format!("unknown action space '{name}'; valid: translation, se3"))
+    }
+}
+
 /// The stages of a step, in order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Stage {

@@ -185,6 +185,36 @@ pub struct EpisodeMetrics {
     pub min_clearance: f64,
 }
 
+impl EpisodeMetrics {
+    /// The metrics in one line, to the digits `results.csv` has (so a demo's line and its
+    /// evaluation row read the same): `TCT 6.459 s  TS 17.4327  SPARC -2.1874  AL 0.9690
+    /// OE 5.504 s  min clearance 12.35 mm`.
+    pub fn line(&self) -> String {
+        let opt = |v: Option<f64>, digits: usize, unit: &str| {
+            v.map_or("-".to_string(), |x| format!("{x:.digits$}{unit}"))
+        };
+        format!(
+            "TCT {}  TS {:.4}  SPARC {:.4}  AL {}  OE {:.3} s  min clearance {}",
+            opt(self.tct, 3, " s"),
+            self.ts,
+            self.sparc,
+            opt(self.alignment_linear, 4, ""),
+            self.effort,
+            millimetres(self.min_clearance)
+        )
+    }
+}
+
+/// A clearance for people: millimetres to the 0.01 mm `results.csv` keeps, or "none" when
+/// nothing was near enough to measure.
+pub fn millimetres(d: f64) -> String {
+    if d.is_finite() {
+        format!("{:.2} mm", d * 1e3)
+    } else {
+        "none (nothing to collide with)".into()
+    }
+}
+
 /// The state at every input sample: what a session log records after each sample, and what
 /// replays and plots are made of.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -409,6 +439,12 @@ impl<'s> Episode<'s> {
     }
 
     /// One control step; `Some(outcome)` once the episode has ended (then it stays ended).
+    ///
+    /// Its stages, in order: [poll](Self::poll) the input, [control](Self::control) (the
+    /// controller's q̈ for the state now), [record](Self::record) what the metrics and the
+    /// trace keep, [judge](Self::judge) the state the controller saw (collision, touch,
+    /// grasp hold), [advance](Self::advance) the backend, and judge the
+    /// [motion](Self::judge_motion) it made (a lift, a wrong object, a joint too fast).
     pub fn step(
         &mut self,
         controller: &mut Controller,
@@ -420,25 +456,63 @@ impl<'s> Episode<'s> {
             return Some(self.outcome.get_or_insert(Outcome::Timeout));
         }
         self.k += 1;
-        let cfg = self.cfg;
         let t = backend.t();
         self.now = t;
+        let ended = self.stages(controller, input, mapping, backend, t);
+        ended.map(|o| &*self.outcome.insert(o))
+    }
+
+    fn stages(
+        &mut self,
+        controller: &mut Controller,
+        input: &mut dyn InputSource,
+        mapping: &Mapping,
+        backend: &mut dyn Backend,
+        t: f64,
+    ) -> Option<Outcome> {
         if input.ended(t) {
-            return Some(self.outcome.insert(Outcome::InputEnded { time: t }));
+            return Some(Outcome::InputEnded { time: t });
         }
-        let fresh = input.poll(t, &self.tool, &self.tool_twist, mapping);
-        if let Some(s) = fresh {
-            self.sample = s;
-            self.deflection = mapping.deflection(&s.axes);
-            self.twist = mapping.twist(&s.axes, &self.tool.rot);
-            self.effort.push(t, &self.deflection);
-            let pressed = s.buttons & !self.buttons;
-            self.buttons = s.buttons;
-            if (0..32).any(|b| pressed & (1 << b) != 0 && mapping.button(b) == Some(Grasp)) {
-                self.grasp = !self.grasp;
-                backend.set_grasp(self.grasp);
-            }
+        let fresh = self.poll(input, mapping, backend, t);
+        // The state a sample arrives at, for the trace.
+        let q0 = (fresh.is_some() && self.trace.is_some()).then(|| backend.q().to_vec());
+        self.control(controller, backend, t);
+        self.record(fresh.zip(Some(q0)), controller, backend, t);
+        if let Some(o) = self.judge(controller, t) {
+            return Some(o);
         }
+        if let Some(o) = self.advance(backend) {
+            return Some(o);
+        }
+        self.judge_motion(backend)
+    }
+
+    /// The input's sample due now, if a new one is: mapped to the deflection and twist, its
+    /// effort counted, a press of the grasp button toggling the grasp.
+    fn poll(
+        &mut self,
+        input: &mut dyn InputSource,
+        mapping: &Mapping,
+        backend: &mut dyn Backend,
+        t: f64,
+    ) -> Option<Sample> {
+        let s = input.poll(t, &self.tool, &self.tool_twist, mapping)?;
+        self.sample = s;
+        self.deflection = mapping.deflection(&s.axes);
+        self.twist = mapping.twist(&s.axes, &self.tool.rot);
+        self.effort.push(t, &self.deflection);
+        let pressed = s.buttons & !self.buttons;
+        self.buttons = s.buttons;
+        if (0..32).any(|b| pressed & (1 << b) != 0 && mapping.button(b) == Some(Grasp)) {
+            self.grasp = !self.grasp;
+            backend.set_grasp(self.grasp);
+        }
+        Some(s)
+    }
+
+    /// The controller's q̈ for the backend's state and the operator's twist; the tool's pose
+    /// and twist after it.
+    fn control(&mut self, controller: &mut Controller, backend: &dyn Backend, t: f64) {
         let magnitude = self
             .deflection
             .iter()
@@ -446,8 +520,6 @@ impl<'s> Episode<'s> {
             .sum::<f64>()
             .sqrt()
             .min(1.0);
-        let q_before = fresh.is_some() && self.trace.is_some();
-        let q0 = q_before.then(|| backend.q().to_vec());
         let obs = Observation {
             t,
             q: backend.q(),
@@ -460,120 +532,145 @@ impl<'s> Episode<'s> {
         let data = controller.policy_data();
         self.tool = *data.tcp_pose();
         self.tool_twist = *data.tcp_twist();
+    }
+
+    /// What the metrics keep of every step (the tool speed), and of a step with a fresh
+    /// sample (`fresh`: it and the joint positions it arrived at, when traced): the belief,
+    /// the alignment of operator and executed velocity, the trace.
+    fn record(
+        &mut self,
+        fresh: Option<(Sample, Option<Vec<f64>>)>,
+        controller: &Controller,
+        backend: &dyn Backend,
+        t: f64,
+    ) {
         self.times.push(t);
         self.speeds.push(self.tool_twist.fixed_rows::<3>(0).norm());
-        if let Some(s) = fresh {
-            if self.cfg.record_belief {
-                self.belief.push((t, controller.belief().to_vec()));
-            }
-            let pushes = |axes: &[f64]| axes.iter().map(|x| x * x).sum::<f64>().sqrt() > 0.05;
-            let (op, ex) = (&self.twist, &self.tool_twist);
-            if pushes(&self.deflection[..3]) {
-                self.alignment_linear
-                    .push(&[op[0], op[1], op[2]], &[ex[0], ex[1], ex[2]]);
-            }
-            if pushes(&self.deflection[3..]) {
-                self.alignment_angular
-                    .push(&[op[3], op[4], op[5]], &[ex[3], ex[4], ex[5]]);
-            }
-            if let Some(trace) = &mut self.trace {
-                trace.samples.push(s);
-                trace.states.push(StepState {
-                    q: q0.expect("recorded with the trace"),
-                    belief: controller.belief().to_vec(),
-                });
-                trace.tool.push(self.tool.trans.into());
-                trace.operator_twist.push((*op).into());
-                trace.executed_twist.push((*ex).into());
-                let w = controller.weights();
-                trace.weights.push(
-                    std::iter::once(w.operator)
-                        .chain(w.goals.iter().copied())
-                        .collect(),
-                );
-                trace.objects.push(backend.object_poses());
-                trace.contacts.push(backend.contact_points());
-            }
+        let Some((s, q0)) = fresh else { return };
+        if self.cfg.record_belief {
+            self.belief.push((t, controller.belief().to_vec()));
         }
+        let pushes = |axes: &[f64]| axes.iter().map(|x| x * x).sum::<f64>().sqrt() > 0.05;
+        let (op, ex) = (&self.twist, &self.tool_twist);
+        if pushes(&self.deflection[..3]) {
+            self.alignment_linear
+                .push(&[op[0], op[1], op[2]], &[ex[0], ex[1], ex[2]]);
+        }
+        if pushes(&self.deflection[3..]) {
+            self.alignment_angular
+                .push(&[op[3], op[4], op[5]], &[ex[3], ex[4], ex[5]]);
+        }
+        let (Some(trace), Some(q)) = (&mut self.trace, q0) else {
+            return;
+        };
+        trace.samples.push(s);
+        trace.states.push(StepState {
+            q,
+            belief: controller.belief().to_vec(),
+        });
+        trace.tool.push(self.tool.trans.into());
+        trace.operator_twist.push((*op).into());
+        trace.executed_twist.push((*ex).into());
+        let w = controller.weights();
+        trace.weights.push(
+            std::iter::once(w.operator)
+                .chain(w.goals.iter().copied())
+                .collect(),
+        );
+        trace.objects.push(backend.object_poses());
+        trace.contacts.push(backend.contact_points());
+    }
+
+    /// The state the controller just saw: a penetration ends the episode; where nothing
+    /// simulates the object, so does the open hand touching it, and a grasp pose held for
+    /// [`EpisodeConfig::hold`] is the success.
+    fn judge(&mut self, controller: &Controller, t: f64) -> Option<Outcome> {
+        let data = controller.policy_data();
         let report = data.report;
         self.min_clearance = self.min_clearance.min(report.min_clearance);
         let worst = report.min_clearance.min(report.min_self_clearance);
         if worst < 0.0 {
-            return Some(self.outcome.insert(Outcome::Collision {
+            return Some(Outcome::Collision {
                 time: t,
                 depth: -worst,
-            }));
+            });
         }
-        // Success bookkeeping on the state the controller just saw.
-        if !self.lift {
-            let test = match &self.grasp_test {
-                Ok(test) => test,
-                Err(cause) => {
-                    let cause = cause.clone();
-                    return Some(self.outcome.insert(Outcome::Fault { time: t, cause }));
-                }
-            };
-            let robot = &self.scene.robot.robot;
-            let touching = !self.grasp && test.touching(|l| data.link_pose(robot, l));
-            if touching {
-                return Some(self.outcome.insert(Outcome::TouchedObject {
+        if self.lift {
+            return None;
+        }
+        let test = match &self.grasp_test {
+            Ok(test) => test,
+            Err(cause) => {
+                return Some(Outcome::Fault {
                     time: t,
-                    target: self.target.name.clone(),
-                }));
+                    cause: cause.clone(),
+                })
             }
-            if test.check(&self.tool, touching).ready {
-                let since = *self.hold_start.get_or_insert(t);
-                if t - since >= cfg.hold {
-                    return Some(self.outcome.insert(Outcome::Success { time: since }));
-                }
-            } else {
-                self.hold_start = None;
-            }
+        };
+        let robot = &self.scene.robot.robot;
+        let touching = !self.grasp && test.touching(|l| data.link_pose(robot, l));
+        if touching {
+            return Some(Outcome::TouchedObject {
+                time: t,
+                target: self.target.name.clone(),
+            });
         }
+        if test.check(&self.tool, touching).ready {
+            let since = *self.hold_start.get_or_insert(t);
+            if t - since >= self.cfg.hold {
+                return Some(Outcome::Success { time: since });
+            }
+        } else {
+            self.hold_start = None;
+        }
+        None
+    }
+
+    /// Advances the backend by the commanded q̈; a failed step is a fault.
+    fn advance(&mut self, backend: &mut dyn Backend) -> Option<Outcome> {
         let stepped = backend.step(&self.qdd);
         self.now = backend.t();
-        if let Err(fault) = stepped {
-            return Some(self.outcome.insert(Outcome::Fault {
-                time: self.now,
-                cause: fault.to_string(),
-            }));
-        }
-        // Another target's object in the hand is a failure even if the true one is lifted
-        // with it.
+        stepped.err().map(|fault| Outcome::Fault {
+            time: self.now,
+            cause: fault.to_string(),
+        })
+    }
+
+    /// The motion the step made: where the backend simulates the objects, lifting the true
+    /// target is the success and lifting another a failure (even with the true one); an arm
+    /// joint faster than its limit is a fault.
+    fn judge_motion(&mut self, backend: &dyn Backend) -> Option<Outcome> {
         if self.lift && self.grasp {
             let truth = self.scene.true_target.unwrap_or(0);
             let targets = 0..self.scene.targets.len();
             if let Some(i) = targets.filter(|&i| i != truth).find(|&i| backend.lifted(i)) {
-                return Some(self.outcome.insert(Outcome::WrongObject {
+                return Some(Outcome::WrongObject {
                     time: self.now,
                     target: self.scene.targets[i].name.clone(),
-                }));
+                });
             }
             if backend.lifted(truth) {
-                return Some(self.outcome.insert(Outcome::Success { time: self.now }));
+                return Some(Outcome::Success { time: self.now });
             }
         }
         // The hand's fingers are its own servo's (and, in rapier, jolted by what they touch):
         // the limit is the controller's to keep on the arm.
         let robot = &self.scene.robot.robot;
         let hand = self.scene.robot.hand.as_ref();
-        if let Some((_, (j, v))) = robot
+        let (_, (j, v)) = robot
             .joints()
             .iter()
             .zip(backend.qd())
             .enumerate()
             .filter(|(i, _)| !hand.is_some_and(|h| h.joints.contains(i)))
-            .find(|(_, (j, v))| v.abs() > 1.05 * j.limits.velocity)
-        {
-            return Some(self.outcome.insert(Outcome::Fault {
-                time: backend.t(),
-                cause: format!(
-                    "joint '{}' at {v:.2} exceeds its velocity limit {}",
-                    j.name, j.limits.velocity
-                ),
-            }));
-        }
-        None
+            .find(|(_, (j, v))| v.abs() > 1.05 * j.limits.velocity)?;
+        Some(Outcome::Fault {
+            time: backend.t(),
+            cause: format!(
+                "joint '{}' at {v:.2} exceeds its velocity limit {}",
+                j.name, j.limits.velocity
+            ),
+        })
     }
 
     /// The result: outcome (timeout if it has not ended), metrics and traces.

@@ -9,13 +9,9 @@
 
 use crate::episode::{self, EpisodeConfig, EpisodeResult, Trace};
 use crate::input::{verify, LogInput, Verification, Watchdog};
+use crate::SessionSpec;
 use spin_assist::geodesic::GeodesicField;
-use spin_assist::{AssistParams, Controller, Method};
 use spin_io::log::InputLog;
-use spin_io::mapping::Mapping;
-use spin_rmp::{ActionSpace, RmpParams};
-use spin_scene::Scene;
-use spin_sim::BackendKind;
 use std::sync::Arc;
 
 /// How long the input holds after a log's last sample before the replay ends (s): long enough
@@ -24,22 +20,10 @@ pub const GRACE: f64 = 0.5;
 
 /// What to replay and how.
 pub struct ReplaySpec<'a> {
-    /// The scene the log was recorded in.
-    pub scene: &'a Scene,
+    /// The session to replay the log in (method, parameters, backend, mapping, …).
+    pub session: SessionSpec<'a>,
     /// The log.
     pub log: &'a InputLog,
-    /// The device mapping.
-    pub mapping: &'a Mapping,
-    /// The method to replay through.
-    pub method: Method,
-    /// The operator's action space.
-    pub action_space: ActionSpace,
-    /// Controller parameters.
-    pub rmp: &'a RmpParams,
-    /// Belief and arbitration parameters.
-    pub assist: &'a AssistParams,
-    /// The backend.
-    pub backend: BackendKind,
     /// A prebuilt geodesic field for the scene (built if `None` and needed).
     pub field: Option<Arc<GeodesicField>>,
     /// Whether the result keeps the episode's [`Trace`] (for figures and recordings). It is
@@ -66,39 +50,27 @@ impl Replay {
     }
 }
 
-/// Replays `spec.log` through `spec.method`.
+/// Replays `spec.log` in `spec.session`.
 pub fn replay(spec: &ReplaySpec) -> Replay {
-    let scene = spec.scene;
+    let session = &spec.session;
     let cfg = EpisodeConfig {
         timeout: spec.log.duration() + GRACE + 1.0,
-        action_space: spec.action_space,
         record_trace: spec.keep_trace || !spec.log.states.is_empty(),
         // The trace holds the belief; the result's own copy would double it.
         record_belief: false,
-        ..EpisodeConfig::default()
+        ..session.episode_config()
     };
-    let mut controller = Controller::new(
-        scene,
-        spec.method,
-        spec.action_space,
-        spec.rmp.clone(),
-        *spec.assist,
-    )
-    .with_oracle_target(scene.true_target);
-    if let Some(field) = &spec.field {
-        controller = controller.with_geodesic_field(field.clone());
-    }
-    let mut backend = spec.backend.build(scene, cfg.dt);
+    let mut controller = session.controller(spec.field.clone());
+    let mut backend = session.backend(cfg.dt);
     let mut input = Watchdog::new(LogInput::new(spec.log, GRACE));
-    let result = episode::run(
-        scene,
+    let mut result = episode::run(
+        session.scene,
         &mut controller,
         &mut input,
-        spec.mapping,
+        session.mapping,
         backend.as_mut(),
         &cfg,
     );
-    let mut result = result;
     let verification = match &result.trace {
         Some(trace) => verify(spec.log, trace),
         None => Verification::NoState,
@@ -117,6 +89,7 @@ pub fn replay(spec: &ReplaySpec) -> Replay {
 mod tests {
     use super::*;
     use spin_io::log::Sample;
+    use spin_scene::Scene;
 
     /// 20 s of a device pushed round a circle at 1 kHz, with no recorded state.
     fn circling() -> InputLog {
@@ -144,20 +117,17 @@ mod tests {
         )))
         .unwrap();
         let log = circling();
-        let (mapping, rmp, assist) = (
-            Mapping::default(),
-            RmpParams::default(),
-            AssistParams::default(),
+        let params = crate::Params::load(None).unwrap();
+        let session = SessionSpec::new(
+            &scene.file,
+            &scene,
+            spin_assist::Method::Pt,
+            &params,
+            spin_sim::BackendKind::Kinematic,
         );
         let spec = |keep_trace| ReplaySpec {
-            scene: &scene,
+            session,
             log: &log,
-            mapping: &mapping,
-            method: Method::Pt,
-            action_space: ActionSpace::Translation,
-            rmp: &rmp,
-            assist: &assist,
-            backend: BackendKind::Kinematic,
             field: None,
             keep_trace,
         };

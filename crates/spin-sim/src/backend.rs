@@ -36,8 +36,22 @@ impl BackendKind {
         }
     }
 
+    /// The name [`BackendKind::parse`] reads; a dynamic backend of another mismatch than
+    /// [`BackendKind::DYNAMIC`]'s is named with its numbers (and cannot be parsed back).
+    pub fn name(&self) -> String {
+        match *self {
+            BackendKind::Kinematic => "kinematic".into(),
+            BackendKind::Dynamic(_) if *self == BackendKind::DYNAMIC => "dynamic".into(),
+            BackendKind::Dynamic(m) => format!(
+                "dynamic(inertia_scale={}, viscous={}, coulomb={})",
+                m.inertia_scale, m.viscous, m.coulomb
+            ),
+            BackendKind::Rapier => "rapier".into(),
+        }
+    }
+
     /// A backend of this kind at `scene`'s start state with step `dt`.
-    pub fn build(&self, scene: &Scene, dt: f64) -> Box<dyn Backend> {
+    pub fn build(&self, scene: &Scene, dt: f64) -> Box<dyn Backend + Send + Sync> {
         match *self {
             BackendKind::Kinematic => Box::new(KinematicSim::new(scene.start.clone(), dt)),
             BackendKind::Dynamic(m) => Box::new(DynamicSim::new(
