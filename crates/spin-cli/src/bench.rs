@@ -193,44 +193,28 @@ fn controller_samples(scene: &spin_scene::Scene, samples: usize) -> Vec<f64> {
     out
 }
 
+/// One row of the report: a kernel's name and its median, p10 and p90 (ns per call).
+type Row = (&'static str, f64, f64, f64);
+
+/// Everything timed: the kernels (then, with a scene, `policy_step` and `controller_step`),
+/// the policy's stages (median ns), and the controller step's p99 and max.
+struct Timings {
+    results: Vec<Row>,
+    stages: Vec<(&'static str, f64)>,
+    tail: Option<(f64, f64)>,
+}
+
 pub fn run(args: Args) -> Result<(), String> {
     let scene = match &args.scene {
         Some(p) => Some(spin_scene::Scene::load(p).map_err(|e| e.to_string())?),
         None => None,
     };
-    let (robot, path) = match (&scene, &args.robot) {
-        (Some(s), robot_arg) => {
-            if let Some(r) = robot_arg {
-                let same =
-                    std::fs::canonicalize(r).ok() == std::fs::canonicalize(&s.robot.urdf).ok();
-                if !same {
-                    return Err(format!(
-                        "{} is not the robot of scene {} ({})",
-                        r.display(),
-                        s.file.display(),
-                        s.robot.urdf.display()
-                    ));
-                }
-            }
-            (s.robot.robot.clone(), s.robot.urdf.display().to_string())
-        }
-        (None, r) => load_robot(r.as_deref())?,
-    };
+    let (robot, path) = bench_robot(&args, scene.as_ref())?;
     if !(1..=1_000_000).contains(&args.samples) {
         return Err("--samples must be between 1 and 1 000 000".into());
     }
     let tcp = tcp_link(&robot, None)?;
-    let mut rng = SplitMix64::new(42);
-    let mut inputs = Inputs {
-        q: vec![],
-        qd: vec![],
-        tau: vec![],
-    };
-    for _ in 0..STATES {
-        inputs.q.push(random_configuration(&robot, &mut rng));
-        inputs.qd.push(random_velocity(&robot, &mut rng, 2.0));
-        inputs.tau.push(random_velocity(&robot, &mut rng, 10.0));
-    }
+    let inputs = random_inputs(&robot);
     let mut data = RobotData::new(&robot);
     if let Err(e) = spin_model::aba(
         &robot,
@@ -244,19 +228,87 @@ pub fn run(args: Args) -> Result<(), String> {
             path
         ));
     }
+    let mut timings = Timings {
+        results: time_kernels(&robot, &mut data, &inputs, tcp, args.samples),
+        stages: Vec::new(),
+        tail: None,
+    };
+    if let Some(s) = &scene {
+        time_scene(s, args.samples, &mut timings);
+    }
+    if args.json {
+        emit(&json_form(&args, &robot, &path, scene.as_ref(), &timings)?)
+    } else {
+        if cfg!(debug_assertions) {
+            eprintln!(
+                "warning: this is a debug build; build with --release for meaningful timings"
+            );
+        }
+        emit(&text_form(&args, &robot, timings))
+    }
+}
+
+/// The robot timed and the name to show: the scene's (a ROBOT argument must then be the same
+/// file), else the ROBOT argument or the bundled Panda.
+fn bench_robot(args: &Args, scene: Option<&spin_scene::Scene>) -> Result<(Robot, String), String> {
+    match (scene, &args.robot) {
+        (Some(s), robot_arg) => {
+            if let Some(r) = robot_arg {
+                let same =
+                    std::fs::canonicalize(r).ok() == std::fs::canonicalize(&s.robot.urdf).ok();
+                if !same {
+                    return Err(format!(
+                        "{} is not the robot of scene {} ({})",
+                        r.display(),
+                        s.file.display(),
+                        s.robot.urdf.display()
+                    ));
+                }
+            }
+            Ok((s.robot.robot.clone(), s.robot.urdf.display().to_string()))
+        }
+        (None, r) => load_robot(r.as_deref()),
+    }
+}
+
+/// The [`STATES`] random states the kernels cycle through (seeded: the same every run).
+fn random_inputs(robot: &Robot) -> Inputs {
+    let mut rng = SplitMix64::new(42);
+    let mut inputs = Inputs {
+        q: vec![],
+        qd: vec![],
+        tau: vec![],
+    };
+    for _ in 0..STATES {
+        inputs.q.push(random_configuration(robot, &mut rng));
+        inputs.qd.push(random_velocity(robot, &mut rng, 2.0));
+        inputs.tau.push(random_velocity(robot, &mut rng, 10.0));
+    }
+    inputs
+}
+
+/// Times each of [`KERNELS`]: `samples` timed samples after a warm-up, each one call on each
+/// state.
+fn time_kernels(
+    robot: &Robot,
+    data: &mut RobotData,
+    inputs: &Inputs,
+    tcp: usize,
+    samples: usize,
+) -> Vec<Row> {
     let mut results = Vec::new();
     for (name, kernel) in KERNELS {
-        let mut per_call = Vec::with_capacity(args.samples);
+        let mut per_call = Vec::with_capacity(samples);
         for warm in [true, false] {
             let count = if warm {
-                (args.samples / 10).max(10)
+                (samples / 10).max(10)
             } else {
-                args.samples
+                samples
             };
             for _ in 0..count {
                 let start = Instant::now();
                 for k in 0..STATES {
-                    kernel(&robot, &mut data, &inputs, k, tcp);
+                    kernel(robot, data, inputs, k, tcp);
                 }
                 if !warm {
                     per_call.push(start.elapsed().as_nanos() as f64 / STATES as f64);
@@ -266,76 +318,86 @@ pub fn run(args: Args) -> Result<(), String> {
         let (med, p10, p90) = summary(per_call);
         results.push((name, med, p10, p90));
     }
-    let mut stages = Vec::new();
-    let mut tail = None;
-    if let Some(s) = &scene {
-        let (whole, per_stage) = policy_samples(s, args.samples);
-        let (med, p10, p90) = summary(whole);
-        results.push(("policy_step", med, p10, p90));
-        for (stage, samples) in spin_rmp::Stage::ALL.iter().zip(per_stage) {
-            stages.push((stage.name(), summary(samples).0));
-        }
-        let mut steps = controller_samples(s, args.samples);
-        steps.sort_by(f64::total_cmp);
-        tail = Some((percentile(&steps, 0.99), steps[steps.len() - 1]));
-        let (med, p10, p90) = summary(steps);
-        results.push(("controller_step", med, p10, p90));
+    results
+}
+
+/// Times the policy step (and its stages) and the controller step in scene `s`, into
+/// `timings`.
+fn time_scene(s: &spin_scene::Scene, samples: usize, timings: &mut Timings) {
+    let (whole, per_stage) = policy_samples(s, samples);
+    let (med, p10, p90) = summary(whole);
+    timings.results.push(("policy_step", med, p10, p90));
+    for (stage, samples) in spin_rmp::Stage::ALL.iter().zip(per_stage) {
+        timings.stages.push((stage.name(), summary(samples).0));
     }
-    if args.json {
-        let kernels: serde_json::Map<String, serde_json::Value> = results
+    let mut steps = controller_samples(s, samples);
+    steps.sort_by(f64::total_cmp);
+    timings.tail = Some((percentile(&steps, 0.99), steps[steps.len() - 1]));
+    let (med, p10, p90) = summary(steps);
+    timings.results.push(("controller_step", med, p10, p90));
+}
+
+/// The JSON form (pretty-printed, with a final newline).
+fn json_form(
+    args: &Args,
+    robot: &Robot,
+    path: &str,
+    scene: Option<&spin_scene::Scene>,
+    timings: &Timings,
+) -> Result<String, String> {
+    let kernels: serde_json::Map<String, serde_json::Value> = timings
+        .results
+        .iter()
+        .map(|(n, med, p10, p90)| {
+            (
+                n.to_string(),
+                json!({"median_ns": med, "p10_ns": p10, "p90_ns": p90}),
+            )
+        })
+        .collect();
+    let mut out = json!({
+        "robot": robot.name(), "file": path, "dof": robot.dof(),
+        "optimized": !cfg!(debug_assertions), "samples": args.samples, "states": STATES,
+        "kernels": kernels,
+    });
+    if let Some(s) = scene {
+        out["scene"] = json!(s.file.display().to_string());
+        out["policy_stages_median_ns"] = timings
+            .stages
             .iter()
-            .map(|(n, med, p10, p90)| {
-                (
-                    n.to_string(),
-                    json!({"median_ns": med, "p10_ns": p10, "p90_ns": p90}),
-                )
-            })
-            .collect();
-        let mut out = json!({
-            "robot": robot.name(), "file": path, "dof": robot.dof(),
-            "optimized": !cfg!(debug_assertions), "samples": args.samples, "states": STATES,
-            "kernels": kernels,
-        });
-        if let Some(s) = &scene {
-            out["scene"] = json!(s.file.display().to_string());
-            out["policy_stages_median_ns"] = stages
-                .iter()
-                .map(|(n, v)| (n.to_string(), json!(v)))
-                .collect::<serde_json::Map<_, _>>()
-                .into();
-        }
-        if let Some((p99, worst)) = tail {
-            out["controller_step_p99_ns"] = json!(p99);
-            out["controller_step_max_ns"] = json!(worst);
-        }
-        emit(&format!(
-            "{}\n",
-            serde_json::to_string_pretty(&out).map_err(|e| e.to_string())?
-        ))
-    } else {
-        if cfg!(debug_assertions) {
-            eprintln!(
-                "warning: this is a debug build; build with --release for meaningful timings"
-            );
-        }
-        let mut s = format!(
-            "robot '{}' ({} dof), {} samples × {STATES} random states per kernel\n  {:<18} {:>10} {:>10} {:>10}\n",
-            robot.name(), robot.dof(), args.samples, "kernel", "median ns", "p10", "p90"
-        );
-        for (n, med, p10, p90) in results {
-            s += &format!("  {n:<18} {med:>10.1} {p10:>10.1} {p90:>10.1}\n");
-        }
-        if let Some((p99, worst)) = tail {
-            s += &format!(
-                "  controller_step is per single step (its belief update every 10th): p99 {p99:.1}, max {worst:.1}\n"
-            );
-        }
-        if !stages.is_empty() {
-            s += "  policy_step by stage (median ns, timed separately):\n";
-            for (n, v) in &stages {
-                s += &format!("    {n:<16} {v:>10.1}\n");
-            }
-        }
-        emit(&s)
+            .map(|(n, v)| (n.to_string(), json!(v)))
+            .collect::<serde_json::Map<_, _>>()
+            .into();
     }
+    if let Some((p99, worst)) = timings.tail {
+        out["controller_step_p99_ns"] = json!(p99);
+        out["controller_step_max_ns"] = json!(worst);
+    }
+    Ok(format!(
+        "{}\n",
+        serde_json::to_string_pretty(&out).map_err(|e| e.to_string())?
+    ))
+}
+
+/// The text form: the table of kernels, the controller step's tail, the policy's stages.
+fn text_form(args: &Args, robot: &Robot, timings: Timings) -> String {
+    let mut s = format!(
+        "robot '{}' ({} dof), {} samples × {STATES} random states per kernel\n  {:<18} {:>10} {:>10} {:>10}\n",
+        robot.name(), robot.dof(), args.samples, "kernel", "median ns", "p10", "p90"
+    );
+    for (n, med, p10, p90) in timings.results {
+        s += &format!("  {n:<18} {med:>10.1} {p10:>10.1} {p90:>10.1}\n");
+    }
+    if let Some((p99, worst)) = timings.tail {
+        s += &format!(
+            "  controller_step is per single step (its belief update every 10th): p99 {p99:.1}, max {worst:.1}\n"
+        );
+    }
+    if !timings.stages.is_empty() {
+        s += "  policy_step by stage (median ns, timed separately):\n";
+        for (n, v) in &timings.stages {
+            s += &format!("    {n:<16} {v:>10.1}\n");
+        }
+    }
+    s
 }

@@ -4,7 +4,7 @@ use crate::emit;
 use spin_assist::Method;
 use spin_rmp::ActionSpace;
 use spin_scene::Scene;
-use spin_session::episode::{EpisodeConfig, Outcome};
+use spin_session::episode::{EpisodeConfig, EpisodeResult, Outcome};
 use spin_session::operators::profile;
 use spin_session::route::RouteMap;
 use spin_session::{Input, Params, SessionSpec, Synthetic};
@@ -120,21 +120,55 @@ pub fn run(args: Args) -> Result<(), String> {
     let metadata = session.metadata(Input::Operator(operator))?;
     let log_path = spin_session::spec::write_log(&log_path, &metadata, trace)?;
 
-    let header = std::iter::once("t".to_string())
-        .chain(method.models_user().then(|| "user".to_string()))
+    let csv = belief_csv(&result, method, &scene);
+    // Write whole or not at all: a temporary file renamed into place.
+    spin_model::files::write_atomic(&belief_path, csv.as_bytes())
+        .map_err(|e| format!("{}: {e}", belief_path.display()))?;
+
+    emit(&report(
+        &args,
+        &scene,
+        method,
+        &result,
+        wall,
+        [&belief_path, &log_path],
+    ))
+}
+
+/// The hypotheses the belief is over: `user` for a method that models it, then the targets.
+fn hypotheses(method: Method, scene: &Scene) -> Vec<String> {
+    method
+        .models_user()
+        .then(|| "user".to_string())
+        .into_iter()
         .chain(scene.targets.iter().map(|t| t.name.clone()))
+        .collect()
+}
+
+/// The belief over time as CSV: `t` then one column per hypothesis.
+fn belief_csv(result: &EpisodeResult, method: Method, scene: &Scene) -> String {
+    let header = std::iter::once("t".to_string())
+        .chain(hypotheses(method, scene))
         .collect::<Vec<_>>();
-    let csv = spin_eval::eval::csv_text(std::iter::once(header).chain(result.belief.iter().map(
+    spin_eval::report::csv_text(std::iter::once(header).chain(result.belief.iter().map(
         |(t, b)| {
             std::iter::once(format!("{t:.3}"))
                 .chain(b.iter().map(|p| format!("{p:.6}")))
                 .collect::<Vec<_>>()
         },
-    )));
-    // Write whole or not at all: a temporary file renamed into place.
-    spin_model::files::write_atomic(&belief_path, csv.as_bytes())
-        .map_err(|e| format!("{}: {e}", belief_path.display()))?;
+    )))
+}
 
+/// What the demo prints: the session, the outcome, the metrics (as its `eval` row has
+/// them), the final belief, and where its files are.
+fn report(
+    args: &Args,
+    scene: &Scene,
+    method: Method,
+    result: &EpisodeResult,
+    wall: f64,
+    [belief_path, log_path]: [&PathBuf; 2],
+) -> String {
     let m = &result.metrics;
     let true_name = scene
         .true_target
@@ -143,7 +177,7 @@ pub fn run(args: Args) -> Result<(), String> {
     let _ = writeln!(
         o,
         "scene '{}', method {method}, operator '{}' (seed {}), {} backend",
-        scene.name, profile.name, args.seed, args.backend
+        scene.name, args.operator, args.seed, args.backend
     );
     let _ = writeln!(
         o,
@@ -156,15 +190,7 @@ pub fn run(args: Args) -> Result<(), String> {
     let _ = writeln!(o, "outcome: {outcome}");
     let _ = writeln!(o, "metrics: {}", m.line());
     if let Some((_, last)) = result.belief.last() {
-        let names: Vec<String> = (if method.models_user() {
-            Some("user".to_string())
-        } else {
-            None
-        })
-        .into_iter()
-        .chain(scene.targets.iter().map(|t| t.name.clone()))
-        .collect();
-        let b: Vec<String> = names
+        let b: Vec<String> = hypotheses(method, scene)
             .iter()
             .zip(last)
             .map(|(n, p)| format!("{n} {p:.2}"))
@@ -193,5 +219,5 @@ pub fn run(args: Args) -> Result<(), String> {
             rrd.display()
         );
     }
-    emit(&o)
+    o
 }

@@ -5,13 +5,15 @@ use indicatif::{ProgressBar, ProgressStyle};
 use spin_assist::{Likelihood, Method};
 use spin_eval::eval::{self, Grid};
 use spin_eval::journal::Journal;
+use spin_eval::report;
 use spin_rmp::ActionSpace;
 use spin_scene::Scene;
 use spin_session::episode::EpisodeConfig;
-use spin_session::operators::{profile, PROFILES};
+use spin_session::operators::{profile, Profile, PROFILES};
 use spin_session::spec::{fnv1a, fnv1a_bytes};
 use spin_session::Params;
 use spin_sim::BackendKind;
+use std::collections::HashSet;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -147,41 +149,65 @@ fn fingerprint(args: &Args, params_text: &str, scenes: &[Scene]) -> Result<Strin
     Ok(fnv1a(&text))
 }
 
+/// What an evaluation runs: its grid's axes, the parameter settings, and the episode count.
+struct Plan {
+    scenes: Vec<Scene>,
+    methods: Vec<Method>,
+    operators: Vec<Profile>,
+    action_spaces: Vec<Option<ActionSpace>>,
+    likelihoods: Vec<Likelihood>,
+    backend: BackendKind,
+    /// The parameter file's text, and per setting its label and text.
+    base_text: String,
+    settings: Vec<(String, String)>,
+    total: u64,
+}
+
+/// What the settings' runs gave: every row (the journal's included), and the first error
+/// writing the journal.
+struct Ran {
+    rows: Vec<eval::Row>,
+    journal_error: Option<String>,
+}
+
 pub fn run(args: Args) -> Result<(), String> {
-    let scenes = args
-        .scenes
-        .iter()
-        .map(|n| {
-            let s = Scene::load(&scene_path(n)).map_err(|e| e.to_string())?;
-            if s.targets.is_empty() || s.true_target.is_none() {
-                return Err(format!(
-                    "scene '{n}': an evaluation needs targets and a true_target"
-                ));
-            }
-            Ok(s)
-        })
-        .collect::<Result<Vec<_>, String>>()?;
-    let mut variants_of = Vec::new();
-    for s in &scenes {
-        for k in 0..args.randomize {
-            variants_of.push(s.randomized(k, 0.03, 0.1).ok_or_else(|| {
-                format!(
-                    "scene '{}': no valid random variant {k} in 50 draws",
-                    s.name
-                )
-            })?);
-        }
+    let plan = plan(&args)?;
+    // The output folder first: not found unwritable after the simulation, not shared with
+    // another run, and without what an earlier run left that this one would not overwrite.
+    let _lock = prepare_output(&args)?;
+    // Ctrl-C (or SIGTERM) starts no more episodes; what finished is written as usual, marked.
+    ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst))
+        .map_err(|e| format!("cannot catch Ctrl-C: {e}"))?;
+    let identity = fingerprint(&args, &plan.base_text, &plan.scenes)?;
+    let (journal, earlier) = open_journal(&args, &identity, plan.total)?;
+    let done: HashSet<eval::RowKey> = earlier.iter().map(|r| r.key()).collect();
+    let started = std::time::Instant::now();
+    let ran = run_settings(&args, &plan, &journal, earlier, &done)?;
+    let stopped = STOP.load(Ordering::SeqCst);
+    let summary = write_outputs(&args, &plan, &ran, stopped, &done, started)?;
+    emit(&summary)?;
+    if stopped {
+        return Err(format!(
+            "stopped early{}: {} of {} episodes ran; their results are written, marked as \
+             such, and --resume with the same options runs the rest (from {})",
+            ran.journal_error
+                .as_ref()
+                .map_or(String::new(), |e| format!(" ({e})")),
+            ran.rows.len(),
+            plan.total,
+            journal.path().display()
+        ));
     }
-    let scenes: Vec<Scene> = scenes.into_iter().chain(variants_of).collect();
-    // One row per key: a scene given twice would give two rows of the same key.
-    for (i, s) in scenes.iter().enumerate() {
-        if scenes[..i].iter().any(|o| o.name == s.name) {
-            return Err(format!(
-                "scene '{}' is given twice (scenes are told apart by their names)",
-                s.name
-            ));
-        }
-    }
+    // Everything is written: the journal has served.
+    spin_model::files::remove_if_present(journal.path())
+        .map_err(|e| format!("{}: {e}", journal.path().display()))
+}
+
+/// The grid of `args`, checked: scenes (with their random variants, each name once),
+/// methods, operators, action spaces, likelihoods, backend, settings, and the episode count
+/// within [`MAX_EPISODES`].
+fn plan(args: &Args) -> Result<Plan, String> {
+    let scenes = load_scenes(args)?;
     let methods = if args.methods.iter().any(|m| m == "all") {
         Method::ALL.to_vec()
     } else {
@@ -234,15 +260,65 @@ pub fn run(args: Args) -> Result<(), String> {
              --seeds, scenes, methods, operators or settings)"
         ));
     }
-    // The output folder first: not found unwritable after the simulation, not shared with
-    // another run, and without what an earlier run left that this one would not overwrite.
+    Ok(Plan {
+        scenes,
+        methods,
+        operators,
+        action_spaces,
+        likelihoods,
+        backend,
+        base_text,
+        settings,
+        total,
+    })
+}
+
+/// The scenes of `--scenes` (each with targets and a true target), then `--randomize`
+/// variants of each; a name given twice is refused (rows are told apart by it).
+fn load_scenes(args: &Args) -> Result<Vec<Scene>, String> {
+    let scenes = args
+        .scenes
+        .iter()
+        .map(|n| {
+            let s = Scene::load(&scene_path(n)).map_err(|e| e.to_string())?;
+            if s.targets.is_empty() || s.true_target.is_none() {
+                return Err(format!(
+                    "scene '{n}': an evaluation needs targets and a true_target"
+                ));
+            }
+            Ok(s)
+        })
+        .collect::<Result<Vec<_>, String>>()?;
+    let mut variants_of = Vec::new();
+    for s in &scenes {
+        for k in 0..args.randomize {
+            variants_of.push(s.randomized(k, 0.03, 0.1).ok_or_else(|| {
+                format!(
+                    "scene '{}': no valid random variant {k} in 50 draws",
+                    s.name
+                )
+            })?);
+        }
+    }
+    let scenes: Vec<Scene> = scenes.into_iter().chain(variants_of).collect();
+    for (i, s) in scenes.iter().enumerate() {
+        if scenes[..i].iter().any(|o| o.name == s.name) {
+            return Err(format!(
+                "scene '{}' is given twice (scenes are told apart by their names)",
+                s.name
+            ));
+        }
+    }
+    Ok(scenes)
+}
+
+/// The output folder made, probed, locked, and cleared of the results and figures an
+/// earlier run left (the journal stays: it is for `--resume`).
+fn prepare_output(args: &Args) -> Result<spin_model::files::FolderLock, String> {
     spin_model::files::prepare_output_dir(&args.out)
         .map_err(|e| format!("{}: {e} (the output folder)", args.out.display()))?;
-    let _lock = spin_model::files::FolderLock::take(&args.out)
+    let lock = spin_model::files::FolderLock::take(&args.out)
         .map_err(|e| format!("{}: {e}", args.out.display()))?;
-    // Ctrl-C (or SIGTERM) starts no more episodes; what finished is written as usual, marked.
-    ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst))
-        .map_err(|e| format!("cannot catch Ctrl-C: {e}"))?;
     let owned = ["results.csv".to_string(), "summary.md".to_string()]
         .into_iter()
         .chain(
@@ -255,37 +331,57 @@ pub fn run(args: Args) -> Result<(), String> {
         spin_model::files::remove_if_present(&old)
             .map_err(|e| format!("{}: {e}", old.display()))?;
     }
-    let journal_path = args.out.join(JOURNAL);
-    let identity = fingerprint(&args, &base_text, &scenes)?;
-    let (journal, mut earlier) = if std::fs::symlink_metadata(&journal_path).is_err() {
+    Ok(lock)
+}
+
+/// The journal to append to, and the rows an earlier run of this grid left in it
+/// (`--resume`); a journal without `--resume` is an error, not thrown away.
+fn open_journal(
+    args: &Args,
+    identity: &str,
+    total: u64,
+) -> Result<(Journal, Vec<eval::Row>), String> {
+    let path = args.out.join(JOURNAL);
+    if std::fs::symlink_metadata(&path).is_err() {
         if args.resume {
             eprintln!(
                 "--resume: no journal in {}: nothing to resume, starting",
                 args.out.display()
             );
         }
-        (Journal::create(&journal_path, &identity)?, Vec::new())
-    } else if args.resume {
-        Journal::resume(&journal_path, &identity)?
-    } else {
+        return Ok((Journal::create(&path, identity)?, Vec::new()));
+    }
+    if !args.resume {
         return Err(format!(
             "{}: an earlier evaluation stopped here without finishing; --resume goes on with \
              it (the same options), or remove the file to start again",
-            journal_path.display()
+            path.display()
         ));
-    };
-    if args.resume && !earlier.is_empty() {
+    }
+    let (journal, earlier) = Journal::resume(&path, identity)?;
+    if !earlier.is_empty() {
         eprintln!(
             "--resume: {} of {total} episodes are in {}; running the other {}",
             earlier.len(),
-            journal_path.display(),
+            path.display(),
             total.saturating_sub(earlier.len() as u64)
         );
     }
-    let done: std::collections::HashSet<eval::RowKey> = earlier.iter().map(|r| r.key()).collect();
-    // The first error writing the journal stops the run (its rows would be lost to a resume).
+    Ok((journal, earlier))
+}
+
+/// Runs every setting's grid but the episodes in `done`, each row appended to the journal
+/// as it finishes (the first failure to append stops the run), merged with the journal's
+/// rows of that setting and sorted.
+fn run_settings(
+    args: &Args,
+    plan: &Plan,
+    journal: &Journal,
+    mut earlier: Vec<eval::Row>,
+    done: &HashSet<eval::RowKey>,
+) -> Result<Ran, String> {
     let journal_error = std::sync::Mutex::new(None::<String>);
-    let bar = ProgressBar::new(total);
+    let bar = ProgressBar::new(plan.total);
     bar.set_style(
         ProgressStyle::with_template(
             "{elapsed_precise} [{bar:40}] {pos}/{len} episodes ({eta} left)",
@@ -294,9 +390,8 @@ pub fn run(args: Args) -> Result<(), String> {
         .progress_chars("=> "),
     );
     bar.set_position(done.len() as u64);
-    let started = std::time::Instant::now();
     let mut rows = Vec::new();
-    for (index, (setting, text)) in settings.iter().enumerate() {
+    for (index, (setting, text)) in plan.settings.iter().enumerate() {
         let where_ = if setting.is_empty() {
             "the parameter file".to_string()
         } else {
@@ -304,13 +399,13 @@ pub fn run(args: Args) -> Result<(), String> {
         };
         let params = Params::parse(text.clone(), &where_)?;
         let grid = Grid {
-            scenes: &scenes,
-            methods: &methods,
-            operators: &operators,
-            action_spaces: &action_spaces,
-            likelihoods: &likelihoods,
+            scenes: &plan.scenes,
+            methods: &plan.methods,
+            operators: &plan.operators,
+            action_spaces: &plan.action_spaces,
+            likelihoods: &plan.likelihoods,
             seeds: args.seeds,
-            backend,
+            backend: plan.backend,
             episode: EpisodeConfig {
                 timeout: args.timeout,
                 ..EpisodeConfig::default()
@@ -343,34 +438,51 @@ pub fn run(args: Args) -> Result<(), String> {
         rows.extend(setting_rows);
     }
     bar.finish_and_clear();
-    let journal_error = journal_error
-        .into_inner()
-        .unwrap_or_else(|p| p.into_inner());
-    let stopped = STOP.load(Ordering::SeqCst);
+    Ok(Ran {
+        rows,
+        journal_error: journal_error
+            .into_inner()
+            .unwrap_or_else(|p| p.into_inner()),
+    })
+}
+
+/// Writes `results.csv`, `summary.md` (marked when the run stopped early) and the figures;
+/// returns what to print: the summary and the run's account.
+fn write_outputs(
+    args: &Args,
+    plan: &Plan,
+    ran: &Ran,
+    stopped: bool,
+    done: &HashSet<eval::RowKey>,
+    started: std::time::Instant,
+) -> Result<String, String> {
+    let rows = &ran.rows;
     let csv_path = args.out.join("results.csv");
     let md_path = args.out.join("summary.md");
-    let mut summary = eval::summary(&rows);
+    let mut summary = report::summary(rows);
     if stopped {
         summary.insert_str(
             0,
             &format!(
-                "> **Stopped early** ({}): {} of {total} episodes ran; every figure below is \
+                "> **Stopped early** ({}): {} of {} episodes ran; every figure below is \
                  over those only. `spin-sa eval --resume` with the same options runs the rest.\n\n",
-                if journal_error.is_some() {
+                if ran.journal_error.is_some() {
                     "the journal could not be written"
                 } else {
                     "Ctrl-C or a termination signal"
                 },
-                rows.len()
+                rows.len(),
+                plan.total
             ),
         );
     }
-    spin_model::files::write_atomic(&csv_path, eval::csv(&rows).as_bytes())
+    spin_model::files::write_atomic(&csv_path, report::csv(rows).as_bytes())
         .map_err(|e| format!("{}: {e}", csv_path.display()))?;
     spin_model::files::write_atomic(&md_path, summary.as_bytes())
         .map_err(|e| format!("{}: {e}", md_path.display()))?;
     let hypotheses = |scene: &str, with_user: bool| -> Vec<String> {
-        let targets = scenes
+        let targets = plan
+            .scenes
             .iter()
             .find(|s| s.name == scene)
             .map(|s| s.targets.iter().map(|t| t.name.clone()).collect::<Vec<_>>())
@@ -381,7 +493,7 @@ pub fn run(args: Args) -> Result<(), String> {
             targets
         }
     };
-    let figures = spin_eval::figures::write_all(&rows, &hypotheses, &args.out)?;
+    let figures = spin_eval::figures::write_all(rows, &hypotheses, &args.out)?;
     // The rate is of the episodes this run simulated, not of those it read from its journal.
     let simulated: f64 = rows
         .iter()
@@ -389,33 +501,21 @@ pub fn run(args: Args) -> Result<(), String> {
         .map(|r| r.result.duration)
         .sum();
     let wall = started.elapsed().as_secs_f64();
-    emit(&format!(
-        "{summary}\n{} episodes{}, {simulated:.0} s simulated in {wall:.1} s on {} threads ({:.0}× real time per thread)\nwrote {}, {} and {} figures (SVG and PNG) in {}\n",
+    let threads = rayon::current_num_threads();
+    Ok(format!(
+        "{summary}\n{} episodes{}, {simulated:.0} s simulated in {wall:.1} s on {threads} threads ({:.0}× real time per thread)\nwrote {}, {} and {} figures (SVG and PNG) in {}\n",
         rows.len(),
         if done.is_empty() {
             String::new()
         } else {
             format!(" ({} of them from the journal)", done.len())
         },
-        rayon::current_num_threads(),
-        simulated / wall / rayon::current_num_threads() as f64,
+        simulated / wall / threads as f64,
         csv_path.display(),
         md_path.display(),
         figures.len(),
         args.out.display()
-    ))?;
-    if stopped {
-        return Err(format!(
-            "stopped early{}: {} of {total} episodes ran; their results are written, marked as \
-             such, and --resume with the same options runs the rest (from {})",
-            journal_error.map_or(String::new(), |e| format!(" ({e})")),
-            rows.len(),
-            journal.path().display()
-        ));
-    }
-    // Everything is written: the journal has served.
-    spin_model::files::remove_if_present(journal.path())
-        .map_err(|e| format!("{}: {e}", journal.path().display()))
+    ))
 }
 
 /// The parameter texts of the sweeps `KEY=V1,V2,...`: the base file with the value at each

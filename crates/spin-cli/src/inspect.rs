@@ -113,6 +113,30 @@ fn tree(robot: &Robot) -> Vec<(usize, usize)> {
     out
 }
 
+/// The robot's state at `--q` (and `--qd`): TCP pose, its Jacobian, the mass matrix and the
+/// bias forces.
+struct State {
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    pose: Se3,
+    jac: DMatrix<f64>,
+    m: DMatrix<f64>,
+    h: nalgebra::DVector<f64>,
+}
+
+/// What `inspect` reports: the robot, its tool, the TCP at zero and at home, and the state
+/// at `--q` if given.
+struct Inspection {
+    robot: Robot,
+    path: String,
+    tcp: usize,
+    zero: Vec<f64>,
+    home_q: Vec<f64>,
+    at_zero: Se3,
+    at_home: Se3,
+    state: Option<State>,
+}
+
 pub fn run(args: Args) -> Result<(), String> {
     let (robot, path) = load_robot(args.robot.as_deref())?;
     let n = robot.dof();
@@ -125,82 +149,144 @@ pub fn run(args: Args) -> Result<(), String> {
     let mut data = RobotData::new(&robot);
     let at_zero = tcp_pose(&robot, &mut data, &zero, tcp);
     let at_home = tcp_pose(&robot, &mut data, &home_q, tcp);
-    let state = match &args.q {
-        Some(t) => {
-            let q = parse_vector("--q", t, n)?;
-            let qd = match &args.qd {
-                Some(t) => parse_vector("--qd", t, n)?,
-                None => vec![0.0; n],
-            };
-            let pose = tcp_pose(&robot, &mut data, &q, tcp);
-            let mut jac = Matrix6xX::zeros(n);
-            spin_model::point_jacobian(&robot, &data, tcp, &Vector3::zeros(), &mut jac);
-            let jac = DMatrix::from_iterator(6, n, jac.iter().copied());
-            let m = spin_model::crba(&robot, &mut data, &q).clone();
-            let h = spin_model::bias_forces(&robot, &mut data, &q, &qd).clone();
-            Some((q, qd, pose, jac, m, h))
-        }
-        None => None,
+    let state = state_at(&args, &robot, &mut data, tcp)?;
+    let report = Inspection {
+        robot,
+        path,
+        tcp,
+        zero,
+        home_q,
+        at_zero,
+        at_home,
+        state,
     };
-
     if args.json {
-        let joints: Vec<Value> = robot
-            .joints()
-            .iter()
-            .enumerate()
-            .map(|(i, j)| {
-                let lim = |x: f64| if x.is_finite() { json!(x) } else { Value::Null };
-                json!({
-                    "name": j.name, "type": kind_name(&robot, i), "axis": axis(&robot, i).as_slice(),
-                    "parent": j.parent.map(|p| robot.joints()[p].name.clone()),
-                    "child_link": robot.links()[j.child_link].name,
-                    "lower": lim(j.limits.lower), "upper": lim(j.limits.upper),
-                    "velocity": lim(j.limits.velocity), "effort": lim(j.limits.effort),
-                    "damping": j.damping, "friction": j.friction,
-                    "mimic": j.mimic.map(|m| json!({"joint": robot.joints()[m.leader].name, "multiplier": m.multiplier, "offset": m.offset})),
-                })
-            })
-            .collect();
-        let links: Vec<Value> = robot
-            .links()
-            .iter()
-            .map(|l| {
-                json!({
-                    "name": l.name, "mass": l.mass,
-                    "parent": l.parent.as_ref().map(|(p, _)| robot.links()[*p].name.clone()),
-                    "joint": l.parent.as_ref().map(|(_, j)| j.clone()),
-                    "collisions": l.collisions.len(),
-                })
-            })
-            .collect();
-        let mut out = json!({
-            "robot": robot.name(), "file": path, "dof": n,
-            "total_mass": robot.total_mass(), "joints": joints, "links": links,
-            "tcp": robot.links()[tcp].name,
-            "zero": {"q": zero, "tcp": pose_json(&at_zero), "outside_limits": outside_limits(&robot, &zero)},
-            "home": {"q": home_q, "tcp": pose_json(&at_home), "outside_limits": outside_limits(&robot, &home_q)},
-        });
-        if let Some((q, qd, pose, jac, m, h)) = &state {
-            out["state"] = json!({
-                "q": q, "qd": qd, "tcp": pose_json(pose), "jacobian": matrix_json(jac),
-                "mass_matrix": matrix_json(m), "bias_forces": h.as_slice(),
-            });
-        }
-        return emit(&format!(
-            "{}\n",
-            serde_json::to_string_pretty(&out).map_err(|e| e.to_string())?
-        ));
+        return emit(&format!("{}\n", json_form(&report)?));
     }
+    emit(&text_form(&report))
+}
 
+/// The state at `--q` (`--qd`, default zero), or `None` without `--q`.
+fn state_at(
+    args: &Args,
+    robot: &Robot,
+    data: &mut RobotData,
+    tcp: usize,
+) -> Result<Option<State>, String> {
+    let n = robot.dof();
+    let Some(t) = &args.q else {
+        return Ok(None);
+    };
+    let q = parse_vector("--q", t, n)?;
+    let qd = match &args.qd {
+        Some(t) => parse_vector("--qd", t, n)?,
+        None => vec![0.0; n],
+    };
+    let pose = tcp_pose(robot, data, &q, tcp);
+    let mut jac = Matrix6xX::zeros(n);
+    spin_model::point_jacobian(robot, data, tcp, &Vector3::zeros(), &mut jac);
+    let jac = DMatrix::from_iterator(6, n, jac.iter().copied());
+    let m = spin_model::crba(robot, data, &q).clone();
+    let h = spin_model::bias_forces(robot, data, &q, &qd).clone();
+    Ok(Some(State {
+        q,
+        qd,
+        pose,
+        jac,
+        m,
+        h,
+    }))
+}
+
+/// The JSON form (pretty-printed): the robot, its joints and links, the TCP at zero and at
+/// home, and the state at `--q`.
+fn json_form(r: &Inspection) -> Result<String, String> {
+    let robot = &r.robot;
+    let mut out = json!({
+        "robot": robot.name(), "file": r.path, "dof": robot.dof(),
+        "total_mass": robot.total_mass(), "joints": joints_json(robot), "links": links_json(robot),
+        "tcp": robot.links()[r.tcp].name,
+        "zero": {"q": r.zero, "tcp": pose_json(&r.at_zero), "outside_limits": outside_limits(robot, &r.zero)},
+        "home": {"q": r.home_q, "tcp": pose_json(&r.at_home), "outside_limits": outside_limits(robot, &r.home_q)},
+    });
+    if let Some(State {
+        q,
+        qd,
+        pose,
+        jac,
+        m,
+        h,
+    }) = &r.state
+    {
+        out["state"] = json!({
+            "q": q, "qd": qd, "tcp": pose_json(pose), "jacobian": matrix_json(jac),
+            "mass_matrix": matrix_json(m), "bias_forces": h.as_slice(),
+        });
+    }
+    serde_json::to_string_pretty(&out).map_err(|e| e.to_string())
+}
+
+/// The joints as JSON objects, in dof order.
+fn joints_json(robot: &Robot) -> Vec<Value> {
+    robot
+        .joints()
+        .iter()
+        .enumerate()
+        .map(|(i, j)| {
+            let lim = |x: f64| if x.is_finite() { json!(x) } else { Value::Null };
+            json!({
+                "name": j.name, "type": kind_name(robot, i), "axis": axis(robot, i).as_slice(),
+                "parent": j.parent.map(|p| robot.joints()[p].name.clone()),
+                "child_link": robot.links()[j.child_link].name,
+                "lower": lim(j.limits.lower), "upper": lim(j.limits.upper),
+                "velocity": lim(j.limits.velocity), "effort": lim(j.limits.effort),
+                "damping": j.damping, "friction": j.friction,
+                "mimic": j.mimic.map(|m| json!({"joint": robot.joints()[m.leader].name, "multiplier": m.multiplier, "offset": m.offset})),
+            })
+        })
+        .collect()
+}
+
+/// The links as JSON objects, in depth-first order.
+fn links_json(robot: &Robot) -> Vec<Value> {
+    robot
+        .links()
+        .iter()
+        .map(|l| {
+            json!({
+                "name": l.name, "mass": l.mass,
+                "parent": l.parent.as_ref().map(|(p, _)| robot.links()[*p].name.clone()),
+                "joint": l.parent.as_ref().map(|(_, j)| j.clone()),
+                "collisions": l.collisions.len(),
+            })
+        })
+        .collect()
+}
+
+/// The text form: the summary line, the joint table, the link tree, the TCP, and the state.
+fn text_form(r: &Inspection) -> String {
+    let robot = &r.robot;
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "robot '{}' ({}): {n} dof, {} links, total mass {:.3} kg",
+        "robot '{}' ({}): {} dof, {} links, total mass {:.3} kg",
         robot.name(),
-        path,
+        r.path,
+        robot.dof(),
         robot.links().len(),
         robot.total_mass()
     );
+    joint_table(&mut s, robot);
+    link_tree(&mut s, robot);
+    tcp_section(&mut s, r);
+    if let Some(state) = &r.state {
+        state_section(&mut s, robot, state);
+    }
+    s
+}
+
+/// The joint table: one row per joint in dof order, with its limits and mimic.
+fn joint_table(s: &mut String, robot: &Robot) {
     let _ = writeln!(
         s,
         "\njoints (dof order; limits in rad or m, rad/s or m/s, N·m or N):"
@@ -211,7 +297,7 @@ pub fn run(args: Args) -> Result<(), String> {
         "#", "name", "type", "axis", "lower", "upper", "vel", "effort"
     );
     for (i, j) in robot.joints().iter().enumerate() {
-        let a = axis(&robot, i);
+        let a = axis(robot, i);
         let mimic = j
             .mimic
             .map(|m| {
@@ -227,7 +313,7 @@ pub fn run(args: Args) -> Result<(), String> {
             s,
             "  {i:>2}  {:<22} {:<10} {:<22} {:>9} {:>9} {:>7} {:>7}  {mimic}",
             j.name,
-            kind_name(&robot, i),
+            kind_name(robot, i),
             format!("({:+.3}, {:+.3}, {:+.3})", a.x, a.y, a.z),
             fmt_limit(j.limits.lower),
             fmt_limit(j.limits.upper),
@@ -235,8 +321,12 @@ pub fn run(args: Args) -> Result<(), String> {
             fmt_limit(j.limits.effort)
         );
     }
+}
+
+/// The link tree, indented by depth, each link's mass and the joint leading to it.
+fn link_tree(s: &mut String, robot: &Robot) {
     let _ = writeln!(s, "\nlink tree (mass in kg):");
-    for (depth, li) in tree(&robot) {
+    for (depth, li) in tree(robot) {
         let l = &robot.links()[li];
         let via = match &l.parent {
             Some((_, j)) => format!("── {j} → "),
@@ -250,48 +340,60 @@ pub fn run(args: Args) -> Result<(), String> {
             l.mass
         );
     }
-    let tcp_name = &robot.links()[tcp].name;
-    let note = |q: &[f64]| {
-        let out = outside_limits(&robot, q);
-        if out.is_empty() {
-            String::new()
-        } else {
-            format!("  [outside limits: {}]", out.join(", "))
-        }
-    };
+}
+
+/// The note after a configuration outside the joint limits (empty inside them).
+fn limits_note(robot: &Robot, q: &[f64]) -> String {
+    let out = outside_limits(robot, q);
+    if out.is_empty() {
+        String::new()
+    } else {
+        format!("  [outside limits: {}]", out.join(", "))
+    }
+}
+
+/// The TCP's pose at zero and at home, and the home configuration.
+fn tcp_section(s: &mut String, r: &Inspection) {
+    let robot = &r.robot;
+    let tcp_name = &robot.links()[r.tcp].name;
     let _ = writeln!(s, "\nTCP '{tcp_name}':");
     let _ = writeln!(
         s,
         "  zero q:          {}{}",
-        fmt_pose(&at_zero),
-        note(&zero)
+        fmt_pose(&r.at_zero),
+        limits_note(robot, &r.zero)
     );
     let _ = writeln!(
         s,
         "  home q:          {}{}",
-        fmt_pose(&at_home),
-        note(&home_q)
+        fmt_pose(&r.at_home),
+        limits_note(robot, &r.home_q)
     );
     let _ = writeln!(
         s,
         "  home = {:?}",
-        home_q
+        r.home_q
             .iter()
             .map(|v| (v * 1e4).round() / 1e4)
             .collect::<Vec<_>>()
     );
-    if let Some((q, _, pose, jac, m, h)) = &state {
-        let _ = writeln!(s, "\nat q = {q:?}{}:", note(q));
-        let _ = writeln!(s, "  TCP pose:  {}", fmt_pose(pose));
-        let _ = writeln!(
-            s,
-            "  TCP Jacobian (6×{n}, rows vx vy vz wx wy wz, base frame):"
-        );
-        fmt_matrix(&mut s, jac);
-        let _ = writeln!(s, "  mass matrix M(q) ({n}×{n}):");
-        fmt_matrix(&mut s, m);
-        let hs: Vec<String> = h.iter().map(|v| format!("{v:+.5}")).collect();
-        let _ = writeln!(s, "  bias forces h(q, q̇) = [{}]", hs.join(" "));
-    }
-    emit(&s)
+}
+
+/// The state at `--q`: TCP pose, Jacobian, mass matrix and bias forces.
+fn state_section(s: &mut String, robot: &Robot, state: &State) {
+    let n = robot.dof();
+    let State {
+        q, pose, jac, m, h, ..
+    } = state;
+    let _ = writeln!(s, "\nat q = {q:?}{}:", limits_note(robot, q));
+    let _ = writeln!(s, "  TCP pose:  {}", fmt_pose(pose));
+    let _ = writeln!(
+        s,
+        "  TCP Jacobian (6×{n}, rows vx vy vz wx wy wz, base frame):"
+    );
+    fmt_matrix(s, jac);
+    let _ = writeln!(s, "  mass matrix M(q) ({n}×{n}):");
+    fmt_matrix(s, m);
+    let hs: Vec<String> = h.iter().map(|v| format!("{v:+.5}")).collect();
+    let _ = writeln!(s, "  bias forces h(q, q̇) = [{}]", hs.join(" "));
 }

@@ -14,7 +14,7 @@
 use rerun::external::glam::{Quat, Vec3};
 use rerun::RecordingStream;
 use spin_model::spatial::Se3;
-use spin_model::{forward_kinematics, link_pose, Geometry, RobotData};
+use spin_model::{forward_kinematics, link_pose, Collision, Geometry, Robot, RobotData};
 use spin_scene::geometry::{Part, Shape};
 use spin_scene::Scene;
 use spin_session::episode::Trace;
@@ -68,73 +68,204 @@ fn log_part(
         Shape::Capsule {
             half_length,
             radius,
-        } => {
-            // Rerun's capsule runs from its origin along +z: start at the lower cap centre.
-            let start = part.pose.trans - part.pose.rot.column(2) * *half_length;
-            rec.log_static(
-                path,
-                &rerun::Capsules3D::from_lengths_and_radii(
-                    [2.0 * *half_length as f32],
-                    [*radius as f32],
-                )
-                .with_translations([vec3(&start)])
-                .with_quaternions([r])
-                .with_colors([colour]),
-            )
-        }
+        } => log_capsule_part(rec, path, part, (*half_length, *radius), colour),
         Shape::Cylinder(cyl) => {
-            // The part's pose is parry's (axis along its y); rerun's cylinders run along z.
-            let along_z = part.pose.compose(&Se3::from_xyz_rpy(
-                [0.0; 3],
-                [-std::f64::consts::FRAC_PI_2, 0.0, 0.0],
-            ));
-            rec.log_static(
-                path,
-                &rerun::Cylinders3D::from_lengths_and_radii(
-                    [2.0 * cyl.half_height as f32],
-                    [cyl.radius as f32],
-                )
-                .with_centers([c])
-                .with_quaternions([quat(&along_z)])
-                .with_colors([colour]),
-            )
+            log_cylinder_part(rec, path, part, (cyl.half_height, cyl.radius), colour)
         }
-        Shape::HalfSpace(_) => {
-            // A 2 m × 2 m slab 1 mm thick under the plane.
-            let n = part.pose.rot * nalgebra::Vector3::z();
-            let centre = part.pose.trans - n * 0.0005;
-            rec.log_static(
-                path,
-                &rerun::Boxes3D::from_centers_and_half_sizes(
-                    [vec3(&centre)],
-                    [Vec3::new(1.0, 1.0, 0.0005)],
-                )
-                .with_quaternions([r])
-                .with_colors([rerun::Color::from_unmultiplied_rgba(200, 200, 200, 120)])
-                .with_fill_mode(rerun::FillMode::Solid),
-            )
-        }
-        Shape::Convex(hull) => {
-            let points: Vec<Vec3> = hull
-                .points()
-                .iter()
-                .map(|p| {
-                    vec3(
-                        &part
-                            .pose
-                            .transform_point(&nalgebra::Vector3::new(p.x, p.y, p.z)),
-                    )
-                })
-                .collect();
-            rec.log_static(
-                path,
-                &rerun::Points3D::new(points)
-                    .with_radii([0.003])
-                    .with_colors([colour]),
-            )
-        }
+        Shape::HalfSpace(_) => log_half_space_part(rec, path, part),
+        Shape::Convex(hull) => log_convex_part(
+            rec,
+            path,
+            part,
+            hull.points().iter().map(|p| [p.x, p.y, p.z]),
+            colour,
+        ),
     }
     .map_err(err)
+}
+
+/// A capsule part (`(half_length, radius)`): rerun's capsule runs from its origin along +z,
+/// so it starts at the lower cap centre.
+fn log_capsule_part(
+    rec: &RecordingStream,
+    path: &str,
+    part: &Part,
+    (half_length, radius): (f64, f64),
+    colour: rerun::Color,
+) -> rerun::RecordingStreamResult<()> {
+    let start = part.pose.trans - part.pose.rot.column(2) * half_length;
+    rec.log_static(
+        path,
+        &rerun::Capsules3D::from_lengths_and_radii([2.0 * half_length as f32], [radius as f32])
+            .with_translations([vec3(&start)])
+            .with_quaternions([quat(&part.pose)])
+            .with_colors([colour]),
+    )
+}
+
+/// A cylinder part (`(half_height, radius)`): its pose is parry's (axis along its y);
+/// rerun's cylinders run along z.
+fn log_cylinder_part(
+    rec: &RecordingStream,
+    path: &str,
+    part: &Part,
+    (half_height, radius): (f64, f64),
+    colour: rerun::Color,
+) -> rerun::RecordingStreamResult<()> {
+    let along_z = part.pose.compose(&Se3::from_xyz_rpy(
+        [0.0; 3],
+        [-std::f64::consts::FRAC_PI_2, 0.0, 0.0],
+    ));
+    rec.log_static(
+        path,
+        &rerun::Cylinders3D::from_lengths_and_radii([2.0 * half_height as f32], [radius as f32])
+            .with_centers([vec3(&part.pose.trans)])
+            .with_quaternions([quat(&along_z)])
+            .with_colors([colour]),
+    )
+}
+
+/// A half-space part: a 2 m × 2 m slab 1 mm thick under the plane, translucent grey.
+fn log_half_space_part(
+    rec: &RecordingStream,
+    path: &str,
+    part: &Part,
+) -> rerun::RecordingStreamResult<()> {
+    let n = part.pose.rot * nalgebra::Vector3::z();
+    let centre = part.pose.trans - n * 0.0005;
+    rec.log_static(
+        path,
+        &rerun::Boxes3D::from_centers_and_half_sizes(
+            [vec3(&centre)],
+            [Vec3::new(1.0, 1.0, 0.0005)],
+        )
+        .with_quaternions([quat(&part.pose)])
+        .with_colors([rerun::Color::from_unmultiplied_rgba(200, 200, 200, 120)])
+        .with_fill_mode(rerun::FillMode::Solid),
+    )
+}
+
+/// A convex part: its hull's points (in the part's frame), shown in the base frame.
+fn log_convex_part(
+    rec: &RecordingStream,
+    path: &str,
+    part: &Part,
+    hull: impl Iterator<Item = [f64; 3]>,
+    colour: rerun::Color,
+) -> rerun::RecordingStreamResult<()> {
+    let points: Vec<Vec3> = hull
+        .map(|[x, y, z]| vec3(&part.pose.transform_point(&nalgebra::Vector3::new(x, y, z))))
+        .collect();
+    rec.log_static(
+        path,
+        &rerun::Points3D::new(points)
+            .with_radii([0.003])
+            .with_colors([colour]),
+    )
+}
+
+/// One collision geometry of a robot link, in the link's frame, at `geometry`.
+fn log_link_geometry(rec: &RecordingStream, geometry: String, c: &Collision) -> Result<(), String> {
+    let (p, r) = (vec3(&c.origin.trans), quat(&c.origin));
+    let grey = rerun::Color::from_unmultiplied_rgba(210, 210, 215, 255);
+    let logged = match &c.geometry {
+        Geometry::Box { size } => rec.log_static(
+            geometry,
+            &rerun::Boxes3D::from_centers_and_half_sizes([p], [vec3(&(size * 0.5))])
+                .with_quaternions([r])
+                .with_colors([grey])
+                .with_fill_mode(rerun::FillMode::Solid),
+        ),
+        Geometry::Cylinder { radius, length } => rec.log_static(
+            geometry,
+            &rerun::Cylinders3D::from_lengths_and_radii([*length as f32], [*radius as f32])
+                .with_centers([p])
+                .with_quaternions([r])
+                .with_colors([grey]),
+        ),
+        Geometry::Capsule { radius, length } => {
+            let start = c.origin.trans - c.origin.rot.column(2) * (length / 2.0);
+            rec.log_static(
+                geometry,
+                &rerun::Capsules3D::from_lengths_and_radii([*length as f32], [*radius as f32])
+                    .with_translations([vec3(&start)])
+                    .with_quaternions([r])
+                    .with_colors([grey]),
+            )
+        }
+        Geometry::Sphere { radius } => rec.log_static(
+            geometry,
+            &rerun::Ellipsoids3D::from_centers_and_radii([p], [*radius as f32])
+                .with_colors([grey])
+                .with_fill_mode(rerun::FillMode::Solid),
+        ),
+        Geometry::Mesh { filename, .. } => rec.log_static(
+            geometry,
+            &rerun::TextDocument::new(format!("mesh {filename} (not loaded)")),
+        ),
+    };
+    logged.map_err(err)
+}
+
+/// The obstacles' parts, static.
+fn log_obstacles(rec: &RecordingStream, scene: &Scene) -> Result<(), String> {
+    for o in &scene.obstacles {
+        for (k, part) in o.parts.iter().enumerate() {
+            let colour = rerun::Color::from_unmultiplied_rgba(150, 110, 80, 200);
+            log_part(
+                rec,
+                &format!("world/obstacles/{}/{k}", o.name),
+                part,
+                colour,
+            )?;
+        }
+    }
+    Ok(())
+}
+
+/// Each object's parts in the frame of its first part (the body the physics moves), under a
+/// transform that starts at that frame.
+fn log_objects(rec: &RecordingStream, scene: &Scene) -> Result<(), String> {
+    for t in &scene.targets {
+        let Some(frame) = t.object.first().map(|p| p.pose) else {
+            continue;
+        };
+        // At t = 0 on the timeline, not static: static data would hide the poses the
+        // frames log later.
+        let entity = format!("world/targets/{}/object", t.name);
+        rec.set_duration_secs(TIMELINE, 0.0);
+        rec.log(
+            entity.as_str(),
+            &rerun::Transform3D::from_translation_rotation(vec3(&frame.trans), quat(&frame)),
+        )
+        .map_err(err)?;
+        for (k, part) in t.object.iter().enumerate() {
+            let colour = rerun::Color::from_unmultiplied_rgba(90, 140, 220, 160);
+            let local = Part {
+                pose: frame.inverse().compose(&part.pose),
+                ..part.clone()
+            };
+            log_part(rec, &format!("{entity}/{k}"), &local, colour)?;
+        }
+    }
+    Ok(())
+}
+
+/// The robot's links that have collision geometry, their geometry static beneath
+/// `world/robot/<link>`; returns each as (link index, entity path).
+fn log_robot(rec: &RecordingStream, robot: &Robot) -> Result<Vec<(usize, String)>, String> {
+    let mut links = Vec::new();
+    for (i, link) in robot.links().iter().enumerate() {
+        if link.collisions.is_empty() {
+            continue;
+        }
+        let path = format!("world/robot/{}", link.name);
+        for (k, c) in link.collisions.iter().enumerate() {
+            log_link_geometry(rec, format!("{path}/geometry/{k}"), c)?;
+        }
+        links.push((i, path));
+    }
+    Ok(links)
 }
 
 /// A recording of one scene.
@@ -168,6 +299,8 @@ impl Recorder {
         Recorder::new(rec, scene, hypotheses)
     }
 
+    /// The recording's static part: the coordinates, the obstacles, the objects at their
+    /// start, the robot's geometry.
     fn new(
         rec: RecordingStream,
         scene: &Scene,
@@ -175,98 +308,10 @@ impl Recorder {
     ) -> Result<Recorder, String> {
         rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())
             .map_err(err)?;
-        for o in &scene.obstacles {
-            for (k, part) in o.parts.iter().enumerate() {
-                let colour = rerun::Color::from_unmultiplied_rgba(150, 110, 80, 200);
-                log_part(
-                    &rec,
-                    &format!("world/obstacles/{}/{k}", o.name),
-                    part,
-                    colour,
-                )?;
-            }
-        }
-        // Each object's parts in the frame of its first part (the body the physics moves),
-        // under a transform that starts at that frame.
-        for t in &scene.targets {
-            let Some(frame) = t.object.first().map(|p| p.pose) else {
-                continue;
-            };
-            // At t = 0 on the timeline, not static: static data would hide the poses the
-            // frames log later.
-            let entity = format!("world/targets/{}/object", t.name);
-            rec.set_duration_secs(TIMELINE, 0.0);
-            rec.log(
-                entity.as_str(),
-                &rerun::Transform3D::from_translation_rotation(vec3(&frame.trans), quat(&frame)),
-            )
-            .map_err(err)?;
-            for (k, part) in t.object.iter().enumerate() {
-                let colour = rerun::Color::from_unmultiplied_rgba(90, 140, 220, 160);
-                let local = Part {
-                    pose: frame.inverse().compose(&part.pose),
-                    ..part.clone()
-                };
-                log_part(&rec, &format!("{entity}/{k}"), &local, colour)?;
-            }
-        }
+        log_obstacles(&rec, scene)?;
+        log_objects(&rec, scene)?;
         let robot = &scene.robot.robot;
-        let mut links = Vec::new();
-        for (i, link) in robot.links().iter().enumerate() {
-            if link.collisions.is_empty() {
-                continue;
-            }
-            let path = format!("world/robot/{}", link.name);
-            for (k, c) in link.collisions.iter().enumerate() {
-                let geometry = format!("{path}/geometry/{k}");
-                let (p, r) = (vec3(&c.origin.trans), quat(&c.origin));
-                let grey = rerun::Color::from_unmultiplied_rgba(210, 210, 215, 255);
-                let logged = match &c.geometry {
-                    Geometry::Box { size } => rec.log_static(
-                        geometry,
-                        &rerun::Boxes3D::from_centers_and_half_sizes([p], [vec3(&(size * 0.5))])
-                            .with_quaternions([r])
-                            .with_colors([grey])
-                            .with_fill_mode(rerun::FillMode::Solid),
-                    ),
-                    Geometry::Cylinder { radius, length } => rec.log_static(
-                        geometry,
-                        &rerun::Cylinders3D::from_lengths_and_radii(
-                            [*length as f32],
-                            [*radius as f32],
-                        )
-                        .with_centers([p])
-                        .with_quaternions([r])
-                        .with_colors([grey]),
-                    ),
-                    Geometry::Capsule { radius, length } => {
-                        let start = c.origin.trans - c.origin.rot.column(2) * (length / 2.0);
-                        rec.log_static(
-                            geometry,
-                            &rerun::Capsules3D::from_lengths_and_radii(
-                                [*length as f32],
-                                [*radius as f32],
-                            )
-                            .with_translations([vec3(&start)])
-                            .with_quaternions([r])
-                            .with_colors([grey]),
-                        )
-                    }
-                    Geometry::Sphere { radius } => rec.log_static(
-                        geometry,
-                        &rerun::Ellipsoids3D::from_centers_and_radii([p], [*radius as f32])
-                            .with_colors([grey])
-                            .with_fill_mode(rerun::FillMode::Solid),
-                    ),
-                    Geometry::Mesh { filename, .. } => rec.log_static(
-                        geometry,
-                        &rerun::TextDocument::new(format!("mesh {filename} (not loaded)")),
-                    ),
-                };
-                logged.map_err(err)?;
-            }
-            links.push((i, path));
-        }
+        let links = log_robot(&rec, robot)?;
         Ok(Recorder {
             rec,
             data: RobotData::new(robot),
@@ -282,16 +327,21 @@ impl Recorder {
     /// the tool and the two twists.
     pub fn frame(&mut self, scene: &Scene, trace: &Trace, k: usize) -> Result<(), String> {
         let t = trace.samples[k].t;
-        let q = &trace.states[k].q;
         let belief = &trace.states[k].belief;
+        self.rec.set_duration_secs(TIMELINE, t);
+        self.log_moving(trace, k)?;
+        self.log_links(scene, &trace.states[k].q)?;
+        // Targets sized and coloured by their belief (the "user" hypothesis, if any, first).
+        let offset = belief.len().saturating_sub(scene.targets.len());
+        self.log_targets(scene, belief, offset)?;
+        self.log_tool(trace, k, t)?;
         let weights = trace.weights.get(k).map_or(&[][..], Vec::as_slice);
-        let (tool, operator_twist, executed_twist) = (
-            &trace.tool[k],
-            &trace.operator_twist[k],
-            &trace.executed_twist[k],
-        );
+        self.log_plots(scene, belief, offset, weights)
+    }
+
+    /// The objects that move at sample `k` and, when any does, the contact points.
+    fn log_moving(&self, trace: &Trace, k: usize) -> Result<(), String> {
         let rec = &self.rec;
-        rec.set_duration_secs(TIMELINE, t);
         for (name, pose) in trace.objects.get(k).into_iter().flatten() {
             rec.log(
                 format!("world/targets/{name}/object"),
@@ -313,30 +363,52 @@ impl Recorder {
             )
             .map_err(err)?;
         }
+        Ok(())
+    }
+
+    /// The links' poses at configuration `q`.
+    fn log_links(&mut self, scene: &Scene, q: &[f64]) -> Result<(), String> {
         let robot = &scene.robot.robot;
         forward_kinematics(robot, &mut self.data, q);
         for (i, path) in &self.links {
             let p = link_pose(robot, &self.data, *i);
-            rec.log(
-                path.as_str(),
-                &rerun::Transform3D::from_translation_rotation(vec3(&p.trans), quat(&p)),
-            )
-            .map_err(err)?;
+            self.rec
+                .log(
+                    path.as_str(),
+                    &rerun::Transform3D::from_translation_rotation(vec3(&p.trans), quat(&p)),
+                )
+                .map_err(err)?;
         }
-        // Targets sized and coloured by their belief (the "user" hypothesis, if any, first).
-        let offset = belief.len().saturating_sub(scene.targets.len());
+        Ok(())
+    }
+
+    /// The targets sized and coloured by their belief (`belief[k + offset]` for target k).
+    fn log_targets(&self, scene: &Scene, belief: &[f64], offset: usize) -> Result<(), String> {
         for (k, target) in scene.targets.iter().enumerate() {
             let b = belief.get(k + offset).copied().unwrap_or(0.0) as f32;
             let shade = (255.0 * b) as u8;
-            rec.log(
-                format!("world/targets/{}", target.name),
-                &rerun::Points3D::new([vec3(&target.pose.trans)])
-                    .with_radii([0.01 + 0.04 * b])
-                    .with_colors([rerun::Color::from_rgb(255 - shade, 160 + shade / 3, 60)])
-                    .with_labels([format!("{} {b:.2}", target.name)]),
-            )
-            .map_err(err)?;
+            self.rec
+                .log(
+                    format!("world/targets/{}", target.name),
+                    &rerun::Points3D::new([vec3(&target.pose.trans)])
+                        .with_radii([0.01 + 0.04 * b])
+                        .with_colors([rerun::Color::from_rgb(255 - shade, 160 + shade / 3, 60)])
+                        .with_labels([format!("{} {b:.2}", target.name)]),
+                )
+                .map_err(err)?;
         }
+        Ok(())
+    }
+
+    /// The tool's trace (redrawn every 0.1 s) and the operator's and executed twists as
+    /// arrows from the tool.
+    fn log_tool(&mut self, trace: &Trace, k: usize, t: f64) -> Result<(), String> {
+        let (tool, operator_twist, executed_twist) = (
+            &trace.tool[k],
+            &trace.operator_twist[k],
+            &trace.executed_twist[k],
+        );
+        let rec = &self.rec;
         let at = Vec3::new(tool[0] as f32, tool[1] as f32, tool[2] as f32);
         self.trace.push(at);
         if t - self.last_trace >= 0.1 {
@@ -369,6 +441,19 @@ impl Recorder {
             )
             .map_err(err)?;
         }
+        Ok(())
+    }
+
+    /// The time series: the belief per hypothesis, `w_c` (when the user is modelled, at
+    /// `offset` > 0), and the leaf weights (operator first, then one per goal).
+    fn log_plots(
+        &self,
+        scene: &Scene,
+        belief: &[f64],
+        offset: usize,
+        weights: &[f64],
+    ) -> Result<(), String> {
+        let rec = &self.rec;
         for (name, b) in self.hypotheses.iter().zip(belief) {
             rec.log(format!("plots/belief/{name}"), &rerun::Scalars::single(*b))
                 .map_err(err)?;

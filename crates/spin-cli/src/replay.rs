@@ -7,12 +7,14 @@ use rayon::prelude::*;
 use spin_assist::geodesic::GeodesicField;
 use spin_assist::{Attractor, Controller, Likelihood, Method};
 use spin_io::log::{self, InputLog, ReadOptions};
+use spin_io::mapping::Mapping;
 use spin_scene::Scene;
 use spin_session::episode::Outcome;
 use spin_session::input::Verification;
 use spin_session::replay::{replay, Replay, ReplaySpec};
 use spin_session::spec::{self, fnv1a, LogChoices, Resolved};
 use spin_session::{Params, SessionSpec};
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -127,39 +129,8 @@ struct Done {
 
 pub fn run(args: Args) -> Result<(), String> {
     let files = expand(&args.logs)?;
-    // Results written beside the logs would be read as a log by the next replay of the
-    // folder.
-    if let Some(out) = &args.out {
-        let same = |a: &std::path::Path, b: &std::path::Path| {
-            std::fs::canonicalize(a)
-                .ok()
-                .zip(std::fs::canonicalize(b).ok())
-                .is_some_and(|(a, b)| a == b)
-        };
-        let folders = args.logs.iter().filter(|p| p.is_dir()).cloned().chain(
-            files
-                .iter()
-                .filter_map(|f| f.parent().map(std::path::Path::to_path_buf)),
-        );
-        if let Some(f) = folders.into_iter().find(|d| same(d, out)) {
-            return Err(format!(
-                "--out {} is where the logs are: its results.csv would be read as a log by \
-                 the next replay of {}; choose another folder",
-                out.display(),
-                f.display()
-            ));
-        }
-    }
+    refuse_out_among_logs(&args, &files)?;
     let presets = spec::presets(args.mapping_file.as_deref())?;
-    let convention = args
-        .log_convention
-        .as_deref()
-        .map(|c| spec::pick(&presets, c))
-        .transpose()?;
-    let options = ReadOptions {
-        lenient: args.lenient,
-        raw_scale: args.raw_scale,
-    };
     let _lock = match &args.out {
         Some(dir) => {
             spin_model::files::prepare_output_dir(dir)
@@ -172,6 +143,84 @@ pub fn run(args: Args) -> Result<(), String> {
         None => None,
     };
     let params = Params::load(args.params.as_deref())?;
+    let (jobs, notes) = read_jobs(&args, files, &presets)?;
+    let cells = replay_cells(&args, &jobs)?;
+    let bar = ProgressBar::new(cells.len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} replays")
+            .map_err(|e| e.to_string())?
+            .progress_chars("=> "),
+    );
+    let started = std::time::Instant::now();
+    // One geodesic field per log's scene, built by the first replay that needs it and shared
+    // by the others (it depends on the scene and the guidance parameters only).
+    let fields: Vec<std::sync::OnceLock<Arc<GeodesicField>>> =
+        jobs.iter().map(|_| std::sync::OnceLock::new()).collect();
+    let context = Context {
+        args: &args,
+        jobs: &jobs,
+        params: &params,
+        presets: &presets,
+        fields: &fields,
+    };
+    let done: Vec<Result<Done, String>> = cells
+        .par_iter()
+        .map(|&(j, method)| {
+            let d = context.replay_one(j, method);
+            bar.inc(1);
+            d
+        })
+        .collect();
+    bar.finish_and_clear();
+    let done = done.into_iter().collect::<Result<Vec<_>, _>>()?;
+    let wall = started.elapsed().as_secs_f64();
+    report(&args, &jobs, &done, &notes, wall)
+}
+
+/// Results written beside the logs would be read as a log by the next replay of the
+/// folder: `--out` among the logs' folders is refused.
+fn refuse_out_among_logs(args: &Args, files: &[PathBuf]) -> Result<(), String> {
+    let Some(out) = &args.out else {
+        return Ok(());
+    };
+    let same = |a: &std::path::Path, b: &std::path::Path| {
+        std::fs::canonicalize(a)
+            .ok()
+            .zip(std::fs::canonicalize(b).ok())
+            .is_some_and(|(a, b)| a == b)
+    };
+    let folders = args.logs.iter().filter(|p| p.is_dir()).cloned().chain(
+        files
+            .iter()
+            .filter_map(|f| f.parent().map(std::path::Path::to_path_buf)),
+    );
+    if let Some(f) = folders.into_iter().find(|d| same(d, out)) {
+        return Err(format!(
+            "--out {} is where the logs are: its results.csv would be read as a log by \
+             the next replay of {}; choose another folder",
+            out.display(),
+            f.display()
+        ));
+    }
+    Ok(())
+}
+
+/// Every log read (converted from `--log-convention`), its settings resolved and its scene
+/// loaded; and the notes on lines skipped.
+fn read_jobs(
+    args: &Args,
+    files: Vec<PathBuf>,
+    presets: &BTreeMap<String, Mapping>,
+) -> Result<(Vec<Job>, String), String> {
+    let convention = args
+        .log_convention
+        .as_deref()
+        .map(|c| spec::pick(presets, c))
+        .transpose()?;
+    let options = ReadOptions {
+        lenient: args.lenient,
+        raw_scale: args.raw_scale,
+    };
     let choices = LogChoices {
         scene: args.scene.clone(),
         method: None,
@@ -207,7 +256,7 @@ pub fn run(args: Args) -> Result<(), String> {
         let resolved = choices.resolve(&log, &path)?;
         let scene_path = scene_path(&resolved.scene);
         let scene = Scene::load(&scene_path).map_err(|e| e.to_string())?;
-        spec::pick(&presets, &resolved.mapping)?;
+        spec::pick(presets, &resolved.mapping)?;
         jobs.push(Job {
             path,
             log,
@@ -217,7 +266,11 @@ pub fn run(args: Args) -> Result<(), String> {
             resolved,
         });
     }
-    // (job, method) pairs.
+    Ok((jobs, notes))
+}
+
+/// The (log, method) pairs to replay: `--method` (or all), else the recorded method.
+fn replay_cells(args: &Args, jobs: &[Job]) -> Result<Vec<(usize, Method)>, String> {
     let mut cells = Vec::new();
     for (j, job) in jobs.iter().enumerate() {
         let recorded = job.log.metadata.get("method");
@@ -240,82 +293,77 @@ pub fn run(args: Args) -> Result<(), String> {
             cells.push((j, m));
         }
     }
-    let bar = ProgressBar::new(cells.len() as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} replays")
-            .map_err(|e| e.to_string())?
-            .progress_chars("=> "),
-    );
-    let started = std::time::Instant::now();
-    // One geodesic field per log's scene, built by the first replay that needs it and shared
-    // by the others (it depends on the scene and the guidance parameters only).
-    let fields: Vec<std::sync::OnceLock<Arc<GeodesicField>>> =
-        jobs.iter().map(|_| std::sync::OnceLock::new()).collect();
-    let done: Vec<Result<Done, String>> = cells
-        .par_iter()
-        .map(|&(j, method)| {
-            let job = &jobs[j];
-            let r = &job.resolved;
-            let session = SessionSpec {
-                likelihood: r.likelihood.unwrap_or(params.assist.likelihood),
-                action_space: r.action_space,
-                mapping: spec::pick(&presets, &r.mapping)?,
-                ..SessionSpec::new(&job.scene_path, &job.scene, method, &params, r.backend)
-            };
-            let assist = session.assist();
-            let needs_field = assist.likelihood == Likelihood::Geodesic
-                || assist.guidance.attractor == Attractor::Geodesic;
-            let field = needs_field.then(|| {
-                fields[j]
-                    .get_or_init(|| {
-                        Arc::new(Controller::geodesic_field(
-                            &job.scene,
-                            &job.scene.start_tool_pose().trans,
-                            &assist,
-                        ))
-                    })
-                    .clone()
-            });
-            let t0 = std::time::Instant::now();
-            let replay = replay(&ReplaySpec {
-                session,
-                log: &job.log,
-                field,
-                keep_trace: args.out.is_some(),
-            });
-            let wall = t0.elapsed().as_secs_f64();
-            let differences = session.differences(&job.log)?;
-            let counterfactual = job
-                .log
-                .metadata
-                .get("method")
-                .is_some_and(|m| Method::parse(m).ok() != Some(method));
-            // Of the trace, keep what the outputs draw: all of it for a Rerun recording, a
-            // figure's worth for the figures (none is kept without --out), so memory holds
-            // the replays running at once, not all of them.
-            let mut replay = replay;
-            if !args.rerun {
-                replay.result.trace = replay
-                    .result
-                    .trace
-                    .take()
-                    .map(|t| t.thinned(spin_eval::figures::TRACE_POINTS));
-            }
-            bar.inc(1);
-            Ok(Done {
-                job: j,
-                method,
-                differences,
-                counterfactual,
-                replay,
-                wall,
-            })
+    Ok(cells)
+}
+
+/// What every replay shares.
+struct Context<'a> {
+    args: &'a Args,
+    jobs: &'a [Job],
+    params: &'a Params,
+    presets: &'a BTreeMap<String, Mapping>,
+    fields: &'a [std::sync::OnceLock<Arc<GeodesicField>>],
+}
+
+impl Context<'_> {
+    /// Replays log `j` through `method`: its session built from the log's settings, the
+    /// replay verified against the recording, its trace thinned to what the outputs draw.
+    fn replay_one(&self, j: usize, method: Method) -> Result<Done, String> {
+        let (args, params, job) = (self.args, self.params, &self.jobs[j]);
+        let r = &job.resolved;
+        let session = SessionSpec {
+            likelihood: r.likelihood.unwrap_or(params.assist.likelihood),
+            action_space: r.action_space,
+            mapping: spec::pick(self.presets, &r.mapping)?,
+            ..SessionSpec::new(&job.scene_path, &job.scene, method, params, r.backend)
+        };
+        let assist = session.assist();
+        let needs_field = assist.likelihood == Likelihood::Geodesic
+            || assist.guidance.attractor == Attractor::Geodesic;
+        let field = needs_field.then(|| {
+            self.fields[j]
+                .get_or_init(|| {
+                    Arc::new(Controller::geodesic_field(
+                        &job.scene,
+                        &job.scene.start_tool_pose().trans,
+                        &assist,
+                    ))
+                })
+                .clone()
+        });
+        let t0 = std::time::Instant::now();
+        let mut replay = replay(&ReplaySpec {
+            session,
+            log: &job.log,
+            field,
+            keep_trace: args.out.is_some(),
+        });
+        let wall = t0.elapsed().as_secs_f64();
+        let differences = session.differences(&job.log)?;
+        let counterfactual = job
+            .log
+            .metadata
+            .get("method")
+            .is_some_and(|m| Method::parse(m).ok() != Some(method));
+        // Of the trace, keep what the outputs draw: all of it for a Rerun recording, a
+        // figure's worth for the figures (none is kept without --out), so memory holds the
+        // replays running at once, not all of them.
+        if !args.rerun {
+            replay.result.trace = replay
+                .result
+                .trace
+                .take()
+                .map(|t| t.thinned(spin_eval::figures::TRACE_POINTS));
+        }
+        Ok(Done {
+            job: j,
+            method,
+            differences,
+            counterfactual,
+            replay,
+            wall,
         })
-        .collect();
-    bar.finish_and_clear();
-    let done = done.into_iter().collect::<Result<Vec<_>, _>>()?;
-    let wall = started.elapsed().as_secs_f64();
-    report(&args, &jobs, &done, &notes, wall)
+    }
 }
 
 fn report(args: &Args, jobs: &[Job], done: &[Done], notes: &str, wall: f64) -> Result<(), String> {
@@ -328,67 +376,11 @@ fn report(args: &Args, jobs: &[Job], done: &[Done], notes: &str, wall: f64) -> R
     let mut differing = 0;
     for d in done {
         let job = &jobs[d.job];
-        let r = &d.replay.result;
-        let m = &r.metrics;
-        let verification = match (&d.replay.verification, d.differences.is_empty()) {
-            (Verification::NoState, _) => "no recorded state".to_string(),
-            (_, false) => format!("not comparable ({})", d.differences.join("; ")),
-            (Verification::Identical { states }, true) => {
-                format!("reproduced: {states} recorded states identical bit for bit")
-            }
-            (
-                Verification::Differs {
-                    index,
-                    t,
-                    max_q_difference,
-                    compared,
-                },
-                true,
-            ) => {
-                differing += 1;
-                format!(
-                    "DIFFERS from the recording at sample {index} (t = {t:.3} s, max |Δq| {max_q_difference:.3e}) after {compared} identical states"
-                )
-            }
-        };
+        let (verification, differs) = verification(d);
+        differing += usize::from(differs);
         any_counterfactual |= d.counterfactual;
-        let _ = writeln!(
-            o,
-            "{} · {}{}: {}  {}  ({:.1} s of log in {:.2} s, {:.0}× real time)\n    {verification}{}",
-            job.path.display(),
-            d.method,
-            if d.counterfactual { " (counterfactual)" } else { "" },
-            match &r.outcome {
-                Outcome::Success { time } => format!("success at {time:.2} s"),
-                other => other.cause(),
-            },
-            m.line(),
-            job.log.duration(),
-            d.wall,
-            r.duration / d.wall.max(1e-9),
-            if d.replay.watchdog_trips > 0 {
-                format!("\n    the input watchdog zeroed the input {} time(s) (no sample for 0.1 s: a gap, or the end of the log)", d.replay.watchdog_trips)
-            } else {
-                String::new()
-            }
-        );
-        let opt = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x:.4}"));
-        records.push(vec![
-            job.path.display().to_string(),
-            d.method.to_string(),
-            r.outcome.label().to_string(),
-            opt(m.tct),
-            format!("{:.4}", m.ts),
-            format!("{:.4}", m.sparc),
-            opt(m.alignment_linear),
-            opt(m.alignment_angular),
-            format!("{:.3}", m.effort),
-            format!("{:.5}", m.min_clearance),
-            format!("{:.3}", r.duration),
-            d.counterfactual.to_string(),
-            verification,
-            r.outcome.cause(),
-        ]);
+        o.push_str(&replay_line(job, d, &verification));
+        records.push(record(job, d, verification));
     }
     if any_counterfactual {
         o.push_str("note: a replay through another method than the recorded one is an open-loop counterfactual — the person reacted to the original run, not to this one; its metrics say what the method does with that input, not what the person would have achieved with it.\n");
@@ -408,56 +400,9 @@ fn report(args: &Args, jobs: &[Job], done: &[Done], notes: &str, wall: f64) -> R
     );
     if let Some(dir) = &args.out {
         let path = dir.join("results.csv");
-        spin_model::files::write_atomic(&path, spin_eval::eval::csv_text(&records).as_bytes())
+        spin_model::files::write_atomic(&path, spin_eval::report::csv_text(&records).as_bytes())
             .map_err(|e| format!("{}: {e}", path.display()))?;
-        let mut figures = 0;
-        for d in done {
-            let job = &jobs[d.job];
-            let stem_name = job
-                .path
-                .file_stem()
-                .and_then(|s| s.to_str())
-                .unwrap_or("log");
-            let stem = dir.join(format!(
-                "{stem_name}-{}-{}",
-                d.method.to_string().to_lowercase(),
-                fnv1a(&job.path.display().to_string())
-                    .get(..6)
-                    .unwrap_or("")
-            ));
-            let hypotheses: Vec<String> = d
-                .method
-                .models_user()
-                .then(|| "user".to_string())
-                .into_iter()
-                .chain(job.scene.targets.iter().map(|t| t.name.clone()))
-                .collect();
-            let title = format!(
-                "{} through {}{} on {}",
-                job.path.display(),
-                d.method,
-                if d.counterfactual {
-                    " (counterfactual)"
-                } else {
-                    ""
-                },
-                job.scene.name
-            );
-            let trace = d
-                .replay
-                .trace()
-                .ok_or("a replay with --out keeps its trace")?;
-            figures += spin_eval::figures::write_replay(trace, &title, &hypotheses, &stem)?.len();
-            if args.rerun {
-                crate::write_recording(
-                    &spin_eval::figures::with_suffix(&stem, ".rrd"),
-                    &job.scene,
-                    trace,
-                    d.method.models_user(),
-                )?;
-                figures += 1;
-            }
-        }
+        let figures = write_figures(args, dir, jobs, done)?;
         let _ = writeln!(
             o,
             "wrote {} and {figures} figure files (SVG and PNG{}) in {}",
@@ -474,4 +419,145 @@ fn report(args: &Args, jobs: &[Job], done: &[Done], notes: &str, wall: f64) -> R
         ));
     }
     Ok(())
+}
+
+/// What the replay's verification found, in words, and whether it is a replay that should
+/// have reproduced its recording and did not.
+fn verification(d: &Done) -> (String, bool) {
+    let mut differs = false;
+    let verification = match (&d.replay.verification, d.differences.is_empty()) {
+        (Verification::NoState, _) => "no recorded state".to_string(),
+        (_, false) => format!("not comparable ({})", d.differences.join("; ")),
+        (Verification::Identical { states }, true) => {
+            format!("reproduced: {states} recorded states identical bit for bit")
+        }
+        (
+            Verification::Differs {
+                index,
+                t,
+                max_q_difference,
+                compared,
+            },
+            true,
+        ) => {
+            differs = true;
+            format!(
+                    "DIFFERS from the recording at sample {index} (t = {t:.3} s, max |Δq| {max_q_difference:.3e}) after {compared} identical states"
+                )
+        }
+    };
+    (verification, differs)
+}
+
+/// The replay's line of the report.
+fn replay_line(job: &Job, d: &Done, verification: &str) -> String {
+    let (r, mut o) = (&d.replay.result, String::new());
+    let m = &r.metrics;
+    let _ = writeln!(
+        o,
+        "{} · {}{}: {}  {}  ({:.1} s of log in {:.2} s, {:.0}× real time)\n    {verification}{}",
+        job.path.display(),
+        d.method,
+        if d.counterfactual {
+            " (counterfactual)"
+        } else {
+            ""
+        },
+        match &r.outcome {
+            Outcome::Success { time } => format!("success at {time:.2} s"),
+            other => other.cause(),
+        },
+        m.line(),
+        job.log.duration(),
+        d.wall,
+        r.duration / d.wall.max(1e-9),
+        if d.replay.watchdog_trips > 0 {
+            format!("\n    the input watchdog zeroed the input {} time(s) (no sample for 0.1 s: a gap, or the end of the log)", d.replay.watchdog_trips)
+        } else {
+            String::new()
+        }
+    );
+    o
+}
+
+/// The replay's row of `results.csv`.
+fn record(job: &Job, d: &Done, verification: String) -> Vec<String> {
+    let r = &d.replay.result;
+    let m = &r.metrics;
+    let opt = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x:.4}"));
+    vec![
+        job.path.display().to_string(),
+        d.method.to_string(),
+        r.outcome.label().to_string(),
+        opt(m.tct),
+        format!("{:.4}", m.ts),
+        format!("{:.4}", m.sparc),
+        opt(m.alignment_linear),
+        opt(m.alignment_angular),
+        format!("{:.3}", m.effort),
+        format!("{:.5}", m.min_clearance),
+        format!("{:.3}", r.duration),
+        d.counterfactual.to_string(),
+        verification,
+        r.outcome.cause(),
+    ]
+}
+
+/// Each replay's figure (and, with `--rerun`, its recording) in `dir`; returns how many
+/// files were written.
+fn write_figures(
+    args: &Args,
+    dir: &std::path::Path,
+    jobs: &[Job],
+    done: &[Done],
+) -> Result<usize, String> {
+    let mut figures = 0;
+    for d in done {
+        let job = &jobs[d.job];
+        let stem_name = job
+            .path
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or("log");
+        let stem = dir.join(format!(
+            "{stem_name}-{}-{}",
+            d.method.to_string().to_lowercase(),
+            fnv1a(&job.path.display().to_string())
+                .get(..6)
+                .unwrap_or("")
+        ));
+        let hypotheses: Vec<String> = d
+            .method
+            .models_user()
+            .then(|| "user".to_string())
+            .into_iter()
+            .chain(job.scene.targets.iter().map(|t| t.name.clone()))
+            .collect();
+        let title = format!(
+            "{} through {}{} on {}",
+            job.path.display(),
+            d.method,
+            if d.counterfactual {
+                " (counterfactual)"
+            } else {
+                ""
+            },
+            job.scene.name
+        );
+        let trace = d
+            .replay
+            .trace()
+            .ok_or("a replay with --out keeps its trace")?;
+        figures += spin_eval::figures::write_replay(trace, &title, &hypotheses, &stem)?.len();
+        if args.rerun {
+            crate::write_recording(
+                &spin_eval::figures::with_suffix(&stem, ".rrd"),
+                &job.scene,
+                trace,
+                d.method.models_user(),
+            )?;
+            figures += 1;
+        }
+    }
+    Ok(figures)
 }

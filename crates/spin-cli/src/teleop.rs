@@ -3,7 +3,7 @@
 //! session log is written when the session ends (quit, Ctrl-C, success, failure, device lost).
 
 use crate::{emit, scene_path};
-use spin_assist::Method;
+use spin_assist::{Controller, Method};
 use spin_io::device::Update;
 use spin_io::hid::FULL_SCALE_COUNTS;
 use spin_io::keyboard::{KeyCommand, KeyboardState, Terminal};
@@ -12,12 +12,12 @@ use spin_io::mapping::{self, ButtonAction, Mapping};
 use spin_model::spatial::Se3;
 use spin_rmp::ActionSpace;
 use spin_scene::Scene;
-use spin_session::episode::{Episode, EpisodeConfig, InputSource, Outcome};
+use spin_session::episode::{Episode, EpisodeConfig, InputSource, Outcome, Trace};
 use spin_session::input::{LogInput, Watchdog};
 use spin_session::replay::GRACE;
 use spin_session::spec;
 use spin_session::{Input, Params, SessionSpec};
-use spin_sim::BackendKind;
+use spin_sim::{Backend, BackendKind};
 use std::collections::BTreeMap;
 use std::io::Write as _;
 use std::path::PathBuf;
@@ -268,27 +268,8 @@ pub fn run(args: Args) -> Result<(), String> {
             BackendKind::parse(&args.backend)?,
         )
     };
-    let played: Option<InputLog> = match args.input.strip_prefix("log:") {
-        Some(file) => {
-            let played = log::read(std::path::Path::new(file), ReadOptions::default())
-                .map_err(|e| e.to_string())?
-                .0;
-            spin_session::episode::check_duration(
-                &format!("{file}: the log's time span"),
-                played.duration().max(1e-3),
-            )?;
-            Some(played)
-        }
-        None => None,
-    };
-    let mut input = match &played {
-        Some(l) => SessionInput::Log(Watchdog::new(LogInput::new(l, GRACE))),
-        None => SessionInput::Live(Box::new(Watchdog::new(Live {
-            device: open_device(&args)?,
-            lost: None,
-            commands: Vec::new(),
-        }))),
-    };
+    let played = read_played(&args.input)?;
+    let mut input = open_input(&args, played.as_ref())?;
     let raw_mode = matches!(
         &input,
         SessionInput::Live(w) if matches!(w.inner.device, Device::Keyboard { .. })
@@ -298,37 +279,73 @@ pub fn run(args: Args) -> Result<(), String> {
     ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::SeqCst))
         .map_err(|e| format!("cannot catch Ctrl-C and termination signals: {e}"))?;
     let nl = if raw_mode { "\r\n" } else { "\n" };
+    print_header(&args, &session, raw_mode, nl);
+    let report = run_segments(&args, &session, &mut input, nl)?;
+    drop(input); // leaves raw mode before the summary
+    emit(&report)
+}
+
+/// The log `--input log:FILE` plays, read and its time span checked; `None` for live input.
+fn read_played(input: &str) -> Result<Option<InputLog>, String> {
+    match input.strip_prefix("log:") {
+        Some(file) => {
+            let played = log::read(std::path::Path::new(file), ReadOptions::default())
+                .map_err(|e| e.to_string())?
+                .0;
+            spin_session::episode::check_duration(
+                &format!("{file}: the log's time span"),
+                played.duration().max(1e-3),
+            )?;
+            Ok(Some(played))
+        }
+        None => Ok(None),
+    }
+}
+
+/// The session's input behind the watchdog: the played log in real time, or the live device
+/// opened.
+fn open_input<'a>(args: &Args, played: Option<&'a InputLog>) -> Result<SessionInput<'a>, String> {
+    Ok(match played {
+        Some(l) => SessionInput::Log(Watchdog::new(LogInput::new(l, GRACE))),
+        None => SessionInput::Live(Box::new(Watchdog::new(Live {
+            device: open_device(args)?,
+            lost: None,
+            commands: Vec::new(),
+        }))),
+    })
+}
+
+/// The first lines: what runs, and the keys (raw mode) or how to end the session.
+fn print_header(args: &Args, session: &SessionSpec, raw_mode: bool, nl: &str) {
     let mut out = std::io::stdout();
     let _ = write!(
         out,
-        "teleop: scene '{}', method {first_method}, input {}, mapping '{}', {} backend, {} action space{nl}{}{nl}",
-        scene.name,
+        "teleop: scene '{}', method {}, input {}, mapping '{}', {} backend, {} action space{nl}{}{nl}",
+        session.scene.name,
+        session.method,
         args.input,
-        mapping.name,
+        session.mapping.name,
         args.backend,
         session.action_space.name(),
         if raw_mode { KEYS } else { "Ctrl-C ends the session" }
     );
     let _ = out.flush();
+}
+
+/// The segments of the session, one after another until one ends other than by a reset;
+/// returns their summaries.
+fn run_segments(
+    args: &Args,
+    session: &SessionSpec,
+    input: &mut SessionInput,
+    nl: &str,
+) -> Result<String, String> {
+    let mut out = std::io::stdout();
     let mut report = String::new();
     let mut segment = 1;
     loop {
-        let log_path = if segment == 1 {
-            args.log.clone()
-        } else {
-            let stem = args
-                .log
-                .file_stem()
-                .and_then(|s| s.to_str())
-                .unwrap_or("session");
-            let ext = args
-                .log
-                .extension()
-                .and_then(|s| s.to_str())
-                .unwrap_or("csv");
-            args.log.with_file_name(format!("{stem}-{segment}.{ext}"))
-        };
-        let end = run_segment(&args, &session, &mut input, &log_path, nl, &mut report)?;
+        let log_path = segment_log(&args.log, segment);
+        let end = run_segment(args, session, input, &log_path, nl, &mut report)?;
         match end {
             End::Reset => {
                 segment += 1;
@@ -337,8 +354,21 @@ pub fn run(args: Args) -> Result<(), String> {
             End::Episode(_) | End::Quit(_) => break,
         }
     }
-    drop(input); // leaves raw mode before the summary
-    emit(&report)
+    Ok(report)
+}
+
+/// The log of segment `segment`: `log` itself for the first, `STEM-N.EXT` next to it after.
+fn segment_log(log: &std::path::Path, segment: usize) -> PathBuf {
+    if segment == 1 {
+        log.to_path_buf()
+    } else {
+        let stem = log
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or("session");
+        let ext = log.extension().and_then(|s| s.to_str()).unwrap_or("csv");
+        log.with_file_name(format!("{stem}-{segment}.{ext}"))
+    }
 }
 
 /// One episode of `session` (started with its method; the operator may switch), from the
@@ -351,219 +381,408 @@ fn run_segment(
     nl: &str,
     report: &mut String,
 ) -> Result<End, String> {
-    use std::fmt::Write as _;
-    let (scene, mapping, first_method) = (session.scene, session.mapping, session.method);
-    let mut method = first_method;
-    let metadata = session.metadata(Input::Described(&args.input))?;
-    let cfg = EpisodeConfig {
-        record_trace: true,
-        ..session.episode_config()
-    };
-    let new_controller = |m: Method, q: &[f64]| {
-        let mut c = SessionSpec {
-            method: m,
-            ..*session
+    let mut segment = Segment::open(args, session, log_path)?;
+    let mut out = std::io::stdout();
+    let end = loop {
+        if let Some(end) = segment.tick(input, &mut out)? {
+            break end;
         }
-        .controller(None);
-        c.reset(q);
-        c
     };
-    let mut backend = session.backend(cfg.dt);
-    let mut controller = new_controller(method, backend.q());
-    let mut episode = Episode::new(scene, &mut controller, backend.as_ref(), cfg);
-    let state = Some((scene.robot.robot.dof(), controller.belief().len()));
-    let mut writer = LogWriter::create(log_path, &metadata, state).map_err(|e| e.to_string())?;
+    let _ = write!(out, "{nl}");
+    segment.finish(args, log_path, end, report)
+}
+
+/// A controller running `m` for `session`, reset to `q`.
+fn controller_for(session: &SessionSpec, m: Method, q: &[f64]) -> Controller {
+    let mut c = SessionSpec {
+        method: m,
+        ..*session
+    }
+    .controller(None);
+    c.reset(q);
+    c
+}
+
+/// A running segment: its episode, controller and backend, the log being written, and the
+/// live loop's state.
+struct Segment<'s> {
+    session: &'s SessionSpec<'s>,
+    dt: f64,
+    backend: Box<dyn Backend + Send + Sync>,
+    controller: Controller,
+    episode: Episode<'s>,
+    writer: LogWriter,
     #[cfg(feature = "rerun")]
-    let mut viewer = if args.rerun
+    viewer: Option<crate::recording::Recorder>,
+    #[cfg(feature = "rerun")]
+    last_frame: f64,
+    /// Samples written to the log so far.
+    written: usize,
+    /// The method chosen, and whether assistance is on (off: pure teleoperation).
+    method: Method,
+    assisted: bool,
+    last_buttons: u32,
+    /// Success is lifting the true target (the backend simulates its object).
+    lifts: bool,
+    /// The method switches, as `TIME s:METHOD`.
+    switches: Vec<String>,
+    worst_step: Duration,
+    overruns: usize,
+    start: Instant,
+    /// Ticks done.
+    k: u64,
+    last_status: f64,
+}
+
+impl<'s> Segment<'s> {
+    /// Opens the segment: the backend at the scene's start, the controller, the episode, the
+    /// session log, and the viewer if `--rerun` finds one running; the clock starts last.
+    fn open(
+        args: &Args,
+        session: &'s SessionSpec<'s>,
+        log_path: &std::path::Path,
+    ) -> Result<Segment<'s>, String> {
+        let (scene, mapping) = (session.scene, session.mapping);
+        let metadata = session.metadata(Input::Described(&args.input))?;
+        let cfg = EpisodeConfig {
+            record_trace: true,
+            ..session.episode_config()
+        };
+        let backend = session.backend(cfg.dt);
+        let mut controller = controller_for(session, session.method, backend.q());
+        let episode = Episode::new(scene, &mut controller, backend.as_ref(), cfg);
+        let state = Some((scene.robot.robot.dof(), controller.belief().len()));
+        let writer = LogWriter::create(log_path, &metadata, state).map_err(|e| e.to_string())?;
+        #[cfg(feature = "rerun")]
+        let viewer = open_viewer(args, session)?;
+        let lifts = backend.has_object(scene.true_target.unwrap_or(0));
+        if mapping.button_bit(ButtonAction::Grasp) == 0 {
+            eprintln!(
+                "warning: mapping '{}' has no grasp button: the hand cannot close this session",
+                mapping.name
+            );
+        }
+        let start = Instant::now();
+        Ok(Segment {
+            session,
+            dt: cfg.dt,
+            backend,
+            controller,
+            episode,
+            writer,
+            #[cfg(feature = "rerun")]
+            viewer,
+            #[cfg(feature = "rerun")]
+            last_frame: f64::NEG_INFINITY,
+            written: 0,
+            method: session.method,
+            assisted: true,
+            last_buttons: 0,
+            lifts,
+            switches: Vec::new(),
+            worst_step: Duration::ZERO,
+            overruns: 0,
+            start,
+            k: 0,
+            last_status: f64::NEG_INFINITY,
+        })
+    }
+
+    /// One control tick: the episode's step, its new samples logged and their buttons acted
+    /// on, the viewer's frame, the operator's commands, the status line, then the wait for the
+    /// next tick; `Some` when the segment ends (the tick then neither counts nor waits).
+    fn tick(
+        &mut self,
+        input: &mut SessionInput,
+        out: &mut std::io::Stdout,
+    ) -> Result<Option<End>, String> {
+        if INTERRUPTED.load(Ordering::SeqCst) {
+            return Ok(Some(End::Quit(
+                "interrupted (Ctrl-C or a termination signal)".into(),
+            )));
+        }
+        let tick = Instant::now();
+        let t = self.k as f64 * self.dt;
+        let outcome = self
+            .episode
+            .step(
+                &mut self.controller,
+                input,
+                self.session.mapping,
+                self.backend.as_mut(),
+            )
+            .cloned();
+        let mut commands = Vec::new();
+        self.log_new_samples(&mut commands)?;
+        #[cfg(feature = "rerun")]
+        self.show_frame(t)?;
+        if let Some(o) = outcome {
+            return Ok(Some(End::Episode(self.outcome_text(o))));
+        }
+        if let Some(end) = live_commands(input, t, &mut commands) {
+            return Ok(Some(end));
+        }
+        if let Some(end) = self.act_on(commands, t) {
+            return Ok(Some(end));
+        }
+        if t - self.last_status >= 0.1 {
+            self.last_status = t;
+            self.status_line(out, t);
+        }
+        self.pace(tick);
+        Ok(None)
+    }
+
+    /// New samples: into the log with their state; the commands of the buttons newly pressed
+    /// appended to `commands`.
+    fn log_new_samples(&mut self, commands: &mut Vec<KeyCommand>) -> Result<(), String> {
+        let Some(trace) = self.episode.trace() else {
+            return Ok(());
+        };
+        let mapping = self.session.mapping;
+        while self.written < trace.samples.len() {
+            let s = trace.samples[self.written];
+            self.writer
+                .push(&s, Some(&trace.states[self.written]))
+                .map_err(|e| e.to_string())?;
+            self.written += 1;
+            let pressed = s.buttons & !self.last_buttons;
+            self.last_buttons = s.buttons;
+            for b in (0..32).filter(|b| pressed & (1 << b) != 0) {
+                commands.extend(match mapping.button(b) {
+                    // The episode toggles the hand on its own.
+                    Some(ButtonAction::Grasp) => None,
+                    Some(ButtonAction::Assist) => Some(KeyCommand::Assist),
+                    Some(ButtonAction::Reset) => Some(KeyCommand::Reset),
+                    None => None,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The viewer's frame of the latest sample, at most 30 per second of simulated time.
+    #[cfg(feature = "rerun")]
+    fn show_frame(&mut self, t: f64) -> Result<(), String> {
+        if let (Some(v), Some(tr)) = (&mut self.viewer, self.episode.trace()) {
+            if t - self.last_frame >= 1.0 / 30.0 && !tr.samples.is_empty() {
+                self.last_frame = t;
+                let k = tr.samples.len() - 1;
+                v.frame(self.session.scene, tr, k)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Why the episode ended, as the report says it.
+    fn outcome_text(&self, o: Outcome) -> String {
+        match o {
+            Outcome::Success { time } if self.lifts => {
+                format!("success: the true target lifted at {time:.2} s")
+            }
+            Outcome::Success { time } => {
+                format!("success: the true target reached and held from {time:.2} s")
+            }
+            other => other.cause(),
+        }
+    }
+
+    /// Acts on the operator's commands: quit, reset, assistance on/off, the next method (a new
+    /// controller starts from the state now); `Some` when the segment ends.
+    fn act_on(&mut self, commands: Vec<KeyCommand>, t: f64) -> Option<End> {
+        let mut quit = None;
+        for c in commands {
+            let before = (self.method, self.assisted);
+            match c {
+                KeyCommand::Quit => quit = Some(End::Quit("quit".into())),
+                KeyCommand::Reset => quit = Some(End::Reset),
+                KeyCommand::Assist => self.assisted = !self.assisted,
+                KeyCommand::NextMethod => {
+                    let i = Method::ALL
+                        .iter()
+                        .position(|m| *m == self.method)
+                        .unwrap_or(0);
+                    self.method = Method::ALL[(i + 1) % Method::ALL.len()];
+                }
+                _ => {}
+            }
+            if (self.method, self.assisted) != before {
+                // Assistance off is pure teleoperation; a new controller starts from here.
+                let running = if self.assisted {
+                    self.method
+                } else {
+                    Method::Pt
+                };
+                self.switches.push(format!("{t:.3}s:{running}"));
+                self.controller = controller_for(self.session, running, self.backend.q());
+            }
+        }
+        quit
+    }
+
+    /// The status line (redrawn in place): time, method, w_c, belief, the leading target,
+    /// clearance, hand, and the loop's timing.
+    fn status_line(&self, out: &mut std::io::Stdout, t: f64) {
+        let scene = self.session.scene;
+        let (controller, overruns) = (&self.controller, self.overruns);
+        let running = controller.method();
+        let b = controller.belief();
+        let offset = usize::from(running.models_user());
+        let goals = &b[offset.min(b.len())..];
+        let lead = (0..goals.len().min(scene.targets.len()))
+            .max_by(|&x, &y| goals[x].total_cmp(&goals[y]))
+            .map_or("-", |i| scene.targets[i].name.as_str());
+        let beliefs: Vec<String> = scene
+            .targets
+            .iter()
+            .zip(goals)
+            .map(|(tg, p)| format!("{} {p:.2}", tg.name))
+            .collect();
+        let _ = write!(
+            out,
+            "\r\x1b[2Kt {t:6.2} s  {running}{}  w_c {}  {}  lead {lead}  clearance {}  grasp {}  step ≤ {:.0} µs, {overruns} late",
+            if self.assisted { "" } else { " (assistance off)" },
+            if running.models_user() { format!("{:.2}", b[0]) } else { "-".into() },
+            beliefs.join(" "),
+            {
+                let c = controller.policy_data().report.min_clearance;
+                if c.is_finite() { format!("{:.0} mm", c * 1e3) } else { "–".into() }
+            },
+            if self.episode.grasp() { "closed" } else { "open" },
+            self.worst_step.as_secs_f64() * 1e6,
+        );
+        let _ = out.flush();
+    }
+
+    /// Counts the tick (begun at `tick`) and sleeps until the next one is due; a tick already
+    /// late counts as an overrun.
+    fn pace(&mut self, tick: Instant) {
+        self.k += 1;
+        self.worst_step = self.worst_step.max(tick.elapsed());
+        let due = self.start + Duration::from_secs_f64(self.k as f64 * self.dt);
+        match due.checked_duration_since(Instant::now()) {
+            Some(wait) => std::thread::sleep(wait),
+            None => self.overruns += 1,
+        }
+    }
+
+    /// The end of the segment: the viewer flushed, the Rerun recording written (`--rerun`),
+    /// the summary appended to `report`, and the session log finished (unless no input came).
+    fn finish(
+        self,
+        args: &Args,
+        log_path: &std::path::Path,
+        end: End,
+        report: &mut String,
+    ) -> Result<End, String> {
+        use std::fmt::Write as _;
+        let scene = self.session.scene;
+        #[cfg(feature = "rerun")]
+        if let Some(v) = self.viewer {
+            v.finish()?;
+        }
+        let result = self.episode.finish();
+        let recorded = match &result.trace {
+            Some(trace) if args.rerun => {
+                write_rrd(log_path, scene, trace, self.session.method.models_user())?
+            }
+            _ => String::new(),
+        };
+        let why = match &end {
+            End::Episode(w) | End::Quit(w) => w.clone(),
+            End::Reset => "reset".into(),
+        };
+        let _ = writeln!(report, "session ended: {why}");
+        let _ = writeln!(
+            report,
+            "metrics: {}; loop: worst step {:.0} µs, {} late ticks of {}",
+            result.metrics.line(),
+            self.worst_step.as_secs_f64() * 1e6,
+            self.overruns,
+            self.k
+        );
+        if self.written == 0 {
+            let _ = writeln!(report, "no input arrived: no session log written");
+        } else {
+            finish_log(self.writer, why, &self.switches, self.written, report)?;
+        }
+        report.push_str(&recorded);
+        Ok(end)
+    }
+}
+
+/// Live input: its keyboard commands appended to `commands`; `Some` once the device has been
+/// lost for over a second.
+fn live_commands(input: &mut SessionInput, t: f64, commands: &mut Vec<KeyCommand>) -> Option<End> {
+    if let SessionInput::Live(w) = input {
+        commands.append(&mut w.inner.commands);
+        if let Some((at, why)) = &w.inner.lost {
+            if t - at > 1.0 {
+                return Some(End::Quit(format!(
+                    "input lost at t = {at:.2} s ({why}); the watchdog stopped the arm"
+                )));
+            }
+        }
+    }
+    None
+}
+
+/// A viewer to stream to when `--rerun` is given and one listens on port 9876.
+#[cfg(feature = "rerun")]
+fn open_viewer(
+    args: &Args,
+    session: &SessionSpec,
+) -> Result<Option<crate::recording::Recorder>, String> {
+    let scene = session.scene;
+    if args.rerun
         && std::net::TcpStream::connect_timeout(
             &([127, 0, 0, 1], 9876).into(),
             Duration::from_millis(200),
         )
         .is_ok()
     {
-        let hypotheses = first_method
+        let hypotheses = session
+            .method
             .models_user()
             .then(|| "user".to_string())
             .into_iter()
             .chain(scene.targets.iter().map(|t| t.name.clone()))
             .collect();
-        Some(crate::recording::Recorder::to_viewer(scene, hypotheses)?)
+        Ok(Some(crate::recording::Recorder::to_viewer(
+            scene, hypotheses,
+        )?))
     } else {
-        None
-    };
-    #[cfg(feature = "rerun")]
-    let mut last_frame = f64::NEG_INFINITY;
-    let mut written = 0usize;
-    let (mut assisted, mut last_buttons) = (true, 0u32);
-    let lifts = backend.has_object(scene.true_target.unwrap_or(0));
-    if mapping.button_bit(ButtonAction::Grasp) == 0 {
-        eprintln!(
-            "warning: mapping '{}' has no grasp button: the hand cannot close this session",
-            mapping.name
-        );
+        Ok(None)
     }
-    let mut switches: Vec<String> = Vec::new();
-    let (mut worst_step, mut overruns) = (Duration::ZERO, 0usize);
-    let mut out = std::io::stdout();
-    let start = Instant::now();
-    let mut k: u64 = 0;
-    let mut last_status = f64::NEG_INFINITY;
-    let end = loop {
-        if INTERRUPTED.load(Ordering::SeqCst) {
-            break End::Quit("interrupted (Ctrl-C or a termination signal)".into());
-        }
-        let tick = Instant::now();
-        let t = k as f64 * cfg.dt;
-        let outcome = episode
-            .step(&mut controller, input, mapping, backend.as_mut())
-            .cloned();
-        // New samples: into the log with their state; their buttons acted on.
-        let mut commands = Vec::new();
-        if let Some(trace) = episode.trace() {
-            while written < trace.samples.len() {
-                let s = trace.samples[written];
-                writer
-                    .push(&s, Some(&trace.states[written]))
-                    .map_err(|e| e.to_string())?;
-                written += 1;
-                let pressed = s.buttons & !last_buttons;
-                last_buttons = s.buttons;
-                for b in (0..32).filter(|b| pressed & (1 << b) != 0) {
-                    commands.extend(match mapping.button(b) {
-                        // The episode toggles the hand on its own.
-                        Some(ButtonAction::Grasp) => None,
-                        Some(ButtonAction::Assist) => Some(KeyCommand::Assist),
-                        Some(ButtonAction::Reset) => Some(KeyCommand::Reset),
-                        None => None,
-                    });
-                }
-            }
-        }
-        #[cfg(feature = "rerun")]
-        if let (Some(v), Some(tr)) = (&mut viewer, episode.trace()) {
-            if t - last_frame >= 1.0 / 30.0 && !tr.samples.is_empty() {
-                last_frame = t;
-                let k = tr.samples.len() - 1;
-                v.frame(scene, tr, k)?;
-            }
-        }
-        if let Some(o) = outcome {
-            break End::Episode(match o {
-                Outcome::Success { time } if lifts => {
-                    format!("success: the true target lifted at {time:.2} s")
-                }
-                Outcome::Success { time } => {
-                    format!("success: the true target reached and held from {time:.2} s")
-                }
-                other => other.cause(),
-            });
-        }
-        if let SessionInput::Live(w) = input {
-            commands.append(&mut w.inner.commands);
-            if let Some((at, why)) = &w.inner.lost {
-                if t - at > 1.0 {
-                    break End::Quit(format!(
-                        "input lost at t = {at:.2} s ({why}); the watchdog stopped the arm"
-                    ));
-                }
-            }
-        }
-        let mut quit = None;
-        for c in commands {
-            let before = (method, assisted);
-            match c {
-                KeyCommand::Quit => quit = Some(End::Quit("quit".into())),
-                KeyCommand::Reset => quit = Some(End::Reset),
-                KeyCommand::Assist => assisted = !assisted,
-                KeyCommand::NextMethod => {
-                    let i = Method::ALL.iter().position(|m| *m == method).unwrap_or(0);
-                    method = Method::ALL[(i + 1) % Method::ALL.len()];
-                }
-                _ => {}
-            }
-            if (method, assisted) != before {
-                // Assistance off is pure teleoperation; a new controller starts from here.
-                let running = if assisted { method } else { Method::Pt };
-                switches.push(format!("{t:.3}s:{running}"));
-                controller = new_controller(running, backend.q());
-            }
-        }
-        if let Some(q) = quit {
-            break q;
-        }
-        if t - last_status >= 0.1 {
-            last_status = t;
-            let running = controller.method();
-            let b = controller.belief();
-            let offset = usize::from(running.models_user());
-            let goals = &b[offset.min(b.len())..];
-            let lead = (0..goals.len().min(scene.targets.len()))
-                .max_by(|&x, &y| goals[x].total_cmp(&goals[y]))
-                .map_or("-", |i| scene.targets[i].name.as_str());
-            let beliefs: Vec<String> = scene
-                .targets
-                .iter()
-                .zip(goals)
-                .map(|(tg, p)| format!("{} {p:.2}", tg.name))
-                .collect();
-            let _ = write!(
-                out,
-                "\r\x1b[2Kt {t:6.2} s  {running}{}  w_c {}  {}  lead {lead}  clearance {}  grasp {}  step ≤ {:.0} µs, {overruns} late",
-                if assisted { "" } else { " (assistance off)" },
-                if running.models_user() { format!("{:.2}", b[0]) } else { "-".into() },
-                beliefs.join(" "),
-                {
-                    let c = controller.policy_data().report.min_clearance;
-                    if c.is_finite() { format!("{:.0} mm", c * 1e3) } else { "–".into() }
-                },
-                if episode.grasp() { "closed" } else { "open" },
-                worst_step.as_secs_f64() * 1e6,
-            );
-            let _ = out.flush();
-        }
-        k += 1;
-        worst_step = worst_step.max(tick.elapsed());
-        let due = start + Duration::from_secs_f64(k as f64 * cfg.dt);
-        match due.checked_duration_since(Instant::now()) {
-            Some(wait) => std::thread::sleep(wait),
-            None => overruns += 1,
-        }
-    };
-    let _ = write!(out, "{nl}");
-    #[cfg(feature = "rerun")]
-    if let Some(v) = viewer {
-        v.finish()?;
-    }
-    let result = episode.finish();
-    let mut recorded = String::new();
-    if args.rerun {
-        if let Some(trace) = &result.trace {
-            let rrd = log_path.with_extension("rrd");
-            crate::write_recording(&rrd, scene, trace, first_method.models_user())?;
-            recorded = format!(
-                "Rerun recording: {} (open it: rerun {})\n",
-                rrd.display(),
-                rrd.display()
-            );
-        }
-    }
-    let why = match &end {
-        End::Episode(w) | End::Quit(w) => w.clone(),
-        End::Reset => "reset".into(),
-    };
-    let m = &result.metrics;
-    let _ = writeln!(report, "session ended: {why}");
-    let _ = writeln!(
-        report,
-        "metrics: {}; loop: worst step {:.0} µs, {overruns} late ticks of {k}",
-        m.line(),
-        worst_step.as_secs_f64() * 1e6
-    );
-    if written == 0 {
-        let _ = writeln!(report, "no input arrived: no session log written");
-        report.push_str(&recorded);
-        return Ok(end);
-    }
+}
+
+/// Writes the segment's Rerun recording next to its log (LOG.rrd); returns the report's line
+/// about it.
+fn write_rrd(
+    log_path: &std::path::Path,
+    scene: &Scene,
+    trace: &Trace,
+    models_user: bool,
+) -> Result<String, String> {
+    let rrd = log_path.with_extension("rrd");
+    crate::write_recording(&rrd, scene, trace, models_user)?;
+    Ok(format!(
+        "Rerun recording: {} (open it: rerun {})\n",
+        rrd.display(),
+        rrd.display()
+    ))
+}
+
+/// Finishes the session log with why the segment ended and its method switches, and appends
+/// the report's line about it.
+fn finish_log(
+    writer: LogWriter,
+    why: String,
+    switches: &[String],
+    written: usize,
+    report: &mut String,
+) -> Result<(), String> {
+    use std::fmt::Write as _;
     let mut extra = BTreeMap::new();
     extra.insert("end".to_string(), why);
     if !switches.is_empty() {
@@ -584,6 +803,5 @@ fn run_segment(
         },
         log_written.display()
     );
-    report.push_str(&recorded);
-    Ok(end)
+    Ok(())
 }

@@ -509,18 +509,32 @@ fn inputs_at_a_scale_no_robot_or_session_has_are_refused_at_once() {
     assert!(code == 2 && err.contains("1000000"), "exit {code}: {err}");
 }
 
+/// Waits (up to a minute) until the journal at `path` holds a row.
+fn wait_for_rows(path: &std::path::Path) {
+    let started = std::time::Instant::now();
+    while started.elapsed().as_secs() < 60 {
+        let rows = std::fs::read_to_string(path).map_or(0, |t| t.lines().count().saturating_sub(1));
+        if rows > 0 {
+            return;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    panic!("no row in {} after a minute", path.display());
+}
+
 #[test]
 fn an_eval_stopped_early_writes_what_finished_and_says_so() {
     let dir = scratch("stopped");
     let out = dir.join("out");
-    // The default grid (900 episodes) stopped after about a second.
+    // The default grid (900 episodes), stopped once some of its episodes have finished.
     let child = Command::new(env!("CARGO_BIN_EXE_spin-sa"))
         .args(["eval", "--out", s(&out)])
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(1500));
+    // Once some episodes have finished (their rows are in the journal), whatever the load.
+    wait_for_rows(&out.join("episodes.journal"));
     let sent = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status()
@@ -560,7 +574,7 @@ fn an_eval_killed_mid_run_resumes_to_the_outputs_of_one_that_never_stopped() {
         .stderr(std::process::Stdio::null())
         .spawn()
         .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(1500));
+    wait_for_rows(&out.join("episodes.journal"));
     child.kill().unwrap();
     child.wait().unwrap();
     let journal = std::fs::read_to_string(out.join("episodes.journal")).unwrap();

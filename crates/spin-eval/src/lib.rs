@@ -8,3 +8,4 @@
 pub mod eval;
 pub mod figures;
 pub mod journal;
+pub mod report;

@@ -1,8 +1,9 @@
 //! The evaluation harness: the same grid and seeds give a byte-identical CSV.
 
 use spin_assist::{Likelihood, Method};
-use spin_eval::eval::{csv, run, summary, Grid};
+use spin_eval::eval::{run, Grid};
 use spin_eval::figures::write_all;
+use spin_eval::report::{csv, summary};
 use spin_rmp::ActionSpace;
 use spin_scene::Scene;
 use spin_session::episode::EpisodeConfig;

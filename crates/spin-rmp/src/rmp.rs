@@ -10,7 +10,11 @@
 //! A weight scales `f` and `M` together: it is the exponent of the leaf's Gibbs factor in the
 //! product of experts, so `w = 0` removes the leaf and `w = 1` leaves it as it is.
 
-use nalgebra::{DMatrix, DVector, Matrix3, Matrix3xX, Matrix6, Matrix6xX, Vector3, Vector6};
+use nalgebra::storage::Storage;
+use nalgebra::{
+    DMatrix, DVector, DimName, Dyn, Matrix, Matrix3, Matrix3xX, Matrix6, Matrix6xX, Vector3,
+    Vector6, U1,
+};
 
 /// The joint-space RMP being accumulated, and the resolve's scratch.
 #[derive(Clone, Debug)]
@@ -96,19 +100,7 @@ impl JointRmp {
         }
         let g = (f - m * jdqd) * w;
         self.mj.gemm(w, m, j, 0.0);
-        let n = j.ncols();
-        for c in 0..n {
-            let jc = j.column(c);
-            self.f[c] += jc.dot(&g);
-            let mjc = self.mj.column(c);
-            for r in c..n {
-                let v = j.column(r).dot(&mjc);
-                self.m[(r, c)] += v;
-                if r != c {
-                    self.m[(c, r)] += v;
-                }
-            }
-        }
+        pull_back(&mut self.f, &mut self.m, j, &g, &self.mj);
     }
 
     /// Adds a 6-D RMP whose curvature term is already folded into its force, with Jacobian
@@ -120,19 +112,7 @@ impl JointRmp {
             let col = m * j.fixed_view::<6, 1>(0, c);
             self.mj6.set_column(c, &col);
         }
-        let n = j.ncols();
-        for c in 0..n {
-            let jc = j.column(c);
-            self.f[c] += jc.dot(f);
-            let mjc = self.mj6.column(c);
-            for r in c..n {
-                let v = j.column(r).dot(&mjc);
-                self.m[(r, c)] += v;
-                if r != c {
-                    self.m[(c, r)] += v;
-                }
-            }
-        }
+        pull_back(&mut self.f, &mut self.m, j, f, &self.mj6);
     }
 
     /// Solves `(M_q + λ I) q̈ = f_q` into `qdd`, then bounds `|q̈_i| ≤ max_acc` by scaling the
@@ -177,6 +157,39 @@ impl JointRmp {
             report.clipped = true;
         }
         report
+    }
+}
+
+/// The pullback of a `D`-dimensional RMP whose force `g` already holds its weight and
+/// curvature term and whose `M J` (`D × n`, weighted) is precomputed: `f_q += Jᵀ g` and
+/// `M_q += Jᵀ (M J)`, the lower triangle computed and mirrored (`M_q` stays exactly
+/// symmetric). Shared by [`JointRmp::add_natural3`] and [`JointRmp::add_pulled6`]; it writes
+/// only into `f_q` and `M_q`, so it allocates nothing.
+#[inline]
+fn pull_back<D, SJ, SG, SM>(
+    f_q: &mut DVector<f64>,
+    m_q: &mut DMatrix<f64>,
+    j: &Matrix<f64, D, Dyn, SJ>,
+    g: &Matrix<f64, D, U1, SG>,
+    mj: &Matrix<f64, D, Dyn, SM>,
+) where
+    D: DimName,
+    SJ: Storage<f64, D, Dyn>,
+    SG: Storage<f64, D, U1>,
+    SM: Storage<f64, D, Dyn>,
+{
+    let n = j.ncols();
+    for c in 0..n {
+        let jc = j.column(c);
+        f_q[c] += jc.dot(g);
+        let mjc = mj.column(c);
+        for r in c..n {
+            let v = j.column(r).dot(&mjc);
+            m_q[(r, c)] += v;
+            if r != c {
+                m_q[(c, r)] += v;
+            }
+        }
     }
 }
 
@@ -269,5 +282,24 @@ mod tests {
         s.add_scalar(&row, 0.1, 0.7, 2.0, 3.0);
         let jr = DVector::from_vec(row);
         assert!((&s.m - &jr * jr.transpose() * 2.1).amax() < 1e-14);
+    }
+
+    #[test]
+    fn pulled6_pullback_equals_the_formula() {
+        let n = 5;
+        let j = Matrix6xX::from_fn(n, |i, k| (i as f64 + 1.0) * 0.25 - k as f64 * 0.15);
+        let a = Matrix6::from_fn(|i, k| ((i * 5 + k * 3) % 7) as f64 * 0.1 - 0.3);
+        let m = a * a.transpose() + Matrix6::identity();
+        let f = Vector6::new(1.0, -2.0, 0.5, 0.3, -0.1, 0.8);
+        let mut rmp = JointRmp::new(n);
+        rmp.add_pulled6(&j, &f, &m);
+        let jt = j.transpose();
+        assert!((&rmp.f - &jt * f).amax() < 1e-13);
+        assert!((&rmp.m - &jt * m * &j).amax() < 1e-13);
+        assert_eq!(
+            rmp.m,
+            rmp.m.transpose(),
+            "the pulled-back metric is exactly symmetric"
+        );
     }
 }

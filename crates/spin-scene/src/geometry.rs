@@ -1,9 +1,9 @@
 //! Obstacle geometry and the sphere ↔ shape signed distance used by the collision leaves.
 //!
 //! Every query projects a sphere centre onto one convex part with `parry3d-f64`'s
-//! [`PointQuery`] in the part's frame (`solid = false`, so `is_inside` tells penetration),
-//! then derives, from the feature the witness lies on, the quantities a distance task map
-//! needs (DESIGN §4):
+//! [`PointQuery`](parry3d_f64::query::PointQuery) in the part's frame (`solid = false`, so
+//! `is_inside` tells penetration), then derives, from the feature the witness lies on, the
+//! quantities a distance task map needs (DESIGN §4):
 //!
 //! - `d = ±‖c − p‖ − r` (negative inside), the **normal** `n = ∂d/∂c` (unit, never NaN);
 //! - the **Hessian** `H = ∂²d/∂c²` (symmetric, `H n = 0`), so that `ṅ = H ċ` and the
@@ -18,10 +18,14 @@
 //!
 //! Inside a shape, the distance is to the nearest boundary point and `H` is taken as 0 (the
 //! medial axis where it jumps has measure zero).
+//!
+//! Each shape's derivation lives in its own file under `proximity/` (`sphere_box.rs`,
+//! `sphere_cylinder.rs`, …), with its formulas; [`Part::sphere_proximity`] calls them through
+//! one dispatcher.
 
 use crate::convert::{from_parry, pose_to_parry, to_parry};
+use crate::proximity::local_proximity;
 use nalgebra::{Matrix3, Vector3};
-use parry3d_f64::query::PointQuery;
 use parry3d_f64::shape::{Ball, ConvexPolyhedron, Cuboid, Cylinder, HalfSpace};
 use spin_model::spatial::Se3;
 
@@ -213,161 +217,6 @@ fn aabb(pose: &Se3, shape: &Shape) -> (Vector3<f64>, Vector3<f64>) {
         }
     }
 }
-
-/// Unit vector of `v`, or `fallback` when `v` is (numerically) zero.
-#[inline]
-fn unit_or(v: Vector3<f64>, fallback: Vector3<f64>) -> Vector3<f64> {
-    let n = v.norm();
-    if n > 1e-12 {
-        v / n
-    } else {
-        fallback
-    }
-}
-
-/// `(I − n nᵀ − t tᵀ)/ρ`: the distance Hessian at a sharp feature (a vertex without `t`, an
-/// edge of direction `t`, along which the distance does not change), ρ = ‖c − p‖.
-#[inline]
-fn sharp(n: &Vector3<f64>, along: Option<&Vector3<f64>>, rho: f64) -> Matrix3<f64> {
-    let mut p = Matrix3::identity() - n * n.transpose();
-    if let Some(t) = along {
-        p -= t * t.transpose();
-    }
-    p / rho.max(1e-9)
-}
-
-/// Witness, normal, Hessian (all in the part frame) and whether `c` is inside.
-fn local_proximity(
-    shape: &Shape,
-    c: &Vector3<f64>,
-) -> (Vector3<f64>, Vector3<f64>, Matrix3<f64>, bool) {
-    let z = Matrix3::zeros();
-    match shape {
-        Shape::Ball(b) => {
-            let n = unit_or(*c, Vector3::z());
-            let rho = c.norm();
-            (n * b.radius, n, sharp(&n, None, rho), rho < b.radius)
-        }
-        Shape::Cuboid(cub) => {
-            let proj = cub.project_local_point(to_parry(c), false);
-            let p = from_parry(proj.point);
-            let h = from_parry(cub.half_extents);
-            if proj.is_inside {
-                // Nearest face: the axis with the smallest margin.
-                let k = (0..3)
-                    .min_by(|&i, &j| (h[i] - c[i].abs()).total_cmp(&(h[j] - c[j].abs())))
-                    .unwrap_or(0);
-                let mut n = Vector3::zeros();
-                n[k] = if c[k] >= 0.0 { -1.0 } else { 1.0 };
-                // n = ∂d/∂c: moving the centre towards the face makes d less negative.
-                return (p, -n, z, true);
-            }
-            let outside: Vec3Mask = [c.x.abs() > h.x, c.y.abs() > h.y, c.z.abs() > h.z];
-            let n = unit_or(c - p, Vector3::z());
-            let rho = (c - p).norm();
-            let hess = match outside.iter().filter(|&&o| o).count() {
-                1 => z,
-                2 => {
-                    let k = outside.iter().position(|&o| !o).unwrap_or(0);
-                    let mut t = Vector3::zeros();
-                    t[k] = 1.0;
-                    sharp(&n, Some(&t), rho)
-                }
-                _ => sharp(&n, None, rho),
-            };
-            (p, n, hess, false)
-        }
-        Shape::Capsule {
-            half_length,
-            radius,
-        } => {
-            let t = c.z.clamp(-half_length, *half_length);
-            let axis_point = Vector3::new(0.0, 0.0, t);
-            let rel = c - axis_point;
-            let rho = rel.norm();
-            let n = unit_or(rel, Vector3::x());
-            let witness = axis_point + n * *radius;
-            let interior = t.abs() < *half_length;
-            let hess = sharp(&n, interior.then_some(&Vector3::z()), rho);
-            (witness, n, hess, rho < *radius)
-        }
-        Shape::Cylinder(cyl) => {
-            // Parry frame: axis along y.
-            let proj = cyl.project_local_point(to_parry(c), false);
-            let p = from_parry(proj.point);
-            let (a, radius) = (cyl.half_height, cyl.radius);
-            let radial = Vector3::new(c.x, 0.0, c.z);
-            let rho = radial.norm();
-            let e_r = unit_or(radial, Vector3::x());
-            if proj.is_inside {
-                let side_margin = radius - rho;
-                let cap_margin = a - c.y.abs();
-                let n = if side_margin < cap_margin {
-                    e_r
-                } else {
-                    Vector3::new(0.0, c.y.signum(), 0.0)
-                };
-                return (p, n, z, true);
-            }
-            let n = unit_or(c - p, Vector3::y());
-            let d = (c - p).norm();
-            let e_phi = Vector3::y().cross(&e_r);
-            let hess = if rho <= radius {
-                z // cap face
-            } else if c.y.abs() <= a {
-                e_phi * e_phi.transpose() / rho.max(1e-9) // side
-            } else {
-                // Rim circle: sharp across it, curved along it.
-                let mut h = sharp(&n, Some(&e_phi), d);
-                h += e_phi * e_phi.transpose() * ((rho - radius) / (d.max(1e-9) * rho.max(1e-9)));
-                h
-            };
-            (p, n, hess, false)
-        }
-        Shape::HalfSpace(hs) => {
-            let normal = from_parry(hs.normal);
-            let proj = hs.project_local_point(to_parry(c), false);
-            (from_parry(proj.point), normal, z, proj.is_inside)
-        }
-        Shape::Convex(poly) => {
-            let proj = poly.project_local_point(to_parry(c), false);
-            let p = from_parry(proj.point);
-            let rho = (c - p).norm();
-            // The feature the witness lies on, from the faces whose planes contain it (parry's
-            // own feature id names a face even when the witness is on that face's border).
-            let mut normals = [Vector3::zeros(); 3];
-            let mut count = 0;
-            for face in poly.faces() {
-                let n_f = from_parry(face.normal);
-                let v0 = poly.vertices_adj_to_face()[face.first_vertex_or_edge as usize];
-                let offset = n_f.dot(&from_parry(poly.points()[v0 as usize]));
-                if (n_f.dot(&p) - offset).abs() < 1e-9 {
-                    if count < 3 {
-                        normals[count] = n_f;
-                    }
-                    count += 1;
-                }
-            }
-            if proj.is_inside {
-                let n = unit_or(p - c, if count > 0 { -normals[0] } else { Vector3::z() });
-                return (p, n, z, true);
-            }
-            let n = unit_or(c - p, normals[0]);
-            let hess = match count {
-                0 | 1 => z,
-                2 => sharp(
-                    &n,
-                    Some(&unit_or(normals[0].cross(&normals[1]), Vector3::z())),
-                    rho,
-                ),
-                _ => sharp(&n, None, rho),
-            };
-            (p, n, hess, false)
-        }
-    }
-}
-
-type Vec3Mask = [bool; 3];
 
 #[cfg(test)]
 mod tests {

@@ -20,7 +20,7 @@
 //! backend, where nothing stops the fingers passing through an object, as on a physical one.
 
 use crate::geometry::Part;
-use crate::scene::{GraspTarget, RobotModel};
+use crate::{GraspTarget, RobotModel};
 use spin_model::lie::so3_log;
 use spin_model::spatial::Se3;
 use spin_model::{forward_kinematics, link_pose, Collision, RobotData};

@@ -78,13 +78,20 @@ pub mod geometry;
 pub mod grasp;
 pub mod grid;
 mod mesh;
+mod parts;
+mod proximity;
 pub mod reach;
+mod robot;
 mod scene;
+mod self_collision;
+mod source;
 pub mod spheres;
+mod variant;
 
 pub use error::SceneError;
 pub use grasp::{GraspState, GraspTest};
+pub use robot::{check_configuration, Hand, RobotModel};
 pub use scene::{
-    check_configuration, reach_target, Contact, GraspTarget, Hand, Obstacle, RobotModel, Scene,
-    World, DEFAULT_OBJECT_FRICTION, DEFAULT_OBJECT_MASS, REACH_RESTARTS,
+    reach_target, Contact, GraspTarget, Obstacle, Scene, World, DEFAULT_OBJECT_FRICTION,
+    DEFAULT_OBJECT_MASS, REACH_RESTARTS,
 };

@@ -1,0 +1,163 @@
+//! Input logs: the device samples of a session (and optionally the state after each), as CSV
+//! or JSON Lines, read strictly.
+//!
+//! **CSV**: optional metadata lines `# key: value` first, then a header naming the columns,
+//! then one sample per line. Required columns `t,x,y,z,roll,pitch,yaw` (time in s; axes in
+//! [−1, 1], HID frame, `roll, pitch, yaw` = rotation about x, y, z; or raw counts with a raw
+//! scale), optional `buttons` (bit field, default 0); columns are found by name, so another
+//! order or extra columns are fine. SPIN's own logs add the state after each sample: `q.0 …`
+//! and `belief.0 …`.
+//!
+//! ```text
+//! # scene: shelf-l
+//! # method: B-SPIN
+//! t,x,y,z,roll,pitch,yaw,buttons
+//! 0,0,-0.5,0,0,0,0,0
+//! 0.01,0,-0.52,0.01,0,0,0,1
+//! ```
+//!
+//! **JSON Lines**: an optional first line `{"meta": {"key": "value", …}}`, then one object per
+//! sample with the same field names (`q` and `belief` as arrays).
+//!
+//! Parsing is strict: a malformed line, a non-finite value, an axis out of range, a time that
+//! goes backwards, a missing column or an empty file is an error naming the file and line.
+//! With `lenient`, bad sample lines are skipped and counted instead (header errors and an
+//! empty result stay errors). Numbers are written in Rust's shortest round-trip form, so a log
+//! read back is bit-identical to what was recorded.
+
+mod read;
+#[cfg(test)]
+mod tests;
+mod write;
+
+pub use read::{parse, MAX_COLUMNS};
+pub use write::{write, LogWriter};
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// The axis columns, in device order.
+pub const AXES: [&str; 6] = ["x", "y", "z", "roll", "pitch", "yaw"];
+
+/// One device sample.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sample {
+    /// Time (s) from the start of the session.
+    pub t: f64,
+    /// Normalised deflections `x, y, z, roll, pitch, yaw` in [−1, 1] (HID frame).
+    pub axes: [f64; 6],
+    /// Buttons held, bit *i* = button *i*.
+    pub buttons: u32,
+}
+
+/// The simulation state recorded after a sample.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepState {
+    /// Joint positions.
+    pub q: Vec<f64>,
+    /// Belief (`user` first, then one per target).
+    pub belief: Vec<f64>,
+}
+
+/// A log read from a file.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct InputLog {
+    /// `key → value` metadata (empty for logs of other tools).
+    pub metadata: BTreeMap<String, String>,
+    /// The samples, time non-decreasing.
+    pub samples: Vec<Sample>,
+    /// The state after each sample, when recorded (same length as `samples`, or empty).
+    pub states: Vec<StepState>,
+}
+
+impl InputLog {
+    /// Duration from the first to the last sample (s).
+    pub fn duration(&self) -> f64 {
+        match (self.samples.first(), self.samples.last()) {
+            (Some(a), Some(b)) => b.t - a.t,
+            _ => 0.0,
+        }
+    }
+}
+
+/// File format.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    /// Comma-separated values.
+    Csv,
+    /// JSON Lines.
+    JsonLines,
+}
+
+impl Format {
+    /// From a file name: `.csv`, or `.jsonl` / `.ndjson`.
+    pub fn from_path(path: &Path) -> Result<Format, LogError> {
+        match path.extension().and_then(|e| e.to_str()) {
+            Some("csv") => Ok(Format::Csv),
+            Some("jsonl") | Some("ndjson") => Ok(Format::JsonLines),
+            _ => Err(LogError {
+                path: path.to_path_buf(),
+                line: None,
+                message: "unknown log format: expected a .csv, .jsonl or .ndjson file".into(),
+            }),
+        }
+    }
+}
+
+/// How to read.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct ReadOptions {
+    /// Skip (and count) bad sample lines instead of failing.
+    pub lenient: bool,
+    /// The axes are raw device counts: divide by this and clip to [−1, 1].
+    pub raw_scale: Option<f64>,
+}
+
+/// A log that could not be read (or written).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LogError {
+    /// The file.
+    pub path: PathBuf,
+    /// The 1-based line, if the problem is on one.
+    pub line: Option<usize>,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl std::fmt::Display for LogError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.line {
+            Some(l) => write!(f, "{}:{l}: {}", self.path.display(), self.message),
+            None => write!(f, "{}: {}", self.path.display(), self.message),
+        }
+    }
+}
+
+impl std::error::Error for LogError {}
+
+/// A line skipped in lenient mode.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Skipped {
+    /// 1-based line.
+    pub line: usize,
+    /// Why.
+    pub reason: String,
+}
+
+/// Reads the log at `path` (format from its extension); also returns the lines skipped in
+/// lenient mode.
+pub fn read(path: &Path, options: ReadOptions) -> Result<(InputLog, Vec<Skipped>), LogError> {
+    let format = Format::from_path(path)?;
+    let bytes = spin_model::files::read_bounded(path, spin_model::files::LOG_LIMIT, "log")
+        .map_err(|e| LogError {
+            path: path.to_path_buf(),
+            line: None,
+            message: e.to_string(),
+        })?;
+    let text = String::from_utf8(bytes).map_err(|e| LogError {
+        path: path.to_path_buf(),
+        line: None,
+        message: format!("not UTF-8 text (byte {})", e.utf8_error().valid_up_to()),
+    })?;
+    parse(&text, format, path, options)
+}

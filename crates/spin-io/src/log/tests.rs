@@ -1,0 +1,194 @@
+use super::*;
+
+fn p(name: &str) -> PathBuf {
+    PathBuf::from(name)
+}
+
+fn csv(text: &str) -> Result<(InputLog, Vec<Skipped>), LogError> {
+    parse(text, Format::Csv, &p("s.csv"), ReadOptions::default())
+}
+
+#[test]
+fn a_byte_order_mark_is_skipped() {
+    let (log, _) = csv("\u{feff}# scene: toy\nt,x,y,z,roll,pitch,yaw\n0,0.5,0,0,0,0,0\n").unwrap();
+    assert_eq!(log.metadata.get("scene").map(String::as_str), Some("toy"));
+    assert_eq!(log.samples[0].axes[0], 0.5);
+}
+
+#[test]
+fn csv_by_header_names_with_metadata() {
+    let (log, skipped) = csv(
+        "# scene: shelf-l\n# method: B-SPIN\nyaw,t,x,y,z,roll,pitch,extra\n0.5,0,0.1,0,0,0,0,zz\n0,0.01,-1,1,0,0,0,\n",
+    )
+    .unwrap();
+    assert!(skipped.is_empty());
+    assert_eq!(log.metadata["scene"], "shelf-l");
+    assert_eq!(log.samples.len(), 2);
+    assert_eq!(log.samples[0].axes, [0.1, 0.0, 0.0, 0.0, 0.0, 0.5]);
+    assert_eq!(log.samples[1].buttons, 0);
+    assert!((log.duration() - 0.01).abs() < 1e-15);
+}
+
+#[test]
+fn strict_errors_name_the_line() {
+    let head = "t,x,y,z,roll,pitch,yaw,buttons\n";
+    let cases = [
+        (format!("{head}0,0,0,0,0,0,0,0\n0.1,0,x,0,0,0,0,0\n"), "s.csv:3: y = 'x': not a number"),
+        (format!("{head}0,NaN,0,0,0,0,0,0\n"), "s.csv:2: x = NaN: not finite"),
+        (format!("{head}0,0,0,1.5,0,0,0,0\n"), "s.csv:2: z = 1.5: out of [-1, 1]"),
+        (format!("{head}0.2,0,0,0,0,0,0,0\n0.1,0,0,0,0,0,0,0\n"), "s.csv:3: time goes backwards"),
+        (format!("{head}0,0,0,0,0,0,0,0\n0.1,0,0"), "s.csv:3: expected 8 fields as in the header, found 3 (the file ends mid-line: truncated?)"),
+        (format!("{head}0,0,0,0,0,0,0,-1\n"), "s.csv:2: buttons = '-1'"),
+        ("t,x,y,z,pitch\n0,0,0,0,0\n".to_string(), "s.csv:1: missing required column(s) roll, yaw"),
+        (String::new(), "s.csv: empty log: no header line"),
+        (head.to_string(), "s.csv: empty log: no samples"),
+        ("# only: metadata\n".to_string(), "no header line"),
+    ];
+    for (text, expect) in cases {
+        let e = csv(&text).unwrap_err().to_string();
+        assert!(
+            e.starts_with(expect) || e.contains(expect),
+            "{e:?} ≠ {expect:?}"
+        );
+    }
+}
+
+#[test]
+fn lenient_skips_and_counts_but_never_returns_an_empty_log() {
+    let text = "t,x,y,z,roll,pitch,yaw\n0,0,0,0,0,0,0\n0.1,bad,0,0,0,0,0\n0.05,0,0,0,0,0,0\n0.2,0,0,0,0,0,0\n";
+    let lenient = ReadOptions {
+        lenient: true,
+        raw_scale: None,
+    };
+    let (log, skipped) = parse(text, Format::Csv, &p("s.csv"), lenient).unwrap();
+    assert_eq!(log.samples.len(), 3);
+    assert_eq!(skipped.len(), 1);
+    assert_eq!(skipped[0].line, 3);
+    let all_bad = "t,x,y,z,roll,pitch,yaw\n0,x,0,0,0,0,0\n";
+    let e = parse(all_bad, Format::Csv, &p("s.csv"), lenient).unwrap_err();
+    assert!(
+        e.message.contains("no valid samples (1 lines skipped)"),
+        "{e}"
+    );
+}
+
+#[test]
+fn raw_counts_are_scaled_and_clipped() {
+    let opts = ReadOptions {
+        lenient: false,
+        raw_scale: Some(350.0),
+    };
+    let (log, _) = parse(
+        "t,x,y,z,roll,pitch,yaw\n0,175,-350,400,0,0,0\n",
+        Format::Csv,
+        &p("s.csv"),
+        opts,
+    )
+    .unwrap();
+    assert_eq!(log.samples[0].axes[..3], [0.5, -1.0, 1.0]);
+}
+
+#[test]
+fn json_lines_read_and_errors() {
+    let text = "{\"meta\": {\"scene\": \"toy\", \"seed\": 3}}\n{\"t\":0,\"x\":0.5,\"y\":0,\"z\":0,\"roll\":0,\"pitch\":0,\"yaw\":0,\"buttons\":2}\n";
+    let (log, _) = parse(
+        text,
+        Format::JsonLines,
+        &p("s.jsonl"),
+        ReadOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(log.metadata["seed"], "3");
+    assert_eq!(log.samples[0].buttons, 2);
+    for (text, expect) in [
+        (
+            "{\"t\":0,\"x\":0}\n",
+            "s.jsonl:1: missing field(s) y, z, roll, pitch, yaw",
+        ),
+        (
+            "{\"t\":0,\"x\":0,\"y\":0,\"z\":0,\"roll\":0,\"pitch\":0,\"yaw\":\"a\"}\n",
+            "yaw = \"a\": not a number",
+        ),
+        ("{\"t\":0,\n", "s.jsonl:1: not JSON"),
+        ("\n\n", "empty log: no samples"),
+    ] {
+        let e = parse(
+            text,
+            Format::JsonLines,
+            &p("s.jsonl"),
+            ReadOptions::default(),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains(expect), "{e:?} ≠ {expect:?}");
+    }
+}
+
+#[test]
+fn write_then_read_is_bit_identical_in_both_formats() {
+    let dir = std::env::temp_dir().join(format!("spin-log-{}", std::process::id()));
+    let mut meta = BTreeMap::new();
+    meta.insert("scene".to_string(), "toy".to_string());
+    let log = InputLog {
+        metadata: meta,
+        samples: (0..50)
+            .map(|k| Sample {
+                t: k as f64 * 0.01,
+                axes: [0.1 * (k as f64).sin(), 1.0 / 3.0, -0.7, 0.0, 1e-17, -1.0],
+                buttons: k % 3,
+            })
+            .collect(),
+        states: (0..50)
+            .map(|k| StepState {
+                q: vec![0.1 + k as f64 * 1e-9, std::f64::consts::PI],
+                belief: vec![0.25, 0.75],
+            })
+            .collect(),
+    };
+    for name in ["a.csv", "a.jsonl"] {
+        let path = dir.join(name);
+        let written = write(&path, &log).unwrap();
+        assert_eq!(written, path);
+        assert!(!dir.join(format!("{name}.partial")).exists());
+        let (back, skipped) = read(&path, ReadOptions::default()).unwrap();
+        assert!(skipped.is_empty());
+        assert!(back == log, "{name}: read back differs");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(300))]
+    #[test]
+    fn corrupt_text_never_panics(text in "[-#:,.0-9a-z\\n{}\\[\\]\" ]{0,300}") {
+        // An error, if any, names the file and says what (and, past the header, the line).
+        if let Err(e) = parse(&text, Format::Csv, &p("f.csv"), ReadOptions::default()) {
+            proptest::prop_assert!(e.to_string().starts_with("f.csv") && !e.message.is_empty());
+        }
+        if let Err(e) = parse(&text, Format::JsonLines, &p("f.jsonl"), ReadOptions::default()) {
+            proptest::prop_assert!(e.to_string().starts_with("f.jsonl") && !e.message.is_empty());
+        }
+        let _ = parse(&text, Format::JsonLines, &p("f.jsonl"), ReadOptions { lenient: true, raw_scale: None });
+    }
+
+    #[test]
+    fn random_bytes_as_a_log_are_an_error_with_the_file(bytes in proptest::collection::vec(proptest::num::u8::ANY, 0..400)) {
+        let text = String::from_utf8_lossy(&bytes);
+        for (format, name) in [(Format::Csv, "r.csv"), (Format::JsonLines, "r.jsonl")] {
+            if let Err(e) = parse(&text, format, &p(name), ReadOptions::default()) {
+                proptest::prop_assert!(e.to_string().starts_with(name), "{e}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_valid_log_with_one_byte_flipped_never_panics(pos in 0usize..200, byte in proptest::num::u8::ANY) {
+        let text = "t,x,y,z,roll,pitch,yaw,buttons\n0,0.1,0,0,0,0,0,0\n0.01,0.2,0,0,0,0,0,1\n0.02,0.3,0,0,0,0,0,0\n";
+        let mut bytes = text.as_bytes().to_vec();
+        let k = pos % bytes.len();
+        bytes[k] = byte;
+        if let Ok(t) = String::from_utf8(bytes) {
+            let _ = parse(&t, Format::Csv, &p("f.csv"), ReadOptions::default());
+        }
+    }
+}

@@ -1,0 +1,225 @@
+//! Writing logs: as they are recorded ([`LogWriter`], to a `.partial` file renamed when
+//! whole) or at once ([`write`]); CSV records through the `csv` crate, numbers in Rust's
+//! shortest round-trip form.
+
+use super::{parse, Format, InputLog, LogError, ReadOptions, Sample, StepState, AXES};
+use serde_json::Value;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Writes a log as it is recorded: to `<path>.partial`, renamed to `path` by
+/// [`LogWriter::finish`] — a session that dies leaves a `.partial` file, never a log that
+/// looks whole.
+pub struct LogWriter {
+    path: PathBuf,
+    partial: PathBuf,
+    sink: Sink,
+    with_state: bool,
+    field: String,
+}
+
+/// Where a [`LogWriter`]'s records go: CSV records through the `csv` crate (after the
+/// metadata comments, written raw), JSON lines through a buffer.
+enum Sink {
+    Csv(Box<csv::Writer<std::fs::File>>),
+    JsonLines(std::io::BufWriter<std::fs::File>),
+}
+
+impl LogWriter {
+    /// Starts a log at `path` (format from the extension) with `metadata`; `state` gives the
+    /// number of joints and belief entries when the state is recorded after each sample.
+    pub fn create(
+        path: &Path,
+        metadata: &BTreeMap<String, String>,
+        state: Option<(usize, usize)>,
+    ) -> Result<LogWriter, LogError> {
+        let format = Format::from_path(path)?;
+        let io = |e: std::io::Error| LogError {
+            path: path.to_path_buf(),
+            line: None,
+            message: e.to_string(),
+        };
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(io)?;
+        }
+        let mut partial = path.as_os_str().to_owned();
+        partial.push(".partial");
+        let partial = PathBuf::from(partial);
+        // Created exclusively: never through a link planted at the name, and never over the
+        // partial log a crashed session left (it may be the only copy of that session).
+        let file = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&partial)
+            .map_err(|e| LogError {
+                path: partial.clone(),
+                line: None,
+                message: if e.kind() == std::io::ErrorKind::AlreadyExists {
+                    "exists: another session is writing it, or one stopped without finishing \
+                     it; move it away (it may be a session's only record) and start again"
+                        .into()
+                } else {
+                    e.to_string()
+                },
+            })?;
+        let mut file = file;
+        let sink = match format {
+            Format::Csv => {
+                let mut head = String::new();
+                for (k, v) in metadata {
+                    let _ = writeln!(head, "# {k}: {}", v.replace('\n', " "));
+                }
+                file.write_all(head.as_bytes()).map_err(io)?;
+                let mut columns: Vec<String> = std::iter::once("t")
+                    .chain(AXES)
+                    .chain(["buttons"])
+                    .map(String::from)
+                    .collect();
+                if let Some((nq, nb)) = state {
+                    columns.extend((0..nq).map(|k| format!("q.{k}")));
+                    columns.extend((0..nb).map(|k| format!("belief.{k}")));
+                }
+                let mut w = csv::Writer::from_writer(file);
+                w.write_record(&columns).map_err(|e| io(e.into()))?;
+                Sink::Csv(Box::new(w))
+            }
+            Format::JsonLines => {
+                let mut w = std::io::BufWriter::new(file);
+                if !metadata.is_empty() {
+                    let meta: serde_json::Map<String, Value> = metadata
+                        .iter()
+                        .map(|(k, v)| (k.clone(), Value::String(v.clone())))
+                        .collect();
+                    writeln!(w, "{}", serde_json::json!({ "meta": meta })).map_err(io)?;
+                }
+                Sink::JsonLines(w)
+            }
+        };
+        Ok(LogWriter {
+            path: path.to_path_buf(),
+            partial,
+            sink,
+            with_state: state.is_some(),
+            field: String::new(),
+        })
+    }
+
+    /// Appends one sample (with the state after it, if this log records state).
+    pub fn push(&mut self, s: &Sample, state: Option<&StepState>) -> Result<(), LogError> {
+        let state = state.filter(|_| self.with_state);
+        let values = || {
+            state
+                .into_iter()
+                .flat_map(|st| st.q.iter().chain(&st.belief))
+        };
+        let f = &mut self.field;
+        let written = match &mut self.sink {
+            Sink::Csv(w) => {
+                // Every value through the one reused field buffer: no allocation per sample.
+                let mut put = |w: &mut csv::Writer<std::fs::File>, v: &dyn std::fmt::Display| {
+                    f.clear();
+                    let _ = write!(f, "{v}");
+                    w.write_field(f.as_bytes())
+                };
+                let mut r = put(w, &s.t);
+                for a in s.axes {
+                    r = r.and_then(|()| put(w, &a));
+                }
+                r = r.and_then(|()| put(w, &s.buttons));
+                for v in values() {
+                    r = r.and_then(|()| put(w, v));
+                }
+                r.and_then(|()| w.write_record(std::iter::empty::<&[u8]>()))
+                    .map_err(std::io::Error::from)
+            }
+            Sink::JsonLines(w) => {
+                f.clear();
+                let _ = write!(f, "{{\"t\":{}", s.t);
+                for (k, a) in AXES.iter().zip(s.axes) {
+                    let _ = write!(f, ",\"{k}\":{a}");
+                }
+                let _ = write!(f, ",\"buttons\":{}", s.buttons);
+                if let Some(st) = state {
+                    let list = |v: &[f64]| {
+                        v.iter()
+                            .map(|x| x.to_string())
+                            .collect::<Vec<_>>()
+                            .join(",")
+                    };
+                    let _ = write!(
+                        f,
+                        ",\"q\":[{}],\"belief\":[{}]",
+                        list(&st.q),
+                        list(&st.belief)
+                    );
+                }
+                f.push_str("}\n");
+                w.write_all(f.as_bytes())
+            }
+        };
+        written.map_err(|e| LogError {
+            path: self.partial.clone(),
+            line: None,
+            message: e.to_string(),
+        })
+    }
+
+    /// Flushes what is buffered to the partial file.
+    fn flush(&mut self) -> std::io::Result<()> {
+        match &mut self.sink {
+            Sink::Csv(w) => w.flush(),
+            Sink::JsonLines(w) => w.flush(),
+        }
+    }
+
+    fn format(&self) -> Format {
+        match self.sink {
+            Sink::Csv(_) => Format::Csv,
+            Sink::JsonLines(_) => Format::JsonLines,
+        }
+    }
+
+    /// Flushes and moves the log to its name, with `extra` metadata added to what it started
+    /// with (things known only at the end, such as method switches during a session).
+    pub fn finish_with(mut self, extra: &BTreeMap<String, String>) -> Result<PathBuf, LogError> {
+        if extra.is_empty() {
+            return self.finish();
+        }
+        let io = |e: std::io::Error, p: &Path| LogError {
+            path: p.to_path_buf(),
+            line: None,
+            message: e.to_string(),
+        };
+        self.flush().map_err(|e| io(e, &self.partial))?;
+        let text = std::fs::read_to_string(&self.partial).map_err(|e| io(e, &self.partial))?;
+        let (log, _) = parse(&text, self.format(), &self.partial, ReadOptions::default())?;
+        let mut metadata = log.metadata.clone();
+        metadata.extend(extra.iter().map(|(k, v)| (k.clone(), v.clone())));
+        std::fs::remove_file(&self.partial).map_err(|e| io(e, &self.partial))?;
+        write(&self.path, &InputLog { metadata, ..log })
+    }
+
+    /// Flushes and moves the log to its name.
+    pub fn finish(mut self) -> Result<PathBuf, LogError> {
+        let io = |e: std::io::Error, p: &Path| LogError {
+            path: p.to_path_buf(),
+            line: None,
+            message: e.to_string(),
+        };
+        self.flush().map_err(|e| io(e, &self.partial))?;
+        std::fs::rename(&self.partial, &self.path).map_err(|e| io(e, &self.path))?;
+        Ok(self.path)
+    }
+}
+
+/// Writes a whole log at once (see [`LogWriter`]).
+pub fn write(path: &Path, log: &InputLog) -> Result<PathBuf, LogError> {
+    let state = log.states.first().map(|s| (s.q.len(), s.belief.len()));
+    let mut w = LogWriter::create(path, &log.metadata, state)?;
+    for (k, s) in log.samples.iter().enumerate() {
+        w.push(s, log.states.get(k))?;
+    }
+    w.finish()
+}

@@ -1,0 +1,452 @@
+//! The robot as SPIN sees it: a URDF plus a tool link, a home posture, collision spheres on
+//! the links, gripper links, the hand's finger joints and the sphere pairs checked for
+//! self-collision. A robot file (`.toml`, see [`file::RobotFile`]) names them; a bare URDF
+//! gets defaults. Loading reads the file's tables one step at a time, each step's errors
+//! pointing at its line; the self-collision pairs are then chosen by
+//! [`self_collision`](crate::self_collision).
+
+use crate::error::{from_toml, SceneError};
+use crate::file::{self, Finite, HandFile};
+use crate::self_collision::self_collision_pairs;
+use crate::source::{finite_vec, read, Ctx};
+use crate::spheres::{self, LinkSphere};
+use nalgebra::Vector3;
+use spin_model::{link_pose, Robot, RobotData};
+use std::path::{Path, PathBuf};
+use toml::Spanned;
+
+/// A robot with what SPIN needs beyond its URDF: tool link, home posture, collision spheres,
+/// gripper links and self-collision pairs.
+#[derive(Clone, Debug)]
+pub struct RobotModel {
+    /// The kinematic and dynamic model.
+    pub robot: Robot,
+    /// The URDF it came from.
+    pub urdf: PathBuf,
+    /// Tool link index.
+    pub tcp: usize,
+    /// Nominal posture (c-space target).
+    pub home: Vec<f64>,
+    /// Collision spheres on the links.
+    pub spheres: Vec<LinkSphere>,
+    /// Per link: is it part of the gripper?
+    pub gripper: Vec<bool>,
+    /// The hand's finger joints and how they grasp, if the robot file names them.
+    pub hand: Option<Hand>,
+    /// Sphere index pairs checked for self-collision.
+    pub self_pairs: Vec<(usize, usize)>,
+    /// Things worth knowing that did not stop the load (missing meshes, auto-allowed pairs).
+    pub warnings: Vec<String>,
+}
+
+/// A parallel hand: finger joints that the grasp command moves between `open` (their home
+/// values) and `closed`, at `speed`, gripping with at most `force` — the model of a hand's own
+/// servo (a Franka Hand grasps at a speed and a force).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Hand {
+    /// Joint indices of the fingers.
+    pub joints: Vec<usize>,
+    /// Their values with the hand open (from `home`).
+    pub open: Vec<f64>,
+    /// Their values with the hand closed.
+    pub closed: Vec<f64>,
+    /// Closing speed of each finger joint (m/s or rad/s).
+    pub speed: f64,
+    /// Largest force (or torque) of each finger joint's servo (N or N·m).
+    pub force: f64,
+}
+
+/// A problem in a robot file's `[hand]`: the byte offset it is at, if more precise than the
+/// table, and what is wrong.
+type HandError = (Option<usize>, String);
+
+impl Hand {
+    /// Reads a robot file's `[hand]`: known movable joints, `closed` within the limits, both
+    /// `open` and `closed` keeping every listed mimic relation (a follower listed with its
+    /// leader), speed and force > 0.
+    fn from_file(robot: &Robot, home: &[f64], spec: &HandFile) -> Result<Hand, HandError> {
+        let joints = hand_joints(robot, spec)?;
+        let at_closed = Some(spec.closed.span().start);
+        let closed = finite_vec(spec.closed.get_ref());
+        if closed.len() != joints.len() {
+            return Err((
+                at_closed,
+                format!(
+                    "hand: {} closed values for {} joints",
+                    closed.len(),
+                    joints.len()
+                ),
+            ));
+        }
+        let open: Vec<f64> = joints.iter().map(|&j| home[j]).collect();
+        for (k, &j) in joints.iter().enumerate() {
+            check_closed_limits(robot, j, closed[k], at_closed)?;
+            check_mimic(robot, &joints, k, &open, &closed, at_closed)?;
+        }
+        check_fingers_move(robot, &joints, &open, &closed, at_closed)?;
+        if spec.speed.0 <= 0.0 || spec.force.0 <= 0.0 {
+            return Err((None, "hand: speed and force must be > 0".into()));
+        }
+        Ok(Hand {
+            joints,
+            open,
+            closed,
+            speed: spec.speed.0,
+            force: spec.force.0,
+        })
+    }
+}
+
+/// The joint indices of the hand's finger joints, each a known movable joint.
+fn hand_joints(robot: &Robot, spec: &HandFile) -> Result<Vec<usize>, HandError> {
+    let mut joints = Vec::new();
+    for name in &spec.joints {
+        let j = robot
+            .joints()
+            .iter()
+            .position(|j| &j.name == name.get_ref())
+            .ok_or_else(|| {
+                (
+                    Some(name.span().start),
+                    format!("hand: unknown movable joint '{}'", name.get_ref()),
+                )
+            })?;
+        joints.push(j);
+    }
+    Ok(joints)
+}
+
+/// Finger joint `j`'s closed value `closed` lies within its limits.
+fn check_closed_limits(
+    robot: &Robot,
+    j: usize,
+    closed: f64,
+    at_closed: Option<usize>,
+) -> Result<(), HandError> {
+    let joint = &robot.joints()[j];
+    if closed < joint.limits.lower || closed > joint.limits.upper {
+        return Err((
+            at_closed,
+            format!(
+                "hand: closed '{}' = {} is outside its limits [{}, {}]",
+                joint.name, closed, joint.limits.lower, joint.limits.upper
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// If the `k`-th finger joint mimics another, its leader is a finger joint too and both the
+/// open and the closed values keep `q = multiplier × q_leader + offset` (to 1e-9).
+fn check_mimic(
+    robot: &Robot,
+    joints: &[usize],
+    k: usize,
+    open: &[f64],
+    closed: &[f64],
+    at_closed: Option<usize>,
+) -> Result<(), HandError> {
+    let joint = &robot.joints()[joints[k]];
+    let Some(m) = joint.mimic else {
+        return Ok(());
+    };
+    let leader = joints.iter().position(|&l| l == m.leader).ok_or_else(|| {
+        (
+            None,
+            format!(
+                "hand: '{}' mimics '{}', which the hand must list too",
+                joint.name,
+                robot.joints()[m.leader].name
+            ),
+        )
+    })?;
+    for (what, v) in [("open", open), ("closed", closed)] {
+        if (v[k] - (m.multiplier * v[leader] + m.offset)).abs() > 1e-9 {
+            return Err((
+                at_closed,
+                format!(
+                    "hand: {what} '{}' = {} breaks its mimic of '{}' ({} × {} + {})",
+                    joint.name,
+                    v[k],
+                    robot.joints()[m.leader].name,
+                    m.multiplier,
+                    v[leader],
+                    m.offset
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Every finger joint's closed value differs from its open one: the grasp moves them all.
+fn check_fingers_move(
+    robot: &Robot,
+    joints: &[usize],
+    open: &[f64],
+    closed: &[f64],
+    at_closed: Option<usize>,
+) -> Result<(), HandError> {
+    if let Some(k) = (0..joints.len()).find(|&k| closed[k] == open[k]) {
+        return Err((
+            at_closed,
+            format!(
+                "hand: closed '{}' = {} is its open (home) value: the grasp would not move it",
+                robot.joints()[joints[k]].name,
+                closed[k]
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// A robot file being read against the URDF it names: each method reads one of its tables.
+struct RobotFileReader<'a> {
+    /// The robot file.
+    file: Ctx<'a>,
+    /// The robot of its URDF.
+    robot: &'a Robot,
+    /// The URDF's path.
+    urdf: &'a Path,
+}
+
+impl RobotFileReader<'_> {
+    /// The index of a link named in the file, which the URDF must have.
+    fn link(&self, s: &Spanned<String>) -> Result<usize, SceneError> {
+        self.robot.link_index(s.get_ref()).ok_or_else(|| {
+            self.file.err(
+                s.span().start,
+                format!("unknown link '{}' in {}", s.get_ref(), self.urdf.display()),
+            )
+        })
+    }
+
+    /// `home`, checked against the joints; the middle of the limits without one.
+    fn home(&self, home: &Option<Spanned<Vec<Finite>>>) -> Result<Vec<f64>, SceneError> {
+        Ok(match home {
+            Some(h) => {
+                let q = finite_vec(h.get_ref());
+                check_configuration(self.robot, &q)
+                    .map_err(|m| self.file.err(h.span().start, format!("home: {m}")))?;
+                q
+            }
+            None => self.robot.middle_configuration(),
+        })
+    }
+
+    /// Per link, whether `gripper_links` lists it.
+    fn gripper(&self, gripper_links: &[Spanned<String>]) -> Result<Vec<bool>, SceneError> {
+        let mut gripper = vec![false; self.robot.links().len()];
+        for g in gripper_links {
+            gripper[self.link(g)?] = true;
+        }
+        Ok(gripper)
+    }
+
+    /// The `[hand]`, if there is one (see [`Hand::from_file`]); errors without a more precise
+    /// place point at the table.
+    fn hand(
+        &self,
+        home: &[f64],
+        hand: &Option<Spanned<HandFile>>,
+    ) -> Result<Option<Hand>, SceneError> {
+        Ok(match hand {
+            Some(h) => Some(
+                Hand::from_file(self.robot, home, h.get_ref())
+                    .map_err(|(at, why)| self.file.err_near(at.or(Some(h.span().start)), why))?,
+            ),
+            None => None,
+        })
+    }
+
+    /// `allowed_self_collisions` as link index pairs (smaller index first).
+    fn allowed(&self, pairs: &[Spanned<[String; 2]>]) -> Result<Vec<(usize, usize)>, SceneError> {
+        let mut allowed = Vec::new();
+        for pair in pairs {
+            let [a, b] = pair.get_ref();
+            let ia = self.robot.link_index(a);
+            let ib = self.robot.link_index(b);
+            match (ia, ib) {
+                (Some(x), Some(y)) => allowed.push((x.min(y), x.max(y))),
+                _ => {
+                    return Err(self.file.err(
+                        pair.span().start,
+                        format!("unknown link in pair ['{a}', '{b}']"),
+                    ))
+                }
+            }
+        }
+        Ok(allowed)
+    }
+
+    /// Replaces the generated spheres of every link `link_spheres` lists by the listed ones
+    /// (radius > 0), appended in the file's order.
+    fn link_spheres(
+        &self,
+        link_spheres: &[Spanned<file::LinkSpheres>],
+        spheres: &mut Vec<LinkSphere>,
+    ) -> Result<(), SceneError> {
+        for ls in link_spheres {
+            let l = self.robot.link_index(&ls.get_ref().link).ok_or_else(|| {
+                self.file.err(
+                    ls.span().start,
+                    format!("unknown link '{}'", ls.get_ref().link),
+                )
+            })?;
+            spheres.retain(|s| s.link != l);
+            for s in &ls.get_ref().spheres {
+                if s[3].0 <= 0.0 {
+                    return Err(self.file.err(ls.span().start, "sphere radius must be > 0"));
+                }
+                spheres.push(LinkSphere {
+                    link: l,
+                    center: Vector3::new(s[0].0, s[1].0, s[2].0),
+                    radius: s[3].0,
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+impl RobotModel {
+    /// Loads a robot file (`.toml`, see [`file::RobotFile`]) or a bare `.urdf` (then the tool is
+    /// the first link named `*tcp` or the last link, home is the middle of the limits, no
+    /// gripper links).
+    pub fn load(path: &Path) -> Result<RobotModel, SceneError> {
+        if path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("urdf"))
+        {
+            return Self::from_urdf(path);
+        }
+        let text = read(path)?;
+        let spec: file::RobotFile =
+            toml::from_str(&text).map_err(|e| from_toml(path, &text, &e))?;
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let file = Ctx {
+            path,
+            text: &text,
+            dir,
+        };
+        let urdf = dir.join(spec.urdf.get_ref());
+        let robot = Robot::from_urdf_file(&urdf)
+            .map_err(|e| file.err(spec.urdf.span().start, e.to_string()))?;
+        let reader = RobotFileReader {
+            file,
+            robot: &robot,
+            urdf: &urdf,
+        };
+        let tcp = reader.link(&spec.tcp)?;
+        let home = reader.home(&spec.home)?;
+        let gripper = reader.gripper(&spec.gripper_links)?;
+        let hand = reader.hand(&home, &spec.hand)?;
+        let allowed = reader.allowed(&spec.allowed_self_collisions)?;
+        let mut warnings = Vec::new();
+        let mut spheres = spheres::generate(
+            &robot,
+            urdf.parent().unwrap_or(Path::new(".")),
+            &mut warnings,
+        );
+        reader.link_spheres(&spec.link_spheres, &mut spheres)?;
+        spheres.sort_by_key(|s| s.link);
+        let mut model =
+            Self::assemble(robot, urdf, tcp, home, spheres, gripper, &allowed, warnings);
+        model.hand = hand;
+        Ok(model)
+    }
+
+    /// A robot from a URDF alone, with the defaults described at [`RobotModel::load`].
+    pub fn from_urdf(path: &Path) -> Result<RobotModel, SceneError> {
+        let robot = Robot::from_urdf_file(path)
+            .map_err(|e| SceneError::at(path, "", None, e.to_string()))?;
+        let tcp = robot
+            .links()
+            .iter()
+            .position(|l| l.name.ends_with("tcp"))
+            .unwrap_or(robot.links().len() - 1);
+        let home = robot.middle_configuration();
+        let mut warnings = Vec::new();
+        let spheres = spheres::generate(
+            &robot,
+            path.parent().unwrap_or(Path::new(".")),
+            &mut warnings,
+        );
+        let gripper = vec![false; robot.links().len()];
+        Ok(Self::assemble(
+            robot,
+            path.to_path_buf(),
+            tcp,
+            home,
+            spheres,
+            gripper,
+            &[],
+            warnings,
+        ))
+    }
+
+    /// The model of its parts, with the self-collision pairs chosen (and a warning for each
+    /// pair left out because it overlaps at home); no hand.
+    #[allow(clippy::too_many_arguments)]
+    fn assemble(
+        robot: Robot,
+        urdf: PathBuf,
+        tcp: usize,
+        home: Vec<f64>,
+        spheres: Vec<LinkSphere>,
+        gripper: Vec<bool>,
+        allowed: &[(usize, usize)],
+        mut warnings: Vec<String>,
+    ) -> RobotModel {
+        let self_pairs = self_collision_pairs(&robot, &home, &spheres, allowed, &mut warnings);
+        RobotModel {
+            robot,
+            urdf,
+            tcp,
+            home,
+            spheres,
+            gripper,
+            hand: None,
+            self_pairs,
+            warnings,
+        }
+    }
+}
+
+/// The base-frame centres of `spheres` with `data` at a configuration.
+pub(crate) fn sphere_centres(
+    robot: &Robot,
+    data: &RobotData,
+    spheres: &[LinkSphere],
+) -> Vec<Vector3<f64>> {
+    spheres
+        .iter()
+        .map(|s| link_pose(robot, data, s.link).transform_point(&s.center))
+        .collect()
+}
+
+/// Length and joint limits of a configuration.
+pub fn check_configuration(robot: &Robot, q: &[f64]) -> Result<(), String> {
+    if q.len() != robot.dof() {
+        return Err(format!(
+            "{} values for a robot with {} degrees of freedom ({})",
+            q.len(),
+            robot.dof(),
+            robot
+                .joints()
+                .iter()
+                .map(|j| j.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
+    for (j, v) in robot.joints().iter().zip(q) {
+        if *v < j.limits.lower || *v > j.limits.upper {
+            return Err(format!(
+                "joint '{}' = {v} is outside its limits [{}, {}]",
+                j.name, j.limits.lower, j.limits.upper
+            ));
+        }
+    }
+    Ok(())
+}
