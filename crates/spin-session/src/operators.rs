@@ -322,6 +322,11 @@ impl Operator {
 
     /// The device sample at time `t`, seeing the tool at `tool` moving with `tool_twist`
     /// (`[v; ω]`, base frame), with sample period `dt`, through `mapping`.
+    ///
+    /// As a person would: see the tool as it was a reaction delay ago, pick the aim (the
+    /// decoy before a change of mind), follow the route's next waypoint, push towards it
+    /// (centring then descending onto an object to grasp), turn towards the grasp
+    /// orientation in `se3`, press grasp when settled and lift, and add their own noise.
     pub fn act(
         &mut self,
         t: f64,
@@ -330,15 +335,52 @@ impl Operator {
         dt: f64,
         mapping: &Mapping,
     ) -> Sample {
+        let seen = self.perceive(t, tool);
+        let at = seen.trans;
+        let on_decoy = self.choose_route(&at);
+        let aim = if on_decoy {
+            self.decoy.as_ref().expect("checked")[0]
+        } else {
+            self.goal[0]
+        };
+        let velocity = tool_twist.fixed_rows::<3>(0).into_owned();
+        self.watch_for_stall(t, &at, &aim, &velocity, on_decoy);
+        let target = self.waypoint(&at, &aim, on_decoy);
+        let mut u = self.translate(&target, &at, &aim, &velocity, on_decoy, mapping);
+        if self.action_space == ActionSpace::Se3 {
+            self.turn(&mut u, &seen, tool_twist, on_decoy, mapping);
+        }
+        let buttons = if self.grasps && !on_decoy {
+            self.pick_up(t, &at, &velocity, &mut u, mapping)
+        } else {
+            0
+        };
+        let deflection = self.with_noise(u, dt);
         let (full_linear, full_angular) = (mapping.linear_scale, mapping.angular_scale);
-        let p = self.profile;
+        let twist =
+            Vector6::from_fn(|k, _| deflection[k] * if k < 3 { full_linear } else { full_angular });
+        Sample {
+            t,
+            axes: mapping.deflection_for(&twist, &seen.rot),
+            buttons,
+        }
+    }
+
+    /// The tool as the operator sees it now: as it was a reaction delay ago.
+    fn perceive(&mut self, t: f64, tool: &Se3) -> Se3 {
         self.seen.push_back((t, *tool));
-        while self.seen.len() > 1 && self.seen[1].0 <= t - p.delay {
+        while self.seen.len() > 1 && self.seen[1].0 <= t - self.profile.delay {
             self.seen.pop_front();
         }
-        let seen = self.seen.front().map_or(*tool, |s| s.1);
-        let at = seen.trans;
-        let start = *self.start.get_or_insert(at);
+        self.seen.front().map_or(*tool, |s| s.1)
+    }
+
+    /// Whether the operator still heads for the decoy (a change of mind not yet reached);
+    /// plans the route of a planning profile, or the straight line through the pre-grasp
+    /// point of a grasping one, once heading for the true goal.
+    fn choose_route(&mut self, at: &Vector3<f64>) -> bool {
+        let p = self.profile;
+        let start = *self.start.get_or_insert(*at);
         if self.start_distance == 0.0 {
             self.start_distance = (self.goal[0].trans - start).norm().max(1e-6);
         }
@@ -346,7 +388,7 @@ impl Operator {
         let travelled = (at - start).norm() / self.start_distance;
         let on_decoy = p.changes_mind_at.is_some_and(|f| travelled < f) && self.decoy.is_some();
         if p.plans_route && self.route.is_none() && !on_decoy {
-            self.plan(&at);
+            self.plan(at);
         }
         // Straight-line profiles head straight for the pre-grasp point when they are to pick
         // the object up (not through the object, from the side), then down.
@@ -356,24 +398,33 @@ impl Operator {
                 self.next = 0;
             }
         }
-        let aim = if on_decoy {
-            self.decoy.as_ref().expect("checked")[0]
-        } else {
-            self.goal[0]
-        };
-        // Stall detection (straight-line profiles): slow for 0.5 s while far → plan a detour
-        // from where the tool is.
-        let velocity = tool_twist.fixed_rows::<3>(0).into_owned();
+        on_decoy
+    }
+
+    /// Stall detection (straight-line profiles): slow for 0.5 s while far → plan a detour
+    /// from where the tool is.
+    fn watch_for_stall(
+        &mut self,
+        t: f64,
+        at: &Vector3<f64>,
+        aim: &Se3,
+        velocity: &Vector3<f64>,
+        on_decoy: bool,
+    ) {
         let far = (aim.trans - at).norm() > 0.05;
         if far && velocity.norm() < 0.01 && t > 0.5 {
             let since = *self.stalled_since.get_or_insert(t);
             if t - since > 0.5 && !self.planned && !on_decoy {
-                self.plan(&at);
+                self.plan(at);
             }
         } else {
             self.stalled_since = None;
         }
-        let target = match (&self.route, on_decoy) {
+    }
+
+    /// The point to head for now: the route's next waypoint not yet passed, else the aim.
+    fn waypoint(&mut self, at: &Vector3<f64>, aim: &Se3, on_decoy: bool) -> Vector3<f64> {
+        match (&self.route, on_decoy) {
             (Some(route), false) => {
                 // A grasping operator starts the descent once the tool is on the approach
                 // axis above the object (within LINE_UP of it, no higher than the pre-grasp
@@ -395,16 +446,32 @@ impl Operator {
                 route[self.next]
             }
             _ => aim.trans,
-        };
+        }
+    }
+
+    /// The linear deflection towards `target`: at the profile's speed, proportional on the
+    /// final leg, eased off when the tool already moves that way fast; onto an object to
+    /// grasp, centring first, then down, slowly.
+    fn translate(
+        &self,
+        target: &Vector3<f64>,
+        at: &Vector3<f64>,
+        aim: &Se3,
+        velocity: &Vector3<f64>,
+        on_decoy: bool,
+        mapping: &Mapping,
+    ) -> Vector6<f64> {
+        let p = self.profile;
+        let full_linear = mapping.linear_scale;
         let error = target - at;
-        let final_leg = target == aim.trans || (self.grasps && Some(target) == self.pre_grasp);
+        let final_leg = *target == aim.trans || (self.grasps && Some(*target) == self.pre_grasp);
         let speed = if final_leg {
             (p.gain * error.norm() / full_linear).min(p.speed)
         } else {
             p.speed
         };
         let mut u = Vector6::zeros();
-        let descending = self.grasps && !on_decoy && target == aim.trans;
+        let descending = self.grasps && !on_decoy && *target == aim.trans;
         if descending {
             // Fingers round the object: centre first, then down, slowly.
             let axis: Vector3<f64> = aim.rot.column(2).into();
@@ -420,57 +487,86 @@ impl Operator {
             u.fixed_rows_mut::<3>(0)
                 .copy_from(&(dir * speed * if eases { 0.5 } else { 1.0 }));
         }
-        if self.action_space == ActionSpace::Se3 {
-            // Turn towards the nearer of the aim's grasp orientations, base frame.
-            let poses = if on_decoy {
-                self.decoy.as_deref().expect("checked")
-            } else {
-                &self.goal
-            };
-            let e = poses
-                .iter()
-                .map(|g| so3_log(&(g.rot * seen.rot.transpose())))
-                .min_by(|a, b| a.norm().total_cmp(&b.norm()))
-                .expect("a target has a grasp pose");
-            let rate = (p.gain * e.norm() / full_angular).min(p.speed);
-            if let Some(axis) = e.try_normalize(1e-9) {
-                let omega = tool_twist.fixed_rows::<3>(3).into_owned();
-                let eases = p.eases_off && omega.dot(&axis) > EASE_OFF * rate * full_angular;
-                u.fixed_rows_mut::<3>(3)
-                    .copy_from(&(axis * rate * if eases { 0.5 } else { 1.0 }));
-            }
+        u
+    }
+
+    /// The angular deflection (`se3`): towards the nearer of the aim's grasp orientations,
+    /// base frame, eased off like the linear one.
+    fn turn(
+        &self,
+        u: &mut Vector6<f64>,
+        seen: &Se3,
+        tool_twist: &Vector6<f64>,
+        on_decoy: bool,
+        mapping: &Mapping,
+    ) {
+        let p = self.profile;
+        let full_angular = mapping.angular_scale;
+        let poses = if on_decoy {
+            self.decoy.as_deref().expect("checked")
+        } else {
+            &self.goal
+        };
+        let e = poses
+            .iter()
+            .map(|g| so3_log(&(g.rot * seen.rot.transpose())))
+            .min_by(|a, b| a.norm().total_cmp(&b.norm()))
+            .expect("a target has a grasp pose");
+        let rate = (p.gain * e.norm() / full_angular).min(p.speed);
+        if let Some(axis) = e.try_normalize(1e-9) {
+            let omega = tool_twist.fixed_rows::<3>(3).into_owned();
+            let eases = p.eases_off && omega.dot(&axis) > EASE_OFF * rate * full_angular;
+            u.fixed_rows_mut::<3>(3)
+                .copy_from(&(axis * rate * if eases { 0.5 } else { 1.0 }));
         }
+    }
+
+    /// The pick: grasp pressed once settled at the grasp point for longer than the reaction
+    /// delay, a wait while the hand closes, then straight up. The buttons held.
+    fn pick_up(
+        &mut self,
+        t: f64,
+        at: &Vector3<f64>,
+        velocity: &Vector3<f64>,
+        u: &mut Vector6<f64>,
+        mapping: &Mapping,
+    ) -> u32 {
+        let p = self.profile;
         let mut buttons = 0;
-        if self.grasps && !on_decoy {
-            match self.pick {
-                Pick::Reaching => {
-                    // At the grasp point and settled there for longer than the operator's
-                    // reaction delay (it acts on what it saw).
-                    let settled =
-                        (self.goal[0].trans - at).norm() < GRASP_RADIUS && velocity.norm() < STILL;
-                    let since = if settled {
-                        *self.settled_since.get_or_insert(t)
-                    } else {
-                        self.settled_since = None;
-                        f64::INFINITY
-                    };
-                    if t - since > p.delay {
-                        buttons = mapping.button_bit(ButtonAction::Grasp);
-                        self.pick = Pick::Closing(t);
-                    }
-                }
-                Pick::Closing(since) => {
-                    if t - since >= CLOSE_WAIT {
-                        self.pick = Pick::Lifting;
-                    }
-                }
-                Pick::Lifting => {
-                    u = Vector6::zeros();
-                    u[2] = 0.5 * p.speed;
+        match self.pick {
+            Pick::Reaching => {
+                // At the grasp point and settled there for longer than the operator's
+                // reaction delay (it acts on what it saw).
+                let settled =
+                    (self.goal[0].trans - at).norm() < GRASP_RADIUS && velocity.norm() < STILL;
+                let since = if settled {
+                    *self.settled_since.get_or_insert(t)
+                } else {
+                    self.settled_since = None;
+                    f64::INFINITY
+                };
+                if t - since > p.delay {
+                    buttons = mapping.button_bit(ButtonAction::Grasp);
+                    self.pick = Pick::Closing(t);
                 }
             }
+            Pick::Closing(since) => {
+                if t - since >= CLOSE_WAIT {
+                    self.pick = Pick::Lifting;
+                }
+            }
+            Pick::Lifting => {
+                *u = Vector6::zeros();
+                u[2] = 0.5 * p.speed;
+            }
         }
-        // Ornstein–Uhlenbeck noise: dn = −θ n dt + σ dW, on the axes the operator uses.
+        buttons
+    }
+
+    /// `u` with the operator's Ornstein–Uhlenbeck noise (`dn = −θ n dt + σ dW`, on the
+    /// axes they use), clipped to the device's range, below their deadband zeroed.
+    fn with_noise(&mut self, u: Vector6<f64>, dt: f64) -> [f64; 6] {
+        let p = self.profile;
         let axes = if self.action_space == ActionSpace::Se3 {
             6
         } else {
@@ -487,13 +583,7 @@ impl Operator {
             let v = u[k].clamp(-1.0, 1.0);
             deflection[k] = if v.abs() < p.deadband { 0.0 } else { v };
         }
-        let twist =
-            Vector6::from_fn(|k, _| deflection[k] * if k < 3 { full_linear } else { full_angular });
-        Sample {
-            t,
-            axes: mapping.deflection_for(&twist, &seen.rot),
-            buttons,
-        }
+        deflection
     }
 }
 
