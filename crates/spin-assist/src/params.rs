@@ -157,7 +157,43 @@ impl Default for AssistParams {
 /// Reads the sections from a parameter file's text; errors say which value is wrong.
 pub fn parse(text: &str) -> Result<AssistParams, String> {
     let f: File = toml::from_str(text).map_err(|e| e.to_string())?;
-    let b = f.belief;
+    let (b, g, a) = (f.belief, f.guidance, f.arbitration);
+    let step = check_belief(&b)?;
+    let attractor = check_guidance(&b, &g)?;
+    check_arbitration(&a)?;
+    Ok(AssistParams {
+        belief: BeliefParams {
+            beta: b.beta,
+            switch_rate: b.switch_rate,
+            step,
+            floor: b.floor,
+        },
+        arbitration: ArbitrationParams {
+            kappa: a.kappa,
+            alpha: a.alpha,
+        },
+        update_period: b.update_period,
+        deadband: b.deadband,
+        user_threshold: b.user_threshold,
+        angular_weight: b.angular_weight,
+        min_norm: b.min_norm,
+        min_speed: b.min_speed,
+        stall_time: b.stall_time,
+        likelihood: Likelihood::parse(&b.likelihood).map_err(|e| format!("[belief] {e}"))?,
+        guidance: GuidanceParams {
+            attractor,
+            lookahead: g.lookahead,
+            pregrasp: g.pregrasp,
+            smoothing: g.smoothing,
+            fade_time: g.fade_time,
+            cell: g.cell,
+            clearance: g.clearance,
+        },
+    })
+}
+
+/// The `[belief]` numbers checked; its step-size rule.
+fn check_belief(b: &BeliefSection) -> Result<StepSize, String> {
     let step = match b.step.as_str() {
         "kl_bound" => StepSize::KlBound(b.kl_bound),
         "fixed" if b.eta > 0.0 && b.eta <= 1.0 => StepSize::Fixed(b.eta),
@@ -194,7 +230,11 @@ pub fn parse(text: &str) -> Result<AssistParams, String> {
                 .into(),
         );
     }
-    let g = f.guidance;
+    Ok(step)
+}
+
+/// The `[guidance]` numbers (and the belief's stall detection) checked; its attractor.
+fn check_guidance(b: &BeliefSection, g: &GuidanceSection) -> Result<Attractor, String> {
     let attractor = match g.attractor.as_str() {
         "straight" => Attractor::Straight,
         "geodesic" => Attractor::Geodesic,
@@ -233,41 +273,17 @@ pub fn parse(text: &str) -> Result<AssistParams, String> {
             ));
         }
     }
-    let a = f.arbitration;
+    Ok(attractor)
+}
+
+/// The `[arbitration]` weights checked: each in `[0, 1]`.
+fn check_arbitration(a: &ArbitrationSection) -> Result<(), String> {
     for (name, v) in [("kappa", a.kappa), ("alpha", a.alpha)] {
         if !(0.0..=1.0).contains(&v) {
             return Err(format!("[arbitration] {name} = {v} must be in [0, 1]"));
         }
     }
-    Ok(AssistParams {
-        belief: BeliefParams {
-            beta: b.beta,
-            switch_rate: b.switch_rate,
-            step,
-            floor: b.floor,
-        },
-        arbitration: ArbitrationParams {
-            kappa: a.kappa,
-            alpha: a.alpha,
-        },
-        update_period: b.update_period,
-        deadband: b.deadband,
-        user_threshold: b.user_threshold,
-        angular_weight: b.angular_weight,
-        min_norm: b.min_norm,
-        min_speed: b.min_speed,
-        stall_time: b.stall_time,
-        likelihood: Likelihood::parse(&b.likelihood).map_err(|e| format!("[belief] {e}"))?,
-        guidance: GuidanceParams {
-            attractor,
-            lookahead: g.lookahead,
-            pregrasp: g.pregrasp,
-            smoothing: g.smoothing,
-            fade_time: g.fade_time,
-            cell: g.cell,
-            clearance: g.clearance,
-        },
-    })
+    Ok(())
 }
 
 #[cfg(test)]

@@ -16,6 +16,8 @@
 //! assert!(twist[0] > 0.0); // forward, in the robot base frame
 //! ```
 
+#![warn(missing_docs)]
+
 pub mod device;
 pub mod hid;
 pub mod keyboard;

@@ -32,6 +32,8 @@
 //! # Ok::<(), spin_model::ModelError>(())
 //! ```
 
+#![warn(missing_docs)]
+
 mod data;
 mod dynamics;
 mod error;

@@ -17,6 +17,8 @@
 //! # Ok::<(), spin_scene::SceneError>(())
 //! ```
 
+#![warn(missing_docs)]
+
 pub mod leaves;
 pub mod maps;
 pub mod params;

@@ -70,6 +70,19 @@
 //! speed = 0.05                       # per finger joint, m/s (rad/s for a revolute finger)
 //! force = 20.0                       # the grip of each finger's servo, N (N·m)
 //! ```
+//!
+//! Loading a bundled scene and asking where the arm is nearest to hitting something:
+//!
+//! ```
+//! let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes/shelf-l.toml");
+//! let scene = spin_scene::Scene::load(std::path::Path::new(path)).unwrap();
+//! assert!(scene.true_target.is_some() && !scene.targets.is_empty());
+//! let contact = scene.nearest_contact(&scene.start).expect("the scene has obstacles");
+//! assert!(contact.distance > 0.0, "the start is collision-free");
+//! println!("{} is {:.3} m from {}", contact.link_name, contact.distance, contact.obstacle_name);
+//! ```
+
+#![warn(missing_docs)]
 
 mod convert;
 pub mod error;

@@ -246,11 +246,10 @@ impl<'s> Episode<'s> {
 
     /// One control step; `Some(outcome)` once the episode has ended (then it stays ended).
     ///
-    /// Its stages, in order: [poll](Self::poll) the input, [control](Self::control) (the
-    /// controller's q̈ for the state now), [record](Self::record) what the metrics and the
-    /// trace keep, [judge](Self::judge) the state the controller saw (collision, touch,
-    /// grasp hold), [advance](Self::advance) the backend, and judge the
-    /// [motion](Self::judge_motion) it made (a lift, a wrong object, a joint too fast).
+    /// Its stages, in order: *poll* the input, *control* (the controller's q̈ for the state
+    /// now), *record* what the metrics and the trace keep, *judge* the state the controller
+    /// saw (collision, touch, grasp hold), *advance* the backend, and judge the *motion* it
+    /// made (a lift, a wrong object, a joint too fast) — each a private method of that name.
     pub fn step(
         &mut self,
         controller: &mut Controller,

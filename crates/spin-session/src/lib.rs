@@ -7,6 +7,8 @@
 //! ([`metrics`]), and [`replay`] of input logs with its bit-for-bit verification. A
 //! [`SessionSpec`] is the one description they are all built from.
 
+#![warn(missing_docs)]
+
 pub mod episode;
 pub mod input;
 pub mod metrics;

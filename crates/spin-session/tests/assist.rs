@@ -45,26 +45,26 @@ fn episode_with(
     )
     .with_oracle_target(scene.true_target);
     let mut sim = KinematicSim::new(scene.start.clone(), DT);
-    c.reset(&sim.q);
+    c.reset(&sim.state.q);
     let mut tool = scene.targets[0].pose.trans; // overwritten after the first step
     for k in 0..(seconds / DT) as usize {
         let v = if k == 0 {
             Vector6::zeros()
         } else {
-            twist(sim.t, &tool)
+            twist(sim.state.t, &tool)
         };
         let deflection = (v.fixed_rows::<3>(0).norm() / 0.15).min(1.0);
         let obs = Observation {
-            t: sim.t,
-            q: &sim.q,
-            qd: &sim.qd,
+            t: sim.state.t,
+            q: &sim.state.q,
+            qd: &sim.state.qd,
             operator_twist: Some(v),
             deflection,
             grasp: false,
         };
         let qdd = c.step(&obs).clone();
         tool = c.policy_data().tcp_pose().trans;
-        each(sim.t, &c);
+        each(sim.state.t, &c);
         sim.step(qdd.as_slice());
     }
     tool

@@ -166,7 +166,7 @@ fn run(
     let steps = (seconds / DT).round() as usize;
     let mut pose = tool_pose(scene, start);
     for _ in 0..steps {
-        let twist = operator(sim.t, &pose);
+        let twist = operator(sim.state.t, &pose);
         let input = StepInput {
             dt: DT,
             operator_twist: twist,
@@ -176,21 +176,21 @@ fn run(
             grasp: false,
             goal_points: None,
         };
-        policy.step(&mut data, &sim.q, &sim.qd, &input);
+        policy.step(&mut data, &sim.state.q, &sim.state.qd, &input);
         min_clearance = min_clearance.min(data.report.min_clearance);
         pose = *data.tcp_pose();
         sim.step(data.qdd.as_slice());
-        if primitives && ((sim.t * 1e3).round() as usize).is_multiple_of(10) {
+        if primitives && ((sim.state.t * 1e3).round() as usize).is_multiple_of(10) {
             min_primitive_clearance =
-                min_primitive_clearance.min(primitive_clearance(scene, &sim.q));
+                min_primitive_clearance.min(primitive_clearance(scene, &sim.state.q));
         }
         limits_crossed |= robot
             .joints()
             .iter()
-            .zip(&sim.q)
+            .zip(&sim.state.q)
             .any(|(j, q)| *q < j.limits.lower || *q > j.limits.upper);
     }
-    let pose = tool_pose(scene, &sim.q);
+    let pose = tool_pose(scene, &sim.state.q);
     let final_speed = data.tcp_twist().fixed_rows::<3>(0).norm();
     let rotation_error = so3_log(&(goal.rot * pose.rot.transpose())).norm();
     (
@@ -299,7 +299,7 @@ fn twist_tracking_and_zero_twist_hold() {
                 grasp: false,
                 goal_points: None,
             };
-            policy.step(&mut data, &sim.q, &sim.qd, &input);
+            policy.step(&mut data, &sim.state.q, &sim.state.qd, &input);
             if k >= 200 {
                 let v = data.tcp_twist();
                 let (cmd, got) = if twist[5] != 0.0 {
@@ -417,7 +417,7 @@ fn shelf_l_traps_the_attractor_and_the_operator_route_gets_out() {
     );
     eprintln!(
         "shelf-l, following the planned route: {out:?}; nearest contact at the end: {:?}",
-        s.nearest_contact(&end.q)
+        s.nearest_contact(&end.state.q)
     );
     assert!(out.position_error < 0.02, "{out:?}");
     assert!(out.min_clearance > 0.0 && !out.limits_crossed);
@@ -557,7 +557,7 @@ fn attractor_alone_in_clutter_success_rate() {
             if r.position_error < 0.02 {
                 reached += 1;
             } else {
-                let tool = tool_pose(&s, &end.q).trans;
+                let tool = tool_pose(&s, &end.state.q).trans;
                 eprintln!(
                     "  {} from start {made}: stopped {:.1} cm short at ({:.2}, {:.2}, {:.2}), speed {:.1e} m/s; nearest contact {:?}",
                     target.name,
@@ -566,7 +566,7 @@ fn attractor_alone_in_clutter_success_rate() {
                     tool.y,
                     tool.z,
                     r.final_speed,
-                    s.nearest_contact(&end.q)
+                    s.nearest_contact(&end.state.q)
                 );
             }
         }

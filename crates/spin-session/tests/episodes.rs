@@ -100,19 +100,13 @@ fn same_seed_same_episode_other_seed_other_episode() {
 struct Diverging(KinematicSim);
 
 impl Backend for Diverging {
-    fn q(&self) -> &[f64] {
-        &self.0.q
-    }
-    fn qd(&self) -> &[f64] {
-        &self.0.qd
-    }
-    fn t(&self) -> f64 {
-        self.0.t
+    fn state(&self) -> &spin_sim::JointState {
+        &self.0.state
     }
     fn step(&mut self, qdd: &[f64]) -> Result<(), Fault> {
         self.0.step(qdd);
-        if self.0.t > 0.1 {
-            self.0.qd[3] = f64::NAN;
+        if self.0.state.t > 0.1 {
+            self.0.state.qd[3] = f64::NAN;
             return Err(Fault::NonFinite);
         }
         Ok(())

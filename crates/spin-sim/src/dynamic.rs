@@ -2,7 +2,7 @@
 //! ABA (semi-implicit Euler, as MuJoCo's), torque limits from the URDF, and an optional model
 //! mismatch so that it is not the kinematic backend in disguise.
 
-use crate::{Backend, Fault};
+use crate::{Backend, Fault, JointState};
 use spin_model::{aba, bias_forces, crba, Robot, RobotData};
 
 /// How the plant differs from the controller's model.
@@ -55,11 +55,9 @@ pub struct DynamicSim {
     plant: Robot,
     plant_data: RobotData,
     mismatch: Mismatch,
-    q: Vec<f64>,
-    qd: Vec<f64>,
+    state: JointState,
     tau: Vec<f64>,
     dt: f64,
-    t: f64,
 }
 
 impl DynamicSim {
@@ -73,11 +71,9 @@ impl DynamicSim {
             model: model.clone(),
             plant,
             mismatch,
-            q,
-            qd: vec![0.0; n],
+            state: JointState::at_rest(q),
             tau: vec![0.0; n],
             dt,
-            t: 0.0,
         }
     }
 
@@ -88,14 +84,8 @@ impl DynamicSim {
 }
 
 impl Backend for DynamicSim {
-    fn q(&self) -> &[f64] {
-        &self.q
-    }
-    fn qd(&self) -> &[f64] {
-        &self.qd
-    }
-    fn t(&self) -> f64 {
-        self.t
+    fn state(&self) -> &JointState {
+        &self.state
     }
 
     /// `τ = clip(M̂(q) q̈* + ĥ(q, q̇), ±τ_max)` from the model; the plant's
@@ -104,29 +94,29 @@ impl Backend for DynamicSim {
         computed_torque(
             &self.model,
             &mut self.model_data,
-            &self.q,
-            &self.qd,
+            &self.state.q,
+            &self.state.qd,
             qdd,
             &mut self.tau,
         );
-        for i in 0..self.q.len() {
-            let friction = self.mismatch.viscous * self.qd[i]
-                + self.mismatch.coulomb * (self.qd[i] / 0.01).tanh();
+        for i in 0..self.state.q.len() {
+            let friction = self.mismatch.viscous * self.state.qd[i]
+                + self.mismatch.coulomb * (self.state.qd[i] / 0.01).tanh();
             self.tau[i] -= friction;
         }
         let acc = aba(
             &self.plant,
             &mut self.plant_data,
-            &self.q,
-            &self.qd,
+            &self.state.q,
+            &self.state.qd,
             &self.tau,
         )
         .map_err(|e| Fault::Dynamics(e.to_string()))?;
-        for i in 0..self.q.len() {
-            self.qd[i] += self.dt * acc[i];
-            self.q[i] += self.dt * self.qd[i];
+        for i in 0..self.state.q.len() {
+            self.state.qd[i] += self.dt * acc[i];
+            self.state.q[i] += self.dt * self.state.qd[i];
         }
-        self.t += self.dt;
-        crate::finite_state(&self.q, &self.qd)
+        self.state.t += self.dt;
+        crate::finite_state(&self.state.q, &self.state.qd)
     }
 }

@@ -7,6 +7,8 @@
 //! targets' objects as bodies and a hand that grips. [`BackendKind`] is the one factory.
 //! Episodes, operators and the task judge live above, in `spin-session`.
 
+#![warn(missing_docs)]
+
 mod backend;
 mod dynamic;
 mod kinematic;
@@ -49,14 +51,44 @@ pub fn finite_state(q: &[f64], qd: &[f64]) -> Result<(), Fault> {
     }
 }
 
+/// The state every backend advances: joint positions and velocities, and the time.
+#[derive(Clone, Debug, PartialEq)]
+pub struct JointState {
+    /// Joint positions.
+    pub q: Vec<f64>,
+    /// Joint velocities.
+    pub qd: Vec<f64>,
+    /// Simulated time (s).
+    pub t: f64,
+}
+
+impl JointState {
+    /// At rest at `q`, at time zero.
+    pub fn at_rest(q: Vec<f64>) -> Self {
+        JointState {
+            qd: vec![0.0; q.len()],
+            q,
+            t: 0.0,
+        }
+    }
+}
+
 /// A simulation backend: a joint state advanced by a commanded joint acceleration.
 pub trait Backend {
+    /// The joint state now.
+    fn state(&self) -> &JointState;
     /// Joint positions.
-    fn q(&self) -> &[f64];
+    fn q(&self) -> &[f64] {
+        &self.state().q
+    }
     /// Joint velocities.
-    fn qd(&self) -> &[f64];
+    fn qd(&self) -> &[f64] {
+        &self.state().qd
+    }
     /// Simulated time (s).
-    fn t(&self) -> f64;
+    fn t(&self) -> f64 {
+        self.state().t
+    }
     /// Advances one step with the commanded `q̈`.
     fn step(&mut self, qdd: &[f64]) -> Result<(), Fault>;
 

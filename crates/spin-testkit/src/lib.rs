@@ -10,6 +10,8 @@
 //! assert_eq!(spin_testkit::allocations_during(|| kernel()), 0);
 //! ```
 
+#![warn(missing_docs)]
+
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 

@@ -40,11 +40,9 @@ impl RapierSim {
             energy: None,
             q_before: q.clone(),
             qdd_arm: vec![0.0; q.len()],
-            qd: vec![0.0; q.len()],
             tau: vec![0.0; q.len()],
-            q,
+            state: JointState::at_rest(q),
             dt,
-            t: 0.0,
         };
         sim.set_state();
         sim.drive_hand();

@@ -82,8 +82,8 @@ impl RapierSim {
     /// allows ([`MAX_ENERGY_GAIN`]); keeps the new energy.
     pub(super) fn check_energy(&mut self) -> Result<(), Fault> {
         let mut work = 0.0;
-        for j in 0..self.q.len() {
-            let dq = self.q[j] - self.q_before[j];
+        for j in 0..self.state.q.len() {
+            let dq = self.state.q[j] - self.q_before[j];
             work += if self.finger[j] {
                 // A mimic finger's coupling may push harder than the grip.
                 let strength = if self.model.joints()[j].mimic.is_some() {

@@ -29,14 +29,14 @@ impl RapierSim {
             if let Some(m) = mimic {
                 // The coupling is the mechanism's, not a second grip: stiff, and strong
                 // enough to hold against the leader's.
-                let target = m.multiplier * self.q[m.leader] + m.offset;
-                let v = m.multiplier * self.qd[m.leader];
+                let target = m.multiplier * self.state.q[m.leader] + m.offset;
+                let v = m.multiplier * self.state.qd[m.leader];
                 joint.set_motor_max_force(axis, MIMIC_STRENGTH * hand.force);
                 joint.set_motor(axis, target, v, MIMIC_STIFFNESS, HAND_DAMPING);
             } else if self.grasp {
                 // Towards closed at the hand's speed, slowing within speed/HAND_GAIN of it
                 // (the policy's hand leaf ramps the same way); held off by what it grips.
-                let v = (HAND_GAIN * (closed - self.q[j])).clamp(-hand.speed, hand.speed);
+                let v = (HAND_GAIN * (closed - self.state.q[j])).clamp(-hand.speed, hand.speed);
                 joint.set_motor(axis, closed, v, 0.0, HAND_DAMPING);
             } else {
                 joint.set_motor(axis, open, 0.0, HAND_STIFFNESS, HAND_DAMPING);

@@ -52,7 +52,7 @@ mod hand;
 #[cfg(test)]
 mod tests;
 
-use crate::{Backend, Fault};
+use crate::{Backend, Fault, JointState};
 use rapier3d_f64::prelude::*;
 use spin_model::spatial::Se3;
 use spin_model::{JointKind, Robot, RobotData};
@@ -161,16 +161,14 @@ pub struct RapierSim {
     q_before: Vec<f64>,
     /// The commanded q̈ with the fingers' entries zeroed.
     qdd_arm: Vec<f64>,
-    q: Vec<f64>,
-    qd: Vec<f64>,
+    state: JointState,
     tau: Vec<f64>,
     dt: f64,
-    t: f64,
 }
 
 impl RapierSim {
-    /// Puts the multibody at `self.q` (velocities zero), zeroes its joint damping and turns
-    /// off contacts between its own links.
+    /// Puts the multibody at the state's `q` (velocities zero), zeroes its joint damping and
+    /// turns off contacts between its own links.
     fn set_state(&mut self) {
         let Some(&(_, _, root)) = self.bodies.first() else {
             return;
@@ -193,7 +191,7 @@ impl RapierSim {
         mb.set_self_contacts_enabled(false);
         let mut disp = vec![0.0; mb.ndofs()];
         for (j, &slot) in slots.iter().enumerate() {
-            disp[slot] = self.q[j];
+            disp[slot] = self.state.q[j];
         }
         mb.apply_displacements(&disp);
         mb.forward_kinematics(&self.world.bodies, false);
@@ -206,11 +204,11 @@ impl RapierSim {
             let (mb, id) = self.world.multibody_joints.get(h).expect("inserted");
             let link = mb.link(id).expect("its link");
             let coords = link.joint().coords();
-            self.q[j] = match self.model.joints()[j].kind {
+            self.state.q[j] = match self.model.joints()[j].kind {
                 JointKind::Revolute { .. } => coords[3],
                 JointKind::Prismatic { .. } => coords[0],
             };
-            self.qd[j] = mb.joint_velocity(link)[0];
+            self.state.qd[j] = mb.joint_velocity(link)[0];
         }
     }
 
@@ -286,14 +284,8 @@ impl Backend for RapierSim {
             .collect()
     }
 
-    fn q(&self) -> &[f64] {
-        &self.q
-    }
-    fn qd(&self) -> &[f64] {
-        &self.qd
-    }
-    fn t(&self) -> f64 {
-        self.t
+    fn state(&self) -> &JointState {
+        &self.state
     }
 
     /// `τ = clip(M̂(q) q̈* + ĥ(q, q̇), ±τ_max)` from the model, applied as joint couples; one
@@ -307,8 +299,8 @@ impl Backend for RapierSim {
         crate::dynamic::computed_torque(
             &self.model,
             &mut self.model_data,
-            &self.q,
-            &self.qd,
+            &self.state.q,
+            &self.state.qd,
             &self.qdd_arm,
             &mut self.tau,
         );
@@ -317,7 +309,7 @@ impl Backend for RapierSim {
             rb.reset_forces(true);
             rb.reset_torques(true);
         }
-        self.q_before.copy_from_slice(&self.q);
+        self.q_before.copy_from_slice(&self.state.q);
         for (i, joint) in self.model.joints().iter().enumerate() {
             if self.finger[i] {
                 // The hand's motors drive it.
@@ -348,8 +340,8 @@ impl Backend for RapierSim {
         self.drive_hand();
         self.world.step_with_events(&ArmContacts, &());
         self.read_state();
-        self.t += self.dt;
-        crate::finite_state(&self.q, &self.qd)?;
+        self.state.t += self.dt;
+        crate::finite_state(&self.state.q, &self.state.qd)?;
         self.check_physics()?;
         self.check_energy()
     }

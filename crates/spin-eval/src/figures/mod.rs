@@ -11,6 +11,9 @@ use plotters::prelude::*;
 use spin_session::episode::{Outcome, Trace};
 use std::path::{Path, PathBuf};
 
+mod replay;
+pub use replay::write_replay;
+
 const FONT: &str = "sans-serif";
 
 fn register_font() {
@@ -23,8 +26,11 @@ fn register_font() {
 
 type Panel = (String, Vec<(String, Vec<f64>)>);
 
+/// One scene's task success rate per method: `(scene, [(method label, rate)])`.
+type SuccessPanel = (String, Vec<(String, f64)>);
+
 /// The most steps of a trace a replay figure draws (a longer trace is
-/// [thinned](crate::episode::Trace::thinned) to it): a few per pixel of its 1500-pixel width.
+/// [thinned](spin_session::episode::Trace::thinned) to it): a few per pixel of its 1500-pixel width.
 pub const TRACE_POINTS: usize = 6000;
 
 /// The stems of every figure [`write_all`] may write (each as `.svg` and `.png`): what an
@@ -188,7 +194,7 @@ fn boxes<DB: DrawingBackend>(
 /// Task success rate per method, one panel per scene.
 fn success<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
-    panels: &[(String, Vec<(String, f64)>)],
+    panels: &[SuccessPanel],
 ) -> Result<(), String> {
     root.fill(&WHITE).map_err(err)?;
     let root = root
@@ -263,6 +269,254 @@ fn belief<DB: DrawingBackend>(
     root.present().map_err(err)
 }
 
+/// A figure drawable on any plotters backend, so that one drawing goes to both its SVG and
+/// its PNG.
+enum Figure<'a> {
+    /// The task success rate bars ([`success`]).
+    Success(&'a [SuccessPanel]),
+    /// The violins of one metric ([`boxes`]).
+    Boxes { title: &'a str, panels: &'a [Panel] },
+    /// The belief over time of one episode per method ([`belief`]).
+    Belief {
+        title: &'a str,
+        episodes: &'a [BeliefTrace],
+        names: &'a [Vec<String>],
+    },
+    /// One replay ([`replay::replay_panels`]).
+    Replay {
+        title: &'a str,
+        trace: &'a Trace,
+        hypotheses: &'a [String],
+    },
+}
+
+impl Figure<'_> {
+    /// Draws the figure into `root`.
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        match *self {
+            Figure::Success(panels) => success(root, panels),
+            Figure::Boxes { title, panels } => boxes(root, title, panels),
+            Figure::Belief {
+                title,
+                episodes,
+                names,
+            } => belief(root, title, episodes, names),
+            Figure::Replay {
+                title,
+                trace,
+                hypotheses,
+            } => replay::replay_panels(root, title, trace, hypotheses),
+        }
+    }
+
+    /// Draws the figure, `size` pixels, into the file `svg` and then into `png`, each
+    /// [atomically]; returns both paths.
+    fn write(&self, svg: PathBuf, png: PathBuf, size: (u32, u32)) -> Result<[PathBuf; 2], String> {
+        atomically(&svg, |tmp| {
+            self.draw(&SVGBackend::new(tmp, size).into_drawing_area())
+        })?;
+        atomically(&png, |tmp| {
+            self.draw(&BitMapBackend::new(tmp, size).into_drawing_area())
+        })?;
+        Ok([svg, png])
+    }
+}
+
+/// What the evaluation figures share: the rows, their scenes (in order of appearance) and the
+/// short labels of the method variants (in the paper's order).
+struct Grid<'a> {
+    rows: &'a [Row],
+    scenes: Vec<&'a str>,
+    variants: Vec<String>,
+    /// Whether several likelihoods are compared (then labels name them).
+    several: bool,
+}
+
+impl<'a> Grid<'a> {
+    /// The grid of `rows`.
+    fn new(rows: &'a [Row]) -> Self {
+        let mut scenes: Vec<&str> = rows.iter().map(|r| r.scene.as_str()).collect();
+        scenes.dedup();
+        let mut grid = Grid {
+            rows,
+            scenes,
+            variants: Vec::new(),
+            several: crate::eval::compares_likelihoods(rows),
+        };
+        grid.variants = grid.ordered_variants();
+        grid
+    }
+
+    /// A row's short label under the boxes: "B-SPIN·m" (myopic), "B-SPIN·g" (geodesic),
+    /// "·j" for Javdani's likelihood.
+    fn label(&self, r: &Row) -> String {
+        r.label(self.several)
+            .replace(" (myopic)", "·m")
+            .replace(" (geodesic)", "·g")
+            .replace(" (javdani)", "·j")
+    }
+
+    /// The distinct labels of the rows in the paper's order of methods, myopic before
+    /// geodesic.
+    fn ordered_variants(&self) -> Vec<String> {
+        let mut ordered: Vec<&Row> = self.rows.iter().collect();
+        ordered.sort_by_key(|r| {
+            (
+                spin_assist::Method::ALL.iter().position(|m| *m == r.method),
+                spin_assist::Likelihood::ALL
+                    .iter()
+                    .position(|l| *l == r.likelihood),
+            )
+        });
+        let mut variants: Vec<String> = Vec::new();
+        for r in ordered {
+            let l = self.label(r);
+            if !variants.contains(&l) {
+                variants.push(l);
+            }
+        }
+        variants
+    }
+
+    /// The rows of `scene` whose label is `variant`, in order.
+    fn cell<'s>(&'s self, scene: &'s str, variant: &'s str) -> impl Iterator<Item = &'a Row> + 's {
+        self.rows
+            .iter()
+            .filter(move |r| r.scene == scene && self.label(r) == variant)
+    }
+
+    /// The pixel size of the TSR and metric figures: 60 pixels per variant and scene.
+    fn size(&self) -> (u32, u32) {
+        (
+            (60 * self.variants.len() * self.scenes.len()) as u32 + 120,
+            560,
+        )
+    }
+
+    /// Per scene, the task success rate of each variant that has rows there.
+    fn tsr_panels(&self) -> Vec<SuccessPanel> {
+        self.scenes
+            .iter()
+            .map(|s| {
+                let bars = self
+                    .variants
+                    .iter()
+                    .filter_map(|v| {
+                        let sel: Vec<&Row> = self.cell(s, v).collect();
+                        (!sel.is_empty()).then(|| {
+                            (
+                                v.clone(),
+                                sel.iter()
+                                    .filter(|r| matches!(r.result.outcome, Outcome::Success { .. }))
+                                    .count() as f64
+                                    / sel.len() as f64,
+                            )
+                        })
+                    })
+                    .collect();
+                (s.to_string(), bars)
+            })
+            .collect()
+    }
+
+    /// Per scene, the values of `get` for each variant that has rows there (rows where `get`
+    /// is `None` left out).
+    fn metric_panels(&self, get: fn(&Row) -> Option<f64>) -> Vec<Panel> {
+        self.scenes
+            .iter()
+            .map(|s| {
+                let series = self.variants.iter().filter_map(|v| {
+                    let vals: Vec<f64> = self.cell(s, v).filter_map(get).collect();
+                    self.cell(s, v).next().is_some().then(|| (v.clone(), vals))
+                });
+                (s.to_string(), series.collect())
+            })
+            .collect()
+    }
+}
+
+/// A box-plotted metric: file stem, figure title and its value in a row.
+type Metric = (&'static str, &'static str, fn(&Row) -> Option<f64>);
+
+/// The metrics drawn as violins, in the order they are written.
+const METRICS: [Metric; 4] = [
+    ("tct", "Task completion time (s), successes", |r| {
+        r.result.metrics.tct
+    }),
+    (
+        "ts",
+        "Trajectory smoothness (−LDLJ, higher = less smooth)",
+        |r| Some(r.result.metrics.ts),
+    ),
+    ("al", "Alignment with the operator (mean cosine)", |r| {
+        r.result.metrics.alignment_linear
+    }),
+    ("oe", "Operator effort (s)", |r| {
+        Some(r.result.metrics.effort)
+    }),
+];
+
+/// Writes `tsr.svg` and `tsr.png`: the task success rate bars.
+fn write_tsr(grid: &Grid, dir: &Path) -> Result<[PathBuf; 2], String> {
+    let tsr = grid.tsr_panels();
+    Figure::Success(&tsr).write(dir.join("tsr.svg"), dir.join("tsr.png"), grid.size())
+}
+
+/// Writes `<stem>.svg` and `<stem>.png` of `metric`: its violins per method and scene.
+fn write_metric(grid: &Grid, metric: &Metric, dir: &Path) -> Result<[PathBuf; 2], String> {
+    let (stem, title, get) = *metric;
+    let panels = grid.metric_panels(get);
+    Figure::Boxes {
+        title,
+        panels: &panels,
+    }
+    .write(
+        dir.join(format!("{stem}.svg")),
+        dir.join(format!("{stem}.png")),
+        grid.size(),
+    )
+}
+
+/// Writes `belief.svg` and `belief.png`: the belief over time of the first episode of each
+/// inferring method in the first scene. Writes nothing (returns no file) if there is none.
+fn write_belief(
+    grid: &Grid,
+    scene_hypotheses: &dyn Fn(&str, bool) -> Vec<String>,
+    dir: &Path,
+) -> Result<Vec<PathBuf>, String> {
+    let Some(scene) = grid.scenes.first() else {
+        return Ok(Vec::new());
+    };
+    let picks: Vec<&Row> = grid
+        .variants
+        .iter()
+        .filter_map(|v| grid.cell(scene, v).find(|r| !r.result.belief.is_empty()))
+        .collect();
+    if picks.is_empty() {
+        return Ok(Vec::new());
+    }
+    let episodes: Vec<BeliefTrace> = picks
+        .iter()
+        .map(|r| (grid.label(r), r.result.belief.clone()))
+        .collect();
+    let names: Vec<Vec<String>> = picks
+        .iter()
+        .map(|r| scene_hypotheses(scene, r.method.models_user()))
+        .collect();
+    let title = format!(
+        "Belief over time, {scene} (operator {}, seed {})",
+        picks[0].operator, picks[0].seed
+    );
+    let size = ((300 * picks.len()) as u32 + 60, 360);
+    let figure = Figure::Belief {
+        title: &title,
+        episodes: &episodes,
+        names: &names,
+    };
+    let written = figure.write(dir.join("belief.svg"), dir.join("belief.png"), size)?;
+    Ok(written.into())
+}
+
 /// Writes every figure of `rows` into `dir`; returns the files written.
 pub fn write_all(
     rows: &[Row],
@@ -270,269 +524,14 @@ pub fn write_all(
     dir: &Path,
 ) -> Result<Vec<PathBuf>, String> {
     register_font();
-    let mut scenes: Vec<&str> = rows.iter().map(|r| r.scene.as_str()).collect();
-    scenes.dedup();
-    let several = crate::eval::compares_likelihoods(rows);
-    // Short labels under the boxes: "B-SPIN·m" (myopic), "B-SPIN·g" (geodesic).
-    let label = |r: &Row| {
-        r.label(several)
-            .replace(" (myopic)", "·m")
-            .replace(" (geodesic)", "·g")
-            .replace(" (javdani)", "·j")
-    };
-    // The paper's order of methods, myopic before geodesic.
-    let mut ordered: Vec<&Row> = rows.iter().collect();
-    ordered.sort_by_key(|r| {
-        (
-            spin_assist::Method::ALL.iter().position(|m| *m == r.method),
-            spin_assist::Likelihood::ALL
-                .iter()
-                .position(|l| *l == r.likelihood),
-        )
-    });
-    let mut variants: Vec<String> = Vec::new();
-    for r in ordered {
-        let l = label(r);
-        if !variants.contains(&l) {
-            variants.push(l);
-        }
-    }
+    let grid = Grid::new(rows);
     let mut written = Vec::new();
-    let size = ((60 * variants.len() * scenes.len()) as u32 + 120, 560);
-    let tsr: Vec<(String, Vec<(String, f64)>)> = scenes
-        .iter()
-        .map(|s| {
-            let bars = variants
-                .iter()
-                .filter_map(|v| {
-                    let sel: Vec<&Row> = rows
-                        .iter()
-                        .filter(|r| r.scene == *s && &label(r) == v)
-                        .collect();
-                    (!sel.is_empty()).then(|| {
-                        (
-                            v.clone(),
-                            sel.iter()
-                                .filter(|r| matches!(r.result.outcome, Outcome::Success { .. }))
-                                .count() as f64
-                                / sel.len() as f64,
-                        )
-                    })
-                })
-                .collect();
-            (s.to_string(), bars)
-        })
-        .collect();
-    let svg = dir.join("tsr.svg");
-    atomically(&svg, |tmp| {
-        success(&SVGBackend::new(tmp, size).into_drawing_area(), &tsr)
-    })?;
-    let png = dir.join("tsr.png");
-    atomically(&png, |tmp| {
-        success(&BitMapBackend::new(tmp, size).into_drawing_area(), &tsr)
-    })?;
-    written.extend([svg, png]);
-    type Metric = (&'static str, &'static str, fn(&Row) -> Option<f64>);
-    let metrics: [Metric; 4] = [
-        ("tct", "Task completion time (s), successes", |r| {
-            r.result.metrics.tct
-        }),
-        (
-            "ts",
-            "Trajectory smoothness (−LDLJ, higher = less smooth)",
-            |r| Some(r.result.metrics.ts),
-        ),
-        ("al", "Alignment with the operator (mean cosine)", |r| {
-            r.result.metrics.alignment_linear
-        }),
-        ("oe", "Operator effort (s)", |r| {
-            Some(r.result.metrics.effort)
-        }),
-    ];
-    for (stem, title, get) in metrics {
-        let panels: Vec<Panel> = scenes
-            .iter()
-            .map(|s| {
-                let series = variants.iter().filter_map(|v| {
-                    let vals: Vec<f64> = rows
-                        .iter()
-                        .filter(|r| r.scene == *s && &label(r) == v)
-                        .filter_map(get)
-                        .collect();
-                    rows.iter()
-                        .any(|r| r.scene == *s && &label(r) == v)
-                        .then(|| (v.clone(), vals))
-                });
-                (s.to_string(), series.collect())
-            })
-            .collect();
-        let svg = dir.join(format!("{stem}.svg"));
-        atomically(&svg, |tmp| {
-            boxes(
-                &SVGBackend::new(tmp, size).into_drawing_area(),
-                title,
-                &panels,
-            )
-        })?;
-        let png = dir.join(format!("{stem}.png"));
-        atomically(&png, |tmp| {
-            boxes(
-                &BitMapBackend::new(tmp, size).into_drawing_area(),
-                title,
-                &panels,
-            )
-        })?;
-        written.extend([svg, png]);
+    written.extend(write_tsr(&grid, dir)?);
+    for metric in &METRICS {
+        written.extend(write_metric(&grid, metric, dir)?);
     }
-    // Belief over time: the first episode of each inferring method in the first scene.
-    if let Some(scene) = scenes.first() {
-        let picks: Vec<&Row> = variants
-            .iter()
-            .filter_map(|v| {
-                rows.iter()
-                    .find(|r| r.scene == *scene && &label(r) == v && !r.result.belief.is_empty())
-            })
-            .collect();
-        if !picks.is_empty() {
-            let episodes: Vec<BeliefTrace> = picks
-                .iter()
-                .map(|r| (label(r), r.result.belief.clone()))
-                .collect();
-            let names: Vec<Vec<String>> = picks
-                .iter()
-                .map(|r| scene_hypotheses(scene, r.method.models_user()))
-                .collect();
-            let title = format!(
-                "Belief over time, {scene} (operator {}, seed {})",
-                picks[0].operator, picks[0].seed
-            );
-            let bsize = ((300 * picks.len()) as u32 + 60, 360);
-            let svg = dir.join("belief.svg");
-            atomically(&svg, |tmp| {
-                belief(
-                    &SVGBackend::new(tmp, bsize).into_drawing_area(),
-                    &title,
-                    &episodes,
-                    &names,
-                )
-            })?;
-            let png = dir.join("belief.png");
-            atomically(&png, |tmp| {
-                belief(
-                    &BitMapBackend::new(tmp, bsize).into_drawing_area(),
-                    &title,
-                    &episodes,
-                    &names,
-                )
-            })?;
-            written.extend([svg, png]);
-        }
-    }
+    written.extend(write_belief(&grid, scene_hypotheses, dir)?);
     Ok(written)
-}
-
-/// One replay's figure: the belief over time, the tool path seen from above, and the
-/// operator's against the executed linear velocity over time.
-fn replay_panels<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    title: &str,
-    trace: &Trace,
-    hypotheses: &[String],
-) -> Result<(), String> {
-    root.fill(&WHITE).map_err(err)?;
-    let titled = root.titled(title, (FONT, 20)).map_err(err)?;
-    let areas = titled.split_evenly((1, 3));
-    let t: Vec<f64> = trace.samples.iter().map(|s| s.t).collect();
-    let belief_trace: Vec<(f64, Vec<f64>)> = t
-        .iter()
-        .zip(&trace.states)
-        .map(|(t, s)| (*t, s.belief.clone()))
-        .collect();
-    belief(
-        &areas[0],
-        "",
-        &[("belief".to_string(), belief_trace)],
-        &[hypotheses.to_vec()],
-    )?;
-    // Tool path, top view.
-    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-    for p in &trace.tool {
-        for k in 0..2 {
-            lo[k] = lo[k].min(p[k]);
-            hi[k] = hi[k].max(p[k]);
-        }
-    }
-    let pad = 0.05 * (hi[0] - lo[0]).max(hi[1] - lo[1]).max(0.02);
-    let mut path = ChartBuilder::on(&areas[1])
-        .caption("tool path (top view)", (FONT, 16))
-        .margin(8)
-        .x_label_area_size(30)
-        .y_label_area_size(45)
-        .build_cartesian_2d(lo[0] - pad..hi[0] + pad, lo[1] - pad..hi[1] + pad)
-        .map_err(err)?;
-    path.configure_mesh()
-        .x_desc("x (m)")
-        .y_desc("y (m)")
-        .label_style((FONT, 11))
-        .draw()
-        .map_err(err)?;
-    path.draw_series(LineSeries::new(
-        trace.tool.iter().map(|p| (p[0], p[1])),
-        BLUE.stroke_width(2),
-    ))
-    .map_err(err)?;
-    if let (Some(a), Some(b)) = (trace.tool.first(), trace.tool.last()) {
-        path.draw_series([
-            Circle::new((a[0], a[1]), 4, GREEN.filled()),
-            Circle::new((b[0], b[1]), 4, RED.filled()),
-        ])
-        .map_err(err)?;
-    }
-    // Operator vs executed linear velocity.
-    let vmax = trace
-        .operator_twist
-        .iter()
-        .chain(&trace.executed_twist)
-        .flat_map(|w| w[..3].iter().map(|x| x.abs()))
-        .fold(0.01, f64::max);
-    let t_end = t.last().copied().unwrap_or(1.0).max(1e-3);
-    let mut vel = ChartBuilder::on(&areas[2])
-        .caption("operator (dashed) vs executed velocity", (FONT, 16))
-        .margin(8)
-        .x_label_area_size(30)
-        .y_label_area_size(45)
-        .build_cartesian_2d(0.0..t_end, -1.1 * vmax..1.1 * vmax)
-        .map_err(err)?;
-    vel.configure_mesh()
-        .x_desc("t (s)")
-        .y_desc("m/s")
-        .label_style((FONT, 11))
-        .draw()
-        .map_err(err)?;
-    for (k, name) in ["vx", "vy", "vz"].iter().enumerate() {
-        let colour = Palette99::pick(k).to_rgba();
-        vel.draw_series(LineSeries::new(
-            t.iter().zip(&trace.executed_twist).map(|(t, w)| (*t, w[k])),
-            colour.stroke_width(2),
-        ))
-        .map_err(err)?
-        .label(*name)
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], colour.stroke_width(2)));
-        vel.draw_series(DashedLineSeries::new(
-            t.iter().zip(&trace.operator_twist).map(|(t, w)| (*t, w[k])),
-            4,
-            3,
-            colour.stroke_width(1),
-        ))
-        .map_err(err)?;
-    }
-    vel.configure_series_labels()
-        .label_font((FONT, 11))
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(err)?;
-    titled.present().map_err(err)
 }
 
 /// `stem` with `suffix` appended (not `with_extension`, which replaces what follows a dot in
@@ -541,34 +540,4 @@ pub fn with_suffix(stem: &Path, suffix: &str) -> PathBuf {
     let mut s = stem.as_os_str().to_owned();
     s.push(suffix);
     PathBuf::from(s)
-}
-
-/// Writes the figure of one replay as `<stem>.svg` and `<stem>.png`; returns the files.
-pub fn write_replay(
-    trace: &Trace,
-    title: &str,
-    hypotheses: &[String],
-    stem: &Path,
-) -> Result<Vec<PathBuf>, String> {
-    register_font();
-    let size = (1500, 420);
-    let svg = with_suffix(stem, ".svg");
-    atomically(&svg, |tmp| {
-        replay_panels(
-            &SVGBackend::new(tmp, size).into_drawing_area(),
-            title,
-            trace,
-            hypotheses,
-        )
-    })?;
-    let png = with_suffix(stem, ".png");
-    atomically(&png, |tmp| {
-        replay_panels(
-            &BitMapBackend::new(tmp, size).into_drawing_area(),
-            title,
-            trace,
-            hypotheses,
-        )
-    })?;
-    Ok(vec![svg, png])
 }
