@@ -14,6 +14,7 @@ pub mod input;
 pub mod metrics;
 pub mod operators;
 pub mod outcome;
+pub mod profiles;
 pub mod replay;
 pub mod route;
 pub mod spec;
