@@ -1,0 +1,244 @@
+//! `spin-sa teleop`: the live loop. Simulation and controller at 1 kHz in real time, input at the
+//! device's rate behind the watchdog, a status line, the method switchable while running; the
+//! session log is written when the session ends (quit, Ctrl-C, success, failure, device lost).
+
+mod input;
+mod segment;
+
+use crate::{emit, scene_path};
+use input::{live_commands, open_device, Device, Live, SessionInput};
+use segment::Segment;
+use spin_assist::{Controller, Method};
+use spin_io::device::Update;
+use spin_io::hid::FULL_SCALE_COUNTS;
+use spin_io::keyboard::{KeyCommand, KeyboardState, Terminal};
+use spin_io::log::{self, InputLog, LogWriter, ReadOptions, Sample};
+use spin_io::mapping::{self, ButtonAction, Mapping};
+use spin_model::spatial::Se3;
+use spin_rmp::ActionSpace;
+use spin_scene::Scene;
+use spin_session::episode::{Episode, EpisodeConfig, InputSource, Outcome, Trace};
+use spin_session::input::{LogInput, Watchdog};
+use spin_session::replay::GRACE;
+use spin_session::spec;
+use spin_session::{Input, Params, SessionSpec};
+use spin_sim::{Backend, BackendKind};
+use std::collections::BTreeMap;
+use std::io::Write as _;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Scene: a bundled scene's name or a scene file.
+    #[arg(long, default_value = "shelf-l")]
+    scene: String,
+    /// A parameter file instead of the bundled params/spin.toml (its hash goes into the log).
+    #[arg(long, value_name = "FILE")]
+    params: Option<std::path::PathBuf>,
+    /// Method to start with: B-SPIN, A-SPIN, SC-SPIN, O-SA, PT, PA, ORACLE (m cycles through
+    /// them while running).
+    #[arg(long, default_value = "B-SPIN")]
+    method: String,
+    /// Input: keyboard (the key map is above), spacemouse (hidraw; build with --features
+    /// hid), spacenavd (the daemon's socket), or log:FILE (a log played in real time).
+    #[arg(long, default_value = "keyboard")]
+    input: String,
+    /// Device mapping preset (crates/spin-io/presets.toml), or one from --mapping-file.
+    #[arg(long, default_value = mapping::DEFAULT_PRESET)]
+    mapping: String,
+    /// A presets file of your own.
+    #[arg(long, value_name = "FILE")]
+    mapping_file: Option<PathBuf>,
+    /// Action space: translation or se3.
+    #[arg(long, default_value = "se3")]
+    action_space: String,
+    /// Backend: kinematic, dynamic or rapier (contacts; the grasp button closes the hand and
+    /// lifting the true target 5 cm is success).
+    #[arg(long, default_value = "dynamic")]
+    backend: String,
+    /// End the session after this long (s); default: when it ends by itself or on quit.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// The session log (.csv or .jsonl); the state after each sample is recorded, so
+    /// `spin-sa replay` can verify it.
+    #[arg(long, default_value = "out/teleop/session.csv")]
+    log: PathBuf,
+    /// Rerun: stream to a viewer running on this machine (port 9876) while the session runs,
+    /// and write the session's recording next to the log (LOG.rrd). Build with
+    /// --features rerun.
+    #[arg(long)]
+    rerun: bool,
+    /// spacenavd's socket.
+    #[arg(long, default_value = spin_io::spacenavd::SOCKET)]
+    spacenavd_socket: PathBuf,
+}
+
+/// Set by Ctrl-C (outside raw mode; in raw mode Ctrl-C arrives as a key), SIGTERM or SIGHUP.
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+const KEYS: &str = "keys: w/s a/d r/f move x/y/z, u/o i/k j/l roll/pitch/yaw, +/- speed, space grasp, t assistance, m method, backspace reset, q quit";
+
+/// How a session segment ended.
+enum End {
+    /// The episode ended by itself (success, failure, the input ended), or time ran out.
+    Episode(String),
+    /// Quit, Ctrl-C, or the device lost.
+    Quit(String),
+    /// Reset requested: another segment follows.
+    Reset,
+}
+
+pub fn run(args: Args) -> Result<(), String> {
+    let path = scene_path(&args.scene);
+    let scene = Scene::load(&path).map_err(|e| e.to_string())?;
+    if scene.targets.is_empty() {
+        return Err(format!("{}: the scene has no targets", path.display()));
+    }
+    let first_method = Method::parse(&args.method)?;
+    #[cfg(not(feature = "rerun"))]
+    if args.rerun {
+        return Err(crate::NO_RERUN.into());
+    }
+    let presets = spec::presets(args.mapping_file.as_deref())?;
+    let mapping = spec::pick(&presets, &args.mapping)?;
+    let params = Params::load(args.params.as_deref())?;
+    if let Some(d) = args.duration {
+        spin_session::episode::check_duration("--duration", d)?;
+    }
+    let session = SessionSpec {
+        action_space: ActionSpace::parse(&args.action_space)?,
+        mapping,
+        timeout: args.duration.unwrap_or(3600.0),
+        ..SessionSpec::new(
+            &path,
+            &scene,
+            first_method,
+            &params,
+            BackendKind::parse(&args.backend)?,
+        )
+    };
+    let played = read_played(&args.input)?;
+    let mut input = open_input(&args, played.as_ref())?;
+    let raw_mode = matches!(
+        &input,
+        SessionInput::Live(w) if matches!(w.inner.device, Device::Keyboard { .. })
+    );
+    // Ctrl-C (outside raw mode), SIGTERM and SIGHUP end the session like a quit: the log is
+    // written whole (a SIGTERM left only the .partial).
+    ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::SeqCst))
+        .map_err(|e| format!("cannot catch Ctrl-C and termination signals: {e}"))?;
+    let nl = if raw_mode { "\r\n" } else { "\n" };
+    print_header(&args, &session, raw_mode, nl);
+    let report = run_segments(&args, &session, &mut input, nl)?;
+    drop(input); // leaves raw mode before the summary
+    emit(&report)
+}
+
+/// The log `--input log:FILE` plays, read and its time span checked; `None` for live input.
+fn read_played(input: &str) -> Result<Option<InputLog>, String> {
+    match input.strip_prefix("log:") {
+        Some(file) => {
+            let played = log::read(std::path::Path::new(file), ReadOptions::default())
+                .map_err(|e| e.to_string())?
+                .0;
+            spin_session::episode::check_duration(
+                &format!("{file}: the log's time span"),
+                played.duration().max(1e-3),
+            )?;
+            Ok(Some(played))
+        }
+        None => Ok(None),
+    }
+}
+
+/// The session's input behind the watchdog: the played log in real time, or the live device
+/// opened.
+fn open_input<'a>(args: &Args, played: Option<&'a InputLog>) -> Result<SessionInput<'a>, String> {
+    Ok(match played {
+        Some(l) => SessionInput::Log(Watchdog::new(LogInput::new(l, GRACE))),
+        None => SessionInput::Live(Box::new(Watchdog::new(Live {
+            device: open_device(args)?,
+            lost: None,
+            commands: Vec::new(),
+        }))),
+    })
+}
+
+/// The first lines: what runs, and the keys (raw mode) or how to end the session.
+fn print_header(args: &Args, session: &SessionSpec, raw_mode: bool, nl: &str) {
+    let mut out = std::io::stdout();
+    let _ = write!(
+        out,
+        "teleop: scene '{}', method {}, input {}, mapping '{}', {} backend, {} action space{nl}{}{nl}",
+        session.scene.name,
+        session.method,
+        args.input,
+        session.mapping.name,
+        args.backend,
+        session.action_space.name(),
+        if raw_mode { KEYS } else { "Ctrl-C ends the session" }
+    );
+    let _ = out.flush();
+}
+
+/// The segments of the session, one after another until one ends other than by a reset;
+/// returns their summaries.
+fn run_segments(
+    args: &Args,
+    session: &SessionSpec,
+    input: &mut SessionInput,
+    nl: &str,
+) -> Result<String, String> {
+    let mut out = std::io::stdout();
+    let mut report = String::new();
+    let mut segment = 1;
+    loop {
+        let log_path = segment_log(&args.log, segment);
+        let end = run_segment(args, session, input, &log_path, nl, &mut report)?;
+        match end {
+            End::Reset => {
+                segment += 1;
+                let _ = write!(out, "{nl}reset: a new episode from the start{nl}");
+            }
+            End::Episode(_) | End::Quit(_) => break,
+        }
+    }
+    Ok(report)
+}
+
+/// The log of segment `segment`: `log` itself for the first, `STEM-N.EXT` next to it after.
+fn segment_log(log: &std::path::Path, segment: usize) -> PathBuf {
+    if segment == 1 {
+        log.to_path_buf()
+    } else {
+        let stem = log
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or("session");
+        let ext = log.extension().and_then(|s| s.to_str()).unwrap_or("csv");
+        log.with_file_name(format!("{stem}-{segment}.{ext}"))
+    }
+}
+
+/// One episode of `session` (started with its method; the operator may switch), from the
+/// scene's start to its end; appends its summary to `report`.
+fn run_segment(
+    args: &Args,
+    session: &SessionSpec,
+    input: &mut SessionInput,
+    log_path: &std::path::Path,
+    nl: &str,
+    report: &mut String,
+) -> Result<End, String> {
+    let mut segment = Segment::open(args, session, log_path)?;
+    let mut out = std::io::stdout();
+    let end = loop {
+        if let Some(end) = segment.tick(input, &mut out)? {
+            break end;
+        }
+    };
+    let _ = write!(out, "{nl}");
+    segment.finish(args, log_path, end, report)
+}
