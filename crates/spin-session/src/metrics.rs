@@ -5,6 +5,8 @@
 //! of movement smoothness", J. NeuroEng. Rehabil. 12:112 (2015), and its reference code
 //! (`smoothness.py`): the same padding, cut-off and threshold conventions.
 
+use rustfft::{num_complex::Complex, FftPlanner};
+
 /// Linear resampling of `(t, value)` samples (strictly increasing times) at `rate` Hz from
 /// the first time to the last: the fixed rate the jerk and spectral measures need.
 pub fn resample(times: &[f64], values: &[f64], rate: f64) -> Vec<f64> {
@@ -44,11 +46,12 @@ pub fn sparc(speed: &[f64], fs: f64, padlevel: u32, fc: f64, amp_th: f64) -> f64
     let nfft = 1usize << ((n as f64).log2().ceil() as u32 + padlevel);
     let df = fs / nfft as f64;
     let bins = ((fc / df).floor() as usize + 1).min(nfft);
-    let mut re = vec![0.0; nfft];
-    let mut im = vec![0.0; nfft];
-    re[..n].copy_from_slice(speed);
-    fft(&mut re, &mut im);
-    let magnitude = |k: usize| re[k].hypot(im[k]);
+    // The spectrum by rustfft (a real signal, zero-padded, as complex input).
+    let mut x: Vec<Complex<f64>> = (0..nfft)
+        .map(|k| Complex::new(speed.get(k).copied().unwrap_or(0.0), 0.0))
+        .collect();
+    FftPlanner::new().plan_fft_forward(nfft).process(&mut x);
+    let magnitude = |k: usize| x[k].re.hypot(x[k].im);
     let peak = (0..nfft).map(magnitude).fold(0.0, f64::max);
     if peak <= 0.0 {
         return 0.0;
@@ -63,50 +66,6 @@ pub fn sparc(speed: &[f64], fs: f64, padlevel: u32, fc: f64, amp_th: f64) -> f64
     -(lo..hi)
         .map(|k| ((df / span).powi(2) + (m[k + 1] - m[k]).powi(2)).sqrt())
         .sum::<f64>()
-}
-
-/// In-place radix-2 decimation-in-time FFT, `X_k = Σ x_n e^{−2πikn/N}` (Cooley–Tukey, iterative
-/// with bit-reversal ordering); `N` must be a power of two.
-fn fft(re: &mut [f64], im: &mut [f64]) {
-    let n = re.len();
-    debug_assert!(n.is_power_of_two() && im.len() == n);
-    let mut j = 0;
-    for i in 1..n {
-        let mut bit = n >> 1;
-        while j & bit != 0 {
-            j ^= bit;
-            bit >>= 1;
-        }
-        j |= bit;
-        if i < j {
-            re.swap(i, j);
-            im.swap(i, j);
-        }
-    }
-    // Twiddles e^{−2πik/N}, each computed directly (no recurrence drift).
-    let twiddle: Vec<(f64, f64)> = (0..n / 2)
-        .map(|k| {
-            let (s, c) = (-2.0 * std::f64::consts::PI * k as f64 / n as f64).sin_cos();
-            (c, s)
-        })
-        .collect();
-    let mut len = 2;
-    while len <= n {
-        let stride = n / len;
-        for start in (0..n).step_by(len) {
-            for k in 0..len / 2 {
-                let (cr, ci) = twiddle[k * stride];
-                let (a, b) = (start + k, start + k + len / 2);
-                let tr = re[b] * cr - im[b] * ci;
-                let ti = re[b] * ci + im[b] * cr;
-                re[b] = re[a] - tr;
-                im[b] = im[a] - ti;
-                re[a] += tr;
-                im[a] += ti;
-            }
-        }
-        len <<= 1;
-    }
 }
 
 /// Dimensionless jerk of a speed profile `v` sampled at `fs` Hz:
@@ -205,27 +164,6 @@ impl Effort {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn fft_matches_the_definition() {
-        let n = 64;
-        let x: Vec<f64> = (0..n).map(|i| ((i * 7919) % 13) as f64 - 6.0).collect();
-        let (mut re, mut im) = (x.clone(), vec![0.0; n]);
-        fft(&mut re, &mut im);
-        for k in 0..n {
-            let (mut r, mut i) = (0.0, 0.0);
-            for (j, v) in x.iter().enumerate() {
-                let (s, c) = (-2.0 * std::f64::consts::PI * (k * j) as f64 / n as f64).sin_cos();
-                r += v * c;
-                i += v * s;
-            }
-            // Sums of 64 terms of size ≤ 6: rounding below 64 · 6 · 4 ε ≈ 3e-13.
-            assert!(
-                (re[k] - r).abs() < 1e-12 && (im[k] - i).abs() < 1e-12,
-                "bin {k}"
-            );
-        }
-    }
 
     /// exp(−5 t²) on [−1, 1) at 100 Hz: the reference code's example.
     fn bell() -> Vec<f64> {
