@@ -8,13 +8,35 @@ use crate::scene::Scene;
 use numpy::PyArray1;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use pyo3::types::PyType;
 use spin_model as model;
 
 /// The shared-autonomy controller of a scene: belief, arbitration and resolve in one step.
+///
+/// Pickling carries its configuration — the scene (pickled as a scene is), method, action
+/// space, true target and likelihood — and the q of its last `reset(q)`: the copy is reset
+/// there again, so it is the original as it was just after that reset (a controller never
+/// reset is copied as new). What the steps since the reset changed is not carried: the belief,
+/// the leaf weights, the operator's hold, the goal attractors, the filtered tracking deficit
+/// and the grasp in progress. Call `reset(q)` on the copy to start an episode; from there it
+/// gives the same q̈ as the original after the same `reset(q)` on the same inputs.
 #[pyclass(module = "spin_sa")]
 pub(crate) struct Controller {
     controller: spin_assist::Controller,
     robot: model::Robot,
+    /// What it was built from (what pickling carries).
+    config: Config,
+    /// The q of the last reset, if any.
+    reset_q: Option<Vec<f64>>,
+}
+
+/// A controller's construction arguments, by their names.
+struct Config {
+    scene: Py<Scene>,
+    method: &'static str,
+    action_space: &'static str,
+    true_target: Option<usize>,
+    likelihood: Option<&'static str>,
 }
 
 #[pymethods]
@@ -25,29 +47,41 @@ impl Controller {
     #[new]
     #[pyo3(signature = (scene, method="B-SPIN", action_space="translation", true_target=None, likelihood=None))]
     fn new(
-        scene: &Scene,
+        scene: &Bound<'_, Scene>,
         method: &str,
         action_space: &str,
         true_target: Option<usize>,
         likelihood: Option<&str>,
     ) -> PyResult<Self> {
+        let s = &scene.get().scene;
         let m = parse_method(method)?;
         let space = parse_action_space(action_space)?;
-        target_in_range("true_target", true_target, scene.scene.targets.len())?;
+        target_in_range("true_target", true_target, s.targets.len())?;
         let mut assist = spin_assist::AssistParams::default();
+        let likelihood = likelihood
+            .map(|l| spin_assist::Likelihood::parse(l).map_err(PyValueError::new_err))
+            .transpose()?;
         if let Some(l) = likelihood {
-            assist.likelihood = spin_assist::Likelihood::parse(l).map_err(PyValueError::new_err)?;
+            assist.likelihood = l;
         }
         Ok(Controller {
             controller: spin_assist::Controller::new(
-                &scene.scene,
+                s,
                 m,
                 space,
                 spin_rmp::RmpParams::default(),
                 assist,
             )
             .with_oracle_target(true_target),
-            robot: scene.scene.robot.robot.clone(),
+            robot: s.robot.robot.clone(),
+            config: Config {
+                scene: scene.clone().unbind(),
+                method: m.name(),
+                action_space: space.name(),
+                true_target,
+                likelihood: likelihood.map(spin_assist::Likelihood::name),
+            },
+            reset_q: None,
         })
     }
 
@@ -55,7 +89,44 @@ impl Controller {
     fn reset(&mut self, q: Vector<'_>) -> PyResult<()> {
         let q = joint_vector("q", &q, &self.robot)?;
         self.controller.reset(&q);
+        self.reset_q = Some(q);
         Ok(())
+    }
+
+    /// Pickles as `Controller(scene, method, action_space, true_target, likelihood)` with the
+    /// q of the last reset as its state (None, and no state, when never reset).
+    #[allow(clippy::type_complexity)]
+    fn __reduce__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (
+        Bound<'py, PyType>,
+        (
+            Py<Scene>,
+            &'static str,
+            &'static str,
+            Option<usize>,
+            Option<&'static str>,
+        ),
+        Option<Bound<'py, PyArray1<f64>>>,
+    ) {
+        let c = &self.config;
+        (
+            py.get_type::<Controller>(),
+            (
+                c.scene.clone_ref(py),
+                c.method,
+                c.action_space,
+                c.true_target,
+                c.likelihood,
+            ),
+            self.reset_q.as_deref().map(|q| PyArray1::from_slice(py, q)),
+        )
+    }
+
+    /// Unpickling: resets at the pickled q of the last reset.
+    fn __setstate__(&mut self, q: Vector<'_>) -> PyResult<()> {
+        self.reset(q)
     }
 
     /// One control step at time t: q̈ for (q, qd) with the operator's twist [v; ω] (None =

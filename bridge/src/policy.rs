@@ -5,7 +5,7 @@ use crate::convert::{
     finite, joint_vector, matrix, parse_action_space, positive_dt, target_in_range, twist_vector,
     Vector,
 };
-use crate::scene::Scene;
+use crate::scene::{absolute, Scene};
 use numpy::{PyArray1, PyArray2};
 use pyo3::exceptions::{PyFileNotFoundError, PyValueError};
 use pyo3::prelude::*;
@@ -49,10 +49,20 @@ fn check_operator_weight(w: f64) -> PyResult<f64> {
 }
 
 /// The motion policy of a scene (RMPflow leaves resolved into one q̈).
+///
+/// Pickling carries its construction — the scene (pickled as a scene is) and the parameter
+/// file's absolute path (read again on unpickling) — and not what steps since the last
+/// `reset()` left: the operator's reference pose, the held tool orientation and the last
+/// step's `report` and `tcp_pose`. The copy is the policy just after `reset()`: it gives the
+/// same q̈ as the original does after `reset()` on the same inputs.
 #[pyclass(module = "spin_sa")]
 pub(crate) struct Policy {
     policy: spin_rmp::Policy,
     data: spin_rmp::PolicyData,
+    /// What it was built from (what pickling carries): the scene and the parameter file,
+    /// absolute.
+    scene: Py<Scene>,
+    params: Option<std::path::PathBuf>,
 }
 
 #[pymethods]
@@ -61,11 +71,31 @@ impl Policy {
     /// params/spin.toml; default: the bundled one).
     #[new]
     #[pyo3(signature = (scene, params=None))]
-    fn new(scene: &Scene, params: Option<std::path::PathBuf>) -> PyResult<Self> {
+    fn new(scene: &Bound<'_, Scene>, params: Option<std::path::PathBuf>) -> PyResult<Self> {
         let p = rmp_params(params.as_deref())?;
-        let policy = spin_rmp::Policy::new(&scene.scene, p);
+        let policy = spin_rmp::Policy::new(&scene.get().scene, p);
         let data = spin_rmp::PolicyData::new(&policy);
-        Ok(Policy { policy, data })
+        Ok(Policy {
+            policy,
+            data,
+            scene: scene.clone().unbind(),
+            params: params.as_deref().map(absolute),
+        })
+    }
+
+    /// Pickles as `Policy(scene, params)`: the state of the episode is not carried.
+    #[allow(clippy::type_complexity)]
+    fn __reduce__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (
+        Bound<'py, pyo3::types::PyType>,
+        (Py<Scene>, Option<&std::path::PathBuf>),
+    ) {
+        (
+            py.get_type::<Policy>(),
+            (self.scene.clone_ref(py), self.params.as_ref()),
+        )
     }
 
     /// One step: q̈ for (q, qd) with the operator twist [v; ω] (base frame, None = no input),

@@ -4,25 +4,58 @@
 
 use crate::convert::{fixed_vector, joint_vector, matrix, Vector};
 use crate::errors::model_error;
+use crate::scene::{absolute, Scene};
 use nalgebra::{Matrix6xX, Vector3};
 use numpy::{PyArray1, PyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use pyo3::types::{PyTuple, PyType};
 use spin_model as model;
+use std::path::PathBuf;
+
+/// What a robot was made of: what pickling carries to rebuild it.
+enum Source {
+    /// A URDF file (absolute path).
+    File(PathBuf),
+    /// URDF text.
+    Text(String),
+    /// The robot of this scene (its gravity turned into the scene's base frame).
+    Scene(Py<Scene>),
+}
 
 /// A robot loaded from URDF with its own workspace (`spin_model::Robot` + `RobotData`).
+///
+/// Pickling carries what the robot was made of and rebuilds it from that: a robot from
+/// `Robot.from_urdf` its file's absolute path (unpickling reads the file again: it must be
+/// there), one from `Robot.from_urdf_string` the URDF text itself, one from `Scene.robot` its
+/// scene (pickled as a scene is). A robot has no state of its own beyond its model (the
+/// workspace is scratch): the copy gives the same poses, Jacobians and dynamics.
 #[pyclass(module = "spin_sa")]
 pub(crate) struct Robot {
     robot: model::Robot,
     data: model::RobotData,
     jac: Matrix6xX<f64>,
+    source: Source,
 }
 
 impl Robot {
-    pub(crate) fn wrap(robot: model::Robot) -> Self {
+    fn wrap(robot: model::Robot, source: Source) -> Self {
         let data = model::RobotData::new(&robot);
         let jac = Matrix6xX::zeros(robot.dof());
-        Robot { robot, data, jac }
+        Robot {
+            robot,
+            data,
+            jac,
+            source,
+        }
+    }
+
+    /// A copy of `scene`'s robot, with its own workspace.
+    pub(crate) fn of_scene(scene: &Bound<'_, Scene>) -> Self {
+        Robot::wrap(
+            scene.get().scene.robot.robot.clone(),
+            Source::Scene(scene.clone().unbind()),
+        )
     }
 
     /// A joint-space vector of length `dof`, all finite.
@@ -52,20 +85,43 @@ impl Robot {
 
 #[pymethods]
 impl Robot {
+    // The constructors are class methods, not static ones: they then pickle as attributes of
+    // the class, the callables `__reduce__` names.
+
     /// Loads a URDF file. Raises FileNotFoundError, or spin_sa.UrdfError naming the element.
-    #[staticmethod]
-    fn from_urdf(path: std::path::PathBuf) -> PyResult<Self> {
+    #[classmethod]
+    fn from_urdf(_cls: &Bound<'_, PyType>, path: PathBuf) -> PyResult<Self> {
         model::Robot::from_urdf_file(&path)
-            .map(Robot::wrap)
+            .map(|r| Robot::wrap(r, Source::File(absolute(&path))))
             .map_err(model_error)
     }
 
     /// Builds a robot from URDF text.
-    #[staticmethod]
-    fn from_urdf_string(text: &str) -> PyResult<Self> {
+    #[classmethod]
+    fn from_urdf_string(_cls: &Bound<'_, PyType>, text: &str) -> PyResult<Self> {
         model::Robot::from_urdf_str(text)
-            .map(Robot::wrap)
+            .map(|r| Robot::wrap(r, Source::Text(text.to_owned())))
             .map_err(model_error)
+    }
+
+    /// Pickles as `Robot.from_urdf(absolute path)`, `Robot.from_urdf_string(text)` or
+    /// `getattr(scene, "robot")`, after what it was made of.
+    fn __reduce__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
+        let class = py.get_type::<Robot>();
+        Ok(match &self.source {
+            Source::File(path) => (class.getattr("from_urdf")?, (path,).into_pyobject(py)?),
+            Source::Text(text) => (
+                class.getattr("from_urdf_string")?,
+                (text.as_str(),).into_pyobject(py)?,
+            ),
+            Source::Scene(scene) => (
+                py.import("builtins")?.getattr("getattr")?,
+                (scene.clone_ref(py), "robot").into_pyobject(py)?,
+            ),
+        })
     }
 
     /// The URDF robot name.

@@ -7,26 +7,50 @@ use crate::robot::Robot;
 use numpy::{PyArray1, PyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use pyo3::types::PyType;
 use spin_model as model;
+use std::path::{Path, PathBuf};
 
 /// (link, obstacle, signed distance, unit normal, witness point) of one sphere–part pair.
 type SpherePair = (String, String, f64, [f64; 3], [f64; 3]);
 
+/// `path` made absolute against the working directory now (as is, if there is none), so
+/// that a process started elsewhere reads the same file.
+pub(crate) fn absolute(path: &Path) -> PathBuf {
+    std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf())
+}
+
 /// A validated scene: robot, obstacles, grasp targets and start, in the robot base frame.
-#[pyclass(module = "spin_sa")]
+///
+/// Pickling carries the scene file's absolute path: unpickling loads that file again
+/// (`Scene.load(path)`), so the receiving process must see the same scene and robot files at
+/// the same place. A scene is never changed after loading: nothing else is to carry.
+#[pyclass(module = "spin_sa", frozen)]
 pub(crate) struct Scene {
     pub(crate) scene: spin_scene::Scene,
+    /// The file it was loaded from, absolute (what pickling carries).
+    path: PathBuf,
 }
 
 #[pymethods]
 impl Scene {
     /// Loads and validates a scene file. Raises FileNotFoundError or spin_sa.SceneError
     /// (file:line:column and the reason).
-    #[staticmethod]
-    fn load(path: std::path::PathBuf) -> PyResult<Self> {
+    // A class method, not a static one: `Scene.load` then pickles as an attribute of the
+    // class, the callable `__reduce__` names.
+    #[classmethod]
+    fn load(_cls: &Bound<'_, PyType>, path: PathBuf) -> PyResult<Self> {
         spin_scene::Scene::load(&path)
-            .map(|scene| Scene { scene })
+            .map(|scene| Scene {
+                scene,
+                path: absolute(&path),
+            })
             .map_err(scene_error)
+    }
+
+    /// Pickles as `Scene.load(absolute path)`.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (&PathBuf,))> {
+        Ok((py.get_type::<Scene>().getattr("load")?, (&self.path,)))
     }
 
     /// Scene name.
@@ -37,8 +61,8 @@ impl Scene {
 
     /// The scene's robot as a spin_sa.Robot (its own copy, with its own workspace).
     #[getter]
-    fn robot(&self) -> Robot {
-        Robot::wrap(self.scene.robot.robot.clone())
+    fn robot(slf: &Bound<'_, Self>) -> Robot {
+        Robot::of_scene(slf)
     }
 
     /// The tool link's name.

@@ -4,9 +4,11 @@
 use crate::convert::{joint_vector, matrix, positive_dt, Vector};
 use crate::scene::Scene;
 use numpy::{PyArray1, PyArray2};
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyType};
 use spin_model as model;
+use spin_sim::{Backend, BackendKind, JointState};
 
 /// A simulation backend for a scene's robot, the one `spin-sa` builds for the same name:
 /// "kinematic" (integrates q̈), "dynamic" (computed torque from the model on a plant 5 %
@@ -15,13 +17,59 @@ use spin_model as model;
 /// multibody among the scene's colliders). `inertia_scale`, `viscous` and `coulomb` replace
 /// the dynamic plant's mismatch (1.0, 0.0, 0.0: a perfect plant); they are an error with
 /// another backend.
+///
+/// Pickling carries the construction arguments (the scene, pickled as a scene is, backend,
+/// dt and mismatch), the grasp command and the state: a kinematic or dynamic sim's state is
+/// q, q̇ and t, and the copy steps on exactly as the original does. A rapier sim's state is
+/// more than that (its objects' bodies, the contacts, the hand's motors) and cannot be
+/// carried: it pickles before its first step only, and raises TypeError after.
 #[pyclass(module = "spin_sa")]
 pub(crate) struct Sim {
-    backend: Box<dyn spin_sim::Backend + Send + Sync>,
+    backend: Box<dyn Backend + Send + Sync>,
     dynamic: bool,
     robot: model::Robot,
     /// Number of the scene's targets.
     targets: usize,
+    /// What it was built from (what pickling carries).
+    config: Config,
+    /// The last grasp command.
+    grasp: bool,
+}
+
+/// A sim's construction arguments.
+struct Config {
+    scene: Py<Scene>,
+    backend: String,
+    dt: f64,
+    inertia_scale: Option<f64>,
+    viscous: Option<f64>,
+    coulomb: Option<f64>,
+    kind: BackendKind,
+}
+
+/// Two states equal bit for bit (NaN included).
+fn same_bits(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
+/// Item `key` of a pickled sim's state, else TypeError.
+fn state_item<'py>(state: &Bound<'py, PyDict>, key: &str) -> PyResult<Bound<'py, PyAny>> {
+    state
+        .get_item(key)?
+        .ok_or_else(|| PyTypeError::new_err(format!("Sim state has no '{key}'")))
+}
+
+impl Sim {
+    /// A new backend of the configuration, at the scene's start.
+    fn build(config: &Config) -> Box<dyn Backend + Send + Sync> {
+        config.kind.build(&config.scene.get().scene, config.dt)
+    }
+
+    /// The grasp command.
+    fn command_grasp(&mut self, closed: bool) {
+        self.grasp = closed;
+        self.backend.set_grasp(closed);
+    }
 }
 
 #[pymethods]
@@ -29,7 +77,7 @@ impl Sim {
     #[new]
     #[pyo3(signature = (scene, backend="dynamic", dt=1e-3, inertia_scale=None, viscous=None, coulomb=None))]
     fn new(
-        scene: &Scene,
+        scene: &Bound<'_, Scene>,
         backend: &str,
         dt: f64,
         inertia_scale: Option<f64>,
@@ -37,16 +85,14 @@ impl Sim {
         coulomb: Option<f64>,
     ) -> PyResult<Self> {
         positive_dt(dt)?;
-        let s = &scene.scene;
-        let kind = spin_sim::BackendKind::parse(backend).map_err(PyValueError::new_err)?;
+        let s = &scene.get().scene;
+        let kind = BackendKind::parse(backend).map_err(PyValueError::new_err)?;
         let kind = match (kind, inertia_scale.or(viscous).or(coulomb)) {
-            (spin_sim::BackendKind::Dynamic(m), Some(_)) => {
-                spin_sim::BackendKind::Dynamic(spin_sim::Mismatch {
-                    inertia_scale: inertia_scale.unwrap_or(m.inertia_scale),
-                    viscous: viscous.unwrap_or(m.viscous),
-                    coulomb: coulomb.unwrap_or(m.coulomb),
-                })
-            }
+            (BackendKind::Dynamic(m), Some(_)) => BackendKind::Dynamic(spin_sim::Mismatch {
+                inertia_scale: inertia_scale.unwrap_or(m.inertia_scale),
+                viscous: viscous.unwrap_or(m.viscous),
+                coulomb: coulomb.unwrap_or(m.coulomb),
+            }),
             (_, Some(_)) => {
                 return Err(PyValueError::new_err(format!(
                     "inertia_scale, viscous and coulomb set the dynamic plant; backend '{backend}' has none"
@@ -54,14 +100,80 @@ impl Sim {
             }
             (k, None) => k,
         };
-        let b = kind.build(s, dt);
-        let dynamic = kind != spin_sim::BackendKind::Kinematic;
+        let config = Config {
+            scene: scene.clone().unbind(),
+            backend: backend.to_owned(),
+            dt,
+            inertia_scale,
+            viscous,
+            coulomb,
+            kind,
+        };
+        let kinematic = kind == BackendKind::Kinematic;
         Ok(Sim {
-            backend: b,
-            dynamic,
+            backend: Sim::build(&config),
+            dynamic: !kinematic,
             robot: s.robot.robot.clone(),
             targets: s.targets.len(),
+            config,
+            grasp: false,
         })
+    }
+
+    /// Pickles as `Sim(scene, backend, dt, inertia_scale, viscous, coulomb)` with a state
+    /// dict: q, qd, t, grasp. A rapier sim that has stepped raises TypeError.
+    #[allow(clippy::type_complexity)]
+    fn __reduce__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(
+        Bound<'py, PyType>,
+        (Py<Scene>, &str, f64, Option<f64>, Option<f64>, Option<f64>),
+        Bound<'py, PyDict>,
+    )> {
+        let c = &self.config;
+        if c.kind == BackendKind::Rapier && self.backend.t() > 0.0 {
+            return Err(PyTypeError::new_err(
+                "a rapier Sim pickles before its first step only: its objects' bodies, \
+                 contacts and the hand's motors are not carried",
+            ));
+        }
+        let state = PyDict::new(py);
+        state.set_item("q", PyArray1::from_slice(py, self.backend.q()))?;
+        state.set_item("qd", PyArray1::from_slice(py, self.backend.qd()))?;
+        state.set_item("t", self.backend.t())?;
+        state.set_item("grasp", self.grasp)?;
+        Ok((
+            py.get_type::<Sim>(),
+            (
+                c.scene.clone_ref(py),
+                c.backend.as_str(),
+                c.dt,
+                c.inertia_scale,
+                c.viscous,
+                c.coulomb,
+            ),
+            state,
+        ))
+    }
+
+    /// Unpickling: a new backend of the configuration, put in the pickled state, with the
+    /// pickled grasp command.
+    fn __setstate__(&mut self, state: &Bound<'_, PyDict>) -> PyResult<()> {
+        let q: Vec<f64> = state_item(state, "q")?.extract()?;
+        let qd: Vec<f64> = state_item(state, "qd")?.extract()?;
+        let t: f64 = state_item(state, "t")?.extract()?;
+        let grasp: bool = state_item(state, "grasp")?.extract()?;
+        self.backend = Sim::build(&self.config);
+        let b = &self.backend;
+        let at_start = same_bits(b.q(), &q) && same_bits(b.qd(), &qd) && b.t() == t;
+        if !at_start {
+            self.backend
+                .restore(&JointState { q, qd, t })
+                .map_err(|e| PyValueError::new_err(format!("Sim state: {e}")))?;
+        }
+        self.command_grasp(grasp);
+        Ok(())
     }
 
     /// Joint positions.
@@ -115,7 +227,13 @@ impl Sim {
     /// The grasp command: close the hand (True) or open it. The rapier backend drives its
     /// finger motors; the others leave the fingers to the commanded q̈.
     fn set_grasp(&mut self, closed: bool) {
-        self.backend.set_grasp(closed);
+        self.command_grasp(closed);
+    }
+
+    /// The last grasp command (`set_grasp`); False at the start.
+    #[getter]
+    fn grasp(&self) -> bool {
+        self.grasp
     }
 
     /// The indices of the targets whose objects are held between the fingers and lifted 5 cm

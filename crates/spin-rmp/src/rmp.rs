@@ -261,8 +261,41 @@ mod tests {
         rmp.f = DVector::from_vec(vec![1.0, 2.0, 3.0]);
         let mut qdd = DVector::zeros(3);
         let report = rmp.resolve(0.0, 50.0, &mut qdd);
-        assert!(report.grew && report.regularization > 0.0);
-        assert!(qdd.iter().all(|v| v.is_finite()) && qdd.amax() <= 50.0);
+        // M = 0 fails the factorisation at λ = 0; the first growth is λ = 1e-12 · scale
+        // (scale = max(1, max diag M) = 1), which factorises: q̈ = f / 1e-12, peak 3e12.
+        assert!(report.grew && report.regularization == 1e-12, "{report:?}");
+        // The bound scales that solve down to a peak of exactly 50, keeping its direction:
+        // q̈ = f · 50/3 (the only rounding is the scale's, a few ulp: 1e-12 relative).
+        assert!(report.clipped);
+        let expected = DVector::from_vec(vec![50.0 / 3.0, 100.0 / 3.0, 50.0]);
+        assert!((&qdd - &expected).amax() < 50.0 * 1e-12, "{qdd:?}");
+    }
+
+    /// The acceleration bound scales the solve only when its peak exceeds the bound: below
+    /// (or at) it the solve is returned untouched and not reported clipped; above, it is the
+    /// solve times `max_acc / peak`, same direction, peak = the bound.
+    #[test]
+    fn the_acceleration_bound_acts_only_above_it() {
+        let mut rmp = JointRmp::new(3);
+        // Square diagonal entries: the Cholesky factor (2, 4, 1) and both substitutions are
+        // exact in binary, so M⁻¹ f = (0.5, −2, 1.5) exactly (peak 2) and `==` is fair.
+        rmp.m = DMatrix::from_diagonal(&DVector::from_vec(vec![4.0, 16.0, 1.0]));
+        rmp.f = DVector::from_vec(vec![2.0, -32.0, 1.5]);
+        let free = DVector::from_vec(vec![0.5, -2.0, 1.5]);
+        let mut qdd = DVector::zeros(3);
+        for max_acc in [1e9, 3.0, 2.0] {
+            let report = rmp.resolve(0.0, max_acc, &mut qdd);
+            assert!(!report.clipped && !report.grew, "{max_acc}: {report:?}");
+            assert_eq!(qdd, free, "bound {max_acc} not active: the solve itself");
+        }
+        let report = rmp.resolve(0.0, 1.0, &mut qdd);
+        assert!(report.clipped && !report.grew);
+        // Scaled by 1/2 (exact): (0.25, −1, 0.75).
+        assert_eq!(qdd, DVector::from_vec(vec![0.25, -1.0, 0.75]));
+        // A non-finite force is never a solve: zero, reported clipped.
+        rmp.f[1] = f64::NAN;
+        let report = rmp.resolve(0.0, 1.0, &mut qdd);
+        assert!(report.clipped && qdd.iter().all(|v| *v == 0.0));
     }
 
     #[test]

@@ -46,24 +46,38 @@ fn a_policy_step_allocates_nothing() {
         })
         .collect();
     let mut active = 0;
+    // Each action space with the hand open and closed (`grasp`: the finger joints' servo
+    // towards closed in place of the c-space target), and with goal points given.
+    let points: Vec<_> = scene.targets.iter().map(|t| t.pose.trans).collect();
     for space in [ActionSpace::Se3, ActionSpace::Translation] {
-        let input = StepInput {
-            dt: 1e-3,
-            operator_twist: twist,
-            action_space: space,
-            weights: &weights,
-            active_target: Some(1),
-            grasp: false,
-            goal_points: None,
-        };
-        policy.step(&mut data, &scene.start, &states[0].1, &input); // warm-up: first anchoring
-        let count = spin_testkit::allocations_during(|| {
-            for (q, qd) in &states {
-                policy.step(&mut data, q, qd, &input);
-                active += data.report.active_pairs;
-            }
-        });
-        assert_eq!(count, 0, "{space:?}: the step allocated");
+        for (grasp, goal_points) in [
+            (false, None),
+            (true, None),
+            (false, Some(points.as_slice())),
+        ] {
+            let input = StepInput {
+                dt: 1e-3,
+                operator_twist: twist,
+                action_space: space,
+                weights: &weights,
+                active_target: Some(1),
+                grasp,
+                goal_points,
+            };
+            policy.step(&mut data, &scene.start, &states[0].1, &input); // warm-up: first anchoring
+            let count = spin_testkit::allocations_during(|| {
+                for (q, qd) in &states {
+                    policy.step(&mut data, q, qd, &input);
+                    active += data.report.active_pairs;
+                }
+            });
+            assert_eq!(
+                count,
+                0,
+                "{space:?}, grasp {grasp}, goal points {}: the step allocated",
+                goal_points.is_some()
+            );
+        }
     }
     assert!(
         active > 100,
@@ -71,11 +85,113 @@ fn a_policy_step_allocates_nothing() {
     );
 }
 
+/// The clutter scene's policy with no acceleration bound (`f64::MAX`: only an overflow to ∞
+/// exceeds it), else the same: its `q̈` is the resolve before the bound.
+fn unbounded() -> &'static Policy {
+    static CELL: OnceLock<Policy> = OnceLock::new();
+    CELL.get_or_init(|| {
+        let params = RmpParams {
+            max_joint_acceleration: f64::MAX,
+            ..RmpParams::default()
+        };
+        Policy::new(&clutter().0, params)
+    })
+}
+
+/// One state's step with the bound and without; whether the bound acted. Checks the bound's
+/// rule: below (or at) the bound the bounded step is the free solve itself, bit for bit (the
+/// two policies differ only in the bound, which is read only after the solve); above it, the
+/// free solve times `bound/peak` — same direction, peak at the bound, to 1e-12 relative (one
+/// rounding per entry in the scale and the product); a non-finite solve is zero.
+fn check_bound(q: &[f64], qd: &[f64], input: &StepInput) -> Result<bool, TestCaseError> {
+    let (_, policy) = clutter();
+    let free_policy = unbounded();
+    let mut data = PolicyData::new(policy);
+    let mut free_data = PolicyData::new(free_policy);
+    let qdd = policy.step(&mut data, q, qd, input).clone();
+    let clipped = data.report.resolve.clipped;
+    let free = free_policy.step(&mut free_data, q, qd, input);
+    let bound = policy.params.max_joint_acceleration;
+    prop_assert!(qdd.iter().all(|a| a.is_finite()));
+    prop_assert!(qdd.amax() <= bound * (1.0 + 1e-12));
+    if free.iter().any(|a| !a.is_finite()) {
+        prop_assert!(clipped && qdd.iter().all(|a| *a == 0.0));
+        return Ok(true);
+    }
+    let peak = free.amax();
+    if peak <= bound {
+        prop_assert!(!clipped, "peak {peak} ≤ {bound} reported clipped");
+        prop_assert_eq!(&qdd, free, "the bound changed a solve below it");
+    } else {
+        prop_assert!(clipped, "peak {peak} > {bound} not reported clipped");
+        let scaled = free * (bound / peak);
+        prop_assert!(
+            (&qdd - &scaled).amax() <= bound * 1e-12,
+            "not the solve scaled to the bound: {qdd:?} vs {scaled:?}"
+        );
+        prop_assert!((qdd.amax() - bound).abs() <= bound * 1e-12);
+    }
+    Ok(clipped)
+}
+
+/// The bound acts on some states and leaves others alone — both branches of
+/// [`check_bound`] run (a proptest cannot say that it did): 100 states drawn as the proptest
+/// draws them (seeded), at each of its two scales. At full scale (±1.5 rad off the start,
+/// ±4 rad/s, twists up to 1 m/s) every step exceeds the bound — measured: 100 of 100 — so the
+/// bound alone was all the old `amax() ≤ bound` check could see; at a tenth of it most steps
+/// stay below it (measured: 99 of 100). At least 10 each way is asked for.
+#[test]
+fn the_acceleration_bound_scales_only_the_steps_above_it() {
+    let (scene, _) = clutter();
+    let mut rng = spin_model::sample::SplitMix64::new(5);
+    let (mut clipped, mut free) = (0, 0);
+    for scale in [1.0, 0.1] {
+        let (before_c, before_f) = (clipped, free);
+        for _ in 0..100 {
+            let q: Vec<f64> = scene
+                .start
+                .iter()
+                .map(|a| a + scale * rng.uniform(-1.5, 1.5))
+                .collect();
+            let qd: Vec<f64> = (0..q.len())
+                .map(|_| scale * rng.uniform(-4.0, 4.0))
+                .collect();
+            let weights = LeafWeights {
+                operator: rng.uniform(0.0, 1.0),
+                goals: (0..5).map(|_| rng.uniform(0.0, 1.0)).collect(),
+            };
+            let twist = Vector6::from_fn(|_, _| scale * rng.uniform(-1.0, 1.0));
+            let input = StepInput {
+                dt: 1e-3,
+                operator_twist: Some(twist),
+                action_space: ActionSpace::Se3,
+                weights: &weights,
+                active_target: Some(0),
+                grasp: false,
+                goal_points: None,
+            };
+            match check_bound(&q, &qd, &input) {
+                Ok(true) => clipped += 1,
+                Ok(false) => free += 1,
+                Err(e) => panic!("{e}"),
+            }
+        }
+        eprintln!(
+            "acceleration bound at scale {scale}: {} of 100 steps clipped, {} not",
+            clipped - before_c,
+            free - before_f
+        );
+    }
+    assert!(clipped >= 10 && free >= 10, "{clipped} clipped, {free} not");
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
 
     /// Any joint state — inside or outside the limits, in penetration, fast — and any weights
-    /// give a finite q̈ within the configured bound.
+    /// give a finite q̈ within the configured bound, which is the resolve itself when that is
+    /// within the bound and the resolve scaled down to it when not ([`check_bound`]). Drawn at
+    /// full scale and at a tenth (slow, near the start), so that both happen.
     #[test]
     fn the_step_is_finite_and_bounded(
         dq in prop::collection::vec(-1.5..1.5f64, 9),
@@ -84,15 +200,15 @@ proptest! {
         w_goals in prop::collection::vec(0.0..1.0f64, 5),
         twist in prop::collection::vec(-1.0..1.0f64, 6),
         translation in any::<bool>(),
+        scale in prop_oneof![Just(1.0), Just(0.1)],
     ) {
-        let (scene, policy) = clutter();
-        let mut data = PolicyData::new(policy);
-        let q: Vec<f64> = scene.start.iter().zip(&dq).map(|(a, b)| a + b).collect();
+        let (scene, _) = clutter();
+        let q: Vec<f64> = scene.start.iter().zip(&dq).map(|(a, b)| a + scale * b).collect();
+        let qd: Vec<f64> = qd.iter().map(|v| scale * v).collect();
+        let twist = Vector6::from_column_slice(&twist) * scale;
         let weights = LeafWeights { operator: w_op, goals: w_goals };
         let space = if translation { ActionSpace::Translation } else { ActionSpace::Se3 };
-        let input = StepInput { dt: 1e-3, operator_twist: Some(Vector6::from_column_slice(&twist)), action_space: space, weights: &weights, active_target: Some(0), grasp: false , goal_points: None};
-        let qdd = policy.step(&mut data, &q, &qd, &input);
-        prop_assert!(qdd.iter().all(|a| a.is_finite()));
-        prop_assert!(qdd.amax() <= policy.params.max_joint_acceleration * (1.0 + 1e-12));
+        let input = StepInput { dt: 1e-3, operator_twist: Some(twist), action_space: space, weights: &weights, active_target: Some(0), grasp: false , goal_points: None};
+        check_bound(&q, &qd, &input)?;
     }
 }

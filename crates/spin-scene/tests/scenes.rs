@@ -1,5 +1,6 @@
 //! Every bundled scene loads; bad scenes fail with a located message.
 
+use spin_model::Geometry;
 use spin_scene::Scene;
 use std::path::{Path, PathBuf};
 
@@ -19,15 +20,72 @@ fn bundled_scenes_load() {
     }
 }
 
+/// The sphere count of one URDF collision shape, by the generator's formula (the docs of
+/// `spin_scene::spheres`): a sphere is itself; a cylinder or capsule of radius `r` and length
+/// `L` gets `min(⌈L/r⌉, 15) + 1` centres on its axis; a box gets `min(⌈a/m⌉, 16) ·
+/// min(⌈b/m⌉, 16)` cells on the mid-plane normal to its thinnest side `m`.
+fn formula_count(g: &Geometry) -> usize {
+    match g {
+        Geometry::Sphere { .. } => 1,
+        Geometry::Cylinder { radius, length } | Geometry::Capsule { radius, length } => {
+            (length / radius).ceil().min(15.0) as usize + 1
+        }
+        Geometry::Box { size } => {
+            let mut sides = [size.x, size.y, size.z];
+            sides.sort_by(f64::total_cmp);
+            let m = sides[0];
+            let along = |len: f64| (len / m).ceil().clamp(1.0, 16.0) as usize;
+            along(sides[1]) * along(sides[2])
+        }
+        Geometry::Mesh { .. } => panic!("the bundled Panda has no mesh collision"),
+    }
+}
+
+/// Every link's spheres are as many as the formula gives for its collision shapes, and the
+/// Panda's counts, worked out by hand from `robots/panda.urdf`, are pinned. Counts are
+/// integers, so the checks are exact. The ratios that land on an integer (0.12/0.06,
+/// 0.14/0.07, 0.2/0.05, 0.02/0.02) are exact in floating point too (numerator = 2^k times
+/// denominator, and scaling by 2^k commutes with rounding), so `⌈·⌉` cannot round them up.
 #[test]
 fn sphere_counts() {
     let s = Scene::load(&scenes_dir().join("clutter.toml")).unwrap();
     let links = s.robot.robot.links();
     let mut counts = std::collections::BTreeMap::new();
     for sp in &s.robot.spheres {
-        *counts.entry(links[sp.link].name.clone()).or_insert(0) += 1;
+        *counts.entry(links[sp.link].name.as_str()).or_insert(0usize) += 1;
     }
     eprintln!("{counts:?}");
+    for link in links {
+        let expected: usize = link
+            .collisions
+            .iter()
+            .map(|c| formula_count(&c.geometry))
+            .sum();
+        let got = counts.get(link.name.as_str()).copied().unwrap_or(0);
+        assert_eq!(got, expected, "link {}", link.name);
+    }
+    // By hand: cylinder (r, L) → ⌈L/r⌉ + 1, sphere → 1, box → cells.
+    let by_hand = [
+        ("panda_link0", 3),         // cyl 0.07×0.14: ⌈2⌉+1
+        ("panda_link1", 5 + 1),     // cyl 0.06×0.2: ⌈3.33⌉+1; sphere
+        ("panda_link2", 3 + 4),     // cyl 0.06×0.12: ⌈2⌉+1; cyl 0.06×0.14: ⌈2.33⌉+1
+        ("panda_link3", 4 + 1),     // cyl 0.06×0.15: ⌈2.5⌉+1; sphere
+        ("panda_link4", 3 + 3),     // two cyl 0.06×0.12
+        ("panda_link5", 4 + 2 * 4), // cyl 0.06×0.14; box 0.05×0.07×0.16: ⌈1.4⌉·⌈3.2⌉
+        ("panda_link6", 3 + 1),     // cyl 0.05×0.08: ⌈1.6⌉+1; sphere
+        ("panda_link7", 4),         // cyl 0.045×0.1: ⌈2.22⌉+1
+        ("panda_hand", 4 * 2),      // box 0.05×0.2×0.058: ⌈4⌉·⌈1.16⌉
+        ("panda_leftfinger", 3),    // box 0.02×0.02×0.05: ⌈1⌉·⌈2.5⌉
+        ("panda_rightfinger", 3),
+    ];
+    for (name, n) in by_hand {
+        assert_eq!(counts.get(name).copied(), Some(n), "link {name}");
+    }
+    assert_eq!(
+        s.robot.spheres.len(),
+        by_hand.iter().map(|(_, n)| n).sum::<usize>(),
+        "no other link has spheres"
+    );
 }
 
 /// Writes `text` (after a robot line) to a scene file and returns the load error message.

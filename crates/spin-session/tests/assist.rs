@@ -148,19 +148,36 @@ fn towards_then_up(
 /// The hand-back: once the assistance leads towards g1, the operator asks for what it does not
 /// do — straight up, where no target is. The command is not executed (the tracking deficit),
 /// so `user` gains and the tool follows the operator again: operator weight ≥ 0.5 and the tool
-/// rising at ≥ half the commanded speed within 1.0 s of the switch (measured: 0.61 s and 0.28 s).
+/// rising at ≥ half the commanded speed within 1.0 s of the switch (measured: 0.26 s and
+/// 0.15 s). The episode runs 1.5 s past the switch, so a hand-back later than the bound is seen
+/// late, not missed; and the same operator without the switch keeps the assistance in the lead
+/// over that second (operator weight < 0.5 throughout; measured: at most 0.027): it is the
+/// ask that hands control back, not the approach to g1 by itself.
 #[test]
 fn asking_for_what_the_assistance_does_not_do_hands_control_back_within_a_second() {
     let scene = four_targets();
     let goal = scene.targets[1].pose.trans;
-    let switch = 1.5;
-    let (mut weight_back, mut moving_up, mut led) = (None, None, false);
+    let (switch, seconds) = (1.5, 3.0);
+    let mut unswitched = 0.0f64;
     episode(
         &scene,
         Method::BSpin,
-        3.0,
+        switch + 1.0,
+        towards_then_up(goal, f64::INFINITY),
+        |t, c| {
+            if t >= switch {
+                unswitched = unswitched.max(c.weights().operator);
+            }
+        },
+    );
+    let (mut weight_back, mut moving_up, mut led, mut last) = (None, None, false, 0.0);
+    episode(
+        &scene,
+        Method::BSpin,
+        seconds,
         towards_then_up(goal, switch),
         |t, c| {
+            last = t;
             if t < switch {
                 led = c.weights().operator < 0.2;
                 return;
@@ -173,8 +190,13 @@ fn asking_for_what_the_assistance_does_not_do_hands_control_back_within_a_second
             }
         },
     );
-    eprintln!("hand-back: operator weight ≥ 0.5 after {weight_back:?} s, tool rising after {moving_up:?} s");
+    eprintln!("hand-back: operator weight ≥ 0.5 after {weight_back:?} s, tool rising after {moving_up:?} s; without the switch the operator weight stays ≤ {unswitched:.3}");
     assert!(led, "the assistance should lead before the switch");
+    assert!(
+        last - switch > 1.0 + 0.25,
+        "the episode must outlast the bound"
+    );
+    assert!(unswitched < 0.5, "without the ask: {unswitched}");
     assert!(weight_back.is_some_and(|t| t <= 1.0), "{weight_back:?}");
     assert!(moving_up.is_some_and(|t| t <= 1.0), "{moving_up:?}");
 }
@@ -185,7 +207,11 @@ fn asking_for_what_the_assistance_does_not_do_hands_control_back_within_a_second
 /// command is not executed there (the tracking deficit), so control comes back to them:
 /// operator weight ≥ 0.5 within 1.0 s of the stall (the tool no longer moving towards the wall,
 /// faster than 1 cm/s, while the operator pushes on; it slides down the wall's face at
-/// 4–7 cm/s; measured: 0.74 s), and the operator's way up then gets the tool over the wall.
+/// 4–7 cm/s; measured: 0.32 s after the stall at 0.93 s), and the operator's way up then gets
+/// the tool over the wall. Control must come back before the operator changes what they ask
+/// (the switch to "up" at 4 s would hand it back by itself, as the hand-back test shows), and
+/// without the wall the same operator keeps the assistance in the lead over the same second
+/// (operator weight < 0.5; measured: at most 0.067): it is the stall that hands control back.
 #[test]
 fn a_stall_at_a_wall_hands_control_back_within_a_second() {
     let wall = "[[obstacle]]\nname = \"wall\"\nshape = \"box\"\nsize = [0.02, 0.4, 0.3]\nxyz = [0.47, 0.0, 0.15]\n";
@@ -193,6 +219,15 @@ fn a_stall_at_a_wall_hands_control_back_within_a_second() {
     let goal = scene.targets[1].pose.trans;
     let mut params = AssistParams::default();
     params.guidance.attractor = Attractor::Straight;
+    let mut no_wall = Vec::new();
+    episode_with(
+        &four_targets(),
+        Method::BSpin,
+        params,
+        3.0,
+        towards_then_up(goal, f64::INFINITY),
+        |t, c| no_wall.push((t, c.weights().operator)),
+    );
     let (mut led, mut stall, mut back) = (false, None, None);
     let switch = 4.0;
     let end = episode_with(
@@ -221,6 +256,21 @@ fn a_stall_at_a_wall_hands_control_back_within_a_second() {
     assert!(led, "the assistance should lead before the stall");
     assert!(stall.is_some_and(|t| t < switch), "{stall:?}");
     assert!(back.is_some_and(|t| t <= 1.0), "{back:?}");
+    let (stall, back) = (stall.unwrap(), back.unwrap());
+    assert!(
+        stall + back < switch,
+        "back only after the operator's switch"
+    );
+    let unstalled = no_wall
+        .iter()
+        .filter(|(t, _)| (stall..=stall + 1.0).contains(t))
+        .map(|(_, w)| *w)
+        .fold(0.0, f64::max);
+    eprintln!("without the wall, the operator weight over the same second stays ≤ {unstalled:.3}");
+    assert!(
+        stall + 1.0 < 3.0 && unstalled < 0.5,
+        "without the wall: {unstalled}"
+    );
     assert!(
         end.z > 0.32,
         "the operator should get the tool over the wall: {end:?}"

@@ -78,9 +78,69 @@ fn teleoperation_with_a_route_planner_succeeds_on_both_backends() {
         "{:?}",
         b.outcome
     );
-    // The mismatched plant is not the kinematic backend in disguise.
-    assert_ne!(a.metrics.tct, b.metrics.tct);
+    // That the mismatched plant is not the kinematic backend in disguise is measured, sign
+    // and size, by `the_mismatched_plant_lags_and_sags_as_its_inertia_scale_predicts`.
     assert!(a.metrics.min_clearance > 0.0 && b.metrics.min_clearance > 0.0);
+}
+
+/// The dynamic backend's plant is this episode's mismatch: 5 % heavier than the controller's
+/// model (every mass, first moment and rotational inertia × 1.05, so M = 1.05 M̂ and
+/// h = 1.05 ĥ) with joint friction. From rest the friction is zero (0.05 q̇ and
+/// 0.02 tanh(q̇/0.01) at q̇ = 0) and h = g, so computed torque τ = M̂ q̈* + ĝ gives the plant
+/// `q̈ = M⁻¹(τ − h) = q̈*/1.05 − (0.05/1.05) M̂⁻¹ ĝ`, where the kinematic backend executes
+/// q̈* itself: the difference, `−(0.05/1.05)(q̈* + M̂⁻¹ ĝ)`, is the plant lagging the command
+/// by 4.76 % and sagging under 4.76 % of the gravity the model compensates. Measured from
+/// one 1 ms step of each backend (q̇ = Δt q̈ exactly, semi-implicit Euler from rest) against
+/// that formula with M̂ and ĝ from CRBA and RNEA, to 1e-11 relative: the plant's ABA and a
+/// Cholesky solve of the CRBA matrix are two roundings of the same numbers (measured:
+/// 2e-14 on accelerations of ~1 rad/s²), where the effect measured is 5e-2 of them.
+#[test]
+fn the_mismatched_plant_lags_and_sags_as_its_inertia_scale_predicts() {
+    let s = shelf_l();
+    let robot = &s.robot.robot;
+    let dt = 1e-3;
+    let mismatch = Mismatch {
+        inertia_scale: 1.05,
+        viscous: 0.05,
+        coulomb: 0.02,
+    };
+    let mut data = spin_model::RobotData::new(robot);
+    let m = spin_model::crba(robot, &mut data, &s.start).clone();
+    let g = spin_model::gravity(robot, &mut data, &s.start).clone();
+    let free_fall = -m.clone().cholesky().unwrap().solve(&g); // M̂⁻¹(−ĝ)
+    let n = s.start.len();
+    // Commanded accelerations: none, and 1 rad/s² on the shoulder and the elbow.
+    let mut lift = nalgebra::DVector::zeros(n);
+    lift[1] = 1.0;
+    lift[3] = -1.0;
+    for qdd_star in [nalgebra::DVector::zeros(n), lift] {
+        let mut kin = KinematicSim::new(s.start.clone(), dt);
+        kin.step(qdd_star.as_slice());
+        let mut dynamic = DynamicSim::new(robot, s.start.clone(), dt, mismatch);
+        dynamic.step(qdd_star.as_slice()).unwrap();
+        let executed = |qd: &[f64]| nalgebra::DVector::from_column_slice(qd) / dt;
+        let difference = executed(&dynamic.state().qd) - executed(&kin.state.qd);
+        let predicted = (&qdd_star - &free_fall) * (-0.05 / 1.05);
+        let err = (&difference - &predicted).amax();
+        eprintln!(
+            "q̈* = {:?}: dynamic − kinematic q̈ = {:.4?}, predicted {:.4?} (error {err:.1e})",
+            qdd_star.as_slice(),
+            difference.as_slice(),
+            predicted.as_slice()
+        );
+        assert!(err <= 1e-11 * (1.0 + predicted.amax()), "{err}");
+        assert!(predicted.amax() > 1e-3, "a difference to measure");
+    }
+    // The sag's sign, in the task: with nothing commanded the tool starts to fall (its height
+    // after two steps, Δz ≈ 3 Δt² (J q̈)_z, below the start) where the kinematic backend's
+    // stays exactly put.
+    let mut dynamic = DynamicSim::new(robot, s.start.clone(), dt, mismatch);
+    for _ in 0..2 {
+        dynamic.step(&vec![0.0; n]).unwrap();
+    }
+    let dz = s.tool_pose(&dynamic.state().q).trans.z - s.start_tool_pose().trans.z;
+    eprintln!("tool height after 2 ms, nothing commanded: {dz:.3e} m");
+    assert!(dz < 0.0, "the heavier plant should sag: {dz}");
 }
 
 #[test]

@@ -87,6 +87,18 @@ impl Backend for DynamicSim {
     fn state(&self) -> &JointState {
         &self.state
     }
+    fn restore(&mut self, state: &JointState) -> Result<(), String> {
+        let n = self.state.q.len();
+        if state.q.len() != n || state.qd.len() != n {
+            return Err(format!(
+                "a state of {} and {} joints for a robot of {n}",
+                state.q.len(),
+                state.qd.len()
+            ));
+        }
+        self.state = state.clone();
+        Ok(())
+    }
 
     /// `τ = clip(M̂(q) q̈* + ĥ(q, q̇), ±τ_max)` from the model; the plant's
     /// `q̈ = ABA(q, q̇, τ − τ_friction)`; then `q̇ ← q̇ + Δt q̈`, `q ← q + Δt q̇`.

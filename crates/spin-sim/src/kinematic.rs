@@ -39,6 +39,18 @@ impl Backend for KinematicSim {
     fn state(&self) -> &JointState {
         &self.state
     }
+    fn restore(&mut self, state: &JointState) -> Result<(), String> {
+        let n = self.state.q.len();
+        if state.q.len() != n || state.qd.len() != n {
+            return Err(format!(
+                "a state of {} and {} joints for a robot of {n}",
+                state.q.len(),
+                state.qd.len()
+            ));
+        }
+        self.state = state.clone();
+        Ok(())
+    }
     fn step(&mut self, qdd: &[f64]) -> Result<(), Fault> {
         KinematicSim::step(self, qdd);
         crate::finite_state(&self.state.q, &self.state.qd)

@@ -77,6 +77,17 @@ impl JointState {
 pub trait Backend {
     /// The joint state now.
     fn state(&self) -> &JointState;
+
+    /// Puts the backend in `state` (same number of joints), where its state is all in it:
+    /// the step after is then the step it took from there. A backend with more state than
+    /// that (rapier: its objects, contacts, motors) refuses, saying why.
+    fn restore(&mut self, _state: &JointState) -> Result<(), String> {
+        Err(
+            "this backend's state is more than q, q̇ and t (bodies, contacts, motors): it \
+             cannot be set from them"
+                .into(),
+        )
+    }
     /// Joint positions.
     fn q(&self) -> &[f64] {
         &self.state().q
