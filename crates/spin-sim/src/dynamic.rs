@@ -88,16 +88,7 @@ impl Backend for DynamicSim {
         &self.state
     }
     fn restore(&mut self, state: &JointState) -> Result<(), String> {
-        let n = self.state.q.len();
-        if state.q.len() != n || state.qd.len() != n {
-            return Err(format!(
-                "a state of {} and {} joints for a robot of {n}",
-                state.q.len(),
-                state.qd.len()
-            ));
-        }
-        self.state = state.clone();
-        Ok(())
+        self.state.set(state)
     }
 
     /// `τ = clip(M̂(q) q̈* + ĥ(q, q̇), ±τ_max)` from the model; the plant's

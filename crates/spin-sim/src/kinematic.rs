@@ -40,16 +40,7 @@ impl Backend for KinematicSim {
         &self.state
     }
     fn restore(&mut self, state: &JointState) -> Result<(), String> {
-        let n = self.state.q.len();
-        if state.q.len() != n || state.qd.len() != n {
-            return Err(format!(
-                "a state of {} and {} joints for a robot of {n}",
-                state.q.len(),
-                state.qd.len()
-            ));
-        }
-        self.state = state.clone();
-        Ok(())
+        self.state.set(state)
     }
     fn step(&mut self, qdd: &[f64]) -> Result<(), Fault> {
         KinematicSim::step(self, qdd);

@@ -71,6 +71,20 @@ impl JointState {
             t: 0.0,
         }
     }
+
+    /// Becomes `state`, if it is of as many joints.
+    pub fn set(&mut self, state: &JointState) -> Result<(), String> {
+        let n = self.q.len();
+        if state.q.len() != n || state.qd.len() != n {
+            return Err(format!(
+                "a state of {} and {} joints for a robot of {n}",
+                state.q.len(),
+                state.qd.len()
+            ));
+        }
+        self.clone_from(state);
+        Ok(())
+    }
 }
 
 /// A simulation backend: a joint state advanced by a commanded joint acceleration.

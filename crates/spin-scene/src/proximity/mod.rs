@@ -21,6 +21,7 @@ use nalgebra::{Matrix3, Vector3};
 pub(crate) type LocalProximity = (Vector3<f64>, Vector3<f64>, Matrix3<f64>, bool);
 
 /// Witness, normal, Hessian (all in the part frame) and whether `c` is inside.
+#[inline]
 pub(crate) fn local_proximity(shape: &Shape, c: &Vector3<f64>) -> LocalProximity {
     match shape {
         Shape::Ball(b) => sphere_ball::proximity(b, c),

@@ -16,6 +16,7 @@ type Vec3Mask = [bool; 3];
 /// - Outside, `n = (c − p)/ρ` with ρ = ‖c − p‖, and by the number of axes with `|c_k| > h_k`:
 ///   one, a face, `H = 0`; two, an edge along the remaining axis `t = e_k`,
 ///   `H = (I − n nᵀ − t tᵀ)/ρ`; three, a vertex, `H = (I − n nᵀ)/ρ`.
+#[inline]
 pub(super) fn proximity(cub: &Cuboid, c: &Vector3<f64>) -> LocalProximity {
     let z = Matrix3::zeros();
     let proj = cub.project_local_point(to_parry(c), false);

@@ -9,6 +9,7 @@ use nalgebra::Vector3;
 /// axis), the witness is `p = s + r n`, and `c` is inside when ρ < r. Beside the segment
 /// (|t| < a) the distance does not change along z: `H = (I − n nᵀ − z zᵀ)/ρ`; round a cap,
 /// `H = (I − n nᵀ)/ρ`.
+#[inline]
 pub(super) fn proximity(half_length: f64, radius: f64, c: &Vector3<f64>) -> LocalProximity {
     let t = c.z.clamp(-half_length, half_length);
     let axis_point = Vector3::new(0.0, 0.0, t);

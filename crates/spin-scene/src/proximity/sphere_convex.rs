@@ -15,6 +15,7 @@ use parry3d_f64::shape::ConvexPolyhedron;
 /// - Outside, `n = (c − p)/ρ` (n₀ on the surface) with ρ = ‖c − p‖; on a face (one plane or
 ///   none) `H = 0`; on an edge (two), `t = n₀ × n₁/‖n₀ × n₁‖` and `H = (I − n nᵀ − t tᵀ)/ρ`;
 ///   at a vertex (three or more) `H = (I − n nᵀ)/ρ`.
+#[inline]
 pub(super) fn proximity(poly: &ConvexPolyhedron, c: &Vector3<f64>) -> LocalProximity {
     let z = Matrix3::zeros();
     let proj = poly.project_local_point(to_parry(c), false);

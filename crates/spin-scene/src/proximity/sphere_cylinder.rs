@@ -16,6 +16,7 @@ use parry3d_f64::shape::Cylinder;
 /// - outside, `n = (c − p)/d` with d = ‖c − p‖, and `H = 0` over a cap face (ρ ≤ R),
 ///   `H = e_φ e_φᵀ/ρ` beside the side (|c_y| ≤ a), and at the rim circle, sharp across it and
 ///   curved along it, `H = (I − n nᵀ − e_φ e_φᵀ)/d + e_φ e_φᵀ (ρ − R)/(d ρ)`.
+#[inline]
 pub(super) fn proximity(cyl: &Cylinder, c: &Vector3<f64>) -> LocalProximity {
     let z = Matrix3::zeros();
     // Parry frame: axis along y.

@@ -9,6 +9,7 @@ use parry3d_f64::shape::HalfSpace;
 /// The half-space `nᵀ x ≤ 0` with outward unit normal n: `p` is parry's projection of `c`
 /// onto the plane, so `±‖c − p‖ = nᵀ c`; the normal is n everywhere and `H = 0`; inside as
 /// parry says.
+#[inline]
 pub(super) fn proximity(hs: &HalfSpace, c: &Vector3<f64>) -> LocalProximity {
     let z = Matrix3::zeros();
     let normal = from_parry(hs.normal);
