@@ -14,6 +14,12 @@ fn spin(args: &[&str]) -> (bool, String, String) {
     )
 }
 
+/// `spin-sa args` fails, saying `needle`.
+fn fails_with(args: &[&str], needle: &str) {
+    let (ok, _, err) = spin(args);
+    assert!(!ok && err.contains(needle), "spin-sa {args:?}: {err}");
+}
+
 fn repo(path: &str) -> String {
     format!("{}/../../{path}", env!("CARGO_MANIFEST_DIR"))
 }
@@ -52,18 +58,18 @@ fn inspect_json_has_the_state_at_q() {
 
 #[test]
 fn inspect_reports_bad_input_and_exits_non_zero() {
-    let (ok, _, err) = spin(&["inspect", "missing.urdf"]);
-    assert!(
-        !ok && err.contains("missing.urdf: cannot read the file"),
-        "{err}"
+    fails_with(
+        &["inspect", "missing.urdf"],
+        "missing.urdf: cannot read the file",
     );
-    let (ok, _, err) = spin(&["inspect", "--q", "1,2"]);
-    assert!(
-        !ok && err.contains("--q has 2 values but the robot has 9"),
-        "{err}"
+    fails_with(
+        &["inspect", "--q", "1,2"],
+        "--q has 2 values but the robot has 9",
     );
-    let (ok, _, err) = spin(&["inspect", "--q", "1,2,x,4,5,6,7,8,9"]);
-    assert!(!ok && err.contains("'x' is not a finite number"), "{err}");
+    fails_with(
+        &["inspect", "--q", "1,2,x,4,5,6,7,8,9"],
+        "'x' is not a finite number",
+    );
     let dir = std::env::temp_dir().join(format!("spin-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let bad = dir.join("bad.urdf");
@@ -72,8 +78,10 @@ fn inspect_reports_bad_input_and_exits_non_zero() {
         "<robot name='r'>\n<link name='a'/>\n<link name='a'/>\n</robot>",
     )
     .unwrap();
-    let (ok, _, err) = spin(&["inspect", bad.to_str().unwrap()]);
-    assert!(!ok && err.contains("bad.urdf:3:1: link 'a'"), "{err}");
+    fails_with(
+        &["inspect", bad.to_str().unwrap()],
+        "bad.urdf:3:1: link 'a'",
+    );
 }
 
 #[test]
@@ -132,20 +140,17 @@ fn demo_runs_an_episode_and_writes_the_belief() {
 
 #[test]
 fn demo_refuses_unknown_names_and_lists_the_valid_ones() {
-    let (ok, _, err) = spin(&["demo", "--method", "magic"]);
-    assert!(
-        !ok && err.contains("valid methods: B-SPIN, A-SPIN, SC-SPIN, O-SA, PT, PA, ORACLE"),
-        "{err}"
+    fails_with(
+        &["demo", "--method", "magic"],
+        "valid methods: B-SPIN, A-SPIN, SC-SPIN, O-SA, PT, PA, ORACLE",
     );
-    let (ok, _, err) = spin(&["demo", "--operator", "robot"]);
-    assert!(
-        !ok && err.contains("valid profiles: planner, direct"),
-        "{err}"
+    fails_with(
+        &["demo", "--operator", "robot"],
+        "valid profiles: planner, direct",
     );
-    let (ok, _, err) = spin(&["demo", "--backend", "bullet"]);
-    assert!(
-        !ok && err.contains("valid backends: kinematic, dynamic, rapier"),
-        "{err}"
+    fails_with(
+        &["demo", "--backend", "bullet"],
+        "valid backends: kinematic, dynamic, rapier",
     );
 }
 
@@ -175,8 +180,10 @@ fn eval_writes_results_and_summary() {
     assert!(std::fs::read_to_string(out.join("summary.md"))
         .unwrap()
         .contains("| PT | 1 |"));
-    let (ok, _, err) = spin(&["eval", "--scenes", "toy", "--methods", "XYZ"]);
-    assert!(!ok && err.contains("valid methods"), "{err}");
+    fails_with(
+        &["eval", "--scenes", "toy", "--methods", "XYZ"],
+        "valid methods",
+    );
 }
 
 /// A scratch folder of this test process.
@@ -299,8 +306,10 @@ fn replay_reports_bad_logs_by_line_and_lenient_skips() {
         }
     }
     let order = dir.join("order.csv");
-    let (ok, _, err) = spin(&["replay", order.to_str().unwrap(), "--method", "pt"]);
-    assert!(!ok && err.contains("the log names no scene"), "{err}");
+    fails_with(
+        &["replay", order.to_str().unwrap(), "--method", "pt"],
+        "the log names no scene",
+    );
 }
 
 #[test]
@@ -329,10 +338,9 @@ fn teleop_plays_a_log_in_real_time_and_its_session_log_replays() {
     let (ok, out, err) = spin(&["replay", log.to_str().unwrap()]);
     assert!(ok, "{err}");
     assert!(out.contains("identical bit for bit"), "{out}");
-    let (ok, _, err) = spin(&["teleop", "--input", "joystick"]);
-    assert!(
-        !ok && err.contains("valid: keyboard, spacemouse, spacenavd, log:FILE"),
-        "{err}"
+    fails_with(
+        &["teleop", "--input", "joystick"],
+        "valid: keyboard, spacemouse, spacenavd, log:FILE",
     );
 }
 

@@ -62,15 +62,7 @@ fn reach_a(scene: &Scene, policy: &Policy, active: Option<usize>) -> (Vec<f64>, 
     let (mut q, mut qd) = (scene.start.clone(), vec![0.0; scene.start.len()]);
     let mut min_clearance = f64::INFINITY;
     for _ in 0..3000 {
-        let input = StepInput {
-            dt: DT,
-            operator_twist: None,
-            action_space: ActionSpace::Se3,
-            weights: &weights,
-            active_target: active,
-            grasp: false,
-            goal_points: None,
-        };
+        let input = goal_input(&weights, active);
         policy.step(&mut data, &q, &qd, &input);
         min_clearance = min_clearance.min(data.report.min_clearance);
         for i in 0..q.len() {
@@ -137,15 +129,7 @@ fn the_gripper_enters_only_the_active_targets_object() {
     let weights = LeafWeights::goal_only(2, 0);
     let qd = vec![0.0; grasped.len()];
     let mut clearance = |active| {
-        let input = StepInput {
-            dt: DT,
-            operator_twist: None,
-            action_space: ActionSpace::Se3,
-            weights: &weights,
-            active_target: active,
-            grasp: false,
-            goal_points: None,
-        };
+        let input = goal_input(&weights, active);
         policy.step(&mut data, &grasped, &qd, &input);
         data.report.min_clearance
     };
@@ -154,5 +138,19 @@ fn the_gripper_enters_only_the_active_targets_object() {
     assert!(with_a > 0.0, "{with_a}");
     for c in [with_b, with_none] {
         assert!((c - contact.distance).abs() < 1e-9, "{c} vs {contact:?}");
+    }
+}
+
+/// A step of the goal leaves alone (no operator), `active` the target whose object the
+/// gripper may approach.
+fn goal_input(weights: &LeafWeights, active: Option<usize>) -> StepInput<'_> {
+    StepInput {
+        dt: DT,
+        operator_twist: None,
+        action_space: ActionSpace::Se3,
+        weights,
+        active_target: active,
+        grasp: false,
+        goal_points: None,
     }
 }
