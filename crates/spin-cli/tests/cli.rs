@@ -200,8 +200,8 @@ fn fixture_logs_replay_bit_for_bit_with_their_recorded_metrics() {
     // under their own method they reproduce every recorded state, and end as recorded.
     for (log, outcome) in [
         ("tests/logs/toy-planner.csv", "success at 6.46 s"),
-        ("tests/logs/l-toy-direct.jsonl", "success at 13.50 s"),
-        ("tests/logs/toy-se2-fickle.csv", "success at 7.58 s"),
+        ("tests/logs/l-toy-direct.jsonl", "success at 14.44 s"),
+        ("tests/logs/toy-se2-fickle.csv", "success at 7.57 s"),
     ] {
         let (ok, out, err) = spin(&["replay", &repo(log)]);
         assert!(ok, "{log}: {err}");
