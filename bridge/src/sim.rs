@@ -240,7 +240,7 @@ impl Sim {
     /// (rapier backend; empty otherwise).
     fn lifted(&self) -> Vec<usize> {
         (0..self.targets)
-            .filter(|&i| self.backend.lifted(i))
+            .filter(|&i| spin_session::judge::lifted(self.backend.as_ref(), i))
             .collect()
     }
 

@@ -21,9 +21,13 @@ fn scene(name: &str, body: &str) -> Scene {
         "name = \"{name}\"\nrobot = \"{}\"\nstart = {home:?}\n{body}",
         repo().join("robots/panda.toml").display()
     );
+    // One file per call: the tests run in parallel threads of one process and may load a
+    // scene of the same name at once.
+    static CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let call = CALLS.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
     let dir = std::env::temp_dir().join(format!("spin-assist-rules-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join(format!("{name}.toml"));
+    let path = dir.join(format!("{name}-{call}.toml"));
     std::fs::write(&path, text).unwrap();
     Scene::load(&path).unwrap_or_else(|e| panic!("{name}: {e}"))
 }

@@ -13,13 +13,14 @@
 //! ([`Outcome::TouchedObject`]): a real hand would have pushed it. Where the backend
 //! simulates the true target's object as a body ([`Backend::has_object`], the rapier
 //! backend), the physics decides instead: success is that object held between the fingers
-//! and lifted [`spin_sim::LIFT_HEIGHT`] (TCT: that moment), and lifting another target's object
+//! and lifted [`crate::judge::LIFT_HEIGHT`] (TCT: that moment), and lifting another target's object
 //! ends the episode as a failure ([`Outcome::WrongObject`]).
 //! The grasp command toggles at each press of a button the mapping calls `grasp`, in the
 //! samples themselves, so a replayed log grasps where the session did. Failure: a link sphere penetrating an obstacle or
 //! another link (clearance < 0), a non-finite state, an arm joint faster than its URDF limit, or
 //! the timeout.
 
+use crate::judge::lifted;
 use crate::metrics::{log_dimensionless_jerk, resample, sparc, Alignment, Effort};
 use nalgebra::Vector6;
 use spin_assist::{Controller, Observation};
@@ -448,13 +449,16 @@ impl<'s> Episode<'s> {
         if self.lift && self.grasp {
             let truth = self.scene.true_target.unwrap_or(0);
             let targets = 0..self.scene.targets.len();
-            if let Some(i) = targets.filter(|&i| i != truth).find(|&i| backend.lifted(i)) {
+            if let Some(i) = targets
+                .filter(|&i| i != truth)
+                .find(|&i| lifted(backend, i))
+            {
                 return Some(Outcome::WrongObject {
                     time: self.now,
                     target: self.scene.targets[i].name.clone(),
                 });
             }
-            if backend.lifted(truth) {
+            if lifted(backend, truth) {
                 return Some(Outcome::Success { time: self.now });
             }
         }

@@ -11,6 +11,7 @@
 
 pub mod episode;
 pub mod input;
+pub mod judge;
 pub mod metrics;
 pub mod operators;
 pub mod outcome;

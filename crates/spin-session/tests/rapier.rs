@@ -212,7 +212,7 @@ fn the_hand_grips_the_mug_by_friction_and_lifts_it() {
         assert!(f > flat - 1e-3 && f < 0.03 + 1e-3, "{f1} {f2}");
     }
     assert!((f1 - f2).abs() < 1e-3, "mimic broken: {f1} vs {f2}");
-    assert!(!sim.lifted(0), "not lifted yet");
+    assert!(!spin_session::judge::lifted(&sim, 0), "not lifted yet");
     // Lift 8 cm over 1 s (a smooth-step joint path), hold 0.5 s.
     let path = |t: f64| {
         let s = (t / 1.0).min(1.0);
@@ -228,7 +228,7 @@ fn the_hand_grips_the_mug_by_friction_and_lifts_it() {
     // Held by friction (μ 0.8 on the mug, 20 N a finger against 2.9 N of weight): it rises
     // with the tool, slipping less than 5 mm.
     assert!((risen - tool).abs() < 5e-3, "slipped: {risen} vs {tool}");
-    assert!(sim.lifted(0));
+    assert!(spin_session::judge::lifted(&sim, 0));
     let _ = std::fs::remove_dir_all(dir);
 }
 

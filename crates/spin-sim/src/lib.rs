@@ -127,16 +127,17 @@ pub trait Backend {
     /// own ignores it: there the policy's hand leaf moves the fingers like any other joint.
     fn set_grasp(&mut self, _closed: bool) {}
 
-    /// Whether target `target`'s object is a body here: then the task is to lift it, and an
-    /// episode succeeds by [`Backend::lifted`] instead of by reaching the grasp pose.
+    /// Whether target `target`'s object is a body here: then the task is to lift it (the
+    /// session judges that from [`Backend::grip`]) instead of reaching the grasp pose.
     fn has_object(&self, _target: usize) -> bool {
         false
     }
 
-    /// Whether target `target`'s object is held between the fingers and lifted at least
-    /// [`LIFT_HEIGHT`] above where it rested.
-    fn lifted(&self, _target: usize) -> bool {
-        false
+    /// The physical facts about target `target`'s object a task judge needs: whether the
+    /// closed hand holds it (it touches every finger), the height of its body frame, and the
+    /// height it rested at. `None` where the object is not a body here.
+    fn grip(&self, _target: usize) -> Option<Grip> {
+        None
     }
 
     /// Contact points now (base frame), for recordings; none without physics.
@@ -145,5 +146,13 @@ pub trait Backend {
     }
 }
 
-/// How high an object must be lifted off its rest to count as picked (m, issue 6).
-pub const LIFT_HEIGHT: f64 = 0.05;
+/// What a backend with physics says of an object in the hand ([`Backend::grip`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Grip {
+    /// The closed hand touches it with every finger.
+    pub held: bool,
+    /// The height of its body frame now (m, base frame).
+    pub height: f64,
+    /// The height it rested at before anything moved it (m).
+    pub rest: f64,
+}

@@ -36,8 +36,9 @@
 //! light finger does not sink into what it grips.
 //!
 //! **The grasp rule** is friction: the object is held by the fingers' contact forces alone
-//! (no attachment). [`Backend::lifted`] holds for a target once its object touches both fingers
-//! and rests [`crate::LIFT_HEIGHT`] above where it started.
+//! (no attachment). [`Backend::grip`] reports whether the closed hand touches an object with
+//! both fingers and how high the object is against its rest; the session judges the pick
+//! from that (`spin_session::judge`: held, and 5 cm up).
 //!
 //! **Faults**: interpenetration beyond [`MAX_PENETRATION`], an object faster than
 //! [`MAX_OBJECT_SPEED`], and an energy gain: the mechanical energy of all bodies (kinetic plus
@@ -52,7 +53,7 @@ mod hand;
 #[cfg(test)]
 mod tests;
 
-use crate::{Backend, Fault, JointState};
+use crate::{Backend, Fault, Grip, JointState};
 use rapier3d_f64::prelude::*;
 use spin_model::spatial::Se3;
 use spin_model::{JointKind, Robot, RobotData};
@@ -358,20 +359,25 @@ impl Backend for RapierSim {
         self.hand.is_some() && self.objects.iter().any(|o| o.target == target)
     }
 
-    /// Whether `target`'s object touches both fingers of the closed hand and is
-    /// [`crate::LIFT_HEIGHT`] above its start.
-    fn lifted(&self, target: usize) -> bool {
+    /// Whether the closed hand touches `target`'s object with every finger; its height now
+    /// and at rest.
+    fn grip(&self, target: usize) -> Option<Grip> {
+        let o = self.objects.iter().find(|o| o.target == target)?;
+        let rb = &self.world.bodies[o.body];
         // Only a closed hand holds anything.
-        let Some(hand) = self.hand.as_ref().filter(|_| self.grasp) else {
-            return false;
-        };
-        self.objects.iter().filter(|o| o.target == target).any(|o| {
-            let rb = &self.world.bodies[o.body];
-            rb.position().translation.z >= o.rest_z + crate::LIFT_HEIGHT
-                && hand
-                    .joints
+        let held = self
+            .hand
+            .as_ref()
+            .filter(|_| self.grasp)
+            .is_some_and(|hand| {
+                hand.joints
                     .iter()
                     .all(|&j| self.touches(self.bodies[j].0, o.body))
+            });
+        Some(Grip {
+            held,
+            height: rb.position().translation.z,
+            rest: o.rest_z,
         })
     }
 
