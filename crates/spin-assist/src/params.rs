@@ -154,13 +154,15 @@ impl Default for AssistParams {
     }
 }
 
+pub use spin_rmp::params::ParamsError;
+
 /// Reads the sections from a parameter file's text; errors say which value is wrong.
-pub fn parse(text: &str) -> Result<AssistParams, String> {
-    let f: File = toml::from_str(text).map_err(|e| e.to_string())?;
+pub fn parse(text: &str) -> Result<AssistParams, ParamsError> {
+    let f: File = toml::from_str(text)?;
     let (b, g, a) = (f.belief, f.guidance, f.arbitration);
-    let step = check_belief(&b)?;
-    let attractor = check_guidance(&b, &g)?;
-    check_arbitration(&a)?;
+    let step = check_belief(&b).map_err(ParamsError::Value)?;
+    let attractor = check_guidance(&b, &g).map_err(ParamsError::Value)?;
+    check_arbitration(&a).map_err(ParamsError::Value)?;
     Ok(AssistParams {
         belief: BeliefParams {
             beta: b.beta,
@@ -179,7 +181,8 @@ pub fn parse(text: &str) -> Result<AssistParams, String> {
         min_norm: b.min_norm,
         min_speed: b.min_speed,
         stall_time: b.stall_time,
-        likelihood: Likelihood::parse(&b.likelihood).map_err(|e| format!("[belief] {e}"))?,
+        likelihood: Likelihood::parse(&b.likelihood)
+            .map_err(|e| ParamsError::Value(format!("[belief] {e}")))?,
         guidance: GuidanceParams {
             attractor,
             lookahead: g.lookahead,
@@ -308,17 +311,20 @@ mod tests {
         let bad = bad.join("\n");
         assert!(parse(&bad)
             .unwrap_err()
+            .to_string()
             .contains("[arbitration] kappa = 1.5"));
         let bad =
             spin_rmp::params::DEFAULT_PARAMS.replace("step = \"kl_bound\"", "step = \"adaptive\"");
         assert!(parse(&bad)
             .unwrap_err()
+            .to_string()
             .contains("expected \"kl_bound\" or \"fixed\""));
         assert_eq!(p.guidance.attractor, Attractor::Geodesic);
         let bad = spin_rmp::params::DEFAULT_PARAMS
             .replace("attractor = \"geodesic\"", "attractor = \"magnetic\"");
         assert!(parse(&bad)
             .unwrap_err()
+            .to_string()
             .contains("[guidance] attractor = \"magnetic\""));
         let line = |start: &str, with: &str| -> String {
             let text: Vec<&str> = spin_rmp::params::DEFAULT_PARAMS
@@ -329,11 +335,13 @@ mod tests {
         };
         assert!(parse(&line("floor = ", "floor = 1"))
             .unwrap_err()
+            .to_string()
             .contains("[belief] floor = 1 must be at most 0.05"));
         let none =
             line("floor = ", "floor = 0").replace("switch_rate = 0.1 ", "switch_rate = 0.0 ");
         assert!(parse(&none)
             .unwrap_err()
+            .to_string()
             .contains("floor = 0 with switch_rate = 0"));
         assert!(parse(&line("floor = ", "floor = 0")).is_ok());
     }

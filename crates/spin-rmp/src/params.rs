@@ -51,22 +51,33 @@ impl Default for RmpParams {
 /// The parameter file format this program reads.
 pub const VERSION: u32 = 1;
 
+/// Why a parameter file was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum ParamsError {
+    /// Not TOML, or a section, key or type the format does not have (with the place).
+    #[error("{0}")]
+    Syntax(#[from] toml::de::Error),
+    /// A version this build does not read.
+    #[error("version = {0}: this spin reads parameter files of version {VERSION}")]
+    Version(u32),
+    /// A value out of its range: `[section] key = value` and the range.
+    #[error("{0}")]
+    Value(String),
+}
+
 /// Parses a parameter file's text and checks it: `version` is [`VERSION`], and every number of
 /// the `[rmp]` section is finite and ≥ 0 — and > 0 where it divides or bounds (the
 /// regulariser, the acceleration bound, length scales, epsilons, gates, radii, margins), with
 /// `alpha_min` ≤ 1. (`kp = nan` froze the arm and was reported as a timeout.) Errors name the
 /// key as `[section] key`.
-pub fn parse(text: &str) -> Result<ParamsFile, String> {
-    let file: ParamsFile = toml::from_str(text).map_err(|e| e.to_string())?;
+pub fn parse(text: &str) -> Result<ParamsFile, ParamsError> {
+    let file: ParamsFile = toml::from_str(text)?;
     if file.version != VERSION {
-        return Err(format!(
-            "version = {}: this spin reads parameter files of version {VERSION}",
-            file.version
-        ));
+        return Err(ParamsError::Version(file.version));
     }
-    let table: toml::Table = toml::from_str(text).map_err(|e| e.to_string())?;
+    let table: toml::Table = toml::from_str(text)?;
     if let Some(rmp) = table.get("rmp") {
-        check_numbers("rmp", rmp)?;
+        check_numbers("rmp", rmp).map_err(ParamsError::Value)?;
     }
     Ok(file)
 }
@@ -278,7 +289,7 @@ mod tests {
             let text = String::from_utf8_lossy(&bytes);
             match parse(&text) {
                 Ok(f) => proptest::prop_assert!(f.rmp.max_joint_acceleration > 0.0),
-                Err(e) => proptest::prop_assert!(!e.is_empty()),
+                Err(e) => proptest::prop_assert!(!e.to_string().is_empty()),
             }
         }
     }
@@ -286,28 +297,30 @@ mod tests {
     #[test]
     fn bad_numbers_and_versions_are_refused_with_the_key() {
         assert!(parse(DEFAULT_PARAMS).is_ok());
-        let e = parse(&with("kp = 900.0", "kp = nan")).unwrap_err();
+        let err = |text: &str| parse(text).unwrap_err().to_string();
+        let e = err(&with("kp = 900.0", "kp = nan"));
         assert!(
             e.contains("[rmp.operator] kp = NaN: must be a finite number ≥ 0"),
             "{e}"
         );
-        let e = parse(&with(
+        let e = err(&with(
             "max_joint_acceleration",
             "max_joint_acceleration = 0",
-        ))
-        .unwrap_err();
+        ));
         assert!(
             e.contains("[rmp] max_joint_acceleration = 0: must be > 0"),
             "{e}"
         );
-        let e = parse(&with("epsilon = 0.075", "epsilon = 0.0")).unwrap_err();
+        let e = err(&with("epsilon = 0.075", "epsilon = 0.0"));
         assert!(
             e.contains("[rmp.goal_position] epsilon = 0: must be > 0"),
             "{e}"
         );
-        let e = parse(&with("kd = 85.0", "kd = -1.0")).unwrap_err();
+        let e = err(&with("kd = 85.0", "kd = -1.0"));
         assert!(e.contains("[rmp.goal_position] kd = -1"), "{e}");
-        let e = parse(&with("version = 1", "version = 99")).unwrap_err();
+        let v = parse(&with("version = 1", "version = 99")).unwrap_err();
+        assert!(matches!(v, ParamsError::Version(99)), "{v}");
+        let e = v.to_string();
         assert!(e.contains("version = 99") && e.contains("version 1"), "{e}");
     }
 }

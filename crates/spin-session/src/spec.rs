@@ -30,12 +30,13 @@ pub enum SessionError {
         source: std::io::Error,
     },
     /// A parameter file (or a sweep's setting of one) is invalid.
-    #[error("{origin}: {message}")]
+    #[error("{origin}: {source}")]
     Params {
         /// The file, or the setting.
         origin: String,
         /// What is wrong, with the `[section] key`.
-        message: String,
+        #[source]
+        source: spin_rmp::params::ParamsError,
     },
     /// A name or value that is not one of the valid ones; the message lists them.
     #[error("{0}")]
@@ -69,9 +70,9 @@ pub struct Params {
 impl Params {
     /// Parses and checks `text`; errors start with `origin` (the file, or a sweep setting).
     pub fn parse(text: String, origin: &str) -> Result<Params, SessionError> {
-        let invalid = |message: String| SessionError::Params {
+        let invalid = |source| SessionError::Params {
             origin: origin.to_string(),
-            message,
+            source,
         };
         let rmp = spin_rmp::params::parse(&text).map_err(invalid)?.rmp;
         let assist = spin_assist::params::parse(&text).map_err(invalid)?;
