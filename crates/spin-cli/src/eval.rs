@@ -420,7 +420,7 @@ fn run_settings(
                 journal_error
                     .lock()
                     .unwrap_or_else(|p| p.into_inner())
-                    .get_or_insert(e);
+                    .get_or_insert(e.to_string());
                 STOP.store(true, Ordering::SeqCst);
             }
         };

@@ -29,6 +29,59 @@ const MAX_BYTES: u64 = 2 << 30;
 /// The columns of a journal record.
 const COLUMNS: usize = 21;
 
+/// Why a journal could not be used; every case names the journal's file.
+#[derive(Debug, thiserror::Error)]
+pub enum JournalError {
+    /// It could not be read or written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The journal.
+        path: PathBuf,
+        /// What the system said.
+        #[source]
+        source: std::io::Error,
+    },
+    /// It is not a regular file, or a worker thread died holding it.
+    #[error("{}: {reason}", path.display())]
+    Unusable {
+        /// The journal.
+        path: PathBuf,
+        /// Why.
+        reason: String,
+    },
+    /// It is another evaluation's (its first line names another grid).
+    #[error(
+        "{}: line 1: this journal is of another evaluation (it starts '{found}', this grid's \
+         would start '{want}'): another grid, parameter file or build; run without --resume \
+         into another folder, or remove the journal to start again",
+        path.display()
+    )]
+    Foreign {
+        /// The journal.
+        path: PathBuf,
+        /// Its first line (cut).
+        found: String,
+        /// This grid's.
+        want: String,
+    },
+    /// A record before the last is malformed.
+    #[error("{}: line {line}: {reason}", path.display())]
+    Record {
+        /// The journal.
+        path: PathBuf,
+        /// The record's line.
+        line: u64,
+        /// What is wrong with it.
+        reason: String,
+    },
+}
+
+impl From<JournalError> for String {
+    fn from(e: JournalError) -> String {
+        e.to_string()
+    }
+}
+
 /// An open journal, appended to from the evaluation's worker threads.
 pub struct Journal {
     path: PathBuf,
@@ -42,15 +95,19 @@ fn head(fingerprint: &str) -> String {
 impl Journal {
     /// Starts a journal at `path`, created exclusively: an existing file (a stopped run's
     /// journal, or a planted link) is never overwritten.
-    pub fn create(path: &Path, fingerprint: &str) -> Result<Journal, String> {
+    pub fn create(path: &Path, fingerprint: &str) -> Result<Journal, JournalError> {
+        let io = |source| JournalError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
         let mut file = std::fs::OpenOptions::new()
             .write(true)
             .create_new(true)
             .open(path)
-            .map_err(|e| format!("{}: {e}", path.display()))?;
+            .map_err(io)?;
         file.write_all(head(fingerprint).as_bytes())
             .and_then(|()| file.sync_data())
-            .map_err(|e| format!("{}: {e}", path.display()))?;
+            .map_err(io)?;
         Ok(Journal::over(path, file))
     }
 
@@ -68,51 +125,61 @@ impl Journal {
     /// Opens the journal a stopped run left at `path` to go on with it: its rows, and the
     /// journal to append the rest to. Refused when it is of another grid (`fingerprint`),
     /// not a regular file, or malformed; a last record cut short is dropped from the file.
-    pub fn resume(path: &Path, fingerprint: &str) -> Result<(Journal, Vec<Row>), String> {
-        let at = |e: String| format!("{}: {e}", path.display());
-        let kind = std::fs::symlink_metadata(path).map_err(|e| at(e.to_string()))?;
+    pub fn resume(path: &Path, fingerprint: &str) -> Result<(Journal, Vec<Row>), JournalError> {
+        let io = |source| JournalError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        let kind = std::fs::symlink_metadata(path).map_err(io)?;
         if !kind.file_type().is_file() {
-            return Err(at("not a regular file".into()));
+            return Err(JournalError::Unusable {
+                path: path.to_path_buf(),
+                reason: "not a regular file".into(),
+            });
         }
         let bytes = spin_model::files::read_bounded(path, MAX_BYTES, "an evaluation journal")
-            .map_err(|e| at(e.to_string()))?;
+            .map_err(io)?;
         let want = head(fingerprint);
         let first_end = bytes.iter().position(|&b| b == b'\n').map_or(0, |i| i + 1);
         if bytes[..first_end] != *want.as_bytes() {
             let found = String::from_utf8_lossy(&bytes[..first_end.min(200)]);
-            return Err(at(format!(
-                "line 1: this journal is of another evaluation (it starts '{}', this grid's \
-                 would start '{}'): another grid, parameter file or build; run without \
-                 --resume into another folder, or remove the journal to start again",
-                found.trim_end(),
-                want.trim_end()
-            )));
+            return Err(JournalError::Foreign {
+                path: path.to_path_buf(),
+                found: found.trim_end().to_string(),
+                want: want.trim_end().to_string(),
+            });
         }
         // Whole records only: what follows the last line end was being written when the run
         // died.
         let whole = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
-        let rows = parse(&bytes[first_end..whole])
-            .map_err(|(line, e)| at(format!("line {}: {e}", line + 1)))?;
-        let file = std::fs::OpenOptions::new()
+        let rows =
+            parse(&bytes[first_end..whole]).map_err(|(line, reason)| JournalError::Record {
+                path: path.to_path_buf(),
+                line: line + 1,
+                reason,
+            })?;
+        let mut file = std::fs::OpenOptions::new()
             .write(true)
             .open(path)
-            .map_err(|e| at(e.to_string()))?;
-        file.set_len(whole as u64).map_err(|e| at(e.to_string()))?;
-        let mut file = file;
-        std::io::Seek::seek(&mut file, std::io::SeekFrom::End(0)).map_err(|e| at(e.to_string()))?;
+            .map_err(io)?;
+        file.set_len(whole as u64).map_err(io)?;
+        std::io::Seek::seek(&mut file, std::io::SeekFrom::End(0)).map_err(io)?;
         Ok((Journal::over(path, file), rows))
     }
 
     /// Appends a row and hands it to the operating system (one `write` per record), so a
     /// kill of the process loses none of the rows appended before it.
-    pub fn append(&self, row: &Row) -> Result<(), String> {
-        let mut w = self
-            .writer
-            .lock()
-            .map_err(|_| format!("{}: a writer thread panicked", self.path.display()))?;
+    pub fn append(&self, row: &Row) -> Result<(), JournalError> {
+        let mut w = self.writer.lock().map_err(|_| JournalError::Unusable {
+            path: self.path.clone(),
+            reason: "a writer thread panicked".into(),
+        })?;
         w.write_record(record(row))
             .and_then(|()| w.flush().map_err(csv::Error::from))
-            .map_err(|e| format!("{}: {e}", self.path.display()))
+            .map_err(|e| JournalError::Io {
+                path: self.path.clone(),
+                source: e.into(),
+            })
     }
 
     /// The journal's path.
@@ -374,7 +441,9 @@ mod tests {
         let (_, again) = Journal::resume(&path, "fp").unwrap();
         assert_eq!(again.len(), rows.len() + 1);
         // Another grid's journal, and a bad record before the end, are errors with a place.
-        let e = Journal::resume(&path, "other").err().unwrap();
+        let foreign = Journal::resume(&path, "other").err().unwrap();
+        assert!(matches!(foreign, JournalError::Foreign { .. }), "{foreign}");
+        let e = foreign.to_string();
         assert!(
             e.contains("line 1") && e.contains("another evaluation"),
             "{e}"
@@ -382,11 +451,13 @@ mod tests {
         let mut bad = std::fs::read_to_string(&path).unwrap();
         bad = bad.replacen(",success,", ",succeeded,", 1);
         std::fs::write(&path, bad).unwrap();
-        let e = Journal::resume(&path, "fp").err().unwrap();
+        let record = Journal::resume(&path, "fp").err().unwrap();
         assert!(
-            e.contains("line 2") && e.contains("unknown outcome 'succeeded'"),
-            "{e}"
+            matches!(record, JournalError::Record { line: 2, .. }),
+            "{record}"
         );
+        let e = record.to_string();
+        assert!(e.contains("unknown outcome 'succeeded'"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
