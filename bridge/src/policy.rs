@@ -7,20 +7,8 @@ use crate::convert::{
 };
 use crate::scene::{absolute, Scene};
 use numpy::{PyArray1, PyArray2};
-use pyo3::exceptions::{PyFileNotFoundError, PyValueError};
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-
-/// The policy parameters of the file at `path` (its `[rmp]` part), else the defaults.
-fn rmp_params(path: Option<&std::path::Path>) -> PyResult<spin_rmp::RmpParams> {
-    let Some(path) = path else {
-        return Ok(spin_rmp::RmpParams::default());
-    };
-    let text = spin_model::files::read_text(path, spin_model::files::TEXT_LIMIT, "parameter file")
-        .map_err(|e| PyFileNotFoundError::new_err(format!("{}: {e}", path.display())))?;
-    Ok(spin_rmp::params::parse(&text)
-        .map_err(|e| PyValueError::new_err(format!("{}: {e}", path.display())))?
-        .rmp)
-}
 
 /// One goal leaf weight per target (`n_goals`), all finite; all 0 when not given.
 fn goal_weight_vector(weights: Option<Vector<'_>>, n_goals: usize) -> PyResult<Vec<f64>> {
@@ -72,7 +60,10 @@ impl Policy {
     #[new]
     #[pyo3(signature = (scene, params=None))]
     fn new(scene: &Bound<'_, Scene>, params: Option<std::path::PathBuf>) -> PyResult<Self> {
-        let p = rmp_params(params.as_deref())?;
+        // The one parameter-file loader (the CLI's): every section checked.
+        let p = spin_session::Params::load(params.as_deref())
+            .map_err(crate::errors::session_error)?
+            .rmp;
         let policy = spin_rmp::Policy::new(&scene.get().scene, p);
         let data = spin_rmp::PolicyData::new(&policy);
         Ok(Policy {
