@@ -58,7 +58,7 @@ def test_zero_twist_holds_and_bad_arguments_are_value_errors():
         p.step(q, qd, twist=[0, 0, 0])
     with pytest.raises(ValueError, match="goal_weights has length 2 but the scene has 5"):
         p.step(q, qd, goal_weights=[1, 0])
-    with pytest.raises(ValueError, match="action_space 'joint'"):
+    with pytest.raises(ValueError, match="unknown action space 'joint'; valid action spaces: translation, se3"):
         p.step(q, qd, action_space="joint")
     with pytest.raises(ValueError, match=r"q\[0\] is NaN"):
         p.step(np.full(s.robot.dof, np.nan), qd)

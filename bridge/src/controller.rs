@@ -6,7 +6,6 @@ use crate::convert::{
 };
 use crate::scene::Scene;
 use numpy::PyArray1;
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyType;
 use spin_model as model;
@@ -59,7 +58,7 @@ impl Controller {
         target_in_range("true_target", true_target, s.targets.len())?;
         let mut assist = spin_assist::AssistParams::default();
         let likelihood = likelihood
-            .map(|l| spin_assist::Likelihood::parse(l).map_err(PyValueError::new_err))
+            .map(|l| spin_assist::Likelihood::parse(l).map_err(crate::errors::name_error))
             .transpose()?;
         if let Some(l) = likelihood {
             assist.likelihood = l;

@@ -97,16 +97,12 @@ pub(crate) fn twist_vector(
 
 /// A method by name (B-SPIN, A-SPIN, SC-SPIN, O-SA, PT, PA, ORACLE), else ValueError.
 pub(crate) fn parse_method(name: &str) -> PyResult<spin_assist::Method> {
-    spin_assist::Method::parse(name).map_err(PyValueError::new_err)
+    spin_assist::Method::parse(name).map_err(crate::errors::name_error)
 }
 
 /// An action space by name ("se3" or "translation"), else ValueError.
 pub(crate) fn parse_action_space(name: &str) -> PyResult<spin_rmp::ActionSpace> {
-    spin_rmp::ActionSpace::parse(name).map_err(|_| {
-        PyValueError::new_err(format!(
-            "action_space '{name}': expected 'se3' or 'translation'"
-        ))
-    })
+    spin_rmp::ActionSpace::parse(name).map_err(crate::errors::name_error)
 }
 
 /// A time step: finite and > 0.

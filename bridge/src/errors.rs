@@ -29,11 +29,7 @@ create_exception!(
 
 /// An I/O failure as FileNotFoundError (the file is missing) or OSError (anything else).
 fn io_error(source: &std::io::Error, message: String) -> PyErr {
-    if source.kind() == std::io::ErrorKind::NotFound {
-        PyFileNotFoundError::new_err(message)
-    } else {
-        PyOSError::new_err(message)
-    }
+    by_io_kind(Some(source.kind()), message, PyValueError::new_err)
 }
 
 pub(crate) fn model_error(e: model::ModelError) -> PyErr {
@@ -43,12 +39,21 @@ pub(crate) fn model_error(e: model::ModelError) -> PyErr {
     }
 }
 
-pub(crate) fn scene_error(e: spin_scene::SceneError) -> PyErr {
-    if e.message.starts_with("cannot read the file") {
-        PyFileNotFoundError::new_err(e.to_string())
-    } else {
-        SceneError::new_err(e.to_string())
+/// By the I/O kind the error carries: FileNotFoundError, OSError, or the content's type.
+fn by_io_kind(
+    kind: Option<std::io::ErrorKind>,
+    message: String,
+    content: fn(String) -> PyErr,
+) -> PyErr {
+    match kind {
+        Some(std::io::ErrorKind::NotFound) => PyFileNotFoundError::new_err(message),
+        Some(_) => PyOSError::new_err(message),
+        None => content(message),
     }
+}
+
+pub(crate) fn scene_error(e: spin_scene::SceneError) -> PyErr {
+    by_io_kind(e.io_kind, e.to_string(), SceneError::new_err)
 }
 
 /// A session error as Python's exception of its kind: FileNotFoundError for a missing file,
@@ -61,10 +66,10 @@ pub(crate) fn session_error(e: spin_session::SessionError) -> PyErr {
 }
 
 pub(crate) fn log_error(e: spin_io::log::LogError) -> PyErr {
-    // Told by the file system, not by the message's words.
-    if e.line.is_none() && std::fs::symlink_metadata(&e.path).is_err() {
-        PyFileNotFoundError::new_err(e.to_string())
-    } else {
-        LogError::new_err(e.to_string())
-    }
+    by_io_kind(e.io_kind, e.to_string(), LogError::new_err)
+}
+
+/// An unknown method, likelihood, action space or backend name: ValueError listing the valid.
+pub(crate) fn name_error(e: spin_model::names::UnknownName) -> PyErr {
+    PyValueError::new_err(e.to_string())
 }

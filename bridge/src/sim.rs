@@ -86,7 +86,7 @@ impl Sim {
     ) -> PyResult<Self> {
         positive_dt(dt)?;
         let s = &scene.get().scene;
-        let kind = BackendKind::parse(backend).map_err(PyValueError::new_err)?;
+        let kind = BackendKind::parse(backend).map_err(crate::errors::name_error)?;
         let kind = match (kind, inertia_scale.or(viscous).or(coulomb)) {
             (BackendKind::Dynamic(m), Some(_)) => BackendKind::Dynamic(spin_sim::Mismatch {
                 inertia_scale: inertia_scale.unwrap_or(m.inertia_scale),

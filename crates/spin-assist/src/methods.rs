@@ -23,66 +23,54 @@
 
 use spin_rmp::LeafWeights;
 use std::fmt;
+use strum::{EnumString, IntoStaticStr, VariantArray, VariantNames};
 
-/// An arbitration method.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+/// An arbitration method, named as in the paper (`B-SPIN`; read case-insensitively, with or
+/// without the hyphen, by [`spin_model::names::parse`]).
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, EnumString, IntoStaticStr, VariantNames, VariantArray,
+)]
+#[strum(ascii_case_insensitive)]
 pub enum Method {
     /// Belief-weighted blend of operator and every goal (the paper's main method).
+    #[strum(serialize = "B-SPIN", serialize = "BSPIN")]
     BSpin,
     /// As B-SPIN, but assistance towards the most likely goal only.
+    #[strum(serialize = "A-SPIN", serialize = "ASPIN")]
     ASpin,
     /// Static blend: a constant operator share α.
+    #[strum(serialize = "SC-SPIN", serialize = "SCSPIN")]
     ScSpin,
     /// Operator as observation only: full autonomy towards the believed goals.
+    #[strum(serialize = "O-SA", serialize = "OSA")]
     OSa,
     /// Pure teleoperation.
+    #[strum(serialize = "PT")]
     Pt,
     /// Pure autonomy towards a fixed guess (the target nearest the tool at the start).
+    #[strum(serialize = "PA")]
     Pa,
     /// Pure autonomy towards the true target.
+    #[strum(serialize = "ORACLE")]
     Oracle,
+}
+
+impl spin_model::names::Named for Method {
+    const WHAT: &'static str = "method";
 }
 
 impl Method {
     /// Every method, in the paper's order.
-    pub const ALL: [Method; 7] = [
-        Method::BSpin,
-        Method::ASpin,
-        Method::ScSpin,
-        Method::OSa,
-        Method::Pt,
-        Method::Pa,
-        Method::Oracle,
-    ];
+    pub const ALL: &'static [Method] = <Method as strum::VariantArray>::VARIANTS;
 
     /// The paper's name.
     pub fn name(self) -> &'static str {
-        match self {
-            Method::BSpin => "B-SPIN",
-            Method::ASpin => "A-SPIN",
-            Method::ScSpin => "SC-SPIN",
-            Method::OSa => "O-SA",
-            Method::Pt => "PT",
-            Method::Pa => "PA",
-            Method::Oracle => "ORACLE",
-        }
+        self.into()
     }
 
-    /// Parses a name, case-insensitively; the error lists the valid ones.
-    pub fn parse(name: &str) -> Result<Method, String> {
-        Method::ALL
-            .iter()
-            .copied()
-            .find(|m| {
-                m.name().eq_ignore_ascii_case(name)
-                    || m.name().replace('-', "").eq_ignore_ascii_case(name)
-            })
-            .ok_or_else(|| {
-                format!(
-                    "unknown method '{name}'; valid methods: {}",
-                    Method::ALL.map(Method::name).join(", ")
-                )
-            })
+    /// By name ([`spin_model::names::parse`]); the error lists the valid names.
+    pub fn parse(name: &str) -> Result<Method, spin_model::names::UnknownName> {
+        spin_model::names::parse(name)
     }
 
     /// Whether the operator's input updates a belief.
@@ -247,10 +235,13 @@ mod tests {
     fn names_parse_and_unknown_ones_list_the_valid() {
         assert_eq!(Method::parse("b-spin"), Ok(Method::BSpin));
         assert_eq!(Method::parse("OSA"), Ok(Method::OSa));
-        let e = Method::parse("magic").unwrap_err();
-        assert!(
-            e.contains("B-SPIN, A-SPIN, SC-SPIN, O-SA, PT, PA, ORACLE"),
-            "{e}"
+        let e = Method::parse("magic").unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "unknown method 'magic'; valid methods: B-SPIN, A-SPIN, SC-SPIN, O-SA, PT, PA, ORACLE"
         );
+        for m in Method::ALL {
+            assert_eq!(Method::parse(m.name()), Ok(*m), "{m}");
+        }
     }
 }

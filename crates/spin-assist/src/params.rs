@@ -4,6 +4,7 @@
 use crate::belief::{BeliefParams, StepSize};
 use crate::methods::ArbitrationParams;
 use serde::Deserialize;
+use strum::{EnumString, IntoStaticStr, VariantArray, VariantNames};
 
 #[derive(Deserialize)]
 struct File {
@@ -107,7 +108,10 @@ pub enum Attractor {
 }
 
 /// The source of each goal's predicted linear tool motion in the likelihood.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, EnumString, IntoStaticStr, VariantNames, VariantArray,
+)]
+#[strum(serialize_all = "lowercase", ascii_case_insensitive)]
 pub enum Likelihood {
     /// A resolve of the goal's attractor with the geometry leaves (the paper's).
     Myopic,
@@ -122,30 +126,21 @@ pub enum Likelihood {
 
 impl Likelihood {
     /// Every likelihood, in the order reports list them.
-    pub const ALL: [Likelihood; 3] = [
-        Likelihood::Myopic,
-        Likelihood::Geodesic,
-        Likelihood::Javdani,
-    ];
+    pub const ALL: &'static [Likelihood] = <Likelihood as strum::VariantArray>::VARIANTS;
 
-    /// The name used in files and on the command line.
+    /// The name used in files and on the command line: `myopic`, `geodesic` or `javdani`.
     pub fn name(self) -> &'static str {
-        match self {
-            Likelihood::Myopic => "myopic",
-            Likelihood::Geodesic => "geodesic",
-            Likelihood::Javdani => "javdani",
-        }
+        self.into()
     }
 
-    /// Parses `myopic`, `geodesic` or `javdani`.
-    pub fn parse(name: &str) -> Result<Likelihood, String> {
-        Likelihood::ALL
-            .into_iter()
-            .find(|l| l.name() == name)
-            .ok_or_else(|| {
-                format!("likelihood \"{name}\": expected \"myopic\", \"geodesic\" or \"javdani\"")
-            })
+    /// By name ([`spin_model::names::parse`]); the error lists the valid names.
+    pub fn parse(name: &str) -> Result<Likelihood, spin_model::names::UnknownName> {
+        spin_model::names::parse(name)
     }
+}
+
+impl spin_model::names::Named for Likelihood {
+    const WHAT: &'static str = "likelihood";
 }
 
 impl Default for AssistParams {

@@ -25,8 +25,8 @@ fn controller_steps_allocate_nothing() {
     ));
     let qd = vec![0.1; scene.start.len()];
     let twist = Some(Vector6::new(0.05, 0.02, -0.05, 0.0, 0.0, 0.1));
-    for likelihood in Likelihood::ALL {
-        for method in Method::ALL {
+    for &likelihood in Likelihood::ALL {
+        for &method in Method::ALL {
             let params = AssistParams {
                 likelihood,
                 ..AssistParams::default()

@@ -1,6 +1,6 @@
 //! `spin-sa demo`: one assisted episode on the built-in defaults, with its metrics.
 
-use crate::emit;
+use crate::{choice, emit};
 use spin_assist::Method;
 use spin_rmp::ActionSpace;
 use spin_scene::Scene;
@@ -25,9 +25,9 @@ pub struct Args {
     /// A parameter file instead of the bundled params/spin.toml (its hash goes into the log).
     #[arg(long, value_name = "FILE")]
     params: Option<PathBuf>,
-    /// Arbitration method: B-SPIN, A-SPIN, SC-SPIN, O-SA, PT, PA, ORACLE.
-    #[arg(long, default_value = "B-SPIN")]
-    method: String,
+    /// Arbitration method (case-insensitive).
+    #[arg(long, default_value = "B-SPIN", value_parser = choice::one::<Method>())]
+    method: Method,
     /// Synthetic operator profile: planner, direct, hesitant, eager, fickle, novice.
     #[arg(long, default_value = "direct")]
     operator: String,
@@ -38,11 +38,11 @@ pub struct Args {
     /// links and joint friction), or rapier (physics: the arm touches the scene, the targets'
     /// objects are bodies, and success is picking the true target up — the operator presses
     /// grasp at it and lifts).
-    #[arg(long, default_value = "dynamic")]
-    backend: String,
+    #[arg(long, default_value = "dynamic", value_parser = choice::one::<BackendKind>())]
+    backend: BackendKind,
     /// Action space of the operator: translation, or se3 (the operator turns the tool too).
-    #[arg(long, default_value = "translation")]
-    action_space: String,
+    #[arg(long, default_value = "translation", value_parser = choice::one::<ActionSpace>())]
+    action_space: ActionSpace,
     /// Episode timeout (s).
     #[arg(long, default_value_t = 30.0)]
     timeout: f64,
@@ -68,7 +68,7 @@ pub fn run(args: Args) -> Result<(), String> {
     if scene.targets.is_empty() {
         return Err(format!("{}: the scene has no targets", path.display()));
     }
-    let method = Method::parse(&args.method)?;
+    let method = args.method;
     let profile = profile(&args.operator)?;
     spin_session::episode::check_duration("--timeout", args.timeout)?;
     let params = Params::load(args.params.as_deref())?;
@@ -78,15 +78,9 @@ pub fn run(args: Args) -> Result<(), String> {
         .map_err(|e| format!("{}: {e}", args.out.display()))?;
     // The session of the matching `spin-sa eval` row: the same spec, operator seed and run.
     let session = SessionSpec {
-        action_space: ActionSpace::parse(&args.action_space)?,
+        action_space: args.action_space,
         timeout: args.timeout,
-        ..SessionSpec::new(
-            &path,
-            &scene,
-            method,
-            &params,
-            BackendKind::parse(&args.backend)?,
-        )
+        ..SessionSpec::new(&path, &scene, method, &params, args.backend)
     };
     let operator = Synthetic {
         profile,
@@ -177,7 +171,10 @@ fn report(
     let _ = writeln!(
         o,
         "scene '{}', method {method}, operator '{}' (seed {}), {} backend",
-        scene.name, args.operator, args.seed, args.backend
+        scene.name,
+        args.operator,
+        args.seed,
+        args.backend.name()
     );
     let _ = writeln!(
         o,

@@ -1,6 +1,6 @@
 //! `spin-sa eval`: the paper-style comparison of the arbitration methods.
 
-use crate::{emit, scene_path};
+use crate::{choice, emit, scene_path};
 use indicatif::{ProgressBar, ProgressStyle};
 use spin_assist::{Likelihood, Method};
 use spin_eval::eval::{self, Grid};
@@ -33,29 +33,28 @@ pub struct Args {
         value_delimiter = ','
     )]
     scenes: Vec<String>,
-    /// Methods (comma-separated), or "all".
-    #[arg(long, default_value = "all", value_delimiter = ',')]
-    methods: Vec<String>,
+    /// Methods (comma-separated, case-insensitive), or all.
+    #[arg(long, default_value = "all", value_delimiter = ',', value_parser = choice::or::<Method>("all"))]
+    methods: Vec<Option<Method>>,
     /// Operator profiles (comma-separated), or "all".
     #[arg(long, default_value = "all", value_delimiter = ',')]
     operators: Vec<String>,
     /// Action spaces: translation, se3, or native (comma-separated). native is each scene's
     /// own task as the paper pairs them: se3 where the tool can turn (the arm, the SE(2)
     /// body), translation where it cannot (the R² point robot).
-    #[arg(long, default_value = "translation", value_delimiter = ',')]
-    action_spaces: Vec<String>,
-    /// Likelihoods to compare: myopic, geodesic, javdani (comma-separated); methods that do not
-    /// infer a goal run once.
-    #[arg(long, default_value = "myopic,geodesic,javdani", value_delimiter = ',')]
-    likelihoods: Vec<String>,
+    #[arg(long, default_value = "translation", value_delimiter = ',', value_parser = choice::or::<ActionSpace>("native"))]
+    action_spaces: Vec<Option<ActionSpace>>,
+    /// Likelihoods to compare (comma-separated); methods that do not infer a goal run once.
+    #[arg(long, default_value = "myopic,geodesic,javdani", value_delimiter = ',', value_parser = choice::one::<Likelihood>())]
+    likelihoods: Vec<Likelihood>,
     /// Seeds per cell (0..N).
     #[arg(long, default_value_t = 2)]
     seeds: u64,
     /// Backend: kinematic, dynamic (5 % heavier plant with joint friction), or rapier (physics:
     /// contacts, the targets' objects as bodies; success is lifting the true target 5 cm,
     /// lifting another is a wrong-object failure).
-    #[arg(long, default_value = "kinematic")]
-    backend: String,
+    #[arg(long, default_value = "kinematic", value_parser = choice::one::<BackendKind>())]
+    backend: BackendKind,
     /// Episode timeout (s).
     #[arg(long, default_value_t = 30.0)]
     timeout: f64,
@@ -208,14 +207,7 @@ pub fn run(args: Args) -> Result<(), String> {
 /// within [`MAX_EPISODES`].
 fn plan(args: &Args) -> Result<Plan, String> {
     let scenes = load_scenes(args)?;
-    let methods = if args.methods.iter().any(|m| m == "all") {
-        Method::ALL.to_vec()
-    } else {
-        args.methods
-            .iter()
-            .map(|m| Method::parse(m))
-            .collect::<Result<_, _>>()?
-    };
+    let methods = choice::expand(&args.methods, Method::ALL);
     let operators = if args.operators.iter().any(|o| o == "all") {
         PROFILES.to_vec()
     } else {
@@ -224,25 +216,12 @@ fn plan(args: &Args) -> Result<Plan, String> {
             .map(|o| profile(o))
             .collect::<Result<_, _>>()?
     };
-    let action_spaces = args
-        .action_spaces
-        .iter()
-        .map(|a| match a.as_str() {
-            "native" => Ok(None),
-            other => ActionSpace::parse(other)
-                .map(Some)
-                .map_err(|e| format!("{e}, native")),
-        })
-        .collect::<Result<Vec<_>, _>>()?;
-    let likelihoods = args
-        .likelihoods
-        .iter()
-        .map(|l| Likelihood::parse(l))
-        .collect::<Result<Vec<_>, _>>()?;
+    let action_spaces = args.action_spaces.clone();
+    let likelihoods = args.likelihoods.clone();
     if likelihoods.is_empty() {
         return Err("--likelihoods needs at least one of myopic, geodesic, javdani".into());
     }
-    let backend = BackendKind::parse(&args.backend)?;
+    let backend = args.backend;
     if args.seeds == 0 {
         return Err("--seeds must be ≥ 1".into());
     }

@@ -1,6 +1,7 @@
 //! `spin-sa`: the command-line front end of SPIN.
 
 mod bench;
+mod choice;
 mod demo;
 mod eval;
 mod inspect;

@@ -1,19 +1,21 @@
 //! `spin-sa replay`: feed input logs through the controller and a simulator at the logs' own
 //! timing, and report the metrics per method.
 
-use crate::{emit, scene_path};
+use crate::{choice, emit, scene_path};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use spin_assist::geodesic::GeodesicField;
 use spin_assist::{Attractor, Controller, Likelihood, Method};
 use spin_io::log::{self, InputLog, ReadOptions};
 use spin_io::mapping::Mapping;
+use spin_rmp::ActionSpace;
 use spin_scene::Scene;
 use spin_session::episode::Outcome;
 use spin_session::input::Verification;
 use spin_session::replay::{replay, Replay, ReplaySpec};
 use spin_session::spec::{self, fnv1a, LogChoices, Resolved};
 use spin_session::{Params, SessionSpec};
+use spin_sim::BackendKind;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -30,19 +32,17 @@ pub struct Args {
     /// Method(s) to replay through (comma-separated), or "all". Default: the recorded one.
     /// Another method than the recorded one is an open-loop counterfactual: the person
     /// reacted to the original run, not to this one.
-    #[arg(long, value_delimiter = ',')]
-    method: Vec<String>,
-    /// Likelihood of the inferring methods: myopic, geodesic, javdani. Default: recorded, else
-    /// the parameter file's.
-    #[arg(long)]
-    likelihood: Option<String>,
-    /// Action space: translation or se3. Default: recorded, else translation.
-    #[arg(long)]
-    action_space: Option<String>,
-    /// Backend: kinematic, dynamic or rapier (success = the true target lifted). Default:
-    /// recorded, else kinematic.
-    #[arg(long)]
-    backend: Option<String>,
+    #[arg(long, value_delimiter = ',', value_parser = choice::or::<Method>("all"))]
+    method: Vec<Option<Method>>,
+    /// Likelihood of the inferring methods. Default: recorded, else the parameter file's.
+    #[arg(long, value_parser = choice::one::<Likelihood>())]
+    likelihood: Option<Likelihood>,
+    /// Action space. Default: recorded, else translation.
+    #[arg(long, value_parser = choice::one::<ActionSpace>())]
+    action_space: Option<ActionSpace>,
+    /// Backend (rapier: success = the true target lifted). Default: recorded, else kinematic.
+    #[arg(long, value_parser = choice::one::<BackendKind>())]
+    backend: Option<BackendKind>,
     /// Device mapping preset (see crates/spin-io/presets.toml). Default: recorded, else spin.
     #[arg(long)]
     mapping: Option<String>,
@@ -224,9 +224,9 @@ fn read_jobs(
     let choices = LogChoices {
         scene: args.scene.clone(),
         method: None,
-        likelihood: args.likelihood.clone(),
-        action_space: args.action_space.clone(),
-        backend: args.backend.clone(),
+        likelihood: args.likelihood.map(|l| l.name().to_owned()),
+        action_space: args.action_space.map(|a| a.name().to_owned()),
+        backend: args.backend.map(|b| b.name()),
         mapping: args.mapping.clone(),
     };
     let mut jobs = Vec::new();
@@ -274,20 +274,16 @@ fn replay_cells(args: &Args, jobs: &[Job]) -> Result<Vec<(usize, Method)>, Strin
     let mut cells = Vec::new();
     for (j, job) in jobs.iter().enumerate() {
         let recorded = job.log.metadata.get("method");
-        let methods: Vec<Method> = if args.method.iter().any(|m| m == "all") {
-            Method::ALL.to_vec()
-        } else if !args.method.is_empty() {
-            args.method
-                .iter()
-                .map(|m| Method::parse(m))
-                .collect::<Result<_, _>>()?
+        let methods: Vec<Method> = if !args.method.is_empty() {
+            choice::expand(&args.method, Method::ALL)
         } else {
             vec![Method::parse(recorded.ok_or_else(|| {
                 format!(
                     "{}: the log records no method: give --method (or all)",
                     job.path.display()
                 )
-            })?)?]
+            })?)
+            .map_err(|e| e.to_string())?]
         };
         for m in methods {
             cells.push((j, m));

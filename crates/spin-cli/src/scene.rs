@@ -48,7 +48,7 @@ pub fn run(command: Command) -> Result<(), String> {
     let s = Scene::load(&scene).map_err(|e| e.to_string())?;
     let rm = &s.robot;
     let tcp_name = rm.robot.links()[rm.tcp].name.clone();
-    let targets = target_reports(&s, &tcp_name)?;
+    let targets = target_reports(&s);
     let nearest = s.nearest_contact(&s.start);
     let check = Check {
         file: &scene,
@@ -64,15 +64,11 @@ pub fn run(command: Command) -> Result<(), String> {
 }
 
 /// Each target with its reachability: the IK attempts it took (seeded), or `None`.
-fn target_reports(s: &Scene, tcp_name: &str) -> Result<Vec<TargetReport>, String> {
+fn target_reports(s: &Scene) -> Vec<TargetReport> {
     let rm = &s.robot;
-    let solver = ReachSolver::new(
-        &rm.urdf,
-        tcp_name,
-        rm.robot.joints().iter().map(|j| j.name.clone()).collect(),
-    )?;
+    let solver = ReachSolver::new(&rm.robot, rm.tcp);
     let mut rng = SplitMix64::new(1);
-    Ok(s.targets
+    s.targets
         .iter()
         .enumerate()
         .map(|(i, t)| {
@@ -84,7 +80,7 @@ fn target_reports(s: &Scene, tcp_name: &str) -> Result<Vec<TargetReport>, String
                 true_target: s.true_target == Some(i),
             }
         })
-        .collect())
+        .collect()
 }
 
 /// The JSON form (pretty-printed, with a final newline).

@@ -305,12 +305,12 @@ fn row(rec: &csv::StringRecord) -> Result<Row, String> {
         let t = values.next().ok_or("an empty belief step")??;
         belief.push((t, values.collect::<Result<Vec<f64>, String>>()?));
     }
-    let action_space = ActionSpace::parse(f(5))?;
+    let action_space = ActionSpace::parse(f(5)).map_err(|e| e.to_string())?;
     Ok(Row {
         setting: f(0).to_string(),
         scene: f(1).to_string(),
-        method: Method::parse(f(2))?,
-        likelihood: Likelihood::parse(f(3))?,
+        method: Method::parse(f(2)).map_err(|e| e.to_string())?,
+        likelihood: Likelihood::parse(f(3)).map_err(|e| e.to_string())?,
         operator: profile(f(4))?.name,
         action_space,
         seed: f(6)

@@ -138,7 +138,7 @@ pub fn summary(rows: &[Row]) -> String {
 /// all their episodes, then by mean TCT over the successes: the table a calibration picks from.
 fn settings_ranked(s: &mut String, rows: &[Row]) {
     let _ = write!(s, "\n# Settings ranked\n\nPer method, pooled over the likelihoods compared: TSR over every episode of the setting (all scenes, operators, seeds), ties broken by the mean TCT of its successes.\n");
-    for method in Method::ALL {
+    for &method in Method::ALL {
         let of_method: Vec<&Row> = rows.iter().filter(|r| r.method == method).collect();
         if of_method.is_empty() {
             continue;
@@ -196,8 +196,8 @@ fn against_pt(s: &mut String, rows: &[Row]) {
     let pooled = "pooled".to_string();
     for f in families.iter().chain(std::iter::once(&pooled)) {
         let in_family = |r: &Row| f == &pooled || &family(r) == f;
-        for method in Method::ALL.into_iter().filter(|&m| m != Method::Pt) {
-            for likelihood in Likelihood::ALL {
+        for method in Method::ALL.iter().copied().filter(|&m| m != Method::Pt) {
+            for &likelihood in Likelihood::ALL {
                 let sel: Vec<&Row> = rows
                     .iter()
                     .filter(|r| r.method == method && r.likelihood == likelihood && in_family(r))
@@ -256,7 +256,7 @@ fn summary_tables(s: &mut String, rows: &[Row]) {
         let _ = write!(s, "\n## {scene}\n\n| method | episodes | TSR | TCT (s) | TS (−LDLJ) | SPARC | AL linear | AL angular | OE (s) | failures |\n|---|---|---|---|---|---|---|---|---|---|\n");
         let variants: Vec<(Method, Likelihood)> = Method::ALL
             .iter()
-            .flat_map(|&m| Likelihood::ALL.map(|l| (m, l)))
+            .flat_map(|&m| Likelihood::ALL.iter().map(move |&l| (m, l)))
             .collect();
         let several = compares_likelihoods(rows);
         for (method, likelihood) in variants {

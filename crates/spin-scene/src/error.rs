@@ -14,6 +14,9 @@ pub struct SceneError {
     pub line_col: Option<(usize, usize)>,
     /// What is wrong.
     pub message: String,
+    /// The I/O failure's kind, when the file could not be read (a missing file is
+    /// `NotFound`); `None` for a problem with the content.
+    pub io_kind: Option<std::io::ErrorKind>,
 }
 
 impl SceneError {
@@ -28,6 +31,15 @@ impl SceneError {
             file: file.to_path_buf(),
             line_col: offset.map(|o| line_col(text, o)),
             message: message.into(),
+            io_kind: None,
+        }
+    }
+
+    /// The file could not be read.
+    pub fn unreadable(file: &std::path::Path, e: &std::io::Error) -> Self {
+        SceneError {
+            io_kind: Some(e.kind()),
+            ..SceneError::at(file, "", None, format!("cannot read the file: {e}"))
         }
     }
 }

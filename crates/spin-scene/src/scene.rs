@@ -312,17 +312,7 @@ fn check_targets(
     obstacles: &[Obstacle],
     targets: &[GraspTarget],
 ) -> Result<(), SceneError> {
-    let reach = crate::reach::ReachSolver::new(
-        &robot.urdf,
-        &robot.robot.links()[robot.tcp].name,
-        robot
-            .robot
-            .joints()
-            .iter()
-            .map(|j| j.name.clone())
-            .collect(),
-    )
-    .map_err(|e| ctx.err(spec.robot.span().start, format!("robot: {e}")))?;
+    let reach = crate::reach::ReachSolver::new(&robot.robot, robot.tcp);
     let mut rng = spin_model::sample::SplitMix64::new(1);
     for (t, spec_t) in targets.iter().zip(&spec.targets) {
         // IK ignores obstacles: a grasp point inside one was reported reachable.

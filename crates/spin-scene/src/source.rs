@@ -10,8 +10,7 @@ use std::path::Path;
 /// without a place if it cannot be read.
 pub(crate) fn read(path: &Path) -> Result<String, SceneError> {
     use spin_model::files::{read_text, TEXT_LIMIT};
-    read_text(path, TEXT_LIMIT, "scene or robot file")
-        .map_err(|e| SceneError::at(path, "", None, format!("cannot read the file: {e}")))
+    read_text(path, TEXT_LIMIT, "scene or robot file").map_err(|e| SceneError::unreadable(path, &e))
 }
 
 /// The numbers of a list of [`Finite`]s.

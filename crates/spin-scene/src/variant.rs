@@ -19,12 +19,7 @@ impl Scene {
         let mut rng =
             spin_model::sample::SplitMix64::new(0x5eed ^ k.wrapping_mul(0x9E37_79B9_7F4A_7C15));
         let rm = &self.robot;
-        let solver = crate::reach::ReachSolver::new(
-            &rm.urdf,
-            &rm.robot.links()[rm.tcp].name,
-            rm.robot.joints().iter().map(|j| j.name.clone()).collect(),
-        )
-        .ok()?;
+        let solver = crate::reach::ReachSolver::new(&rm.robot, rm.tcp);
         let start_tool = self.start_tool_pose();
         for _ in 0..50 {
             let mut draw =

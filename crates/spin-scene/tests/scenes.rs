@@ -261,12 +261,7 @@ fn reachability_solves_for_the_whole_grasp_pose_even_a_half_turn() {
     // iterative rotation fit started at the identity gets wrong (the tool came out up).
     let s = Scene::load(&scenes_dir().join("shelf-l.toml")).unwrap();
     let rm = &s.robot;
-    let solver = spin_scene::reach::ReachSolver::new(
-        &rm.urdf,
-        &rm.robot.links()[rm.tcp].name,
-        rm.robot.joints().iter().map(|j| j.name.clone()).collect(),
-    )
-    .unwrap();
+    let solver = spin_scene::reach::ReachSolver::new(&rm.robot, rm.tcp);
     let mut rng = spin_model::sample::SplitMix64::new(1);
     for t in &s.targets {
         let q = solver
@@ -274,7 +269,7 @@ fn reachability_solves_for_the_whole_grasp_pose_even_a_half_turn() {
             .q
             .expect("reachable");
         let at = s.tool_pose(&q);
-        // k's tolerances: 1e-3 m, 5e-3 rad.
+        // The solver's tolerances: 1e-3 m, 5e-3 rad.
         assert!((at.trans - t.pose.trans).norm() < 1e-3, "{}", t.name);
         let turn = spin_model::lie::so3_log(&(at.rot * t.pose.rot.transpose())).norm();
         assert!(turn < 5e-3, "{}: {turn}", t.name);

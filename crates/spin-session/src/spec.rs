@@ -38,7 +38,10 @@ pub enum SessionError {
         #[source]
         source: spin_rmp::params::ParamsError,
     },
-    /// A name or value that is not one of the valid ones; the message lists them.
+    /// A method, likelihood, action space or backend name that is none of the valid ones.
+    #[error(transparent)]
+    Name(#[from] spin_model::names::UnknownName),
+    /// A value that is not one of the valid ones; the message lists them.
     #[error("{0}")]
     Invalid(String),
 }
@@ -435,16 +438,13 @@ impl LogChoices {
         let likelihood = or_meta(&self.likelihood, "likelihood")
             .filter(|l| !l.is_empty())
             .map(|l| Likelihood::parse(&l))
-            .transpose()
-            .map_err(SessionError::Invalid)?;
+            .transpose()?;
         let action_space = ActionSpace::parse(
             &or_meta(&self.action_space, "action_space").unwrap_or_else(|| "translation".into()),
-        )
-        .map_err(SessionError::Invalid)?;
+        )?;
         let backend = BackendKind::parse(
             &or_meta(&self.backend, "backend").unwrap_or_else(|| "kinematic".into()),
-        )
-        .map_err(SessionError::Invalid)?;
+        )?;
         let mapping = or_meta(&self.mapping, "mapping")
             .unwrap_or_else(|| mapping::DEFAULT_PRESET.to_string());
         Ok(Resolved {

@@ -158,9 +158,7 @@ fn mug_on_table() -> (Scene, std::path::PathBuf) {
 /// IK for `pose` from `seed` (the fingers keep the seed's values).
 fn ik(scene: &Scene, pose: &spin_model::spatial::Se3, seed: &[f64]) -> Vec<f64> {
     let rm = &scene.robot;
-    let names = rm.robot.joints().iter().map(|j| j.name.clone()).collect();
-    let tcp = &rm.robot.links()[rm.tcp].name;
-    let solver = spin_scene::reach::ReachSolver::new(&rm.urdf, tcp, names).unwrap();
+    let solver = spin_scene::reach::ReachSolver::new(&rm.robot, rm.tcp);
     let mut rng = spin_model::sample::SplitMix64::new(1);
     solver
         .reach(pose, seed, 10, &mut rng, &rm.robot)

@@ -1,6 +1,7 @@
 //! Which backend a session runs on, by name: the one factory of backends.
 
 use crate::{Backend, DynamicSim, KinematicSim, Mismatch, RapierSim};
+use spin_model::names::UnknownName;
 use spin_scene::Scene;
 
 /// Which simulation backend a session runs on.
@@ -23,16 +24,22 @@ impl BackendKind {
         coulomb: 0.02,
     });
 
-    /// By name: `kinematic`, `dynamic` ([`BackendKind::DYNAMIC`]) or `rapier`; the error
-    /// lists them.
-    pub fn parse(name: &str) -> Result<BackendKind, String> {
-        match name {
+    /// The names [`BackendKind::parse`] reads, in the order help texts list them.
+    pub const NAMES: &'static [&'static str] = &["kinematic", "dynamic", "rapier"];
+
+    /// By name, case-insensitively: `kinematic`, `dynamic` ([`BackendKind::DYNAMIC`]) or
+    /// `rapier`; the error lists them. (Not a [`spin_model::names::Named`] choice: `dynamic`
+    /// carries its mismatch.)
+    pub fn parse(name: &str) -> Result<BackendKind, UnknownName> {
+        match name.to_ascii_lowercase().as_str() {
             "kinematic" => Ok(BackendKind::Kinematic),
             "dynamic" => Ok(BackendKind::DYNAMIC),
             "rapier" => Ok(BackendKind::Rapier),
-            other => Err(format!(
-                "unknown backend '{other}'; valid backends: kinematic, dynamic, rapier"
-            )),
+            _ => Err(UnknownName {
+                what: "backend",
+                text: name.to_owned(),
+                valid: BackendKind::NAMES,
+            }),
         }
     }
 

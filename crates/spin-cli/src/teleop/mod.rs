@@ -37,10 +37,9 @@ pub struct Args {
     /// A parameter file instead of the bundled params/spin.toml (its hash goes into the log).
     #[arg(long, value_name = "FILE")]
     params: Option<std::path::PathBuf>,
-    /// Method to start with: B-SPIN, A-SPIN, SC-SPIN, O-SA, PT, PA, ORACLE (m cycles through
-    /// them while running).
-    #[arg(long, default_value = "B-SPIN")]
-    method: String,
+    /// Method to start with (m cycles through them while running).
+    #[arg(long, default_value = "B-SPIN", value_parser = crate::choice::one::<Method>())]
+    method: Method,
     /// Input: keyboard (the key map is above), spacemouse (hidraw; build with --features
     /// hid), spacenavd (the daemon's socket), or log:FILE (a log played in real time).
     #[arg(long, default_value = "keyboard")]
@@ -52,12 +51,12 @@ pub struct Args {
     #[arg(long, value_name = "FILE")]
     mapping_file: Option<PathBuf>,
     /// Action space: translation or se3.
-    #[arg(long, default_value = "se3")]
-    action_space: String,
+    #[arg(long, default_value = "se3", value_parser = crate::choice::one::<ActionSpace>())]
+    action_space: ActionSpace,
     /// Backend: kinematic, dynamic or rapier (contacts; the grasp button closes the hand and
     /// lifting the true target 5 cm is success).
-    #[arg(long, default_value = "dynamic")]
-    backend: String,
+    #[arg(long, default_value = "dynamic", value_parser = crate::choice::one::<BackendKind>())]
+    backend: BackendKind,
     /// End the session after this long (s); default: when it ends by itself or on quit.
     #[arg(long)]
     duration: Option<f64>,
@@ -96,7 +95,7 @@ pub fn run(args: Args) -> Result<(), String> {
     if scene.targets.is_empty() {
         return Err(format!("{}: the scene has no targets", path.display()));
     }
-    let first_method = Method::parse(&args.method)?;
+    let first_method = args.method;
     #[cfg(not(feature = "rerun"))]
     if args.rerun {
         return Err(crate::NO_RERUN.into());
@@ -108,16 +107,10 @@ pub fn run(args: Args) -> Result<(), String> {
         spin_session::episode::check_duration("--duration", d)?;
     }
     let session = SessionSpec {
-        action_space: ActionSpace::parse(&args.action_space)?,
+        action_space: args.action_space,
         mapping,
         timeout: args.duration.unwrap_or(3600.0),
-        ..SessionSpec::new(
-            &path,
-            &scene,
-            first_method,
-            &params,
-            BackendKind::parse(&args.backend)?,
-        )
+        ..SessionSpec::new(&path, &scene, first_method, &params, args.backend)
     };
     let played = read_played(&args.input)?;
     let mut input = open_input(&args, played.as_ref())?;
@@ -176,7 +169,7 @@ fn print_header(args: &Args, session: &SessionSpec, raw_mode: bool, nl: &str) {
         session.method,
         args.input,
         session.mapping.name,
-        args.backend,
+        args.backend.name(),
         session.action_space.name(),
         if raw_mode { KEYS } else { "Ctrl-C ends the session" }
     );

@@ -99,6 +99,7 @@ impl Format {
                 path: path.to_path_buf(),
                 line: None,
                 message: "unknown log format: expected a .csv, .jsonl or .ndjson file".into(),
+                io_kind: None,
             }),
         }
     }
@@ -122,6 +123,9 @@ pub struct LogError {
     pub line: Option<usize>,
     /// What is wrong.
     pub message: String,
+    /// The I/O failure's kind, when the file could not be read or written (a missing file
+    /// is `NotFound`); `None` for a problem with the content.
+    pub io_kind: Option<std::io::ErrorKind>,
 }
 
 impl std::fmt::Display for LogError {
@@ -153,11 +157,13 @@ pub fn read(path: &Path, options: ReadOptions) -> Result<(InputLog, Vec<Skipped>
             path: path.to_path_buf(),
             line: None,
             message: e.to_string(),
+            io_kind: Some(e.kind()),
         })?;
     let text = String::from_utf8(bytes).map_err(|e| LogError {
         path: path.to_path_buf(),
         line: None,
         message: format!("not UTF-8 text (byte {})", e.utf8_error().valid_up_to()),
+        io_kind: None,
     })?;
     parse(&text, format, path, options)
 }

@@ -57,6 +57,7 @@ fn error(path: &Path, line: Option<usize>, message: String) -> LogError {
         path: path.to_path_buf(),
         line,
         message,
+        io_kind: None,
     }
 }
 

@@ -40,6 +40,7 @@ impl LogWriter {
             path: path.to_path_buf(),
             line: None,
             message: e.to_string(),
+            io_kind: Some(e.kind()),
         };
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(io)?;
@@ -56,6 +57,7 @@ impl LogWriter {
             .map_err(|e| LogError {
                 path: partial.clone(),
                 line: None,
+                io_kind: Some(e.kind()),
                 message: if e.kind() == std::io::ErrorKind::AlreadyExists {
                     "exists: another session is writing it, or one stopped without finishing \
                      it; move it away (it may be a session's only record) and start again"
@@ -163,6 +165,7 @@ impl LogWriter {
             path: self.partial.clone(),
             line: None,
             message: e.to_string(),
+            io_kind: Some(e.kind()),
         })
     }
 
@@ -191,6 +194,7 @@ impl LogWriter {
             path: p.to_path_buf(),
             line: None,
             message: e.to_string(),
+            io_kind: Some(e.kind()),
         };
         self.flush().map_err(|e| io(e, &self.partial))?;
         let text = std::fs::read_to_string(&self.partial).map_err(|e| io(e, &self.partial))?;
@@ -207,6 +211,7 @@ impl LogWriter {
             path: p.to_path_buf(),
             line: None,
             message: e.to_string(),
+            io_kind: Some(e.kind()),
         };
         self.flush().map_err(|e| io(e, &self.partial))?;
         std::fs::rename(&self.partial, &self.path).map_err(|e| io(e, &self.path))?;

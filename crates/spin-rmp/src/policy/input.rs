@@ -3,9 +3,13 @@
 //! product of experts, see [`crate::rmp`]) and the rest of the [`StepInput`].
 
 use nalgebra::{Vector3, Vector6};
+use strum::{EnumString, IntoStaticStr, VariantArray, VariantNames};
 
 /// What the operator commands.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, EnumString, IntoStaticStr, VariantNames, VariantArray,
+)]
+#[strum(serialize_all = "lowercase", ascii_case_insensitive)]
 pub enum ActionSpace {
     /// Linear velocity only; the tool's orientation is held (the arm's counterpart of R²).
     Translation,
@@ -15,23 +19,21 @@ pub enum ActionSpace {
 
 impl ActionSpace {
     /// Both, in the order help texts list them.
-    pub const ALL: [ActionSpace; 2] = [ActionSpace::Translation, ActionSpace::Se3];
+    pub const ALL: &'static [ActionSpace] = <ActionSpace as strum::VariantArray>::VARIANTS;
 
     /// The name files and command lines use: `translation` or `se3`.
     pub fn name(self) -> &'static str {
-        match self {
-            ActionSpace::Translation => "translation",
-            ActionSpace::Se3 => "se3",
-        }
+        self.into()
     }
 
-    /// By [`ActionSpace::name`]; the error lists the valid names.
-    pub fn parse(name: &str) -> Result<ActionSpace, String> {
-        Self::ALL
-            .into_iter()
-            .find(|a| a.name() == name)
-            .ok_or_else(|| format!("unknown action space '{name}'; valid: translation, se3"))
+    /// By name ([`spin_model::names::parse`]); the error lists the valid names.
+    pub fn parse(name: &str) -> Result<ActionSpace, spin_model::names::UnknownName> {
+        spin_model::names::parse(name)
     }
+}
+
+impl spin_model::names::Named for ActionSpace {
+    const WHAT: &'static str = "action space";
 }
 
 /// Leaf weights chosen by the arbitration (geometry leaves always weigh 1).
