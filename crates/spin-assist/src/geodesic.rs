@@ -20,9 +20,8 @@
 //! offset (their approach axis leaves the plane).
 
 use nalgebra::Vector3;
-use spin_scene::grid::{GridBounds, Open, VoxelGrid};
+use spin_scene::grid::{GridBounds, VoxelGrid};
 use spin_scene::World;
-use std::collections::BinaryHeap;
 
 /// Added round the start and the targets on every side (m).
 pub const MARGIN: f64 = 0.15;
@@ -98,37 +97,17 @@ impl GeodesicField {
     /// Dijkstra from the approach segment of goal `g` (pre-grasp → grasp): every voxel on it
     /// is a seed at its distance from the grasp point along the segment.
     fn dijkstra(&self, g: usize) -> Vec<f64> {
-        let mut cost = vec![f64::INFINITY; self.grid.len()];
-        let mut heap = BinaryHeap::new();
         let (pre, grasp) = (self.pregrasp[g], self.grasp[g]);
         let length = (pre - grasp).norm();
         let samples = (length / (0.25 * self.grid.cell())).ceil() as usize;
-        for k in 0..=samples {
+        let seeds = (0..=samples).filter_map(|k| {
             let along = length * k as f64 / samples.max(1) as f64;
             let p = grasp + (pre - grasp) * (along / length.max(1e-12));
-            if let Some(v) = self.grid.voxel(&p) {
-                if along < cost[v] {
-                    cost[v] = along;
-                    heap.push(Open(along, v));
-                }
-            }
-        }
-        while let Some(Open(c, v)) = heap.pop() {
-            if c > cost[v] {
-                continue;
-            }
-            for (n, step) in self.grid.neighbours(v) {
-                if !self.free(n) {
-                    continue;
-                }
-                let nc = c + step;
-                if nc < cost[n] {
-                    cost[n] = nc;
-                    heap.push(Open(nc, n));
-                }
-            }
-        }
-        cost
+            self.grid.voxel(&p).map(|v| (v, along))
+        });
+        self.grid
+            .best_first(seeds, |n| self.free(n), |_| 0.0, None)
+            .cost
     }
 
     /// The point of goal `g`'s approach segment nearest `p`, if `p` is within a voxel of it.

@@ -472,7 +472,8 @@ fn write_outputs(
             targets
         }
     };
-    let figures = spin_eval::figures::write_all(rows, &hypotheses, &args.out)?;
+    let figures =
+        spin_eval::figures::write_all(rows, &hypotheses, &args.out).map_err(|e| e.to_string())?;
     // The rate is of the episodes this run simulated, not of those it read from its journal.
     let simulated: f64 = rows
         .iter()

@@ -544,7 +544,9 @@ fn write_figures(
             .replay
             .trace()
             .ok_or("a replay with --out keeps its trace")?;
-        figures += spin_eval::figures::write_replay(trace, &title, &hypotheses, &stem)?.len();
+        figures += spin_eval::figures::write_replay(trace, &title, &hypotheses, &stem)
+            .map_err(|e| e.to_string())?
+            .len();
         if args.rerun {
             crate::write_recording(
                 &spin_eval::figures::with_suffix(&stem, ".rrd"),

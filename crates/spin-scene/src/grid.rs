@@ -12,6 +12,7 @@ use crate::geometry::Part;
 use crate::World;
 use nalgebra::Vector3;
 use std::cmp::Ordering;
+use std::collections::BinaryHeap;
 
 /// Voxel grid with clamped clearances.
 #[derive(Clone, Debug)]
@@ -205,7 +206,61 @@ impl VoxelGrid {
     }
 }
 
-/// A min-heap entry `(cost, voxel)` for Dijkstra's and A*'s open sets.
+/// What a [`VoxelGrid::best_first`] search found.
+#[derive(Clone, Debug)]
+pub struct Search {
+    /// Path cost to every voxel from the cheapest seed (∞ where not reached).
+    pub cost: Vec<f64>,
+    /// The voxel each was reached from (`usize::MAX` for the seeds and unreached voxels).
+    pub parent: Vec<usize>,
+}
+
+impl VoxelGrid {
+    /// Best-first search over [`VoxelGrid::neighbours`] from `seeds` (voxel, starting cost)
+    /// through the voxels `passable` accepts (seeds are not tested): an entry of the open
+    /// set is ranked by `f = cost + heuristic`. With `heuristic = 0` and no goal it is
+    /// Dijkstra's algorithm (every voxel's cost); with an admissible heuristic towards `goal`
+    /// it is A*, which stops once the goal is taken from the open set (its cost is then
+    /// final). Hart, Nilsson & Raphael (1968); the geodesic field and the operators' route
+    /// planner both use it.
+    pub fn best_first(
+        &self,
+        seeds: impl IntoIterator<Item = (usize, f64)>,
+        passable: impl Fn(usize) -> bool,
+        heuristic: impl Fn(usize) -> f64,
+        goal: Option<usize>,
+    ) -> Search {
+        let mut cost = vec![f64::INFINITY; self.len()];
+        let mut parent = vec![usize::MAX; self.len()];
+        let mut open = BinaryHeap::new();
+        for (v, c) in seeds {
+            if c < cost[v] {
+                cost[v] = c;
+                open.push(Open(c + heuristic(v), v));
+            }
+        }
+        while let Some(Open(f, v)) = open.pop() {
+            if Some(v) == goal {
+                break;
+            }
+            if f > cost[v] + heuristic(v) + 1e-12 {
+                continue; // a stale entry: v was reached more cheaply since
+            }
+            for (n, step) in self.neighbours(v) {
+                let c = cost[v] + step;
+                if c < cost[n] && passable(n) {
+                    cost[n] = c;
+                    parent[n] = v;
+                    open.push(Open(c + heuristic(n), n));
+                }
+            }
+        }
+        Search { cost, parent }
+    }
+}
+
+/// A min-heap entry `(f, voxel)` of [`VoxelGrid::best_first`]'s open set (and, until the
+/// operators' route planner uses that search, of its own A*).
 #[derive(PartialEq)]
 pub struct Open(pub f64, pub usize);
 

@@ -40,16 +40,34 @@ pub const FIGURE_STEMS: [&str; 6] = ["tsr", "tct", "ts", "al", "oe", "belief"];
 /// An episode's label and its `(t, belief)` trace.
 type BeliefTrace = (String, Vec<(f64, Vec<f64>)>);
 
+/// A figure file that could not be written: the file, and the I/O failure or the drawing
+/// library's error (as an [`std::io::ErrorKind::Other`] error with its text).
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {source}", path.display())]
+pub struct FigureError {
+    /// The figure file.
+    pub path: PathBuf,
+    /// What failed.
+    #[source]
+    pub source: std::io::Error,
+}
+
+/// The drawing library's errors are generic over its backends: kept as their text.
 fn err<E: std::fmt::Debug>(e: E) -> String {
     format!("{e:?}")
 }
 
 /// Draws the figure file `path` whole or not at all: `draw` renders into a temporary file
 /// beside it (created exclusively), renamed into place ([`spin_model::files::write_atomic_with`]).
-/// Errors name `path`.
-fn atomically(path: &Path, draw: impl FnOnce(&Path) -> Result<(), String>) -> Result<(), String> {
+fn atomically(
+    path: &Path,
+    draw: impl FnOnce(&Path) -> Result<(), String>,
+) -> Result<(), FigureError> {
     spin_model::files::write_atomic_with(path, |tmp| draw(tmp).map_err(std::io::Error::other))
-        .map_err(|e| format!("{}: {e}", path.display()))
+        .map_err(|source| FigureError {
+            path: path.to_path_buf(),
+            source,
+        })
 }
 
 /// A panel with one category (method) per integer x position, labelled under the axis.
@@ -311,7 +329,12 @@ impl Figure<'_> {
 
     /// Draws the figure, `size` pixels, into the file `svg` and then into `png`, each
     /// [atomically]; returns both paths.
-    fn write(&self, svg: PathBuf, png: PathBuf, size: (u32, u32)) -> Result<[PathBuf; 2], String> {
+    fn write(
+        &self,
+        svg: PathBuf,
+        png: PathBuf,
+        size: (u32, u32),
+    ) -> Result<[PathBuf; 2], FigureError> {
         atomically(&svg, |tmp| {
             self.draw(&SVGBackend::new(tmp, size).into_drawing_area())
         })?;
@@ -457,13 +480,13 @@ const METRICS: [Metric; 4] = [
 ];
 
 /// Writes `tsr.svg` and `tsr.png`: the task success rate bars.
-fn write_tsr(grid: &Grid, dir: &Path) -> Result<[PathBuf; 2], String> {
+fn write_tsr(grid: &Grid, dir: &Path) -> Result<[PathBuf; 2], FigureError> {
     let tsr = grid.tsr_panels();
     Figure::Success(&tsr).write(dir.join("tsr.svg"), dir.join("tsr.png"), grid.size())
 }
 
 /// Writes `<stem>.svg` and `<stem>.png` of `metric`: its violins per method and scene.
-fn write_metric(grid: &Grid, metric: &Metric, dir: &Path) -> Result<[PathBuf; 2], String> {
+fn write_metric(grid: &Grid, metric: &Metric, dir: &Path) -> Result<[PathBuf; 2], FigureError> {
     let (stem, title, get) = *metric;
     let panels = grid.metric_panels(get);
     Figure::Boxes {
@@ -483,7 +506,7 @@ fn write_belief(
     grid: &Grid,
     scene_hypotheses: &dyn Fn(&str, bool) -> Vec<String>,
     dir: &Path,
-) -> Result<Vec<PathBuf>, String> {
+) -> Result<Vec<PathBuf>, FigureError> {
     let Some(scene) = grid.scenes.first() else {
         return Ok(Vec::new());
     };
@@ -522,7 +545,7 @@ pub fn write_all(
     rows: &[Row],
     scene_hypotheses: &dyn Fn(&str, bool) -> Vec<String>,
     dir: &Path,
-) -> Result<Vec<PathBuf>, String> {
+) -> Result<Vec<PathBuf>, FigureError> {
     register_font();
     let grid = Grid::new(rows);
     let mut written = Vec::new();

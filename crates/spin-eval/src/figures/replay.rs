@@ -141,7 +141,7 @@ pub fn write_replay(
     title: &str,
     hypotheses: &[String],
     stem: &Path,
-) -> Result<Vec<PathBuf>, String> {
+) -> Result<Vec<PathBuf>, super::FigureError> {
     register_font();
     let figure = Figure::Replay {
         title,
