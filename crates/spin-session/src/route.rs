@@ -14,9 +14,8 @@
 //! tables and in shelves, closer to a surface than the margin.
 
 use nalgebra::Vector3;
-use spin_scene::grid::{GridBounds, Open, VoxelGrid};
+use spin_scene::grid::{GridBounds, VoxelGrid};
 use spin_scene::Scene;
-use std::collections::BinaryHeap;
 
 /// Voxel size of the operators' map (m).
 pub const ROUTE_CELL: f64 = 0.03;
@@ -87,27 +86,13 @@ impl RouteMap {
         let g = &self.grid;
         let (start, goal) = (g.voxel(from)?, g.voxel(to)?);
         let goal_centre = g.centre(goal);
-        let mut cost = vec![f64::INFINITY; g.len()];
-        let mut parent = vec![usize::MAX; g.len()];
-        let mut open = BinaryHeap::new();
-        cost[start] = 0.0;
-        open.push(Open((g.centre(start) - goal_centre).norm(), start));
-        while let Some(Open(f, v)) = open.pop() {
-            if v == goal {
-                break;
-            }
-            if f > cost[v] + (g.centre(v) - goal_centre).norm() + 1e-12 {
-                continue; // a stale entry
-            }
-            for (n, step) in g.neighbours(v) {
-                let c = cost[v] + step;
-                if c < cost[n] && self.passable(n, from, to, margin) {
-                    cost[n] = c;
-                    parent[n] = v;
-                    open.push(Open(c + (g.centre(n) - goal_centre).norm(), n));
-                }
-            }
-        }
+        let search = g.best_first(
+            [(start, 0.0)],
+            |n| self.passable(n, from, to, margin),
+            |v| (g.centre(v) - goal_centre).norm(),
+            Some(goal),
+        );
+        let (cost, parent) = (search.cost, search.parent);
         if !cost[goal].is_finite() {
             return None;
         }
