@@ -259,10 +259,9 @@ impl VoxelGrid {
     }
 }
 
-/// A min-heap entry `(f, voxel)` of [`VoxelGrid::best_first`]'s open set (and, until the
-/// operators' route planner uses that search, of its own A*).
+/// A min-heap entry `(f, voxel)` of [`VoxelGrid::best_first`]'s open set.
 #[derive(PartialEq)]
-pub struct Open(pub f64, pub usize);
+struct Open(f64, usize);
 
 impl Eq for Open {}
 
