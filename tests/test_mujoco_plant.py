@@ -38,7 +38,7 @@ def test_spin_controller_on_mujoco_matches_the_dynamic_backend():
 
     rust_ctl = spin_sa.Controller(scene, method="B-SPIN")
     mj_ctl = spin_sa.Controller(scene, method="B-SPIN")
-    sim = spin_sa.Sim(scene, backend="dynamic", dt=dt, inertia_scale=1.0, viscous=0.0, coulomb=0.0)
+    sim = spin_sa.Sim(scene, backend="dynamic", dt=dt, inertia_scale=1.0, viscous_rate=0.0, coulomb_accel=0.0)
     rust_ctl.reset(sim.q)
     mj_ctl.reset(scene.start)
     mj.set_state(scene.start)
@@ -121,12 +121,13 @@ def test_rapier_backend_against_mujoco_contact_free(tmp_path):
 
 def test_sim_dynamic_is_the_plant_the_cli_builds():
     """`Sim(scene, "dynamic")` is `spin-sa replay --backend dynamic`'s plant: 5 % heavier
-    than the model, viscous 0.05 N·m·s/rad and Coulomb 0.02 N·m friction (one factory
+    than the model, viscous friction at 0.2/s and Coulomb friction of 0.05 rad/s², each
+    times the joint's inertia (one factory
     builds both); the mismatch arguments replace it, and are refused for other backends."""
     scene = spin_sa.Scene.load(SCENE)
     named = spin_sa.Sim(scene, backend="dynamic")
-    spelled = spin_sa.Sim(scene, backend="dynamic", inertia_scale=1.05, viscous=0.05, coulomb=0.02)
-    perfect = spin_sa.Sim(scene, backend="dynamic", inertia_scale=1.0, viscous=0.0, coulomb=0.0)
+    spelled = spin_sa.Sim(scene, backend="dynamic", inertia_scale=1.05, viscous_rate=0.2, coulomb_accel=0.05)
+    perfect = spin_sa.Sim(scene, backend="dynamic", inertia_scale=1.0, viscous_rate=0.0, coulomb_accel=0.0)
     n = scene.robot.dof
     for k in range(300):
         qdd = np.array([np.sin(0.01 * k * (1 + j)) for j in range(n)])
@@ -137,4 +138,4 @@ def test_sim_dynamic_is_the_plant_the_cli_builds():
     import pytest
 
     with pytest.raises(ValueError, match="dynamic plant"):
-        spin_sa.Sim(scene, backend="kinematic", viscous=0.1)
+        spin_sa.Sim(scene, backend="kinematic", viscous_rate=0.5)

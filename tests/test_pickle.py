@@ -234,7 +234,7 @@ def assert_same_sim(a, b):
 SIMS = [
     dict(backend="kinematic"),
     dict(backend="dynamic"),
-    dict(backend="dynamic", dt=2e-3, inertia_scale=1.1, viscous=0.1),
+    dict(backend="dynamic", dt=2e-3, inertia_scale=1.1, viscous_rate=0.5),
 ]
 
 

@@ -12,11 +12,12 @@ use spin_sim::{Backend, BackendKind, JointState};
 
 /// A simulation backend for a scene's robot, the one `spin-sa` builds for the same name:
 /// "kinematic" (integrates q̈), "dynamic" (computed torque from the model on a plant 5 %
-/// heavier than it, with viscous 0.05 N·m·s/rad and Coulomb 0.02 N·m joint friction — as
-/// `spin-sa replay --backend dynamic`) or "rapier" (computed torque on the arm as a rapier3d
-/// multibody among the scene's colliders). `inertia_scale`, `viscous` and `coulomb` replace
-/// the dynamic plant's mismatch (1.0, 0.0, 0.0: a perfect plant); they are an error with
-/// another backend.
+/// heavier than it, with viscous joint friction at 0.2/s and Coulomb friction of 0.05 rad/s²,
+/// each times the joint's inertia — as `spin-sa replay --backend dynamic`) or
+/// "rapier" (computed torque on the arm as a rapier3d multibody among the scene's
+/// colliders). `inertia_scale`, `viscous_rate` (1/s) and `coulomb_accel` (rad/s²) replace the
+/// dynamic plant's mismatch (1.0, 0.0, 0.0: a perfect plant); they are an error with another
+/// backend.
 ///
 /// Pickling carries the construction arguments (the scene, pickled as a scene is, backend,
 /// dt and mismatch), the grasp command and the state: a kinematic or dynamic sim's state is
@@ -42,8 +43,8 @@ struct Config {
     backend: String,
     dt: f64,
     inertia_scale: Option<f64>,
-    viscous: Option<f64>,
-    coulomb: Option<f64>,
+    viscous_rate: Option<f64>,
+    coulomb_accel: Option<f64>,
     kind: BackendKind,
 }
 
@@ -75,27 +76,27 @@ impl Sim {
 #[pymethods]
 impl Sim {
     #[new]
-    #[pyo3(signature = (scene, backend="dynamic", dt=1e-3, inertia_scale=None, viscous=None, coulomb=None))]
+    #[pyo3(signature = (scene, backend="dynamic", dt=1e-3, inertia_scale=None, viscous_rate=None, coulomb_accel=None))]
     fn new(
         scene: &Bound<'_, Scene>,
         backend: &str,
         dt: f64,
         inertia_scale: Option<f64>,
-        viscous: Option<f64>,
-        coulomb: Option<f64>,
+        viscous_rate: Option<f64>,
+        coulomb_accel: Option<f64>,
     ) -> PyResult<Self> {
         positive_dt(dt)?;
         let s = &scene.get().scene;
         let kind = BackendKind::parse(backend).map_err(crate::errors::name_error)?;
-        let kind = match (kind, inertia_scale.or(viscous).or(coulomb)) {
+        let kind = match (kind, inertia_scale.or(viscous_rate).or(coulomb_accel)) {
             (BackendKind::Dynamic(m), Some(_)) => BackendKind::Dynamic(spin_sim::Mismatch {
                 inertia_scale: inertia_scale.unwrap_or(m.inertia_scale),
-                viscous: viscous.unwrap_or(m.viscous),
-                coulomb: coulomb.unwrap_or(m.coulomb),
+                viscous_rate: viscous_rate.unwrap_or(m.viscous_rate),
+                coulomb_accel: coulomb_accel.unwrap_or(m.coulomb_accel),
             }),
             (_, Some(_)) => {
                 return Err(PyValueError::new_err(format!(
-                    "inertia_scale, viscous and coulomb set the dynamic plant; backend '{backend}' has none"
+                    "inertia_scale, viscous_rate and coulomb_accel set the dynamic plant; backend '{backend}' has none"
                 )))
             }
             (k, None) => k,
@@ -105,8 +106,8 @@ impl Sim {
             backend: backend.to_owned(),
             dt,
             inertia_scale,
-            viscous,
-            coulomb,
+            viscous_rate,
+            coulomb_accel,
             kind,
         };
         let kinematic = kind == BackendKind::Kinematic;
@@ -120,7 +121,7 @@ impl Sim {
         })
     }
 
-    /// Pickles as `Sim(scene, backend, dt, inertia_scale, viscous, coulomb)` with a state
+    /// Pickles as `Sim(scene, backend, dt, inertia_scale, viscous_rate, coulomb_accel)` with a state
     /// dict: q, qd, t, grasp. A rapier sim that has stepped raises TypeError.
     #[allow(clippy::type_complexity)]
     fn __reduce__<'py>(
@@ -150,8 +151,8 @@ impl Sim {
                 c.backend.as_str(),
                 c.dt,
                 c.inertia_scale,
-                c.viscous,
-                c.coulomb,
+                c.viscous_rate,
+                c.coulomb_accel,
             ),
             state,
         ))

@@ -201,7 +201,7 @@ fn fixture_logs_replay_bit_for_bit_with_their_recorded_metrics() {
     for (log, outcome) in [
         ("tests/logs/toy-planner.csv", "success at 6.46 s"),
         ("tests/logs/l-toy-direct.jsonl", "success at 14.44 s"),
-        ("tests/logs/toy-se2-fickle.csv", "success at 7.57 s"),
+        ("tests/logs/toy-se2-fickle.csv", "success at 7.98 s"),
     ] {
         let (ok, out, err) = spin(&["replay", &repo(log)]);
         assert!(ok, "{log}: {err}");

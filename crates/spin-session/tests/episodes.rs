@@ -59,8 +59,8 @@ fn teleoperation_with_a_route_planner_succeeds_on_both_backends() {
         1e-3,
         Mismatch {
             inertia_scale: 1.05,
-            viscous: 0.05,
-            coulomb: 0.02,
+            viscous_rate: 0.2,
+            coulomb_accel: 0.05,
         },
     );
     let b = episode(&s, Method::Pt, "planner", 3, &mut dynamic);
@@ -85,8 +85,8 @@ fn teleoperation_with_a_route_planner_succeeds_on_both_backends() {
 
 /// The dynamic backend's plant is this episode's mismatch: 5 % heavier than the controller's
 /// model (every mass, first moment and rotational inertia × 1.05, so M = 1.05 M̂ and
-/// h = 1.05 ĥ) with joint friction. From rest the friction is zero (0.05 q̇ and
-/// 0.02 tanh(q̇/0.01) at q̇ = 0) and h = g, so computed torque τ = M̂ q̈* + ĝ gives the plant
+/// h = 1.05 ĥ) with joint friction. From rest the friction is zero (b_j q̇ and
+/// c_j tanh(q̇/0.01) at q̇ = 0) and h = g, so computed torque τ = M̂ q̈* + ĝ gives the plant
 /// `q̈ = M⁻¹(τ − h) = q̈*/1.05 − (0.05/1.05) M̂⁻¹ ĝ`, where the kinematic backend executes
 /// q̈* itself: the difference, `−(0.05/1.05)(q̈* + M̂⁻¹ ĝ)`, is the plant lagging the command
 /// by 4.76 % and sagging under 4.76 % of the gravity the model compensates. Measured from
@@ -101,8 +101,8 @@ fn the_mismatched_plant_lags_and_sags_as_its_inertia_scale_predicts() {
     let dt = 1e-3;
     let mismatch = Mismatch {
         inertia_scale: 1.05,
-        viscous: 0.05,
-        coulomb: 0.02,
+        viscous_rate: 0.2,
+        coulomb_accel: 0.05,
     };
     let mut data = spin_model::RobotData::new(robot);
     let m = spin_model::crba(robot, &mut data, &s.start).clone();

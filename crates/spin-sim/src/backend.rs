@@ -17,11 +17,14 @@ pub enum BackendKind {
 
 impl BackendKind {
     /// The mismatch of the `dynamic` backend as the CLI names it: a plant 5 % heavier than
-    /// the controller's model, with viscous (0.05 N·m·s/rad) and Coulomb (0.02 N·m) friction.
+    /// the controller's model, with viscous friction at 0.2/s and Coulomb friction of
+    /// 0.05 rad/s², each times the joint's inertia `M_jj` at the start (Panda at its ready
+    /// posture: 0.11 and 0.027 N·m on the first joint, 0.0014 and 0.0003 N·m on the
+    /// seventh).
     pub const DYNAMIC: BackendKind = BackendKind::Dynamic(Mismatch {
         inertia_scale: 1.05,
-        viscous: 0.05,
-        coulomb: 0.02,
+        viscous_rate: 0.2,
+        coulomb_accel: 0.05,
     });
 
     /// The names [`BackendKind::parse`] reads, in the order help texts list them.
@@ -50,8 +53,8 @@ impl BackendKind {
             BackendKind::Kinematic => "kinematic".into(),
             BackendKind::Dynamic(_) if *self == BackendKind::DYNAMIC => "dynamic".into(),
             BackendKind::Dynamic(m) => format!(
-                "dynamic(inertia_scale={}, viscous={}, coulomb={})",
-                m.inertia_scale, m.viscous, m.coulomb
+                "dynamic(inertia_scale={}, viscous_rate={}, coulomb_accel={})",
+                m.inertia_scale, m.viscous_rate, m.coulomb_accel
             ),
             BackendKind::Rapier => "rapier".into(),
         }
