@@ -27,7 +27,7 @@ fn vec3(v: &nalgebra::Vector3<f64>) -> Vec3 {
 }
 
 fn quat(p: &Se3) -> Quat {
-    let q = nalgebra::UnitQuaternion::from_matrix(&p.rot);
+    let q = spin_scene::convert::quaternion(&p.rot);
     Quat::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32)
 }
 

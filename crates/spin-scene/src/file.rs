@@ -285,6 +285,14 @@ pub struct RobotFile {
     /// The hand: which joints open and close it, and how it grasps.
     #[serde(default)]
     pub hand: Option<Spanned<HandFile>>,
+    /// Directories that hold the ROS packages the URDF's `package://` mesh names refer to,
+    /// relative to this file (searched before `ROS_PACKAGE_PATH`).
+    #[serde(default)]
+    pub package_dirs: Vec<String>,
+    /// Load the robot even if a collision mesh cannot be read (its link then has no
+    /// collision spheres from it, and a warning says so). Default: such a robot is an error.
+    #[serde(default)]
+    pub allow_missing_collision: bool,
 }
 
 /// A parallel hand: its finger joints open at `home`, closed at `closed`.

@@ -84,7 +84,7 @@
 
 #![warn(missing_docs)]
 
-mod convert;
+pub mod convert;
 pub mod error;
 pub mod file;
 pub mod geometry;

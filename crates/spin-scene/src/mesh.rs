@@ -1,10 +1,15 @@
-//! Vertices of OBJ and STL (ASCII or binary) files: all a convex hull or a bounding box needs.
+//! Vertices of OBJ, STL (ASCII or binary) and COLLADA (`.dae`) files: all a convex hull or a
+//! bounding box needs.
+//!
+//! COLLADA is read by `mesh-loader` (node transforms applied, every mesh of the file taken),
+//! in the document's `<unit>`; a file it would read wrong is refused ([`check_collada`]). OBJ and STL are read here, OBJ's text at f64 precision: `mesh-loader`
+//! stores f32, which would move a 0.1 m vertex by 1.5 nm (binary STL is f32 by format).
 
 use nalgebra::Vector3;
 use std::path::Path;
 
-/// The vertices of a mesh file, by its extension (`.obj`, `.stl`). Errors name the line
-/// (OBJ, ASCII STL) or the byte count (binary STL).
+/// The vertices of a mesh file, by its extension (`.obj`, `.stl`, `.dae`). Errors name the
+/// line (OBJ, ASCII STL), the byte count (binary STL) or the XML problem (COLLADA).
 pub fn vertices(bytes: &[u8], path: &Path) -> Result<Vec<Vector3<f64>>, String> {
     let ext = path
         .extension()
@@ -20,8 +25,9 @@ pub fn vertices(bytes: &[u8], path: &Path) -> Result<Vec<Vector3<f64>>, String> 
             text_vertices(bytes, "vertex")
         }
         "stl" => binary_stl(bytes),
+        "dae" => collada(bytes, path),
         other => Err(format!(
-            "unsupported mesh format '.{other}' (OBJ and STL are read)"
+            "unsupported mesh format '.{other}' (OBJ, STL and COLLADA .dae are read)"
         )),
     }
 }
@@ -48,6 +54,66 @@ fn text_vertices(bytes: &[u8], keyword: &str) -> Result<Vec<Vector3<f64>>, Strin
         out.push(Vector3::new(xyz[0], xyz[1], xyz[2]));
     }
     Ok(out)
+}
+
+fn collada(bytes: &[u8], path: &Path) -> Result<Vec<Vector3<f64>>, String> {
+    let scene = mesh_loader::Loader::default()
+        .load_collada_from_slice(bytes, path)
+        .map_err(|e| format!("COLLADA: {e}"))?;
+    check_collada(bytes)?;
+    let out: Vec<Vector3<f64>> = scene
+        .meshes
+        .iter()
+        .flat_map(|m| m.vertices.iter())
+        .map(|v| Vector3::new(v[0] as f64, v[1] as f64, v[2] as f64))
+        .collect();
+    if out.iter().any(|p| p.iter().any(|x| !x.is_finite())) {
+        return Err("COLLADA: a non-finite vertex".into());
+    }
+    Ok(out)
+}
+
+/// Refuses what `mesh-loader` 0.1.13 reads wrong (measured): in a document whose
+/// `<asset><unit meter>` is not 1 it scales the vertex positions but not the nodes'
+/// translations, so a translated node would land in the wrong place. Rotations and scales
+/// are unit-free and read right.
+fn check_collada(bytes: &[u8]) -> Result<(), String> {
+    let text = std::str::from_utf8(bytes).map_err(|e| format!("COLLADA: not UTF-8: {e}"))?;
+    let doc = roxmltree::Document::parse(text).map_err(|e| format!("COLLADA: {e}"))?;
+    let unit = doc
+        .descendants()
+        .find(|n| n.has_tag_name("unit"))
+        .and_then(|u| u.attribute("meter"))
+        .and_then(|m| m.trim().parse::<f64>().ok())
+        .unwrap_or(1.0);
+    if unit == 1.0 {
+        return Ok(());
+    }
+    let numbers = |n: roxmltree::Node| -> Vec<f64> {
+        n.text()
+            .unwrap_or("")
+            .split_whitespace()
+            .filter_map(|w| w.parse().ok())
+            .collect()
+    };
+    for node in doc.descendants().filter(|n| n.has_tag_name("node")) {
+        let moved = node.children().any(|t| match t.tag_name().name() {
+            "translate" => numbers(t).iter().any(|x| *x != 0.0),
+            "matrix" => {
+                let m = numbers(t);
+                m.len() == 16 && [m[3], m[7], m[11]].iter().any(|x| *x != 0.0)
+            }
+            _ => false,
+        });
+        if moved {
+            return Err(format!(
+                "COLLADA: node '{}' is translated in a file whose unit is {unit} m, which \
+                 the COLLADA reader would leave unscaled; convert the mesh to metres or to STL",
+                node.attribute("id").unwrap_or("?")
+            ));
+        }
+    }
+    Ok(())
 }
 
 fn binary_stl(bytes: &[u8]) -> Result<Vec<Vector3<f64>>, String> {
@@ -109,5 +175,45 @@ mod tests {
         assert!(vertices(b"v 1 2 x\n", Path::new("a.obj"))
             .unwrap_err()
             .starts_with("line 1"));
+    }
+
+    /// A COLLADA triangle in centimetres under a node turned a quarter about z: read in
+    /// metres, turned; the same node translated is refused (the reader would not scale the
+    /// translation).
+    #[test]
+    fn reads_collada_in_its_unit_and_refuses_what_it_would_misplace() {
+        let dae = |transform: &str| {
+            format!(
+                r##"<?xml version="1.0" encoding="utf-8"?>
+<COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema" version="1.4.1">
+  <asset><unit name="centimeter" meter="0.01"/><up_axis>Z_UP</up_axis></asset>
+  <library_geometries><geometry id="tri" name="tri"><mesh>
+    <source id="pos"><float_array id="pos-a" count="9">0 0 0 10 0 0 0 20 0</float_array>
+      <technique_common><accessor source="#pos-a" count="3" stride="3">
+        <param name="X" type="float"/><param name="Y" type="float"/><param name="Z" type="float"/>
+      </accessor></technique_common></source>
+    <vertices id="v"><input semantic="POSITION" source="#pos"/></vertices>
+    <triangles count="1"><input semantic="VERTEX" source="#v" offset="0"/><p>0 1 2</p></triangles>
+  </mesh></geometry></library_geometries>
+  <library_visual_scenes><visual_scene id="s"><node id="n">{transform}
+    <instance_geometry url="#tri"/></node></visual_scene></library_visual_scenes>
+  <scene><instance_visual_scene url="#s"/></scene>
+</COLLADA>"##
+            )
+        };
+        let turned = dae(r#"<rotate>0 0 1 90</rotate>"#);
+        let pts = vertices(turned.as_bytes(), Path::new("tri.DAE")).unwrap();
+        let want = [[0.0, 0.0, 0.0], [0.0, 0.1, 0.0], [-0.2, 0.0, 0.0]];
+        assert_eq!(pts.len(), 3);
+        for (p, w) in pts.iter().zip(want) {
+            // f32 storage and cos 90° in f32: within 1e-7 m.
+            assert!((p - Vector3::from(w)).norm() < 1e-7, "{p} vs {w:?}");
+        }
+        let moved = dae("<translate>1 0 0</translate>");
+        let e = vertices(moved.as_bytes(), Path::new("tri.dae")).unwrap_err();
+        assert!(e.contains("node 'n' is translated"), "{e}");
+        assert!(vertices(b"<COLLADA", Path::new("x.dae"))
+            .unwrap_err()
+            .starts_with("COLLADA"));
     }
 }

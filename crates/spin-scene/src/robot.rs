@@ -343,11 +343,13 @@ impl RobotModel {
         let hand = reader.hand(&home, &spec.hand)?;
         let allowed = reader.allowed(&spec.allowed_self_collisions)?;
         let mut warnings = Vec::new();
-        let mut spheres = spheres::generate(
-            &robot,
+        let paths = spheres::MeshPaths::new(
             urdf.parent().unwrap_or(Path::new(".")),
-            &mut warnings,
+            spec.package_dirs.iter().map(|d| dir.join(d)).collect(),
         );
+        let mut spheres =
+            spheres::generate(&robot, &paths, spec.allow_missing_collision, &mut warnings)
+                .map_err(|e| reader.file.err(spec.urdf.span().start, e))?;
         reader.link_spheres(&spec.link_spheres, &mut spheres)?;
         spheres.sort_by_key(|s| s.link);
         let mut model =
@@ -367,11 +369,9 @@ impl RobotModel {
             .unwrap_or(robot.links().len() - 1);
         let home = robot.middle_configuration();
         let mut warnings = Vec::new();
-        let spheres = spheres::generate(
-            &robot,
-            path.parent().unwrap_or(Path::new(".")),
-            &mut warnings,
-        );
+        let paths = spheres::MeshPaths::new(path.parent().unwrap_or(Path::new(".")), Vec::new());
+        let spheres = spheres::generate(&robot, &paths, false, &mut warnings)
+            .map_err(|e| SceneError::at(path, "", None, e))?;
         let gripper = vec![false; robot.links().len()];
         Ok(Self::assemble(
             robot,

@@ -10,8 +10,12 @@
 //! - box: a grid on the mid-plane normal to the thinnest side `m`, `min(⌈len/m⌉, 16)` cells
 //!   along each of the two others (spacing `s ≤ m` unless capped), radius
 //!   `√((m/2)² + (s_a/2)² + (s_b/2)²)` (the half-diagonal of a grid cell);
-//! - mesh (OBJ or STL): its bounding box in the link frame, then as a box. A mesh file that
-//!   cannot be found or read is a warning and the link gets no spheres.
+//! - mesh (OBJ, STL or COLLADA): its bounding box in the link frame, then as a box. A mesh
+//!   file that cannot be found or read is an error naming the link and the file, unless the
+//!   robot file allows it (`allow_missing_collision = true`: then a warning, and the link
+//!   has no spheres — a hole in the collision model, said so).
+//!
+//! Mesh names resolve as ROS does ([`MeshPaths`]).
 //!
 //! A robot-side file (see [`RobotModel`](crate::RobotModel)) may replace the spheres of any
 //! link, list the gripper links and the link pairs excluded from self-collision.
@@ -31,43 +35,88 @@ pub struct LinkSphere {
     pub radius: f64,
 }
 
-/// Centres (link frame) and radii that enclose one collision element.
+/// Where a URDF's mesh names are looked for: relative names against the URDF's folder;
+/// `package://PKG/REST` under each package directory (a directory named PKG is the package
+/// itself, any other holds packages: `DIR/PKG/REST`), the robot file's `package_dirs`
+/// first, then `ROS_PACKAGE_PATH`'s entries, then the URDF's folder and its ancestors (as a
+/// package root or the package itself).
+#[derive(Clone, Debug, Default)]
+pub struct MeshPaths {
+    /// The URDF's folder.
+    pub urdf_dir: std::path::PathBuf,
+    /// Package directories, searched in order.
+    pub package_dirs: Vec<std::path::PathBuf>,
+}
+
+impl MeshPaths {
+    /// For a URDF in `urdf_dir`, with the robot file's `package_dirs` and then the entries
+    /// of `ROS_PACKAGE_PATH` (colon-separated) if it is set.
+    pub fn new(urdf_dir: &Path, package_dirs: Vec<std::path::PathBuf>) -> MeshPaths {
+        let mut dirs = package_dirs;
+        if let Some(ros) = std::env::var_os("ROS_PACKAGE_PATH") {
+            dirs.extend(std::env::split_paths(&ros).filter(|p| !p.as_os_str().is_empty()));
+        }
+        MeshPaths {
+            urdf_dir: urdf_dir.to_path_buf(),
+            package_dirs: dirs,
+        }
+    }
+
+    /// The file a URDF mesh name refers to, if it is there.
+    pub fn resolve(&self, filename: &str) -> Option<std::path::PathBuf> {
+        let rest = filename.strip_prefix("file://").unwrap_or(filename);
+        let Some(pkg_path) = rest.strip_prefix("package://") else {
+            let p = self.urdf_dir.join(rest);
+            return p.is_file().then_some(p);
+        };
+        let (pkg, inner) = pkg_path.split_once('/').unwrap_or((pkg_path, ""));
+        let ancestors = self.urdf_dir.ancestors().map(Path::to_path_buf);
+        self.package_dirs
+            .iter()
+            .cloned()
+            .chain(ancestors)
+            .flat_map(|d| {
+                let own = d.file_name().is_some_and(|n| n == pkg);
+                [
+                    own.then(|| d.join(inner)),
+                    Some(d.join(pkg).join(inner)),
+                    Some(d.join(inner)),
+                ]
+            })
+            .flatten()
+            .find(|c| c.is_file())
+    }
+}
+
+/// Centres (link frame) and radii that enclose one collision element; a mesh that cannot be
+/// read is an error saying why.
 pub fn spheres_for(
     geometry: &Geometry,
     origin: &spin_model::spatial::Se3,
-    base_dir: &Path,
-    warnings: &mut Vec<String>,
-    link_name: &str,
-) -> Vec<(Vector3<f64>, f64)> {
+    paths: &MeshPaths,
+) -> Result<Vec<(Vector3<f64>, f64)>, String> {
     let local: Vec<(Vector3<f64>, f64)> = match geometry {
         Geometry::Sphere { radius } => vec![(Vector3::zeros(), *radius)],
         Geometry::Capsule { radius, length } | Geometry::Cylinder { radius, length } => {
             axis_chain(*radius, *length)
         }
         Geometry::Box { size } => box_grid(size),
-        Geometry::Mesh { filename, scale } => match mesh_bounds(filename, base_dir) {
-            Ok((lo, hi)) => {
-                let lo = lo.component_mul(scale);
-                let hi = hi.component_mul(scale);
-                let (lo, hi) = (lo.inf(&hi), lo.sup(&hi));
-                let centre = (lo + hi) / 2.0;
-                box_grid(&(hi - lo))
-                    .into_iter()
-                    .map(|(c, r)| (c + centre, r))
-                    .collect()
-            }
-            Err(why) => {
-                warnings.push(format!(
-                    "link '{link_name}': mesh '{filename}' gives no collision spheres: {why}"
-                ));
-                Vec::new()
-            }
-        },
+        Geometry::Mesh { filename, scale } => {
+            let (lo, hi) = mesh_bounds(filename, paths)?;
+            let lo = lo.component_mul(scale);
+            let hi = hi.component_mul(scale);
+            let (lo, hi) = (lo.inf(&hi), lo.sup(&hi));
+            let centre = (lo + hi) / 2.0;
+            box_grid(&(hi - lo))
+                .into_iter()
+                .map(|(c, r)| (c + centre, r))
+                .collect()
+        }
     };
-    local
+    Ok(local
         .into_iter()
         .map(|(c, r)| (origin.transform_point(&c), r))
-        .collect()
+        .collect())
 }
 
 /// The most sphere centres along one axis of a primitive: a very long or very flat one gets
@@ -112,35 +161,17 @@ fn box_grid(size: &Vector3<f64>) -> Vec<(Vector3<f64>, f64)> {
     out
 }
 
-/// Resolves `package://pkg/rest` and relative names against the URDF's folder.
-fn resolve_mesh(filename: &str, base_dir: &Path) -> Option<std::path::PathBuf> {
-    let rest = filename.strip_prefix("file://").unwrap_or(filename);
-    if let Some(pkg_path) = rest.strip_prefix("package://") {
-        // Try the URDF folder and its ancestors as package roots.
-        let mut parts = pkg_path.splitn(2, '/');
-        let pkg = parts.next()?;
-        let inner = parts.next().unwrap_or("");
-        let mut dir = Some(base_dir);
-        while let Some(d) = dir {
-            for candidate in [d.join(pkg).join(inner), d.join(inner)] {
-                if candidate.is_file() {
-                    return Some(candidate);
-                }
-            }
-            dir = d.parent();
-        }
-        return None;
-    }
-    let p = base_dir.join(rest);
-    p.is_file().then_some(p)
-}
-
-/// Bounding box of the vertices of an OBJ or STL (ASCII or binary) file.
-fn mesh_bounds(filename: &str, base_dir: &Path) -> Result<(Vector3<f64>, Vector3<f64>), String> {
-    let path = resolve_mesh(filename, base_dir).ok_or("file not found")?;
+/// Bounding box of the vertices of a mesh file ([`crate::mesh::vertices`]).
+fn mesh_bounds(filename: &str, paths: &MeshPaths) -> Result<(Vector3<f64>, Vector3<f64>), String> {
+    let path = paths.resolve(filename).ok_or_else(|| {
+        "file not found (package:// is looked for under the robot file's package_dirs, \
+         ROS_PACKAGE_PATH and the URDF's folder and its ancestors)"
+            .to_string()
+    })?;
     let bytes = spin_model::files::read_bounded(&path, spin_model::files::MESH_LIMIT, "mesh")
-        .map_err(|e| e.to_string())?;
-    let points = crate::mesh::vertices(&bytes, &path)?;
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let points =
+        crate::mesh::vertices(&bytes, &path).map_err(|e| format!("{}: {e}", path.display()))?;
     let mut lo = Vector3::repeat(f64::INFINITY);
     let mut hi = Vector3::repeat(f64::NEG_INFINITY);
     for p in &points {
@@ -153,23 +184,47 @@ fn mesh_bounds(filename: &str, base_dir: &Path) -> Result<(Vector3<f64>, Vector3
     Ok((lo, hi))
 }
 
-/// Generates the spheres of every link from its collision elements.
-pub fn generate(robot: &Robot, urdf_dir: &Path, warnings: &mut Vec<String>) -> Vec<LinkSphere> {
+/// Generates the spheres of every link from its collision elements. A mesh that cannot be
+/// read is an error naming the link and the mesh, or with `allow_missing` a warning (the
+/// link gets no spheres from it).
+pub fn generate(
+    robot: &Robot,
+    paths: &MeshPaths,
+    allow_missing: bool,
+    warnings: &mut Vec<String>,
+) -> Result<Vec<LinkSphere>, String> {
     let mut out = Vec::new();
     for (li, link) in robot.links().iter().enumerate() {
         for col in &link.collisions {
-            for (center, radius) in
-                spheres_for(&col.geometry, &col.origin, urdf_dir, warnings, &link.name)
-            {
-                out.push(LinkSphere {
-                    link: li,
-                    center,
-                    radius,
-                });
-            }
+            let spheres = match spheres_for(&col.geometry, &col.origin, paths) {
+                Ok(s) => s,
+                Err(why) => {
+                    let Geometry::Mesh { filename, .. } = &col.geometry else {
+                        return Err(format!("link '{}': {why}", link.name));
+                    };
+                    let what = format!(
+                        "link '{}': collision mesh '{filename}' cannot be read: {why}",
+                        link.name
+                    );
+                    if !allow_missing {
+                        return Err(format!(
+                            "{what} (a link without its collision geometry could pass through \
+                             obstacles unseen; set allow_missing_collision = true in the robot \
+                             file to load it without)"
+                        ));
+                    }
+                    warnings.push(format!("{what}: the link has no collision spheres from it"));
+                    Vec::new()
+                }
+            };
+            out.extend(spheres.into_iter().map(|(center, radius)| LinkSphere {
+                link: li,
+                center,
+                radius,
+            }));
         }
     }
-    out
+    Ok(out)
 }
 
 #[cfg(test)]

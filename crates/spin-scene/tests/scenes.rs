@@ -347,3 +347,68 @@ fn the_panda_hand_loads_and_bad_hands_are_refused_with_the_place() {
     assert!(e.contains("speed and force must be > 0"), "{e}");
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// A collision mesh that cannot be read is an error naming the link and the mesh (it used to
+/// give the link no spheres with only a warning: issue 14's Kinova forearm passed 72 mm into
+/// a beam); `allow_missing_collision` loads it with the hole said in a warning; `package://`
+/// names resolve through the robot file's `package_dirs`.
+#[test]
+fn unreadable_collision_meshes_are_errors_and_package_dirs_resolve() {
+    let dir = std::env::temp_dir().join(format!("spin-scene-meshes-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let repo = scenes_dir().join("..");
+    let urdf = |mesh: &str| {
+        format!(
+            r#"<robot name="m"><link name="base"/><link name="arm"><collision>
+              <geometry><mesh filename="{mesh}"/></geometry></collision></link>
+              <joint name="j" type="revolute"><parent link="base"/><child link="arm"/>
+                <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+            </robot>"#
+        )
+    };
+    let write = |name: &str, text: &str| {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    };
+    write(
+        "missing.urdf",
+        &urdf("package://spin_meshes/meshes/nowhere.dae"),
+    );
+    let robot = write("missing.toml", "urdf = \"missing.urdf\"\ntcp = \"arm\"\n");
+    let e = spin_scene::RobotModel::load(&robot)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("missing.toml:1:")
+            && e.contains("link 'arm'")
+            && e.contains("nowhere.dae")
+            && e.contains("allow_missing_collision"),
+        "{e}"
+    );
+    let lenient = write(
+        "lenient.toml",
+        "urdf = \"missing.urdf\"\ntcp = \"arm\"\nallow_missing_collision = true\n",
+    );
+    let m = spin_scene::RobotModel::load(&lenient).unwrap();
+    assert!(m.spheres.is_empty());
+    assert!(
+        m.warnings
+            .iter()
+            .any(|w| w.contains("link 'arm'") && w.contains("nowhere.dae")),
+        "{:?}",
+        m.warnings
+    );
+    // The bundled wedge as package `tests` (the directory named like the package is the
+    // package itself): found through package_dirs.
+    write("pkg.urdf", &urdf("package://tests/meshes/wedge.obj"));
+    let pkg = write(
+        "pkg.toml",
+        &format!(
+            "urdf = \"pkg.urdf\"\ntcp = \"arm\"\npackage_dirs = [\"{}\"]\n",
+            repo.join("tests").display()
+        ),
+    );
+    let m = spin_scene::RobotModel::load(&pkg).unwrap_or_else(|e| panic!("{e}"));
+    assert!(!m.spheres.is_empty() && m.warnings.iter().all(|w| !w.contains("mesh")));
+}

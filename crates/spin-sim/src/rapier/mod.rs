@@ -60,18 +60,7 @@ use spin_model::{JointKind, Robot, RobotData};
 use spin_scene::geometry::{Part, Shape};
 use spin_scene::Scene;
 
-fn v(x: &nalgebra::Vector3<f64>) -> Vector {
-    Vector::new(x.x, x.y, x.z)
-}
-
-fn rot(m: &nalgebra::Matrix3<f64>) -> Rotation {
-    let q = nalgebra::UnitQuaternion::from_matrix(m);
-    Rotation::from_xyzw(q.i, q.j, q.k, q.w)
-}
-
-fn pose(p: &Se3) -> Pose {
-    Pose::from_parts(v(&p.trans), rot(&p.rot))
-}
+use spin_scene::convert::{pose_to_parry as pose, to_parry as v};
 
 /// The rotation taking local X onto the unit `axis` (rapier's free joint axis is X).
 fn axis_frame(axis: &nalgebra::Vector3<f64>) -> Rotation {
