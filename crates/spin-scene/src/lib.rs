@@ -24,7 +24,7 @@
 //! point = [0, 0, 0]
 //!
 //! [[obstacle]]                       # box (full side lengths), sphere, capsule, cylinder
-//! name = "post"                      # (along local z), mesh (convex hull of an OBJ/STL)
+//! name = "post"                      # (along local z), mesh (convex hull of an OBJ, STL or .dae)
 //! shape = "cylinder"
 //! radius = 0.03
 //! length = 0.4

@@ -412,3 +412,26 @@ fn unreadable_collision_meshes_are_errors_and_package_dirs_resolve() {
     let m = spin_scene::RobotModel::load(&pkg).unwrap_or_else(|e| panic!("{e}"));
     assert!(!m.spheres.is_empty() && m.warnings.iter().all(|w| !w.contains("mesh")));
 }
+
+/// Issue 14's first bug: a tool-down grasp at (0.75, 0, 0.07) in front of the Panda was
+/// reachable at yaw 0 and 0.5 but refused at −π/2, 1.0, 2.0 and 3.10. Every yaw loads now.
+#[test]
+fn tool_down_grasps_in_front_of_the_panda_are_reachable_at_every_yaw() {
+    let dir = std::env::temp_dir().join(format!("spin-scene-yaws-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let robot = scenes_dir().join("../robots/panda.toml");
+    for yaw in [0.0, 0.5, -std::f64::consts::FRAC_PI_2, 1.0, 2.0, 3.10] {
+        let path = dir.join(format!("yaw{yaw}.toml"));
+        std::fs::write(
+            &path,
+            format!(
+                "name = \"yaw\"\nrobot = \"{}\"\nstart = [0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398, 0.039, 0.039]\n\
+                 [[obstacle]]\nname = \"table\"\nshape = \"halfspace\"\nnormal = [0, 0, 1]\n\
+                 [[target]]\nname = \"g\"\nxyz = [0.75, 0.0, 0.07]\nrpy = [3.141592653589793, 0, {yaw}]\n",
+                robot.display()
+            ),
+        )
+        .unwrap();
+        Scene::load(&path).unwrap_or_else(|e| panic!("yaw {yaw}: {e}"));
+    }
+}
