@@ -29,6 +29,8 @@ pub struct RobotModel {
     pub home: Vec<f64>,
     /// Collision spheres on the links.
     pub spheres: Vec<LinkSphere>,
+    /// The convex hulls of the links' collision meshes (what the rapier backend collides).
+    pub hulls: Vec<spheres::CollisionHull>,
     /// Per link: is it part of the gripper?
     pub gripper: Vec<bool>,
     /// The hand's finger joints and how they grasp, if the robot file names them.
@@ -347,7 +349,7 @@ impl RobotModel {
             urdf.parent().unwrap_or(Path::new(".")),
             spec.package_dirs.iter().map(|d| dir.join(d)).collect(),
         );
-        let mut spheres =
+        let (mut spheres, hulls) =
             spheres::generate(&robot, &paths, spec.allow_missing_collision, &mut warnings)
                 .map_err(|e| reader.file.err(spec.urdf.span().start, e))?;
         reader.link_spheres(&spec.link_spheres, &mut spheres)?;
@@ -355,6 +357,7 @@ impl RobotModel {
         let mut model =
             Self::assemble(robot, urdf, tcp, home, spheres, gripper, &allowed, warnings);
         model.hand = hand;
+        model.hulls = hulls;
         Ok(model)
     }
 
@@ -370,10 +373,10 @@ impl RobotModel {
         let home = robot.middle_configuration();
         let mut warnings = Vec::new();
         let paths = spheres::MeshPaths::new(path.parent().unwrap_or(Path::new(".")), Vec::new());
-        let spheres = spheres::generate(&robot, &paths, false, &mut warnings)
+        let (spheres, hulls) = spheres::generate(&robot, &paths, false, &mut warnings)
             .map_err(|e| SceneError::at(path, "", None, e))?;
         let gripper = vec![false; robot.links().len()];
-        Ok(Self::assemble(
+        let mut model = Self::assemble(
             robot,
             path.to_path_buf(),
             tcp,
@@ -382,7 +385,9 @@ impl RobotModel {
             gripper,
             &[],
             warnings,
-        ))
+        );
+        model.hulls = hulls;
+        Ok(model)
     }
 
     /// The model of its parts, with the self-collision pairs chosen (and a warning for each
@@ -407,6 +412,7 @@ impl RobotModel {
             spheres,
             gripper,
             hand: None,
+            hulls: Vec::new(),
             self_pairs,
             warnings,
         }

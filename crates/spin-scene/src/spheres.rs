@@ -88,35 +88,39 @@ impl MeshPaths {
     }
 }
 
-/// Centres (link frame) and radii that enclose one collision element; a mesh that cannot be
-/// read is an error saying why.
-pub fn spheres_for(
-    geometry: &Geometry,
-    origin: &spin_model::spatial::Se3,
-    paths: &MeshPaths,
-) -> Result<Vec<(Vector3<f64>, f64)>, String> {
-    let local: Vec<(Vector3<f64>, f64)> = match geometry {
+/// A link's collision mesh as the convex hull of its (scaled) vertices, in the collision
+/// element's frame: what the rapier backend collides with (its spheres enclose the hull's
+/// bounding box).
+#[derive(Clone, Debug, PartialEq)]
+pub struct CollisionHull {
+    /// The link.
+    pub link: usize,
+    /// The collision element's origin in the link frame.
+    pub origin: spin_model::spatial::Se3,
+    /// The hull's vertices (m).
+    pub points: Vec<Vector3<f64>>,
+}
+
+/// Centres and radii (element frame) that enclose a primitive collision element (a mesh has
+/// none of its own: [`generate`] reads it).
+fn primitive_spheres(geometry: &Geometry) -> Vec<(Vector3<f64>, f64)> {
+    match geometry {
         Geometry::Sphere { radius } => vec![(Vector3::zeros(), *radius)],
         Geometry::Capsule { radius, length } | Geometry::Cylinder { radius, length } => {
             axis_chain(*radius, *length)
         }
         Geometry::Box { size } => box_grid(size),
-        Geometry::Mesh { filename, scale } => {
-            let (lo, hi) = mesh_bounds(filename, paths)?;
-            let lo = lo.component_mul(scale);
-            let hi = hi.component_mul(scale);
-            let (lo, hi) = (lo.inf(&hi), lo.sup(&hi));
-            let centre = (lo + hi) / 2.0;
-            box_grid(&(hi - lo))
-                .into_iter()
-                .map(|(c, r)| (c + centre, r))
-                .collect()
-        }
-    };
-    Ok(local
+        Geometry::Mesh { .. } => Vec::new(),
+    }
+}
+
+/// Centres and radii that enclose the box `[lo, hi]`.
+fn box_spheres(lo: &Vector3<f64>, hi: &Vector3<f64>) -> Vec<(Vector3<f64>, f64)> {
+    let centre = (lo + hi) / 2.0;
+    box_grid(&(hi - lo))
         .into_iter()
-        .map(|(c, r)| (origin.transform_point(&c), r))
-        .collect())
+        .map(|(c, r)| (c + centre, r))
+        .collect()
 }
 
 /// The most sphere centres along one axis of a primitive: a very long or very flat one gets
@@ -161,8 +165,12 @@ fn box_grid(size: &Vector3<f64>) -> Vec<(Vector3<f64>, f64)> {
     out
 }
 
-/// Bounding box of the vertices of a mesh file ([`crate::mesh::vertices`]).
-fn mesh_bounds(filename: &str, paths: &MeshPaths) -> Result<(Vector3<f64>, Vector3<f64>), String> {
+/// The vertices of a mesh file ([`crate::mesh::vertices`]) scaled per axis (not empty).
+fn mesh_points(
+    filename: &str,
+    scale: &Vector3<f64>,
+    paths: &MeshPaths,
+) -> Result<Vec<Vector3<f64>>, String> {
     let path = paths.resolve(filename).ok_or_else(|| {
         "file not found (package:// is looked for under the robot file's package_dirs, \
          ROS_PACKAGE_PATH and the URDF's folder and its ancestors)"
@@ -170,61 +178,97 @@ fn mesh_bounds(filename: &str, paths: &MeshPaths) -> Result<(Vector3<f64>, Vecto
     })?;
     let bytes = spin_model::files::read_bounded(&path, spin_model::files::MESH_LIMIT, "mesh")
         .map_err(|e| format!("{}: {e}", path.display()))?;
-    let points =
-        crate::mesh::vertices(&bytes, &path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let mut lo = Vector3::repeat(f64::INFINITY);
-    let mut hi = Vector3::repeat(f64::NEG_INFINITY);
-    for p in &points {
-        lo = lo.inf(p);
-        hi = hi.sup(p);
-    }
+    let points: Vec<Vector3<f64>> = crate::mesh::vertices(&bytes, &path)
+        .map_err(|e| format!("{}: {e}", path.display()))?
+        .iter()
+        .map(|p| p.component_mul(scale))
+        .collect();
     if points.is_empty() {
-        return Err("no vertices".into());
+        return Err(format!("{}: no vertices", path.display()));
     }
-    Ok((lo, hi))
+    Ok(points)
 }
 
-/// Generates the spheres of every link from its collision elements. A mesh that cannot be
-/// read is an error naming the link and the mesh, or with `allow_missing` a warning (the
-/// link gets no spheres from it).
+/// The vertices of the convex hull of `points` (parry's quickhull); `None` if they span no
+/// volume (a flat mesh).
+fn convex_hull(points: &[Vector3<f64>]) -> Option<Vec<Vector3<f64>>> {
+    let parry: Vec<_> = points.iter().map(crate::convert::to_parry).collect();
+    parry3d_f64::shape::ConvexPolyhedron::from_convex_hull(&parry).map(|h| {
+        h.points()
+            .iter()
+            .map(|p| crate::convert::from_parry(*p))
+            .collect()
+    })
+}
+
+/// The axis-aligned bounds of `points` (not empty).
+fn bounds(points: &[Vector3<f64>]) -> (Vector3<f64>, Vector3<f64>) {
+    points.iter().fold(
+        (
+            Vector3::repeat(f64::INFINITY),
+            Vector3::repeat(f64::NEG_INFINITY),
+        ),
+        |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+    )
+}
+
+/// The spheres of every link from its collision elements, and the convex hulls of its
+/// meshes. A mesh that cannot be read is an error naming the link and the mesh, or with
+/// `allow_missing` a warning (the link gets nothing from it); a flat mesh gets spheres but no
+/// hull, with a warning.
 pub fn generate(
     robot: &Robot,
     paths: &MeshPaths,
     allow_missing: bool,
     warnings: &mut Vec<String>,
-) -> Result<Vec<LinkSphere>, String> {
-    let mut out = Vec::new();
+) -> Result<(Vec<LinkSphere>, Vec<CollisionHull>), String> {
+    let (mut spheres, mut hulls) = (Vec::new(), Vec::new());
     for (li, link) in robot.links().iter().enumerate() {
         for col in &link.collisions {
-            let spheres = match spheres_for(&col.geometry, &col.origin, paths) {
-                Ok(s) => s,
-                Err(why) => {
-                    let Geometry::Mesh { filename, .. } = &col.geometry else {
-                        return Err(format!("link '{}': {why}", link.name));
-                    };
-                    let what = format!(
-                        "link '{}': collision mesh '{filename}' cannot be read: {why}",
-                        link.name
-                    );
-                    if !allow_missing {
-                        return Err(format!(
-                            "{what} (a link without its collision geometry could pass through \
-                             obstacles unseen; set allow_missing_collision = true in the robot \
-                             file to load it without)"
-                        ));
+            let local = match &col.geometry {
+                Geometry::Mesh { filename, scale } => match mesh_points(filename, scale, paths) {
+                    Ok(points) => {
+                        let (lo, hi) = bounds(&points);
+                        match convex_hull(&points) {
+                            Some(points) => hulls.push(CollisionHull {
+                                link: li,
+                                origin: col.origin,
+                                points,
+                            }),
+                            None => warnings.push(format!(
+                                "link '{}': collision mesh '{filename}' is flat (no convex \
+                                     hull): the rapier backend does not collide with it",
+                                link.name
+                            )),
+                        }
+                        box_spheres(&lo, &hi)
                     }
-                    warnings.push(format!("{what}: the link has no collision spheres from it"));
-                    Vec::new()
-                }
+                    Err(why) => {
+                        let what = format!(
+                            "link '{}': collision mesh '{filename}' cannot be read: {why}",
+                            link.name
+                        );
+                        if !allow_missing {
+                            return Err(format!(
+                                "{what} (a link without its collision geometry could pass \
+                                     through obstacles unseen; set allow_missing_collision = \
+                                     true in the robot file to load it without)"
+                            ));
+                        }
+                        warnings.push(format!("{what}: the link has no collision spheres from it"));
+                        Vec::new()
+                    }
+                },
+                primitive => primitive_spheres(primitive),
             };
-            out.extend(spheres.into_iter().map(|(center, radius)| LinkSphere {
+            spheres.extend(local.into_iter().map(|(c, radius)| LinkSphere {
                 link: li,
-                center,
+                center: col.origin.transform_point(&c),
                 radius,
             }));
         }
     }
-    Ok(out)
+    Ok((spheres, hulls))
 }
 
 #[cfg(test)]

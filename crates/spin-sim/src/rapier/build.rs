@@ -14,7 +14,7 @@ impl RapierSim {
         let model = scene.robot.robot.clone();
         let mut world = empty_world(&model, dt);
         let base = world.insert_body(RigidBodyBuilder::fixed());
-        let bodies = insert_arm(&mut world, &model, base);
+        let bodies = insert_arm(&mut world, &scene.robot, base);
         for o in &scene.obstacles {
             for part in &o.parts {
                 if let Some(c) = part_collider(part, pose(&part.pose)) {
@@ -69,11 +69,16 @@ fn empty_world(model: &Robot, dt: f64) -> PhysicsWorld {
 
 /// The arm: per joint (in the model's order) its body with the joint's inertia, the
 /// colliders of the links it carries, and the multibody joint to its parent.
-fn insert_arm(world: &mut PhysicsWorld, model: &Robot, base: RigidBodyHandle) -> ArmBodies {
+fn insert_arm(
+    world: &mut PhysicsWorld,
+    robot: &spin_scene::RobotModel,
+    base: RigidBodyHandle,
+) -> ArmBodies {
+    let model = &robot.robot;
     let mut bodies: ArmBodies = Vec::new();
     for joint in model.joints() {
         let body = world.insert_body(joint_body(joint));
-        insert_link_colliders(world, model, bodies.len(), body);
+        insert_link_colliders(world, robot, bodies.len(), body);
         let parent = joint.parent.map_or(base, |p| bodies[p].0);
         let handle = world
             .insert_multibody_joint(parent, body, multibody_joint(joint))
@@ -105,8 +110,29 @@ fn joint_body(joint: &spin_model::Joint) -> RigidBodyBuilder {
 }
 
 /// The collision geometry of every link rigidly attached to joint `j`, massless, on `body`
-/// (a cylinder as a prism; meshes are not simulated).
-fn insert_link_colliders(world: &mut PhysicsWorld, model: &Robot, j: usize, body: RigidBodyHandle) {
+/// (a cylinder as a prism, a mesh as its convex hull, [`spin_scene::spheres::CollisionHull`]).
+fn insert_link_colliders(
+    world: &mut PhysicsWorld,
+    robot: &spin_scene::RobotModel,
+    j: usize,
+    body: RigidBodyHandle,
+) {
+    let model = &robot.robot;
+    for hull in &robot.hulls {
+        let link = &model.links()[hull.link];
+        if link.joint != Some(j) {
+            continue;
+        }
+        let points: Vec<Vector> = hull.points.iter().map(v).collect();
+        if let Some(c) = ColliderBuilder::convex_hull(&points) {
+            world.insert_collider(
+                c.density(0.0)
+                    .position(pose(&link.placement.compose(&hull.origin)))
+                    .active_hooks(SPECULATIVE_CUT),
+                Some(body),
+            );
+        }
+    }
     for link in model.links().iter().filter(|l| l.joint == Some(j)) {
         for c in &link.collisions {
             let local = pose(&link.placement.compose(&c.origin));
@@ -133,7 +159,7 @@ fn insert_link_colliders(world: &mut PhysicsWorld, model: &Robot, j: usize, body
                     );
                     continue;
                 }
-                spin_model::Geometry::Mesh { .. } => continue,
+                spin_model::Geometry::Mesh { .. } => continue, // its hull, above
             };
             world.insert_collider(
                 shape

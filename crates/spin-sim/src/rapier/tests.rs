@@ -33,3 +33,58 @@ fn an_energy_gain_no_work_explains_is_a_fault() {
     assert!(err.contains("J in one step"), "{err}");
     eprintln!("spun-up mug: {given:.3} J given, {err}");
 }
+
+/// A link whose collision is a mesh collides in rapier through the mesh's convex hull (it
+/// used to have no collider: issue 14's Z1 and SO-101 jaws passed through everything). A
+/// slider carrying the test wedge (x from 0 to 0.1 m in its frame) is driven at 1 m/s² along
+/// x towards a wall whose face is at x = 0.40: without a collider it passes 0.30 within 0.8 s
+/// and reaches 1.1 m in 1.5 s; with the hull it stops at the wall (0.30, within the contact
+/// softness).
+#[test]
+fn mesh_collision_geometry_collides_through_its_convex_hull() {
+    let dir = std::env::temp_dir().join(format!("spin-rapier-mesh-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let wedge =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/meshes/wedge.obj");
+    let write = |name: &str, text: String| {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    };
+    write(
+        "slider.urdf",
+        format!(
+            r#"<robot name="slider"><link name="base"/>
+              <link name="slider"><inertial><mass value="1"/>
+                <inertia ixx="1e-3" iyy="1e-3" izz="1e-3" ixy="0" ixz="0" iyz="0"/></inertial>
+                <collision><geometry><mesh filename="{}"/></geometry></collision></link>
+              <joint name="x" type="prismatic"><parent link="base"/><child link="slider"/>
+                <origin xyz="0 0 0.5"/><axis xyz="1 0 0"/>
+                <limit lower="-1" upper="2" effort="100" velocity="10"/></joint>
+            </robot>"#,
+            wedge.display()
+        ),
+    );
+    write(
+        "slider.toml",
+        "urdf = \"slider.urdf\"\ntcp = \"slider\"\nhome = [0.0]\n".into(),
+    );
+    let scene = write(
+        "wall.toml",
+        "name = \"wall\"\nrobot = \"slider.toml\"\nstart = [0.0]\n[[obstacle]]\nname = \"wall\"\n\
+         shape = \"box\"\nsize = [0.1, 1.0, 1.0]\nxyz = [0.45, 0.0, 0.5]\n"
+            .into(),
+    );
+    let scene = Scene::load(&scene).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(scene.robot.hulls.len(), 1, "the wedge's hull");
+    let mut sim = RapierSim::new(&scene, scene.start.clone(), 1e-3);
+    let mut furthest: f64 = 0.0;
+    for _ in 0..1500 {
+        if sim.step(&[1.0]).is_err() {
+            break; // a fault at the wall is a stop too; passing through is not
+        }
+        furthest = furthest.max(sim.state().q[0]);
+    }
+    assert!(furthest > 0.25, "it moved: {furthest}");
+    assert!(furthest < 0.31, "it stopped at the wall: {furthest}");
+}
