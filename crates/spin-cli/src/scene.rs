@@ -158,7 +158,7 @@ fn text_form(c: &Check) -> String {
 fn target_lines(o: &mut String, targets: &[TargetReport]) {
     let _ = writeln!(
         o,
-        "targets (base frame; reachability by k's Jacobian IK from home, then random starts):"
+        "targets (base frame; reachability by IK on the model's Jacobian from home, then random starts):"
     );
     for t in targets {
         let rpy = rpy_from_rotation(&t.pose.rot);

@@ -246,7 +246,7 @@ fn random_variants_move_things_and_stay_valid() {
     );
     // Reproducible: the same k gives the same variant.
     assert_eq!(s.randomized(3, 0.03, 0.1).unwrap().start, v.start);
-    // The posture moved but not the tool's orientation (within k's IK tolerance, 5e-3 rad),
+    // The posture moved but not the tool's orientation (within the IK tolerance, 5e-3 rad),
     // and the hand is as open as at the start.
     let (a, b) = (s.start_tool_pose(), v.start_tool_pose());
     assert!(v.start[..7] != s.start[..7]);
