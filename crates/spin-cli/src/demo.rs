@@ -123,6 +123,7 @@ pub fn run(args: Args) -> Result<(), String> {
         &args,
         &scene,
         method,
+        &session.success_rule(),
         &result,
         wall,
         [&belief_path, &log_path],
@@ -159,6 +160,7 @@ fn report(
     args: &Args,
     scene: &Scene,
     method: Method,
+    success_rule: &str,
     result: &EpisodeResult,
     wall: f64,
     [belief_path, log_path]: [&PathBuf; 2],
@@ -180,6 +182,7 @@ fn report(
         o,
         "true target: {true_name} (known to the operator, not to the controller)"
     );
+    let _ = writeln!(o, "success: {success_rule}");
     let outcome = match &result.outcome {
         Outcome::Success { time } => format!("success at {time:.2} s"),
         other => format!("failure: {}", other.cause()),

@@ -243,6 +243,33 @@ impl<'a> SessionSpec<'a> {
         }
     }
 
+    /// How this session's episodes succeed, said to the user (the rule of
+    /// [`crate::episode`]): lifting the true target's object where the backend simulates it
+    /// (rapier with a hand), else the grasp test round its object, else the reach test. A
+    /// rapier session whose robot has no `[hand]` says that it cannot lift.
+    pub fn success_rule(&self) -> String {
+        let object = self
+            .scene
+            .true_target
+            .is_some_and(|t| !self.scene.targets[t].object.is_empty());
+        let hand = self.scene.robot.hand.is_some();
+        let lift = format!(
+            "the true target's object held by the closed hand and lifted {} cm",
+            crate::judge::LIFT_HEIGHT * 100.0
+        );
+        let grasp = "the grasp test (the open hand placed round the true target's object for \
+                     0.3 s)";
+        match (self.backend, object, hand) {
+            (BackendKind::Rapier, true, true) => lift,
+            (BackendKind::Rapier, true, false) => format!(
+                "{grasp}: the robot file has no [hand], so rapier cannot lift (give one to be \
+                 judged by {lift})"
+            ),
+            (_, true, _) => grasp.into(),
+            (_, false, _) => "the reach test (the true target has no object)".into(),
+        }
+    }
+
     /// The episode settings (the trace and belief recorded or not as the caller needs).
     pub fn episode_config(&self) -> EpisodeConfig {
         EpisodeConfig {
@@ -470,4 +497,40 @@ pub fn write_log(
         w.push(s, Some(st)).map_err(invalid)?;
     }
     w.finish().map_err(invalid)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn shelf_l() -> Scene {
+        Scene::load(Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../scenes/shelf-l.toml"
+        )))
+        .unwrap()
+    }
+
+    /// The success rule is said, and a rapier session of a robot without a `[hand]` says
+    /// that it cannot lift (it used to fall back to the grasp test without a word).
+    #[test]
+    fn the_success_rule_says_what_judges_and_why() {
+        let scene = shelf_l();
+        let params = Params::load(None).unwrap();
+        let path = Path::new("shelf-l.toml");
+        let rule = |scene: &Scene, backend| {
+            SessionSpec::new(path, scene, Method::BSpin, &params, backend).success_rule()
+        };
+        assert!(rule(&scene, BackendKind::Rapier).contains("lifted 5 cm"));
+        assert!(rule(&scene, BackendKind::Kinematic).starts_with("the grasp test"));
+        let mut handless = scene.clone();
+        handless.world.robot.hand = None;
+        let said = rule(&handless, BackendKind::Rapier);
+        assert!(said.contains("no [hand], so rapier cannot lift"), "{said}");
+        let mut bare = scene.clone();
+        for t in &mut bare.world.targets {
+            t.object.clear();
+        }
+        assert!(rule(&bare, BackendKind::Rapier).starts_with("the reach test"));
+    }
 }

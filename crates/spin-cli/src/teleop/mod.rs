@@ -164,13 +164,14 @@ fn print_header(args: &Args, session: &SessionSpec, raw_mode: bool, nl: &str) {
     let mut out = std::io::stdout();
     let _ = write!(
         out,
-        "teleop: scene '{}', method {}, input {}, mapping '{}', {} backend, {} action space{nl}{}{nl}",
+        "teleop: scene '{}', method {}, input {}, mapping '{}', {} backend, {} action space{nl}success: {}{nl}{}{nl}",
         session.scene.name,
         session.method,
         args.input,
         session.mapping.name,
         args.backend.name(),
         session.action_space.name(),
+        session.success_rule(),
         if raw_mode { KEYS } else { "Ctrl-C ends the session" }
     );
     let _ = out.flush();
