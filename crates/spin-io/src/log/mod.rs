@@ -139,6 +139,18 @@ impl std::fmt::Display for LogError {
 
 impl std::error::Error for LogError {}
 
+impl LogError {
+    /// The file `path` could not be read or written: the I/O error's text and kind.
+    pub fn io(path: &Path, e: &std::io::Error) -> LogError {
+        LogError {
+            path: path.to_path_buf(),
+            line: None,
+            message: e.to_string(),
+            io_kind: Some(e.kind()),
+        }
+    }
+}
+
 /// A line skipped in lenient mode.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Skipped {
@@ -153,12 +165,7 @@ pub struct Skipped {
 pub fn read(path: &Path, options: ReadOptions) -> Result<(InputLog, Vec<Skipped>), LogError> {
     let format = Format::from_path(path)?;
     let bytes = spin_model::files::read_bounded(path, spin_model::files::LOG_LIMIT, "log")
-        .map_err(|e| LogError {
-            path: path.to_path_buf(),
-            line: None,
-            message: e.to_string(),
-            io_kind: Some(e.kind()),
-        })?;
+        .map_err(|e| LogError::io(path, &e))?;
     let text = String::from_utf8(bytes).map_err(|e| LogError {
         path: path.to_path_buf(),
         line: None,

@@ -36,12 +36,7 @@ impl LogWriter {
         state: Option<(usize, usize)>,
     ) -> Result<LogWriter, LogError> {
         let format = Format::from_path(path)?;
-        let io = |e: std::io::Error| LogError {
-            path: path.to_path_buf(),
-            line: None,
-            message: e.to_string(),
-            io_kind: Some(e.kind()),
-        };
+        let io = |e: std::io::Error| LogError::io(path, &e);
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(io)?;
         }
@@ -161,12 +156,7 @@ impl LogWriter {
                 w.write_all(f.as_bytes())
             }
         };
-        written.map_err(|e| LogError {
-            path: self.partial.clone(),
-            line: None,
-            message: e.to_string(),
-            io_kind: Some(e.kind()),
-        })
+        written.map_err(|e| LogError::io(&self.partial, &e))
     }
 
     /// Flushes what is buffered to the partial file.
@@ -190,12 +180,7 @@ impl LogWriter {
         if extra.is_empty() {
             return self.finish();
         }
-        let io = |e: std::io::Error, p: &Path| LogError {
-            path: p.to_path_buf(),
-            line: None,
-            message: e.to_string(),
-            io_kind: Some(e.kind()),
-        };
+        let io = |e: std::io::Error, p: &Path| LogError::io(p, &e);
         self.flush().map_err(|e| io(e, &self.partial))?;
         let text = std::fs::read_to_string(&self.partial).map_err(|e| io(e, &self.partial))?;
         let (log, _) = parse(&text, self.format(), &self.partial, ReadOptions::default())?;
@@ -207,12 +192,7 @@ impl LogWriter {
 
     /// Flushes and moves the log to its name.
     pub fn finish(mut self) -> Result<PathBuf, LogError> {
-        let io = |e: std::io::Error, p: &Path| LogError {
-            path: p.to_path_buf(),
-            line: None,
-            message: e.to_string(),
-            io_kind: Some(e.kind()),
-        };
+        let io = |e: std::io::Error, p: &Path| LogError::io(p, &e);
         self.flush().map_err(|e| io(e, &self.partial))?;
         std::fs::rename(&self.partial, &self.path).map_err(|e| io(e, &self.path))?;
         Ok(self.path)
