@@ -34,11 +34,6 @@ impl ReachSolver {
         }
     }
 
-    /// What of the pose the solver asks for.
-    pub fn task(&self) -> &IkTask {
-        &self.task
-    }
-
     /// Tries to reach `target` (base frame) from `seed` and then from `restarts` random
     /// configurations drawn with `rng`.
     pub fn reach(

@@ -257,15 +257,17 @@ impl<'a> SessionSpec<'a> {
             "the true target's object held by the closed hand and lifted {} cm",
             crate::judge::LIFT_HEIGHT * 100.0
         );
-        let grasp = "the grasp test (the open hand placed round the true target's object for \
-                     0.3 s)";
+        let grasp = format!(
+            "the grasp test (the open hand placed round the true target's object for {} s)",
+            self.episode_config().hold
+        );
         match (self.backend, object, hand) {
             (BackendKind::Rapier, true, true) => lift,
             (BackendKind::Rapier, true, false) => format!(
                 "{grasp}: the robot file has no [hand], so rapier cannot lift (give one to be \
                  judged by {lift})"
             ),
-            (_, true, _) => grasp.into(),
+            (_, true, _) => grasp,
             (_, false, _) => "the reach test (the true target has no object)".into(),
         }
     }
