@@ -8,6 +8,7 @@ mod inspect;
 #[cfg(feature = "rerun")]
 mod recording;
 mod replay;
+mod robot;
 mod scene;
 mod teleop;
 
@@ -57,6 +58,9 @@ enum Command {
     /// Scene files: validate, report reachability and clearances.
     #[command(subcommand)]
     Scene(scene::Command),
+    /// Robot files: write one for a bare URDF, report the fitted collision spheres.
+    #[command(subcommand)]
+    Robot(robot::Command),
 }
 
 /// Writes the Rerun recording of `trace` to `path`, or says how to get the feature.
@@ -112,6 +116,7 @@ fn main() -> ExitCode {
         Command::Inspect(args) => inspect::run(args),
         Command::Bench(args) => bench::run(args),
         Command::Scene(command) => scene::run(command),
+        Command::Robot(command) => robot::run(command),
         Command::Teleop(args) => teleop::run(args),
         Command::Replay(args) => replay::run(args),
     };

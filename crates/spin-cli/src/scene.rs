@@ -23,6 +23,88 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Make a scene for a robot from a bundled template (a Panda scene): obstacles, targets
+    /// and objects scaled about the base by the ratio of the arms' reaches, grasps tool down
+    /// with yaws matched to the robot's tool at home, the start put by IK where the
+    /// template's tool starts; then checks it as `scene check` does.
+    ///
+    /// Example: spin-sa scene init --robot robots/so101/so101.toml --template l-shelf --out scenes/so101-l-shelf.toml
+    Init {
+        /// The robot file (`spin-sa robot init` drafts one).
+        #[arg(long)]
+        robot: PathBuf,
+        /// The template: shelf (five objects on a table), clutter (12 obstacles), l-shelf
+        /// (an L-shaped wall hides the true target).
+        #[arg(long, value_parser = ["shelf", "clutter", "l-shelf"])]
+        template: String,
+        /// Where to write the scene (default: beside the robot file, ROBOT-TEMPLATE.toml).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Overwrite an existing file.
+        #[arg(long)]
+        force: bool,
+    },
+}
+
+/// The bundled scenes `scene init` scales, by template name, in this checkout.
+fn template_path(name: &str) -> PathBuf {
+    let file = match name {
+        "shelf" => "shelf-toy.toml",
+        "clutter" => "clutter.toml",
+        _ => "shelf-l.toml",
+    };
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../scenes")
+        .join(file)
+}
+
+fn init(robot: &Path, template: &str, out: Option<PathBuf>, force: bool) -> Result<(), String> {
+    let stem = robot
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("robot");
+    let out = out.unwrap_or_else(|| robot.with_file_name(format!("{stem}-{template}.toml")));
+    if out.exists() && !force {
+        return Err(format!(
+            "{} exists; pass --force to overwrite it or --out to write elsewhere",
+            out.display()
+        ));
+    }
+    let template_file = template_path(template);
+    let text = std::fs::read_to_string(&template_file)
+        .map_err(|e| format!("{}: {e}", template_file.display()))?;
+    let template_scene = Scene::load(&template_file).map_err(|e| e.to_string())?;
+    let model = spin_scene::RobotModel::load(robot).map_err(|e| e.to_string())?;
+    let out_dir = out.parent().filter(|d| !d.as_os_str().is_empty());
+    let robot_name = spin_scene::init::relative(robot, out_dir.unwrap_or(Path::new(".")));
+    let (scene_text, notes) =
+        spin_scene::init::draft_scene(&text, &template_scene.robot, &model, &robot_name)?;
+    spin_model::files::write_atomic(&out, scene_text.as_bytes())
+        .map_err(|e| format!("{}: {e}", out.display()))?;
+    let mut report = String::new();
+    for n in &notes {
+        let _ = writeln!(report, "{n}");
+    }
+    let scene = match Scene::load(&out) {
+        Ok(s) => s,
+        Err(e) => {
+            let _ = std::fs::remove_file(&out);
+            return Err(format!(
+                "{report}the scene made does not load (removed): {e}"
+            ));
+        }
+    };
+    let _ = writeln!(report, "wrote {}", out.display());
+    let targets = target_reports(&scene);
+    let check = Check {
+        file: &out,
+        scene: &scene,
+        tcp_name: model.robot.links()[model.tcp].name.clone(),
+        nearest: scene.nearest_contact(&scene.start),
+        targets,
+    };
+    report.push_str(&text_form(&check));
+    emit(&report)
 }
 
 struct TargetReport {
@@ -44,7 +126,15 @@ struct Check<'a> {
 }
 
 pub fn run(command: Command) -> Result<(), String> {
-    let Command::Check { scene, json } = command;
+    let (scene, json) = match command {
+        Command::Check { scene, json } => (scene, json),
+        Command::Init {
+            robot,
+            template,
+            out,
+            force,
+        } => return init(&robot, &template, out, force),
+    };
     let s = Scene::load(&scene).map_err(|e| e.to_string())?;
     let rm = &s.robot;
     let tcp_name = rm.robot.links()[rm.tcp].name.clone();

@@ -474,3 +474,74 @@ fn a_demo_is_the_matching_eval_row() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// From the bare URDF to an assisted episode in two commands: `robot init` drafts the
+/// Panda's robot file (its named TCP, a tool-down home, the hand from the finger joints),
+/// `scene init` scales the shelf template to it (scale 1: the same arm) and the demo
+/// succeeds on it.
+#[test]
+fn robot_init_then_scene_init_give_a_scene_the_demo_succeeds_on() {
+    let dir = scratch("init");
+    let robot = dir.join("panda.toml");
+    let (ok, out, err) = spin(&[
+        "robot",
+        "init",
+        &repo("robots/panda.urdf"),
+        "--out",
+        robot.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert!(out.contains("tcp: 'panda_tcp'"), "{out}");
+    assert!(
+        out.contains(
+            "hand: 'panda_finger_joint1', 'panda_finger_joint2' (prismatic), closed [0.0, 0.0]"
+        ),
+        "{out}"
+    );
+    let text = std::fs::read_to_string(&robot).unwrap();
+    assert!(
+        text.contains("[hand]") && text.contains("gripper_links = [\"panda_hand\""),
+        "{text}"
+    );
+    // A second init does not overwrite it.
+    fails_with(
+        &[
+            "robot",
+            "init",
+            &repo("robots/panda.urdf"),
+            "--out",
+            robot.to_str().unwrap(),
+        ],
+        "exists; pass --force",
+    );
+    let scene = dir.join("shelf.toml");
+    let (ok, out, err) = spin(&[
+        "scene",
+        "init",
+        "--robot",
+        robot.to_str().unwrap(),
+        "--template",
+        "shelf",
+        "--out",
+        scene.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("scale 1.000") && out.contains("valid"),
+        "{out}"
+    );
+    assert!(
+        out.contains("c            xyz (+0.450, +0.000, +0.070)"),
+        "{out}"
+    );
+    let (ok, out, err) = spin(&[
+        "demo",
+        "--scene",
+        scene.to_str().unwrap(),
+        "--backend",
+        "kinematic",
+        "--out",
+        dir.join("demo").to_str().unwrap(),
+    ]);
+    assert!(ok && out.contains("outcome: success"), "{out}{err}");
+}

@@ -271,6 +271,27 @@ impl Robot {
         r
     }
 
+    /// A copy with one more link, `name`, fixed to `parent` at `offset` (in `parent`'s frame):
+    /// massless and without collision geometry, a tool frame added without editing the URDF
+    /// (as a robot file's `tcp_offset`). `None` if the name is taken or `parent` is no link.
+    pub fn with_frame(&self, name: &str, parent: usize, offset: Se3) -> Option<Robot> {
+        if self.link_index.contains_key(name) || parent >= self.links.len() {
+            return None;
+        }
+        let mut r = self.clone();
+        let p = &self.links[parent];
+        r.link_index.insert(name.to_string(), r.links.len());
+        r.links.push(Link {
+            name: name.to_string(),
+            joint: p.joint,
+            placement: p.placement.compose(&offset),
+            parent: Some((parent, format!("{name}_fixed"))),
+            mass: 0.0,
+            collisions: Vec::new(),
+        });
+        Some(r)
+    }
+
     /// Lower and upper position limits as two vectors of length `dof()`.
     pub fn position_limits(&self) -> (Vec<f64>, Vec<f64>) {
         self.joints

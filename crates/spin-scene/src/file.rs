@@ -270,6 +270,13 @@ pub struct RobotFile {
     pub urdf: Spanned<String>,
     /// The tool link.
     pub tcp: Spanned<String>,
+    /// The tool frame in the `tcp` link's frame, if it is not the link's own: SPIN's TCP is
+    /// then a frame `spin_tcp` there (no URDF edit). Its z axis is the approach axis.
+    #[serde(default)]
+    pub tcp_offset: Option<Spanned<Pose>>,
+    /// How the collision spheres are fitted to the links' meshes (see `spin_scene::fit`).
+    #[serde(default)]
+    pub sphere_fit: Option<SphereFit>,
     /// A nominal configuration (the c-space target's default posture).
     #[serde(default)]
     pub home: Option<Spanned<Vec<Finite>>>,
@@ -293,6 +300,21 @@ pub struct RobotFile {
     /// collision spheres from it, and a warning says so). Default: such a robot is an error.
     #[serde(default)]
     pub allow_missing_collision: bool,
+}
+
+/// Sphere fitting: voxel size and slack (m), see `spin_scene::fit::FitOptions`.
+#[derive(Clone, Copy, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SphereFit {
+    /// Voxel size `h` (default: the mesh's longest side / 24, within 2 mm … 1 cm).
+    #[serde(default)]
+    pub voxel: Option<Finite>,
+    /// Slack `τ` (default 5 mm).
+    #[serde(default)]
+    pub slack: Option<Finite>,
+    /// The most spheres per link (default 16).
+    #[serde(default)]
+    pub max_spheres: Option<usize>,
 }
 
 /// A parallel hand: its finger joints open at `home`, closed at `closed`.

@@ -87,9 +87,11 @@
 pub mod convert;
 pub mod error;
 pub mod file;
+pub mod fit;
 pub mod geometry;
 pub mod grasp;
 pub mod grid;
+pub mod init;
 mod mesh;
 mod parts;
 mod proximity;

@@ -1,5 +1,5 @@
-//! Vertices of OBJ, STL (ASCII or binary) and COLLADA (`.dae`) files: all a convex hull or a
-//! bounding box needs.
+//! Triangle meshes from OBJ, STL (ASCII or binary) and COLLADA (`.dae`) files: the vertices
+//! (all a convex hull needs) and the triangles (what sphere fitting voxelizes).
 //!
 //! COLLADA is read by `mesh-loader` (node transforms applied, every mesh of the file taken),
 //! in the document's `<unit>`; a file it would read wrong is refused ([`check_collada`]). OBJ and STL are read here, OBJ's text at f64 precision: `mesh-loader`
@@ -8,21 +8,34 @@
 use nalgebra::Vector3;
 use std::path::Path;
 
-/// The vertices of a mesh file, by its extension (`.obj`, `.stl`, `.dae`). Errors name the
-/// line (OBJ, ASCII STL), the byte count (binary STL) or the XML problem (COLLADA).
-pub fn vertices(bytes: &[u8], path: &Path) -> Result<Vec<Vector3<f64>>, String> {
+/// A triangle mesh: vertices and triangles as indices into them.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Mesh {
+    /// The vertices (in the file's unit: metres for COLLADA, as written for OBJ and STL).
+    pub points: Vec<Vector3<f64>>,
+    /// Triangles, three vertex indices each (every index is in range).
+    pub triangles: Vec<[u32; 3]>,
+}
+
+/// The mesh of a file, by its extension (`.obj`, `.stl`, `.dae`). Errors name the line
+/// (OBJ, ASCII STL), the byte count (binary STL) or the XML problem (COLLADA).
+pub fn read(bytes: &[u8], path: &Path) -> Result<Mesh, String> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
         .unwrap_or("")
         .to_ascii_lowercase();
     match ext.as_str() {
-        "obj" => text_vertices(bytes, "v"),
+        "obj" => obj(bytes),
         "stl"
             if bytes.starts_with(b"solid")
                 && std::str::from_utf8(bytes).is_ok_and(|t| t.contains("vertex")) =>
         {
-            text_vertices(bytes, "vertex")
+            let points = text_vertices(bytes, "vertex")?;
+            Ok(Mesh {
+                triangles: consecutive_triangles(points.len()),
+                points,
+            })
         }
         "stl" => binary_stl(bytes),
         "dae" => collada(bytes, path),
@@ -56,18 +69,76 @@ fn text_vertices(bytes: &[u8], keyword: &str) -> Result<Vec<Vector3<f64>>, Strin
     Ok(out)
 }
 
-fn collada(bytes: &[u8], path: &Path) -> Result<Vec<Vector3<f64>>, String> {
+/// Triangles `(0,1,2), (3,4,5), …` of a triangle soup (STL's layout).
+fn consecutive_triangles(vertices: usize) -> Vec<[u32; 3]> {
+    (0..vertices as u32 / 3)
+        .map(|t| [3 * t, 3 * t + 1, 3 * t + 2])
+        .collect()
+}
+
+/// OBJ: `v x y z` vertices and `f a b c …` faces (indices 1-based or negative = relative
+/// to the end, each `v/vt/vn`), polygons split into fans.
+fn obj(bytes: &[u8]) -> Result<Mesh, String> {
+    let points = text_vertices(bytes, "v")?;
+    let text = std::str::from_utf8(bytes).map_err(|e| format!("not UTF-8 text: {e}"))?;
+    let mut triangles = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let mut words = line.split_whitespace();
+        if words.next() != Some("f") {
+            continue;
+        }
+        let at = |w: &str| -> Result<u32, String> {
+            let first = w.split('/').next().unwrap_or("");
+            let n: i64 = first
+                .parse()
+                .map_err(|e| format!("line {}: face index '{first}': {e}", i + 1))?;
+            let index = if n < 0 {
+                points.len() as i64 + n
+            } else {
+                n - 1
+            };
+            if index < 0 || index >= points.len() as i64 {
+                return Err(format!(
+                    "line {}: face index {n} refers to no vertex ({} so far)",
+                    i + 1,
+                    points.len()
+                ));
+            }
+            Ok(index as u32)
+        };
+        let corners: Vec<u32> = words.map(at).collect::<Result<_, _>>()?;
+        if corners.len() < 3 {
+            return Err(format!("line {}: a face needs three vertices", i + 1));
+        }
+        triangles.extend((1..corners.len() - 1).map(|k| [corners[0], corners[k], corners[k + 1]]));
+    }
+    Ok(Mesh { points, triangles })
+}
+
+fn collada(bytes: &[u8], path: &Path) -> Result<Mesh, String> {
     let scene = mesh_loader::Loader::default()
         .load_collada_from_slice(bytes, path)
         .map_err(|e| format!("COLLADA: {e}"))?;
     check_collada(bytes)?;
-    let out: Vec<Vector3<f64>> = scene
-        .meshes
-        .iter()
-        .flat_map(|m| m.vertices.iter())
-        .map(|v| Vector3::new(v[0] as f64, v[1] as f64, v[2] as f64))
-        .collect();
-    if out.iter().any(|p| p.iter().any(|x| !x.is_finite())) {
+    let mut out = Mesh::default();
+    for mesh in &scene.meshes {
+        let base = out.points.len() as u32;
+        let count = mesh.vertices.len() as u32;
+        if let Some(face) = mesh.faces.iter().find(|f| f.iter().any(|&v| v >= count)) {
+            return Err(format!(
+                "COLLADA: mesh '{}' has a face {face:?} beyond its {count} vertices",
+                mesh.name
+            ));
+        }
+        out.triangles
+            .extend(mesh.faces.iter().map(|f| f.map(|v| base + v)));
+        out.points.extend(
+            mesh.vertices
+                .iter()
+                .map(|v| Vector3::new(v[0] as f64, v[1] as f64, v[2] as f64)),
+        );
+    }
+    if out.points.iter().any(|p| p.iter().any(|x| !x.is_finite())) {
         return Err("COLLADA: a non-finite vertex".into());
     }
     Ok(out)
@@ -116,7 +187,7 @@ fn check_collada(bytes: &[u8]) -> Result<(), String> {
     Ok(())
 }
 
-fn binary_stl(bytes: &[u8]) -> Result<Vec<Vector3<f64>>, String> {
+fn binary_stl(bytes: &[u8]) -> Result<Mesh, String> {
     if bytes.len() < 84 {
         return Err(format!(
             "binary STL is {} bytes, shorter than its 84-byte header",
@@ -145,7 +216,10 @@ fn binary_stl(bytes: &[u8]) -> Result<Vec<Vector3<f64>>, String> {
             out.push(p);
         }
     }
-    Ok(out)
+    Ok(Mesh {
+        triangles: consecutive_triangles(out.len()),
+        points: out,
+    })
 }
 
 #[cfg(test)]
@@ -154,10 +228,19 @@ mod tests {
 
     #[test]
     fn reads_obj_and_both_stl_flavours() {
-        let obj = b"# cube corner\nv 0 0 0\nv 1 0 0\nvn 0 0 1\nv 0 2 0\nf 1 2 3\n";
-        assert_eq!(vertices(obj, Path::new("a.obj")).unwrap().len(), 3);
+        let obj =
+            b"# a quad\nv 0 0 0\nv 1 0 0\nvn 0 0 1\nv 1 2 0\nv 0 2 0\nf 1//1 2//1 3//1 -1//1\n";
+        let quad = read(obj, Path::new("a.obj")).unwrap();
+        assert_eq!(quad.points.len(), 4);
+        assert_eq!(quad.triangles, vec![[0, 1, 2], [0, 2, 3]]);
+        for bad in ["f 1 2\n", "f 1 2 9\n", "f 1 2 x\n"] {
+            let text = format!("v 0 0 0\nv 1 0 0\nv 0 1 0\n{bad}");
+            let e = read(text.as_bytes(), Path::new("a.obj")).unwrap_err();
+            assert!(e.starts_with("line 4: "), "{e}");
+        }
         let ascii = b"solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\nendsolid t\n";
-        assert_eq!(vertices(ascii, Path::new("a.STL")).unwrap().len(), 3);
+        let tri = read(ascii, Path::new("a.STL")).unwrap();
+        assert_eq!((tri.points.len(), tri.triangles), (3, vec![[0, 1, 2]]));
         let mut bin = vec![0u8; 80];
         bin.extend(1u32.to_le_bytes());
         bin.extend([0u8; 12]);
@@ -167,12 +250,13 @@ mod tests {
             }
         }
         bin.extend([0u8; 2]);
-        let pts = vertices(&bin, Path::new("b.stl")).unwrap();
-        assert_eq!(pts[2], Vector3::new(0.0, 1.0, 0.5));
-        assert!(vertices(&bin[..100], Path::new("b.stl"))
+        let tri = read(&bin, Path::new("b.stl")).unwrap();
+        assert_eq!(tri.points[2], Vector3::new(0.0, 1.0, 0.5));
+        assert_eq!(tri.triangles, vec![[0, 1, 2]]);
+        assert!(read(&bin[..100], Path::new("b.stl"))
             .unwrap_err()
             .contains("declares 1 triangles"));
-        assert!(vertices(b"v 1 2 x\n", Path::new("a.obj"))
+        assert!(read(b"v 1 2 x\n", Path::new("a.obj"))
             .unwrap_err()
             .starts_with("line 1"));
     }
@@ -202,7 +286,9 @@ mod tests {
             )
         };
         let turned = dae(r#"<rotate>0 0 1 90</rotate>"#);
-        let pts = vertices(turned.as_bytes(), Path::new("tri.DAE")).unwrap();
+        let mesh = read(turned.as_bytes(), Path::new("tri.DAE")).unwrap();
+        assert_eq!(mesh.triangles, vec![[0, 1, 2]]);
+        let pts = mesh.points;
         let want = [[0.0, 0.0, 0.0], [0.0, 0.1, 0.0], [-0.2, 0.0, 0.0]];
         assert_eq!(pts.len(), 3);
         for (p, w) in pts.iter().zip(want) {
@@ -210,9 +296,9 @@ mod tests {
             assert!((p - Vector3::from(w)).norm() < 1e-7, "{p} vs {w:?}");
         }
         let moved = dae("<translate>1 0 0</translate>");
-        let e = vertices(moved.as_bytes(), Path::new("tri.dae")).unwrap_err();
+        let e = read(moved.as_bytes(), Path::new("tri.dae")).unwrap_err();
         assert!(e.contains("node 'n' is translated"), "{e}");
-        assert!(vertices(b"<COLLADA", Path::new("x.dae"))
+        assert!(read(b"<COLLADA", Path::new("x.dae"))
             .unwrap_err()
             .starts_with("COLLADA"));
     }

@@ -96,7 +96,8 @@ impl Ctx<'_> {
         let path = self.dir.join(file);
         let bytes = spin_model::files::read_bounded(&path, spin_model::files::MESH_LIMIT, "mesh")
             .map_err(|e| self.err(offset, format!("mesh '{}': {e}", path.display())))?;
-        let pts = crate::mesh::vertices(&bytes, &path)
+        let pts = crate::mesh::read(&bytes, &path)
+            .map(|m| m.points)
             .map_err(|e| self.err(offset, format!("mesh '{}': {e}", path.display())))?;
         let s = v3(scale);
         let pts: Vec<Vector> = pts

@@ -7,6 +7,7 @@
 
 use crate::error::{from_toml, SceneError};
 use crate::file::{self, Finite, HandFile};
+use crate::fit::FitOptions;
 use crate::self_collision::self_collision_pairs;
 use crate::source::{finite_vec, read, Ctx};
 use crate::spheres::{self, LinkSphere};
@@ -39,6 +40,12 @@ pub struct RobotModel {
     pub self_pairs: Vec<(usize, usize)>,
     /// Things worth knowing that did not stop the load (missing meshes, auto-allowed pairs).
     pub warnings: Vec<String>,
+    /// Where its mesh names resolve.
+    pub mesh_paths: spheres::MeshPaths,
+    /// How its spheres were fitted to its meshes.
+    pub fit: FitOptions,
+    /// Whether an unreadable collision mesh was allowed (`allow_missing_collision`).
+    pub allow_missing_collision: bool,
 }
 
 /// A parallel hand: finger joints that the grasp command moves between `open` (their home
@@ -334,12 +341,12 @@ impl RobotModel {
         let urdf = dir.join(spec.urdf.get_ref());
         let robot = Robot::from_urdf_file(&urdf)
             .map_err(|e| file.err(spec.urdf.span().start, e.to_string()))?;
+        let (robot, tcp) = with_tcp_offset(&file, robot, &urdf, &spec)?;
         let reader = RobotFileReader {
             file,
             robot: &robot,
             urdf: &urdf,
         };
-        let tcp = reader.link(&spec.tcp)?;
         let home = reader.home(&spec.home)?;
         let gripper = reader.gripper(&spec.gripper_links)?;
         let hand = reader.hand(&home, &spec.hand)?;
@@ -349,15 +356,36 @@ impl RobotModel {
             urdf.parent().unwrap_or(Path::new(".")),
             spec.package_dirs.iter().map(|d| dir.join(d)).collect(),
         );
-        let (mut spheres, hulls) =
-            spheres::generate(&robot, &paths, spec.allow_missing_collision, &mut warnings)
-                .map_err(|e| reader.file.err(spec.urdf.span().start, e))?;
+        let default = FitOptions::default();
+        let fit = spec.sphere_fit.map_or(default, |f| FitOptions {
+            voxel: f.voxel.map(|v| v.0),
+            slack: f.slack.map_or(default.slack, |s| s.0),
+            max_spheres: f.max_spheres.unwrap_or(default.max_spheres),
+        });
+        if fit.voxel.is_some_and(|v| v < 5e-4) || fit.slack < 0.0 || fit.max_spheres == 0 {
+            return Err(reader.file.err(
+                0,
+                "sphere_fit: voxel must be ≥ 0.5 mm, slack ≥ 0 (m) and max_spheres ≥ 1",
+            ));
+        }
+        let (mut spheres, hulls) = spheres::generate(
+            &robot,
+            &paths,
+            spec.allow_missing_collision,
+            &fit,
+            &mut warnings,
+            None,
+        )
+        .map_err(|e| reader.file.err(spec.urdf.span().start, e))?;
         reader.link_spheres(&spec.link_spheres, &mut spheres)?;
         spheres.sort_by_key(|s| s.link);
         let mut model =
             Self::assemble(robot, urdf, tcp, home, spheres, gripper, &allowed, warnings);
         model.hand = hand;
         model.hulls = hulls;
+        model.mesh_paths = paths;
+        model.fit = fit;
+        model.allow_missing_collision = spec.allow_missing_collision;
         Ok(model)
     }
 
@@ -373,7 +401,8 @@ impl RobotModel {
         let home = robot.middle_configuration();
         let mut warnings = Vec::new();
         let paths = spheres::MeshPaths::new(path.parent().unwrap_or(Path::new(".")), Vec::new());
-        let (spheres, hulls) = spheres::generate(&robot, &paths, false, &mut warnings)
+        let fit = FitOptions::default();
+        let (spheres, hulls) = spheres::generate(&robot, &paths, false, &fit, &mut warnings, None)
             .map_err(|e| SceneError::at(path, "", None, e))?;
         let gripper = vec![false; robot.links().len()];
         let mut model = Self::assemble(
@@ -387,7 +416,24 @@ impl RobotModel {
             warnings,
         );
         model.hulls = hulls;
+        model.mesh_paths = paths;
         Ok(model)
+    }
+
+    /// How the spheres of each collision mesh fit it, measured ([`crate::fit::FitReport`]);
+    /// the meshes are read and fitted again, as at load. Links whose spheres the robot file
+    /// replaces are reported on the generated ones.
+    pub fn mesh_fits(&self) -> Result<Vec<spheres::MeshFit>, String> {
+        let mut reports = Vec::new();
+        spheres::generate(
+            &self.robot,
+            &self.mesh_paths,
+            self.allow_missing_collision,
+            &self.fit,
+            &mut Vec::new(),
+            Some(&mut reports),
+        )?;
+        Ok(reports)
     }
 
     /// The model of its parts, with the self-collision pairs chosen (and a warning for each
@@ -415,9 +461,44 @@ impl RobotModel {
             hulls: Vec::new(),
             self_pairs,
             warnings,
+            mesh_paths: spheres::MeshPaths::default(),
+            fit: FitOptions::default(),
+            allow_missing_collision: false,
         }
     }
 }
+
+/// The robot and its TCP link: the file's `tcp` link, or with a `tcp_offset` a frame
+/// `spin_tcp` added at that offset from it.
+fn with_tcp_offset(
+    file: &Ctx,
+    robot: Robot,
+    urdf: &Path,
+    spec: &file::RobotFile,
+) -> Result<(Robot, usize), SceneError> {
+    let tcp = RobotFileReader {
+        file: *file,
+        robot: &robot,
+        urdf,
+    }
+    .link(&spec.tcp)?;
+    let Some(offset) = &spec.tcp_offset else {
+        return Ok((robot, tcp));
+    };
+    let pose = offset.get_ref();
+    let x = spin_model::spatial::Se3::from_xyz_rpy(file::v3(&pose.xyz), file::v3(&pose.rpy));
+    let with = robot.with_frame(TCP_FRAME, tcp, x).ok_or_else(|| {
+        file.err(
+            offset.span().start,
+            format!("tcp_offset: the URDF already has a link named '{TCP_FRAME}'"),
+        )
+    })?;
+    let index = with.links().len() - 1;
+    Ok((with, index))
+}
+
+/// The name of the tool frame a robot file's `tcp_offset` adds.
+pub const TCP_FRAME: &str = "spin_tcp";
 
 /// The base-frame centres of `spheres` with `data` at a configuration.
 pub(crate) fn sphere_centres(

@@ -19,6 +19,7 @@ pub(crate) fn finite_vec(v: &[Finite]) -> Vec<f64> {
 }
 
 /// A file being read: where its errors point and where its relative paths start.
+#[derive(Clone, Copy)]
 pub(crate) struct Ctx<'a> {
     /// The file.
     pub(crate) path: &'a Path,

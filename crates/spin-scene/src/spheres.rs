@@ -10,10 +10,12 @@
 //! - box: a grid on the mid-plane normal to the thinnest side `m`, `min(⌈len/m⌉, 16)` cells
 //!   along each of the two others (spacing `s ≤ m` unless capped), radius
 //!   `√((m/2)² + (s_a/2)² + (s_b/2)²)` (the half-diagonal of a grid cell);
-//! - mesh (OBJ, STL or COLLADA): its bounding box in the link frame, then as a box. A mesh
-//!   file that cannot be found or read is an error naming the link and the file, unless the
-//!   robot file allows it (`allow_missing_collision = true`: then a warning, and the link
-//!   has no spheres — a hole in the collision model, said so).
+//! - mesh (OBJ, STL or COLLADA): spheres fitted to it by voxel-based packing
+//!   ([`crate::fit`]): they enclose its surface, overshooting it by at most `τ + 2√3·h`
+//!   (slack τ, voxel h; `spin-sa robot spheres` reports each link's measured fit). A mesh
+//!   file that cannot be found or read, or that has no triangles, is an error naming the
+//!   link and the file, unless the robot file allows it (`allow_missing_collision = true`:
+//!   then a warning, and the link has no spheres — a hole in the collision model, said so).
 //!
 //! Mesh names resolve as ROS does ([`MeshPaths`]).
 //!
@@ -89,8 +91,7 @@ impl MeshPaths {
 }
 
 /// A link's collision mesh as the convex hull of its (scaled) vertices, in the collision
-/// element's frame: what the rapier backend collides with (its spheres enclose the hull's
-/// bounding box).
+/// element's frame: what the rapier backend collides with (its spheres are fitted to the mesh itself).
 #[derive(Clone, Debug, PartialEq)]
 pub struct CollisionHull {
     /// The link.
@@ -99,6 +100,17 @@ pub struct CollisionHull {
     pub origin: spin_model::spatial::Se3,
     /// The hull's vertices (m).
     pub points: Vec<Vector3<f64>>,
+}
+
+/// How the spheres fitted to one link's collision meshes fit them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MeshFit {
+    /// The link.
+    pub link: usize,
+    /// Its meshes, as the URDF names them.
+    pub meshes: Vec<String>,
+    /// The measured fit.
+    pub report: crate::fit::FitReport,
 }
 
 /// Centres and radii (element frame) that enclose a primitive collision element (a mesh has
@@ -112,15 +124,6 @@ fn primitive_spheres(geometry: &Geometry) -> Vec<(Vector3<f64>, f64)> {
         Geometry::Box { size } => box_grid(size),
         Geometry::Mesh { .. } => Vec::new(),
     }
-}
-
-/// Centres and radii that enclose the box `[lo, hi]`.
-fn box_spheres(lo: &Vector3<f64>, hi: &Vector3<f64>) -> Vec<(Vector3<f64>, f64)> {
-    let centre = (lo + hi) / 2.0;
-    box_grid(&(hi - lo))
-        .into_iter()
-        .map(|(c, r)| (c + centre, r))
-        .collect()
 }
 
 /// The most sphere centres along one axis of a primitive: a very long or very flat one gets
@@ -165,12 +168,13 @@ fn box_grid(size: &Vector3<f64>) -> Vec<(Vector3<f64>, f64)> {
     out
 }
 
-/// The vertices of a mesh file ([`crate::mesh::vertices`]) scaled per axis (not empty).
-fn mesh_points(
+/// The mesh of a URDF mesh name ([`crate::mesh::read`]), scaled per axis (with vertices and
+/// triangles).
+pub fn read_mesh(
     filename: &str,
     scale: &Vector3<f64>,
     paths: &MeshPaths,
-) -> Result<Vec<Vector3<f64>>, String> {
+) -> Result<crate::mesh::Mesh, String> {
     let path = paths.resolve(filename).ok_or_else(|| {
         "file not found (package:// is looked for under the robot file's package_dirs, \
          ROS_PACKAGE_PATH and the URDF's folder and its ancestors)"
@@ -178,15 +182,15 @@ fn mesh_points(
     })?;
     let bytes = spin_model::files::read_bounded(&path, spin_model::files::MESH_LIMIT, "mesh")
         .map_err(|e| format!("{}: {e}", path.display()))?;
-    let points: Vec<Vector3<f64>> = crate::mesh::vertices(&bytes, &path)
-        .map_err(|e| format!("{}: {e}", path.display()))?
-        .iter()
-        .map(|p| p.component_mul(scale))
-        .collect();
-    if points.is_empty() {
-        return Err(format!("{}: no vertices", path.display()));
+    let mut mesh =
+        crate::mesh::read(&bytes, &path).map_err(|e| format!("{}: {e}", path.display()))?;
+    mesh.points
+        .iter_mut()
+        .for_each(|p| *p = p.component_mul(scale));
+    if mesh.triangles.is_empty() {
+        return Err(format!("{}: no triangles", path.display()));
     }
-    Ok(points)
+    Ok(mesh)
 }
 
 /// The vertices of the convex hull of `points` (parry's quickhull); `None` if they span no
@@ -201,72 +205,97 @@ fn convex_hull(points: &[Vector3<f64>]) -> Option<Vec<Vector3<f64>>> {
     })
 }
 
-/// The axis-aligned bounds of `points` (not empty).
-fn bounds(points: &[Vector3<f64>]) -> (Vector3<f64>, Vector3<f64>) {
-    points.iter().fold(
-        (
-            Vector3::repeat(f64::INFINITY),
-            Vector3::repeat(f64::NEG_INFINITY),
-        ),
-        |(lo, hi), p| (lo.inf(p), hi.sup(p)),
-    )
-}
-
 /// The spheres of every link from its collision elements, and the convex hulls of its
-/// meshes. A mesh that cannot be read is an error naming the link and the mesh, or with
-/// `allow_missing` a warning (the link gets nothing from it); a flat mesh gets spheres but no
-/// hull, with a warning.
+/// meshes. A link's meshes are fitted together, in the link frame ([`crate::fit`]: parts
+/// that overlap, a servo in its bracket, share spheres). A mesh that cannot be read is an
+/// error naming the link and the mesh, or with `allow_missing` a warning (the link gets
+/// nothing from it); a flat mesh gets spheres but no hull, with a warning.
+///
+/// With `reports`, each link's mesh fit is measured ([`crate::fit::Fit::report`]) there.
 pub fn generate(
     robot: &Robot,
     paths: &MeshPaths,
     allow_missing: bool,
+    fit: &crate::fit::FitOptions,
     warnings: &mut Vec<String>,
+    mut reports: Option<&mut Vec<MeshFit>>,
 ) -> Result<(Vec<LinkSphere>, Vec<CollisionHull>), String> {
     let (mut spheres, mut hulls) = (Vec::new(), Vec::new());
     for (li, link) in robot.links().iter().enumerate() {
+        let (mut merged, mut names) = (crate::mesh::Mesh::default(), Vec::new());
         for col in &link.collisions {
-            let local = match &col.geometry {
-                Geometry::Mesh { filename, scale } => match mesh_points(filename, scale, paths) {
-                    Ok(points) => {
-                        let (lo, hi) = bounds(&points);
-                        match convex_hull(&points) {
-                            Some(points) => hulls.push(CollisionHull {
-                                link: li,
-                                origin: col.origin,
-                                points,
-                            }),
-                            None => warnings.push(format!(
-                                "link '{}': collision mesh '{filename}' is flat (no convex \
-                                     hull): the rapier backend does not collide with it",
-                                link.name
-                            )),
-                        }
-                        box_spheres(&lo, &hi)
-                    }
-                    Err(why) => {
-                        let what = format!(
-                            "link '{}': collision mesh '{filename}' cannot be read: {why}",
-                            link.name
-                        );
-                        if !allow_missing {
-                            return Err(format!(
-                                "{what} (a link without its collision geometry could pass \
-                                     through obstacles unseen; set allow_missing_collision = \
-                                     true in the robot file to load it without)"
-                            ));
-                        }
-                        warnings.push(format!("{what}: the link has no collision spheres from it"));
-                        Vec::new()
-                    }
-                },
-                primitive => primitive_spheres(primitive),
+            let Geometry::Mesh { filename, scale } = &col.geometry else {
+                spheres.extend(
+                    primitive_spheres(&col.geometry)
+                        .into_iter()
+                        .map(|(c, radius)| LinkSphere {
+                            link: li,
+                            center: col.origin.transform_point(&c),
+                            radius,
+                        }),
+                );
+                continue;
             };
-            spheres.extend(local.into_iter().map(|(c, radius)| LinkSphere {
-                link: li,
-                center: col.origin.transform_point(&c),
-                radius,
-            }));
+            let mesh = match read_mesh(filename, scale, paths) {
+                Ok(mesh) => mesh,
+                Err(why) => {
+                    let what = format!(
+                        "link '{}': collision mesh '{filename}' cannot be read: {why}",
+                        link.name
+                    );
+                    if !allow_missing {
+                        return Err(format!(
+                            "{what} (a link without its collision geometry could pass through \
+                             obstacles unseen; set allow_missing_collision = true in the robot \
+                             file to load it without)"
+                        ));
+                    }
+                    warnings.push(format!("{what}: the link has no collision spheres from it"));
+                    continue;
+                }
+            };
+            match convex_hull(&mesh.points) {
+                Some(points) => hulls.push(CollisionHull {
+                    link: li,
+                    origin: col.origin,
+                    points,
+                }),
+                None => warnings.push(format!(
+                    "link '{}': collision mesh '{filename}' is flat (no convex hull): the \
+                     rapier backend does not collide with it",
+                    link.name
+                )),
+            }
+            let base = merged.points.len() as u32;
+            merged
+                .points
+                .extend(mesh.points.iter().map(|p| col.origin.transform_point(p)));
+            merged
+                .triangles
+                .extend(mesh.triangles.iter().map(|t| t.map(|v| base + v)));
+            names.push(filename.clone());
         }
+        if names.is_empty() {
+            continue;
+        }
+        let fitted = crate::fit::fit(&merged.points, &merged.triangles, fit);
+        if let Some(out) = reports.as_deref_mut() {
+            out.push(MeshFit {
+                link: li,
+                meshes: names,
+                report: fitted.report(&merged.points, &merged.triangles),
+            });
+        }
+        spheres.extend(
+            fitted
+                .spheres
+                .into_iter()
+                .map(|(center, radius)| LinkSphere {
+                    link: li,
+                    center,
+                    radius,
+                }),
+        );
     }
     Ok((spheres, hulls))
 }

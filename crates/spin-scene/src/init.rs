@@ -1,0 +1,1036 @@
+//! A robot file drafted from a bare URDF (`spin-sa robot init`): every key a guess read off
+//! the model, each guess said with its reason.
+//!
+//! - **TCP**: the link given; else a link whose name says it is a tool frame (`tcp`,
+//!   `grasp`, `tool`, `gripper_frame`, `end_effector`, `ee_link`; the deepest if several);
+//!   else the end of the longest chain, or where fingers branch off it (the hand).
+//! - **Approach axis**: the last arm joint's axis, pointing away from the arm (the wrist
+//!   roll of a 6- or 7-joint arm). If the TCP's z is not that axis, `tcp_offset` turns it so:
+//!   SPIN's convention is that the TCP's z is the approach axis, so "tool down" is
+//!   `rpy = [π, 0, 0]` and a target's yaw turns the tool about the vertical.
+//! - **Hand**: the movable joints that move with the wrist but not the TCP; closed at the
+//!   limit that brings the finger's collision spheres nearest the approach axis, open 2 % of
+//!   the range short of the other; mimic followers keep their relation.
+//! - **Gripper links**: the subtree of the hand (where the fingers and the TCP meet), or the
+//!   TCP's own.
+//! - **Home**: the IK solution with the tool pointing down in front of the base (at 30–55 %
+//!   of the reach, the highest of 40, 30, 20, 10 % of it that works, three yaws) whose arm joints are farthest inside their limits
+//!   and whose moving links stay above the base plane.
+//!
+//! Self-collision pairs are not written: loading the file picks them (links adjacent, or
+//! overlapping at home, or never near in random configurations over the full joint ranges).
+
+use crate::fit::FitOptions;
+use crate::spheres::{self, LinkSphere, MeshPaths};
+use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
+use spin_model::ik::{solve_with_restarts, IkOptions, IkTask};
+use spin_model::sample::{random_configuration, SplitMix64};
+use spin_model::spatial::{rpy_from_rotation, Se3};
+use spin_model::{forward_kinematics, link_pose, JointKind, Robot, RobotData};
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// A drafted robot file: its text and what was guessed, and why.
+#[derive(Clone, Debug)]
+pub struct RobotDraft {
+    /// The robot file (TOML, commented).
+    pub text: String,
+    /// One line per guess.
+    pub notes: Vec<String>,
+}
+
+/// The hand found: finger joints with their open and closed values.
+struct HandGuess {
+    joints: Vec<usize>,
+    open: Vec<f64>,
+    closed: Vec<f64>,
+    speed: f64,
+    force: f64,
+}
+
+/// Drafts a robot file for `urdf`, to be written at `out` (the URDF is named relative to its
+/// folder); `tcp` overrides the tool link.
+pub fn draft_robot_file(urdf: &Path, out: &Path, tcp: Option<&str>) -> Result<RobotDraft, String> {
+    let robot = Robot::from_urdf_file(urdf).map_err(|e| e.to_string())?;
+    let mut notes = Vec::new();
+    let paths = MeshPaths::new(urdf.parent().unwrap_or(Path::new(".")), Vec::new());
+    let (spheres, _) = spheres::generate(
+        &robot,
+        &paths,
+        false,
+        &FitOptions::default(),
+        &mut Vec::new(),
+        None,
+    )?;
+    let (tcp_link, named) = pick_tcp(&robot, tcp, &mut notes)?;
+    let arm: Vec<usize> = (0..robot.dof())
+        .filter(|&j| robot.supports(j, tcp_link))
+        .collect();
+    let Some(&last) = arm.last() else {
+        return Err(format!(
+            "no movable joint moves the TCP '{}': pick another with --tcp",
+            robot.links()[tcp_link].name
+        ));
+    };
+    let fingers: Vec<usize> = (0..robot.dof())
+        .filter(|&j| !arm.contains(&j) && robot.supports(last, robot.joints()[j].child_link))
+        .collect();
+    let mut data = RobotData::new(&robot);
+    let middle = robot.middle_configuration();
+    forward_kinematics(&robot, &mut data, &middle);
+    let tool = link_pose(&robot, &data, tcp_link);
+    let axis = approach_axis(&robot, &data, last, &tool, &fingers, &spheres);
+    let offset = tcp_offset(
+        &robot, &data, &tool, &axis, named, &fingers, &spheres, &mut notes,
+    );
+    let hand = guess_hand(
+        &robot,
+        &fingers,
+        &spheres,
+        tcp_link,
+        offset.as_ref(),
+        &mut notes,
+    );
+    let gripper = gripper_links(&robot, tcp_link, &fingers);
+    let frame = match &offset {
+        Some(x) => robot
+            .with_frame(crate::robot::TCP_FRAME, tcp_link, *x)
+            .ok_or("the URDF already has a link named spin_tcp")?,
+        None => robot.clone(),
+    };
+    let frame_link = if offset.is_some() {
+        frame.links().len() - 1
+    } else {
+        tcp_link
+    };
+    let home = find_home(
+        &frame,
+        frame_link,
+        &arm,
+        hand.as_ref(),
+        &spheres,
+        &mut notes,
+    )?;
+    let urdf_name = relative(urdf, out.parent().unwrap_or(Path::new(".")));
+    let text = render(
+        &robot,
+        &urdf_name,
+        tcp_link,
+        offset.as_ref(),
+        &home,
+        &gripper,
+        hand.as_ref(),
+    );
+    Ok(RobotDraft { text, notes })
+}
+
+/// How much a link's name says it is a tool frame (0: not at all).
+fn tool_name_score(name: &str) -> u8 {
+    let n = name.to_ascii_lowercase();
+    if n.contains("tcp") {
+        3
+    } else if ["grasp", "gripper_frame", "end_effector", "ee_link", "tool"]
+        .iter()
+        .any(|k| n.contains(k))
+    {
+        2
+    } else {
+        0
+    }
+}
+
+/// The TCP link and whether it was named (by the user or by the URDF's link names).
+fn pick_tcp(
+    robot: &Robot,
+    given: Option<&str>,
+    notes: &mut Vec<String>,
+) -> Result<(usize, bool), String> {
+    let links = robot.links();
+    let depth = |l: usize| (0..robot.dof()).filter(|&j| robot.supports(j, l)).count();
+    if let Some(name) = given {
+        let l = robot
+            .link_index(name)
+            .ok_or_else(|| format!("--tcp: no link named '{name}'"))?;
+        notes.push(format!("tcp: '{name}' (given)"));
+        return Ok((l, true));
+    }
+    let named = (0..links.len())
+        .filter(|&l| tool_name_score(&links[l].name) > 0 && depth(l) > 0)
+        .max_by_key(|&l| {
+            (
+                tool_name_score(&links[l].name),
+                depth(l),
+                std::cmp::Reverse(l),
+            )
+        });
+    if let Some(l) = named {
+        notes.push(format!(
+            "tcp: '{}' (its name says it is a tool frame; --tcp to choose another)",
+            links[l].name
+        ));
+        return Ok((l, true));
+    }
+    let leaf = (0..links.len())
+        .max_by_key(|&l| (depth(l), std::cmp::Reverse(l)))
+        .unwrap_or(0);
+    // Walk up the bodies (links moved by one joint) from the deepest leaf to the first that
+    // carries two or more movable joints: the hand, where the fingers branch.
+    let mut body = links[leaf].joint;
+    loop {
+        let children: Vec<usize> = (0..robot.dof())
+            .filter(|&j| robot.joints()[j].parent == body)
+            .collect();
+        if children.len() >= 2 && body.is_some() {
+            let child = robot.joints()[children[0]].child_link;
+            if let Some((hand, _)) = &links[child].parent {
+                notes.push(format!(
+                    "tcp: '{}', where the fingers branch off the longest chain (no link is \
+                     named as a tool frame; --tcp to choose one)",
+                    links[*hand].name
+                ));
+                return Ok((*hand, false));
+            }
+        }
+        match body {
+            Some(j) => body = robot.joints()[j].parent,
+            None => break,
+        }
+    }
+    notes.push(format!(
+        "tcp: '{}', the end of the longest chain (no link is named as a tool frame; --tcp to \
+         choose one)",
+        links[leaf].name
+    ));
+    Ok((leaf, false))
+}
+
+/// Link `l` is `ancestor` or below it in the tree.
+fn is_below(robot: &Robot, l: usize, ancestor: usize) -> bool {
+    let mut at = Some(l);
+    while let Some(a) = at {
+        if a == ancestor {
+            return true;
+        }
+        at = robot.links()[a].parent.as_ref().map(|(p, _)| *p);
+    }
+    false
+}
+
+/// The world pose of joint `j`'s frame.
+fn joint_frame(robot: &Robot, data: &RobotData, j: usize) -> Se3 {
+    let child = robot.joints()[j].child_link;
+    link_pose(robot, data, child).compose(&robot.links()[child].placement.inverse())
+}
+
+/// The base-frame centroid of the spheres on `links`.
+fn centroid(
+    robot: &Robot,
+    data: &RobotData,
+    spheres: &[LinkSphere],
+    links: impl Fn(usize) -> bool,
+) -> Option<Vector3<f64>> {
+    let own: Vec<Vector3<f64>> = spheres
+        .iter()
+        .filter(|s| links(s.link))
+        .map(|s| link_pose(robot, data, s.link).transform_point(&s.center))
+        .collect();
+    (!own.is_empty()).then(|| own.iter().sum::<Vector3<f64>>() / own.len() as f64)
+}
+
+/// The approach axis in the base frame: the last arm joint's axis, pointing from that
+/// joint toward the fingers (or the TCP).
+fn approach_axis(
+    robot: &Robot,
+    data: &RobotData,
+    last: usize,
+    tool: &Se3,
+    fingers: &[usize],
+    spheres: &[LinkSphere],
+) -> Vector3<f64> {
+    let frame = joint_frame(robot, data, last);
+    let local = match robot.joints()[last].kind {
+        JointKind::Revolute { axis } | JointKind::Prismatic { axis } => axis,
+    };
+    let axis = frame.rot * local;
+    let finger_links = |l: usize| fingers.iter().any(|&f| robot.supports(f, l));
+    let toward = centroid(robot, data, spheres, finger_links).unwrap_or(tool.trans) - frame.trans;
+    if axis.dot(&toward) < 0.0 {
+        -axis
+    } else {
+        axis
+    }
+}
+
+/// The `tcp_offset` that makes the TCP's z the approach axis `axis` (and, for a TCP that
+/// was not named, moves it along that axis to the fingers' centroid), or `None` if the
+/// TCP's frame already is that.
+#[allow(clippy::too_many_arguments)]
+fn tcp_offset(
+    robot: &Robot,
+    data: &RobotData,
+    tool: &Se3,
+    axis: &Vector3<f64>,
+    named: bool,
+    fingers: &[usize],
+    spheres: &[LinkSphere],
+    notes: &mut Vec<String>,
+) -> Option<Se3> {
+    let local = tool.rot.transpose() * axis;
+    let z = Vector3::z();
+    let rot = if local.dot(&z) > 1.0 - 1e-6 {
+        Matrix3::identity()
+    } else if local.dot(&z) < -1.0 + 1e-6 {
+        *Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI).matrix()
+    } else {
+        let turn = Unit::new_normalize(z.cross(&local));
+        *Rotation3::from_axis_angle(&turn, z.dot(&local).clamp(-1.0, 1.0).acos()).matrix()
+    };
+    let finger_links = |l: usize| fingers.iter().any(|&f| robot.supports(f, l));
+    let along = match centroid(robot, data, spheres, finger_links) {
+        Some(c) if !named => (tool.rot.transpose() * (c - tool.trans)).dot(&local),
+        _ => 0.0,
+    };
+    let moved = along.abs() > 1e-3;
+    if rot == Matrix3::identity() && !moved {
+        notes.push("tcp_offset: none (the TCP's z is the approach axis)".into());
+        return None;
+    }
+    let offset = Se3::new(rot, local * if moved { along } else { 0.0 });
+    notes.push(format!(
+        "tcp_offset: xyz {:?} rpy {:?} (SPIN's TCP z is the approach axis: the last arm \
+         joint's axis, away from the arm{})",
+        round3(offset.trans.into()),
+        round3(rpy_from_rotation(&offset.rot)),
+        if moved {
+            ", at the fingers' centroid"
+        } else {
+            ""
+        }
+    ));
+    Some(offset)
+}
+
+fn round3(v: [f64; 3]) -> [f64; 3] {
+    v.map(|x| (x * 1e4).round() / 1e4 + 0.0)
+}
+
+/// The hand, if the wrist moves finger joints: their closed limit is the one that brings
+/// their spheres nearest the approach axis.
+fn guess_hand(
+    robot: &Robot,
+    fingers: &[usize],
+    spheres: &[LinkSphere],
+    tcp: usize,
+    offset: Option<&Se3>,
+    notes: &mut Vec<String>,
+) -> Option<HandGuess> {
+    if fingers.is_empty() {
+        notes.push("hand: none (no joint moves with the wrist but not the TCP)".into());
+        return None;
+    }
+    let mut data = RobotData::new(robot);
+    let mut q = robot.middle_configuration();
+    let joints = robot.joints();
+    let leaders: Vec<usize> = fingers
+        .iter()
+        .copied()
+        .filter(|&j| joints[j].mimic.is_none_or(|m| !fingers.contains(&m.leader)))
+        .collect();
+    let (mut open, mut closed) = (vec![0.0; fingers.len()], vec![0.0; fingers.len()]);
+    for &j in &leaders {
+        let (lo, hi) = (joints[j].limits.lower, joints[j].limits.upper);
+        if !(lo.is_finite() && hi.is_finite() && hi > lo) {
+            notes.push(format!(
+                "hand: none (finger joint '{}' has no finite limits to open and close between)",
+                joints[j].name
+            ));
+            return None;
+        }
+        let mut lateral = |v: f64| {
+            q[j] = v;
+            set_followers(robot, fingers, &mut q);
+            forward_kinematics(robot, &mut data, &q);
+            let tool = offset.map_or(link_pose(robot, &data, tcp), |x| {
+                link_pose(robot, &data, tcp).compose(x)
+            });
+            let moved = |l: usize| robot.supports(j, l);
+            centroid(robot, &data, spheres, moved).map_or(0.0, |c| {
+                let local = tool.rot.transpose() * (c - tool.trans);
+                local.xy().norm()
+            })
+        };
+        let (at_lo, at_hi) = (lateral(lo), lateral(hi));
+        let k = fingers.iter().position(|&f| f == j).unwrap_or(0);
+        let margin = 0.02 * (hi - lo);
+        (closed[k], open[k]) = if at_lo <= at_hi {
+            (lo, hi - margin)
+        } else {
+            (hi, lo + margin)
+        };
+    }
+    for (k, &j) in fingers.iter().enumerate() {
+        if let Some(m) = joints[j].mimic.filter(|m| fingers.contains(&m.leader)) {
+            let l = fingers.iter().position(|&f| f == m.leader).unwrap_or(0);
+            open[k] = m.multiplier * open[l] + m.offset;
+            closed[k] = m.multiplier * closed[l] + m.offset;
+        }
+    }
+    let prismatic = matches!(joints[leaders[0]].kind, JointKind::Prismatic { .. });
+    let velocity = joints[leaders[0]].limits.velocity;
+    let speed = if velocity > 0.0 && velocity.is_finite() {
+        0.5 * velocity
+    } else if prismatic {
+        0.05
+    } else {
+        1.0
+    };
+    let effort = joints[leaders[0]].limits.effort;
+    let force = if effort > 0.0 && effort.is_finite() {
+        effort
+    } else if prismatic {
+        20.0
+    } else {
+        1.0
+    };
+    notes.push(format!(
+        "hand: {} ({}), closed {:?} (the limit nearest the approach axis), open {:?}, speed {} \
+         and force {} ({})",
+        fingers
+            .iter()
+            .map(|&j| format!("'{}'", joints[j].name))
+            .collect::<Vec<_>>()
+            .join(", "),
+        if prismatic { "prismatic" } else { "revolute" },
+        closed,
+        open,
+        speed,
+        force,
+        if velocity > 0.0 || effort > 0.0 {
+            "half the URDF's velocity limit, its effort limit"
+        } else {
+            "defaults: the URDF gives no velocity or effort limit"
+        }
+    ));
+    Some(HandGuess {
+        joints: fingers.to_vec(),
+        open,
+        closed,
+        speed,
+        force,
+    })
+}
+
+/// Mimic followers among `fingers` take their leaders' values.
+fn set_followers(robot: &Robot, fingers: &[usize], q: &mut [f64]) {
+    for &j in fingers {
+        if let Some(m) = robot.joints()[j].mimic {
+            q[j] = m.multiplier * q[m.leader] + m.offset;
+        }
+    }
+}
+
+/// The gripper links: the subtree of the link where the fingers and the TCP meet (the TCP's
+/// link alone without fingers).
+fn gripper_links(robot: &Robot, tcp: usize, fingers: &[usize]) -> Vec<usize> {
+    let links = robot.links();
+    let mut root = tcp;
+    let covers = |root: usize| {
+        fingers
+            .iter()
+            .all(|&f| is_below(robot, robot.joints()[f].child_link, root))
+    };
+    while !covers(root) {
+        match &links[root].parent {
+            Some((p, _)) => root = *p,
+            None => break,
+        }
+    }
+    (0..links.len())
+        .filter(|&l| is_below(robot, l, root))
+        .collect()
+}
+
+/// The home posture: tool down in front of the base, arm joints farthest inside their
+/// limits, moving links above the base plane.
+fn find_home(
+    robot: &Robot,
+    tcp: usize,
+    arm: &[usize],
+    hand: Option<&HandGuess>,
+    spheres: &[LinkSphere],
+    notes: &mut Vec<String>,
+) -> Result<Vec<f64>, String> {
+    let mut data = RobotData::new(robot);
+    let mut rng = SplitMix64::new(11);
+    let reach = reach(robot, tcp);
+    let mut seed = robot.middle_configuration();
+    if let Some(h) = hand {
+        for (k, &j) in h.joints.iter().enumerate() {
+            seed[j] = h.open[k];
+        }
+    }
+    let task = IkTask::for_link(robot, tcp);
+    let first_arm_link = robot.joints()[arm[0]].child_link;
+    // The highest of the heights where some candidate has every arm joint at least 5 % of
+    // its range inside its limits; there, the candidate farthest inside.
+    let mut best: Option<(f64, Vec<f64>, [f64; 3])> = None;
+    for up in [0.4, 0.3, 0.2, 0.1] {
+        for along in [0.45, 0.35, 0.55, 0.3] {
+            for yaw in [
+                0.0,
+                std::f64::consts::FRAC_PI_2,
+                -std::f64::consts::FRAC_PI_2,
+            ] {
+                let target = Se3::from_xyz_rpy(
+                    [along * reach, 0.0, up * reach],
+                    [std::f64::consts::PI, 0.0, yaw],
+                );
+                let options = IkOptions::default();
+                let (Some(q), _) =
+                    solve_with_restarts(robot, &task, &target, &seed, 8, &mut rng, &options)
+                else {
+                    continue;
+                };
+                forward_kinematics(robot, &mut data, &q);
+                let above = spheres
+                    .iter()
+                    .filter(|s| s.link != first_arm_link && robot.links()[s.link].joint.is_some())
+                    .filter(|s| robot.links()[s.link].joint != robot.links()[first_arm_link].joint)
+                    .all(|s| {
+                        link_pose(robot, &data, s.link).transform_point(&s.center).z - s.radius
+                            > 0.0
+                    });
+                if !above {
+                    continue;
+                }
+                let inside = arm
+                    .iter()
+                    .map(|&j| {
+                        let l = &robot.joints()[j].limits;
+                        if l.lower.is_finite() && l.upper > l.lower {
+                            ((q[j] - l.lower).min(l.upper - q[j])) / (l.upper - l.lower)
+                        } else {
+                            0.5
+                        }
+                    })
+                    .fold(0.5, f64::min);
+                if best.as_ref().is_none_or(|(b, _, _)| inside > *b + 1e-9) {
+                    best = Some((inside, q, [along * reach, 0.0, up * reach]));
+                }
+            }
+        }
+        if best.as_ref().is_some_and(|(inside, _, _)| *inside >= 0.05) {
+            break;
+        }
+    }
+    let (inside, q, at) = best.ok_or_else(|| {
+        format!(
+            "home: no tool-down posture in front of the base was found (reach ≈ {reach:.3} m); \
+             write `home` by hand"
+        )
+    })?;
+    notes.push(format!(
+        "home: the tool pointing down at ({:.3}, {:.3}, {:.3}) m (reach ≈ {reach:.3} m), every \
+         arm joint at least {:.0} % of its range inside its limits",
+        at[0],
+        at[1],
+        at[2],
+        100.0 * inside
+    ));
+    Ok(q)
+}
+
+/// `path` relative to `dir` where both share a prefix, else absolute (how a robot or scene
+/// file names another).
+pub fn relative(path: &Path, dir: &Path) -> String {
+    let abs = |p: &Path| std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+    let (p, d) = (abs(path), abs(dir));
+    let (pc, dc): (Vec<_>, Vec<_>) = (p.components().collect(), d.components().collect());
+    let common = pc.iter().zip(&dc).take_while(|(a, b)| a == b).count();
+    if common == 0 {
+        return p.display().to_string();
+    }
+    let mut out = std::path::PathBuf::new();
+    for _ in common..dc.len() {
+        out.push("..");
+    }
+    for c in &pc[common..] {
+        out.push(c);
+    }
+    out.display().to_string()
+}
+
+fn list(values: &[f64]) -> String {
+    values
+        .iter()
+        .map(|v| format!("{}", (v * 1e6).round() / 1e6 + 0.0))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The robot file's text.
+fn render(
+    robot: &Robot,
+    urdf: &str,
+    tcp: usize,
+    offset: Option<&Se3>,
+    home: &[f64],
+    gripper: &[usize],
+    hand: Option<&HandGuess>,
+) -> String {
+    let links = robot.links();
+    let mut t = String::new();
+    let _ = writeln!(
+        t,
+        "# Robot file for SPIN, drafted by `spin-sa robot init` from {urdf}.\n\
+         # Every key is a guess read off the URDF: check it (`spin-sa robot spheres` shows the\n\
+         # collision spheres; `spin-sa scene init` builds a scene for this arm)."
+    );
+    let _ = writeln!(t, "urdf = {urdf:?}");
+    let _ = writeln!(
+        t,
+        "# The tool link. SPIN's convention: the TCP's z axis is the approach axis,"
+    );
+    let _ = writeln!(
+        t,
+        "# so a target with rpy = [π, 0, yaw] is grasped with the tool pointing down."
+    );
+    let _ = writeln!(t, "tcp = {:?}", links[tcp].name);
+    if let Some(x) = offset {
+        let _ = writeln!(
+            t,
+            "# The tool frame in the tcp link's frame (z turned onto the approach axis).\n\
+             tcp_offset = {{ xyz = [{}], rpy = [{}] }}",
+            list(x.trans.as_slice()),
+            list(&rpy_from_rotation(&x.rot))
+        );
+    }
+    let names: Vec<&str> = robot.joints().iter().map(|j| j.name.as_str()).collect();
+    let _ = writeln!(
+        t,
+        "# Home posture ({}): tool down in front of the base, joints well inside their limits.",
+        names.join(", ")
+    );
+    let _ = writeln!(t, "home = [{}]", list(home));
+    let _ = writeln!(
+        t,
+        "# Links whose spheres may touch the active target's object (the hand and fingers)."
+    );
+    let _ = writeln!(
+        t,
+        "gripper_links = [{}]",
+        gripper
+            .iter()
+            .map(|&l| format!("{:?}", links[l].name))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    let _ = writeln!(
+        t,
+        "# Collision spheres are fitted to the links' meshes at load (spin_scene::fit);\n\
+         # tune with: sphere_fit = {{ max_spheres = 16, slack = 0.005 }}"
+    );
+    if let Some(h) = hand {
+        let _ = writeln!(
+            t,
+            "\n# The hand: the grasp command moves these joints from their home (open) values to\n\
+             # `closed` at `speed`, with at most `force` per joint."
+        );
+        let _ = writeln!(t, "[hand]");
+        let _ = writeln!(
+            t,
+            "joints = [{}]",
+            h.joints
+                .iter()
+                .map(|&j| format!("{:?}", robot.joints()[j].name))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        let _ = writeln!(t, "closed = [{}]", list(&h.closed));
+        let _ = writeln!(t, "speed = {}", h.speed);
+        let _ = writeln!(t, "force = {}", h.force);
+    }
+    t
+}
+
+/// The largest distance of `tcp` from the base origin over 400 random configurations
+/// (full joint ranges): the arm's reach, as `robot init` and `scene init` measure it.
+pub fn reach(robot: &Robot, tcp: usize) -> f64 {
+    let mut data = RobotData::new(robot);
+    let mut rng = SplitMix64::new(11);
+    (0..400)
+        .map(|_| {
+            forward_kinematics(robot, &mut data, &random_configuration(robot, &mut rng));
+            link_pose(robot, &data, tcp).trans.norm()
+        })
+        .fold(0.0, f64::max)
+}
+
+/// The yaw of a tool's x axis about the vertical (`ψ` of a tool-down `Rz(ψ)·Rx(π)`).
+fn tool_yaw(rot: &Matrix3<f64>) -> f64 {
+    rot[(1, 0)].atan2(rot[(0, 0)])
+}
+
+/// A scene made from a template for `template_robot` (the bundled scenes are the Panda's),
+/// for `robot` (loaded from the robot file named `robot_file` in the scene): obstacles,
+/// targets and objects scaled about the base by the ratio of the arms' reaches (objects'
+/// masses by its cube); grasp orientations tool down with yaws turned by the difference of
+/// the tools' yaws at home; the start posture put by IK where the template's tool starts,
+/// scaled. Returns the scene's text and notes.
+pub fn draft_scene(
+    template: &str,
+    template_robot: &crate::RobotModel,
+    robot: &crate::RobotModel,
+    robot_file: &str,
+) -> Result<(String, Vec<String>), String> {
+    let mut doc: toml::Table = template.parse().map_err(|e| format!("template: {e}"))?;
+    let mut notes = Vec::new();
+    let s = reach(&robot.robot, robot.tcp) / reach(&template_robot.robot, template_robot.tcp);
+    notes.push(format!(
+        "scale {s:.3}: this arm's reach over the template robot's ({})",
+        template_robot.robot.name()
+    ));
+    let home_yaw = |m: &crate::RobotModel| {
+        let mut data = RobotData::new(&m.robot);
+        forward_kinematics(&m.robot, &mut data, &m.home);
+        tool_yaw(&link_pose(&m.robot, &data, m.tcp).rot)
+    };
+    let turn = home_yaw(robot) - home_yaw(template_robot);
+    notes.push(format!(
+        "grasp yaws turned by {turn:.4} rad: this tool's yaw at home minus the template's"
+    ));
+    let template_start: Vec<f64> = doc
+        .get("start")
+        .and_then(|v| v.as_array())
+        .map(|a| a.iter().filter_map(number).collect())
+        .unwrap_or_else(|| template_robot.home.clone());
+    let start = start_posture(template_robot, &template_start, robot, s, turn, &mut notes)?;
+    let name = doc
+        .get("name")
+        .and_then(|v| v.as_str())
+        .unwrap_or("scene")
+        .to_string();
+    doc.insert(
+        "name".into(),
+        format!("{name}-{}", robot.robot.name()).into(),
+    );
+    doc.insert(
+        "description".into(),
+        format!(
+            "{name} for {}, made by `spin-sa scene init` (scaled by {s:.3}).",
+            robot.robot.name()
+        )
+        .into(),
+    );
+    doc.insert("robot".into(), robot_file.into());
+    doc.insert(
+        "start".into(),
+        toml::Value::Array(start.iter().map(|&v| round6(v).into()).collect()),
+    );
+    let floor = mount_floor(robot, &start);
+    if let Some(toml::Value::Array(obstacles)) = doc.get_mut("obstacle") {
+        for o in obstacles {
+            scale_shape(o, s);
+            lower_table(o, floor, &mut notes);
+        }
+    }
+    if let Some(toml::Value::Array(targets)) = doc.get_mut("target") {
+        for t in targets.iter_mut().filter_map(|t| t.as_table_mut()) {
+            scale_keys(t, s);
+            let yaw = t
+                .get("rpy")
+                .and_then(|v| v.as_array())
+                .and_then(|a| a.get(2).and_then(number))
+                .unwrap_or(0.0);
+            let rpy = [std::f64::consts::PI, 0.0, round6(yaw + turn)];
+            t.insert(
+                "rpy".into(),
+                toml::Value::Array(rpy.map(toml::Value::from).to_vec()),
+            );
+            if let Some(object) = t.get_mut("object") {
+                scale_shape(object, s);
+            }
+            if let Some(m) = t.get("object_mass").and_then(number) {
+                t.insert("object_mass".into(), round6(m * s.powi(3)).into());
+            }
+        }
+    }
+    let text = toml::to_string(&doc).map_err(|e| format!("scene: {e}"))?;
+    let header = format!(
+        "# {name} for {}, made by `spin-sa scene init` from the bundled template: positions\n\
+         # and sizes scaled by {s:.3} about the base, grasps tool down (rpy = [π, 0, yaw]: the\n\
+         # TCP's z points down, yaw turns it about the vertical), start placed by IK.\n",
+        robot.robot.name()
+    );
+    Ok((header + &text, notes))
+}
+
+/// No self-collision pair of `robot`'s spheres overlaps at `q`.
+fn self_clear(robot: &crate::RobotModel, q: &[f64]) -> bool {
+    let mut data = RobotData::new(&robot.robot);
+    forward_kinematics(&robot.robot, &mut data, q);
+    let c = crate::robot::sphere_centres(&robot.robot, &data, &robot.spheres);
+    robot
+        .self_pairs
+        .iter()
+        .all(|&(i, j)| (c[i] - c[j]).norm() > robot.spheres[i].radius + robot.spheres[j].radius)
+}
+
+/// The lowest point of the spheres on links that no joint can raise or lower (links moved
+/// only by revolute joints about the vertical, to 1e-4 rad: the base's turntable), at `q`,
+/// if below 1 mm: their height above a table the base stands on never changes, so a fit that
+/// overshoots under the mount would otherwise be a collision in every posture.
+fn mount_floor(robot: &crate::RobotModel, q: &[f64]) -> Option<f64> {
+    let r = &robot.robot;
+    let mut data = RobotData::new(r);
+    forward_kinematics(r, &mut data, q);
+    let vertical = |j: usize| {
+        matches!(r.joints()[j].kind, JointKind::Revolute { .. })
+            && (joint_frame(r, &data, j).rot
+                * match r.joints()[j].kind {
+                    JointKind::Revolute { axis } | JointKind::Prismatic { axis } => axis,
+                })
+            .cross(&Vector3::z())
+            .norm()
+                < 1e-4
+    };
+    let level = |l: usize| (0..r.dof()).all(|j| !r.supports(j, l) || vertical(j));
+    let lowest = robot
+        .spheres
+        .iter()
+        .filter(|s| r.links()[s.link].joint.is_some() && level(s.link))
+        .map(|s| link_pose(r, &data, s.link).transform_point(&s.center).z - s.radius)
+        .fold(f64::INFINITY, f64::min);
+    (lowest < 1e-3).then_some(lowest - 1e-3)
+}
+
+/// A horizontal half-space (the table) through the base's plane goes down to `floor` (see
+/// [`mount_floor`]), said in a note.
+fn lower_table(obstacle: &mut toml::Value, floor: Option<f64>, notes: &mut Vec<String>) {
+    let (Some(floor), Some(t)) = (floor, obstacle.as_table_mut()) else {
+        return;
+    };
+    let up = t
+        .get("normal")
+        .and_then(|n| n.as_array())
+        .is_some_and(|n| n.len() == 3 && n[..2].iter().all(|v| number(v) == Some(0.0)));
+    if t.get("shape").and_then(|v| v.as_str()) != Some("halfspace") || !up {
+        return;
+    }
+    t.insert(
+        "point".into(),
+        toml::Value::Array(vec![0.0.into(), 0.0.into(), round6(floor).into()]),
+    );
+    notes.push(format!(
+        "'{}' lowered to z = {:.4} m: under the spheres of the links no joint can raise or \
+         lower (the fit overshoots below the mount)",
+        t.get("name")
+            .and_then(|v| v.as_str())
+            .unwrap_or("half-space"),
+        round6(floor)
+    ));
+}
+
+fn round6(v: f64) -> f64 {
+    (v * 1e6).round() / 1e6 + 0.0
+}
+
+/// Scales a shape's lengths (`xyz`, `size`, `radius`, `length`, a half-space's `point`,
+/// a compound's parts) by `s`; a mesh's `scale` too.
+fn scale_shape(shape: &mut toml::Value, s: f64) {
+    let Some(t) = shape.as_table_mut() else {
+        return;
+    };
+    scale_keys(t, s);
+    if let Some(toml::Value::Array(parts)) = t.get_mut("parts") {
+        for p in parts {
+            scale_shape(p, s);
+        }
+    }
+}
+
+/// A TOML number (float or integer) as f64.
+fn number(v: &toml::Value) -> Option<f64> {
+    v.as_float().or_else(|| v.as_integer().map(|i| i as f64))
+}
+
+fn scale_keys(t: &mut toml::Table, s: f64) {
+    let mesh = t.get("shape").and_then(|v| v.as_str()) == Some("mesh");
+    for key in ["xyz", "size", "radius", "length", "point", "scale"] {
+        if key == "scale" && !mesh {
+            continue;
+        }
+        let scaled = match t.get(key) {
+            Some(toml::Value::Array(a)) => toml::Value::Array(
+                a.iter()
+                    .map(|v| match number(v) {
+                        Some(x) => round6(x * s).into(),
+                        None => v.clone(),
+                    })
+                    .collect(),
+            ),
+            Some(v) => match number(v) {
+                Some(x) => round6(x * s).into(),
+                None => v.clone(),
+            },
+            None => continue,
+        };
+        t.insert(key.into(), scaled);
+    }
+}
+
+/// The start posture: IK (from home) putting the tool where the template robot's tool is at
+/// `template_start`, scaled by `s`, pointing down, its yaw turned by `turn`; home if that
+/// fails (said in a note).
+fn start_posture(
+    template_robot: &crate::RobotModel,
+    template_start: &[f64],
+    robot: &crate::RobotModel,
+    s: f64,
+    turn: f64,
+    notes: &mut Vec<String>,
+) -> Result<Vec<f64>, String> {
+    let t = &template_robot.robot;
+    crate::check_configuration(t, template_start).map_err(|e| format!("template start: {e}"))?;
+    let mut data = RobotData::new(t);
+    forward_kinematics(t, &mut data, template_start);
+    let from = link_pose(t, &data, template_robot.tcp);
+    let scaled = from.trans * s;
+    let task = IkTask::for_link(&robot.robot, robot.tcp);
+    let mut rng = SplitMix64::new(3);
+    let options = IkOptions::default();
+    // Where the scaled start is out of this arm's tool-down reach or in self-collision, lower
+    // it in steps of 15 %, or move it out from the base by 20 or 40 %.
+    for (step, out) in (0..12).flat_map(|s| [(s, 1.0), (s, 1.2), (s, 1.4)]) {
+        let at = Vector3::new(
+            scaled.x * out,
+            scaled.y * out,
+            scaled.z * 0.85f64.powi(step),
+        );
+        let target = Se3::from_xyz_rpy(
+            at.into(),
+            [std::f64::consts::PI, 0.0, tool_yaw(&from.rot) + turn],
+        );
+        let (q, _) = solve_with_restarts(
+            &robot.robot,
+            &task,
+            &target,
+            &robot.home,
+            30,
+            &mut rng,
+            &options,
+        );
+        if let Some(q) = q.filter(|q| self_clear(robot, q)) {
+            let moved = if step > 0 || out > 1.0 {
+                format!(
+                    ", lowered by {:.0} % and moved out by {:.0} % (nearer is out of reach or in \
+                     self-collision)",
+                    100.0 * (1.0 - 0.85f64.powi(step)),
+                    100.0 * (out - 1.0)
+                )
+            } else {
+                String::new()
+            };
+            notes.push(format!(
+                "start: the tool down at ({:.3}, {:.3}, {:.3}) m, where the template's starts, \
+                 scaled{moved}",
+                at.x, at.y, at.z
+            ));
+            return Ok(q);
+        }
+    }
+    notes.push(format!(
+        "start: home (no IK solution puts the tool down at ({:.3}, {:.3}, {:.3}) m or below)",
+        scaled.x, scaled.y, scaled.z
+    ));
+    Ok(robot.home.clone())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn panda_urdf() -> std::path::PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../robots/panda.urdf")
+    }
+
+    #[test]
+    fn the_panda_draft_names_its_tcp_hand_and_a_tool_down_home_inside_the_limits() {
+        let urdf = panda_urdf();
+        let draft = draft_robot_file(&urdf, &urdf.with_extension("toml"), None).unwrap();
+        assert!(draft.text.contains("tcp = \"panda_tcp\""), "{}", draft.text);
+        assert!(
+            !draft.text.contains("tcp_offset"),
+            "panda_tcp's z is the approach axis"
+        );
+        assert!(draft.text.contains("closed = [0, 0]"), "{}", draft.text);
+        let robot = Robot::from_urdf_file(&urdf).unwrap();
+        let line = draft
+            .text
+            .lines()
+            .find(|l| l.starts_with("home = "))
+            .unwrap();
+        let home: Vec<f64> = line["home = [".len()..line.len() - 1]
+            .split(", ")
+            .map(|v| v.parse().unwrap())
+            .collect();
+        crate::check_configuration(&robot, &home).unwrap();
+        let mut data = RobotData::new(&robot);
+        forward_kinematics(&robot, &mut data, &home);
+        let tool = link_pose(&robot, &data, robot.link_index("panda_tcp").unwrap());
+        // Tool down to the IK's 5 mrad.
+        assert!((tool.rot * Vector3::z()).dot(&-Vector3::z()) > (5e-3f64).cos());
+        assert!(tool.trans.x > 0.3 && tool.trans.z > 0.2, "{:?}", tool.trans);
+    }
+
+    /// A TCP link whose z is not the approach axis gets a `tcp_offset` turning it there
+    /// (here the approach axis is taken as the Panda flange's y).
+    #[test]
+    fn a_tcp_whose_z_is_not_the_approach_axis_gets_an_offset_onto_it() {
+        let robot = Robot::from_urdf_file(panda_urdf()).unwrap();
+        let hand = robot.link_index("panda_link8").unwrap();
+        let mut data = RobotData::new(&robot);
+        forward_kinematics(&robot, &mut data, &robot.middle_configuration());
+        let tool = link_pose(&robot, &data, hand);
+        // The approach axis in the base frame, turned a quarter away from the link's z.
+        let axis = tool.rot * Vector3::y();
+        let mut notes = Vec::new();
+        let offset = tcp_offset(&robot, &data, &tool, &axis, true, &[], &[], &mut notes).unwrap();
+        let z = tool.rot * offset.rot * Vector3::z();
+        assert!((z - axis).norm() < 1e-12, "{z} vs {axis}");
+        assert!(
+            notes[0].starts_with("tcp_offset: xyz [0.0, 0.0, 0.0]"),
+            "{notes:?}"
+        );
+        let z = tool.rot * Vector3::z();
+        let aligned = tcp_offset(&robot, &data, &tool, &z, true, &[], &[], &mut notes);
+        assert!(aligned.is_none());
+    }
+
+    /// A robot file's `tcp_offset` adds the frame `spin_tcp` at that offset and makes it the
+    /// TCP.
+    #[test]
+    fn a_robot_file_tcp_offset_adds_the_tool_frame() {
+        let dir = std::env::temp_dir().join(format!("spin-tcp-offset-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("r.toml");
+        let body = format!(
+            "urdf = {:?}\ntcp = \"panda_hand\"\ntcp_offset = {{ xyz = [0, 0, 0.1034], rpy = [0, 0, 0.5] }}\n",
+            panda_urdf().display().to_string()
+        );
+        std::fs::write(&file, body).unwrap();
+        let model = crate::RobotModel::load(&file).unwrap();
+        let r = &model.robot;
+        assert_eq!(r.links()[model.tcp].name, crate::robot::TCP_FRAME);
+        let mut data = RobotData::new(r);
+        forward_kinematics(r, &mut data, &model.home);
+        let hand = link_pose(r, &data, r.link_index("panda_hand").unwrap());
+        let want = hand.compose(&Se3::from_xyz_rpy([0.0, 0.0, 0.1034], [0.0, 0.0, 0.5]));
+        let got = link_pose(r, &data, model.tcp);
+        assert!((got.trans - want.trans).norm() < 1e-15 && (got.rot - want.rot).norm() < 1e-15);
+        // The bundled panda_tcp is that frame without the turn.
+        let tcp = link_pose(r, &data, r.link_index("panda_tcp").unwrap());
+        assert!((tcp.trans - got.trans).norm() < 1e-12);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
