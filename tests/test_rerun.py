@@ -113,7 +113,10 @@ def test_rapier_recording_moves_the_objects_and_shows_the_contacts(spin_with_rer
         line for line in lines
         if "/object - " in line and "Transform3D" in line and " with 1 rows" not in line
     ]
-    assert len(moving) == 5, "one transform series per object expected:\n" + "\n".join(moving)
+    # One transform series per object. The SDK's batcher cuts a series into chunks by time as
+    # well as size (its flush tick), so count the objects, not the chunks.
+    objects = {line.split(" - ")[1] for line in moving}
+    assert len(objects) == 5, "one transform series per object expected:\n" + "\n".join(moving)
     assert any("/world/contacts - " in line and "Points3D" in line for line in lines)
     # No object transform may be static: static data hides every pose logged over time.
     verbose = subprocess.run(
@@ -124,3 +127,22 @@ def test_rapier_recording_moves_the_objects_and_shows_the_contacts(spin_with_rer
         header = chunk.splitlines()[0]
         if "/object - " in header and "Transform3D" in chunk:
             assert "sim_time" in chunk, "a static object transform: " + header
+
+
+def test_sphere_recording_shows_the_fitted_spheres_over_the_meshes(spin_with_rerun, tmp_path):
+    # `robot spheres --rerun`: the bundled UR5e at home, each link's collision mesh as a
+    # Mesh3D and its fitted spheres as ellipsoids, one entity per link.
+    rrd = tmp_path / "ur5e-spheres.rrd"
+    out = subprocess.run(
+        [spin_with_rerun, "robot", "spheres", str(REPO / "robots" / "ur5e.toml"), "--rerun", str(rrd)],
+        capture_output=True, text=True, check=True,
+    ).stdout
+    assert "Rerun recording:" in out and "coverage" in out
+    subprocess.run(rerun_cli() + ["rrd", "verify", str(rrd)], check=True, capture_output=True)
+    printed = subprocess.run(
+        rerun_cli() + ["rrd", "print", str(rrd)], check=True, capture_output=True, text=True,
+    )
+    lines = (printed.stdout + printed.stderr).splitlines()
+    for link in ["shoulder_link", "upper_arm_link", "forearm_link", "wrist_3_link"]:
+        assert any(f"/world/robot/{link}/spheres - " in l and "Ellipsoids3D" in l for l in lines), link
+        assert any(f"/world/robot/{link}/geometry/0 - " in l and "Mesh3D" in l for l in lines), link

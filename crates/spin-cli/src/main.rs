@@ -86,6 +86,20 @@ pub fn write_recording(
     }
 }
 
+/// Writes the Rerun recording of a robot's collision spheres over its geometry to `path`, or
+/// says how to get the feature.
+pub fn write_sphere_recording(path: &Path, model: &spin_scene::RobotModel) -> Result<(), String> {
+    #[cfg(feature = "rerun")]
+    {
+        recording::write_spheres(path, model)
+    }
+    #[cfg(not(feature = "rerun"))]
+    {
+        let _ = (path, model);
+        Err(NO_RERUN.into())
+    }
+}
+
 /// What `--rerun` says in a build without the feature.
 #[cfg(not(feature = "rerun"))]
 pub const NO_RERUN: &str = "this spin was built without Rerun recordings: rebuild with `--features rerun` (the Rerun SDK takes 6–10 minutes to build), e.g. cargo run --release -p spin-cli --features rerun -- demo --rerun out/demo/demo.rrd";

@@ -9,14 +9,19 @@
 //! points, rapier backend),
 //! `world/robot/<link>` (a transform per frame, the link's geometry beneath), `world/tool/trace`,
 //! `world/tool/operator_twist`, `world/tool/executed_twist`, `plots/belief/<hypothesis>`,
-//! `plots/w_c`, `plots/weights/<leaf>`. Timeline `sim_time` (s).
+//! `plots/w_c`, `plots/weights/<leaf>`. Timeline `sim_time` (s). Collision meshes are
+//! shown as meshes (`…/geometry/<k>`, a `Mesh3D`).
+//!
+//! [`write_spheres`] records a robot at home with its collision spheres over its geometry
+//! (`world/robot/<link>/spheres`), for `spin-sa robot spheres --rerun`.
 
 use rerun::external::glam::{Quat, Vec3};
 use rerun::RecordingStream;
 use spin_model::spatial::Se3;
 use spin_model::{forward_kinematics, link_pose, Collision, Geometry, Robot, RobotData};
 use spin_scene::geometry::{Part, Shape};
-use spin_scene::Scene;
+use spin_scene::spheres::MeshPaths;
+use spin_scene::{RobotModel, Scene};
 use spin_session::episode::Trace;
 use std::path::Path;
 
@@ -164,8 +169,14 @@ fn log_convex_part(
     )
 }
 
-/// One collision geometry of a robot link, in the link's frame, at `geometry`.
-fn log_link_geometry(rec: &RecordingStream, geometry: String, c: &Collision) -> Result<(), String> {
+/// One collision geometry of a robot link, in the link's frame, at `geometry`; a mesh read
+/// through `paths` (a text saying why, if it cannot be read).
+fn log_link_geometry(
+    rec: &RecordingStream,
+    geometry: String,
+    c: &Collision,
+    paths: &MeshPaths,
+) -> Result<(), String> {
     let (p, r) = (vec3(&c.origin.trans), quat(&c.origin));
     let grey = rerun::Color::from_unmultiplied_rgba(210, 210, 215, 255);
     let logged = match &c.geometry {
@@ -199,10 +210,24 @@ fn log_link_geometry(rec: &RecordingStream, geometry: String, c: &Collision) -> 
                 .with_colors([grey])
                 .with_fill_mode(rerun::FillMode::Solid),
         ),
-        Geometry::Mesh { filename, .. } => rec.log_static(
-            geometry,
-            &rerun::TextDocument::new(format!("mesh {filename} (not loaded)")),
-        ),
+        Geometry::Mesh { filename, scale } => {
+            match spin_scene::spheres::read_mesh(filename, scale, paths) {
+                Ok(mesh) => rec.log_static(
+                    geometry,
+                    &rerun::Mesh3D::new(
+                        mesh.points
+                            .iter()
+                            .map(|p| vec3(&c.origin.transform_point(p))),
+                    )
+                    .with_triangle_indices(mesh.triangles)
+                    .with_albedo_factor(grey.0),
+                ),
+                Err(why) => rec.log_static(
+                    geometry,
+                    &rerun::TextDocument::new(format!("mesh {filename} (not loaded: {why})")),
+                ),
+            }
+        }
     };
     logged.map_err(err)
 }
@@ -251,21 +276,75 @@ fn log_objects(rec: &RecordingStream, scene: &Scene) -> Result<(), String> {
     Ok(())
 }
 
-/// The robot's links that have collision geometry, their geometry static beneath
+/// The robot's links that have collision geometry or spheres, their geometry static beneath
 /// `world/robot/<link>`; returns each as (link index, entity path).
-fn log_robot(rec: &RecordingStream, robot: &Robot) -> Result<Vec<(usize, String)>, String> {
+fn log_robot(rec: &RecordingStream, model: &RobotModel) -> Result<Vec<(usize, String)>, String> {
     let mut links = Vec::new();
-    for (i, link) in robot.links().iter().enumerate() {
-        if link.collisions.is_empty() {
+    for (i, link) in model.robot.links().iter().enumerate() {
+        if link.collisions.is_empty() && !model.spheres.iter().any(|s| s.link == i) {
             continue;
         }
         let path = format!("world/robot/{}", link.name);
         for (k, c) in link.collisions.iter().enumerate() {
-            log_link_geometry(rec, format!("{path}/geometry/{k}"), c)?;
+            log_link_geometry(rec, format!("{path}/geometry/{k}"), c, &model.mesh_paths)?;
         }
         links.push((i, path));
     }
     Ok(links)
+}
+
+/// The links' poses (`links`: index and entity path) at configuration `q`.
+fn log_link_poses(
+    rec: &RecordingStream,
+    robot: &Robot,
+    data: &mut RobotData,
+    links: &[(usize, String)],
+    q: &[f64],
+) -> Result<(), String> {
+    forward_kinematics(robot, data, q);
+    for (i, path) in links {
+        let p = link_pose(robot, data, *i);
+        rec.log(
+            path.as_str(),
+            &rerun::Transform3D::from_translation_rotation(vec3(&p.trans), quat(&p)),
+        )
+        .map_err(err)?;
+    }
+    Ok(())
+}
+
+/// A recording of `model` at home: its collision geometry (meshes as meshes) and its
+/// collision spheres over it, translucent red, at `world/robot/<link>/spheres`.
+pub fn write_spheres(path: &Path, model: &RobotModel) -> Result<(), String> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    }
+    let rec = rerun::RecordingStreamBuilder::new("spin-sa")
+        .save(path)
+        .map_err(err)?;
+    rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())
+        .map_err(err)?;
+    let links = log_robot(&rec, model)?;
+    let mut data = RobotData::new(&model.robot);
+    log_link_poses(&rec, &model.robot, &mut data, &links, &model.home)?;
+    let red = rerun::Color::from_unmultiplied_rgba(230, 60, 50, 90);
+    for (i, path) in &links {
+        let own: Vec<_> = model.spheres.iter().filter(|s| s.link == *i).collect();
+        if own.is_empty() {
+            continue;
+        }
+        rec.log_static(
+            format!("{path}/spheres"),
+            &rerun::Ellipsoids3D::from_centers_and_radii(
+                own.iter().map(|s| vec3(&s.center)),
+                own.iter().map(|s| s.radius as f32),
+            )
+            .with_colors([red])
+            .with_fill_mode(rerun::FillMode::Solid),
+        )
+        .map_err(err)?;
+    }
+    rec.flush_blocking().map_err(err)
 }
 
 /// A recording of one scene.
@@ -311,7 +390,7 @@ impl Recorder {
         log_obstacles(&rec, scene)?;
         log_objects(&rec, scene)?;
         let robot = &scene.robot.robot;
-        let links = log_robot(&rec, robot)?;
+        let links = log_robot(&rec, &scene.robot)?;
         Ok(Recorder {
             rec,
             data: RobotData::new(robot),
@@ -369,17 +448,7 @@ impl Recorder {
     /// The links' poses at configuration `q`.
     fn log_links(&mut self, scene: &Scene, q: &[f64]) -> Result<(), String> {
         let robot = &scene.robot.robot;
-        forward_kinematics(robot, &mut self.data, q);
-        for (i, path) in &self.links {
-            let p = link_pose(robot, &self.data, *i);
-            self.rec
-                .log(
-                    path.as_str(),
-                    &rerun::Transform3D::from_translation_rotation(vec3(&p.trans), quat(&p)),
-                )
-                .map_err(err)?;
-        }
-        Ok(())
+        log_link_poses(&self.rec, robot, &mut self.data, &self.links, q)
     }
 
     /// The targets sized and coloured by their belief (`belief[k + offset]` for target k).

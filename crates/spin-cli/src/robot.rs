@@ -31,16 +31,20 @@ pub enum Command {
     /// collision mesh how the fitted spheres cover it (coverage of its surface samples,
     /// measured overshoot against the proved bound, union volume over the mesh's).
     ///
-    /// Example: spin-sa robot spheres robots/so101/so101.toml
+    /// Example: spin-sa robot spheres robots/ur5e.toml --rerun out/ur5e-spheres.rrd
     Spheres {
         /// The robot file (`.toml`) or a bare `.urdf`.
         robot: PathBuf,
+        /// Also write a Rerun recording (.rrd) of the robot at home, the spheres over its
+        /// meshes (build with --features rerun); open it with `rerun FILE`.
+        #[arg(long, value_name = "FILE")]
+        rerun: Option<PathBuf>,
     },
 }
 
 pub fn run(command: Command) -> Result<(), String> {
     match command {
-        Command::Spheres { robot } => spheres(&robot),
+        Command::Spheres { robot, rerun } => spheres(&robot, rerun.as_deref()),
         Command::Init {
             urdf,
             tcp,
@@ -93,10 +97,19 @@ fn init(
     emit(&text)
 }
 
-fn spheres(path: &std::path::Path) -> Result<(), String> {
+fn spheres(path: &std::path::Path, rerun: Option<&std::path::Path>) -> Result<(), String> {
     let model = RobotModel::load(path).map_err(|e| e.to_string())?;
     let fits = model.mesh_fits()?;
-    emit(&spheres_text(path, &model, &fits))
+    let mut text = spheres_text(path, &model, &fits);
+    if let Some(rrd) = rerun {
+        crate::write_sphere_recording(rrd, &model)?;
+        let _ = writeln!(
+            text,
+            "\nRerun recording: {} (open it with `rerun {0}`)",
+            rrd.display()
+        );
+    }
+    emit(&text)
 }
 
 fn spheres_text(

@@ -77,23 +77,37 @@ fn init(robot: &Path, template: &str, out: Option<PathBuf>, force: bool) -> Resu
     let model = spin_scene::RobotModel::load(robot).map_err(|e| e.to_string())?;
     let out_dir = out.parent().filter(|d| !d.as_os_str().is_empty());
     let robot_name = spin_scene::init::relative(robot, out_dir.unwrap_or(Path::new(".")));
-    let (scene_text, notes) =
-        spin_scene::init::draft_scene(&text, &template_scene.robot, &model, &robot_name)?;
-    spin_model::files::write_atomic(&out, scene_text.as_bytes())
-        .map_err(|e| format!("{}: {e}", out.display()))?;
+    // A start posture in collision with the scene's obstacles is skipped for the next one.
+    let mut skip = 0;
+    let (scene, notes) = loop {
+        let (scene_text, notes) =
+            spin_scene::init::draft_scene(&text, &template_scene.robot, &model, &robot_name, skip)?;
+        spin_model::files::write_atomic(&out, scene_text.as_bytes())
+            .map_err(|e| format!("{}: {e}", out.display()))?;
+        match Scene::load(&out) {
+            Ok(s) => break (s, notes),
+            Err(e) if skip < 8 && e.message.starts_with(spin_scene::START_IN_COLLISION) => {
+                skip += 1;
+            }
+            Err(e) => {
+                let _ = std::fs::remove_file(&out);
+                return Err(format!(
+                    "{}the scene made does not load (removed): {e}",
+                    notes.iter().map(|n| format!("{n}\n")).collect::<String>()
+                ));
+            }
+        }
+    };
     let mut report = String::new();
     for n in &notes {
         let _ = writeln!(report, "{n}");
     }
-    let scene = match Scene::load(&out) {
-        Ok(s) => s,
-        Err(e) => {
-            let _ = std::fs::remove_file(&out);
-            return Err(format!(
-                "{report}the scene made does not load (removed): {e}"
-            ));
-        }
-    };
+    if skip > 0 {
+        let _ = writeln!(
+            report,
+            "({skip} start postures before it were in collision with the scene)"
+        );
+    }
     let _ = writeln!(report, "wrote {}", out.display());
     let targets = target_reports(&scene);
     let check = Check {

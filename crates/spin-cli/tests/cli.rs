@@ -545,3 +545,36 @@ fn robot_init_then_scene_init_give_a_scene_the_demo_succeeds_on() {
     ]);
     assert!(ok && out.contains("outcome: success"), "{out}{err}");
 }
+
+/// The bundled UR5e (a real description: ros-industrial's ur_description, its collision
+/// meshes fitted with spheres) on its two scenes made by `scene init`: one closed-loop
+/// episode per backend on the shelf, one on the clutter, each a success (a reach task: the
+/// arm has no hand).
+#[test]
+fn the_bundled_ur5e_succeeds_on_its_scenes_on_every_backend() {
+    let dir = scratch("ur5e");
+    let runs = [
+        ("ur5e-shelf", "kinematic"),
+        ("ur5e-shelf", "dynamic"),
+        ("ur5e-shelf", "rapier"),
+        ("ur5e-clutter", "dynamic"),
+    ];
+    for (scene, backend) in runs {
+        {
+            let (ok, out, err) = spin(&[
+                "demo",
+                "--scene",
+                scene,
+                "--backend",
+                backend,
+                "--out",
+                dir.join(format!("{scene}-{backend}")).to_str().unwrap(),
+            ]);
+            assert!(ok, "{scene} {backend}: {err}");
+            assert!(
+                out.contains("success: the reach test") && out.contains("outcome: success"),
+                "{scene} {backend}: {out}"
+            );
+        }
+    }
+}

@@ -443,7 +443,7 @@ fn fibonacci_directions(n: usize) -> impl Iterator<Item = Vector3<f64>> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// A closed prism: the polygon `outline` (counter-clockwise in xy, star-shaped about its
@@ -468,7 +468,7 @@ mod tests {
 
     /// An L, 12 × 12 cm with 4 cm arms, 3 cm thick: a bounding-box fit fills its missing
     /// 8 × 8 cm corner (overshoot ≈ 5.7 cm at the inner corner).
-    fn ell() -> (Vec<Vector3<f64>>, Vec<[u32; 3]>) {
+    pub(crate) fn ell() -> (Vec<Vector3<f64>>, Vec<[u32; 3]>) {
         let outline = [
             [0.04, 0.04],
             [0.04, 0.12],

@@ -11,8 +11,8 @@
 //! - **Hand**: the movable joints that move with the wrist but not the TCP; closed at the
 //!   limit that brings the finger's collision spheres nearest the approach axis, open 2 % of
 //!   the range short of the other; mimic followers keep their relation.
-//! - **Gripper links**: the subtree of the hand (where the fingers and the TCP meet), or the
-//!   TCP's own.
+//! - **Gripper links**: the subtree of the hand (where the fingers and the TCP meet), or
+//!   without fingers the links rigid with the TCP (the flange).
 //! - **Home**: the IK solution with the tool pointing down in front of the base (at 30–55 %
 //!   of the reach, the highest of 40, 30, 20, 10 % of it that works, three yaws) whose arm joints are farthest inside their limits
 //!   and whose moving links stay above the base plane.
@@ -58,6 +58,7 @@ pub fn draft_robot_file(urdf: &Path, out: &Path, tcp: Option<&str>) -> Result<Ro
         &robot,
         &paths,
         false,
+        &[],
         &FitOptions::default(),
         &mut Vec::new(),
         None,
@@ -429,10 +430,16 @@ fn set_followers(robot: &Robot, fingers: &[usize], q: &mut [f64]) {
     }
 }
 
-/// The gripper links: the subtree of the link where the fingers and the TCP meet (the TCP's
-/// link alone without fingers).
+/// The gripper links: the subtree of the link where the fingers and the TCP meet; without
+/// fingers, the links rigid with the TCP (the flange and whatever is bolted to it: they
+/// carry the tool to the grasp).
 fn gripper_links(robot: &Robot, tcp: usize, fingers: &[usize]) -> Vec<usize> {
     let links = robot.links();
+    if fingers.is_empty() {
+        return (0..links.len())
+            .filter(|&l| links[l].joint == links[tcp].joint)
+            .collect();
+    }
     let mut root = tcp;
     let covers = |root: usize| {
         fingers
@@ -674,14 +681,16 @@ fn tool_yaw(rot: &Matrix3<f64>) -> f64 {
 /// A scene made from a template for `template_robot` (the bundled scenes are the Panda's),
 /// for `robot` (loaded from the robot file named `robot_file` in the scene): obstacles,
 /// targets and objects scaled about the base by the ratio of the arms' reaches (objects'
-/// masses by its cube); grasp orientations tool down with yaws turned by the difference of
+/// masses by its cube; no objects for a robot without a hand: a reach task); grasp orientations tool down with yaws turned by the difference of
 /// the tools' yaws at home; the start posture put by IK where the template's tool starts,
-/// scaled. Returns the scene's text and notes.
+/// scaled (the `skip`-th posture that works: the caller skips those in collision with the
+/// scene). Returns the scene's text and notes.
 pub fn draft_scene(
     template: &str,
     template_robot: &crate::RobotModel,
     robot: &crate::RobotModel,
     robot_file: &str,
+    skip: usize,
 ) -> Result<(String, Vec<String>), String> {
     let mut doc: toml::Table = template.parse().map_err(|e| format!("template: {e}"))?;
     let mut notes = Vec::new();
@@ -704,7 +713,15 @@ pub fn draft_scene(
         .and_then(|v| v.as_array())
         .map(|a| a.iter().filter_map(number).collect())
         .unwrap_or_else(|| template_robot.home.clone());
-    let start = start_posture(template_robot, &template_start, robot, s, turn, &mut notes)?;
+    let start = start_posture(
+        template_robot,
+        &template_start,
+        robot,
+        s,
+        turn,
+        skip,
+        &mut notes,
+    )?;
     let name = doc
         .get("name")
         .and_then(|v| v.as_str())
@@ -747,13 +764,24 @@ pub fn draft_scene(
                 "rpy".into(),
                 toml::Value::Array(rpy.map(toml::Value::from).to_vec()),
             );
-            if let Some(object) = t.get_mut("object") {
+            if robot.hand.is_none() {
+                t.remove("object");
+                t.remove("object_mass");
+                t.remove("object_friction");
+            } else if let Some(object) = t.get_mut("object") {
                 scale_shape(object, s);
             }
             if let Some(m) = t.get("object_mass").and_then(number) {
                 t.insert("object_mass".into(), round6(m * s.powi(3)).into());
             }
         }
+    }
+    if robot.hand.is_none() {
+        notes.push(
+            "targets without objects: the robot has no [hand] to grasp them with, so the task \
+             is to reach them (an object would block the bare flange's way to the grasp point)"
+                .into(),
+        );
     }
     let text = toml::to_string(&doc).map_err(|e| format!("scene: {e}"))?;
     let header = format!(
@@ -888,6 +916,7 @@ fn start_posture(
     robot: &crate::RobotModel,
     s: f64,
     turn: f64,
+    skip: usize,
     notes: &mut Vec<String>,
 ) -> Result<Vec<f64>, String> {
     let t = &template_robot.robot;
@@ -900,17 +929,23 @@ fn start_posture(
     let mut rng = SplitMix64::new(3);
     let options = IkOptions::default();
     // Where the scaled start is out of this arm's tool-down reach or in self-collision, lower
-    // it in steps of 15 %, or move it out from the base by 20 or 40 %.
-    for (step, out) in (0..12).flat_map(|s| [(s, 1.0), (s, 1.2), (s, 1.4)]) {
+    // it in steps of 15 %, or move it in or out from the base by 20 or 40 %, or turn the tool about
+    // the vertical (the wrist then hangs elsewhere); the `skip`-th posture that works.
+    use std::f64::consts::{FRAC_PI_2, PI};
+    let mut left = skip;
+    let candidates = (0..12).flat_map(|s| {
+        [1.0, 0.8, 1.2, 0.6, 1.4]
+            .into_iter()
+            .flat_map(move |out| [0.0, PI, FRAC_PI_2, -FRAC_PI_2].map(|yaw| (s, out, yaw)))
+    });
+    for (step, out, extra_yaw) in candidates {
         let at = Vector3::new(
             scaled.x * out,
             scaled.y * out,
             scaled.z * 0.85f64.powi(step),
         );
-        let target = Se3::from_xyz_rpy(
-            at.into(),
-            [std::f64::consts::PI, 0.0, tool_yaw(&from.rot) + turn],
-        );
+        let target =
+            Se3::from_xyz_rpy(at.into(), [PI, 0.0, tool_yaw(&from.rot) + turn + extra_yaw]);
         let (q, _) = solve_with_restarts(
             &robot.robot,
             &task,
@@ -921,12 +956,17 @@ fn start_posture(
             &options,
         );
         if let Some(q) = q.filter(|q| self_clear(robot, q)) {
-            let moved = if step > 0 || out > 1.0 {
+            if left > 0 {
+                left -= 1;
+                continue;
+            }
+            let moved = if step > 0 || out > 1.0 || extra_yaw != 0.0 {
                 format!(
-                    ", lowered by {:.0} % and moved out by {:.0} % (nearer is out of reach or in \
-                     self-collision)",
+                    ", lowered by {:.0} %, moved out by {:+.0} % and turned by {:.2} rad (nearer \
+                     postures are out of reach or in collision)",
                     100.0 * (1.0 - 0.85f64.powi(step)),
-                    100.0 * (out - 1.0)
+                    100.0 * (out - 1.0),
+                    extra_yaw
                 )
             } else {
                 String::new()

@@ -372,6 +372,7 @@ impl RobotModel {
             &robot,
             &paths,
             spec.allow_missing_collision,
+            &gripper,
             &fit,
             &mut warnings,
             None,
@@ -402,8 +403,9 @@ impl RobotModel {
         let mut warnings = Vec::new();
         let paths = spheres::MeshPaths::new(path.parent().unwrap_or(Path::new(".")), Vec::new());
         let fit = FitOptions::default();
-        let (spheres, hulls) = spheres::generate(&robot, &paths, false, &fit, &mut warnings, None)
-            .map_err(|e| SceneError::at(path, "", None, e))?;
+        let (spheres, hulls) =
+            spheres::generate(&robot, &paths, false, &[], &fit, &mut warnings, None)
+                .map_err(|e| SceneError::at(path, "", None, e))?;
         let gripper = vec![false; robot.links().len()];
         let mut model = Self::assemble(
             robot,
@@ -429,6 +431,7 @@ impl RobotModel {
             &self.robot,
             &self.mesh_paths,
             self.allow_missing_collision,
+            &[],
             &self.fit,
             &mut Vec::new(),
             Some(&mut reports),

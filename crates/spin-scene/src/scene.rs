@@ -350,7 +350,7 @@ fn check_start_free(ctx: &Ctx, start_at: usize, scene: &Scene) -> Result<(), Sce
         return Err(ctx.err(
             start_at,
             format!(
-                "start configuration is in collision: {} penetrates {} by {:.1} mm",
+                "{START_IN_COLLISION}: {} penetrates {} by {:.1} mm",
                 c.link_name,
                 c.obstacle_name,
                 -c.distance * 1e3
@@ -430,6 +430,10 @@ impl World {
         best
     }
 }
+
+/// How the error of a scene whose start configuration is in collision begins (`scene init`
+/// tries the next start posture on it).
+pub const START_IN_COLLISION: &str = "start configuration is in collision";
 
 /// The nearest pair found by [`World::nearest_contact`].
 #[derive(Clone, Debug, PartialEq)]

@@ -90,16 +90,41 @@ impl MeshPaths {
     }
 }
 
-/// A link's collision mesh as the convex hull of its (scaled) vertices, in the collision
-/// element's frame: what the rapier backend collides with (its spheres are fitted to the mesh itself).
+/// A convex piece of a link's collision mesh, in the collision element's frame: what the
+/// rapier backend collides with. A mesh is one piece, its convex hull, or on the gripper's
+/// links its approximate convex decomposition (V-HACD), so the gap between two jaws of one
+/// part is not filled. (Its spheres are fitted to the mesh itself.)
 #[derive(Clone, Debug, PartialEq)]
 pub struct CollisionHull {
     /// The link.
     pub link: usize,
     /// The collision element's origin in the link frame.
     pub origin: spin_model::spatial::Se3,
-    /// The hull's vertices (m).
+    /// The piece's vertices (m).
     pub points: Vec<Vector3<f64>>,
+}
+
+/// The convex pieces of a mesh by V-HACD (Mamou & Ghorbel 2009, parry's implementation) at
+/// voxel resolution 32 and concavity 0.01 (m): about 0.1 s for a 30 000-triangle jaw.
+fn convex_pieces(mesh: &crate::mesh::Mesh) -> Vec<Vec<Vector3<f64>>> {
+    use parry3d_f64::transformation::vhacd::{VHACDParameters, VHACD};
+    let points: Vec<_> = mesh.points.iter().map(crate::convert::to_parry).collect();
+    let params = VHACDParameters {
+        resolution: 32,
+        concavity: 0.01,
+        ..Default::default()
+    };
+    VHACD::decompose(&params, &points, &mesh.triangles, false)
+        .compute_convex_hulls(4)
+        .into_iter()
+        .filter_map(|(vertices, _)| {
+            let p: Vec<Vector3<f64>> = vertices
+                .into_iter()
+                .map(crate::convert::from_parry)
+                .collect();
+            convex_hull(&p)
+        })
+        .collect()
 }
 
 /// How the spheres fitted to one link's collision meshes fit them.
@@ -209,13 +234,17 @@ fn convex_hull(points: &[Vector3<f64>]) -> Option<Vec<Vector3<f64>>> {
 /// meshes. A link's meshes are fitted together, in the link frame ([`crate::fit`]: parts
 /// that overlap, a servo in its bracket, share spheres). A mesh that cannot be read is an
 /// error naming the link and the mesh, or with `allow_missing` a warning (the link gets
-/// nothing from it); a flat mesh gets spheres but no hull, with a warning.
+/// nothing from it); a flat mesh gets spheres but no hull, with a warning. The meshes of the
+/// links marked in `decompose` (the gripper's) are split into convex pieces
+/// ([`CollisionHull`]).
 ///
 /// With `reports`, each link's mesh fit is measured ([`crate::fit::Fit::report`]) there.
+#[allow(clippy::too_many_arguments)]
 pub fn generate(
     robot: &Robot,
     paths: &MeshPaths,
     allow_missing: bool,
+    decompose: &[bool],
     fit: &crate::fit::FitOptions,
     warnings: &mut Vec<String>,
     mut reports: Option<&mut Vec<MeshFit>>,
@@ -254,18 +283,23 @@ pub fn generate(
                     continue;
                 }
             };
-            match convex_hull(&mesh.points) {
-                Some(points) => hulls.push(CollisionHull {
-                    link: li,
-                    origin: col.origin,
-                    points,
-                }),
-                None => warnings.push(format!(
+            let pieces = if decompose.get(li).copied().unwrap_or(false) {
+                convex_pieces(&mesh)
+            } else {
+                convex_hull(&mesh.points).into_iter().collect()
+            };
+            if pieces.is_empty() {
+                warnings.push(format!(
                     "link '{}': collision mesh '{filename}' is flat (no convex hull): the \
                      rapier backend does not collide with it",
                     link.name
-                )),
+                ));
             }
+            hulls.extend(pieces.into_iter().map(|points| CollisionHull {
+                link: li,
+                origin: col.origin,
+                points,
+            }));
             let base = merged.points.len() as u32;
             merged
                 .points
@@ -327,6 +361,20 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    /// A concave mesh (an L) on a gripper link is split into convex pieces whose vertices
+    /// all lie on the mesh's bounds; its single hull would fill the L's missing corner.
+    #[test]
+    fn a_concave_gripper_mesh_is_split_into_convex_pieces() {
+        let (points, triangles) = crate::fit::tests::ell();
+        let pieces = convex_pieces(&crate::mesh::Mesh { points, triangles });
+        assert!(pieces.len() >= 2, "{} pieces", pieces.len());
+        // No piece reaches into the missing 8 × 8 cm corner beyond the voxel resolution
+        // (12 cm / 32 = 3.75 mm).
+        for p in pieces.iter().flatten() {
+            assert!(p.x < 0.04 + 0.004 || p.y < 0.04 + 0.004, "{p}");
         }
     }
 
