@@ -23,6 +23,10 @@ pub enum Command {
         /// Where to write the robot file (default: beside the URDF, `NAME.toml`).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// A MoveIt SRDF: its `disable_collisions` pairs (but the adjacent ones) become
+        /// `allowed_self_collisions`.
+        #[arg(long)]
+        srdf: Option<PathBuf>,
         /// Overwrite an existing file.
         #[arg(long)]
         force: bool,
@@ -49,8 +53,9 @@ pub fn run(command: Command) -> Result<(), String> {
             urdf,
             tcp,
             out,
+            srdf,
             force,
-        } => init(&urdf, tcp.as_deref(), out, force),
+        } => init(&urdf, tcp.as_deref(), out, srdf.as_deref(), force),
     }
 }
 
@@ -58,6 +63,7 @@ fn init(
     urdf: &std::path::Path,
     tcp: Option<&str>,
     out: Option<PathBuf>,
+    srdf: Option<&std::path::Path>,
     force: bool,
 ) -> Result<(), String> {
     let out = out.unwrap_or_else(|| urdf.with_extension("toml"));
@@ -67,7 +73,7 @@ fn init(
             out.display()
         ));
     }
-    let draft = spin_scene::init::draft_robot_file(urdf, &out, tcp)
+    let draft = spin_scene::init::draft_robot_file(urdf, &out, tcp, srdf)
         .map_err(|e| format!("{}: {e}", urdf.display()))?;
     spin_model::files::write_atomic(&out, draft.text.as_bytes())
         .map_err(|e| format!("{}: {e}", out.display()))?;

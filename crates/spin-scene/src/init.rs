@@ -49,10 +49,20 @@ struct HandGuess {
 }
 
 /// Drafts a robot file for `urdf`, to be written at `out` (the URDF is named relative to its
-/// folder); `tcp` overrides the tool link.
-pub fn draft_robot_file(urdf: &Path, out: &Path, tcp: Option<&str>) -> Result<RobotDraft, String> {
+/// folder); `tcp` overrides the tool link; a MoveIt SRDF's `disable_collisions` become
+/// `allowed_self_collisions`.
+pub fn draft_robot_file(
+    urdf: &Path,
+    out: &Path,
+    tcp: Option<&str>,
+    srdf: Option<&Path>,
+) -> Result<RobotDraft, String> {
     let robot = Robot::from_urdf_file(urdf).map_err(|e| e.to_string())?;
     let mut notes = Vec::new();
+    let allowed = match srdf {
+        Some(path) => srdf_allowed_pairs(&robot, path, &mut notes)?,
+        None => Vec::new(),
+    };
     let paths = MeshPaths::new(urdf.parent().unwrap_or(Path::new(".")), Vec::new());
     let (spheres, _) = spheres::generate(
         &robot,
@@ -121,8 +131,56 @@ pub fn draft_robot_file(urdf: &Path, out: &Path, tcp: Option<&str>) -> Result<Ro
         &home,
         &gripper,
         hand.as_ref(),
+        &allowed,
     );
     Ok(RobotDraft { text, notes })
+}
+
+/// A link pair MoveIt's setup assistant found cannot collide, and its reason.
+type AllowedPair = (String, String, String);
+
+/// The `disable_collisions` pairs of a MoveIt SRDF whose links are both in `robot`, but not
+/// the "Adjacent" ones (SPIN never checks parent and child). Errors name the file and the
+/// line.
+fn srdf_allowed_pairs(
+    robot: &Robot,
+    path: &Path,
+    notes: &mut Vec<String>,
+) -> Result<Vec<AllowedPair>, String> {
+    let bytes = spin_model::files::read_bounded(path, spin_model::files::MESH_LIMIT, "SRDF")
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let text = std::str::from_utf8(&bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+    let doc = roxmltree::Document::parse(text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let (mut pairs, mut unknown, mut adjacent) = (Vec::new(), 0, 0);
+    for node in doc
+        .descendants()
+        .filter(|n| n.has_tag_name("disable_collisions"))
+    {
+        let at = doc.text_pos_at(node.range().start);
+        let (Some(a), Some(b)) = (node.attribute("link1"), node.attribute("link2")) else {
+            return Err(format!(
+                "{}:{}:{}: disable_collisions needs link1 and link2",
+                path.display(),
+                at.row,
+                at.col
+            ));
+        };
+        let reason = node.attribute("reason").unwrap_or("").to_string();
+        if robot.link_index(a).is_none() || robot.link_index(b).is_none() {
+            unknown += 1;
+        } else if reason == "Adjacent" {
+            adjacent += 1;
+        } else {
+            pairs.push((a.to_string(), b.to_string(), reason));
+        }
+    }
+    notes.push(format!(
+        "allowed_self_collisions: {} pairs from {} ({adjacent} adjacent ones left to the \
+         loader, {unknown} naming links not in the URDF skipped)",
+        pairs.len(),
+        path.display()
+    ));
+    Ok(pairs)
 }
 
 /// How much a link's name says it is a tool frame (0: not at all).
@@ -576,6 +634,7 @@ fn list(values: &[f64]) -> String {
 }
 
 /// The robot file's text.
+#[allow(clippy::too_many_arguments)]
 fn render(
     robot: &Robot,
     urdf: &str,
@@ -584,6 +643,7 @@ fn render(
     home: &[f64],
     gripper: &[usize],
     hand: Option<&HandGuess>,
+    allowed: &[AllowedPair],
 ) -> String {
     let links = robot.links();
     let mut t = String::new();
@@ -632,6 +692,17 @@ fn render(
             .collect::<Vec<_>>()
             .join(", ")
     );
+    if !allowed.is_empty() {
+        let _ = writeln!(
+            t,
+            "# Link pairs never checked for self-collision (from the MoveIt SRDF, with its reason)."
+        );
+        let _ = writeln!(t, "allowed_self_collisions = [");
+        for (a, b, reason) in allowed {
+            let _ = writeln!(t, "  [{a:?}, {b:?}], # {reason}");
+        }
+        let _ = writeln!(t, "]");
+    }
     let _ = writeln!(
         t,
         "# Collision spheres are fitted to the links' meshes at load (spin_scene::fit);\n\
@@ -997,7 +1068,7 @@ mod tests {
     #[test]
     fn the_panda_draft_names_its_tcp_hand_and_a_tool_down_home_inside_the_limits() {
         let urdf = panda_urdf();
-        let draft = draft_robot_file(&urdf, &urdf.with_extension("toml"), None).unwrap();
+        let draft = draft_robot_file(&urdf, &urdf.with_extension("toml"), None, None).unwrap();
         assert!(draft.text.contains("tcp = \"panda_tcp\""), "{}", draft.text);
         assert!(
             !draft.text.contains("tcp_offset"),
@@ -1071,6 +1142,53 @@ mod tests {
         // The bundled panda_tcp is that frame without the turn.
         let tcp = link_pose(r, &data, r.link_index("panda_tcp").unwrap());
         assert!((tcp.trans - got.trans).norm() < 1e-12);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
+#[cfg(test)]
+mod srdf_tests {
+    use super::*;
+
+    /// An SRDF's "Never" pair is kept, its "Adjacent" one left to the loader, one naming a
+    /// link the URDF lacks skipped; a pair without link2 is an error at its line.
+    #[test]
+    fn srdf_disable_collisions_become_allowed_pairs() {
+        let urdf = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../robots/panda.urdf");
+        let robot = Robot::from_urdf_file(&urdf).unwrap();
+        let dir = std::env::temp_dir().join(format!("spin-srdf-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let srdf = dir.join("p.srdf");
+        std::fs::write(
+            &srdf,
+            "<robot name=\"panda\">\n\
+             <disable_collisions link1=\"panda_link0\" link2=\"panda_link2\" reason=\"Never\"/>\n\
+             <disable_collisions link1=\"panda_link0\" link2=\"panda_link1\" reason=\"Adjacent\"/>\n\
+             <disable_collisions link1=\"panda_link0\" link2=\"camera\" reason=\"Never\"/>\n\
+             </robot>",
+        )
+        .unwrap();
+        let mut notes = Vec::new();
+        let pairs = srdf_allowed_pairs(&robot, &srdf, &mut notes).unwrap();
+        assert_eq!(
+            pairs,
+            vec![("panda_link0".into(), "panda_link2".into(), "Never".into())]
+        );
+        assert!(
+            notes[0].contains("1 pairs")
+                && notes[0].contains("1 adjacent")
+                && notes[0].contains("1 naming")
+        );
+        std::fs::write(
+            &srdf,
+            "<robot>\n  <disable_collisions link1=\"a\"/>\n</robot>",
+        )
+        .unwrap();
+        let e = srdf_allowed_pairs(&robot, &srdf, &mut notes).unwrap_err();
+        assert!(
+            e.ends_with("p.srdf:2:3: disable_collisions needs link1 and link2"),
+            "{e}"
+        );
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
