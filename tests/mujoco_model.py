@@ -29,7 +29,10 @@ COMPILER = (
 
 def mujoco_xml(urdf_text: str) -> str:
     """The URDF with MuJoCo's compiler options injected and mesh geometry removed."""
-    text = re.sub(r"<(collision|visual)>(?:(?!</\1>).)*<mesh(?:(?!</\1>).)*</\1>", "", urdf_text, flags=re.S)
+    # Elements may carry attributes (`<collision name="...">`, as franka_description's do).
+    text = re.sub(
+        r"<(collision|visual)\b[^>]*>(?:(?!</\1>).)*<mesh(?:(?!</\1>).)*</\1>", "", urdf_text, flags=re.S
+    )
     head = re.search(r"<robot\b[^>]*>", text)
     assert head, "no <robot> element"
     return text[: head.end()] + COMPILER + text[head.end():]

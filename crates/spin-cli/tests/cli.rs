@@ -546,6 +546,24 @@ fn robot_init_then_scene_init_give_a_scene_the_demo_succeeds_on() {
     assert!(ok && out.contains("outcome: success"), "{out}{err}");
 }
 
+/// `spin-sa demo` of a bundled scene on a backend succeeds, judged by the rule `rule`.
+fn demo_succeeds(dir: &std::path::Path, scene: &str, backend: &str, rule: &str) {
+    let (ok, out, err) = spin(&[
+        "demo",
+        "--scene",
+        scene,
+        "--backend",
+        backend,
+        "--out",
+        dir.join(format!("{scene}-{backend}")).to_str().unwrap(),
+    ]);
+    assert!(ok, "{scene} {backend}: {err}");
+    assert!(
+        out.contains(rule) && out.contains("outcome: success"),
+        "{scene} {backend}: {out}"
+    );
+}
+
 /// The bundled UR5e (a real description: ros-industrial's ur_description, its collision
 /// meshes fitted with spheres) on its two scenes made by `scene init`: one closed-loop
 /// episode per backend on the shelf, one on the clutter, each a success (a reach task: the
@@ -553,28 +571,19 @@ fn robot_init_then_scene_init_give_a_scene_the_demo_succeeds_on() {
 #[test]
 fn the_bundled_ur5e_succeeds_on_its_scenes_on_every_backend() {
     let dir = scratch("ur5e");
-    let runs = [
-        ("ur5e-shelf", "kinematic"),
-        ("ur5e-shelf", "dynamic"),
-        ("ur5e-shelf", "rapier"),
-        ("ur5e-clutter", "dynamic"),
-    ];
-    for (scene, backend) in runs {
-        {
-            let (ok, out, err) = spin(&[
-                "demo",
-                "--scene",
-                scene,
-                "--backend",
-                backend,
-                "--out",
-                dir.join(format!("{scene}-{backend}")).to_str().unwrap(),
-            ]);
-            assert!(ok, "{scene} {backend}: {err}");
-            assert!(
-                out.contains("success: the reach test") && out.contains("outcome: success"),
-                "{scene} {backend}: {out}"
-            );
-        }
+    for backend in ["kinematic", "dynamic", "rapier"] {
+        demo_succeeds(&dir, "ur5e-shelf", backend, "success: the reach test");
     }
+    demo_succeeds(&dir, "ur5e-clutter", "dynamic", "success: the reach test");
+}
+
+/// The bundled FR3 with its Franka Hand (frankaemika's franka_description: mesh links, box
+/// fingers) on its scenes made by `scene init`: the rapier episode picks the true target up
+/// (the hand closes on it and lifts), the dynamic one passes the grasp test.
+#[test]
+fn the_bundled_fr3_picks_up_and_grasps_on_its_scenes() {
+    let dir = scratch("fr3");
+    let lifted = "success: the true target's object held by the closed hand and lifted";
+    demo_succeeds(&dir, "fr3-shelf", "rapier", lifted);
+    demo_succeeds(&dir, "fr3-clutter", "dynamic", "success: the grasp test");
 }
