@@ -1,6 +1,8 @@
 //! `cargo bench -p spin-assist`: one 1 kHz `controller_step` of B-SPIN for the Panda in
 //! `clutter` (5 targets, myopic likelihoods from one resolve per goal at 100 Hz input, so
-//! amortised over 10 steps, then the assisted resolve).
+//! amortised over 10 steps, then the assisted resolve); and the same on the bundled mesh
+//! arms' clutter scenes (`controller_step_bundled`: UR5e, FR3 with the Franka Hand), whose
+//! collision spheres are fitted to their meshes.
 
 use divan::{black_box, Bencher};
 use nalgebra::Vector6;
@@ -14,11 +16,20 @@ fn main() {
 
 #[divan::bench]
 fn controller_step_clutter(bencher: Bencher) {
-    let scene = Scene::load(std::path::Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../scenes/clutter.toml"
-    )))
-    .unwrap();
+    step(bencher, "clutter");
+}
+
+#[divan::bench(args = ["ur5e-clutter", "fr3-clutter"])]
+fn controller_step_bundled(bencher: Bencher, scene: &str) {
+    step(bencher, scene);
+}
+
+/// Times B-SPIN's step in the bundled scene `name`.
+fn step(bencher: Bencher, name: &str) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../scenes")
+        .join(format!("{name}.toml"));
+    let scene = Scene::load(&path).unwrap();
     let mut c = Controller::new(
         &scene,
         Method::BSpin,
