@@ -73,8 +73,7 @@ fn init(
             out.display()
         ));
     }
-    let draft = spin_scene::init::draft_robot_file(urdf, &out, tcp, srdf)
-        .map_err(|e| format!("{}: {e}", urdf.display()))?;
+    let draft = spin_scene::init::draft_robot_file(urdf, &out, tcp, srdf)?;
     spin_model::files::write_atomic(&out, draft.text.as_bytes())
         .map_err(|e| format!("{}: {e}", out.display()))?;
     let model = match RobotModel::load(&out) {

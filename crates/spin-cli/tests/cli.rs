@@ -503,6 +503,26 @@ fn robot_init_then_scene_init_give_a_scene_the_demo_succeeds_on() {
         text.contains("[hand]") && text.contains("gripper_links = [\"panda_hand\""),
         "{text}"
     );
+    // Errors name the file once, and the place.
+    let (ok, _, err) = spin(&[
+        "robot",
+        "init",
+        "/no/such.urdf",
+        "--out",
+        robot.to_str().unwrap(),
+        "--force",
+    ]);
+    assert!(!ok && err.matches("/no/such.urdf").count() == 1, "{err}");
+    let bad = dir.join("bad-fit.toml");
+    let body = format!(
+        "urdf = {:?}\ntcp = \"panda_tcp\"\nsphere_fit = {{ voxel = 0.0001 }}\n",
+        repo("robots/panda.urdf")
+    );
+    std::fs::write(&bad, body).unwrap();
+    fails_with(
+        &["robot", "spheres", bad.to_str().unwrap()],
+        "bad-fit.toml:3:14: sphere_fit: voxel must be",
+    );
     // A second init does not overwrite it.
     fails_with(
         &[

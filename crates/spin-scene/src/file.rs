@@ -276,7 +276,7 @@ pub struct RobotFile {
     pub tcp_offset: Option<Spanned<Pose>>,
     /// How the collision spheres are fitted to the links' meshes (see `spin_scene::fit`).
     #[serde(default)]
-    pub sphere_fit: Option<SphereFit>,
+    pub sphere_fit: Option<Spanned<SphereFit>>,
     /// A nominal configuration (the c-space target's default posture).
     #[serde(default)]
     pub home: Option<Spanned<Vec<Finite>>>,

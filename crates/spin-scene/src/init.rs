@@ -57,7 +57,19 @@ pub fn draft_robot_file(
     tcp: Option<&str>,
     srdf: Option<&Path>,
 ) -> Result<RobotDraft, String> {
+    // The model's errors name the URDF and the place; the guesses' errors get its name here.
     let robot = Robot::from_urdf_file(urdf).map_err(|e| e.to_string())?;
+    draft_for(robot, urdf, out, tcp, srdf).map_err(|e| format!("{}: {e}", urdf.display()))
+}
+
+/// [`draft_robot_file`] for the loaded `robot`.
+fn draft_for(
+    robot: Robot,
+    urdf: &Path,
+    out: &Path,
+    tcp: Option<&str>,
+    srdf: Option<&Path>,
+) -> Result<RobotDraft, String> {
     let mut notes = Vec::new();
     let allowed = match srdf {
         Some(path) => srdf_allowed_pairs(&robot, path, &mut notes)?,

@@ -357,14 +357,18 @@ impl RobotModel {
             spec.package_dirs.iter().map(|d| dir.join(d)).collect(),
         );
         let default = FitOptions::default();
-        let fit = spec.sphere_fit.map_or(default, |f| FitOptions {
-            voxel: f.voxel.map(|v| v.0),
-            slack: f.slack.map_or(default.slack, |s| s.0),
-            max_spheres: f.max_spheres.unwrap_or(default.max_spheres),
+        let fit = spec.sphere_fit.as_ref().map_or(default, |f| {
+            let f = f.get_ref();
+            FitOptions {
+                voxel: f.voxel.map(|v| v.0),
+                slack: f.slack.map_or(default.slack, |s| s.0),
+                max_spheres: f.max_spheres.unwrap_or(default.max_spheres),
+            }
         });
         if fit.voxel.is_some_and(|v| v < 5e-4) || fit.slack < 0.0 || fit.max_spheres == 0 {
+            let at = spec.sphere_fit.as_ref().map_or(0, |f| f.span().start);
             return Err(reader.file.err(
-                0,
+                at,
                 "sphere_fit: voxel must be ≥ 0.5 mm, slack ≥ 0 (m) and max_spheres ≥ 1",
             ));
         }
