@@ -43,12 +43,6 @@ fn kind_name(robot: &Robot, i: usize) -> &'static str {
     }
 }
 
-fn axis(robot: &Robot, i: usize) -> Vector3<f64> {
-    match robot.joints()[i].kind {
-        JointKind::Revolute { axis } | JointKind::Prismatic { axis } => axis,
-    }
-}
-
 fn outside_limits(robot: &Robot, q: &[f64]) -> Vec<String> {
     robot
         .joints()
@@ -235,7 +229,7 @@ fn joints_json(robot: &Robot) -> Vec<Value> {
         .map(|(i, j)| {
             let lim = |x: f64| if x.is_finite() { json!(x) } else { Value::Null };
             json!({
-                "name": j.name, "type": kind_name(robot, i), "axis": axis(robot, i).as_slice(),
+                "name": j.name, "type": kind_name(robot, i), "axis": robot.joints()[i].axis().as_slice(),
                 "parent": j.parent.map(|p| robot.joints()[p].name.clone()),
                 "child_link": robot.links()[j.child_link].name,
                 "lower": lim(j.limits.lower), "upper": lim(j.limits.upper),
@@ -297,7 +291,7 @@ fn joint_table(s: &mut String, robot: &Robot) {
         "#", "name", "type", "axis", "lower", "upper", "vel", "effort"
     );
     for (i, j) in robot.joints().iter().enumerate() {
-        let a = axis(robot, i);
+        let a = robot.joints()[i].axis();
         let mimic = j
             .mimic
             .map(|m| {

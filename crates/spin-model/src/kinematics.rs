@@ -59,6 +59,11 @@ pub fn link_pose(robot: &Robot, data: &RobotData, link: usize) -> Se3 {
     }
 }
 
+/// Pose of joint `j`'s frame in the base frame, from the last forward kinematics.
+pub fn joint_pose(data: &RobotData, j: usize) -> Se3 {
+    data.pose[j]
+}
+
 /// A point given in `link` coordinates, in the joint frame that carries the link.
 #[inline]
 fn point_in_joint_frame(robot: &Robot, link: usize, point: &Vector3<f64>) -> Vector3<f64> {

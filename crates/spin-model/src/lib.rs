@@ -52,6 +52,6 @@ pub use dynamics::{aba, bias_forces, crba, gravity, rnea};
 pub use error::{DynamicsError, Location, ModelError};
 pub use kinematics::{
     compute_joint_jacobians, forward_kinematics, forward_kinematics_with_velocity,
-    jacobian_dot_qdot, link_pose, point_jacobian,
+    jacobian_dot_qdot, joint_pose, link_pose, point_jacobian,
 };
 pub use model::{Collision, Geometry, Joint, JointKind, JointLimits, Link, Mimic, Robot};

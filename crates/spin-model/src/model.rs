@@ -76,6 +76,14 @@ pub struct Joint {
 }
 
 impl Joint {
+    /// The unit axis in the joint frame (rotation axis or direction of travel).
+    #[inline]
+    pub fn axis(&self) -> Vector3<f64> {
+        match self.kind {
+            JointKind::Revolute { axis } | JointKind::Prismatic { axis } => axis,
+        }
+    }
+
     /// The motion subspace `S` in the joint frame: `(a, 0)` revolute, `(0, a)` prismatic.
     #[inline]
     pub fn motion_subspace(&self) -> crate::spatial::Motion {

@@ -128,9 +128,7 @@ impl Grid {
         let volume = VoxelizedVolume::with_voxel_size(&parry, triangles, h, fill, false);
         let res = volume.resolution().map(|r| r as usize);
         let dims = [res[0] + 2, res[1] + 2, res[2] + 2];
-        let lo = points
-            .iter()
-            .fold(Vector3::repeat(f64::INFINITY), |lo, p| lo.inf(p));
+        let (lo, _) = bounds(points.iter().map(|p| (*p, 0.0)));
         let mut grid = Grid {
             origin: lo,
             h,
@@ -261,13 +259,7 @@ pub struct FitReport {
 /// Fits spheres to the mesh `points`/`triangles` (see the module documentation); no
 /// spheres if there are no triangles (nothing to voxelize).
 pub fn fit(points: &[Vector3<f64>], triangles: &[[u32; 3]], options: &FitOptions) -> Fit {
-    let (lo, hi) = points.iter().fold(
-        (
-            Vector3::repeat(f64::INFINITY),
-            Vector3::repeat(f64::NEG_INFINITY),
-        ),
-        |(lo, hi), p| (lo.inf(p), hi.sup(p)),
-    );
+    let (lo, hi) = bounds(points.iter().map(|p| (*p, 0.0)));
     let h = options.voxel_for((hi - lo).max());
     let grid = Grid::voxelize(points, triangles, h);
     let d2 = grid.distance_transform();
@@ -399,13 +391,7 @@ impl Fit {
     /// volume.
     fn volume_ratio(&self) -> f64 {
         let solid = self.grid.solid.iter().filter(|&&s| s).count() as f64 * self.voxel.powi(3);
-        let (lo, hi) = self.spheres.iter().fold(
-            (
-                Vector3::repeat(f64::INFINITY),
-                Vector3::repeat(f64::NEG_INFINITY),
-            ),
-            |(lo, hi), (c, r)| (lo.inf(&c.add_scalar(-r)), hi.sup(&c.add_scalar(*r))),
-        );
+        let (lo, hi) = bounds(self.spheres.iter().copied());
         if solid == 0.0 || self.spheres.is_empty() {
             return 1.0;
         }
@@ -429,6 +415,17 @@ impl Fit {
         }
         inside as f64 * step.powi(3) / solid
     }
+}
+
+/// The axis-aligned bounds of balls (centre, radius); points are balls of radius 0.
+fn bounds(balls: impl Iterator<Item = (Vector3<f64>, f64)>) -> (Vector3<f64>, Vector3<f64>) {
+    balls.fold(
+        (
+            Vector3::repeat(f64::INFINITY),
+            Vector3::repeat(f64::NEG_INFINITY),
+        ),
+        |(lo, hi), (c, r)| (lo.inf(&c.add_scalar(-r)), hi.sup(&c.add_scalar(r))),
+    )
 }
 
 /// `n` unit vectors spread evenly over the sphere (the Fibonacci lattice).

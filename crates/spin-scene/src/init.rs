@@ -26,7 +26,7 @@ use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
 use spin_model::ik::{solve_with_restarts, IkOptions, IkTask};
 use spin_model::sample::{random_configuration, SplitMix64};
 use spin_model::spatial::{rpy_from_rotation, Se3};
-use spin_model::{forward_kinematics, link_pose, JointKind, Robot, RobotData};
+use spin_model::{forward_kinematics, joint_pose, link_pose, JointKind, Robot, RobotData};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -287,12 +287,6 @@ fn is_below(robot: &Robot, l: usize, ancestor: usize) -> bool {
     false
 }
 
-/// The world pose of joint `j`'s frame.
-fn joint_frame(robot: &Robot, data: &RobotData, j: usize) -> Se3 {
-    let child = robot.joints()[j].child_link;
-    link_pose(robot, data, child).compose(&robot.links()[child].placement.inverse())
-}
-
 /// The base-frame centroid of the spheres on `links`.
 fn centroid(
     robot: &Robot,
@@ -318,11 +312,8 @@ fn approach_axis(
     fingers: &[usize],
     spheres: &[LinkSphere],
 ) -> Vector3<f64> {
-    let frame = joint_frame(robot, data, last);
-    let local = match robot.joints()[last].kind {
-        JointKind::Revolute { axis } | JointKind::Prismatic { axis } => axis,
-    };
-    let axis = frame.rot * local;
+    let frame = joint_pose(data, last);
+    let axis = frame.rot * robot.joints()[last].axis();
     let finger_links = |l: usize| fingers.iter().any(|&f| robot.supports(f, l));
     let toward = centroid(robot, data, spheres, finger_links).unwrap_or(tool.trans) - frame.trans;
     if axis.dot(&toward) < 0.0 {
@@ -370,8 +361,8 @@ fn tcp_offset(
     notes.push(format!(
         "tcp_offset: xyz {:?} rpy {:?} (SPIN's TCP z is the approach axis: the last arm \
          joint's axis, away from the arm{})",
-        round3(offset.trans.into()),
-        round3(rpy_from_rotation(&offset.rot)),
+        offset.trans.map(round6).as_slice(),
+        rpy_from_rotation(&offset.rot).map(round6),
         if moved {
             ", at the fingers' centroid"
         } else {
@@ -379,10 +370,6 @@ fn tcp_offset(
         }
     ));
     Some(offset)
-}
-
-fn round3(v: [f64; 3]) -> [f64; 3] {
-    v.map(|x| (x * 1e4).round() / 1e4 + 0.0)
 }
 
 /// The hand, if the wrist moves finger joints: their closed limit is the one that brings
@@ -640,7 +627,7 @@ pub fn relative(path: &Path, dir: &Path) -> String {
 fn list(values: &[f64]) -> String {
     values
         .iter()
-        .map(|v| format!("{}", (v * 1e6).round() / 1e6 + 0.0))
+        .map(|&v| format!("{}", round6(v)))
         .collect::<Vec<_>>()
         .join(", ")
 }
@@ -897,12 +884,9 @@ fn mount_floor(robot: &crate::RobotModel, q: &[f64]) -> Option<f64> {
     forward_kinematics(r, &mut data, q);
     let vertical = |j: usize| {
         matches!(r.joints()[j].kind, JointKind::Revolute { .. })
-            && (joint_frame(r, &data, j).rot
-                * match r.joints()[j].kind {
-                    JointKind::Revolute { axis } | JointKind::Prismatic { axis } => axis,
-                })
-            .cross(&Vector3::z())
-            .norm()
+            && (joint_pose(&data, j).rot * r.joints()[j].axis())
+                .cross(&Vector3::z())
+                .norm()
                 < 1e-4
     };
     let level = |l: usize| (0..r.dof()).all(|j| !r.supports(j, l) || vertical(j));
@@ -942,6 +926,7 @@ fn lower_table(obstacle: &mut toml::Value, floor: Option<f64>, notes: &mut Vec<S
     ));
 }
 
+/// `v` rounded to 1e-6 (µm, µrad), without a negative zero: how drafted files write numbers.
 fn round6(v: f64) -> f64 {
     (v * 1e6).round() / 1e6 + 0.0
 }
