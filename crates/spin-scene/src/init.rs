@@ -3,7 +3,9 @@
 //!
 //! - **TCP**: the link given; else a link whose name says it is a tool frame (`tcp`,
 //!   `grasp`, `tool`, `gripper_frame`, `end_effector`, `ee_link`; the deepest if several);
-//!   else the end of the longest chain, or where fingers branch off it (the hand).
+//!   else the end of the longest chain, or where fingers branch off it (the hand), or the
+//!   link a single jaw moves on when the chain ends in a joint named as a finger
+//!   (`gripper`, `finger`, `jaw`, `claw`).
 //! - **Approach axis**: the last arm joint's axis, pointing away from the arm (the wrist
 //!   roll of a 6- or 7-joint arm). If the TCP's z is not that axis, `tcp_offset` turns it so:
 //!   SPIN's convention is that the TCP's z is the approach axis, so "tool down" is
@@ -21,7 +23,7 @@
 //! overlapping at home, or never near in random configurations over the full joint ranges).
 
 use crate::fit::FitOptions;
-use crate::spheres::{self, LinkSphere, MeshPaths};
+use crate::spheres::{self, CollisionHull, LinkSphere, MeshPaths};
 use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
 use spin_model::ik::{solve_with_restarts, IkOptions, IkTask};
 use spin_model::sample::{random_configuration, SplitMix64};
@@ -76,7 +78,7 @@ fn draft_for(
         None => Vec::new(),
     };
     let paths = MeshPaths::new(urdf.parent().unwrap_or(Path::new(".")), Vec::new());
-    let (spheres, _) = spheres::generate(
+    let (spheres, hulls) = spheres::generate(
         &robot,
         &paths,
         false,
@@ -104,7 +106,7 @@ fn draft_for(
     let tool = link_pose(&robot, &data, tcp_link);
     let axis = approach_axis(&robot, &data, last, &tool, &fingers, &spheres);
     let offset = tcp_offset(
-        &robot, &data, &tool, &axis, named, &fingers, &spheres, &mut notes,
+        &robot, &data, tcp_link, &tool, &axis, named, &fingers, &spheres, &hulls, &mut notes,
     );
     let hand = guess_hand(
         &robot,
@@ -210,6 +212,14 @@ fn tool_name_score(name: &str) -> u8 {
     }
 }
 
+/// A joint's name says it moves a finger or a jaw.
+fn is_finger_name(name: &str) -> bool {
+    let n = name.to_ascii_lowercase();
+    ["gripper", "finger", "jaw", "claw"]
+        .iter()
+        .any(|k| n.contains(k))
+}
+
 /// The TCP link and whether it was named (by the user or by the URDF's link names).
 fn pick_tcp(
     robot: &Robot,
@@ -265,6 +275,23 @@ fn pick_tcp(
         match body {
             Some(j) => body = robot.joints()[j].parent,
             None => break,
+        }
+    }
+    // A single jaw at the chain's end (a revolute jaw against a fixed one, as on the Unitree
+    // Z1 or the SO-101) does not branch: its joint's name says it is the hand.
+    if let Some(jaw) = links[leaf]
+        .joint
+        .filter(|&j| is_finger_name(&robot.joints()[j].name))
+    {
+        let child = robot.joints()[jaw].child_link;
+        if let Some((hand, _)) = &links[child].parent {
+            notes.push(format!(
+                "tcp: '{}', the link the jaw '{}' moves on (its name says it is a finger; no \
+                 link is named as a tool frame; --tcp to choose one)",
+                links[*hand].name,
+                robot.joints()[jaw].name
+            ));
+            return Ok((*hand, false));
         }
     }
     notes.push(format!(
@@ -323,18 +350,30 @@ fn approach_axis(
     }
 }
 
+/// How far short of the jaws' tips (m) an unnamed TCP is put: where a grasp closes, as the
+/// Franka Hand's TCP sits between its fingertip pads.
+const FINGERTIP_DEPTH: f64 = 0.02;
+
+/// How far (m) a claw's TCP is put from its fixed jaw's face, on
+/// the moving jaw's side: an object up to 4 cm across then lies between the jaws, not under
+/// the fixed one.
+const JAW_GAP: f64 = 0.02;
+
 /// The `tcp_offset` that makes the TCP's z the approach axis `axis` (and, for a TCP that
-/// was not named, moves it along that axis to the fingers' centroid), or `None` if the
-/// TCP's frame already is that.
+/// was not named, moves it along that axis to [`FINGERTIP_DEPTH`] short of the jaws' tips:
+/// the farthest point of the fingers' and the fixed jaw's spheres, and for a claw
+/// [`JAW_GAP`] off its fixed jaw), or `None` if the TCP's frame already is that.
 #[allow(clippy::too_many_arguments)]
 fn tcp_offset(
     robot: &Robot,
     data: &RobotData,
+    tcp: usize,
     tool: &Se3,
     axis: &Vector3<f64>,
     named: bool,
     fingers: &[usize],
     spheres: &[LinkSphere],
+    hulls: &[CollisionHull],
     notes: &mut Vec<String>,
 ) -> Option<Se3> {
     let local = tool.rot.transpose() * axis;
@@ -347,27 +386,82 @@ fn tcp_offset(
         let turn = Unit::new_normalize(z.cross(&local));
         *Rotation3::from_axis_angle(&turn, z.dot(&local).clamp(-1.0, 1.0).acos()).matrix()
     };
-    let finger_links = |l: usize| fingers.iter().any(|&f| robot.supports(f, l));
-    let along = match centroid(robot, data, spheres, finger_links) {
-        Some(c) if !named => (tool.rot.transpose() * (c - tool.trans)).dot(&local),
-        _ => 0.0,
-    };
-    let moved = along.abs() > 1e-3;
+    // The TCP's place on the jaws, in the TCP link's frame (none for a named TCP).
+    let mut place = Vector3::zeros();
+    let mut said = String::new();
+    if !named && !fingers.is_empty() {
+        // The jaws' surface, in the TCP link's frame, with whether it is fixed: the links
+        // below the TCP link (the fixed jaw, if any) and on the fingers, by their collision
+        // meshes' hull vertices (the spheres overshoot them by up to the fit's bound), or by
+        // their spheres (exact for primitives).
+        let jaw = |l: usize| {
+            let moving = fingers.iter().any(|&f| robot.supports(f, l));
+            (moving || is_below(robot, l, tcp)).then_some(!moving)
+        };
+        let local_point = |l: usize, p: &Vector3<f64>| {
+            tool.rot.transpose() * (link_pose(robot, data, l).transform_point(p) - tool.trans)
+        };
+        let meshed = |l: usize| hulls.iter().any(|h| h.link == l);
+        let jaws: Vec<(Vector3<f64>, f64, bool)> = hulls
+            .iter()
+            .filter_map(|h| jaw(h.link).map(|fixed| (h, fixed)))
+            .flat_map(|(h, fixed)| {
+                h.points.iter().map(move |p| {
+                    (
+                        local_point(h.link, &h.origin.transform_point(p)),
+                        0.0,
+                        fixed,
+                    )
+                })
+            })
+            .chain(spheres.iter().filter(|s| !meshed(s.link)).filter_map(|s| {
+                jaw(s.link).map(|fixed| (local_point(s.link, &s.center), s.radius, fixed))
+            }))
+            .collect();
+        if let Some(tip) = jaws
+            .iter()
+            .map(|(p, r, _)| p.dot(&local) + r)
+            .reduce(f64::max)
+        {
+            let along = tip - FINGERTIP_DEPTH;
+            place = local * along;
+            said = ", 2 cm short of the jaws' tips".into();
+            // A fixed jaw reaching past that depth (a claw: one jaw closing on a fixed one)
+            // puts the TCP on the open side of its face, where an object lies against it.
+            let fixed: Vec<&(Vector3<f64>, f64, bool)> = jaws
+                .iter()
+                .filter(|(p, _, fixed)| *fixed && p.dot(&local) >= along)
+                .collect();
+            let side = fixed
+                .iter()
+                .map(|(p, _, _)| p - local * p.dot(&local))
+                .sum::<Vector3<f64>>()
+                / fixed.len().max(1) as f64;
+            if side.norm() > 1e-3 {
+                let open = -side.normalize();
+                let face = fixed
+                    .iter()
+                    .map(|(p, r, _)| p.dot(&open) + r)
+                    .fold(f64::MIN, f64::max);
+                place += open * (face + JAW_GAP);
+                said += &format!(
+                    ", {} cm off the fixed jaw's face toward the moving jaw",
+                    JAW_GAP * 100.0
+                );
+            }
+        }
+    }
+    let moved = place.norm() > 1e-3;
     if rot == Matrix3::identity() && !moved {
         notes.push("tcp_offset: none (the TCP's z is the approach axis)".into());
         return None;
     }
-    let offset = Se3::new(rot, local * if moved { along } else { 0.0 });
+    let offset = Se3::new(rot, if moved { place } else { Vector3::zeros() });
     notes.push(format!(
         "tcp_offset: xyz {:?} rpy {:?} (SPIN's TCP z is the approach axis: the last arm \
-         joint's axis, away from the arm{})",
+         joint's axis, away from the arm{said})",
         offset.trans.map(round6).as_slice(),
         rpy_from_rotation(&offset.rot).map(round6),
-        if moved {
-            ", at the fingers' centroid"
-        } else {
-            ""
-        }
     ));
     Some(offset)
 }
@@ -408,8 +502,11 @@ fn guess_hand(
             q[j] = v;
             set_followers(robot, fingers, &mut q);
             forward_kinematics(robot, &mut data, &q);
+            // Nearness to the approach axis through the TCP link (a claw's TCP is off it).
             let tool = offset.map_or(link_pose(robot, &data, tcp), |x| {
-                link_pose(robot, &data, tcp).compose(x)
+                let along = x.rot.transpose() * x.trans;
+                link_pose(robot, &data, tcp)
+                    .compose(&Se3::new(x.rot, x.rot * Vector3::new(0.0, 0.0, along.z)))
             });
             let moved = |l: usize| robot.supports(j, l);
             centroid(robot, &data, spheres, moved).map_or(0.0, |c| {
@@ -1103,7 +1200,19 @@ mod tests {
         // The approach axis in the base frame, turned a quarter away from the link's z.
         let axis = tool.rot * Vector3::y();
         let mut notes = Vec::new();
-        let offset = tcp_offset(&robot, &data, &tool, &axis, true, &[], &[], &mut notes).unwrap();
+        let offset = tcp_offset(
+            &robot,
+            &data,
+            hand,
+            &tool,
+            &axis,
+            true,
+            &[],
+            &[],
+            &[],
+            &mut notes,
+        )
+        .unwrap();
         let z = tool.rot * offset.rot * Vector3::z();
         assert!((z - axis).norm() < 1e-12, "{z} vs {axis}");
         assert!(
@@ -1111,8 +1220,106 @@ mod tests {
             "{notes:?}"
         );
         let z = tool.rot * Vector3::z();
-        let aligned = tcp_offset(&robot, &data, &tool, &z, true, &[], &[], &mut notes);
+        let aligned = tcp_offset(
+            &robot,
+            &data,
+            hand,
+            &tool,
+            &z,
+            true,
+            &[],
+            &[],
+            &[],
+            &mut notes,
+        );
         assert!(aligned.is_none());
+    }
+
+    /// The OBJ text of the box `lo`…`hi` (8 corners, 12 triangles).
+    fn box_obj(lo: [f64; 3], hi: [f64; 3]) -> String {
+        let mut text = String::new();
+        for i in 0..8 {
+            let c = |k: usize| if i >> k & 1 == 1 { hi[k] } else { lo[k] };
+            text += &format!("v {} {} {}\n", c(0), c(1), c(2));
+        }
+        for f in [
+            [1, 3, 2],
+            [2, 3, 4],
+            [5, 6, 7],
+            [6, 8, 7],
+            [1, 2, 5],
+            [2, 6, 5],
+            [3, 7, 4],
+            [4, 7, 8],
+            [1, 5, 3],
+            [3, 5, 7],
+            [2, 4, 6],
+            [4, 8, 6],
+        ] {
+            text += &format!("f {} {} {}\n", f[0], f[1], f[2]);
+        }
+        text
+    }
+
+    /// A claw — one jaw, named as a finger, closing on a jaw fixed to the hand, with no tool
+    /// frame named — gets its TCP on the hand, 2 cm short of the jaws' tips and
+    /// [`JAW_GAP`] off the fixed jaw's face toward the moving one (the Panda with its right
+    /// finger made a fixed jaw: tips at 0.1104 m, the fixed face at y = −0.01 m).
+    #[test]
+    fn a_claw_gets_its_tcp_between_the_jaws_near_their_tips() {
+        let dir = std::env::temp_dir().join(format!("spin-claw-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let text = std::fs::read_to_string(panda_urdf()).unwrap();
+        let cut = |text: &str, from: &str, to: &str| {
+            let a = text.find(from).unwrap();
+            let b = a + text[a..].find(to).unwrap() + to.len();
+            format!("{}{}", &text[..a], &text[b..])
+        };
+        let text = cut(&text, "<link name=\"panda_rightfinger\">", "</joint>");
+        let text = cut(&text, "<link name=\"panda_tcp\"/>", "</joint>");
+        let fixed_jaw =
+            "<collision><geometry><mesh filename=\"fixed.obj\"/></geometry></collision>";
+        let hand = text.find("<link name=\"panda_hand\">").unwrap();
+        let end = hand + text[hand..].find("</link>").unwrap();
+        let text = format!("{}{fixed_jaw}\n  {}", &text[..end], &text[end..]);
+        let moving_jaw =
+            "<collision><geometry><mesh filename=\"moving.obj\"/></geometry></collision>";
+        let a = text.find("<link name=\"panda_leftfinger\">").unwrap();
+        let b = a + text[a..].find("<collision>").unwrap();
+        let c = b + text[b..].find("</collision>").unwrap() + "</collision>".len();
+        let text = format!("{}{moving_jaw}{}", &text[..b], &text[c..]);
+        std::fs::write(
+            dir.join("fixed.obj"),
+            box_obj([-0.01, -0.03, 0.058], [0.01, -0.01, 0.108]),
+        )
+        .unwrap();
+        std::fs::write(
+            dir.join("moving.obj"),
+            box_obj([-0.01, 0.0, 0.002], [0.01, 0.02, 0.052]),
+        )
+        .unwrap();
+        let urdf = dir.join("claw.urdf");
+        std::fs::write(&urdf, text).unwrap();
+        let draft = draft_robot_file(&urdf, &dir.join("claw.toml"), None, None).unwrap();
+        assert!(
+            draft.text.contains("tcp = \"panda_hand\""),
+            "{}",
+            draft.text
+        );
+        assert!(
+            draft
+                .text
+                .contains("tcp_offset = { xyz = [0, 0.01, 0.0904], rpy = [0, 0, 0] }"),
+            "{}\n{:?}",
+            draft.text,
+            draft.notes
+        );
+        assert!(
+            draft.text.contains("joints = [\"panda_finger_joint1\"]"),
+            "{}",
+            draft.text
+        );
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     /// A robot file's `tcp_offset` adds the frame `spin_tcp` at that offset and makes it the

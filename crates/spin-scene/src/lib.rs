@@ -61,7 +61,7 @@
 //! tcp = "panda_tcp"
 //! home = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785, 0.04, 0.04]
 //! gripper_links = ["panda_hand", "panda_leftfinger", "panda_rightfinger"]
-//! allowed_self_collisions = [["panda_link5", "panda_hand"]]
+//! allowed_self_collisions = [["panda_link5", "panda_hand"]]  # besides adjacent links and finger pairs
 //! link_spheres = [{ link = "panda_link0", spheres = [[0.0, 0.0, 0.05, 0.09]] }]
 //!
 //! [hand]                             # the grasp command moves these between home and closed

@@ -65,6 +65,20 @@ pub struct Hand {
     pub force: f64,
 }
 
+/// The link pairs the hand's finger joints both move (each by its own joint): jaws close on
+/// each other by design (on the object, or on nothing), so they are not a self-collision —
+/// MoveIt's setup assistant finds them "never" or "adjacent" for the same reason.
+fn finger_link_pairs(robot: &Robot, fingers: &[usize]) -> Vec<(usize, usize)> {
+    let moved: Vec<usize> = (0..robot.links().len())
+        .filter(|&l| fingers.iter().any(|&j| robot.supports(j, l)))
+        .collect();
+    let mut pairs = Vec::new();
+    for (k, &a) in moved.iter().enumerate() {
+        pairs.extend(moved[k + 1..].iter().map(|&b| (a.min(b), a.max(b))));
+    }
+    pairs
+}
+
 /// A problem in a robot file's `[hand]`: the byte offset it is at, if more precise than the
 /// table, and what is wrong.
 type HandError = (Option<usize>, String);
@@ -350,7 +364,10 @@ impl RobotModel {
         let home = reader.home(&spec.home)?;
         let gripper = reader.gripper(&spec.gripper_links)?;
         let hand = reader.hand(&home, &spec.hand)?;
-        let allowed = reader.allowed(&spec.allowed_self_collisions)?;
+        let mut allowed = reader.allowed(&spec.allowed_self_collisions)?;
+        if let Some(hand) = &hand {
+            allowed.extend(finger_link_pairs(&robot, &hand.joints));
+        }
         let mut warnings = Vec::new();
         let paths = spheres::MeshPaths::new(
             urdf.parent().unwrap_or(Path::new(".")),

@@ -1,6 +1,7 @@
 //! Which sphere pairs a robot model checks for self-collision, by MoveIt Setup Assistant's
 //! rules made conservative: no pair on one link or on adjacent links (rigidly joined, or
-//! parent and child), none on a link pair the robot file allows, none on a link pair whose
+//! parent and child), none on a link pair the robot file allows or the hand's fingers both
+//! move (jaws close on each other by design), none on a link pair whose
 //! spheres overlap at home (the "default" rule, with a warning), and none on a link pair
 //! that never comes near touching in random configurations (the "never" rule).
 
