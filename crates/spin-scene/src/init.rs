@@ -19,8 +19,10 @@
 //!   of the reach, the highest of 40, 30, 20, 10 % of it that works, three yaws) whose arm joints are farthest inside their limits
 //!   and whose moving links stay above the base plane.
 //!
-//! Self-collision pairs are not written: loading the file picks them (links adjacent, or
-//! overlapping at home, or never near in random configurations over the full joint ranges).
+//! - **Self-collision exclusions** (`allowed_self_collisions`): a MoveIt SRDF's
+//!   `disable_collisions` (`--srdf`), and the link pairs whose collision geometry (mesh
+//!   hulls) never touches in 10 000 random configurations over the full joint ranges. Loading the file leaves out adjacent links, finger pairs and pairs overlapping
+//!   at home besides.
 
 use crate::fit::FitOptions;
 use crate::spheres::{self, CollisionHull, LinkSphere, MeshPaths};
@@ -73,7 +75,7 @@ fn draft_for(
     srdf: Option<&Path>,
 ) -> Result<RobotDraft, String> {
     let mut notes = Vec::new();
-    let allowed = match srdf {
+    let mut allowed = match srdf {
         Some(path) => srdf_allowed_pairs(&robot, path, &mut notes)?,
         None => Vec::new(),
     };
@@ -87,6 +89,7 @@ fn draft_for(
         &mut Vec::new(),
         None,
     )?;
+    never_touching_pairs(&robot, &hulls, &mut allowed, &mut notes);
     let (tcp_link, named) = pick_tcp(&robot, tcp, &mut notes)?;
     let arm: Vec<usize> = (0..robot.dof())
         .filter(|&j| robot.supports(j, tcp_link))
@@ -195,6 +198,38 @@ fn srdf_allowed_pairs(
         path.display()
     ));
     Ok(pairs)
+}
+
+/// Adds to `allowed` the link pairs whose collision geometry never touches in random
+/// configurations ([`crate::self_collision::never_touching_link_pairs`]), as MoveIt's setup
+/// assistant does. The loader's own "never" rule works on the spheres, whose overshoot
+/// keeps pairs that cannot touch: on the xArm7 with its gripper this rule adds 39 pairs
+/// (9327 → 6776 sphere pairs), and their false repulsion had made even ORACLE slower
+/// than PT.
+fn never_touching_pairs(
+    robot: &Robot,
+    hulls: &[CollisionHull],
+    allowed: &mut Vec<AllowedPair>,
+    notes: &mut Vec<String>,
+) {
+    use crate::self_collision::GEOMETRY_NEVER_SAMPLES;
+    let links = robot.links();
+    let reason = format!("never touching in {GEOMETRY_NEVER_SAMPLES} random configurations");
+    let mut added = 0;
+    for (a, b) in crate::self_collision::never_touching_link_pairs(robot, hulls) {
+        let (a, b) = (links[a].name.clone(), links[b].name.clone());
+        let listed = allowed
+            .iter()
+            .any(|(x, y, _)| (x == &a && y == &b) || (x == &b && y == &a));
+        if !listed {
+            allowed.push((a, b, reason.clone()));
+            added += 1;
+        }
+    }
+    notes.push(format!(
+        "allowed_self_collisions: {added} link pairs whose collision geometry (mesh hulls and \
+         primitives) was {reason}"
+    ));
 }
 
 /// How much a link's name says it is a tool frame (0: not at all).
@@ -791,7 +826,8 @@ fn render(
     if !allowed.is_empty() {
         let _ = writeln!(
             t,
-            "# Link pairs never checked for self-collision (from the MoveIt SRDF, with its reason)."
+            "# Link pairs never checked for self-collision, with the reason: from the MoveIt \
+             SRDF, or never touching in random configurations."
         );
         let _ = writeln!(t, "allowed_self_collisions = [");
         for (a, b, reason) in allowed {
@@ -1169,6 +1205,12 @@ mod tests {
             "panda_tcp's z is the approach axis"
         );
         assert!(draft.text.contains("closed = [0, 0]"), "{}", draft.text);
+        // MoveIt's "never" rule on the URDF's primitives: the base and link2 cannot touch;
+        // the hand can fold back onto the base.
+        assert!(draft.text.contains(
+            "[\"panda_link0\", \"panda_link2\"], # never touching in 10000 random configurations"
+        ));
+        assert!(!draft.text.contains("[\"panda_link0\", \"panda_hand\"]"));
         let robot = Robot::from_urdf_file(&urdf).unwrap();
         let line = draft
             .text
