@@ -25,22 +25,31 @@ fn set_states(d: &Bound<'_, PyDict>, states: &[StepState]) -> PyResult<()> {
     d.set_item("belief", vec_rows(d.py(), &b))
 }
 
-/// Reads an input log (.csv or .jsonl): returns a dict with `metadata` (dict of str), `t`
-/// (n), `axes` (n × 6, device axes in [−1, 1]), `buttons` (n, int) and, when the log records
-/// state, `q` and `belief` (n × dof, n × hypotheses). `lenient` skips malformed lines (their
-/// count is `skipped`); `raw_scale` divides raw counts. Raises spin_sa.LogError (file:line) or
-/// FileNotFoundError.
+/// Reads an input log — every format `spin-sa replay` reads: .csv, .jsonl, .mcap (a SPIN
+/// session, or ROS 2 messages), a rosbag2 bag directory or .db3 — and returns a dict with
+/// `metadata` (dict of str), `t` (n), `axes` (n × 6, device axes in [−1, 1]), `buttons` (n,
+/// int) and, when the log records state, `q` and `belief` (n × dof, n × hypotheses).
+/// `lenient` skips malformed lines or messages (their count is `skipped`); `raw_scale`
+/// divides raw counts (for a bag: the device's full scale, default 350); `topic` picks a
+/// bag's input topic and `spacenav_full_scale` is spacenav_node's (default 512). Raises
+/// spin_sa.LogError (file:line or file: message N) or FileNotFoundError.
 #[pyfunction]
-#[pyo3(signature = (path, lenient=false, raw_scale=None))]
+#[pyo3(signature = (path, lenient=false, raw_scale=None, topic=None, spacenav_full_scale=None))]
 pub(crate) fn read_log<'py>(
     py: Python<'py>,
     path: std::path::PathBuf,
     lenient: bool,
     raw_scale: Option<f64>,
+    topic: Option<String>,
+    spacenav_full_scale: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let (log, skipped) =
-        spin_io::log::read(&path, spin_io::log::ReadOptions { lenient, raw_scale })
-            .map_err(log_error)?;
+    let options = spin_io::log::ReadOptions {
+        lenient,
+        raw_scale,
+        topic,
+        spacenav_full_scale,
+    };
+    let (log, skipped) = spin_io::log::read(&path, options).map_err(log_error)?;
     let d = PyDict::new(py);
     d.set_item("metadata", log.metadata.clone())?;
     set_times(&d, &log.samples)?;

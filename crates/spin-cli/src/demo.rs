@@ -50,7 +50,8 @@ pub struct Args {
     /// the operator's device samples with the state after each; `spin-sa replay` replays it).
     #[arg(long, default_value = "out/demo")]
     out: PathBuf,
-    /// Where to write the session log instead (.csv or .jsonl).
+    /// Where to write the session log instead (.csv, .jsonl, or .mcap: JSON channels
+    /// /spin/input and /spin/state that Foxglove opens).
     #[arg(long)]
     log: Option<PathBuf>,
     /// Also write a recording for the Rerun viewer (.rrd; build with --features rerun);

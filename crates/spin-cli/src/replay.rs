@@ -23,7 +23,10 @@ use std::sync::Arc;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Logs to replay (.csv, .jsonl), or folders of them (replayed in parallel).
+    /// Logs to replay: SPIN's (.csv, .jsonl, .mcap), other tools' CSV, or ROS 2 bags (a
+    /// bag directory with its metadata.yaml, or a bare .mcap or .db3 file, of
+    /// sensor_msgs/Joy or geometry_msgs/Twist[Stamped] from spacenav_node); or folders of
+    /// them (replayed in parallel).
     #[arg(required = true)]
     logs: Vec<PathBuf>,
     /// Scene: a bundled scene's name or a scene file. Default: the scene the log names.
@@ -54,9 +57,19 @@ pub struct Args {
     /// Default: device axes (SPIN's own logs).
     #[arg(long, value_name = "PRESET")]
     log_convention: Option<String>,
-    /// The axes are raw device counts: divide by this (e.g. 350) and clip to [−1, 1].
+    /// The axes are raw device counts: divide by this (e.g. 350) and clip to [−1, 1]. For a
+    /// bag: the device's full scale its counts are divided by (default 350, as SPIN's own
+    /// HID reading).
     #[arg(long, value_name = "COUNTS")]
     raw_scale: Option<f64>,
+    /// A bag's input topic. Default: its one sensor_msgs/Joy topic, else its one
+    /// geometry_msgs/Twist or TwistStamped topic.
+    #[arg(long)]
+    topic: Option<String>,
+    /// The full_scale parameter spacenav_node ran with when the bag was recorded (its axes
+    /// are spacenavd counts divided by it).
+    #[arg(long, value_name = "COUNTS", default_value_t = spin_io::log::rosbag::SPACENAV_FULL_SCALE)]
+    spacenav_full_scale: f64,
     /// Skip and count malformed lines instead of failing.
     #[arg(long)]
     lenient: bool,
@@ -76,24 +89,27 @@ pub struct Args {
     rerun: bool,
 }
 
-/// The log files named by `paths` (folders expanded to their .csv / .jsonl / .ndjson files,
-/// sorted).
+/// The logs named by `paths`: a bag directory is one log; other folders are expanded to
+/// the logs in them (.csv, .jsonl, .ndjson, .mcap, .db3 files and bag directories), sorted.
 fn expand(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
     let mut out = Vec::new();
     for p in paths {
-        if p.is_dir() {
+        if p.is_dir() && !spin_io::log::rosbag::is_bag_dir(p) {
             let mut found: Vec<PathBuf> = std::fs::read_dir(p)
                 .map_err(|e| format!("{}: {e}", p.display()))?
                 .filter_map(|e| e.ok().map(|e| e.path()))
                 .filter(|f| {
-                    f.extension()
-                        .and_then(|e| e.to_str())
-                        .is_some_and(|e| ["csv", "jsonl", "ndjson"].contains(&e))
+                    spin_io::log::rosbag::is_bag_dir(f)
+                        || f.is_file()
+                            && f.extension().and_then(|e| e.to_str()).is_some_and(|e| {
+                                ["csv", "jsonl", "ndjson", "mcap", "db3"].contains(&e)
+                            })
                 })
                 .collect();
             if found.is_empty() {
                 return Err(format!(
-                    "{}: no .csv, .jsonl or .ndjson logs in this folder",
+                    "{}: no logs in this folder (.csv, .jsonl, .ndjson, .mcap, .db3, or rosbag2 \
+                     bag directories)",
                     p.display()
                 ));
             }
@@ -220,6 +236,8 @@ fn read_jobs(
     let options = ReadOptions {
         lenient: args.lenient,
         raw_scale: args.raw_scale,
+        topic: args.topic.clone(),
+        spacenav_full_scale: Some(args.spacenav_full_scale),
     };
     let choices = LogChoices {
         scene: args.scene.clone(),
@@ -232,7 +250,7 @@ fn read_jobs(
     let mut jobs = Vec::new();
     let mut notes = String::new();
     for path in files {
-        let (mut log, skipped) = log::read(&path, options).map_err(|e| e.to_string())?;
+        let (mut log, skipped) = log::read(&path, options.clone()).map_err(|e| e.to_string())?;
         spin_session::episode::check_duration(
             &format!("{}: the log's time span", path.display()),
             log.duration().max(1e-3),

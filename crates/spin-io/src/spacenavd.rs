@@ -81,11 +81,15 @@ pub fn parse_event(bytes: &[u8; 32]) -> Result<Event, String> {
     }
 }
 
-/// spacenavd's default frame → the HID frame: `(x, −z, −y, rx, −rz, −ry)`, each count clamped
-/// to ±[`COUNT_RANGE`] first (so a negated `−2³¹` cannot wrap).
+/// spacenavd's default frame → the HID frame: `(x, −z, −y, rx, −rz, −ry)`.
+pub fn spnav_to_hid<T: Copy + std::ops::Neg<Output = T>>(a: [T; 6]) -> [T; 6] {
+    [a[0], -a[2], -a[1], a[3], -a[5], -a[4]]
+}
+
+/// spacenavd's counts in the HID frame ([`spnav_to_hid`]), each clamped to ±[`COUNT_RANGE`]
+/// first (so a negated `−2³¹` cannot wrap).
 pub fn to_hid_frame(a: [i32; 6]) -> [i16; 6] {
-    let c = clamp_count;
-    [c(a[0]), -c(a[2]), -c(a[1]), c(a[3]), -c(a[5]), -c(a[4])]
+    spnav_to_hid(a.map(clamp_count))
 }
 
 /// Applies an event at time `now` (s) to the device input.

@@ -60,8 +60,8 @@ pub struct Args {
     /// End the session after this long (s); default: when it ends by itself or on quit.
     #[arg(long)]
     duration: Option<f64>,
-    /// The session log (.csv or .jsonl); the state after each sample is recorded, so
-    /// `spin-sa replay` can verify it.
+    /// The session log (.csv, .jsonl, or .mcap for Foxglove); the state after each sample
+    /// is recorded, so `spin-sa replay` can verify it.
     #[arg(long, default_value = "out/teleop/session.csv")]
     log: PathBuf,
     /// Rerun: stream to a viewer running on this machine (port 9876) while the session runs,

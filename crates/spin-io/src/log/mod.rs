@@ -1,5 +1,5 @@
-//! Input logs: the device samples of a session (and optionally the state after each), as CSV
-//! or JSON Lines, read strictly.
+//! Input logs: the device samples of a session (and optionally the state after each), as CSV,
+//! JSON Lines or MCAP, read strictly; and ROS 2 bags of SpaceMouse input ([`rosbag`]).
 //!
 //! **CSV**: optional metadata lines `# key: value` first, then a header naming the columns,
 //! then one sample per line. Required columns `t,x,y,z,roll,pitch,yaw` (time in s; axes in
@@ -25,7 +25,9 @@
 //! empty result stay errors). Numbers are written in Rust's shortest round-trip form, so a log
 //! read back is bit-identical to what was recorded.
 
+pub mod mcap;
 mod read;
+pub mod rosbag;
 #[cfg(test)]
 mod tests;
 mod write;
@@ -87,18 +89,37 @@ pub enum Format {
     Csv,
     /// JSON Lines.
     JsonLines,
+    /// MCAP: a SPIN session (its JSON channels, see [`mcap::INPUT_TOPIC`]), or ROS 2
+    /// messages (a rosbag2 storage file or another recorder's), read as a bag.
+    Mcap,
+    /// A rosbag2 sqlite3 storage file (`.db3`).
+    Sqlite3,
+    /// A rosbag2 bag directory: `metadata.yaml` and the storage files it lists.
+    BagDirectory,
 }
 
 impl Format {
-    /// From a file name: `.csv`, or `.jsonl` / `.ndjson`.
+    /// From a path: `.csv`, `.jsonl` / `.ndjson`, `.mcap`, `.db3`, or a directory holding a
+    /// `metadata.yaml`.
     pub fn from_path(path: &Path) -> Result<Format, LogError> {
+        if rosbag::is_bag_dir(path) {
+            return Ok(Format::BagDirectory);
+        }
         match path.extension().and_then(|e| e.to_str()) {
             Some("csv") => Ok(Format::Csv),
             Some("jsonl") | Some("ndjson") => Ok(Format::JsonLines),
+            Some("mcap") => Ok(Format::Mcap),
+            Some("db3") => Ok(Format::Sqlite3),
             _ => Err(LogError {
                 path: path.to_path_buf(),
                 line: None,
-                message: "unknown log format: expected a .csv, .jsonl or .ndjson file".into(),
+                message: if path.is_dir() {
+                    "a folder without metadata.yaml is not a rosbag2 bag".into()
+                } else {
+                    "unknown log format: expected a .csv, .jsonl, .ndjson, .mcap or .db3 file, \
+                     or a rosbag2 bag directory"
+                        .into()
+                },
                 io_kind: None,
             }),
         }
@@ -106,12 +127,18 @@ impl Format {
 }
 
 /// How to read.
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[derive(Clone, Debug, PartialEq, Default)]
 pub struct ReadOptions {
-    /// Skip (and count) bad sample lines instead of failing.
+    /// Skip (and count) bad sample lines (bag messages) instead of failing.
     pub lenient: bool,
-    /// The axes are raw device counts: divide by this and clip to [−1, 1].
+    /// The axes are raw device counts: divide by this and clip to [−1, 1]. For a bag: the
+    /// device's full scale (default [`crate::hid::FULL_SCALE_COUNTS`]).
     pub raw_scale: Option<f64>,
+    /// A bag's input topic (default: the one Joy topic, else the one Twist topic).
+    pub topic: Option<String>,
+    /// spacenav_node's `full_scale` the bag was recorded with (default
+    /// [`rosbag::SPACENAV_FULL_SCALE`]).
+    pub spacenav_full_scale: Option<f64>,
 }
 
 /// A log that could not be read (or written).
@@ -160,17 +187,29 @@ pub struct Skipped {
     pub reason: String,
 }
 
-/// Reads the log at `path` (format from its extension); also returns the lines skipped in
-/// lenient mode.
+/// Reads the log at `path` (format from [`Format::from_path`]); also returns the lines (bag
+/// messages) skipped in lenient mode.
 pub fn read(path: &Path, options: ReadOptions) -> Result<(InputLog, Vec<Skipped>), LogError> {
-    let format = Format::from_path(path)?;
-    let bytes = spin_model::files::read_bounded(path, spin_model::files::LOG_LIMIT, "log")
-        .map_err(|e| LogError::io(path, &e))?;
-    let text = String::from_utf8(bytes).map_err(|e| LogError {
-        path: path.to_path_buf(),
-        line: None,
-        message: format!("not UTF-8 text (byte {})", e.utf8_error().valid_up_to()),
-        io_kind: None,
-    })?;
-    parse(&text, format, path, options)
+    match Format::from_path(path)? {
+        Format::Mcap => mcap::read(path, &options),
+        Format::Sqlite3 => {
+            let bag = rosbag::read_db3_file(path)?;
+            rosbag::to_input_log(bag, path, &options, "rosbag2 (sqlite3)")
+        }
+        Format::BagDirectory => {
+            let bag = rosbag::read_bag_dir(path)?;
+            rosbag::to_input_log(bag, path, &options, "rosbag2")
+        }
+        text => {
+            let bytes = spin_model::files::read_bounded(path, spin_model::files::LOG_LIMIT, "log")
+                .map_err(|e| LogError::io(path, &e))?;
+            let text_content = String::from_utf8(bytes).map_err(|e| LogError {
+                path: path.to_path_buf(),
+                line: None,
+                message: format!("not UTF-8 text (byte {})", e.utf8_error().valid_up_to()),
+                io_kind: None,
+            })?;
+            parse(&text_content, text, path, options)
+        }
+    }
 }

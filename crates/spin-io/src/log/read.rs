@@ -14,42 +14,35 @@ pub fn parse(
     options: ReadOptions,
 ) -> Result<(InputLog, Vec<Skipped>), LogError> {
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-    if let Some(s) = options.raw_scale {
-        if !(s.is_finite() && s > 0.0) {
-            return Err(error(
-                path,
-                None,
-                format!("raw scale {s} must be a positive number"),
-            ));
-        }
-    }
+    check_raw_scale(path, &options)?;
     let lines: Vec<&str> = text.lines().collect();
-    let mut reader = Reader {
-        path,
-        options,
-        line_count: lines.len(),
-        truncated_last: !text.is_empty() && !text.ends_with('\n'),
-        log: InputLog::default(),
-        skipped: Vec::new(),
-        last_t: f64::NEG_INFINITY,
-    };
+    let mut reader = Reader::new(path, options);
+    reader.line_count = lines.len();
+    reader.truncated_last = !text.is_empty() && !text.ends_with('\n');
     match format {
         Format::Csv => reader.csv(&lines)?,
         Format::JsonLines => reader.json_lines(&lines)?,
+        binary => {
+            return Err(error(
+                path,
+                None,
+                format!("{binary:?} is not a text format: read it with log::read"),
+            ))
+        }
     }
-    let Reader { log, skipped, .. } = reader;
-    if log.samples.is_empty() {
-        return Err(error(
+    reader.finish()
+}
+
+/// A raw scale, when given, is a positive number.
+pub(super) fn check_raw_scale(path: &Path, options: &ReadOptions) -> Result<(), LogError> {
+    match options.raw_scale {
+        Some(s) if !(s.is_finite() && s > 0.0) => Err(error(
             path,
             None,
-            if skipped.is_empty() {
-                "empty log: no samples".into()
-            } else {
-                format!("no valid samples ({} lines skipped)", skipped.len())
-            },
-        ));
+            format!("raw scale {s} must be a positive number"),
+        )),
+        _ => Ok(()),
     }
-    Ok((log, skipped))
 }
 
 fn error(path: &Path, line: Option<usize>, message: String) -> LogError {
@@ -61,8 +54,9 @@ fn error(path: &Path, line: Option<usize>, message: String) -> LogError {
     }
 }
 
-/// A log being read: what it has so far.
-struct Reader<'a> {
+/// A log being read: what it has so far. Text formats feed it lines, bags and MCAP
+/// sessions messages (numbered as lines are).
+pub(super) struct Reader<'a> {
     path: &'a Path,
     options: ReadOptions,
     line_count: usize,
@@ -72,14 +66,50 @@ struct Reader<'a> {
     last_t: f64,
 }
 
-impl Reader<'_> {
+impl<'a> Reader<'a> {
+    pub(super) fn new(path: &'a Path, options: ReadOptions) -> Reader<'a> {
+        Reader {
+            path,
+            options,
+            line_count: 0,
+            truncated_last: false,
+            log: InputLog::default(),
+            skipped: Vec::new(),
+            last_t: f64::NEG_INFINITY,
+        }
+    }
+
+    /// Sets the log's metadata (a format that keeps it apart from the samples).
+    pub(super) fn set_metadata(&mut self, metadata: std::collections::BTreeMap<String, String>) {
+        self.log.metadata = metadata;
+    }
+
+    /// The log read, and the lines skipped; no sample is an error.
+    pub(super) fn finish(self) -> Result<(InputLog, Vec<Skipped>), LogError> {
+        let Reader {
+            log, skipped, path, ..
+        } = self;
+        if log.samples.is_empty() {
+            return Err(error(
+                path,
+                None,
+                if skipped.is_empty() {
+                    "empty log: no samples".into()
+                } else {
+                    format!("no valid samples ({} lines skipped)", skipped.len())
+                },
+            ));
+        }
+        Ok((log, skipped))
+    }
+
     fn err(&self, line: Option<usize>, message: String) -> LogError {
         error(self.path, line, message)
     }
 
     /// Takes the sample (and state) of line `line`, or its error: checked, scaled, in time
     /// order; in lenient mode a bad line is skipped and counted.
-    fn accept(
+    pub(super) fn accept(
         &mut self,
         line: usize,
         row: Result<(Sample, Option<StepState>), String>,
@@ -327,7 +357,7 @@ impl Columns {
     }
 }
 
-fn json_row(v: &Value) -> Result<(Sample, Option<StepState>), String> {
+pub(super) fn json_row(v: &Value) -> Result<(Sample, Option<StepState>), String> {
     let Value::Object(o) = v else {
         return Err("a sample must be a JSON object".into());
     };

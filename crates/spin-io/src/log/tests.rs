@@ -58,9 +58,9 @@ fn lenient_skips_and_counts_but_never_returns_an_empty_log() {
     let text = "t,x,y,z,roll,pitch,yaw\n0,0,0,0,0,0,0\n0.1,bad,0,0,0,0,0\n0.05,0,0,0,0,0,0\n0.2,0,0,0,0,0,0\n";
     let lenient = ReadOptions {
         lenient: true,
-        raw_scale: None,
+        ..ReadOptions::default()
     };
-    let (log, skipped) = parse(text, Format::Csv, &p("s.csv"), lenient).unwrap();
+    let (log, skipped) = parse(text, Format::Csv, &p("s.csv"), lenient.clone()).unwrap();
     assert_eq!(log.samples.len(), 3);
     assert_eq!(skipped.len(), 1);
     assert_eq!(skipped[0].line, 3);
@@ -75,8 +75,8 @@ fn lenient_skips_and_counts_but_never_returns_an_empty_log() {
 #[test]
 fn raw_counts_are_scaled_and_clipped() {
     let opts = ReadOptions {
-        lenient: false,
         raw_scale: Some(350.0),
+        ..ReadOptions::default()
     };
     let (log, _) = parse(
         "t,x,y,z,roll,pitch,yaw\n0,175,-350,400,0,0,0\n",
@@ -125,7 +125,7 @@ fn json_lines_read_and_errors() {
 }
 
 #[test]
-fn write_then_read_is_bit_identical_in_both_formats() {
+fn write_then_read_is_bit_identical_in_every_format() {
     let dir = std::env::temp_dir().join(format!("spin-log-{}", std::process::id()));
     let mut meta = BTreeMap::new();
     meta.insert("scene".to_string(), "toy".to_string());
@@ -145,7 +145,7 @@ fn write_then_read_is_bit_identical_in_both_formats() {
             })
             .collect(),
     };
-    for name in ["a.csv", "a.jsonl"] {
+    for name in ["a.csv", "a.jsonl", "a.mcap"] {
         let path = dir.join(name);
         let written = write(&path, &log).unwrap();
         assert_eq!(written, path);
@@ -157,8 +157,68 @@ fn write_then_read_is_bit_identical_in_both_formats() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A short SPIN session as MCAP bytes (written through [`LogWriter`], with metadata added at
+/// the end as a session does).
+fn mcap_session(dir: &Path) -> (PathBuf, Vec<u8>) {
+    std::fs::create_dir_all(dir).unwrap();
+    let path = dir.join("s.mcap");
+    let _ = std::fs::remove_file(&path);
+    let mut meta = BTreeMap::new();
+    meta.insert("scene".to_string(), "toy".to_string());
+    let mut w = LogWriter::create(&path, &meta, Some((1, 2))).unwrap();
+    for k in 0..20 {
+        let s = Sample {
+            t: k as f64 * 0.01,
+            axes: [0.5, 0.0, -0.25, 0.0, 0.0, 0.1],
+            buttons: 1,
+        };
+        let st = StepState {
+            q: vec![k as f64 * 0.1],
+            belief: vec![0.5, 0.5],
+        };
+        w.push(&s, Some(&st)).unwrap();
+    }
+    let mut extra = BTreeMap::new();
+    extra.insert("switches".to_string(), "none".to_string());
+    w.finish_with(&extra).unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    (path, bytes)
+}
+
+#[test]
+fn an_mcap_session_keeps_metadata_added_at_the_end_and_a_truncated_one_is_refused() {
+    let dir = std::env::temp_dir().join(format!("spin-mcap-{}", std::process::id()));
+    let (path, bytes) = mcap_session(&dir);
+    let (log, _) = read(&path, ReadOptions::default()).unwrap();
+    assert_eq!(log.metadata["scene"], "toy");
+    assert_eq!(log.metadata["switches"], "none");
+    assert_eq!((log.samples.len(), log.states.len()), (20, 20));
+    for cut in [bytes.len() - 1, bytes.len() / 2, 9] {
+        std::fs::write(&path, &bytes[..cut]).unwrap();
+        let e = read(&path, ReadOptions::default()).unwrap_err().to_string();
+        assert!(
+            e.starts_with(&format!("{}: ", path.display())) && e.contains("MCAP"),
+            "{e}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 proptest::proptest! {
     #![proptest_config(proptest::prelude::ProptestConfig::with_cases(300))]
+
+    #[test]
+    fn an_mcap_session_with_one_byte_changed_reads_or_is_an_error_with_the_file(pos in 0usize..100_000, byte in proptest::num::u8::ANY) {
+        let dir = std::env::temp_dir().join(format!("spin-mcap-flip-{}", std::process::id()));
+        let (path, mut bytes) = mcap_session(&dir);
+        let k = pos % bytes.len();
+        bytes[k] = byte;
+        std::fs::write(&path, &bytes).unwrap();
+        if let Err(e) = read(&path, ReadOptions::default()) {
+            proptest::prop_assert!(e.to_string().starts_with(&path.display().to_string()), "{e}");
+        }
+    }
+
     #[test]
     fn corrupt_text_never_panics(text in "[-#:,.0-9a-z\\n{}\\[\\]\" ]{0,300}") {
         // An error, if any, names the file and says what (and, past the header, the line).
@@ -168,7 +228,7 @@ proptest::proptest! {
         if let Err(e) = parse(&text, Format::JsonLines, &p("f.jsonl"), ReadOptions::default()) {
             proptest::prop_assert!(e.to_string().starts_with("f.jsonl") && !e.message.is_empty());
         }
-        let _ = parse(&text, Format::JsonLines, &p("f.jsonl"), ReadOptions { lenient: true, raw_scale: None });
+        let _ = parse(&text, Format::JsonLines, &p("f.jsonl"), ReadOptions { lenient: true, ..ReadOptions::default() });
     }
 
     #[test]

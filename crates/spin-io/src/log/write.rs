@@ -21,10 +21,14 @@ pub struct LogWriter {
 }
 
 /// Where a [`LogWriter`]'s records go: CSV records through the `csv` crate (after the
-/// metadata comments, written raw), JSON lines through a buffer.
+/// metadata comments, written raw), JSON lines through a buffer, MCAP messages through the
+/// `mcap` crate.
 enum Sink {
     Csv(Box<csv::Writer<std::fs::File>>),
     JsonLines(std::io::BufWriter<std::fs::File>),
+    Mcap(Box<super::mcap::McapSink>),
+    /// An MCAP sink once completed.
+    Closed,
 }
 
 impl LogWriter {
@@ -36,6 +40,16 @@ impl LogWriter {
         state: Option<(usize, usize)>,
     ) -> Result<LogWriter, LogError> {
         let format = Format::from_path(path)?;
+        if matches!(format, Format::Sqlite3 | Format::BagDirectory) {
+            return Err(LogError {
+                path: path.to_path_buf(),
+                line: None,
+                message: "SPIN writes its sessions as .csv, .jsonl or .mcap (rosbag2 storage \
+                          is read, not written)"
+                    .into(),
+                io_kind: None,
+            });
+        }
         let io = |e: std::io::Error| LogError::io(path, &e);
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(io)?;
@@ -93,6 +107,11 @@ impl LogWriter {
                 }
                 Sink::JsonLines(w)
             }
+            Format::Mcap => Sink::Mcap(Box::new(
+                super::mcap::McapSink::create(file, metadata, state.is_some())
+                    .map_err(|e| io(std::io::Error::other(e)))?,
+            )),
+            Format::Sqlite3 | Format::BagDirectory => unreachable!("refused above"),
         };
         Ok(LogWriter {
             path: path.to_path_buf(),
@@ -155,15 +174,25 @@ impl LogWriter {
                 f.push_str("}\n");
                 w.write_all(f.as_bytes())
             }
+            Sink::Mcap(w) => w.push(s, state).map_err(std::io::Error::other),
+            Sink::Closed => Err(std::io::Error::other("the log is finished")),
         };
         written.map_err(|e| LogError::io(&self.partial, &e))
     }
 
-    /// Flushes what is buffered to the partial file.
+    /// Flushes what is buffered to the partial file (an MCAP file is completed: its summary
+    /// and footer written).
     fn flush(&mut self) -> std::io::Result<()> {
         match &mut self.sink {
             Sink::Csv(w) => w.flush(),
             Sink::JsonLines(w) => w.flush(),
+            Sink::Mcap(_) => {
+                let Sink::Mcap(w) = std::mem::replace(&mut self.sink, Sink::Closed) else {
+                    unreachable!()
+                };
+                w.finish()
+            }
+            Sink::Closed => Ok(()),
         }
     }
 
@@ -171,6 +200,7 @@ impl LogWriter {
         match self.sink {
             Sink::Csv(_) => Format::Csv,
             Sink::JsonLines(_) => Format::JsonLines,
+            Sink::Mcap(_) | Sink::Closed => Format::Mcap,
         }
     }
 
@@ -181,6 +211,12 @@ impl LogWriter {
             return self.finish();
         }
         let io = |e: std::io::Error, p: &Path| LogError::io(p, &e);
+        if let Sink::Mcap(w) = &mut self.sink {
+            // MCAP keeps metadata in records of its own: one more, merged on reading.
+            w.metadata(extra)
+                .map_err(|e| io(std::io::Error::other(e), &self.partial))?;
+            return self.finish();
+        }
         self.flush().map_err(|e| io(e, &self.partial))?;
         let text = std::fs::read_to_string(&self.partial).map_err(|e| io(e, &self.partial))?;
         let (log, _) = parse(&text, self.format(), &self.partial, ReadOptions::default())?;
