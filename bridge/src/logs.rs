@@ -155,7 +155,10 @@ fn replay_trace<'py>(py: Python<'py>, r: &Replay) -> PyResult<Bound<'py, PyDict>
     let trace = PyDict::new(py);
     set_times(&trace, &tr.samples)?;
     set_states(&trace, &tr.states)?;
+    let qd: Vec<&[f64]> = tr.qd.iter().map(Vec::as_slice).collect();
+    trace.set_item("qd", vec_rows(py, &qd))?;
     trace.set_item("tool", rows(py, &tr.tool))?;
+    trace.set_item("tool_orientation", rows(py, &tr.tool_orientation))?;
     trace.set_item("operator_twist", rows(py, &tr.operator_twist))?;
     trace.set_item("executed_twist", rows(py, &tr.executed_twist))?;
     Ok(trace)

@@ -5,6 +5,7 @@ mod choice;
 mod demo;
 mod eval;
 mod inspect;
+mod lerobot;
 #[cfg(feature = "rerun")]
 mod recording;
 mod replay;
@@ -61,6 +62,10 @@ enum Command {
     /// Robot files: write one for a bare URDF, report the fitted collision spheres.
     #[command(subcommand)]
     Robot(robot::Command),
+    /// Export sessions as training datasets: each log replayed under its recorded settings,
+    /// its trace written out.
+    #[command(subcommand)]
+    Export(replay::Export),
 }
 
 /// Writes the Rerun recording of `trace` to `path`, or says how to get the feature.
@@ -133,6 +138,7 @@ fn main() -> ExitCode {
         Command::Robot(command) => robot::run(command),
         Command::Teleop(args) => teleop::run(args),
         Command::Replay(args) => replay::run(args),
+        Command::Export(export) => replay::export(export),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

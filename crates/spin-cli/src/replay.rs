@@ -87,6 +87,91 @@ pub struct Args {
     /// the whole trace of every replay is kept for it until the end.
     #[arg(long, requires = "out")]
     rerun: bool,
+    /// Also write the replays as a LeRobot dataset (v3.0) in this new folder: one episode
+    /// per replay, frames at --fps; observation.state = q, q̇, tool pose; action = the joint
+    /// position target (q at the next frame); the operator's twist, the raw device sample,
+    /// the belief and the leaf weights as observation.* features. Every replay's whole
+    /// trace is kept until the end.
+    #[arg(long, value_name = "DIR")]
+    lerobot: Option<PathBuf>,
+    /// The LeRobot dataset's frame rate (frames a second): the trace is sampled at it by
+    /// zero-order hold.
+    #[arg(long, default_value_t = 30.0, requires = "lerobot")]
+    fps: f64,
+    /// The LeRobot task text of every episode. Default: "pick up the TARGET" (the scene's
+    /// true target), or the scene's name.
+    #[arg(long, requires = "lerobot")]
+    task: Option<String>,
+}
+
+/// `spin-sa export`: the formats.
+#[derive(clap::Subcommand)]
+pub enum Export {
+    /// A LeRobot dataset (v3.0): one episode per log, replayed under its recorded method,
+    /// scene and backend (a SPIN session bit for bit). Features: observation.state (q, q̇,
+    /// tool position and quaternion), action (the joint position target: q at the next
+    /// frame), observation.operator (the mapped twist), observation.device and
+    /// observation.buttons (the raw sample), observation.belief, observation.weights.
+    ///
+    /// Example: spin-sa export lerobot out/teleop/ --out datasets/shelf-l
+    Lerobot(ExportArgs),
+}
+
+/// What `spin-sa export lerobot` takes.
+#[derive(clap::Args)]
+pub struct ExportArgs {
+    /// Logs (every format `replay` reads), or folders of them.
+    #[arg(required = true)]
+    logs: Vec<PathBuf>,
+    /// The dataset folder (new).
+    #[arg(long)]
+    out: PathBuf,
+    /// Frames a second: each replay's trace is sampled at this rate by zero-order hold.
+    #[arg(long, default_value_t = 30.0)]
+    fps: f64,
+    /// The task text of every episode. Default: "pick up the TARGET" (the scene's true
+    /// target), or the scene's name.
+    #[arg(long)]
+    task: Option<String>,
+    /// Scene, for logs that name none (a bag's). Default: the scene each log names.
+    #[arg(long)]
+    scene: Option<String>,
+    /// Method to replay through (another than the recorded one is an open-loop
+    /// counterfactual; a bag records none). Default: the recorded one.
+    #[arg(long, value_parser = choice::one::<Method>())]
+    method: Option<Method>,
+    /// A bag's input topic (see `replay --help`).
+    #[arg(long)]
+    topic: Option<String>,
+    /// A parameter file instead of the bundled params/spin.toml.
+    #[arg(long, value_name = "FILE")]
+    params: Option<PathBuf>,
+}
+
+/// `spin-sa export`: the replay of the logs, written as the dataset asked for.
+pub fn export(export: Export) -> Result<(), String> {
+    let Export::Lerobot(e) = export;
+    run(Args {
+        logs: e.logs,
+        scene: e.scene,
+        method: e.method.map(Some).into_iter().collect(),
+        likelihood: None,
+        action_space: None,
+        backend: None,
+        mapping: None,
+        mapping_file: None,
+        log_convention: None,
+        raw_scale: None,
+        topic: e.topic,
+        spacenav_full_scale: spin_io::log::rosbag::SPACENAV_FULL_SCALE,
+        lenient: false,
+        params: e.params,
+        out: None,
+        rerun: false,
+        lerobot: Some(e.out),
+        fps: e.fps,
+        task: e.task,
+    })
 }
 
 /// The logs named by `paths`: a bag directory is one log; other folders are expanded to
@@ -190,7 +275,57 @@ pub fn run(args: Args) -> Result<(), String> {
     bar.finish_and_clear();
     let done = done.into_iter().collect::<Result<Vec<_>, _>>()?;
     let wall = started.elapsed().as_secs_f64();
-    report(&args, &jobs, &done, &notes, wall)
+    report(&args, &jobs, &done, &notes, wall)?;
+    if let Some(dir) = &args.lerobot {
+        write_lerobot(&args, dir, &jobs, &done)?;
+    }
+    Ok(())
+}
+
+/// The replays `done` as a LeRobot dataset in `dir` ([`crate::lerobot`]).
+fn write_lerobot(
+    args: &Args,
+    dir: &std::path::Path,
+    jobs: &[Job],
+    done: &[Done],
+) -> Result<(), String> {
+    let mut episodes = Vec::new();
+    for d in done {
+        let job = &jobs[d.job];
+        let trace = d
+            .replay
+            .trace()
+            .ok_or_else(|| format!("{}: the replay kept no trace", job.path.display()))?;
+        let scene = &job.scene;
+        let task = args
+            .task
+            .clone()
+            .unwrap_or_else(|| match scene.true_target {
+                Some(t) => format!("pick up the {}", scene.targets[t].name),
+                None => scene.name.clone(),
+            });
+        episodes.push(crate::lerobot::Episode {
+            trace,
+            task,
+            joints: scene
+                .robot
+                .robot
+                .joints()
+                .iter()
+                .map(|j| j.name.clone())
+                .collect(),
+            targets: scene.targets.iter().map(|t| t.name.clone()).collect(),
+            source: format!("{} ({})", job.path.display(), d.method.name()),
+        });
+    }
+    let robot = jobs.first().map_or("", |j| j.scene.robot.robot.name());
+    crate::lerobot::write(dir, &episodes, args.fps, robot)?;
+    emit(&format!(
+        "LeRobot dataset: {} ({} episodes at {} fps)\n",
+        dir.display(),
+        episodes.len(),
+        args.fps
+    ))
 }
 
 /// Results written beside the logs would be read as a log by the next replay of the
@@ -350,7 +485,7 @@ impl Context<'_> {
             session,
             log: &job.log,
             field,
-            keep_trace: args.out.is_some(),
+            keep_trace: args.out.is_some() || args.lerobot.is_some(),
         });
         let wall = t0.elapsed().as_secs_f64();
         let differences = session.differences(&job.log)?;
@@ -362,7 +497,7 @@ impl Context<'_> {
         // Of the trace, keep what the outputs draw: all of it for a Rerun recording, a
         // figure's worth for the figures (none is kept without --out), so memory holds the
         // replays running at once, not all of them.
-        if !args.rerun {
+        if !args.rerun && args.lerobot.is_none() {
             replay.result.trace = replay
                 .result
                 .trace

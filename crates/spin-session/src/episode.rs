@@ -33,6 +33,9 @@ use spin_sim::Backend;
 
 pub use crate::outcome::{millimetres, EpisodeMetrics, EpisodeResult, Outcome, Trace};
 
+/// The joint positions and velocities a sample arrived at (for the trace).
+type Arrival = (Vec<f64>, Vec<f64>);
+
 /// The longest episode simulated (s): one day. Timeouts, session durations and the time span
 /// of a replayed log beyond it are refused ([`check_duration`]): an episode's cost follows
 /// its simulated time.
@@ -281,7 +284,8 @@ impl<'s> Episode<'s> {
         }
         let fresh = self.poll(input, mapping, backend, t);
         // The state a sample arrives at, for the trace.
-        let q0 = (fresh.is_some() && self.trace.is_some()).then(|| backend.q().to_vec());
+        let q0 = (fresh.is_some() && self.trace.is_some())
+            .then(|| (backend.q().to_vec(), backend.qd().to_vec()));
         self.control(controller, backend, t);
         self.record(fresh.zip(Some(q0)), controller, backend, t);
         if let Some(o) = self.judge(controller, t) {
@@ -341,11 +345,11 @@ impl<'s> Episode<'s> {
     }
 
     /// What the metrics keep of every step (the tool speed), and of a step with a fresh
-    /// sample (`fresh`: it and the joint positions it arrived at, when traced): the belief,
+    /// sample (`fresh`: it and the joint positions and velocities it arrived at, when traced): the belief,
     /// the alignment of operator and executed velocity, the trace.
     fn record(
         &mut self,
-        fresh: Option<(Sample, Option<Vec<f64>>)>,
+        fresh: Option<(Sample, Option<Arrival>)>,
         controller: &Controller,
         backend: &dyn Backend,
         t: f64,
@@ -366,7 +370,7 @@ impl<'s> Episode<'s> {
             self.alignment_angular
                 .push(&[op[3], op[4], op[5]], &[ex[3], ex[4], ex[5]]);
         }
-        let (Some(trace), Some(q)) = (&mut self.trace, q0) else {
+        let (Some(trace), Some((q, qd))) = (&mut self.trace, q0) else {
             return;
         };
         trace.samples.push(s);
@@ -374,7 +378,10 @@ impl<'s> Episode<'s> {
             q,
             belief: controller.belief().to_vec(),
         });
+        trace.qd.push(qd);
         trace.tool.push(self.tool.trans.into());
+        let o = spin_scene::convert::quaternion(&self.tool.rot);
+        trace.tool_orientation.push([o.i, o.j, o.k, o.w]);
         trace.operator_twist.push((*op).into());
         trace.executed_twist.push((*ex).into());
         let w = controller.weights();

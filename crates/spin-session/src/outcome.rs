@@ -144,8 +144,12 @@ pub struct Trace {
     pub samples: Vec<Sample>,
     /// Joint positions when the sample arrived, and the belief after the step that used it.
     pub states: Vec<StepState>,
+    /// Joint velocities when the sample arrived.
+    pub qd: Vec<Vec<f64>>,
     /// Tool position then (base frame).
     pub tool: Vec<[f64; 3]>,
+    /// Tool orientation then, a unit quaternion `(x, y, z, w)` (base frame).
+    pub tool_orientation: Vec<[f64; 4]>,
     /// The operator's twist `[v; ω]` the mapping made of the sample.
     pub operator_twist: Vec<[f64; 6]>,
     /// The tool's twist after that step.
@@ -175,7 +179,9 @@ impl Trace {
         Trace {
             samples: pick(&self.samples, k),
             states: pick(&self.states, k),
+            qd: pick(&self.qd, k),
             tool: pick(&self.tool, k),
+            tool_orientation: pick(&self.tool_orientation, k),
             operator_twist: pick(&self.operator_twist, k),
             executed_twist: pick(&self.executed_twist, k),
             weights: pick(&self.weights, k),
