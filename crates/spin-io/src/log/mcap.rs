@@ -190,21 +190,20 @@ impl McapSink {
             log_time: time,
             publish_time: time,
         };
+        use super::write::{json_list, json_sample_fields};
         let b = &mut self.buffer;
         b.clear();
-        let _ = write!(b, "{{\"t\":{}", s.t);
-        for (k, a) in super::AXES.iter().zip(s.axes) {
-            let _ = write!(b, ",\"{k}\":{a}");
-        }
-        let _ = write!(b, ",\"buttons\":{}}}", s.buttons);
+        b.push('{');
+        json_sample_fields(b, s);
+        b.push('}');
         self.writer
             .write_to_known_channel(&header(self.input, self.sequence), b.as_bytes())?;
         if let (Some(channel), Some(st)) = (self.state, state) {
             b.clear();
             let _ = write!(b, "{{\"t\":{},\"q\":", s.t);
-            list(b, &st.q);
+            json_list(b, &st.q);
             b.push_str(",\"belief\":");
-            list(b, &st.belief);
+            json_list(b, &st.belief);
             b.push('}');
             self.writer
                 .write_to_known_channel(&header(channel, self.sequence), b.as_bytes())?;
@@ -219,18 +218,6 @@ impl McapSink {
         self.writer.finish().map_err(std::io::Error::other)?;
         self.writer.into_inner().flush()
     }
-}
-
-fn list(b: &mut String, v: &[f64]) {
-    use std::fmt::Write as _;
-    b.push('[');
-    for (k, x) in v.iter().enumerate() {
-        if k > 0 {
-            b.push(',');
-        }
-        let _ = write!(b, "{x}");
-    }
-    b.push(']');
 }
 
 /// A SPIN session's MCAP `bag` (read by [`read_ros_messages`], with its `metadata`) as an

@@ -45,7 +45,7 @@ pub(super) fn check_raw_scale(path: &Path, options: &ReadOptions) -> Result<(), 
     }
 }
 
-fn error(path: &Path, line: Option<usize>, message: String) -> LogError {
+pub(super) fn error(path: &Path, line: Option<usize>, message: String) -> LogError {
     LogError {
         path: path.to_path_buf(),
         line,

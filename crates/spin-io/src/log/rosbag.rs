@@ -125,13 +125,9 @@ impl Bag {
     }
 }
 
+/// A problem with the content of `path` that is on no line (see [`LogError`]).
 pub(crate) fn error(path: &Path, message: String) -> LogError {
-    LogError {
-        path: path.to_path_buf(),
-        line: None,
-        message,
-        io_kind: None,
-    }
+    super::read::error(path, None, message)
 }
 
 /// Whether `path` is a rosbag2 bag directory: one holding a `metadata.yaml`.

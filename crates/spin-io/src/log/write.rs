@@ -152,24 +152,13 @@ impl LogWriter {
             }
             Sink::JsonLines(w) => {
                 f.clear();
-                let _ = write!(f, "{{\"t\":{}", s.t);
-                for (k, a) in AXES.iter().zip(s.axes) {
-                    let _ = write!(f, ",\"{k}\":{a}");
-                }
-                let _ = write!(f, ",\"buttons\":{}", s.buttons);
+                f.push('{');
+                json_sample_fields(f, s);
                 if let Some(st) = state {
-                    let list = |v: &[f64]| {
-                        v.iter()
-                            .map(|x| x.to_string())
-                            .collect::<Vec<_>>()
-                            .join(",")
-                    };
-                    let _ = write!(
-                        f,
-                        ",\"q\":[{}],\"belief\":[{}]",
-                        list(&st.q),
-                        list(&st.belief)
-                    );
+                    f.push_str(",\"q\":");
+                    json_list(f, &st.q);
+                    f.push_str(",\"belief\":");
+                    json_list(f, &st.belief);
                 }
                 f.push_str("}\n");
                 w.write_all(f.as_bytes())
@@ -233,6 +222,28 @@ impl LogWriter {
         std::fs::rename(&self.partial, &self.path).map_err(|e| io(e, &self.path))?;
         Ok(self.path)
     }
+}
+
+/// Appends a sample's JSON fields `"t":…,"x":…,…,"buttons":…` (JSON Lines' and the MCAP
+/// input channel's), numbers in Rust's shortest round-trip form.
+pub(super) fn json_sample_fields(b: &mut String, s: &Sample) {
+    let _ = write!(b, "\"t\":{}", s.t);
+    for (k, a) in AXES.iter().zip(s.axes) {
+        let _ = write!(b, ",\"{k}\":{a}");
+    }
+    let _ = write!(b, ",\"buttons\":{}", s.buttons);
+}
+
+/// Appends `v` as a JSON array.
+pub(super) fn json_list(b: &mut String, v: &[f64]) {
+    b.push('[');
+    for (k, x) in v.iter().enumerate() {
+        if k > 0 {
+            b.push(',');
+        }
+        let _ = write!(b, "{x}");
+    }
+    b.push(']');
 }
 
 /// Writes a whole log at once (see [`LogWriter`]).
