@@ -83,7 +83,7 @@ def test_a_replay_exported_as_lerobot_reads_back_column_by_column(tmp_path):
         assert np.array_equal(col("observation.buttons")[rows], log["buttons"][k])
         assert np.array_equal(col("observation.operator")[rows], trace["operator_twist"][k].astype(np.float32))
         assert np.array_equal(col("observation.belief")[rows], trace["belief"][k].astype(np.float32))
-        assert np.allclose(col("observation.weights")[rows].sum(axis=1) > 0, True)
+        assert np.array_equal(col("observation.weights")[rows], trace["weights"][k].astype(np.float32))
     stats = json.loads((ds / "meta" / "stats.json").read_text())
     s = stats["observation.state"]
     assert s["count"] == [n] and len(s["mean"]) == info["features"]["observation.state"]["shape"][0]

@@ -156,12 +156,44 @@ def test_a_session_written_as_mcap_replays_bit_for_bit(tmp_path):
     run("demo", "--scene", "toy", "--log", "s.csv", "--out", "demo")
     mcap, csv = spin_sa.read_log(tmp_path / "s.mcap"), spin_sa.read_log(tmp_path / "s.csv")
     assert mcap["metadata"] == csv["metadata"]
-    for key in ("t", "axes", "buttons", "q", "belief"):
+    # The raw device sample and the twist the mapping made of it, side by side, and the leaf
+    # weights (toy: the operator and three goals).
+    assert mcap["operator_twist"].shape == (len(mcap["t"]), 6) and mcap["weights"].shape[1] == 4
+    assert np.any(mcap["operator_twist"] != 0.0)
+    for key in ("t", "axes", "buttons", "q", "belief", "operator_twist", "weights"):
         assert np.array_equal(mcap[key], csv[key]), key
     metrics, _ = spin_sa.replay(tmp_path / "s.mcap", scene=REPO / "scenes" / "toy.toml")
     assert metrics["verification"].startswith("identical"), metrics["verification"]
     out = run("replay", "s.mcap").stdout
     assert "identical bit for bit" in out, out
+
+
+def test_teleop_plays_the_bag_topic_that_topic_names(tmp_path):
+    cli = os.environ.get("SPIN_RERUN_BIN")
+    if not cli:
+        pytest.fail("SPIN_RERUN_BIN (the spin-sa binary scripts/test builds) is not set")
+    bag = write_bag(tmp_path / "two", StoragePlugin.MCAP, topics=("/left/joy", "/right/joy"))
+    teleop = [cli, "teleop", "--scene", "toy", "--backend", "kinematic", "--input", f"log:{bag}",
+              "--duration", "1", "--log", "s.csv"]
+    refused = subprocess.run(teleop, capture_output=True, text=True, cwd=tmp_path)
+    assert refused.returncode != 0
+    assert "/left/joy" in refused.stderr and "/right/joy" in refused.stderr, refused.stderr
+    # The bag (0.39 s of samples) in real time, at 1 kHz: each control tick takes the newest
+    # sample, so the session log's device samples are the bag's, held between messages.
+    out = subprocess.run(teleop + ["--topic", "/right/joy"], check=True, capture_output=True,
+                         text=True, cwd=tmp_path).stdout
+    # The bag's button 1 (assistance on/off) switches B-SPIN to PT, whose belief has no "user"
+    # hypothesis: the state is recorded up to there, the samples to the end, and the replay
+    # verifies what was recorded.
+    assert "its state is recorded for the first 2 samples" in out, out
+    session = spin_sa.read_log(tmp_path / "s.csv")
+    assert len(session["q"]) == 2 and len(session["t"]) == 41
+    metrics, _ = spin_sa.replay(tmp_path / "s.csv")
+    assert metrics["verification"].startswith("identical"), metrics["verification"]
+    played = {tuple(a) for a in spin_sa.read_log(bag, topic="/right/joy")["axes"]}
+    seen = {tuple(a) for a in session["axes"]}
+    assert seen - {(0.0,) * 6} <= played and len(seen & played) >= 30, len(seen & played)
+    assert session["operator_twist"].shape == (2, 6) and session["weights"].shape == (2, 4)
 
 
 def test_malformed_bags_are_refused_with_the_file_and_the_place(tmp_path):

@@ -17,18 +17,28 @@ fn set_times(d: &Bound<'_, PyDict>, samples: &[Sample]) -> PyResult<()> {
     d.set_item("t", PyArray1::from_vec(d.py(), t))
 }
 
-/// Sets `q` and `belief` (n × dof, n × hypotheses): the recorded states.
+/// Sets `q` and `belief` (n × dof, n × hypotheses) and, when recorded, `operator_twist`
+/// (n × 6: the twist the mapping made of each sample) and `weights` (n × leaves: the
+/// operator's, then one per goal): the recorded states.
 fn set_states(d: &Bound<'_, PyDict>, states: &[StepState]) -> PyResult<()> {
-    let q: Vec<&[f64]> = states.iter().map(|s| s.q.as_slice()).collect();
-    let b: Vec<&[f64]> = states.iter().map(|s| s.belief.as_slice()).collect();
-    d.set_item("q", vec_rows(d.py(), &q))?;
-    d.set_item("belief", vec_rows(d.py(), &b))
+    let column = |f: fn(&StepState) -> &[f64]| -> Vec<&[f64]> { states.iter().map(f).collect() };
+    d.set_item("q", vec_rows(d.py(), &column(|s| &s.q)))?;
+    d.set_item("belief", vec_rows(d.py(), &column(|s| &s.belief)))?;
+    if states.first().is_some_and(|s| !s.twist.is_empty()) {
+        d.set_item("operator_twist", vec_rows(d.py(), &column(|s| &s.twist)))?;
+    }
+    if states.first().is_some_and(|s| !s.weights.is_empty()) {
+        d.set_item("weights", vec_rows(d.py(), &column(|s| &s.weights)))?;
+    }
+    Ok(())
 }
 
 /// Reads an input log — every format `spin-sa replay` reads: .csv, .jsonl, .mcap (a SPIN
 /// session, or ROS 2 messages), a rosbag2 bag directory or .db3 — and returns a dict with
 /// `metadata` (dict of str), `t` (n), `axes` (n × 6, device axes in [−1, 1]), `buttons` (n,
-/// int) and, when the log records state, `q` and `belief` (n × dof, n × hypotheses).
+/// int) and, when the log records state, `q` and `belief` (n × dof, n × hypotheses), and
+/// (SPIN's logs since they record them) `operator_twist` (n × 6, the twist the mapping made of
+/// each sample) and `weights` (n × leaves).
 /// `lenient` skips malformed lines or messages (their count is `skipped`); `raw_scale`
 /// divides raw counts (for a bag: the device's full scale, default 350); `topic` picks a
 /// bag's input topic and `spacenav_full_scale` is spacenav_node's (default 512). Raises
@@ -159,7 +169,6 @@ fn replay_trace<'py>(py: Python<'py>, r: &Replay) -> PyResult<Bound<'py, PyDict>
     trace.set_item("qd", vec_rows(py, &qd))?;
     trace.set_item("tool", rows(py, &tr.tool))?;
     trace.set_item("tool_orientation", rows(py, &tr.tool_orientation))?;
-    trace.set_item("operator_twist", rows(py, &tr.operator_twist))?;
     trace.set_item("executed_twist", rows(py, &tr.executed_twist))?;
     Ok(trace)
 }
@@ -172,7 +181,8 @@ fn replay_trace<'py>(py: Python<'py>, r: &Replay) -> PyResult<Bound<'py, PyDict>
 /// B-SPIN's defaults; `params` is a parameter file (default: the bundled one). Returns `(metrics, trace)`: `metrics` a dict
 /// (outcome, cause, tct, ts, sparc, al_linear, al_angular, oe, min_clearance, duration,
 /// verification), `trace` a dict of numpy arrays at every input sample: `t` (n), `q` (n × dof),
-/// `belief`, `tool` (n × 3), `operator_twist` and `executed_twist` (n × 6).
+/// `belief`, `weights` (n × leaves: operator, then one per goal), `qd`, `tool` (n × 3),
+/// `tool_orientation` (n × 4, x y z w), `operator_twist` and `executed_twist` (n × 6).
 #[pyfunction]
 #[pyo3(signature = (log, scene=None, method=None, backend=None, action_space=None, mapping=None, params=None))]
 #[allow(clippy::too_many_arguments)]

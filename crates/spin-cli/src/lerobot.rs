@@ -9,49 +9,28 @@
 //! DIR/data/chunk-000/file-000.parquet                one row per frame
 //! ```
 //!
-//! Frames: the replay's trace sampled at `fps` by zero-order hold (frame *i* at `i / fps` is
-//! the last sample that arrived by then), since LeRobot datasets have one fixed rate and a
-//! SpaceMouse's samples do not. Features, all `float32` vectors but the buttons:
+//! Frames and what each holds: [`crate::dataset`]. Features, all `float32` vectors but the
+//! buttons:
 //!
-//! - `observation.state`: q, q̇ (when the sample arrived), the tool position and its
-//!   orientation as a unit quaternion `(x, y, z, w)`, in the robot base frame;
-//! - `action`: **the joint position target**, q at the next frame (the last frame's own q):
-//!   what the arm was driven to from this frame's state. A position target is what
-//!   LeRobot's policies (ACT, diffusion) predict and what real arms accept; SPIN's commanded
-//!   joint acceleration depends on its RMP metrics and on the simulated plant, so a policy
-//!   learned on it would not transfer to another arm controller;
-//! - `observation.operator`: the twist `[v; ω]` the mapping made of the device sample (after
-//!   the deadband), what the controller saw; `observation.device`: the raw device sample
-//!   (axes in [−1, 1], HID frame) and `observation.buttons` (its bit field, int64);
+//! - `observation.state`: q, q̇, the tool position and quaternion `(x, y, z, w)`;
+//! - `action`: the joint position target (q at the next frame);
+//! - `observation.operator`: the twist the controller saw; `observation.device`: the raw
+//!   device sample and `observation.buttons` (its bit field, int64);
 //! - `observation.belief` (`user`, then one per target) and `observation.weights` (the
 //!   operator leaf's, then one per goal), SPIN's arbitration;
 //! - `timestamp` (`frame_index / fps`), `frame_index`, `episode_index`, `index`, `task_index`.
 //!
 //! The dataset is written to `DIR.partial` and renamed when whole.
 
+use crate::dataset::{self, row, Episode, Frames};
 use arrow_array::{
     ArrayRef, FixedSizeListArray, Float32Array, Int64Array, RecordBatch, StringArray,
 };
 use arrow_schema::{DataType, Field, Schema};
 use serde_json::{json, Value};
-use spin_session::outcome::Trace;
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
-
-/// One episode: a replay's trace and what it is of.
-pub struct Episode<'a> {
-    /// The replay's whole trace.
-    pub trace: &'a Trace,
-    /// The task text (LeRobot's language instruction).
-    pub task: String,
-    /// The robot's movable joint names, in q order.
-    pub joints: Vec<String>,
-    /// The scene's target names, in belief order.
-    pub targets: Vec<String>,
-    /// Where the episode came from, for errors.
-    pub source: String,
-}
 
 /// One row of `meta/episodes`: the episode, its task, its frame count and its `index` range
 /// (the end exclusive).
@@ -72,36 +51,20 @@ struct Vector {
 
 /// Writes `episodes` as a LeRobot dataset in `dir` at `fps` frames a second.
 pub fn write(dir: &Path, episodes: &[Episode], fps: f64, robot_type: &str) -> Result<(), String> {
-    if !(fps.is_finite() && fps > 0.0 && fps <= 10_000.0) {
-        return Err(format!(
-            "--fps {fps}: give a rate in (0, 10000] frames a second"
-        ));
-    }
-    let first = episodes.first().ok_or("no episodes to write")?;
-    for e in episodes {
-        if e.joints != first.joints || e.targets.len() != first.targets.len() {
-            return Err(format!(
-                "{} has {} joints and {} targets, {} has {} and {}: one dataset holds one robot \
-                 and one number of targets",
-                e.source,
-                e.joints.len(),
-                e.targets.len(),
-                first.source,
-                first.joints.len(),
-                first.targets.len()
-            ));
-        }
-    }
-    let partial = PathBuf::from(format!("{}.partial", dir.display()));
-    if dir.exists() {
-        return Err(format!(
-            "{}: exists; give a new folder for the dataset",
-            dir.display()
-        ));
-    }
-    if partial.exists() {
-        std::fs::remove_dir_all(&partial).map_err(|e| format!("{}: {e}", partial.display()))?;
-    }
+    dataset::check(episodes, fps)?;
+    dataset::write_whole(dir, |partial| {
+        write_into(partial, episodes, fps, robot_type)
+    })
+}
+
+/// Writes the dataset into the new folder `partial`.
+fn write_into(
+    partial: &Path,
+    episodes: &[Episode],
+    fps: f64,
+    robot_type: &str,
+) -> Result<(), String> {
+    let first = &episodes[0];
     let io = |p: &Path, e: &dyn std::fmt::Display| format!("{}: {e}", p.display());
     for sub in ["data/chunk-000", "meta/episodes/chunk-000"] {
         let d = partial.join(sub);
@@ -144,12 +107,9 @@ pub fn write(dir: &Path, episodes: &[Episode], fps: f64, robot_type: &str) -> Re
         Vec::new(),
     );
     let mut episode_rows = Vec::new();
+    let dof = first.joints.len();
     for (e, episode) in episodes.iter().enumerate() {
-        let trace = episode.trace;
-        let picks = frame_picks(trace, fps);
-        if picks.is_empty() {
-            return Err(format!("{}: the replay has no samples", episode.source));
-        }
+        let frames = Frames::of(episode, fps)?;
         let task = match tasks.iter().position(|t| t == &episode.task) {
             Some(k) => k,
             None => {
@@ -158,30 +118,24 @@ pub fn write(dir: &Path, episodes: &[Episode], fps: f64, robot_type: &str) -> Re
             }
         };
         let from = index.len() as i64;
-        for (f, &k) in picks.iter().enumerate() {
-            let st = &trace.states[k];
-            state.values.extend(
-                st.q.iter()
-                    .chain(&trace.qd[k])
-                    .chain(&trace.tool[k])
-                    .chain(&trace.tool_orientation[k])
-                    .map(|&v| v as f32),
-            );
-            let next = picks.get(f + 1).copied().unwrap_or(k);
-            action
-                .values
-                .extend(trace.states[next].q.iter().map(|&v| v as f32));
-            operator
-                .values
-                .extend(trace.operator_twist[k].iter().map(|&v| v as f32));
-            device
-                .values
-                .extend(trace.samples[k].axes.iter().map(|&v| v as f32));
-            belief.values.extend(st.belief.iter().map(|&v| v as f32));
-            weights
-                .values
-                .extend(trace.weights[k].iter().map(|&v| v as f32));
-            buttons.push(i64::from(trace.samples[k].buttons));
+        let f32s = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<_>>();
+        for f in 0..frames.len {
+            for (part, width) in [
+                (&frames.q, dof),
+                (&frames.qd, dof),
+                (&frames.tool_position, 3),
+                (&frames.tool_orientation, 4),
+            ] {
+                state.values.extend(f32s(row(part, width, f)));
+            }
+        }
+        action.values.extend(f32s(&frames.action));
+        operator.values.extend(f32s(&frames.operator));
+        device.values.extend(f32s(&frames.device));
+        belief.values.extend(f32s(&frames.belief));
+        weights.values.extend(f32s(&frames.weights));
+        buttons.extend(&frames.buttons);
+        for f in 0..frames.len {
             timestamp.push((f as f64 / fps) as f32);
             frame_index.push(f as i64);
             episode_index.push(e as i64);
@@ -191,7 +145,7 @@ pub fn write(dir: &Path, episodes: &[Episode], fps: f64, robot_type: &str) -> Re
         episode_rows.push(EpisodeRow {
             episode: e as i64,
             task: episode.task.clone(),
-            length: picks.len() as i64,
+            length: frames.len as i64,
             from,
             to: index.len() as i64,
         });
@@ -341,8 +295,7 @@ pub fn write(dir: &Path, episodes: &[Episode], fps: f64, robot_type: &str) -> Re
     ] {
         stats.insert(name.into(), stat(&as_f32(v), 1));
     }
-    write_json(&partial.join("meta/stats.json"), &Value::Object(stats))?;
-    std::fs::rename(&partial, dir).map_err(|e| io(dir, &e))
+    write_json(&partial.join("meta/stats.json"), &Value::Object(stats))
 }
 
 fn vector(name: &'static str, names: Vec<String>) -> Vector {
@@ -364,24 +317,6 @@ fn state_names(joints: &[String]) -> Vec<String> {
             ]
             .map(String::from),
         )
-        .collect()
-}
-
-/// The trace index of each frame: frame *i* at `i / fps` takes the last sample that arrived
-/// by then (the first sample for frames before it), up to the last sample's time.
-fn frame_picks(trace: &Trace, fps: f64) -> Vec<usize> {
-    let (Some(first), Some(last)) = (trace.samples.first(), trace.samples.last()) else {
-        return Vec::new();
-    };
-    let frames = ((last.t - first.t) * fps + 1e-9).floor() as usize + 1;
-    (0..frames)
-        .map(|i| {
-            let t = first.t + i as f64 / fps + 1e-9;
-            trace
-                .samples
-                .partition_point(|s| s.t <= t)
-                .saturating_sub(1)
-        })
         .collect()
 }
 
@@ -445,21 +380,6 @@ fn stat(values: &[f32], width: usize) -> Value {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn frames_hold_the_last_sample_that_arrived() {
-        let mut trace = Trace::default();
-        for t in [0.0, 0.01, 0.05, 0.051, 0.2] {
-            trace.samples.push(spin_io::log::Sample {
-                t,
-                axes: [0.0; 6],
-                buttons: 0,
-            });
-        }
-        // Frames at 0, 0.05, 0.10, 0.15, 0.20 s (20 fps).
-        assert_eq!(frame_picks(&trace, 20.0), vec![0, 2, 3, 3, 4]);
-        assert!(frame_picks(&Trace::default(), 20.0).is_empty());
-    }
 
     #[test]
     fn stats_are_per_value_over_the_frames() {

@@ -2,6 +2,7 @@
 
 mod bench;
 mod choice;
+mod dataset;
 mod demo;
 mod eval;
 mod inspect;
@@ -9,6 +10,7 @@ mod lerobot;
 #[cfg(feature = "rerun")]
 mod recording;
 mod replay;
+mod robomimic;
 mod robot;
 mod scene;
 mod teleop;

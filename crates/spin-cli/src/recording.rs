@@ -414,8 +414,7 @@ impl Recorder {
         let offset = belief.len().saturating_sub(scene.targets.len());
         self.log_targets(scene, belief, offset)?;
         self.log_tool(trace, k, t)?;
-        let weights = trace.weights.get(k).map_or(&[][..], Vec::as_slice);
-        self.log_plots(scene, belief, offset, weights)
+        self.log_plots(scene, belief, offset, &trace.states[k].weights)
     }
 
     /// The objects that move at sample `k` and, when any does, the contact points.
@@ -474,8 +473,8 @@ impl Recorder {
     fn log_tool(&mut self, trace: &Trace, k: usize, t: f64) -> Result<(), String> {
         let (tool, operator_twist, executed_twist) = (
             &trace.tool[k],
-            &trace.operator_twist[k],
-            &trace.executed_twist[k],
+            &trace.states[k].twist[..],
+            &trace.executed_twist[k][..],
         );
         let rec = &self.rec;
         let at = Vec3::new(tool[0] as f32, tool[1] as f32, tool[2] as f32);

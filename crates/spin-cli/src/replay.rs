@@ -21,6 +21,53 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::sync::Arc;
 
+/// How a log is read: the options of every command that reads one (`replay`, `export`,
+/// `teleop --input log:FILE`).
+#[derive(clap::Args, Clone, Debug)]
+pub struct LogReading {
+    /// The log's axes are raw device counts: divide by this (e.g. 350) and clip to [−1, 1].
+    /// For a bag: the device's full scale its counts are divided by (default 350, as SPIN's
+    /// own HID reading).
+    #[arg(long, value_name = "COUNTS")]
+    raw_scale: Option<f64>,
+    /// A bag's input topic. Default: its one sensor_msgs/Joy topic, else its one
+    /// geometry_msgs/Twist or TwistStamped topic.
+    #[arg(long)]
+    topic: Option<String>,
+    /// The full_scale parameter spacenav_node ran with when the bag was recorded (its axes
+    /// are spacenavd counts divided by it).
+    #[arg(long, value_name = "COUNTS", default_value_t = spin_io::log::rosbag::SPACENAV_FULL_SCALE)]
+    spacenav_full_scale: f64,
+    /// Skip and count malformed lines (bag messages) instead of failing.
+    #[arg(long)]
+    lenient: bool,
+}
+
+impl LogReading {
+    /// What a reader in lenient mode skipped of the log at `path`, in a line; `None` when
+    /// nothing was.
+    pub fn skipped_note(path: &std::path::Path, skipped: &[log::Skipped]) -> Option<String> {
+        let first = skipped.first()?;
+        Some(format!(
+            "{}: skipped {} malformed line(s) (--lenient), the first: line {}: {}",
+            path.display(),
+            skipped.len(),
+            first.line,
+            first.reason
+        ))
+    }
+
+    /// As spin-io's read options.
+    pub fn options(&self) -> ReadOptions {
+        ReadOptions {
+            lenient: self.lenient,
+            raw_scale: self.raw_scale,
+            topic: self.topic.clone(),
+            spacenav_full_scale: Some(self.spacenav_full_scale),
+        }
+    }
+}
+
 #[derive(clap::Args)]
 pub struct Args {
     /// Logs to replay: SPIN's (.csv, .jsonl, .mcap), other tools' CSV, or ROS 2 bags (a
@@ -57,22 +104,8 @@ pub struct Args {
     /// Default: device axes (SPIN's own logs).
     #[arg(long, value_name = "PRESET")]
     log_convention: Option<String>,
-    /// The axes are raw device counts: divide by this (e.g. 350) and clip to [−1, 1]. For a
-    /// bag: the device's full scale its counts are divided by (default 350, as SPIN's own
-    /// HID reading).
-    #[arg(long, value_name = "COUNTS")]
-    raw_scale: Option<f64>,
-    /// A bag's input topic. Default: its one sensor_msgs/Joy topic, else its one
-    /// geometry_msgs/Twist or TwistStamped topic.
-    #[arg(long)]
-    topic: Option<String>,
-    /// The full_scale parameter spacenav_node ran with when the bag was recorded (its axes
-    /// are spacenavd counts divided by it).
-    #[arg(long, value_name = "COUNTS", default_value_t = spin_io::log::rosbag::SPACENAV_FULL_SCALE)]
-    spacenav_full_scale: f64,
-    /// Skip and count malformed lines instead of failing.
-    #[arg(long)]
-    lenient: bool,
+    #[command(flatten)]
+    reading: LogReading,
     /// A parameter file instead of the bundled params/spin.toml.
     #[arg(long, value_name = "FILE")]
     params: Option<PathBuf>,
@@ -94,14 +127,27 @@ pub struct Args {
     /// trace is kept until the end.
     #[arg(long, value_name = "DIR")]
     lerobot: Option<PathBuf>,
-    /// The LeRobot dataset's frame rate (frames a second): the trace is sampled at it by
-    /// zero-order hold.
-    #[arg(long, default_value_t = 30.0, requires = "lerobot")]
+    /// Also write the replays as a robomimic dataset in this new HDF5 file: one demo per
+    /// replay, frames at --fps; actions = the joint position target, states = [q, q̇],
+    /// sparse rewards, obs/ and next_obs/ (joints, tool pose, the operator's twist, the raw
+    /// device sample, belief, weights). Every replay's whole trace is kept until the end.
+    #[arg(long, value_name = "FILE")]
+    robomimic: Option<PathBuf>,
+    /// The datasets' frame rate (frames a second): the trace is sampled at it by zero-order
+    /// hold.
+    #[arg(long, default_value_t = 30.0)]
     fps: f64,
-    /// The LeRobot task text of every episode. Default: "pick up the TARGET" (the scene's
-    /// true target), or the scene's name.
-    #[arg(long, requires = "lerobot")]
+    /// The task text of every episode in a dataset. Default: "pick up the TARGET" (the
+    /// scene's true target), or the scene's name.
+    #[arg(long)]
     task: Option<String>,
+}
+
+impl Args {
+    /// Whether a dataset is written (every replay's whole trace is kept for it).
+    fn writes_dataset(&self) -> bool {
+        self.lerobot.is_some() || self.robomimic.is_some()
+    }
 }
 
 /// `spin-sa export`: the formats.
@@ -115,15 +161,24 @@ pub enum Export {
     ///
     /// Example: spin-sa export lerobot out/teleop/ --out datasets/shelf-l
     Lerobot(ExportArgs),
+    /// A robomimic dataset (one HDF5 file, robomimic's layout): one demo per log, replayed as
+    /// for lerobot. actions (the joint position target), states ([q, q̇]), rewards (sparse:
+    /// 1 at the end of a success), dones, obs/ and next_obs/ (robot0_joint_pos,
+    /// robot0_joint_vel, robot0_eef_pos, robot0_eef_quat, operator_twist, device, buttons,
+    /// belief, weights), mask/train. Written by hdf5-pure (pure Rust): h5py and robomimic read
+    /// it; env_args has no environment type, so train without rollouts.
+    ///
+    /// Example: spin-sa export robomimic out/teleop/ --out datasets/shelf-l.hdf5
+    Robomimic(ExportArgs),
 }
 
-/// What `spin-sa export lerobot` takes.
+/// What `spin-sa export lerobot|robomimic` takes.
 #[derive(clap::Args)]
 pub struct ExportArgs {
     /// Logs (every format `replay` reads), or folders of them.
     #[arg(required = true)]
     logs: Vec<PathBuf>,
-    /// The dataset folder (new).
+    /// The dataset (new): a folder for lerobot, a file (.hdf5) for robomimic.
     #[arg(long)]
     out: PathBuf,
     /// Frames a second: each replay's trace is sampled at this rate by zero-order hold.
@@ -140,9 +195,8 @@ pub struct ExportArgs {
     /// counterfactual; a bag records none). Default: the recorded one.
     #[arg(long, value_parser = choice::one::<Method>())]
     method: Option<Method>,
-    /// A bag's input topic (see `replay --help`).
-    #[arg(long)]
-    topic: Option<String>,
+    #[command(flatten)]
+    reading: LogReading,
     /// A parameter file instead of the bundled params/spin.toml.
     #[arg(long, value_name = "FILE")]
     params: Option<PathBuf>,
@@ -150,7 +204,11 @@ pub struct ExportArgs {
 
 /// `spin-sa export`: the replay of the logs, written as the dataset asked for.
 pub fn export(export: Export) -> Result<(), String> {
-    let Export::Lerobot(e) = export;
+    let (e, robomimic) = match export {
+        Export::Lerobot(e) => (e, false),
+        Export::Robomimic(e) => (e, true),
+    };
+    let out = Some(e.out);
     run(Args {
         logs: e.logs,
         scene: e.scene,
@@ -161,14 +219,12 @@ pub fn export(export: Export) -> Result<(), String> {
         mapping: None,
         mapping_file: None,
         log_convention: None,
-        raw_scale: None,
-        topic: e.topic,
-        spacenav_full_scale: spin_io::log::rosbag::SPACENAV_FULL_SCALE,
-        lenient: false,
+        reading: e.reading,
         params: e.params,
         out: None,
         rerun: false,
-        lerobot: Some(e.out),
+        lerobot: out.clone().filter(|_| !robomimic),
+        robomimic: out.filter(|_| robomimic),
         fps: e.fps,
         task: e.task,
     })
@@ -276,19 +332,15 @@ pub fn run(args: Args) -> Result<(), String> {
     let done = done.into_iter().collect::<Result<Vec<_>, _>>()?;
     let wall = started.elapsed().as_secs_f64();
     report(&args, &jobs, &done, &notes, wall)?;
-    if let Some(dir) = &args.lerobot {
-        write_lerobot(&args, dir, &jobs, &done)?;
+    if args.writes_dataset() {
+        write_datasets(&args, &jobs, &done)?;
     }
     Ok(())
 }
 
-/// The replays `done` as a LeRobot dataset in `dir` ([`crate::lerobot`]).
-fn write_lerobot(
-    args: &Args,
-    dir: &std::path::Path,
-    jobs: &[Job],
-    done: &[Done],
-) -> Result<(), String> {
+/// The replays `done` as the datasets asked for: LeRobot ([`crate::lerobot`]), robomimic
+/// ([`crate::robomimic`]).
+fn write_datasets(args: &Args, jobs: &[Job], done: &[Done]) -> Result<(), String> {
     let mut episodes = Vec::new();
     for d in done {
         let job = &jobs[d.job];
@@ -304,9 +356,10 @@ fn write_lerobot(
                 Some(t) => format!("pick up the {}", scene.targets[t].name),
                 None => scene.name.clone(),
             });
-        episodes.push(crate::lerobot::Episode {
+        episodes.push(crate::dataset::Episode {
             trace,
             task,
+            success: matches!(d.replay.result.outcome, Outcome::Success { .. }),
             joints: scene
                 .robot
                 .robot
@@ -319,13 +372,27 @@ fn write_lerobot(
         });
     }
     let robot = jobs.first().map_or("", |j| j.scene.robot.robot.name());
-    crate::lerobot::write(dir, &episodes, args.fps, robot)?;
-    emit(&format!(
-        "LeRobot dataset: {} ({} episodes at {} fps)\n",
-        dir.display(),
-        episodes.len(),
-        args.fps
-    ))
+    if let Some(dir) = &args.lerobot {
+        crate::lerobot::write(dir, &episodes, args.fps, robot)?;
+        emit(&format!(
+            "LeRobot dataset: {} ({} episodes at {} fps)\n",
+            dir.display(),
+            episodes.len(),
+            args.fps
+        ))?;
+    }
+    if let Some(file) = &args.robomimic {
+        let scene = jobs.first().map_or("", |j| j.scene.name.as_str());
+        let run = crate::robomimic::Run { scene, robot };
+        crate::robomimic::write(file, &episodes, args.fps, &run)?;
+        emit(&format!(
+            "robomimic dataset: {} ({} demos at {} fps)\n",
+            file.display(),
+            episodes.len(),
+            args.fps
+        ))?;
+    }
+    Ok(())
 }
 
 /// Results written beside the logs would be read as a log by the next replay of the
@@ -368,12 +435,7 @@ fn read_jobs(
         .as_deref()
         .map(|c| spec::pick(presets, c))
         .transpose()?;
-    let options = ReadOptions {
-        lenient: args.lenient,
-        raw_scale: args.raw_scale,
-        topic: args.topic.clone(),
-        spacenav_full_scale: Some(args.spacenav_full_scale),
-    };
+    let options = args.reading.options();
     let choices = LogChoices {
         scene: args.scene.clone(),
         method: None,
@@ -390,15 +452,8 @@ fn read_jobs(
             &format!("{}: the log's time span", path.display()),
             log.duration().max(1e-3),
         )?;
-        if !skipped.is_empty() {
-            let _ = writeln!(
-                notes,
-                "{}: skipped {} malformed line(s) (--lenient), the first: line {}: {}",
-                path.display(),
-                skipped.len(),
-                skipped[0].line,
-                skipped[0].reason
-            );
+        if let Some(note) = LogReading::skipped_note(&path, &skipped) {
+            let _ = writeln!(notes, "{note}");
         }
         if let Some(c) = convention {
             for s in &mut log.samples {
@@ -485,7 +540,7 @@ impl Context<'_> {
             session,
             log: &job.log,
             field,
-            keep_trace: args.out.is_some() || args.lerobot.is_some(),
+            keep_trace: args.out.is_some() || args.writes_dataset(),
         });
         let wall = t0.elapsed().as_secs_f64();
         let differences = session.differences(&job.log)?;
@@ -497,7 +552,7 @@ impl Context<'_> {
         // Of the trace, keep what the outputs draw: all of it for a Rerun recording, a
         // figure's worth for the figures (none is kept without --out), so memory holds the
         // replays running at once, not all of them.
-        if !args.rerun && args.lerobot.is_none() {
+        if !args.rerun && !args.writes_dataset() {
             replay.result.trace = replay
                 .result
                 .trace
@@ -584,15 +639,21 @@ fn verification(d: &Done) -> (String, bool) {
             Verification::Differs {
                 index,
                 t,
+                what,
                 max_q_difference,
                 compared,
             },
             true,
         ) => {
             differs = true;
+            let at = match *what {
+                "end" => "the replay ended first".to_string(),
+                "q" => format!("q, max |Δq| {max_q_difference:.3e}"),
+                field => format!("{field}; q equal"),
+            };
             format!(
-                    "DIFFERS from the recording at sample {index} (t = {t:.3} s, max |Δq| {max_q_difference:.3e}) after {compared} identical states"
-                )
+                "DIFFERS from the recording at sample {index} (t = {t:.3} s, {at}) after {compared} identical states"
+            )
         }
     };
     (verification, differs)

@@ -338,6 +338,37 @@ fn teleop_plays_a_log_in_real_time_and_its_session_log_replays() {
     let (ok, out, err) = spin(&["replay", log.to_str().unwrap()]);
     assert!(ok, "{err}");
     assert!(out.contains("identical bit for bit"), "{out}");
+    // Every sample keeps the raw device sample beside the twist the mapping made of it and the
+    // leaf weights (toy: the operator and three goals), and the replay checks them too: a twist
+    // changed in the log is found.
+    let text = std::fs::read_to_string(&log).unwrap();
+    let rows: Vec<serde_json::Value> = text
+        .lines()
+        .skip(1)
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert!(rows.len() > 100, "{} samples", rows.len());
+    for r in &rows {
+        assert_eq!(r["twist"].as_array().unwrap().len(), 6, "{r}");
+        assert_eq!(r["weights"].as_array().unwrap().len(), 4, "{r}");
+    }
+    let moving = rows
+        .iter()
+        .position(|r| r["x"].as_f64() != Some(0.0) || r["y"].as_f64() != Some(0.0))
+        .expect("the fixture moves");
+    let vx = rows[moving]["twist"][0].as_f64().unwrap();
+    assert!(vx != 0.0 || rows[moving]["twist"][1].as_f64() != Some(0.0));
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    let mut tampered = rows[moving].clone();
+    tampered["twist"][5] = serde_json::json!(0.125);
+    lines[moving + 1] = tampered.to_string();
+    std::fs::write(&log, lines.join("\n") + "\n").unwrap();
+    let (_, out, _) = spin(&["replay", log.to_str().unwrap()]);
+    assert!(
+        out.contains(&format!("DIFFERS from the recording at sample {moving} "))
+            && out.contains("twist; q equal"),
+        "{out}"
+    );
     fails_with(
         &["teleop", "--input", "joystick"],
         "valid: keyboard, spacemouse, spacenavd, log:FILE",

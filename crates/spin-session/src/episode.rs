@@ -374,22 +374,20 @@ impl<'s> Episode<'s> {
             return;
         };
         trace.samples.push(s);
+        let w = controller.weights();
         trace.states.push(StepState {
             q,
             belief: controller.belief().to_vec(),
+            twist: op.iter().copied().collect(),
+            weights: std::iter::once(w.operator)
+                .chain(w.goals.iter().copied())
+                .collect(),
         });
         trace.qd.push(qd);
         trace.tool.push(self.tool.trans.into());
         let o = spin_scene::convert::quaternion(&self.tool.rot);
         trace.tool_orientation.push([o.i, o.j, o.k, o.w]);
-        trace.operator_twist.push((*op).into());
         trace.executed_twist.push((*ex).into());
-        let w = controller.weights();
-        trace.weights.push(
-            std::iter::once(w.operator)
-                .chain(w.goals.iter().copied())
-                .collect(),
-        );
         trace.objects.push(backend.object_poses());
         trace.contacts.push(backend.contact_points());
     }

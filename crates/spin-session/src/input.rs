@@ -126,7 +126,8 @@ impl<S: InputSource> InputSource for Watchdog<S> {
 pub enum Verification {
     /// The log has no recorded state to compare with.
     NoState,
-    /// Every recorded state (q and belief after each sample) equals the replay's, bit for bit.
+    /// Every recorded state (q and belief after each sample, and the twist and weights when
+    /// recorded) equals the replay's, bit for bit.
     Identical {
         /// States compared.
         states: usize,
@@ -137,6 +138,9 @@ pub enum Verification {
         index: usize,
         /// Its time (s, from the log's start).
         t: f64,
+        /// What differs first there: `q`, `belief`, `twist`, `weights`, or `end` (the replay
+        /// ended before the recording did).
+        what: &'static str,
         /// Largest |Δq| there (rad or m).
         max_q_difference: f64,
         /// States compared up to there.
@@ -153,7 +157,7 @@ pub fn verify(log: &InputLog, trace: &Trace) -> Verification {
     let n = log.states.len().min(trace.states.len());
     for k in 0..n {
         let (a, b) = (&log.states[k], &trace.states[k]);
-        if a != b {
+        if let Some(what) = a.difference(b) {
             let max_q_difference = a.q.iter().zip(&b.q).map(|(x, y)| (x - y).abs()).fold(
                 if a.q.len() == b.q.len() {
                     0.0
@@ -165,6 +169,7 @@ pub fn verify(log: &InputLog, trace: &Trace) -> Verification {
             return Verification::Differs {
                 index: k,
                 t: log.samples[k].t - log.samples[0].t,
+                what,
                 max_q_difference,
                 compared: k,
             };
@@ -179,6 +184,7 @@ pub fn verify(log: &InputLog, trace: &Trace) -> Verification {
                 .samples
                 .get(n)
                 .map_or(f64::NAN, |s| s.t - log.samples[0].t),
+            what: "end",
             max_q_difference: f64::INFINITY,
             compared: n,
         };

@@ -142,7 +142,8 @@ pub fn millimetres(d: f64) -> String {
 pub struct Trace {
     /// The samples as the episode received them.
     pub samples: Vec<Sample>,
-    /// Joint positions when the sample arrived, and the belief after the step that used it.
+    /// Joint positions when the sample arrived; the belief, the operator's twist the mapping
+    /// made of the sample and the leaf weights of the step that used it.
     pub states: Vec<StepState>,
     /// Joint velocities when the sample arrived.
     pub qd: Vec<Vec<f64>>,
@@ -150,12 +151,8 @@ pub struct Trace {
     pub tool: Vec<[f64; 3]>,
     /// Tool orientation then, a unit quaternion `(x, y, z, w)` (base frame).
     pub tool_orientation: Vec<[f64; 4]>,
-    /// The operator's twist `[v; ω]` the mapping made of the sample.
-    pub operator_twist: Vec<[f64; 6]>,
     /// The tool's twist after that step.
     pub executed_twist: Vec<[f64; 6]>,
-    /// The leaf weights of that step: the operator's, then one per goal.
-    pub weights: Vec<Vec<f64>>,
     /// The objects the backend simulates as bodies, by target name, and their poses after
     /// that step (empty without physics).
     pub objects: Vec<Vec<(String, Se3)>>,
@@ -182,9 +179,7 @@ impl Trace {
             qd: pick(&self.qd, k),
             tool: pick(&self.tool, k),
             tool_orientation: pick(&self.tool_orientation, k),
-            operator_twist: pick(&self.operator_twist, k),
             executed_twist: pick(&self.executed_twist, k),
-            weights: pick(&self.weights, k),
             objects: pick(&self.objects, k),
             contacts: pick(&self.contacts, k),
         }

@@ -8,7 +8,7 @@ use crate::operators::{Operator, Profile};
 use crate::route::RouteMap;
 use spin_assist::geodesic::GeodesicField;
 use spin_assist::{AssistParams, Controller, Likelihood, Method};
-use spin_io::log::{InputLog, LogWriter};
+use spin_io::log::{InputLog, LogWriter, StateShape};
 use spin_io::mapping::{self, Mapping};
 use spin_rmp::{ActionSpace, RmpParams};
 use spin_scene::Scene;
@@ -492,7 +492,7 @@ pub fn write_log(
     metadata: &BTreeMap<String, String>,
     trace: &Trace,
 ) -> Result<PathBuf, SessionError> {
-    let state = trace.states.first().map(|s| (s.q.len(), s.belief.len()));
+    let state = trace.states.first().map(StateShape::of);
     let invalid = |e: spin_io::log::LogError| SessionError::Invalid(e.to_string());
     let mut w = LogWriter::create(path, metadata, state).map_err(invalid)?;
     for (s, st) in trace.samples.iter().zip(&trace.states) {

@@ -12,7 +12,7 @@ use spin_assist::{Controller, Method};
 use spin_io::device::Update;
 use spin_io::hid::FULL_SCALE_COUNTS;
 use spin_io::keyboard::{KeyCommand, KeyboardState, Terminal};
-use spin_io::log::{self, InputLog, LogWriter, ReadOptions, Sample};
+use spin_io::log::{self, InputLog, LogWriter, Sample, StateShape};
 use spin_io::mapping::{self, ButtonAction, Mapping};
 use spin_model::spatial::Se3;
 use spin_rmp::ActionSpace;
@@ -72,6 +72,9 @@ pub struct Args {
     /// spacenavd's socket.
     #[arg(long, default_value = spin_io::spacenavd::SOCKET)]
     spacenavd_socket: PathBuf,
+    /// How --input log:FILE is read (every format `replay` reads, ROS 2 bags included).
+    #[command(flatten)]
+    reading: crate::replay::LogReading,
 }
 
 /// Set by Ctrl-C (outside raw mode; in raw mode Ctrl-C arrives as a key), SIGTERM or SIGHUP.
@@ -112,7 +115,7 @@ pub fn run(args: Args) -> Result<(), String> {
         timeout: args.duration.unwrap_or(3600.0),
         ..SessionSpec::new(&path, &scene, first_method, &params, args.backend)
     };
-    let played = read_played(&args.input)?;
+    let played = read_played(&args.input, &args.reading)?;
     let mut input = open_input(&args, played.as_ref())?;
     let raw_mode = matches!(
         &input,
@@ -129,13 +132,20 @@ pub fn run(args: Args) -> Result<(), String> {
     emit(&report)
 }
 
-/// The log `--input log:FILE` plays, read and its time span checked; `None` for live input.
-fn read_played(input: &str) -> Result<Option<InputLog>, String> {
+/// The log `--input log:FILE` plays, read as `reading` says and its time span checked
+/// (lines skipped with --lenient are counted on stderr); `None` for live input.
+fn read_played(
+    input: &str,
+    reading: &crate::replay::LogReading,
+) -> Result<Option<InputLog>, String> {
     match input.strip_prefix("log:") {
         Some(file) => {
-            let played = log::read(std::path::Path::new(file), ReadOptions::default())
-                .map_err(|e| e.to_string())?
-                .0;
+            let path = std::path::Path::new(file);
+            let (played, skipped) =
+                log::read(path, reading.options()).map_err(|e| e.to_string())?;
+            if let Some(note) = crate::replay::LogReading::skipped_note(path, &skipped) {
+                eprintln!("{note}");
+            }
             spin_session::episode::check_duration(
                 &format!("{file}: the log's time span"),
                 played.duration().max(1e-3),

@@ -23,6 +23,10 @@ pub(super) struct Segment<'s> {
     pub(super) controller: Controller,
     pub(super) episode: Episode<'s>,
     pub(super) writer: LogWriter,
+    /// The shape of the state the log records: the starting method's.
+    pub(super) state_shape: StateShape,
+    /// The samples with a state, once a method with another belief stopped it.
+    pub(super) state_stopped: Option<usize>,
     #[cfg(feature = "rerun")]
     pub(super) viewer: Option<crate::recording::Recorder>,
     #[cfg(feature = "rerun")]
@@ -62,8 +66,14 @@ impl<'s> Segment<'s> {
         let backend = session.backend(cfg.dt);
         let mut controller = controller_for(session, session.method, backend.q());
         let episode = Episode::new(scene, &mut controller, backend.as_ref(), cfg);
-        let state = Some((scene.robot.robot.dof(), controller.belief().len()));
-        let writer = LogWriter::create(log_path, &metadata, state).map_err(|e| e.to_string())?;
+        let state_shape = StateShape {
+            joints: scene.robot.robot.dof(),
+            hypotheses: controller.belief().len(),
+            twist: true,
+            weights: 1 + controller.weights().goals.len(),
+        };
+        let writer =
+            LogWriter::create(log_path, &metadata, Some(state_shape)).map_err(|e| e.to_string())?;
         #[cfg(feature = "rerun")]
         let viewer = open_viewer(args, session)?;
         let lifts = backend.has_object(scene.true_target.unwrap_or(0));
@@ -81,6 +91,8 @@ impl<'s> Segment<'s> {
             controller,
             episode,
             writer,
+            state_shape,
+            state_stopped: None,
             #[cfg(feature = "rerun")]
             viewer,
             #[cfg(feature = "rerun")]
@@ -153,9 +165,14 @@ impl<'s> Segment<'s> {
         let mapping = self.session.mapping;
         while self.written < trace.samples.len() {
             let s = trace.samples[self.written];
-            self.writer
-                .push(&s, Some(&trace.states[self.written]))
-                .map_err(|e| e.to_string())?;
+            // The state is recorded until the method changes to one with another belief (SC-SPIN,
+            // O-SA, PT… have no "user" hypothesis); the samples are recorded to the end.
+            let state = &trace.states[self.written];
+            if self.state_stopped.is_none() && StateShape::of(state) != self.state_shape {
+                self.state_stopped = Some(self.written);
+            }
+            let state = Some(state).filter(|_| self.state_stopped.is_none());
+            self.writer.push(&s, state).map_err(|e| e.to_string())?;
             self.written += 1;
             let pressed = s.buttons & !self.last_buttons;
             self.last_buttons = s.buttons;
@@ -316,6 +333,12 @@ impl<'s> Segment<'s> {
             let _ = writeln!(report, "no input arrived: no session log written");
         } else {
             finish_log(self.writer, why, &self.switches, self.written, report)?;
+            if let Some(n) = self.state_stopped {
+                let _ = writeln!(
+                    report,
+                    "its state is recorded for the first {n} samples: then the method changed to one with another belief"
+                );
+            }
         }
         report.push_str(&recorded);
         Ok(end)

@@ -91,10 +91,11 @@ fn velocities<DB: DrawingBackend>(
     t: &[f64],
 ) -> Result<(), String> {
     let vmax = trace
-        .operator_twist
+        .states
         .iter()
-        .chain(&trace.executed_twist)
-        .flat_map(|w| w[..3].iter().map(|x| x.abs()))
+        .map(|s| &s.twist[..])
+        .chain(trace.executed_twist.iter().map(|w| &w[..]))
+        .flat_map(|w| w.iter().take(3).map(|x| x.abs()))
         .fold(0.01, f64::max);
     let t_end = t.last().copied().unwrap_or(1.0).max(1e-3);
     let mut vel = ChartBuilder::on(area)
@@ -120,7 +121,7 @@ fn velocities<DB: DrawingBackend>(
         .label(*name)
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], colour.stroke_width(2)));
         vel.draw_series(DashedLineSeries::new(
-            t.iter().zip(&trace.operator_twist).map(|(t, w)| (*t, w[k])),
+            t.iter().zip(&trace.states).map(|(t, s)| (*t, s.twist[k])),
             4,
             3,
             colour.stroke_width(1),

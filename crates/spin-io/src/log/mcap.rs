@@ -112,13 +112,14 @@ pub(crate) fn read_ros_messages(
 /// The channel of a SPIN session's device samples: `{t, x, y, z, roll, pitch, yaw,
 /// buttons}` (JSON Lines' field names and numbers), one message a sample.
 pub const INPUT_TOPIC: &str = "/spin/input";
-/// The channel of a SPIN session's state after each sample: `{t, q, belief}`.
+/// The channel of a SPIN session's state after each sample: `{t, q, belief, twist,
+/// weights}` (see [`super::StepState`]).
 pub const STATE_TOPIC: &str = "/spin/state";
 /// The metadata record holding a SPIN session's metadata (as the CSV's `# key: value`).
 pub const METADATA_NAME: &str = "spin";
 
 const INPUT_SCHEMA: &str = r#"{"type":"object","title":"SPIN device sample (normalised axes in [-1, 1], HID frame)","properties":{"t":{"type":"number"},"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"roll":{"type":"number"},"pitch":{"type":"number"},"yaw":{"type":"number"},"buttons":{"type":"integer"}}}"#;
-const STATE_SCHEMA: &str = r#"{"type":"object","title":"SPIN state after a sample: joint positions (rad, m) and the belief (user first, then one per target)","properties":{"t":{"type":"number"},"q":{"type":"array","items":{"type":"number"}},"belief":{"type":"array","items":{"type":"number"}}}}"#;
+const STATE_SCHEMA: &str = r#"{"type":"object","title":"SPIN state after a sample: joint positions (rad, m), the belief (user first, then one per target), the operator twist the controller saw and the leaf weights","properties":{"t":{"type":"number"},"q":{"type":"array","items":{"type":"number"}},"belief":{"type":"array","items":{"type":"number"}},"twist":{"type":"array","items":{"type":"number"},"description":"the operator's twist [v; w] (m/s, rad/s, base frame) the mapping made of the sample"},"weights":{"type":"array","items":{"type":"number"},"description":"leaf weights: the operator's, then one per goal"}}}"#;
 
 /// Whether an MCAP file's channels make it a SPIN session (else it is read as a bag).
 pub(crate) fn is_spin_session(bag: &Bag) -> bool {
@@ -190,7 +191,7 @@ impl McapSink {
             log_time: time,
             publish_time: time,
         };
-        use super::write::{json_list, json_sample_fields};
+        use super::write::{json_sample_fields, json_state_fields};
         let b = &mut self.buffer;
         b.clear();
         b.push('{');
@@ -200,10 +201,8 @@ impl McapSink {
             .write_to_known_channel(&header(self.input, self.sequence), b.as_bytes())?;
         if let (Some(channel), Some(st)) = (self.state, state) {
             b.clear();
-            let _ = write!(b, "{{\"t\":{},\"q\":", s.t);
-            json_list(b, &st.q);
-            b.push_str(",\"belief\":");
-            json_list(b, &st.belief);
+            let _ = write!(b, "{{\"t\":{},", s.t);
+            json_state_fields(b, st);
             b.push('}');
             self.writer
                 .write_to_known_channel(&header(channel, self.sequence), b.as_bytes())?;
@@ -237,13 +236,25 @@ pub(crate) fn session_log(
         bag.messages.iter().filter(|m| m.topic == topic).collect()
     };
     let (inputs, states) = (of(input), state.map(of).unwrap_or_default());
-    if !states.is_empty() && states.len() != inputs.len() {
+    // The state follows the first samples (all, or up to where it stopped), each at its
+    // sample's time.
+    if states.len() > inputs.len() {
         return Err(error(
             path,
             format!(
-                "{} messages on {INPUT_TOPIC} but {} on {STATE_TOPIC}: a state is recorded after every sample or none",
+                "{} messages on {INPUT_TOPIC} but {} on {STATE_TOPIC}: a state follows a sample",
                 inputs.len(),
                 states.len()
+            ),
+        ));
+    }
+    if let Some(k) = (0..states.len()).find(|&k| states[k].log_time != inputs[k].log_time) {
+        return Err(error(
+            path,
+            format!(
+                "{STATE_TOPIC} message {} is not at the time of {INPUT_TOPIC} message {}: the state stops, it does not skip samples",
+                k + 1,
+                k + 1
             ),
         ));
     }
@@ -256,11 +267,12 @@ pub(crate) fn session_log(
                 if let Some(st) = states.get(k) {
                     let st: serde_json::Value = serde_json::from_slice(&st.data)
                         .map_err(|e| format!("{STATE_TOPIC}: not JSON: {e}"))?;
-                    for key in ["q", "belief"] {
-                        let field = st
-                            .get(key)
-                            .cloned()
-                            .ok_or(format!("{STATE_TOPIC}: no {key}"))?;
+                    for key in ["q", "belief", "twist", "weights"] {
+                        let field = match st.get(key) {
+                            Some(f) => f.clone(),
+                            None if matches!(key, "twist" | "weights") => continue,
+                            None => return Err(format!("{STATE_TOPIC}: no {key}")),
+                        };
                         if let serde_json::Value::Object(o) = &mut v {
                             o.insert(key.into(), field);
                         }

@@ -5,8 +5,11 @@
 //! then one sample per line. Required columns `t,x,y,z,roll,pitch,yaw` (time in s; axes in
 //! [−1, 1], HID frame, `roll, pitch, yaw` = rotation about x, y, z; or raw counts with a raw
 //! scale), optional `buttons` (bit field, default 0); columns are found by name, so another
-//! order or extra columns are fine. SPIN's own logs add the state after each sample: `q.0 …`
-//! and `belief.0 …`.
+//! order or extra columns are fine. SPIN's own logs add the state after each sample: the joint
+//! positions `q.0 …`, the belief `belief.0 …`, the twist the controller was given
+//! `twist.0 … twist.5` (the sample mapped and deadbanded: `[v; ω]` in m/s and rad/s, base
+//! frame) and the leaf weights `weights.0 …` (the operator's, then one per goal), so a log
+//! keeps both the raw device sample and the command made of it.
 //!
 //! ```text
 //! # scene: shelf-l
@@ -17,7 +20,7 @@
 //! ```
 //!
 //! **JSON Lines**: an optional first line `{"meta": {"key": "value", …}}`, then one object per
-//! sample with the same field names (`q` and `belief` as arrays).
+//! sample with the same field names (`q`, `belief`, `twist` and `weights` as arrays).
 //!
 //! Parsing is strict: a malformed line, a non-finite value, an axis out of range, a time that
 //! goes backwards, a missing column or an empty file is an error naming the file and line.
@@ -33,7 +36,7 @@ mod tests;
 mod write;
 
 pub use read::{parse, MAX_COLUMNS};
-pub use write::{write, LogWriter};
+pub use write::{write, LogWriter, StateShape};
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -53,12 +56,38 @@ pub struct Sample {
 }
 
 /// The simulation state recorded after a sample.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Default)]
 pub struct StepState {
     /// Joint positions.
     pub q: Vec<f64>,
     /// Belief (`user` first, then one per target).
     pub belief: Vec<f64>,
+    /// The operator's twist `[v; ω]` (m/s, rad/s, base frame) the device mapping made of the
+    /// sample — scaled, deadbanded, in the mapping's frame resolved — as the controller saw
+    /// it: six values, or none in a log that does not record it.
+    pub twist: Vec<f64>,
+    /// The leaf weights of the step that used the sample: the operator's, then one per goal
+    /// (empty in a log that does not record them).
+    pub weights: Vec<f64>,
+}
+
+impl StepState {
+    /// The first of what this recorded state holds that `replayed` does not equal, bit for
+    /// bit: `"q"`, `"belief"`, then `"twist"` and `"weights"` when they were recorded (older
+    /// logs have none); `None` when they agree.
+    pub fn difference(&self, replayed: &StepState) -> Option<&'static str> {
+        if self.q != replayed.q {
+            Some("q")
+        } else if self.belief != replayed.belief {
+            Some("belief")
+        } else if !self.twist.is_empty() && self.twist != replayed.twist {
+            Some("twist")
+        } else if !self.weights.is_empty() && self.weights != replayed.weights {
+            Some("weights")
+        } else {
+            None
+        }
+    }
 }
 
 /// A log read from a file.

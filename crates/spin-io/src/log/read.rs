@@ -1,7 +1,9 @@
 //! Reading logs: the CSV and JSON Lines parsers, strict by default (an error names the file
 //! and the line), lenient on request (bad sample lines skipped and counted).
 
-use super::{Format, InputLog, LogError, ReadOptions, Sample, Skipped, StepState, AXES};
+use super::{
+    Format, InputLog, LogError, ReadOptions, Sample, Skipped, StateShape, StepState, AXES,
+};
 use serde_json::Value;
 use std::path::Path;
 
@@ -124,16 +126,34 @@ impl<'a> Reader<'a> {
         });
         match checked {
             Ok((s, state)) => {
-                let log = &mut self.log;
+                let log = &self.log;
+                // The state may stop (a session whose method changed), not start late or
+                // come back.
                 if let Some(st) = state {
                     if log.states.len() != log.samples.len() {
-                        return Err(
-                            self.err(Some(line), "state recorded on some lines only".into())
-                        );
+                        return Err(self.err(
+                            Some(line),
+                            if log.states.is_empty() {
+                                "a state after lines without one".into()
+                            } else {
+                                format!(
+                                    "a state after the recorded state stopped (it covers \
+                                     the first {} samples)",
+                                    log.states.len()
+                                )
+                            },
+                        ));
+                    }
+                    if let Some(first) = log.states.first() {
+                        let (a, b) = (StateShape::of(first), StateShape::of(&st));
+                        if a != b {
+                            return Err(self.err(
+                                Some(line),
+                                format!("a state of shape {b:?} after states of shape {a:?}"),
+                            ));
+                        }
                     }
                     self.log.states.push(st);
-                } else if !log.states.is_empty() {
-                    return Err(self.err(Some(line), "state recorded on some lines only".into()));
                 }
                 self.last_t = s.t;
                 self.log.samples.push(s);
@@ -264,6 +284,8 @@ struct Columns {
     buttons: Option<usize>,
     q: Vec<usize>,
     belief: Vec<usize>,
+    twist: Vec<usize>,
+    weights: Vec<usize>,
 }
 
 impl Columns {
@@ -297,6 +319,13 @@ impl Columns {
                 .map_while(|k| find(&format!("{prefix}.{k}")))
                 .collect()
         };
+        let twist = indexed("twist");
+        if !matches!(twist.len(), 0 | 6) {
+            return Err(format!(
+                "{} twist columns: a twist has six (twist.0 … twist.5)",
+                twist.len()
+            ));
+        }
         Ok(Columns {
             count: names.len(),
             t: find("t").expect("checked"),
@@ -304,6 +333,8 @@ impl Columns {
             buttons: find("buttons"),
             q: indexed("q"),
             belief: indexed("belief"),
+            twist,
+            weights: indexed("weights"),
         })
     }
 
@@ -332,7 +363,17 @@ impl Columns {
                 .map_err(|_| format!("buttons = '{}': not a bit field (0 … 2³²−1)", fields[i]))?,
             None => 0,
         };
+        let state_columns = || {
+            [&self.q, &self.belief, &self.twist, &self.weights]
+                .into_iter()
+                .flatten()
+        };
         let state = if self.q.is_empty() && self.belief.is_empty() {
+            // A twist or weights without the state they belong to are ignored, as any
+            // column SPIN does not read.
+            None
+        } else if state_columns().all(|&i| fields[i].is_empty()) {
+            // The recorded state stopped before this line.
             None
         } else {
             let vals = |idx: &[usize], name: &str| -> Result<Vec<f64>, String> {
@@ -351,6 +392,8 @@ impl Columns {
             Some(StepState {
                 q: vals(&self.q, "q")?,
                 belief: vals(&self.belief, "belief")?,
+                twist: vals(&self.twist, "twist")?,
+                weights: vals(&self.weights, "weights")?,
             })
         };
         Ok((Sample { t, axes, buttons }, state))
@@ -401,12 +444,18 @@ pub(super) fn json_row(v: &Value) -> Result<(Sample, Option<StepState>), String>
         }
     };
     let (q, belief) = (array("q")?, array("belief")?);
+    let twist = array("twist")?.unwrap_or_default();
+    if !matches!(twist.len(), 0 | 6) {
+        return Err(format!("twist has {} values; a twist has six", twist.len()));
+    }
     let state = if q.is_none() && belief.is_none() {
         None
     } else {
         Some(StepState {
             q: q.unwrap_or_default(),
             belief: belief.unwrap_or_default(),
+            twist,
+            weights: array("weights")?.unwrap_or_default(),
         })
     };
     Ok((Sample { t, axes, buttons }, state))

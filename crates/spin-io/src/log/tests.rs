@@ -124,6 +124,87 @@ fn json_lines_read_and_errors() {
     }
 }
 
+/// A log of an earlier version (state without the twist and weights) still reads, and a
+/// replay of it is compared on what it holds; a twist that is not six values, or a state
+/// whose shape changes, is refused at its line.
+#[test]
+fn the_twist_and_weights_columns_are_optional_and_checked() {
+    let old = "t,x,y,z,roll,pitch,yaw,q.0,belief.0,belief.1\n0,0.5,0,0,0,0,0,0.1,0.5,0.5\n";
+    let (log, _) = parse(old, Format::Csv, &p("old.csv"), ReadOptions::default()).unwrap();
+    let recorded = &log.states[0];
+    assert!(recorded.twist.is_empty() && recorded.weights.is_empty());
+    let replayed = StepState {
+        twist: vec![0.1; 6],
+        weights: vec![1.0],
+        ..recorded.clone()
+    };
+    assert_eq!(recorded.difference(&replayed), None);
+    assert_eq!(replayed.difference(recorded), Some("twist"));
+    let five = "t,x,y,z,roll,pitch,yaw,q.0,belief.0,twist.0,twist.1,twist.2,twist.3,twist.4\n";
+    let e = parse(five, Format::Csv, &p("f.csv"), ReadOptions::default()).unwrap_err();
+    assert_eq!(e.line, Some(1));
+    assert!(e.message.contains("5 twist columns"), "{e}");
+    let short = "{\"t\":0,\"x\":0,\"y\":0,\"z\":0,\"roll\":0,\"pitch\":0,\"yaw\":0,\"q\":[0],\"belief\":[1],\"twist\":[0,0]}\n";
+    let e = parse(
+        short,
+        Format::JsonLines,
+        &p("f.jsonl"),
+        ReadOptions::default(),
+    )
+    .unwrap_err();
+    assert!(
+        e.to_string().starts_with("f.jsonl:1: twist has 2 values"),
+        "{e}"
+    );
+    let changes = "{\"t\":0,\"x\":0,\"y\":0,\"z\":0,\"roll\":0,\"pitch\":0,\"yaw\":0,\"q\":[0],\"belief\":[1]}\n\
+                   {\"t\":1,\"x\":0,\"y\":0,\"z\":0,\"roll\":0,\"pitch\":0,\"yaw\":0,\"q\":[0],\"belief\":[1],\"weights\":[1]}\n";
+    let e = parse(
+        changes,
+        Format::JsonLines,
+        &p("f.jsonl"),
+        ReadOptions::default(),
+    )
+    .unwrap_err();
+    assert_eq!(e.line, Some(2), "{e}");
+}
+
+/// A state of another shape than the log's is an error, not a row with a different number
+/// of columns.
+#[test]
+fn a_writer_refuses_a_state_of_another_shape() {
+    let dir = std::env::temp_dir().join(format!("spin-log-shape-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let state = StepState {
+        q: vec![0.0; 2],
+        belief: vec![0.5; 2],
+        twist: vec![0.0; 6],
+        weights: vec![1.0, 0.0],
+    };
+    let mut w = LogWriter::create(
+        &dir.join("a.csv"),
+        &BTreeMap::new(),
+        Some(StateShape::of(&state)),
+    )
+    .unwrap();
+    let s = Sample {
+        t: 0.0,
+        axes: [0.0; 6],
+        buttons: 0,
+    };
+    w.push(&s, Some(&state)).unwrap();
+    let e = w
+        .push(
+            &s,
+            Some(&StepState {
+                weights: vec![1.0],
+                ..state.clone()
+            }),
+        )
+        .unwrap_err();
+    assert!(e.message.contains("shape"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn write_then_read_is_bit_identical_in_every_format() {
     let dir = std::env::temp_dir().join(format!("spin-log-{}", std::process::id()));
@@ -142,18 +223,57 @@ fn write_then_read_is_bit_identical_in_every_format() {
             .map(|k| StepState {
                 q: vec![0.1 + k as f64 * 1e-9, std::f64::consts::PI],
                 belief: vec![0.25, 0.75],
+                twist: vec![0.05 * k as f64, -1e-300, 0.0, 1.0 / 7.0, 0.0, -0.3],
+                weights: vec![1.0 - k as f64 / 64.0, k as f64 / 64.0, 0.0],
             })
             .collect(),
     };
-    for name in ["a.csv", "a.jsonl", "a.mcap"] {
-        let path = dir.join(name);
-        let written = write(&path, &log).unwrap();
-        assert_eq!(written, path);
-        assert!(!dir.join(format!("{name}.partial")).exists());
-        let (back, skipped) = read(&path, ReadOptions::default()).unwrap();
-        assert!(skipped.is_empty());
-        assert!(back == log, "{name}: read back differs");
+    // And a session whose recorded state stopped after 30 samples (its method changed to
+    // one with another belief).
+    let stopped = InputLog {
+        states: log.states[..30].to_vec(),
+        ..log.clone()
+    };
+    for log in [&log, &stopped] {
+        for name in ["a.csv", "a.jsonl", "a.mcap"] {
+            let path = dir.join(name);
+            let _ = std::fs::remove_file(&path);
+            let written = write(&path, log).unwrap();
+            assert_eq!(written, path);
+            assert!(!dir.join(format!("{name}.partial")).exists());
+            let (back, skipped) = read(&path, ReadOptions::default()).unwrap();
+            assert!(skipped.is_empty());
+            assert!(back == *log, "{name}: read back differs");
+        }
     }
+    // A state cannot come back once it stopped, in the writer or the reader.
+    let path = dir.join("b.csv");
+    let mut w = LogWriter::create(
+        &path,
+        &BTreeMap::new(),
+        Some(StateShape::of(&log.states[0])),
+    )
+    .unwrap();
+    w.push(&log.samples[0], Some(&log.states[0])).unwrap();
+    w.push(&log.samples[1], None).unwrap();
+    let e = w.push(&log.samples[2], Some(&log.states[2])).unwrap_err();
+    assert!(
+        e.message
+            .contains("after the recorded state stopped at sample 1"),
+        "{e}"
+    );
+    let text = "t,x,y,z,roll,pitch,yaw,q.0,belief.0\n0,0,0,0,0,0,0,,\n0.1,0,0,0,0,0,0,0.5,1\n";
+    let e = parse(text, Format::Csv, &p("late.csv"), ReadOptions::default()).unwrap_err();
+    assert_eq!(
+        (e.line, e.message.as_str()),
+        (Some(3), "a state after lines without one")
+    );
+    let text = "t,x,y,z,roll,pitch,yaw,q.0,belief.0\n0,0,0,0,0,0,0,0.5,1\n0.1,0,0,0,0,0,0,,\n0.2,0,0,0,0,0,0,0.5,1\n";
+    let e = parse(text, Format::Csv, &p("back.csv"), ReadOptions::default()).unwrap_err();
+    assert_eq!(e.line, Some(4), "{e}");
+    let text = "t,x,y,z,roll,pitch,yaw,q.0,belief.0\n0,0,0,0,0,0,0,0.5,\n";
+    let e = parse(text, Format::Csv, &p("half.csv"), ReadOptions::default()).unwrap_err();
+    assert!(e.message.contains("belief.0 = '': not a number"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -165,7 +285,13 @@ fn mcap_session(dir: &Path) -> (PathBuf, Vec<u8>) {
     let _ = std::fs::remove_file(&path);
     let mut meta = BTreeMap::new();
     meta.insert("scene".to_string(), "toy".to_string());
-    let mut w = LogWriter::create(&path, &meta, Some((1, 2))).unwrap();
+    let shape = StateShape {
+        joints: 1,
+        hypotheses: 2,
+        twist: true,
+        weights: 2,
+    };
+    let mut w = LogWriter::create(&path, &meta, Some(shape)).unwrap();
     for k in 0..20 {
         let s = Sample {
             t: k as f64 * 0.01,
@@ -175,6 +301,8 @@ fn mcap_session(dir: &Path) -> (PathBuf, Vec<u8>) {
         let st = StepState {
             q: vec![k as f64 * 0.1],
             belief: vec![0.5, 0.5],
+            twist: vec![0.1, 0.0, -0.05, 0.0, 0.0, 0.2],
+            weights: vec![0.75, 0.25],
         };
         w.push(&s, Some(&st)).unwrap();
     }
@@ -193,6 +321,8 @@ fn an_mcap_session_keeps_metadata_added_at_the_end_and_a_truncated_one_is_refuse
     assert_eq!(log.metadata["scene"], "toy");
     assert_eq!(log.metadata["switches"], "none");
     assert_eq!((log.samples.len(), log.states.len()), (20, 20));
+    assert_eq!(log.states[3].twist, [0.1, 0.0, -0.05, 0.0, 0.0, 0.2]);
+    assert_eq!(log.states[3].weights, [0.75, 0.25]);
     for cut in [bytes.len() - 1, bytes.len() / 2, 9] {
         std::fs::write(&path, &bytes[..cut]).unwrap();
         let e = read(&path, ReadOptions::default()).unwrap_err().to_string();

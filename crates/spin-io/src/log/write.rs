@@ -3,6 +3,42 @@
 //! shortest round-trip form.
 
 use super::{parse, Format, InputLog, LogError, ReadOptions, Sample, StepState, AXES};
+
+/// What a log records after each sample: its [`StepState`]'s lengths (the columns of a CSV
+/// log).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct StateShape {
+    /// Joint positions.
+    pub joints: usize,
+    /// Belief entries (`user`, then one per target).
+    pub hypotheses: usize,
+    /// Whether the operator's twist is recorded (six values).
+    pub twist: bool,
+    /// Leaf weights (the operator's, then one per goal; 0: not recorded).
+    pub weights: usize,
+}
+
+impl StateShape {
+    /// The shape of `state`.
+    pub fn of(state: &StepState) -> StateShape {
+        StateShape {
+            joints: state.q.len(),
+            hypotheses: state.belief.len(),
+            twist: !state.twist.is_empty(),
+            weights: state.weights.len(),
+        }
+    }
+
+    /// Whether `state` has this shape.
+    fn fits(&self, state: &StepState) -> bool {
+        StateShape::of(state) == *self && (state.twist.is_empty() || state.twist.len() == 6)
+    }
+
+    /// The number of values (CSV columns) of a state of this shape.
+    fn values(&self) -> usize {
+        self.joints + self.hypotheses + if self.twist { 6 } else { 0 } + self.weights
+    }
+}
 use serde_json::Value;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -16,7 +52,10 @@ pub struct LogWriter {
     path: PathBuf,
     partial: PathBuf,
     sink: Sink,
-    with_state: bool,
+    state: Option<StateShape>,
+    /// The sample the recorded state stopped at (see [`LogWriter::push`]).
+    state_stopped: Option<usize>,
+    samples: usize,
     field: String,
 }
 
@@ -32,12 +71,12 @@ enum Sink {
 }
 
 impl LogWriter {
-    /// Starts a log at `path` (format from the extension) with `metadata`; `state` gives the
-    /// number of joints and belief entries when the state is recorded after each sample.
+    /// Starts a log at `path` (format from the extension) with `metadata`; `state` is the
+    /// shape of the state recorded after each sample, if one is.
     pub fn create(
         path: &Path,
         metadata: &BTreeMap<String, String>,
-        state: Option<(usize, usize)>,
+        state: Option<StateShape>,
     ) -> Result<LogWriter, LogError> {
         let format = Format::from_path(path)?;
         if matches!(format, Format::Sqlite3 | Format::BagDirectory) {
@@ -88,9 +127,16 @@ impl LogWriter {
                     .chain(["buttons"])
                     .map(String::from)
                     .collect();
-                if let Some((nq, nb)) = state {
-                    columns.extend((0..nq).map(|k| format!("q.{k}")));
-                    columns.extend((0..nb).map(|k| format!("belief.{k}")));
+                if let Some(shape) = state {
+                    let twist = if shape.twist { 6 } else { 0 };
+                    for (name, n) in [
+                        ("q", shape.joints),
+                        ("belief", shape.hypotheses),
+                        ("twist", twist),
+                        ("weights", shape.weights),
+                    ] {
+                        columns.extend((0..n).map(|k| format!("{name}.{k}")));
+                    }
                 }
                 let mut w = csv::Writer::from_writer(file);
                 w.write_record(&columns).map_err(|e| io(e.into()))?;
@@ -117,18 +163,58 @@ impl LogWriter {
             path: path.to_path_buf(),
             partial,
             sink,
-            with_state: state.is_some(),
+            state,
+            state_stopped: None,
+            samples: 0,
             field: String::new(),
         })
     }
 
-    /// Appends one sample (with the state after it, if this log records state).
+    /// Appends one sample, with the state after it if this log records state (of the shape
+    /// the log was created with, else an error). A log that records state may stop: a
+    /// sample pushed without one ends the recorded state there (a session whose method
+    /// changed to one with another belief), and a state after that is an error. In CSV the
+    /// state's columns are then left empty; JSON Lines and MCAP leave the state out.
     pub fn push(&mut self, s: &Sample, state: Option<&StepState>) -> Result<(), LogError> {
-        let state = state.filter(|_| self.with_state);
+        let refuse = |message: String| LogError {
+            path: self.partial.clone(),
+            line: None,
+            message,
+            io_kind: None,
+        };
+        let state = match (self.state, state) {
+            (Some(shape), Some(st)) if !shape.fits(st) => {
+                return Err(refuse(format!(
+                    "a state of shape {:?} in a log of shape {shape:?}",
+                    StateShape::of(st)
+                )))
+            }
+            (Some(_), Some(_)) if self.state_stopped.is_some() => {
+                return Err(refuse(format!(
+                    "a state at sample {} after the recorded state stopped at sample {}",
+                    self.samples,
+                    self.state_stopped.unwrap_or_default()
+                )))
+            }
+            (Some(_), None) => {
+                self.state_stopped.get_or_insert(self.samples);
+                None
+            }
+            (Some(_), st) => st,
+            (None, _) => None,
+        };
+        self.samples += 1;
+        let empty_state_columns = match (self.state, state) {
+            (Some(shape), None) => shape.values(),
+            _ => 0,
+        };
         let values = || {
-            state
-                .into_iter()
-                .flat_map(|st| st.q.iter().chain(&st.belief))
+            state.into_iter().flat_map(|st| {
+                st.q.iter()
+                    .chain(&st.belief)
+                    .chain(&st.twist)
+                    .chain(&st.weights)
+            })
         };
         let f = &mut self.field;
         let written = match &mut self.sink {
@@ -147,6 +233,9 @@ impl LogWriter {
                 for v in values() {
                     r = r.and_then(|()| put(w, v));
                 }
+                for _ in 0..empty_state_columns {
+                    r = r.and_then(|()| w.write_field([]));
+                }
                 r.and_then(|()| w.write_record(std::iter::empty::<&[u8]>()))
                     .map_err(std::io::Error::from)
             }
@@ -155,10 +244,8 @@ impl LogWriter {
                 f.push('{');
                 json_sample_fields(f, s);
                 if let Some(st) = state {
-                    f.push_str(",\"q\":");
-                    json_list(f, &st.q);
-                    f.push_str(",\"belief\":");
-                    json_list(f, &st.belief);
+                    f.push(',');
+                    json_state_fields(f, st);
                 }
                 f.push_str("}\n");
                 w.write_all(f.as_bytes())
@@ -234,8 +321,23 @@ pub(super) fn json_sample_fields(b: &mut String, s: &Sample) {
     let _ = write!(b, ",\"buttons\":{}", s.buttons);
 }
 
+/// Appends a state's JSON fields `"q":[…],"belief":[…]`, then `"twist"` and `"weights"` when
+/// recorded (JSON Lines' and the MCAP state channel's).
+pub(super) fn json_state_fields(b: &mut String, st: &StepState) {
+    b.push_str("\"q\":");
+    json_list(b, &st.q);
+    b.push_str(",\"belief\":");
+    json_list(b, &st.belief);
+    for (name, v) in [("twist", &st.twist), ("weights", &st.weights)] {
+        if !v.is_empty() {
+            let _ = write!(b, ",\"{name}\":");
+            json_list(b, v);
+        }
+    }
+}
+
 /// Appends `v` as a JSON array.
-pub(super) fn json_list(b: &mut String, v: &[f64]) {
+fn json_list(b: &mut String, v: &[f64]) {
     b.push('[');
     for (k, x) in v.iter().enumerate() {
         if k > 0 {
@@ -248,7 +350,7 @@ pub(super) fn json_list(b: &mut String, v: &[f64]) {
 
 /// Writes a whole log at once (see [`LogWriter`]).
 pub fn write(path: &Path, log: &InputLog) -> Result<PathBuf, LogError> {
-    let state = log.states.first().map(|s| (s.q.len(), s.belief.len()));
+    let state = log.states.first().map(StateShape::of);
     let mut w = LogWriter::create(path, &log.metadata, state)?;
     for (k, s) in log.samples.iter().enumerate() {
         w.push(s, log.states.get(k))?;
