@@ -169,6 +169,7 @@ pub enum Export {
     /// it; env_args has no environment type, so train without rollouts.
     ///
     /// Example: spin-sa export robomimic out/teleop/ --out datasets/shelf-l.hdf5
+    #[command(alias = "hdf5")]
     Robomimic(ExportArgs),
 }
 
