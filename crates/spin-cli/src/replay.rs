@@ -69,6 +69,7 @@ impl LogReading {
 }
 
 #[derive(clap::Args)]
+#[command(group(clap::ArgGroup::new("dataset").multiple(true)))]
 pub struct Args {
     /// Logs to replay: SPIN's (.csv, .jsonl, .mcap), other tools' CSV, or ROS 2 bags (a
     /// bag directory with its metadata.yaml, or a bare .mcap or .db3 file, of
@@ -125,21 +126,21 @@ pub struct Args {
     /// position target (q at the next frame); the operator's twist, the raw device sample,
     /// the belief and the leaf weights as observation.* features. Every replay's whole
     /// trace is kept until the end.
-    #[arg(long, value_name = "DIR")]
+    #[arg(long, value_name = "DIR", group = "dataset")]
     lerobot: Option<PathBuf>,
     /// Also write the replays as a robomimic dataset in this new HDF5 file: one demo per
     /// replay, frames at --fps; actions = the joint position target, states = [q, q̇],
     /// sparse rewards, obs/ and next_obs/ (joints, tool pose, the operator's twist, the raw
     /// device sample, belief, weights). Every replay's whole trace is kept until the end.
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", group = "dataset")]
     robomimic: Option<PathBuf>,
     /// The datasets' frame rate (frames a second): the trace is sampled at it by zero-order
     /// hold.
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, requires = "dataset")]
     fps: f64,
     /// The task text of every episode in a dataset. Default: "pick up the TARGET" (the
     /// scene's true target), or the scene's name.
-    #[arg(long)]
+    #[arg(long, requires = "dataset")]
     task: Option<String>,
 }
 

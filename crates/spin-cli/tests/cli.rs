@@ -214,6 +214,18 @@ fn fixture_logs_replay_bit_for_bit_with_their_recorded_metrics() {
 }
 
 #[test]
+fn a_dataset_rate_or_task_without_a_dataset_is_refused() {
+    // --fps and --task say how a dataset is written: alone they would be ignored.
+    for flag in [["--fps", "10"], ["--task", "pick"]] {
+        let log = repo("tests/logs/toy-planner.csv");
+        fails_with(
+            &["replay", &log, flag[0], flag[1]],
+            "<--lerobot <DIR>|--robomimic <FILE>>",
+        );
+    }
+}
+
+#[test]
 fn replay_through_all_methods_writes_results_and_says_counterfactual() {
     let dir = scratch("replay-all");
     let (ok, out, err) = spin(&[
