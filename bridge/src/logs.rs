@@ -38,7 +38,8 @@ fn set_states(d: &Bound<'_, PyDict>, states: &[StepState]) -> PyResult<()> {
 /// `metadata` (dict of str), `t` (n), `axes` (n × 6, device axes in [−1, 1]), `buttons` (n,
 /// int) and, when the log records state, `q` and `belief` (n × dof, n × hypotheses), and
 /// (SPIN's logs since they record them) `operator_twist` (n × 6, the twist the mapping made of
-/// each sample) and `weights` (n × leaves).
+/// each sample) and `weights` (n × leaves): these have a row per sample up to where the
+/// recorded state stopped (a teleop session's first method switch), so `len(q) <= len(t)`.
 /// `lenient` skips malformed lines or messages (their count is `skipped`); `raw_scale`
 /// divides raw counts (for a bag: the device's full scale, default 350); `topic` picks a
 /// bag's input topic and `spacenav_full_scale` is spacenav_node's (default 512). Raises

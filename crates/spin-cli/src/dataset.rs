@@ -34,11 +34,32 @@ pub struct Episode<'a> {
     pub source: String,
 }
 
+impl Episode<'_> {
+    /// The number of belief entries and of leaf weights a frame has.
+    fn widths(&self) -> (usize, usize) {
+        self.trace
+            .states
+            .first()
+            .map_or((0, 0), |s| (s.belief.len(), s.weights.len()))
+    }
+
+    /// The belief entries' names: `user` first when the method models the operator (B-SPIN,
+    /// A-SPIN), then the targets.
+    pub fn belief_names(&self) -> Vec<String> {
+        let user = self.widths().0 > self.targets.len();
+        user.then(|| "user".to_string())
+            .into_iter()
+            .chain(self.targets.iter().cloned())
+            .collect()
+    }
+}
+
 /// The highest frame rate an export takes (frames a second).
 const MAX_FPS: f64 = 10_000.0;
 
 /// The episodes can go in one dataset at `fps`: a rate in (0, 10000], at least one episode,
-/// and one robot and one number of targets throughout.
+/// and one robot, one number of targets and one belief (methods with and without the `user`
+/// hypothesis do not mix) throughout.
 pub fn check(episodes: &[Episode], fps: f64) -> Result<(), String> {
     if !(fps.is_finite() && fps > 0.0 && fps <= MAX_FPS) {
         return Err(format!(
@@ -57,6 +78,16 @@ pub fn check(episodes: &[Episode], fps: f64) -> Result<(), String> {
                 first.source,
                 first.joints.len(),
                 first.targets.len()
+            ));
+        }
+        if e.widths() != first.widths() {
+            return Err(format!(
+                "{} has {} belief entries, {} has {}: one dataset holds the replays of methods \
+                 with one belief (B-SPIN and A-SPIN model the operator; the others do not)",
+                e.source,
+                e.widths().0,
+                first.source,
+                first.widths().0
             ));
         }
     }
@@ -151,6 +182,18 @@ fn frame_picks(trace: &Trace, fps: f64) -> Vec<usize> {
         .collect()
 }
 
+/// A dataset is written to a new name: an existing `out` is an error (checked before the
+/// replays as well as at the end).
+pub fn refuse_existing(out: &std::path::Path) -> Result<(), String> {
+    if out.exists() {
+        return Err(format!(
+            "{}: exists; give a new name for the dataset",
+            out.display()
+        ));
+    }
+    Ok(())
+}
+
 /// Writes a dataset through `write` into `out.partial` (a folder or a file, whichever `write`
 /// makes), renamed to `out` only when whole; `out` must not exist.
 pub fn write_whole(
@@ -158,12 +201,7 @@ pub fn write_whole(
     write: impl FnOnce(&std::path::Path) -> Result<(), String>,
 ) -> Result<(), String> {
     let at = |p: &std::path::Path, e: &dyn std::fmt::Display| format!("{}: {e}", p.display());
-    if out.exists() {
-        return Err(format!(
-            "{}: exists; give a new name for the dataset",
-            out.display()
-        ));
-    }
+    refuse_existing(out)?;
     let partial = std::path::PathBuf::from(format!("{}.partial", out.display()));
     if partial.is_dir() {
         std::fs::remove_dir_all(&partial).map_err(|e| at(&partial, &e))?;

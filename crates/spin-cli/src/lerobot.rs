@@ -16,7 +16,8 @@
 //! - `action`: the joint position target (q at the next frame);
 //! - `observation.operator`: the twist the controller saw; `observation.device`: the raw
 //!   device sample and `observation.buttons` (its bit field, int64);
-//! - `observation.belief` (`user`, then one per target) and `observation.weights` (the
+//! - `observation.belief` (`user` when the method models the operator, then one per
+//!   target) and `observation.weights` (the
 //!   operator leaf's, then one per goal), SPIN's arbitration;
 //! - `timestamp` (`frame_index / fps`), `frame_index`, `episode_index`, `index`, `task_index`.
 //!
@@ -85,12 +86,7 @@ fn write_into(
             "observation.device",
             spin_io::log::AXES.map(String::from).to_vec(),
         ),
-        vector(
-            "observation.belief",
-            std::iter::once("user".to_string())
-                .chain(first.targets.clone())
-                .collect(),
-        ),
+        vector("observation.belief", first.belief_names()),
         vector(
             "observation.weights",
             std::iter::once("operator".to_string())

@@ -38,12 +38,21 @@ pub struct LogReading {
     /// are spacenavd counts divided by it).
     #[arg(long, value_name = "COUNTS", default_value_t = spin_io::log::rosbag::SPACENAV_FULL_SCALE)]
     spacenav_full_scale: f64,
-    /// Skip and count malformed lines (bag messages) instead of failing.
+    /// Skip and count malformed lines (bag messages) instead of failing. A recorded state
+    /// that starts late, comes back or changes shape is still an error.
     #[arg(long)]
     lenient: bool,
 }
 
 impl LogReading {
+    /// Whether any option differs from its default.
+    pub fn is_set(&self) -> bool {
+        self.raw_scale.is_some()
+            || self.topic.is_some()
+            || self.spacenav_full_scale != spin_io::log::rosbag::SPACENAV_FULL_SCALE
+            || self.lenient
+    }
+
     /// What a reader in lenient mode skipped of the log at `path`, in a line; `None` when
     /// nothing was.
     pub fn skipped_note(path: &std::path::Path, skipped: &[log::Skipped]) -> Option<String> {
@@ -289,6 +298,9 @@ struct Done {
 pub fn run(args: Args) -> Result<(), String> {
     let files = expand(&args.logs)?;
     refuse_out_among_logs(&args, &files)?;
+    for out in args.lerobot.iter().chain(&args.robomimic) {
+        crate::dataset::refuse_existing(out)?;
+    }
     let presets = spec::presets(args.mapping_file.as_deref())?;
     let _lock = match &args.out {
         Some(dir) => {

@@ -214,6 +214,55 @@ fn fixture_logs_replay_bit_for_bit_with_their_recorded_metrics() {
 }
 
 #[test]
+fn a_dataset_of_a_method_without_the_user_hypothesis_names_its_belief_and_methods_do_not_mix() {
+    // PT's belief has no "user" entry: the LeRobot features say so (the export used to panic
+    // on it, leaving DIR.partial), and replays of methods with different beliefs are refused
+    // with nothing written.
+    let dir = scratch("dataset-belief");
+    let log = repo("tests/logs/toy-planner.csv");
+    let out = dir.join("pt");
+    let (ok, _, err) = spin(&[
+        "export",
+        "lerobot",
+        &log,
+        "--method",
+        "PT",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("meta/info.json")).unwrap())
+            .unwrap();
+    let names = &info["features"]["observation.belief"]["names"];
+    assert_eq!(names.as_array().unwrap().len(), 3, "{names}");
+    assert!(!names.to_string().contains("user"), "{names}");
+    let mixed = dir.join("mixed.hdf5");
+    fails_with(
+        &[
+            "replay",
+            &log,
+            "--method",
+            "B-SPIN,PT",
+            "--robomimic",
+            mixed.to_str().unwrap(),
+        ],
+        "one dataset holds the replays of methods with one belief",
+    );
+    assert!(!mixed.exists() && !dir.join("mixed.hdf5.partial").exists());
+    // An existing output is refused before the replays.
+    fails_with(
+        &["export", "lerobot", &log, "--out", out.to_str().unwrap()],
+        "exists; give a new name for the dataset",
+    );
+    // Reading options without a played log are refused, not ignored.
+    fails_with(
+        &["teleop", "--topic", "/spacenav/joy"],
+        "say how --input log:FILE is read",
+    );
+}
+
+#[test]
 fn a_dataset_rate_or_task_without_a_dataset_is_refused() {
     // --fps and --task say how a dataset is written: alone they would be ignored.
     for flag in [["--fps", "10"], ["--task", "pick"]] {

@@ -61,7 +61,7 @@ pub struct Args {
     #[arg(long)]
     duration: Option<f64>,
     /// The session log (.csv, .jsonl, or .mcap for Foxglove); the state after each sample
-    /// is recorded, so `spin-sa replay` can verify it.
+    /// is recorded up to the first method switch, so `spin-sa replay` can verify it.
     #[arg(long, default_value = "out/teleop/session.csv")]
     log: PathBuf,
     /// Rerun: stream to a viewer running on this machine (port 9876) while the session runs,
@@ -115,6 +115,12 @@ pub fn run(args: Args) -> Result<(), String> {
         timeout: args.duration.unwrap_or(3600.0),
         ..SessionSpec::new(&path, &scene, first_method, &params, args.backend)
     };
+    if played_file(&args.input).is_none() && args.reading.is_set() {
+        return Err(format!(
+            "--topic, --raw-scale, --spacenav-full-scale and --lenient say how --input log:FILE is read; the input is '{}'",
+            args.input
+        ));
+    }
     let played = read_played(&args.input, &args.reading)?;
     let mut input = open_input(&args, played.as_ref())?;
     let raw_mode = matches!(
@@ -132,13 +138,18 @@ pub fn run(args: Args) -> Result<(), String> {
     emit(&report)
 }
 
+/// The FILE of `--input log:FILE`.
+fn played_file(input: &str) -> Option<&str> {
+    input.strip_prefix("log:")
+}
+
 /// The log `--input log:FILE` plays, read as `reading` says and its time span checked
 /// (lines skipped with --lenient are counted on stderr); `None` for live input.
 fn read_played(
     input: &str,
     reading: &crate::replay::LogReading,
 ) -> Result<Option<InputLog>, String> {
-    match input.strip_prefix("log:") {
+    match played_file(input) {
         Some(file) => {
             let path = std::path::Path::new(file);
             let (played, skipped) =

@@ -23,9 +23,7 @@ pub(super) struct Segment<'s> {
     pub(super) controller: Controller,
     pub(super) episode: Episode<'s>,
     pub(super) writer: LogWriter,
-    /// The shape of the state the log records: the starting method's.
-    pub(super) state_shape: StateShape,
-    /// The samples with a state, once a method with another belief stopped it.
+    /// The samples with a state, once a method switch stopped it.
     pub(super) state_stopped: Option<usize>,
     #[cfg(feature = "rerun")]
     pub(super) viewer: Option<crate::recording::Recorder>,
@@ -66,14 +64,14 @@ impl<'s> Segment<'s> {
         let backend = session.backend(cfg.dt);
         let mut controller = controller_for(session, session.method, backend.q());
         let episode = Episode::new(scene, &mut controller, backend.as_ref(), cfg);
-        let state_shape = StateShape {
+        let state = StateShape {
             joints: scene.robot.robot.dof(),
             hypotheses: controller.belief().len(),
             twist: true,
             weights: 1 + controller.weights().goals.len(),
         };
         let writer =
-            LogWriter::create(log_path, &metadata, Some(state_shape)).map_err(|e| e.to_string())?;
+            LogWriter::create(log_path, &metadata, Some(state)).map_err(|e| e.to_string())?;
         #[cfg(feature = "rerun")]
         let viewer = open_viewer(args, session)?;
         let lifts = backend.has_object(scene.true_target.unwrap_or(0));
@@ -91,7 +89,6 @@ impl<'s> Segment<'s> {
             controller,
             episode,
             writer,
-            state_shape,
             state_stopped: None,
             #[cfg(feature = "rerun")]
             viewer,
@@ -165,13 +162,13 @@ impl<'s> Segment<'s> {
         let mapping = self.session.mapping;
         while self.written < trace.samples.len() {
             let s = trace.samples[self.written];
-            // The state is recorded until the method changes to one with another belief (SC-SPIN,
-            // O-SA, PT… have no "user" hypothesis); the samples are recorded to the end.
-            let state = &trace.states[self.written];
-            if self.state_stopped.is_none() && StateShape::of(state) != self.state_shape {
+            // The state is recorded until the first method switch (a replay runs one method,
+            // and another method's belief may not even have the same entries); the samples
+            // are recorded to the end.
+            if self.state_stopped.is_none() && !self.switches.is_empty() {
                 self.state_stopped = Some(self.written);
             }
-            let state = Some(state).filter(|_| self.state_stopped.is_none());
+            let state = Some(&trace.states[self.written]).filter(|_| self.state_stopped.is_none());
             self.writer.push(&s, state).map_err(|e| e.to_string())?;
             self.written += 1;
             let pressed = s.buttons & !self.last_buttons;
@@ -336,7 +333,7 @@ impl<'s> Segment<'s> {
             if let Some(n) = self.state_stopped {
                 let _ = writeln!(
                     report,
-                    "its state is recorded for the first {n} samples: then the method changed to one with another belief"
+                    "its state is recorded for the first {n} samples, up to the first method switch"
                 );
             }
         }

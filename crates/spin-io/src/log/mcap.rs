@@ -99,6 +99,7 @@ pub(crate) fn read_ros_messages(
                     topic,
                     file: index,
                     log_time: header.log_time,
+                    sequence: header.sequence,
                     data: data.into_owned(),
                 });
             }
@@ -236,8 +237,8 @@ pub(crate) fn session_log(
         bag.messages.iter().filter(|m| m.topic == topic).collect()
     };
     let (inputs, states) = (of(input), state.map(of).unwrap_or_default());
-    // The state follows the first samples (all, or up to where it stopped), each at its
-    // sample's time.
+    // The state follows the first samples (all, or up to where it stopped), each with its
+    // sample's sequence number and time.
     if states.len() > inputs.len() {
         return Err(error(
             path,
@@ -248,11 +249,14 @@ pub(crate) fn session_log(
             ),
         ));
     }
-    if let Some(k) = (0..states.len()).find(|&k| states[k].log_time != inputs[k].log_time) {
+    let paired = |k: usize| {
+        (states[k].sequence, states[k].log_time) == (inputs[k].sequence, inputs[k].log_time)
+    };
+    if let Some(k) = (0..states.len()).find(|&k| !paired(k)) {
         return Err(error(
             path,
             format!(
-                "{STATE_TOPIC} message {} is not at the time of {INPUT_TOPIC} message {}: the state stops, it does not skip samples",
+                "{STATE_TOPIC} message {} has not the sequence number and time of {INPUT_TOPIC} message {}: the state stops, it does not skip samples",
                 k + 1,
                 k + 1
             ),

@@ -97,7 +97,9 @@ pub struct InputLog {
     pub metadata: BTreeMap<String, String>,
     /// The samples, time non-decreasing.
     pub samples: Vec<Sample>,
-    /// The state after each sample, when recorded (same length as `samples`, or empty).
+    /// The state after each sample, when recorded: one per sample from the first, as far as
+    /// it was recorded (all of them, or up to where it stopped: a teleop session's first
+    /// method switch), or empty.
     pub states: Vec<StepState>,
 }
 

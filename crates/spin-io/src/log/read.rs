@@ -319,8 +319,9 @@ impl Columns {
                 .map_while(|k| find(&format!("{prefix}.{k}")))
                 .collect()
         };
-        let twist = indexed("twist");
-        if !matches!(twist.len(), 0 | 6) {
+        let (q, belief, twist) = (indexed("q"), indexed("belief"), indexed("twist"));
+        let has_state = !q.is_empty() || !belief.is_empty();
+        if has_state && !matches!(twist.len(), 0 | 6) {
             return Err(format!(
                 "{} twist columns: a twist has six (twist.0 … twist.5)",
                 twist.len()
@@ -331,8 +332,8 @@ impl Columns {
             t: find("t").expect("checked"),
             axes: AXES.map(|a| find(a).expect("checked")),
             buttons: find("buttons"),
-            q: indexed("q"),
-            belief: indexed("belief"),
+            q,
+            belief,
             twist,
             weights: indexed("weights"),
         })
@@ -444,13 +445,15 @@ pub(super) fn json_row(v: &Value) -> Result<(Sample, Option<StepState>), String>
         }
     };
     let (q, belief) = (array("q")?, array("belief")?);
-    let twist = array("twist")?.unwrap_or_default();
-    if !matches!(twist.len(), 0 | 6) {
-        return Err(format!("twist has {} values; a twist has six", twist.len()));
-    }
     let state = if q.is_none() && belief.is_none() {
+        // A twist or weights without the state they belong to are ignored, as any field
+        // SPIN does not read.
         None
     } else {
+        let twist = array("twist")?.unwrap_or_default();
+        if !matches!(twist.len(), 0 | 6) {
+            return Err(format!("twist has {} values; a twist has six", twist.len()));
+        }
         Some(StepState {
             q: q.unwrap_or_default(),
             belief: belief.unwrap_or_default(),

@@ -89,6 +89,8 @@ pub(crate) struct Message {
     pub file: usize,
     /// Log time (ns since the epoch).
     pub log_time: u64,
+    /// The MCAP message's sequence number (0 from sqlite3 storage, which has none).
+    pub sequence: u32,
     /// The serialised message.
     pub data: Vec<u8>,
 }
@@ -355,6 +357,7 @@ fn read_db3(path: &Path, bytes: Option<&[u8]>, bag: &mut Bag) -> Result<(), LogE
             topic,
             file,
             log_time,
+            sequence: 0,
             data,
         });
     }
