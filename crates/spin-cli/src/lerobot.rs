@@ -114,7 +114,9 @@ fn write_into(
             }
         };
         let from = index.len() as i64;
-        let f32s = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<_>>();
+        fn f32s(v: &[f64]) -> impl Iterator<Item = f32> + '_ {
+            v.iter().map(|&x| x as f32)
+        }
         for f in 0..frames.len {
             for (part, width) in [
                 (&frames.q, dof),

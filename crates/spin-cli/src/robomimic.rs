@@ -73,15 +73,13 @@ pub fn write(out: &Path, episodes: &[Episode], fps: f64, run: &Run) -> Result<()
             .flat_map(|i| row(&f.q, dof, i).iter().chain(row(&f.qd, dof, i)).copied())
             .collect();
         matrix(&mut demo, "states", &states, n);
-        let last = |at_end: f64| -> Vec<f64> {
-            (0..f.len)
-                .map(|i| if i + 1 == f.len { at_end } else { 0.0 })
-                .collect()
-        };
-        demo.create_dataset("rewards")
-            .with_f64_data(&last(if episode.success { 1.0 } else { 0.0 }));
-        demo.create_dataset("dones")
-            .with_i64_data(&last(1.0).iter().map(|&d| d as i64).collect::<Vec<_>>());
+        let last = |i: usize| i + 1 == f.len;
+        let rewards: Vec<f64> = (0..f.len)
+            .map(|i| f64::from(u8::from(last(i) && episode.success)))
+            .collect();
+        demo.create_dataset("rewards").with_f64_data(&rewards);
+        let dones: Vec<i64> = (0..f.len).map(|i| i64::from(last(i))).collect();
+        demo.create_dataset("dones").with_i64_data(&dones);
         for (group, shift) in [("obs", 0), ("next_obs", 1)] {
             let mut obs = demo.create_group(group);
             observations(&mut obs, f, dof, shift);

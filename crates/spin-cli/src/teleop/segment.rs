@@ -23,8 +23,6 @@ pub(super) struct Segment<'s> {
     pub(super) controller: Controller,
     pub(super) episode: Episode<'s>,
     pub(super) writer: LogWriter,
-    /// The samples with a state, once a method switch stopped it.
-    pub(super) state_stopped: Option<usize>,
     #[cfg(feature = "rerun")]
     pub(super) viewer: Option<crate::recording::Recorder>,
     #[cfg(feature = "rerun")]
@@ -89,7 +87,6 @@ impl<'s> Segment<'s> {
             controller,
             episode,
             writer,
-            state_stopped: None,
             #[cfg(feature = "rerun")]
             viewer,
             #[cfg(feature = "rerun")]
@@ -165,10 +162,7 @@ impl<'s> Segment<'s> {
             // The state is recorded until the first method switch (a replay runs one method,
             // and another method's belief may not even have the same entries); the samples
             // are recorded to the end.
-            if self.state_stopped.is_none() && !self.switches.is_empty() {
-                self.state_stopped = Some(self.written);
-            }
-            let state = Some(&trace.states[self.written]).filter(|_| self.state_stopped.is_none());
+            let state = Some(&trace.states[self.written]).filter(|_| self.switches.is_empty());
             self.writer.push(&s, state).map_err(|e| e.to_string())?;
             self.written += 1;
             let pressed = s.buttons & !self.last_buttons;
@@ -329,8 +323,9 @@ impl<'s> Segment<'s> {
         if self.written == 0 {
             let _ = writeln!(report, "no input arrived: no session log written");
         } else {
+            let stopped = self.writer.state_stopped_at();
             finish_log(self.writer, why, &self.switches, self.written, report)?;
-            if let Some(n) = self.state_stopped {
+            if let Some(n) = stopped {
                 let _ = writeln!(
                     report,
                     "its state is recorded for the first {n} samples, up to the first method switch"

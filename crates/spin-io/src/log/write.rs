@@ -256,6 +256,12 @@ impl LogWriter {
         written.map_err(|e| LogError::io(&self.partial, &e))
     }
 
+    /// The number of samples the recorded state covers, once it stopped (see
+    /// [`LogWriter::push`]); `None` while it goes on, or when the log records none.
+    pub fn state_stopped_at(&self) -> Option<usize> {
+        self.state_stopped
+    }
+
     /// Flushes what is buffered to the partial file (an MCAP file is completed: its summary
     /// and footer written).
     fn flush(&mut self) -> std::io::Result<()> {
