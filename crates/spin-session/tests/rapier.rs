@@ -302,3 +302,121 @@ fn lifting_another_target_is_a_recorded_failure() {
     let _ = std::fs::remove_dir_all(dir);
     let _ = std::fs::remove_dir_all(dir2);
 }
+
+/// A linkage gripper on a vertical lift, over a box on a table (issue 14's xArm gripper in
+/// small): each finger hangs on a knuckle (revolute, 4 cm) by a mimic joint that keeps it
+/// parallel, so the fingers close on an arc and the knuckles never touch what they hold.
+/// The hand's servo drives the left knuckle (the three other joints are its mimics) with at
+/// most 0.8 N·m: 0.8 / (0.04 cos θ) ≈ 20 N at the pad.
+fn linkage_gripper() -> (Scene, std::path::PathBuf) {
+    let dir = std::env::temp_dir().join(format!("spin-rapier-linkage-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let inertial = |m: f64| {
+        format!(
+            "<inertial><mass value=\"{m}\"/><inertia ixx=\"1e-5\" iyy=\"1e-5\" izz=\"1e-5\" \
+             ixy=\"0\" ixz=\"0\" iyz=\"0\"/></inertial>"
+        )
+    };
+    // Every joint but the left knuckle follows it.
+    const MIMIC: &str = "<mimic joint=\"left_knuckle\" multiplier=\"1\" offset=\"0\"/>";
+    let knuckle = |side: &str, y: f64, axis: f64, mimic: bool| {
+        // The pad's inner face is 7 mm inside the knuckle's line, 2.3 cm off the centre open.
+        let pad_y = -y.signum() * 0.005;
+        format!(
+            r#"<link name="{side}_knuckle">{inertial_k}
+                 <collision><origin xyz="0 0 -0.02"/><geometry><box size="0.01 0.01 0.04"/></geometry></collision></link>
+               <joint name="{side}_knuckle" type="revolute"><parent link="carriage"/><child link="{side}_knuckle"/>
+                 <origin xyz="0 {y} 0"/><axis xyz="{axis} 0 0"/>{mimic_k}
+                 <limit lower="0" upper="0.8" effort="0.8" velocity="2"/></joint>
+               <link name="{side}_finger">{inertial_f}
+                 <collision><origin xyz="0 {pad_y} -0.03"/><geometry><box size="0.02 0.004 0.04"/></geometry></collision></link>
+               <joint name="{side}_finger_joint" type="revolute"><parent link="{side}_knuckle"/><child link="{side}_finger"/>
+                 <origin xyz="0 0 -0.04"/><axis xyz="{neg} 0 0"/>{mimic_f}
+                 <limit lower="0" upper="0.8" effort="0.8" velocity="2"/></joint>"#,
+            inertial_k = inertial(0.02),
+            inertial_f = inertial(0.02),
+            mimic_k = if mimic { MIMIC } else { "" },
+            mimic_f = MIMIC,
+            neg = -axis,
+        )
+    };
+    let urdf = format!(
+        r#"<robot name="linkage"><link name="base"/>
+             <link name="carriage">{}<collision><origin xyz="0 0 0.01"/><geometry><box size="0.03 0.08 0.02"/></geometry></collision></link>
+             <joint name="lift" type="prismatic"><parent link="base"/><child link="carriage"/>
+               <origin xyz="0 0 0.1"/><axis xyz="0 0 1"/><limit lower="-0.05" upper="0.3" effort="100" velocity="1"/></joint>
+             {}{}</robot>"#,
+        inertial(1.0),
+        knuckle("left", 0.03, -1.0, false),
+        knuckle("right", -0.03, 1.0, true),
+    );
+    std::fs::write(dir.join("linkage.urdf"), urdf).unwrap();
+    std::fs::write(
+        dir.join("linkage.toml"),
+        "urdf = \"linkage.urdf\"\ntcp = \"carriage\"\nhome = [0, 0, 0, 0, 0]\n\n[hand]\n\
+         joints = [\"left_knuckle\", \"left_finger_joint\", \"right_knuckle\", \"right_finger_joint\"]\n\
+         closed = [0.8, 0.8, 0.8, 0.8]\nspeed = 1\nforce = 0.8\n",
+    )
+    .unwrap();
+    let path = dir.join("box.toml");
+    std::fs::write(
+        &path,
+        "name = \"linkage-box\"\nrobot = \"linkage.toml\"\nstart = [0, 0, 0, 0, 0]\n\n\
+         [[obstacle]]\nname = \"table\"\nshape = \"halfspace\"\nnormal = [0, 0, 1]\n\n\
+         [[target]]\nname = \"box\"\nxyz = [0, 0, 0.1]\nrpy = [0, 0, 0]\nobject_mass = 0.2\nobject_friction = 0.8\n\
+         object = { shape = \"box\", size = [0.03, 0.03, 0.05], xyz = [0, 0, -0.075] }\n",
+    )
+    .unwrap();
+    (Scene::load(&path).unwrap_or_else(|e| panic!("{e}")), dir)
+}
+
+/// A gripper whose fingers hang on knuckles holds what lies between its fingers (the
+/// knuckles touch nothing), and the hand's servo, a motor inside the multibody two joints
+/// up from the pad, squeezes hard enough to lift it. Both failed before: the grip required
+/// every hand joint's body to touch the object, and with one solver iteration the xArm7's
+/// fingers slid off its objects.
+#[test]
+fn a_linkage_gripper_holds_what_is_between_its_fingers_and_lifts_it() {
+    let (scene, dir) = linkage_gripper();
+    let q0 = scene.start.clone();
+    let mut sim = RapierSim::new(&scene, q0.clone(), 1e-3);
+    servo(&mut sim, 0.3, |_| q0.clone()).unwrap();
+    let box_z = |sim: &RapierSim| Backend::object_poses(sim)[0].1.trans.z;
+    let rest = box_z(&sim);
+    sim.set_grasp(true);
+    servo(&mut sim, 0.6, |_| q0.clone()).unwrap();
+    // Closed on the 3 cm box: the pads' inner faces, 2.3 cm off the centre open, move in by
+    // 0.04 sin θ, so they meet its 1.5 cm faces at θ = asin(0.008 / 0.04) = 0.201 rad, less
+    // the contacts' compliance under the grip (0.2 mm at 300 Hz); the bar is 0.01 rad, 0.4 mm
+    // at the pad. The four joints move as one mechanism: within 0.01 rad of each other
+    // (0.4 mm at the pad; they were 0.04 apart with one solver pass).
+    let linkage = &sim.q()[1..];
+    eprintln!("closed on the box: linkage joints at {linkage:.4?} rad");
+    for &q in linkage {
+        assert!((q - 0.201).abs() < 0.01, "{linkage:?}");
+    }
+    let spread = linkage.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b))
+        - linkage.iter().fold(f64::INFINITY, |a, &b| a.min(b));
+    assert!(spread < 0.01, "the mimics do not follow: {linkage:?}");
+    let grip = Backend::grip(&sim, 0).unwrap();
+    assert!(grip.held, "the fingers touch it from both sides: {grip:?}");
+    assert!(!spin_session::judge::lifted(&sim, 0), "not lifted yet");
+    // Lift 8 cm over 1 s (smooth step), hold 0.5 s.
+    let lift0 = sim.q()[0];
+    let path = |t: f64| {
+        let s = t.min(1.0);
+        let mut q = q0.clone();
+        q[0] = 0.08 * s * s * (3.0 - 2.0 * s);
+        q
+    };
+    servo(&mut sim, 1.5, path).unwrap();
+    let (risen, lift) = (box_z(&sim) - rest, sim.q()[0] - lift0);
+    eprintln!("lifted: the box rose {risen:.4} m, the carriage {lift:.4} m");
+    // Held by friction (μ 0.8, ≈ 20 N a pad against 2 N of weight): it rises with the
+    // carriage (which the servo holds 4.5 mm low under the box's unmodelled weight), slipping
+    // less than 1 mm (2 mm with four solver passes).
+    assert!(lift > 0.07, "the carriage rose: {lift}");
+    assert!((risen - lift).abs() < 1e-3, "slipped: {risen} vs {lift}");
+    assert!(spin_session::judge::lifted(&sim, 0));
+    let _ = std::fs::remove_dir_all(dir);
+}

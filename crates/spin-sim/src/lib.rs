@@ -149,7 +149,7 @@ pub trait Backend {
 /// What a backend with physics says of an object in the hand ([`Backend::grip`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Grip {
-    /// The closed hand touches it with every finger.
+    /// The closed hand pinches it: two of the hand's bodies touch it from opposite sides.
     pub held: bool,
     /// The height of its body frame now (m, base frame).
     pub height: f64,

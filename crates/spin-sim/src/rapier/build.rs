@@ -50,13 +50,14 @@ impl RapierSim {
     }
 }
 
-/// A world with the model's gravity, step `dt`, one solver iteration, and contacts stiff
-/// enough to grip.
+/// A world with the model's gravity, step `dt`, one substep of [`SOLVER_PASSES`] passes, and
+/// contacts stiff enough to grip.
 fn empty_world(model: &Robot, dt: f64) -> PhysicsWorld {
     let mut world = PhysicsWorld::new();
     world.gravity = v(&model.gravity);
     world.integration_parameters.dt = dt;
     world.integration_parameters.num_solver_iterations = 1;
+    world.integration_parameters.num_internal_pgs_iterations = SOLVER_PASSES;
     // Rapier softens contacts in proportion to the bodies' effective mass: at its default
     // 30 Hz a 15 g finger pressed by the hand's 20 N sinks 1.1 cm into what it grips; at
     // 300 Hz (ω Δt = 1.9 at 1 kHz, within the implicit formulation's range) 0.2 mm.

@@ -62,18 +62,56 @@ impl RapierSim {
             .map_or("a body".to_string(), |o| format!("object '{}'", o.name))
     }
 
-    /// Whether body `b` touches body `other` (an active contact between any of their
-    /// colliders).
-    pub(super) fn touches(&self, b: RigidBodyHandle, other: RigidBodyHandle) -> bool {
-        self.world.bodies[b].colliders().iter().any(|&c| {
-            self.world.contact_pairs_with(c).any(|pair| {
-                let o = if pair.collider1 == c {
-                    pair.collider2
-                } else {
-                    pair.collider1
-                };
-                pair.has_any_active_contact()
-                    && self.world.colliders.get(o).and_then(|c| c.parent()) == Some(other)
+    /// Whether two of the hand's bodies (its finger joints' links, and the link the hand is
+    /// mounted on, which carries a claw's fixed jaw) touch `object` from opposite sides: two
+    /// active contacts whose normals, from the object towards each body, are more than 120°
+    /// apart ([`OPPOSED_COS`]). That is a pinch whatever the hand's mechanism: the two
+    /// fingers of a parallel hand, a linkage's two fingers (its knuckles touch nothing), a
+    /// claw's jaw and its fixed jaw; a finger on a side and the palm on top are not one.
+    pub(super) fn pinches(&self, object: RigidBodyHandle) -> bool {
+        let normals = || self.hand_contact_normals(object);
+        normals().enumerate().any(|(k, (a, na))| {
+            normals()
+                .skip(k + 1)
+                .any(|(b, nb)| a != b && na.dot(nb) < OPPOSED_COS)
+        })
+    }
+
+    /// Per active contact of the hand's bodies (see [`RapierSim::pinches`]) with `object`:
+    /// the body, and the contact normal pointing from the object towards it.
+    fn hand_contact_normals(
+        &self,
+        object: RigidBodyHandle,
+    ) -> impl Iterator<Item = (RigidBodyHandle, Vector)> + '_ {
+        let joints = self.hand.as_ref().map_or(&[][..], |h| &h.joints[..]);
+        let fingers = joints.iter().map(|&j| self.bodies[j].0);
+        // The body the hand hangs from: the parent of a finger joint that no finger carries.
+        let mount = joints.iter().find_map(|&j| {
+            let (_, parent, _) = self.bodies[j];
+            let on_a_finger = joints.iter().any(|&k| self.bodies[k].0 == parent);
+            (!on_a_finger && parent != self.base).then_some(parent)
+        });
+        fingers.chain(mount).flat_map(move |b| {
+            self.world.bodies[b].colliders().iter().flat_map(move |&c| {
+                self.world.contact_pairs_with(c).flat_map(move |pair| {
+                    // A manifold's normal points from collider 1 to collider 2.
+                    let (other, sign) = if pair.collider1 == c {
+                        (pair.collider2, -1.0)
+                    } else {
+                        (pair.collider1, 1.0)
+                    };
+                    let on_object = pair.has_any_active_contact()
+                        && self.world.colliders.get(other).and_then(|o| o.parent()) == Some(object);
+                    let manifolds = if on_object {
+                        pair.solver_manifolds()
+                    } else {
+                        &[]
+                    };
+                    manifolds
+                        .iter()
+                        .filter(|m| m.data.num_active_contacts() > 0)
+                        .map(move |m| (b, m.data.normal * sign))
+                })
             })
         })
     }

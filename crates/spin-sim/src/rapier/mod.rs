@@ -36,9 +36,9 @@
 //! light finger does not sink into what it grips.
 //!
 //! **The grasp rule** is friction: the object is held by the fingers' contact forces alone
-//! (no attachment). [`Backend::grip`] reports whether the closed hand touches an object with
-//! both fingers and how high the object is against its rest; the session judges the pick
-//! from that (`spin_session::judge`: held, and 5 cm up).
+//! (no attachment). [`Backend::grip`] reports whether the closed hand pinches an object (two
+//! of its bodies touch it from opposite sides) and how high the object is against its rest;
+//! the session judges the pick from that (`spin_session::judge`: held, and 5 cm up).
 //!
 //! **Faults**: interpenetration beyond [`MAX_PENETRATION`], an object faster than
 //! [`MAX_OBJECT_SPEED`], and an energy gain: the mechanical energy of all bodies (kinetic plus
@@ -228,6 +228,19 @@ impl PhysicsHooks for ArmContacts {
     }
 }
 
+/// Gauss–Seidel passes over the constraints in each step (rapier's default is one). The
+/// hand's motors are constraints inside the multibody, which rapier 0.36 does not warm-start,
+/// and a finger's joint and the joint above it are strongly coupled in the mass matrix: with
+/// one pass a linkage gripper's servo, two joints up from the pad, barely reaches it (the
+/// xArm7's fingers slid off its objects as it lifted). Measured on the linkage test
+/// (`spin-session/tests/rapier.rs`): its four joints disagree by 0.04 rad with 1 pass,
+/// 0.06 with 4, 0.017 with 8, 0.006 with 16 (0.002 with 64), and the box slips 2 mm
+/// against the lift with 4 passes, 0.2 mm with 16.
+const SOLVER_PASSES: usize = 16;
+/// Smallest angle between two contact normals on an object, from two of the hand's bodies,
+/// for the hand to hold it (120°: a pinch from opposite sides, not a finger and the palm).
+const OPPOSED_COS: f64 = -0.5;
+
 /// Natural frequency of contacts between moving bodies (Hz; rapier's default is 30).
 const CONTACT_FREQUENCY: f64 = 300.0;
 /// Damping of the hand's motors (N·s/m): a 1 mm/s lag already pulls 10 N.
@@ -348,21 +361,13 @@ impl Backend for RapierSim {
         self.hand.is_some() && self.objects.iter().any(|o| o.target == target)
     }
 
-    /// Whether the closed hand touches `target`'s object with every finger; its height now
-    /// and at rest.
+    /// Whether the closed hand pinches `target`'s object (two of its bodies touch it from
+    /// opposite sides); its height now and at rest.
     fn grip(&self, target: usize) -> Option<Grip> {
         let o = self.objects.iter().find(|o| o.target == target)?;
         let rb = &self.world.bodies[o.body];
         // Only a closed hand holds anything.
-        let held = self
-            .hand
-            .as_ref()
-            .filter(|_| self.grasp)
-            .is_some_and(|hand| {
-                hand.joints
-                    .iter()
-                    .all(|&j| self.touches(self.bodies[j].0, o.body))
-            });
+        let held = self.grasp && self.pinches(o.body);
         Some(Grip {
             held,
             height: rb.position().translation.z,
