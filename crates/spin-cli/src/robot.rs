@@ -27,6 +27,11 @@ pub enum Command {
         /// `allowed_self_collisions`.
         #[arg(long)]
         srdf: Option<PathBuf>,
+        /// A folder holding ROS packages that the URDF's `package://` mesh names refer to
+        /// (repeatable); searched before ROS_PACKAGE_PATH and written into the robot file as
+        /// `package_dirs`, relative to it.
+        #[arg(long = "package-dir", value_name = "DIR")]
+        package_dirs: Vec<PathBuf>,
         /// Overwrite an existing file.
         #[arg(long)]
         force: bool,
@@ -54,16 +59,23 @@ pub fn run(command: Command) -> Result<(), String> {
             tcp,
             out,
             srdf,
+            package_dirs,
             force,
-        } => init(&urdf, tcp.as_deref(), out, srdf.as_deref(), force),
+        } => {
+            let options = spin_scene::init::DraftOptions {
+                tcp: tcp.as_deref(),
+                srdf: srdf.as_deref(),
+                package_dirs: &package_dirs,
+            };
+            init(&urdf, out, &options, force)
+        }
     }
 }
 
 fn init(
     urdf: &std::path::Path,
-    tcp: Option<&str>,
     out: Option<PathBuf>,
-    srdf: Option<&std::path::Path>,
+    options: &spin_scene::init::DraftOptions,
     force: bool,
 ) -> Result<(), String> {
     let out = out.unwrap_or_else(|| urdf.with_extension("toml"));
@@ -73,7 +85,7 @@ fn init(
             out.display()
         ));
     }
-    let draft = spin_scene::init::draft_robot_file(urdf, &out, tcp, srdf)?;
+    let draft = spin_scene::init::draft_robot_file(urdf, &out, options)?;
     spin_model::files::write_atomic(&out, draft.text.as_bytes())
         .map_err(|e| format!("{}: {e}", out.display()))?;
     let model = match RobotModel::load(&out) {

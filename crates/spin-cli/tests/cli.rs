@@ -699,3 +699,22 @@ fn the_bundled_fr3_picks_up_and_grasps_on_its_scenes() {
     demo_succeeds(&dir, "fr3-shelf", "rapier", lifted);
     demo_succeeds(&dir, "fr3-clutter", "dynamic", "success: the grasp test");
 }
+
+/// The bundled xArm7 with the xArm Gripper (UFACTORY's xarm_description: mesh links, a
+/// six-joint linkage gripper found by `package_dirs`) on its scenes made by `scene init`:
+/// the rapier episode behind the L-shaped shelf picks the true target up (the linkage's two
+/// fingers pinch it, its knuckles touch nothing), the kinematic one on the same scene and
+/// the dynamic one on the shelf pass the grasp test.
+#[test]
+fn the_bundled_xarm7_picks_up_behind_the_l_shelf() {
+    let dir = scratch("xarm7");
+    let lifted = "success: the true target's object held by the closed hand and lifted";
+    demo_succeeds(&dir, "xarm7-l-shelf", "rapier", lifted);
+    demo_succeeds(
+        &dir,
+        "xarm7-l-shelf",
+        "kinematic",
+        "success: the grasp test",
+    );
+    demo_succeeds(&dir, "xarm7-shelf", "dynamic", "success: the grasp test");
+}

@@ -52,18 +52,28 @@ struct HandGuess {
     force: f64,
 }
 
-/// Drafts a robot file for `urdf`, to be written at `out` (the URDF is named relative to its
-/// folder); `tcp` overrides the tool link; a MoveIt SRDF's `disable_collisions` become
-/// `allowed_self_collisions`.
+/// What a user may say to [`draft_robot_file`] beyond the URDF.
+#[derive(Clone, Debug, Default)]
+pub struct DraftOptions<'a> {
+    /// The tool link, instead of the guess.
+    pub tcp: Option<&'a str>,
+    /// A MoveIt SRDF whose `disable_collisions` become `allowed_self_collisions`.
+    pub srdf: Option<&'a Path>,
+    /// Directories holding the ROS packages of the URDF's `package://` mesh names: searched
+    /// (before `ROS_PACKAGE_PATH`) and written as the file's `package_dirs`.
+    pub package_dirs: &'a [std::path::PathBuf],
+}
+
+/// Drafts a robot file for `urdf`, to be written at `out` (the URDF and the package
+/// directories are named relative to its folder).
 pub fn draft_robot_file(
     urdf: &Path,
     out: &Path,
-    tcp: Option<&str>,
-    srdf: Option<&Path>,
+    options: &DraftOptions,
 ) -> Result<RobotDraft, String> {
     // The model's errors name the URDF and the place; the guesses' errors get its name here.
     let robot = Robot::from_urdf_file(urdf).map_err(|e| e.to_string())?;
-    draft_for(robot, urdf, out, tcp, srdf).map_err(|e| format!("{}: {e}", urdf.display()))
+    draft_for(robot, urdf, out, options).map_err(|e| format!("{}: {e}", urdf.display()))
 }
 
 /// [`draft_robot_file`] for the loaded `robot`.
@@ -71,15 +81,22 @@ fn draft_for(
     robot: Robot,
     urdf: &Path,
     out: &Path,
-    tcp: Option<&str>,
-    srdf: Option<&Path>,
+    options: &DraftOptions,
 ) -> Result<RobotDraft, String> {
+    let DraftOptions {
+        tcp,
+        srdf,
+        package_dirs,
+    } = *options;
     let mut notes = Vec::new();
     let mut allowed = match srdf {
         Some(path) => srdf_allowed_pairs(&robot, path, &mut notes)?,
         None => Vec::new(),
     };
-    let paths = MeshPaths::new(urdf.parent().unwrap_or(Path::new(".")), Vec::new());
+    let paths = MeshPaths::new(
+        urdf.parent().unwrap_or(Path::new(".")),
+        package_dirs.to_vec(),
+    );
     let (spheres, hulls) = spheres::generate(
         &robot,
         &paths,
@@ -139,10 +156,13 @@ fn draft_for(
         &spheres,
         &mut notes,
     )?;
-    let urdf_name = relative(urdf, out.parent().unwrap_or(Path::new(".")));
+    let out_dir = out.parent().unwrap_or(Path::new("."));
+    let urdf_name = relative(urdf, out_dir);
+    let package_dirs: Vec<String> = package_dirs.iter().map(|d| relative(d, out_dir)).collect();
     let text = render(
         &robot,
         &urdf_name,
+        &package_dirs,
         tcp_link,
         offset.as_ref(),
         &home,
@@ -769,6 +789,7 @@ fn list(values: &[f64]) -> String {
 fn render(
     robot: &Robot,
     urdf: &str,
+    package_dirs: &[String],
     tcp: usize,
     offset: Option<&Se3>,
     home: &[f64],
@@ -785,6 +806,14 @@ fn render(
          # collision spheres; `spin-sa scene init` builds a scene for this arm)."
     );
     let _ = writeln!(t, "urdf = {urdf:?}");
+    if !package_dirs.is_empty() {
+        let _ = writeln!(
+            t,
+            "# Where the URDF's package:// meshes are (folders holding its ROS packages),\n\
+             # relative to this file; searched before ROS_PACKAGE_PATH.\n\
+             package_dirs = {package_dirs:?}"
+        );
+    }
     let _ = writeln!(
         t,
         "# The tool link. SPIN's convention: the TCP's z axis is the approach axis,"
@@ -1198,7 +1227,12 @@ mod tests {
     #[test]
     fn the_panda_draft_names_its_tcp_hand_and_a_tool_down_home_inside_the_limits() {
         let urdf = panda_urdf();
-        let draft = draft_robot_file(&urdf, &urdf.with_extension("toml"), None, None).unwrap();
+        let draft = draft_robot_file(
+            &urdf,
+            &urdf.with_extension("toml"),
+            &DraftOptions::default(),
+        )
+        .unwrap();
         assert!(draft.text.contains("tcp = \"panda_tcp\""), "{}", draft.text);
         assert!(
             !draft.text.contains("tcp_offset"),
@@ -1342,7 +1376,8 @@ mod tests {
         .unwrap();
         let urdf = dir.join("claw.urdf");
         std::fs::write(&urdf, text).unwrap();
-        let draft = draft_robot_file(&urdf, &dir.join("claw.toml"), None, None).unwrap();
+        let draft =
+            draft_robot_file(&urdf, &dir.join("claw.toml"), &DraftOptions::default()).unwrap();
         assert!(
             draft.text.contains("tcp = \"panda_hand\""),
             "{}",
@@ -1360,6 +1395,56 @@ mod tests {
             draft.text.contains("joints = [\"panda_finger_joint1\"]"),
             "{}",
             draft.text
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// `package://` meshes found in a package folder given to the draft (`--package-dir`)
+    /// make the draft's `package_dirs`, relative to the robot file, and the file loads with
+    /// them; without the folder (and no ROS_PACKAGE_PATH) the draft is refused, naming the mesh.
+    #[test]
+    fn a_package_folder_given_to_the_draft_is_written_as_package_dirs() {
+        let dir = std::env::temp_dir().join(format!("spin-package-dirs-{}", std::process::id()));
+        let meshes = dir.join("pkgs/demo_pkg/meshes");
+        std::fs::create_dir_all(&meshes).unwrap();
+        std::fs::create_dir_all(dir.join("robots")).unwrap();
+        std::fs::write(
+            meshes.join("block.obj"),
+            box_obj([-0.02, -0.02, 0.0], [0.02, 0.02, 0.1]),
+        )
+        .unwrap();
+        let text = std::fs::read_to_string(panda_urdf()).unwrap();
+        let a = text.find("<link name=\"panda_link3\">").unwrap();
+        let b = a + text[a..].find("<collision>").unwrap();
+        let c = b + text[b..].find("</collision>").unwrap() + "</collision>".len();
+        let mesh = "<collision><geometry><mesh filename=\"package://demo_pkg/meshes/block.obj\"/>\
+                    </geometry></collision>";
+        let urdf = dir.join("robots/arm.urdf");
+        std::fs::write(&urdf, format!("{}{mesh}{}", &text[..b], &text[c..])).unwrap();
+        let out = dir.join("robots/arm.toml");
+        if std::env::var_os("ROS_PACKAGE_PATH").is_none() {
+            let err = draft_robot_file(&urdf, &out, &DraftOptions::default()).unwrap_err();
+            assert!(err.contains("block.obj"), "{err}");
+        }
+        let dirs = [dir.join("pkgs")];
+        let options = DraftOptions {
+            package_dirs: &dirs,
+            ..DraftOptions::default()
+        };
+        let draft = draft_robot_file(&urdf, &out, &options).unwrap();
+        assert!(
+            draft.text.contains("package_dirs = [\"../pkgs\"]"),
+            "{}",
+            draft.text
+        );
+        std::fs::write(&out, &draft.text).unwrap();
+        let model = crate::RobotModel::load(&out).unwrap_or_else(|e| panic!("{e}"));
+        assert!(
+            model
+                .hulls
+                .iter()
+                .any(|h| model.robot.links()[h.link].name == "panda_link3"),
+            "the package's mesh is panda_link3's collision"
         );
         let _ = std::fs::remove_dir_all(&dir);
     }
