@@ -20,7 +20,8 @@
 //! | `novice` | straight, then a detour; noisy, overshooting (high gain, no slow-down) | 0.3 s | 0.2 | no | no |
 //!
 //! Where the task is to pick the object up ([`Operator::grasping`], the rapier backend), an
-//! operator (of any profile: straight-line ones head straight for the point above the object)
+//! operator (of any profile: straight-line ones head straight for the point above the object,
+//! [`pre_grasp_point`])
 //! lines the tool up within [`LINE_UP`] above the object before descending (the
 //! open fingers clear a 6 cm mug by 9 mm a side), descends slowly centring the fingers on the
 //! object ([`DESCENT`]), presses the mapping's grasp button once the tool has been within
@@ -43,8 +44,12 @@ use std::sync::Arc;
 pub use crate::profiles::{profile, Profile, PROFILES};
 
 /// How far back along the approach axis an operator lines the tool up before closing in on
-/// an object (m).
+/// an object (m), where the arm can put the tool there ([`pre_grasp_point`]).
 pub const APPROACH: f64 = 0.1;
+/// The least an operator backs off along the approach axis to line up, on an arm that cannot
+/// reach [`APPROACH`] (m), and the step it comes down by to find where the arm can.
+pub const APPROACH_MIN: f64 = 0.02;
+const APPROACH_STEP: f64 = 0.01;
 /// An operator who eases off halves the deflection while the tool already moves their way
 /// faster than this multiple of what they ask for (the assistance is doing it for them).
 pub const EASE_OFF: f64 = 1.25;
@@ -118,6 +123,30 @@ pub struct Operator {
     settled_since: Option<f64>,
 }
 
+/// Where an operator lines the tool up above an object grasped at `grasp`: [`APPROACH`]
+/// back along its approach axis, or, if the arm cannot put the tool there in the grasp's
+/// orientation (IK from the scene's start and 10 random postures fails: the SO-101's
+/// tool-down reach ends a few centimetres above its table), the highest point below that,
+/// in 1 cm steps down to [`APPROACH_MIN`], that it can — a person lines up where they see
+/// the arm go, not where it cannot. Where none is reachable, [`APPROACH`] as before.
+pub fn pre_grasp_point(scene: &Scene, grasp: &Se3) -> Vector3<f64> {
+    let rm = &scene.robot;
+    let solver = spin_scene::reach::ReachSolver::new(&rm.robot, rm.tcp);
+    let axis = grasp.rot.column(2).into_owned();
+    let back = |d: f64| Se3::new(grasp.rot, grasp.trans - axis * d);
+    let steps = ((APPROACH - APPROACH_MIN) / APPROACH_STEP).round() as usize;
+    let mut rng = SplitMix64::new(1);
+    let reachable = (0..=steps)
+        .map(|k| APPROACH - k as f64 * APPROACH_STEP)
+        .find(|&d| {
+            solver
+                .reach(&back(d), &scene.start, 10, &mut rng, &rm.robot)
+                .q
+                .is_some()
+        });
+    back(reachable.unwrap_or(APPROACH)).trans
+}
+
 impl Operator {
     /// An operator of `profile` who wants `scene`'s true target (the first if none is named),
     /// acting in `action_space`, planning on `map` (the scene's), with its own random seed.
@@ -130,8 +159,8 @@ impl Operator {
     ) -> Operator {
         let target = scene.true_target.unwrap_or(0);
         let goal: Vec<Se3> = scene.targets[target].grasp_poses().collect();
-        let pre_grasp = (!scene.targets[target].object.is_empty())
-            .then(|| goal[0].trans - goal[0].rot.column(2) * APPROACH);
+        let pre_grasp =
+            (!scene.targets[target].object.is_empty()).then(|| pre_grasp_point(scene, &goal[0]));
         let decoy = profile.changes_mind_at.and_then(|_| {
             (0..scene.targets.len())
                 .find(|&i| i != target)

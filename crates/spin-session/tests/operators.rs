@@ -327,3 +327,86 @@ fn novice_is_noisier() {
         "direct {direct}"
     );
 }
+
+fn bundled(name: &str) -> Scene {
+    Scene::load(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../scenes/{name}.toml")),
+    )
+    .unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// On every bundled arm scene with objects, and on the three random variants of each Panda
+/// scene that the README's rapier grid uses, the arm reaches the point 10 cm back from every
+/// grasp, so the grasping operators line up there as they always did: the lowering below
+/// changes none of the measured pick-and-lift results.
+#[test]
+fn on_the_bundled_arms_the_pre_grasp_point_stays_10_cm_back() {
+    use spin_session::operators::{pre_grasp_point, APPROACH};
+    let with_variants = |name: &str| {
+        let scene = bundled(name);
+        let variants: Vec<Scene> = (0..3)
+            .map(|k| scene.randomized(k, 0.03, 0.1).unwrap())
+            .collect();
+        std::iter::once(scene).chain(variants).collect::<Vec<_>>()
+    };
+    let scenes = ["shelf-toy", "shelf-l", "clutter"]
+        .into_iter()
+        .flat_map(with_variants)
+        .chain(
+            [
+                "fr3-shelf",
+                "fr3-clutter",
+                "xarm7-shelf",
+                "xarm7-clutter",
+                "xarm7-l-shelf",
+            ]
+            .map(bundled),
+        );
+    for s in scenes {
+        for t in s.targets.iter().filter(|t| !t.object.is_empty()) {
+            let g = t.pose;
+            let want = g.trans - g.rot.column(2) * APPROACH;
+            let got = pre_grasp_point(&s, &g);
+            assert!(
+                (got - want).norm() < 1e-12,
+                "{} {}: {got:?}",
+                s.name,
+                t.name
+            );
+        }
+    }
+}
+
+/// Where the arm cannot put the tool 10 cm back from a grasp, the operator lines up at the
+/// highest point below that, in 1 cm steps, that it can: the Panda, tool down at x = 0.5 m,
+/// with the grasp 3 cm under the highest point it reaches there.
+#[test]
+fn an_arm_that_cannot_reach_10_cm_back_lines_up_lower() {
+    use spin_session::operators::{pre_grasp_point, APPROACH, APPROACH_MIN};
+    let scene = bundled("clutter");
+    let rm = &scene.robot;
+    let solver = spin_scene::reach::ReachSolver::new(&rm.robot, rm.tcp);
+    let down = |z: f64| {
+        spin_model::spatial::Se3::from_xyz_rpy([0.5, 0.0, z], [std::f64::consts::PI, 0.0, 0.0])
+    };
+    let reaches = |z: f64| {
+        let mut rng = spin_model::sample::SplitMix64::new(1);
+        solver
+            .reach(&down(z), &scene.start, 10, &mut rng, &rm.robot)
+            .q
+            .is_some()
+    };
+    let top = (0..100)
+        .map(|k| 0.5 + 0.01 * k as f64)
+        .take_while(|&z| reaches(z))
+        .last()
+        .expect("the Panda reaches 0.5 m tool down");
+    assert!(top < 1.4, "a highest tool-down point: {top}");
+    let grasp = down(top - 0.03);
+    let lined_up = pre_grasp_point(&scene, &grasp);
+    let back = lined_up.z - grasp.trans.z;
+    eprintln!("highest tool-down point at x = 0.5: z = {top:.2} m; lined up {back:.3} m back");
+    assert!((APPROACH_MIN - 1e-12..APPROACH).contains(&back), "{back}");
+    assert!((lined_up.x - 0.5).abs() < 1e-12 && lined_up.y.abs() < 1e-12);
+    assert!(reaches(lined_up.z), "the arm reaches where it lines up");
+}
