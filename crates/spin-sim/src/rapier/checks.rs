@@ -62,12 +62,14 @@ impl RapierSim {
             .map_or("a body".to_string(), |o| format!("object '{}'", o.name))
     }
 
-    /// Whether two of the hand's bodies (its finger joints' links, and the link the hand is
-    /// mounted on, which carries a claw's fixed jaw) touch `object` from opposite sides: two
-    /// active contacts whose normals, from the object towards each body, are more than 120°
-    /// apart ([`OPPOSED_COS`]). That is a pinch whatever the hand's mechanism: the two
-    /// fingers of a parallel hand, a linkage's two fingers (its knuckles touch nothing), a
-    /// claw's jaw and its fixed jaw; a finger on a side and the palm on top are not one.
+    /// Whether two of the hand's bodies (its finger joints' links, and the links the hand
+    /// hangs from, one of which carries a claw's fixed jaw) touch `object` from opposite
+    /// sides: two contacts, each with a point at or inside the surface (the solver also keeps
+    /// points up to [`SPECULATIVE_GAP`] apart, which push nothing), whose normals from the
+    /// object towards each body are more than 120° apart ([`OPPOSED_COS`]). That is a pinch
+    /// whatever the hand's mechanism: the two fingers of a parallel hand, a linkage's two
+    /// fingers (its knuckles touch nothing), a claw's jaw and its fixed jaw; a finger on a
+    /// side and the palm on top are not one.
     pub(super) fn pinches(&self, object: RigidBodyHandle) -> bool {
         let normals = || self.hand_contact_normals(object);
         normals().enumerate().any(|(k, (a, na))| {
@@ -77,43 +79,56 @@ impl RapierSim {
         })
     }
 
-    /// Per active contact of the hand's bodies (see [`RapierSim::pinches`]) with `object`:
-    /// the body, and the contact normal pointing from the object towards it.
-    fn hand_contact_normals(
+    /// Per touching contact of the hand's bodies (see [`RapierSim::pinches`]) with
+    /// `object`: the body, and the contact normal pointing from the object towards it.
+    pub(super) fn hand_contact_normals(
         &self,
         object: RigidBodyHandle,
     ) -> impl Iterator<Item = (RigidBodyHandle, Vector)> + '_ {
         let joints = self.hand.as_ref().map_or(&[][..], |h| &h.joints[..]);
-        let fingers = joints.iter().map(|&j| self.bodies[j].0);
-        // The body the hand hangs from: the parent of a finger joint that no finger carries.
-        let mount = joints.iter().find_map(|&j| {
+        let body = |j: usize| self.bodies[j].0;
+        // The bodies the hand hangs from: the parents of finger joints that no finger carries
+        // (listed once per such joint; a repeat only repeats its normals).
+        let mounts = joints.iter().filter_map(move |&j| {
             let (_, parent, _) = self.bodies[j];
-            let on_a_finger = joints.iter().any(|&k| self.bodies[k].0 == parent);
+            let on_a_finger = joints.iter().any(|&k| body(k) == parent);
             (!on_a_finger && parent != self.base).then_some(parent)
         });
-        fingers.chain(mount).flat_map(move |b| {
-            self.world.bodies[b].colliders().iter().flat_map(move |&c| {
-                self.world.contact_pairs_with(c).flat_map(move |pair| {
-                    // A manifold's normal points from collider 1 to collider 2.
-                    let (other, sign) = if pair.collider1 == c {
-                        (pair.collider2, -1.0)
-                    } else {
-                        (pair.collider1, 1.0)
-                    };
-                    let on_object = pair.has_any_active_contact()
-                        && self.world.colliders.get(other).and_then(|o| o.parent()) == Some(object);
-                    let manifolds = if on_object {
-                        pair.solver_manifolds()
-                    } else {
-                        &[]
-                    };
-                    manifolds
-                        .iter()
-                        .filter(|m| m.data.num_active_contacts() > 0)
-                        .map(move |m| (b, m.data.normal * sign))
+        joints
+            .iter()
+            .map(move |&j| body(j))
+            .chain(mounts)
+            .flat_map(move |b| {
+                self.world.bodies[b].colliders().iter().flat_map(move |&c| {
+                    self.world.contact_pairs_with(c).flat_map(move |pair| {
+                        let other = if pair.collider1 == c {
+                            pair.collider2
+                        } else {
+                            pair.collider1
+                        };
+                        let on_object = pair.has_any_active_contact()
+                            && self.world.colliders.get(other).and_then(|o| o.parent())
+                                == Some(object);
+                        let manifolds = if on_object {
+                            pair.solver_manifolds()
+                        } else {
+                            &[]
+                        };
+                        manifolds
+                            .iter()
+                            .filter(|m| m.data.solver_contacts.iter().any(|p| p.dist <= 0.0))
+                            // A manifold's normal points from its first body to its second.
+                            .map(move |m| {
+                                let sign = if m.data.rigid_body1 == Some(b) {
+                                    -1.0
+                                } else {
+                                    1.0
+                                };
+                                (b, m.data.normal * sign)
+                            })
+                    })
                 })
             })
-        })
     }
 
     /// [`Fault::Physics`] when the bodies' energy grew by more than the work done on them

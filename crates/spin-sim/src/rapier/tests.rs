@@ -88,3 +88,59 @@ fn mesh_collision_geometry_collides_through_its_convex_hull() {
     assert!(furthest > 0.25, "it moved: {furthest}");
     assert!(furthest < 0.31, "it stopped at the wall: {furthest}");
 }
+
+/// The pinch's contact normals point from the object towards the body that touches it (the
+/// sign comes from the manifold's own bodies, not the broad phase's order of colliders): the
+/// Panda's hand closed on a mug, each normal has a positive component along the horizontal
+/// line from the mug's axis to that finger, and the two fingers pinch it.
+#[test]
+fn a_closed_hand_pinches_the_mug_with_normals_towards_each_finger() {
+    let dir = std::env::temp_dir().join(format!("spin-rapier-pinch-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let robot = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../robots/panda.toml");
+    let path = dir.join("mug.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "name = \"mug\"\nrobot = \"{}\"\nstart = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785, 0.039, 0.039]\n\
+             [[obstacle]]\nname = \"table\"\nshape = \"halfspace\"\nnormal = [0, 0, 1]\n\n\
+             [[target]]\nname = \"mug\"\nxyz = [0.5, 0.0, 0.07]\nrpy = [3.141592653589793, 0, 0]\n\
+             object = {{ shape = \"cylinder\", radius = 0.03, length = 0.1, xyz = [0, 0, 0.02] }}\n",
+            robot.display()
+        ),
+    )
+    .unwrap();
+    let scene = Scene::load(&path).unwrap();
+    let rm = &scene.robot;
+    let solver = spin_scene::reach::ReachSolver::new(&rm.robot, rm.tcp);
+    let mut rng = spin_model::sample::SplitMix64::new(1);
+    let q = solver
+        .reach(&scene.targets[0].pose, &scene.start, 10, &mut rng, &rm.robot)
+        .q
+        .expect("reachable");
+    let mut sim = RapierSim::new(&scene, q.clone(), 1e-3);
+    let hold = |sim: &mut RapierSim, steps: usize| {
+        for _ in 0..steps {
+            let qdd: Vec<f64> = (0..q.len())
+                .map(|j| 400.0 * (q[j] - sim.q()[j]) - 40.0 * sim.qd()[j])
+                .collect();
+            sim.step(&qdd).unwrap();
+        }
+    };
+    hold(&mut sim, 300);
+    let mug = sim.objects[0].body;
+    assert!(!sim.pinches(mug), "the open hand does not touch the mug");
+    sim.set_grasp(true);
+    hold(&mut sim, 600);
+    let axis = sim.world.bodies[mug].translation();
+    let mut fingers = 0;
+    for (b, n) in sim.hand_contact_normals(mug) {
+        let out = sim.world.bodies[b].translation() - axis;
+        let out = Vector::new(out.x, out.y, 0.0).normalize();
+        assert!(n.dot(out) > 0.5, "normal {n:?} against {out:?}");
+        fingers += 1;
+    }
+    assert!(fingers >= 2, "both fingers touch it");
+    assert!(sim.pinches(mug));
+    let _ = std::fs::remove_dir_all(dir);
+}
