@@ -757,9 +757,19 @@ fn find_home(
 }
 
 /// `path` relative to `dir` where both share a prefix, else absolute (how a robot or scene
-/// file names another).
+/// file names another). An empty `dir` (the parent of a bare file name) is the current
+/// folder; both are resolved (symbolic links and `..`) where they exist.
 pub fn relative(path: &Path, dir: &Path) -> String {
-    let abs = |p: &Path| std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+    let abs = |p: &Path| {
+        let p = if p.as_os_str().is_empty() {
+            Path::new(".")
+        } else {
+            p
+        };
+        p.canonicalize()
+            .or_else(|_| std::path::absolute(p))
+            .unwrap_or_else(|_| p.to_path_buf())
+    };
     let (p, d) = (abs(path), abs(dir));
     let (pc, dc): (Vec<_>, Vec<_>) = (p.components().collect(), d.components().collect());
     let common = pc.iter().zip(&dc).take_while(|(a, b)| a == b).count();
@@ -1395,6 +1405,29 @@ mod tests {
             draft.text.contains("joints = [\"panda_finger_joint1\"]"),
             "{}",
             draft.text
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// A robot file names the URDF and package folders relative to its own folder: a bare
+    /// file name's folder is the current one, and `..` in a folder is resolved, not counted.
+    #[test]
+    fn names_are_relative_to_the_resolved_folder() {
+        assert_eq!(
+            relative(Path::new("Cargo.toml"), Path::new("")),
+            "Cargo.toml"
+        );
+        let dir = std::env::temp_dir().join(format!("spin-relative-{}", std::process::id()));
+        for d in ["a/sub", "a/x", "pkgs"] {
+            std::fs::create_dir_all(dir.join(d)).unwrap();
+        }
+        assert_eq!(
+            relative(&dir.join("pkgs"), &dir.join("a/sub/../x")),
+            Path::new("..")
+                .join("..")
+                .join("pkgs")
+                .display()
+                .to_string()
         );
         let _ = std::fs::remove_dir_all(&dir);
     }
