@@ -103,8 +103,8 @@ pub struct Operator {
     /// Grasp poses of the true target, and of the decoy a `fickle` operator heads for first.
     goal: Vec<Se3>,
     decoy: Option<Vec<Se3>>,
-    /// Where the final approach starts: [`APPROACH`] back along the grasp's approach axis, for
-    /// a target with an object to close the fingers round (`None` for a bare point).
+    /// Where the final approach starts, on the grasp's approach axis ([`pre_grasp_point`]),
+    /// for a target with an object to close the fingers round (`None` for a bare point).
     pre_grasp: Option<Vector3<f64>>,
     /// The planned route (waypoints, ending at the goal) and the leg being followed.
     route: Option<Vec<Vector3<f64>>>,
@@ -128,17 +128,21 @@ pub struct Operator {
 /// orientation (IK from the scene's start and 10 random postures fails: the SO-101's
 /// tool-down reach ends a few centimetres above its table), the highest point below that,
 /// in 1 cm steps down to [`APPROACH_MIN`], that it can — a person lines up where they see
-/// the arm go, not where it cannot. Where none is reachable, [`APPROACH`] as before.
+/// the arm go, not where it cannot. Where none is reachable, [`APPROACH`] as before. The
+/// check is the arm's reach only, not its clearance: at 2 cm back the open fingers may
+/// already reach past the top of a tall object.
 pub fn pre_grasp_point(scene: &Scene, grasp: &Se3) -> Vector3<f64> {
     let rm = &scene.robot;
     let solver = spin_scene::reach::ReachSolver::new(&rm.robot, rm.tcp);
     let axis = grasp.rot.column(2).into_owned();
     let back = |d: f64| Se3::new(grasp.rot, grasp.trans - axis * d);
     let steps = ((APPROACH - APPROACH_MIN) / APPROACH_STEP).round() as usize;
-    let mut rng = SplitMix64::new(1);
+    // The same random restarts for every height: whether one is reachable does not depend
+    // on the heights tried before it.
     let reachable = (0..=steps)
         .map(|k| APPROACH - k as f64 * APPROACH_STEP)
         .find(|&d| {
+            let mut rng = SplitMix64::new(1);
             solver
                 .reach(&back(d), &scene.start, 10, &mut rng, &rm.robot)
                 .q
@@ -349,7 +353,8 @@ impl Operator {
                     if self.grasps && Some(*w) == self.pre_grasp {
                         let d = at - grasp.trans;
                         let back = -d.dot(&axis);
-                        (d + axis * back).norm() < LINE_UP && back <= APPROACH + 0.01
+                        let pre = (grasp.trans - w).dot(&axis);
+                        (d + axis * back).norm() < LINE_UP && back <= pre + 0.01
                     } else {
                         (w - at).norm() < 0.03
                     }

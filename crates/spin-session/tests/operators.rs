@@ -406,7 +406,10 @@ fn an_arm_that_cannot_reach_10_cm_back_lines_up_lower() {
     let lined_up = pre_grasp_point(&scene, &grasp);
     let back = lined_up.z - grasp.trans.z;
     eprintln!("highest tool-down point at x = 0.5: z = {top:.2} m; lined up {back:.3} m back");
-    assert!((APPROACH_MIN - 1e-12..APPROACH).contains(&back), "{back}");
+    // The highest reachable point is 3 cm back (the grasp is 3 cm under it, and 1 cm higher
+    // the search from 0.5 m stopped).
+    assert!((back - 0.03).abs() < 1e-9, "{back}");
+    assert!((APPROACH_MIN..APPROACH).contains(&back));
     assert!((lined_up.x - 0.5).abs() < 1e-12 && lined_up.y.abs() < 1e-12);
     assert!(reaches(lined_up.z), "the arm reaches where it lines up");
 }
