@@ -115,7 +115,13 @@ fn a_closed_hand_pinches_the_mug_with_normals_towards_each_finger() {
     let solver = spin_scene::reach::ReachSolver::new(&rm.robot, rm.tcp);
     let mut rng = spin_model::sample::SplitMix64::new(1);
     let q = solver
-        .reach(&scene.targets[0].pose, &scene.start, 10, &mut rng, &rm.robot)
+        .reach(
+            &scene.targets[0].pose,
+            &scene.start,
+            10,
+            &mut rng,
+            &rm.robot,
+        )
         .q
         .expect("reachable");
     let mut sim = RapierSim::new(&scene, q.clone(), 1e-3);
