@@ -135,7 +135,8 @@ pub trait Backend {
 
     /// The physical facts about target `target`'s object a task judge needs: whether the
     /// closed hand holds it (pinches it: two of the hand's bodies touch it from opposite
-    /// sides), the height of its body frame, and the height it rested at. `None` where the object is not a body here.
+    /// sides), the height of its body frame, and the height it rested at. `None` where the
+    /// object is not a body here.
     fn grip(&self, _target: usize) -> Option<Grip> {
         None
     }

@@ -27,6 +27,9 @@ impl RapierSim {
         let finger = (0..model.dof())
             .map(|j| hand.as_ref().is_some_and(|h| h.joints.contains(&j)))
             .collect();
+        let hand_bodies = hand
+            .as_ref()
+            .map_or_else(Vec::new, |h| hand_bodies(&bodies, base, &h.joints));
         let mut sim = RapierSim {
             model_data: RobotData::new(&model),
             model,
@@ -36,6 +39,7 @@ impl RapierSim {
             objects,
             hand,
             finger,
+            hand_bodies,
             grasp: false,
             energy: None,
             q_before: q.clone(),
@@ -48,6 +52,23 @@ impl RapierSim {
         sim.drive_hand();
         sim
     }
+}
+
+/// The bodies that may pinch an object: each finger joint's, then each body the hand hangs
+/// from (a finger joint's parent that is neither a finger nor the fixed base), once.
+fn hand_bodies(
+    bodies: &ArmBodies,
+    base: RigidBodyHandle,
+    fingers: &[usize],
+) -> Vec<RigidBodyHandle> {
+    let mut out: Vec<RigidBodyHandle> = fingers.iter().map(|&j| bodies[j].0).collect();
+    for &j in fingers {
+        let parent = bodies[j].1;
+        if parent != base && !out.contains(&parent) {
+            out.push(parent);
+        }
+    }
+    out
 }
 
 /// A world with the model's gravity, step `dt`, one substep of [`SOLVER_PASSES`] passes, and

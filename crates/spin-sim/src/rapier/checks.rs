@@ -79,56 +79,42 @@ impl RapierSim {
         })
     }
 
-    /// Per touching contact of the hand's bodies (see [`RapierSim::pinches`]) with
-    /// `object`: the body, and the contact normal pointing from the object towards it.
+    /// Per touching contact of the hand's bodies (`hand_bodies`) with `object`: the body, and
+    /// the contact normal pointing from the object towards it.
     pub(super) fn hand_contact_normals(
         &self,
         object: RigidBodyHandle,
     ) -> impl Iterator<Item = (RigidBodyHandle, Vector)> + '_ {
-        let joints = self.hand.as_ref().map_or(&[][..], |h| &h.joints[..]);
-        let body = |j: usize| self.bodies[j].0;
-        // The bodies the hand hangs from: the parents of finger joints that no finger carries
-        // (listed once per such joint; a repeat only repeats its normals).
-        let mounts = joints.iter().filter_map(move |&j| {
-            let (_, parent, _) = self.bodies[j];
-            let on_a_finger = joints.iter().any(|&k| body(k) == parent);
-            (!on_a_finger && parent != self.base).then_some(parent)
-        });
-        joints
-            .iter()
-            .map(move |&j| body(j))
-            .chain(mounts)
-            .flat_map(move |b| {
-                self.world.bodies[b].colliders().iter().flat_map(move |&c| {
-                    self.world.contact_pairs_with(c).flat_map(move |pair| {
-                        let other = if pair.collider1 == c {
-                            pair.collider2
-                        } else {
-                            pair.collider1
-                        };
-                        let on_object = pair.has_any_active_contact()
-                            && self.world.colliders.get(other).and_then(|o| o.parent())
-                                == Some(object);
-                        let manifolds = if on_object {
-                            pair.solver_manifolds()
-                        } else {
-                            &[]
-                        };
-                        manifolds
-                            .iter()
-                            .filter(|m| m.data.solver_contacts.iter().any(|p| p.dist <= 0.0))
-                            // A manifold's normal points from its first body to its second.
-                            .map(move |m| {
-                                let sign = if m.data.rigid_body1 == Some(b) {
-                                    -1.0
-                                } else {
-                                    1.0
-                                };
-                                (b, m.data.normal * sign)
-                            })
-                    })
+        self.hand_bodies.iter().flat_map(move |&b| {
+            self.world.bodies[b].colliders().iter().flat_map(move |&c| {
+                self.world.contact_pairs_with(c).flat_map(move |pair| {
+                    let other = if pair.collider1 == c {
+                        pair.collider2
+                    } else {
+                        pair.collider1
+                    };
+                    let on_object =
+                        self.world.colliders.get(other).and_then(|o| o.parent()) == Some(object);
+                    let manifolds = if on_object {
+                        pair.solver_manifolds()
+                    } else {
+                        &[]
+                    };
+                    manifolds
+                        .iter()
+                        .filter(|m| m.data.solver_contacts.iter().any(|p| p.dist <= 0.0))
+                        // A manifold's normal points from its first body to its second.
+                        .map(move |m| {
+                            let sign = if m.data.rigid_body1 == Some(b) {
+                                -1.0
+                            } else {
+                                1.0
+                            };
+                            (b, m.data.normal * sign)
+                        })
                 })
             })
+        })
     }
 
     /// [`Fault::Physics`] when the bodies' energy grew by more than the work done on them

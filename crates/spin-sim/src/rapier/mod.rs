@@ -144,6 +144,9 @@ pub struct RapierSim {
     /// The hand, and per joint whether it is one of its fingers.
     hand: Option<spin_scene::Hand>,
     finger: Vec<bool>,
+    /// The bodies that may pinch an object (see `pinches`): each finger joint's, then each
+    /// body the hand hangs from (a finger joint's parent that no finger carries).
+    hand_bodies: Vec<RigidBodyHandle>,
     grasp: bool,
     /// Mechanical energy after the last step (J; none before the first: rapier sets the
     /// bodies' mass properties in it), and q before it.
