@@ -24,8 +24,9 @@
 //! [`pre_grasp_point`])
 //! lines the tool up within [`LINE_UP`] above the object before descending (the
 //! open fingers clear a 6 cm mug by 9 mm a side), descends slowly centring the fingers on the
-//! object ([`DESCENT`]), presses the mapping's grasp button once the tool has been within
-//! [`GRASP_RADIUS`] of the grasp point and nearly still for its reaction delay, waits [`CLOSE_WAIT`]
+//! object ([`DESCENT`]), presses the mapping's grasp button once the tool has been at the
+//! grasp point ([`placed_for_grasp`]: or up to [`GRASP_DEPTH`] short of it, where the arm
+//! stops) and nearly still for its reaction delay, waits [`CLOSE_WAIT`]
 //! for the hand to close, then lifts straight up at half speed.
 
 use crate::episode::InputSource;
@@ -64,9 +65,15 @@ pub const LINE_UP: f64 = 0.007;
 /// it centres the fingers first, descending only as the lateral error falls below
 /// [`LINE_UP`].
 pub const DESCENT: f64 = 0.3;
-/// How close to the grasp point the tool must be, moving slower than [`STILL`], before a
-/// grasping operator presses grasp (m).
+/// How close to the grasp's approach axis the tool must be, and how far past the grasp point
+/// it may be, moving slower than [`STILL`], before a grasping operator presses grasp (m).
 pub const GRASP_RADIUS: f64 = 0.01;
+/// How far short of the grasp point along the approach axis a grasping operator also presses
+/// grasp, once the descent has stopped there (m): the open jaws already reach round the
+/// object, and a person closes them where the arm stops rather than pushing on. On the SO-101
+/// (its objects 4 cm tall) the arm keeps its jaws' collision spheres 1–2 cm off the table,
+/// 1.3–1.6 cm above the grasp point. The same 2 cm as the grasp test's depth tolerance.
+pub const GRASP_DEPTH: f64 = 0.02;
 /// "Nearly still" (m/s).
 pub const STILL: f64 = 0.02;
 /// How long a grasping operator waits after the press before lifting (s): the hand closes
@@ -121,6 +128,16 @@ pub struct Operator {
     planned: bool,
     /// Since when the tool has been at the grasp point, nearly still.
     settled_since: Option<f64>,
+}
+
+/// Whether a tool at `at` is where a grasping operator closes the hand on an object grasped
+/// at `grasp`: within [`GRASP_RADIUS`] of its approach axis, from [`GRASP_DEPTH`] short of
+/// the grasp point to [`GRASP_RADIUS`] past it.
+pub fn placed_for_grasp(grasp: &Se3, at: &Vector3<f64>) -> bool {
+    let axis: Vector3<f64> = grasp.rot.column(2).into();
+    let along = (at - grasp.trans).dot(&axis);
+    let lateral = (at - grasp.trans - axis * along).norm();
+    lateral < GRASP_RADIUS && (-GRASP_DEPTH..GRASP_RADIUS).contains(&along)
 }
 
 /// Where an operator lines the tool up above an object grasped at `grasp`: [`APPROACH`]
@@ -456,8 +473,7 @@ impl Operator {
             Pick::Reaching => {
                 // At the grasp point and settled there for longer than the operator's
                 // reaction delay (it acts on what it saw).
-                let settled =
-                    (self.goal[0].trans - at).norm() < GRASP_RADIUS && velocity.norm() < STILL;
+                let settled = placed_for_grasp(&self.goal[0], at) && velocity.norm() < STILL;
                 let since = if settled {
                     *self.settled_since.get_or_insert(t)
                 } else {

@@ -413,3 +413,22 @@ fn an_arm_that_cannot_reach_10_cm_back_lines_up_lower() {
     assert!((lined_up.x - 0.5).abs() < 1e-12 && lined_up.y.abs() < 1e-12);
     assert!(reaches(lined_up.z), "the arm reaches where it lines up");
 }
+
+/// A grasping operator closes the hand with the tool on the grasp's approach axis, from
+/// `GRASP_DEPTH` short of the grasp point (where an arm that keeps its jaws off the table
+/// stops) to `GRASP_RADIUS` past it; not beside it, not higher, not deeper.
+#[test]
+fn an_operator_closes_the_hand_on_the_approach_axis_up_to_2_cm_short_of_the_grasp() {
+    use spin_session::operators::{placed_for_grasp, GRASP_DEPTH, GRASP_RADIUS};
+    // Tool down, turned about the vertical: the approach axis is −z.
+    let grasp =
+        spin_model::spatial::Se3::from_xyz_rpy([0.5, -0.1, 0.07], [std::f64::consts::PI, 0.0, 0.7]);
+    let at = |lateral: f64, up: f64| grasp.trans + Vector3::new(lateral, 0.0, up);
+    assert!(placed_for_grasp(&grasp, &at(0.0, 0.0)));
+    assert!(placed_for_grasp(&grasp, &at(0.0, GRASP_DEPTH - 1e-4)));
+    assert!(placed_for_grasp(&grasp, &at(GRASP_RADIUS - 1e-4, 0.015)));
+    assert!(placed_for_grasp(&grasp, &at(0.0, -(GRASP_RADIUS - 1e-4))));
+    assert!(!placed_for_grasp(&grasp, &at(0.0, GRASP_DEPTH + 1e-4)));
+    assert!(!placed_for_grasp(&grasp, &at(GRASP_RADIUS + 1e-4, 0.0)));
+    assert!(!placed_for_grasp(&grasp, &at(0.0, -(GRASP_RADIUS + 1e-4))));
+}
