@@ -22,7 +22,7 @@ use crate::belief::Belief;
 use crate::geodesic::GeodesicField;
 use crate::likelihood::{goal_cost, tracking_deficit, user_cost, LikelihoodParams};
 use crate::methods::{leaf_weights, FixedTargets, Method};
-use crate::params::{AssistParams, Attractor, Likelihood};
+use crate::params::{AssistParams, Attractor, GuidanceParams, Likelihood};
 use nalgebra::{DVector, Vector3, Vector6};
 use spin_rmp::{ActionSpace, LeafWeights, NoClock, Policy, PolicyData, RmpParams, StepInput};
 use spin_scene::World;
@@ -36,6 +36,11 @@ const AT_TARGET: f64 = 0.05;
 const CORRIDOR_RADIUS: f64 = 0.02;
 /// Length of the approach corridor behind the grasp point (m).
 const CORRIDOR_LENGTH: f64 = 0.15;
+
+/// The geodesic field of `scene` with guidance `g` (already scaled to the robot's size).
+fn field_for(scene: &World, tool: &Vector3<f64>, g: &GuidanceParams) -> GeodesicField {
+    GeodesicField::new(scene, tool, g.cell, g.clearance, g.pregrasp)
+}
 
 /// What the controller observes at one control step.
 #[derive(Clone, Copy, Debug)]
@@ -89,14 +94,19 @@ pub struct Controller {
 impl Controller {
     /// A controller for `world` (its geometry and candidate targets) with `method`. It is not
     /// told which target the operator wants (a [`World`] does not hold it); ORACLE is, by
-    /// [`Controller::with_oracle_target`].
+    /// [`Controller::with_oracle_target`]. The guidance's lengths are scaled to the robot's
+    /// size ([`GuidanceParams::scaled`] by its `length_scale`), as the policy's collision
+    /// leaves are.
+    ///
+    /// [`GuidanceParams::scaled`]: crate::params::GuidanceParams::scaled
     pub fn new(
         world: &World,
         method: Method,
         action_space: ActionSpace,
         rmp: RmpParams,
-        params: AssistParams,
+        mut params: AssistParams,
     ) -> Self {
+        params.guidance = params.guidance.scaled(world.robot.length_scale);
         let policy = Policy::new(world, rmp);
         let m = world.targets.len();
         let hypotheses = if method.models_user() { m + 1 } else { m };
@@ -151,15 +161,19 @@ impl Controller {
         self
     }
 
-    /// The geodesic field of `scene` as the controller builds it from `params`, with the tool
-    /// at `tool` (for an evaluation to build once per scene and share).
+    /// The geodesic field of `scene` as the controller builds it from `params` (scaled to the
+    /// robot's size), with the tool at `tool` (for an evaluation to build once per scene and
+    /// share).
     pub fn geodesic_field(
         scene: &World,
         tool: &Vector3<f64>,
         params: &AssistParams,
     ) -> GeodesicField {
-        let g = &params.guidance;
-        GeodesicField::new(scene, tool, g.cell, g.clearance, g.pregrasp)
+        field_for(
+            scene,
+            tool,
+            &params.guidance.scaled(scene.robot.length_scale),
+        )
     }
 
     /// Starts an episode at `q`: uniform belief, no operator hold, attractors at their way
@@ -190,7 +204,7 @@ impl Controller {
         let tool = self.data.tcp_pose().trans;
         if self.field.is_none() {
             if let Some(scene) = &self.world {
-                self.field = Some(Arc::new(Self::geodesic_field(scene, &tool, &self.params)));
+                self.field = Some(Arc::new(field_for(scene, &tool, &self.params.guidance)));
             }
         }
         self.fade.fill(1.0);

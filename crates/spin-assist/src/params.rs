@@ -78,6 +78,11 @@ pub struct AssistParams {
     pub guidance: GuidanceParams,
 }
 
+/// The smallest voxel of the geodesic field (m): its grid covers the arm's workspace (a
+/// couple of metres a side), at 5 mm tens of millions of voxels, the most that fits a
+/// laptop's memory.
+pub const MIN_CELL: f64 = 0.005;
+
 /// Where the goal attractors pull (the `[guidance]` section).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GuidanceParams {
@@ -95,6 +100,23 @@ pub struct GuidanceParams {
     pub cell: f64,
     /// Clearance of the field's free voxels (m).
     pub clearance: f64,
+}
+
+impl GuidanceParams {
+    /// These parameters for an arm `s` times the size of the Panda they were tuned on (a
+    /// robot file's `length_scale`): the lengths `lookahead`, `pregrasp`, `cell` and
+    /// `clearance` times `s`, the times unchanged — the field of a scene scaled by `s` has the
+    /// same voxels and the same ways, scaled. The voxel stays at least [`MIN_CELL`]: the
+    /// grid's margins round the task are not scaled, so a smaller voxel could outgrow memory.
+    pub fn scaled(&self, s: f64) -> GuidanceParams {
+        GuidanceParams {
+            lookahead: self.lookahead * s,
+            pregrasp: self.pregrasp * s,
+            cell: (self.cell * s).max(MIN_CELL.min(self.cell)),
+            clearance: self.clearance * s,
+            ..*self
+        }
+    }
 }
 
 /// Where a goal's position attractor pulls.
@@ -242,11 +264,9 @@ fn check_guidance(b: &BeliefSection, g: &GuidanceSection) -> Result<Attractor, S
             ))
         }
     };
-    // The field's grid covers the arm's workspace (a couple of metres a side): at 5 mm that
-    // is tens of millions of voxels, the most that fits a laptop's memory.
-    if !(0.005..=1.0).contains(&g.cell) {
+    if !(MIN_CELL..=1.0).contains(&g.cell) {
         return Err(format!(
-            "[guidance] cell = {} must be between 0.005 and 1 m (the voxel size of the field)",
+            "[guidance] cell = {} must be between {MIN_CELL} and 1 m (the voxel size of the field)",
             g.cell
         ));
     }

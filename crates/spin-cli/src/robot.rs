@@ -10,7 +10,9 @@ use std::path::PathBuf;
 pub enum Command {
     /// Draft a robot file for a bare URDF: the TCP (and a `tcp_offset` making its z the
     /// approach axis), a tool-down home posture well inside the limits, the gripper links and
-    /// the hand's finger joints; prints each guess and why, then loads the file as a check.
+    /// the hand's finger joints, the self-collision pairs that never touch, and the arm's
+    /// `length_scale` (its reach over the bundled Panda's: the collision leaves and the
+    /// guidance are scaled by it); prints each guess and why, then loads the file as a check.
     ///
     /// Example: spin-sa robot init my_arm.urdf --out robots/my_arm.toml
     Init {
@@ -66,10 +68,19 @@ pub fn run(command: Command) -> Result<(), String> {
                 tcp: tcp.as_deref(),
                 srdf: srdf.as_deref(),
                 package_dirs: &package_dirs,
+                reference_reach: Some(panda_reach()?),
             };
             init(&urdf, out, &options, force)
         }
     }
+}
+
+/// The reach of the bundled Panda (`robots/panda.toml` in this checkout), the arm the
+/// parameter file was tuned on: a drafted robot's `length_scale` is its reach over this.
+fn panda_reach() -> Result<f64, String> {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../robots/panda.toml");
+    let panda = RobotModel::load(&path).map_err(|e| e.to_string())?;
+    Ok(spin_scene::init::reach(&panda.robot, panda.tcp))
 }
 
 fn init(

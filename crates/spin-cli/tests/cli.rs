@@ -595,6 +595,9 @@ fn robot_init_then_scene_init_give_a_scene_the_demo_succeeds_on() {
         text.contains("[hand]") && text.contains("gripper_links = [\"panda_hand\""),
         "{text}"
     );
+    // The Panda is the arm the parameters were tuned on: its size is 1.
+    assert!(text.contains("\nlength_scale = 1.000\n"), "{text}");
+    assert!(out.contains("length_scale: 1.000, the reach"), "{out}");
     // Errors name the file once, and the place.
     let (ok, _, err) = spin(&[
         "robot",
@@ -614,6 +617,15 @@ fn robot_init_then_scene_init_give_a_scene_the_demo_succeeds_on() {
     fails_with(
         &["robot", "spheres", bad.to_str().unwrap()],
         "bad-fit.toml:3:14: sphere_fit: voxel must be",
+    );
+    let body = format!(
+        "urdf = {:?}\ntcp = \"panda_tcp\"\nlength_scale = 0.0\n",
+        repo("robots/panda.urdf")
+    );
+    std::fs::write(&bad, body).unwrap();
+    fails_with(
+        &["robot", "spheres", bad.to_str().unwrap()],
+        "bad-fit.toml:3:16: length_scale must be within 0.04 … 20",
     );
     // A second init does not overwrite it.
     fails_with(

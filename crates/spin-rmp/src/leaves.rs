@@ -176,6 +176,26 @@ mod tests {
         assert!(barrier(&p, 0.01, 1.0).1 < 1e-20 * m.max(1.0) + 1e-10);
     }
 
+    proptest! {
+        /// `BarrierParams::scaled`: the barrier of an arm `s` times the size, at `s` times
+        /// the distance and rate, pushes `s` times as hard with the same metric (up to
+        /// rounding: a few ulps of each term).
+        #[test]
+        fn a_scaled_barrier_is_the_same_barrier_at_the_scaled_distance(
+            s in 0.04..20.0f64,
+            d in -0.01..0.3f64,
+            d_dot in -0.5..0.5f64,
+        ) {
+            for p in [params().collision, params().self_collision] {
+                let (a, m) = barrier(&p, d, d_dot);
+                let (a_s, m_s) = barrier(&p.scaled(s), s * d, s * d_dot);
+                let scale = p.kp + p.kd * d_dot.abs() / p.epsilon_d;
+                prop_assert!((a_s - s * a).abs() <= 1e-12 * s * scale, "{a_s} vs {}", s * a);
+                prop_assert!((m_s - m).abs() <= 1e-12 * p.metric / p.epsilon_m, "{m_s} vs {m}");
+            }
+        }
+    }
+
     #[test]
     fn goal_metric_is_directional_far_and_isotropic_near() {
         let p = params().goal_position;

@@ -197,6 +197,28 @@ pub struct BarrierParams {
     pub distance_min: f64,
 }
 
+impl BarrierParams {
+    /// These parameters for an arm `s` times the size of the one they were tuned on (the
+    /// bundled Panda; a robot file's `length_scale`): every length (`length_p`, `length_d`,
+    /// `length_m`, `radius`, `distance_min`), the push `kp` (m/s²) and the velocity gate
+    /// `velocity_gate` (m/s) times `s`; `kd` (1/s), the ε's and `metric` unchanged. Then
+    /// [`crate::leaves::barrier`] at `(s·d, s·ḋ)` is `(s·ẍ, m)` of the original at `(d, ḋ)`:
+    /// an arm and scene scaled by `s`, moving at the same times, feel the same barrier at the
+    /// same fraction of their size.
+    pub fn scaled(&self, s: f64) -> BarrierParams {
+        BarrierParams {
+            kp: self.kp * s,
+            length_p: self.length_p * s,
+            length_d: self.length_d * s,
+            velocity_gate: self.velocity_gate * s,
+            length_m: self.length_m * s,
+            radius: self.radius * s,
+            distance_min: self.distance_min * s,
+            ..self.clone()
+        }
+    }
+}
+
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 #[allow(missing_docs)]

@@ -62,6 +62,9 @@ pub struct DraftOptions<'a> {
     /// Directories holding the ROS packages of the URDF's `package://` mesh names: searched
     /// (before `ROS_PACKAGE_PATH`) and written as the file's `package_dirs`.
     pub package_dirs: &'a [std::path::PathBuf],
+    /// The [`reach`] of the arm the parameter file was tuned on (the bundled Panda's): the
+    /// draft's `length_scale` is this arm's reach over it. `None`: no `length_scale` (1).
+    pub reference_reach: Option<f64>,
 }
 
 /// Drafts a robot file for `urdf`, to be written at `out` (the URDF and the package
@@ -87,6 +90,7 @@ fn draft_for(
         tcp,
         srdf,
         package_dirs,
+        reference_reach,
     } = *options;
     let mut notes = Vec::new();
     let mut allowed = match srdf {
@@ -148,14 +152,25 @@ fn draft_for(
     } else {
         tcp_link
     };
+    let arm_reach = reach(&frame, frame_link);
     let home = find_home(
         &frame,
         frame_link,
+        arm_reach,
         &arm,
         hand.as_ref(),
         &spheres,
         &mut notes,
     )?;
+    let length_scale = reference_reach.map(|r| {
+        let s = arm_reach / r;
+        notes.push(format!(
+            "length_scale: {s:.3}, the reach {arm_reach:.3} m over the Panda's {r:.3} m (the \
+             collision leaves and the guidance of params/spin.toml, tuned on the Panda, are \
+             scaled by it)"
+        ));
+        (s, arm_reach, r)
+    });
     let out_dir = out.parent().unwrap_or(Path::new("."));
     let urdf_name = relative(urdf, out_dir);
     let package_dirs: Vec<String> = package_dirs.iter().map(|d| relative(d, out_dir)).collect();
@@ -169,6 +184,7 @@ fn draft_for(
         &gripper,
         hand.as_ref(),
         &allowed,
+        length_scale,
     );
     Ok(RobotDraft { text, notes })
 }
@@ -671,6 +687,7 @@ fn gripper_links(robot: &Robot, tcp: usize, fingers: &[usize]) -> Vec<usize> {
 fn find_home(
     robot: &Robot,
     tcp: usize,
+    reach: f64,
     arm: &[usize],
     hand: Option<&HandGuess>,
     spheres: &[LinkSphere],
@@ -678,7 +695,6 @@ fn find_home(
 ) -> Result<Vec<f64>, String> {
     let mut data = RobotData::new(robot);
     let mut rng = SplitMix64::new(11);
-    let reach = reach(robot, tcp);
     let mut seed = robot.middle_configuration();
     if let Some(h) = hand {
         for (k, &j) in h.joints.iter().enumerate() {
@@ -806,6 +822,7 @@ fn render(
     gripper: &[usize],
     hand: Option<&HandGuess>,
     allowed: &[AllowedPair],
+    length_scale: Option<(f64, f64, f64)>,
 ) -> String {
     let links = robot.links();
     let mut t = String::new();
@@ -840,6 +857,15 @@ fn render(
              tcp_offset = {{ xyz = [{}], rpy = [{}] }}",
             list(x.trans.as_slice()),
             list(&rpy_from_rotation(&x.rot))
+        );
+    }
+    if let Some((s, arm_reach, reference)) = length_scale {
+        let _ = writeln!(
+            t,
+            "# The arm's size against the bundled Panda's (reach {arm_reach:.3} m over \
+             {reference:.3} m):\n\
+             # the parameter file's collision leaves and guidance, tuned on the Panda, scale by it.\n\
+             length_scale = {s:.3}"
         );
     }
     let names: Vec<&str> = robot.joints().iter().map(|j| j.name.as_str()).collect();

@@ -16,6 +16,12 @@ use spin_model::{link_pose, Robot, RobotData};
 use std::path::{Path, PathBuf};
 use toml::Spanned;
 
+/// The smallest and largest `length_scale` a robot file may give: a 5 cm arm to a 25 m one,
+/// against the Panda's 1.27 m reach (beyond, the scaled barriers are not a tested regime).
+pub const MIN_LENGTH_SCALE: f64 = 0.04;
+/// See [`MIN_LENGTH_SCALE`].
+pub const MAX_LENGTH_SCALE: f64 = 20.0;
+
 /// A robot with what SPIN needs beyond its URDF: tool link, home posture, collision spheres,
 /// gripper links and self-collision pairs.
 #[derive(Clone, Debug)]
@@ -46,6 +52,9 @@ pub struct RobotModel {
     pub fit: FitOptions,
     /// Whether an unreadable collision mesh was allowed (`allow_missing_collision`).
     pub allow_missing_collision: bool,
+    /// The arm's size against the bundled Panda's (`length_scale`, default 1): the factor
+    /// the policy scales its collision leaves by.
+    pub length_scale: f64,
 }
 
 /// A parallel hand: finger joints that the grasp command moves between `open` (their home
@@ -382,6 +391,19 @@ impl RobotModel {
                 max_spheres: f.max_spheres.unwrap_or(default.max_spheres),
             }
         });
+        let length_scale = match &spec.length_scale {
+            Some(s) if !(MIN_LENGTH_SCALE..=MAX_LENGTH_SCALE).contains(&s.get_ref().0) => {
+                return Err(reader.file.err(
+                    s.span().start,
+                    format!(
+                        "length_scale must be within {MIN_LENGTH_SCALE} … {MAX_LENGTH_SCALE} \
+                         (the arm's reach over the Panda's)"
+                    ),
+                ))
+            }
+            Some(s) => s.get_ref().0,
+            None => 1.0,
+        };
         if fit.voxel.is_some_and(|v| v < 5e-4) || fit.slack < 0.0 || fit.max_spheres == 0 {
             let at = spec.sphere_fit.as_ref().map_or(0, |f| f.span().start);
             return Err(reader.file.err(
@@ -408,6 +430,7 @@ impl RobotModel {
         model.mesh_paths = paths;
         model.fit = fit;
         model.allow_missing_collision = spec.allow_missing_collision;
+        model.length_scale = length_scale;
         Ok(model)
     }
 
@@ -488,6 +511,7 @@ impl RobotModel {
             mesh_paths: spheres::MeshPaths::default(),
             fit: FitOptions::default(),
             allow_missing_collision: false,
+            length_scale: 1.0,
         }
     }
 }

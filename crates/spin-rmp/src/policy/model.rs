@@ -102,7 +102,11 @@ fn group_self_pairs(pairs: &[(usize, usize)], group_of: impl Fn(usize) -> usize)
 type SelfPairs = (Vec<(usize, usize)>, Vec<(usize, usize, Range<usize>)>);
 
 impl Policy {
-    /// The policy for `scene`'s robot among its obstacles and targets.
+    /// The policy for `scene`'s robot among its obstacles and targets, its collision and
+    /// self-collision leaves scaled to the robot's size ([`BarrierParams::scaled`] by the
+    /// robot file's `length_scale`).
+    ///
+    /// [`BarrierParams::scaled`]: crate::params::BarrierParams::scaled
     pub fn new(scene: &World, params: RmpParams) -> Policy {
         let rm = &scene.robot;
         let links = rm.robot.links();
@@ -145,6 +149,11 @@ impl Policy {
                 symmetric: t.symmetric,
             })
             .collect();
+        let params = RmpParams {
+            collision: params.collision.scaled(rm.length_scale),
+            self_collision: params.self_collision.scaled(rm.length_scale),
+            ..params
+        };
         Policy {
             params,
             robot: rm.robot.clone(),
