@@ -12,7 +12,8 @@
 //!   `rpy = [π, 0, 0]` and a target's yaw turns the tool about the vertical.
 //! - **Hand**: the movable joints that move with the wrist but not the TCP; closed at the
 //!   limit that brings the finger's collision spheres nearest the approach axis, open 2 % of
-//!   the range short of the other; mimic followers keep their relation.
+//!   the range short of the other, a revolute jaw at most [`JAW_OPENING`] from closed; mimic
+//!   followers keep their relation.
 //! - **Gripper links**: the subtree of the hand (where the fingers and the TCP meet), or
 //!   without fingers the links rigid with the TCP (the flange).
 //! - **Home**: the IK solution with the tool pointing down in front of the base (at 30–55 %
@@ -65,6 +66,28 @@ pub struct DraftOptions<'a> {
     /// The [`reach`] of the arm the parameter file was tuned on (the bundled Panda's): the
     /// draft's `length_scale` is this arm's reach over it. `None`: no `length_scale` (1).
     pub reference_reach: Option<f64>,
+}
+
+/// How far a revolute jaw opens from closed at most (rad): 60°, where the tips stand as far
+/// apart as the jaw is long. Wider sweeps the jaw through the neighbouring objects without
+/// taking wider ones: the SO-101's jaw opened to 98° (2 % short of its limit) met the next
+/// object 6 cm away in its scaled scenes under B-SPIN (rapier shelf and clutter), and at 60°
+/// picks the target up on both.
+pub const JAW_OPENING: f64 = std::f64::consts::FRAC_PI_3;
+
+/// A finger joint's closed and open values between its limits `lo` and `hi`: closed at
+/// `lo` if `closes_at_lo`, else at `hi`; open 2 % of the range short of the other limit, and
+/// a `revolute` jaw at most [`JAW_OPENING`] from closed.
+fn closed_and_open(lo: f64, hi: f64, closes_at_lo: bool, revolute: bool) -> (f64, f64) {
+    let mut sweep = 0.98 * (hi - lo);
+    if revolute {
+        sweep = sweep.min(JAW_OPENING);
+    }
+    if closes_at_lo {
+        (lo, lo + sweep)
+    } else {
+        (hi, hi - sweep)
+    }
 }
 
 /// Drafts a robot file for `urdf`, to be written at `out` (the URDF and the package
@@ -587,12 +610,8 @@ fn guess_hand(
         };
         let (at_lo, at_hi) = (lateral(lo), lateral(hi));
         let k = fingers.iter().position(|&f| f == j).unwrap_or(0);
-        let margin = 0.02 * (hi - lo);
-        (closed[k], open[k]) = if at_lo <= at_hi {
-            (lo, hi - margin)
-        } else {
-            (hi, lo + margin)
-        };
+        let revolute = !matches!(joints[j].kind, JointKind::Prismatic { .. });
+        (closed[k], open[k]) = closed_and_open(lo, hi, at_lo <= at_hi, revolute);
     }
     for (k, &j) in fingers.iter().enumerate() {
         if let Some(m) = joints[j].mimic.filter(|m| fingers.contains(&m.leader)) {
@@ -1433,6 +1452,33 @@ mod tests {
             draft.text
         );
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// A finger opens 2 % short of its far limit; a revolute jaw at most 60° from closed (the
+    /// SO-101's −0.175 … 1.745 rad jaw opened to 1.707 rad, 98°, and swept into the next
+    /// object; now to 0.873), whichever limit it closes at. Narrower ranges are unchanged.
+    #[test]
+    fn a_revolute_jaw_opens_at_most_60_degrees_and_a_finger_2_percent_short() {
+        let close = |a: (f64, f64), b: (f64, f64)| (a.0 - b.0).abs() + (a.1 - b.1).abs() < 1e-12;
+        let third = std::f64::consts::FRAC_PI_3;
+        assert!(close(
+            closed_and_open(-0.174533, 1.74533, true, true),
+            (-0.174533, -0.174533 + third)
+        ));
+        assert!(close(
+            closed_and_open(-1.539, 0.0, false, true),
+            (0.0, -third)
+        ));
+        // The xArm gripper's drive joint (0 … 0.85 rad): 2 % short, under 60°.
+        assert!(close(
+            closed_and_open(0.0, 0.85, false, true),
+            (0.85, 0.017)
+        ));
+        // A prismatic finger is not capped.
+        assert!(close(
+            closed_and_open(0.0, 0.04, true, false),
+            (0.0, 0.0392)
+        ));
     }
 
     /// A robot file names the URDF and package folders relative to its own folder: a bare
