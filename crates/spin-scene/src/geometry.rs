@@ -154,10 +154,16 @@ impl Part {
     /// Distance between two parts by parry's GJK-based `query::distance` (0 when they
     /// overlap; `None` if parry has no algorithm for the pair, e.g. two half-spaces).
     pub fn distance_to(&self, other: &Part) -> Option<f64> {
+        self.distance_at(&self.pose, other)
+    }
+
+    /// [`Part::distance_to`] with this part at `pose` instead of its own (a part kept in its
+    /// link's frame, placed where the link is, without a copy).
+    pub fn distance_at(&self, pose: &Se3, other: &Part) -> Option<f64> {
         with_parry_shape(&self.shape, |a| {
             with_parry_shape(&other.shape, |b| {
                 parry3d_f64::query::distance(
-                    &pose_to_parry(&self.pose),
+                    &pose_to_parry(pose),
                     a,
                     &pose_to_parry(&other.pose),
                     b,

@@ -10,20 +10,21 @@
 //!   either grasp of a symmetric target);
 //! - **straddling:** with `e = R_Gᵀ(p_T − p_G)`, the lateral error `‖(e_x, e_y)‖ ≤ c` and the
 //!   depth error `|e_z| ≤ depth`, where `c` is the **clearance of the open hand**: the smallest
-//!   distance between the gripper links' URDF collision primitives, placed at `G · X_l`, and
+//!   distance between the gripper links' collision geometry (URDF primitives, and the convex
+//!   pieces of their meshes that the rapier backend collides), placed at `G · X_l`, and
 //!   the object's parts (9 mm a side for the Panda's 7.8 cm opening round a 6 cm mug);
-//! - **not through the object:** no gripper primitive at its actual pose overlaps the object.
+//! - **not through the object:** no gripper part at its actual pose overlaps the object.
 //!
-//! A target without an object, or a robot whose gripper links have no collision primitives,
+//! A target without an object, or a robot whose gripper links have no collision geometry,
 //! has no clearance to measure: [`GraspTest::new`] then keeps the reach test (the tool within
 //! `depth` of the grasp point). The test is geometry only, so it means the same on a kinematic
 //! backend, where nothing stops the fingers passing through an object, as on a physical one.
 
-use crate::geometry::Part;
+use crate::geometry::{Part, Shape};
 use crate::{GraspTarget, RobotModel};
 use spin_model::lie::so3_log;
 use spin_model::spatial::Se3;
-use spin_model::{forward_kinematics, link_pose, Collision, RobotData};
+use spin_model::{forward_kinematics, link_pose, RobotData};
 
 /// What the test found at one tool pose.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -45,8 +46,8 @@ pub struct GraspState {
 pub struct GraspTest {
     grasps: Vec<Se3>,
     object: Vec<Part>,
-    /// Gripper links' collision primitives.
-    gripper: Vec<(usize, Collision)>,
+    /// Gripper links' collision primitives and mesh hulls, each in its link's frame.
+    gripper: Vec<(usize, Part)>,
     /// The open hand's clearance `c` (m); `None`: the reach test.
     clearance: Option<f64>,
     depth: f64,
@@ -67,15 +68,24 @@ impl GraspTest {
         full_rotation: bool,
     ) -> Result<GraspTest, String> {
         let model = &robot.robot;
-        let gripper: Vec<(usize, Collision)> = (0..model.links().len())
+        let identity = Se3::identity();
+        let primitives = (0..model.links().len())
             .filter(|&l| robot.gripper[l])
             .flat_map(|l| {
                 model.links()[l]
                     .collisions
                     .iter()
-                    .map(move |c| (l, c.clone()))
-            })
-            .collect();
+                    .filter_map(move |c| Some((l, Part::from_urdf(&identity, c)?)))
+            });
+        let hulls = robot
+            .hulls
+            .iter()
+            .filter(|h| robot.gripper[h.link])
+            .filter_map(|h| {
+                let hull = Shape::Convex(Box::new(h.polyhedron()?));
+                Some((h.link, Part::new(h.origin, hull)))
+            });
+        let gripper: Vec<(usize, Part)> = primitives.chain(hulls).collect();
         let grasps: Vec<Se3> = target.grasp_poses().collect();
         let mut test = GraspTest {
             grasps,
@@ -161,16 +171,14 @@ impl GraspTest {
         best.expect("a target has at least one grasp pose")
     }
 
-    /// Smallest distance between the object's parts and the gripper primitives, the `k`-th
-    /// on its link at `link_pose(k)`.
+    /// Smallest distance between the object's parts and the gripper's parts, the `k`-th on
+    /// its link at `link_pose(k)`.
     fn object_distance(&self, link_pose: impl Fn(usize) -> Se3) -> f64 {
         let mut nearest = f64::INFINITY;
-        for (k, (_, collision)) in self.gripper.iter().enumerate() {
-            let Some(part) = Part::from_urdf(&link_pose(k), collision) else {
-                continue;
-            };
+        for (k, (_, part)) in self.gripper.iter().enumerate() {
+            let pose = link_pose(k).compose(&part.pose);
             for object in &self.object {
-                if let Some(d) = part.distance_to(object) {
+                if let Some(d) = part.distance_at(&pose, object) {
                     nearest = nearest.min(d);
                 }
             }

@@ -183,12 +183,10 @@ pub(crate) fn never_touching_link_pairs(
     robot: &Robot,
     hulls: &[crate::spheres::CollisionHull],
 ) -> Vec<LinkPair> {
-    use parry3d_f64::shape::ConvexPolyhedron;
     let mut pieces: Vec<Piece> = hulls
         .iter()
         .filter_map(|h| {
-            let parry: Vec<_> = h.points.iter().map(crate::convert::to_parry).collect();
-            let hull = ConvexPolyhedron::from_convex_hull(&parry)?;
+            let hull = h.polyhedron()?;
             let centre = h.points.iter().sum::<Vector3<f64>>() / h.points.len() as f64;
             let radius = h
                 .points

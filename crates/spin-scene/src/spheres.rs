@@ -104,6 +104,15 @@ pub struct CollisionHull {
     pub points: Vec<Vector3<f64>>,
 }
 
+impl CollisionHull {
+    /// The piece as a parry polyhedron in the collision element's frame; `None` if its
+    /// vertices span no volume.
+    pub fn polyhedron(&self) -> Option<parry3d_f64::shape::ConvexPolyhedron> {
+        let parry: Vec<_> = self.points.iter().map(crate::convert::to_parry).collect();
+        parry3d_f64::shape::ConvexPolyhedron::from_convex_hull(&parry)
+    }
+}
+
 /// The convex pieces of a mesh by V-HACD (Mamou & Ghorbel 2009, parry's implementation) at
 /// voxel resolution 32 and concavity 0.01 (m): about 0.1 s for a 30 000-triangle jaw.
 fn convex_pieces(mesh: &crate::mesh::Mesh) -> Vec<Vec<Vector3<f64>>> {

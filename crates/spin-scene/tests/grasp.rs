@@ -96,3 +96,26 @@ fn an_object_wider_than_the_open_hand_is_refused_with_its_name() {
     let e = GraspTest::new(&scene.robot, &scene.targets[0], 0.02, 0.15, false).unwrap_err();
     assert!(e.contains("'mug'") && e.contains("open fingers"), "{e}");
 }
+
+/// A gripper whose collision geometry is meshes (the bundled xArm7's) has a clearance round
+/// the object, measured on the meshes' convex pieces: before, no URDF primitive gave one, the
+/// clearance was infinite and a tool anywhere off the axis passed.
+#[test]
+fn a_gripper_of_meshes_has_a_finite_clearance_and_off_axis_fails() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/xarm7-l-shelf.toml");
+    let scene = Scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    let target = &scene.targets[scene.true_target.unwrap()];
+    let test = GraspTest::new(&scene.robot, target, 0.02, 0.15, false).unwrap();
+    let c = test.clearance().expect("the object is measured");
+    assert!(c > 0.0 && c < 0.03, "{c}");
+    let grasp = target.pose;
+    let on_axis = test.check(&grasp, false);
+    assert!(on_axis.ready, "{on_axis:?}");
+    let off = test.check(&moved(&grasp, [c + 0.005, 0.0, 0.0], [0.0; 3]), false);
+    assert!(!off.ready && off.lateral > c, "{off:?}");
+    // The open hand at the grasp pose does not touch the object; 3 cm towards a finger (the
+    // grasp frame's y, beyond the 1.4 cm clearance) it does.
+    assert!(!test.touching(open_hand_at(&scene, &grasp)));
+    let towards_finger = moved(&grasp, [0.0, 0.03, 0.0], [0.0; 3]);
+    assert!(test.touching(open_hand_at(&scene, &towards_finger)));
+}
