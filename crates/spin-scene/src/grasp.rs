@@ -35,7 +35,7 @@ pub struct GraspState {
     pub depth: f64,
     /// Angle to the nearest grasp (rad): of the approach axis, or in `se3` of the rotation.
     pub angle: f64,
-    /// A gripper primitive overlaps the object.
+    /// A gripper part (primitive or mesh piece) overlaps the object.
     pub touching: bool,
     /// Everything holds: the hand can close on the object.
     pub ready: bool,
@@ -112,7 +112,7 @@ impl GraspTest {
         if clearance <= 0.0 {
             return Err(format!(
                 "target '{}': its object does not fit between the open fingers at the grasp \
-                 pose (the gripper's collision primitives overlap it at the robot's home \
+                 pose (the gripper's collision geometry overlaps it at the robot's home \
                  opening)",
                 target.name
             ));
@@ -131,8 +131,8 @@ impl GraspTest {
         self.clearance.is_some()
     }
 
-    /// Whether any gripper primitive, its link at `link_poses[l]` (base frame), overlaps the
-    /// object. Always `false` for the reach test.
+    /// Whether any gripper part (primitive or mesh piece), its link at `link_poses[l]` (base
+    /// frame), overlaps the object. Always `false` for the reach test.
     pub fn touching(&self, link_poses: impl Fn(usize) -> Se3) -> bool {
         if !self.has_object() {
             return false;
