@@ -75,12 +75,16 @@ pub fn run(command: Command) -> Result<(), String> {
     }
 }
 
-/// The reach of the bundled Panda (`robots/panda.toml` in this checkout), the arm the
-/// parameter file was tuned on: a drafted robot's `length_scale` is its reach over this.
+/// The reach of the robot of the templates `scene init` scales (the bundled Panda, the arm
+/// the parameter file was tuned on): a drafted robot's `length_scale` is its reach over
+/// this, the same ratio `scene init` scales the template by.
 fn panda_reach() -> Result<f64, String> {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../robots/panda.toml");
-    let panda = RobotModel::load(&path).map_err(|e| e.to_string())?;
-    Ok(spin_scene::init::reach(&panda.robot, panda.tcp))
+    let template = spin_scene::Scene::load(&crate::scene::template_path("shelf"))
+        .map_err(|e| e.to_string())?;
+    Ok(spin_scene::init::reach(
+        &template.robot.robot,
+        template.robot.tcp,
+    ))
 }
 
 fn init(

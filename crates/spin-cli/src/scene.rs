@@ -47,15 +47,13 @@ pub enum Command {
 }
 
 /// The bundled scenes `scene init` scales, by template name, in this checkout.
-fn template_path(name: &str) -> PathBuf {
+pub fn template_path(name: &str) -> PathBuf {
     let file = match name {
         "shelf" => "shelf-toy.toml",
         "clutter" => "clutter.toml",
         _ => "shelf-l.toml",
     };
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../scenes")
-        .join(file)
+    Path::new(crate::SCENES_DIR).join(file)
 }
 
 fn init(robot: &Path, template: &str, out: Option<PathBuf>, force: bool) -> Result<(), String> {
