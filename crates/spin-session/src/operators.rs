@@ -19,12 +19,14 @@
 //! | `fickle` | heads for another target first, switches at 40 % of the way and plans from there | 0.2 s | 0.05 | yes | yes |
 //! | `novice` | straight, then a detour; noisy, overshooting (high gain, no slow-down) | 0.3 s | 0.2 | no | no |
 //!
-//! Where the task is to pick the object up ([`Operator::grasping`], the rapier backend), an
-//! operator (of any profile: straight-line ones head straight for the point above the object,
-//! [`pre_grasp_point`])
+//! Where the target has an object to close the fingers round, an operator (of any profile:
+//! straight-line ones head straight for the point above the object, [`pre_grasp_point`])
 //! lines the tool up within [`LINE_UP`] above the object before descending (the
-//! open fingers clear a 6 cm mug by 9 mm a side), descends slowly centring the fingers on the
-//! object ([`DESCENT`]), presses the mapping's grasp button once the tool has been at the
+//! open fingers clear a 6 cm mug by 9 mm a side) and descends slowly centring the fingers on
+//! the object ([`DESCENT`]), on every backend: the grasp test judges the open hand round the
+//! object, and a person brings it down the approach axis rather than in from the side. Where
+//! the task is also to pick the object up ([`Operator::grasping`], the rapier backend), it
+//! presses the mapping's grasp button once the tool has been at the
 //! grasp point ([`placed_for_grasp`]: or up to [`GRASP_DEPTH`] short of it, where the arm
 //! stops) and nearly still for its reaction delay, waits [`CLOSE_WAIT`]
 //! for the hand to close, then lifts straight up at half speed.
@@ -57,11 +59,11 @@ pub const EASE_OFF: f64 = 1.25;
 /// The range an operator's clearance margin is drawn from, per seed (m).
 pub const MARGIN: (f64, f64) = (0.06, 0.1);
 
-/// How close to the approach axis above the object a grasping operator brings the tool
+/// How close to the approach axis above the object an operator brings the tool
 /// (slowing down as on a final approach to the pre-grasp point) before the descent, and the
 /// lateral error at which the descent stops to centre the fingers first (m).
 pub const LINE_UP: f64 = 0.007;
-/// The fraction of full deflection a grasping operator descends onto the object at, at most;
+/// The fraction of full deflection an operator descends onto the object at, at most;
 /// it centres the fingers first, descending only as the lateral error falls below
 /// [`LINE_UP`].
 pub const DESCENT: f64 = 0.3;
@@ -226,9 +228,17 @@ impl Operator {
         &self.profile
     }
 
-    /// The route the operator follows, once planned (waypoints ending at the goal).
+    /// The waypoints the operator follows, ending at the goal: its route planned on the map,
+    /// or, for a straight-line profile heading for an object, the pre-grasp point then the
+    /// goal. `None` while it heads straight for a bare target (or a decoy).
     pub fn route(&self) -> Option<&[Vector3<f64>]> {
         self.route.as_deref()
+    }
+
+    /// Whether the operator has planned its route on the map (a planning profile from the
+    /// start, a straight-line one after a stall).
+    pub fn planned(&self) -> bool {
+        self.planned
     }
 
     /// A standard normal draw (Box–Muller).
@@ -325,9 +335,9 @@ impl Operator {
         if p.plans_route && self.route.is_none() && !on_decoy {
             self.plan(at);
         }
-        // Straight-line profiles head straight for the pre-grasp point when they are to pick
-        // the object up (not through the object, from the side), then down.
-        if self.grasps && self.route.is_none() && !on_decoy {
+        // Straight-line profiles head straight for the pre-grasp point of an object (not
+        // through the object, from the side), then down.
+        if self.route.is_none() && !on_decoy {
             if let Some(via) = self.pre_grasp {
                 self.route = Some(vec![via, self.goal[0].trans]);
                 self.next = 0;
@@ -361,13 +371,13 @@ impl Operator {
     fn waypoint(&mut self, at: &Vector3<f64>, aim: &Se3, on_decoy: bool) -> Vector3<f64> {
         match (&self.route, on_decoy) {
             (Some(route), false) => {
-                // A grasping operator starts the descent once the tool is on the approach
-                // axis above the object (within LINE_UP of it, no higher than the pre-grasp
+                // The descent onto an object starts once the tool is on the approach
+                // axis above it (within LINE_UP of it, no higher than the pre-grasp
                 // point): however it got there, at its own pace or the assistance's.
                 let grasp = &self.goal[0];
                 let axis: Vector3<f64> = grasp.rot.column(2).into();
                 let passed = |w: &Vector3<f64>| {
-                    if self.grasps && Some(*w) == self.pre_grasp {
+                    if Some(*w) == self.pre_grasp {
                         let d = at - grasp.trans;
                         let back = -d.dot(&axis);
                         let pre = (grasp.trans - w).dot(&axis);
@@ -400,14 +410,14 @@ impl Operator {
         let p = self.profile;
         let full_linear = mapping.linear_scale;
         let error = target - at;
-        let final_leg = *target == aim.trans || (self.grasps && Some(*target) == self.pre_grasp);
+        let final_leg = *target == aim.trans || Some(*target) == self.pre_grasp;
         let speed = if final_leg {
             (p.gain * error.norm() / full_linear).min(p.speed)
         } else {
             p.speed
         };
         let mut u = Vector6::zeros();
-        let descending = self.grasps && !on_decoy && *target == aim.trans;
+        let descending = self.pre_grasp.is_some() && !on_decoy && *target == aim.trans;
         if descending {
             // Fingers round the object: centre first, then down, slowly.
             let axis: Vector3<f64> = aim.rot.column(2).into();

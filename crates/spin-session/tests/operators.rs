@@ -9,7 +9,7 @@ use nalgebra::{Vector3, Vector6};
 use spin_io::mapping::Mapping;
 use spin_rmp::ActionSpace;
 use spin_scene::Scene;
-use spin_session::operators::{profile, Operator, INPUT_RATE};
+use spin_session::operators::{pre_grasp_point, profile, Operator, INPUT_RATE};
 use spin_session::route::RouteMap;
 use std::sync::{Arc, OnceLock};
 
@@ -44,7 +44,7 @@ enum Plant {
 }
 
 /// One sample: its time, where the tool was, and the linear deflection decoded from it
-/// (`v / linear_scale`), whether a route had been planned by then.
+/// (`v / linear_scale`), whether a route had been planned on the map by then.
 struct Step {
     t: f64,
     tool: Vector3<f64>,
@@ -87,7 +87,7 @@ fn drive(
             t,
             tool: pose.trans,
             u: v / mapping.linear_scale,
-            planned: op.route().is_some(),
+            planned: op.planned(),
         });
         let follows = match plant {
             Plant::Follows => true,
@@ -156,20 +156,26 @@ fn the_planner_plans_its_route_from_the_start() {
     assert!(cos(&steps[0].u, &straight) < 0.85);
 }
 
-/// `direct` heads straight for the mug and plans nothing while the tool moves, nor after a
+/// The point above the mug where an operator lines the tool up before the descent.
+fn above_the_mug() -> Vector3<f64> {
+    let (scene, _) = shelf_l();
+    pre_grasp_point(scene, &scene.targets[0].pose)
+}
+
+/// `direct` heads straight for the point above the mug (its pre-grasp point, not the mug
+/// itself: the hand comes down onto it) and plans nothing while the tool moves, nor after a
 /// stall shorter than 0.5 s; it plans a detour once the tool has stalled for 0.5 s. The stall
 /// clock starts at the first sample after 0.5 s into the episode (0.51 s) and the plan comes
 /// at the first sample more than 0.5 s later: 1.01 or 1.02 s, as the sample times round.
 #[test]
 fn direct_plans_a_detour_only_after_a_half_second_stall() {
-    let (scene, _) = shelf_l();
-    let goal = scene.targets[0].pose.trans;
+    let above = above_the_mug();
     let (moving, _) = drive("direct", 2.0, None, Plant::Follows);
     assert!(moving.iter().all(|s| !s.planned), "planned while moving");
     assert!(moving
         .iter()
-        .filter(|s| (goal - s.tool).norm() > 0.1)
-        .all(|s| cos(&s.u, &(goal - s.tool)) > 0.995));
+        .filter(|s| (above - s.tool).norm() > 0.1)
+        .all(|s| cos(&s.u, &(above - s.tool)) > 0.995));
     // Stalled 0.39 s (0.51 s to 0.9 s): not enough.
     let (short, _) = drive("direct", 2.0, None, Plant::FrozenUntil(0.9));
     assert!(
@@ -183,7 +189,7 @@ fn direct_plans_a_detour_only_after_a_half_second_stall() {
     assert!((1.005..1.025).contains(&at), "planned at {at} s");
     assert!(stalled[..first]
         .iter()
-        .all(|s| cos(&s.u, &(goal - s.tool)) > 0.995));
+        .all(|s| cos(&s.u, &(above - s.tool)) > 0.995));
     let leg = op.route().unwrap()[0] - stalled[first].tool;
     assert!(
         cos(&stalled[first].u, &leg) > 0.995,
@@ -298,10 +304,9 @@ const SECONDS: f64 = 202.0;
 /// together.)
 #[test]
 fn novice_is_noisier() {
-    let (scene, _) = shelf_l();
-    let goal = scene.targets[0].pose.trans;
     let along = Vector3::new(1.0, 1.0, -1.0).normalize();
-    let from = goal - along * 0.3;
+    // Commanding towards the point above the mug, 0.3 m away.
+    let from = above_the_mug() - along * 0.3;
     let a = along.cross(&Vector3::z()).normalize();
     let b = along.cross(&a);
     let spread = |name: &str| {
