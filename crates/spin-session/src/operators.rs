@@ -30,6 +30,14 @@
 //! grasp point ([`placed_for_grasp`]: or up to [`GRASP_DEPTH`] short of it, where the arm
 //! stops) and nearly still for its reaction delay, waits [`CLOSE_WAIT`]
 //! for the hand to close, then lifts straight up at half speed.
+//!
+//! The lengths below are a person's on the Panda. On another arm every length an operator
+//! chooses — how far back it lines up, its clearance margin, how well it centres, when it is
+//! "far" or has "passed" a waypoint, its route map ([`RouteMap::new`]) — is that times the
+//! arm's `length_scale` (the robot file's, its reach over the Panda's): a person lines a small
+//! arm up a few centimetres above its small objects, not 10 cm. What the judge fixes is not
+//! scaled (the press tolerances [`GRASP_RADIUS`] and [`GRASP_DEPTH`], the grasp test's), nor
+//! speeds (the device's full scale).
 
 use crate::episode::InputSource;
 use crate::route::RouteMap;
@@ -47,7 +55,8 @@ use std::sync::Arc;
 pub use crate::profiles::{profile, Profile, PROFILES};
 
 /// How far back along the approach axis an operator lines the tool up before closing in on
-/// an object (m), where the arm can put the tool there ([`pre_grasp_point`]).
+/// an object (m, on the Panda; times the arm's `length_scale`), where the arm can put the
+/// tool there ([`pre_grasp_point`]).
 pub const APPROACH: f64 = 0.1;
 /// The least an operator backs off along the approach axis to line up, on an arm that cannot
 /// reach [`APPROACH`] (m), and the step it comes down by to find where the arm can.
@@ -56,19 +65,22 @@ const APPROACH_STEP: f64 = 0.01;
 /// An operator who eases off halves the deflection while the tool already moves their way
 /// faster than this multiple of what they ask for (the assistance is doing it for them).
 pub const EASE_OFF: f64 = 1.25;
-/// The range an operator's clearance margin is drawn from, per seed (m).
+/// The range an operator's clearance margin is drawn from, per seed (m, on the Panda; times
+/// the arm's `length_scale`).
 pub const MARGIN: (f64, f64) = (0.06, 0.1);
 
 /// How close to the approach axis above the object an operator brings the tool
 /// (slowing down as on a final approach to the pre-grasp point) before the descent, and the
-/// lateral error at which the descent stops to centre the fingers first (m).
+/// lateral error at which the descent stops to centre the fingers first (m, on the Panda;
+/// times the arm's `length_scale`, as are its objects).
 pub const LINE_UP: f64 = 0.007;
 /// The fraction of full deflection an operator descends onto the object at, at most;
 /// it centres the fingers first, descending only as the lateral error falls below
 /// [`LINE_UP`].
 pub const DESCENT: f64 = 0.3;
 /// How close to the grasp's approach axis the tool must be, and how far past the grasp point
-/// it may be, moving slower than [`STILL`], before a grasping operator presses grasp (m).
+/// it may be, moving slower than [`STILL`], before a grasping operator presses grasp (m; on
+/// every arm, as the grasp test's tolerances).
 pub const GRASP_RADIUS: f64 = 0.01;
 /// How far short of the grasp point along the approach axis a grasping operator also presses
 /// grasp, once the descent has stopped there (m): the open jaws already reach round the
@@ -103,6 +115,8 @@ pub struct Operator {
     profile: Profile,
     action_space: ActionSpace,
     map: Arc<RouteMap>,
+    /// The arm's `length_scale`: this operator's lengths are the Panda's times it.
+    size: f64,
     /// Clearance this operator keeps from obstacles on its route (m), drawn per seed.
     margin: f64,
     rng: SplitMix64,
@@ -143,7 +157,8 @@ pub fn placed_for_grasp(grasp: &Se3, at: &Vector3<f64>) -> bool {
 }
 
 /// Where an operator lines the tool up above an object grasped at `grasp`: [`APPROACH`]
-/// back along its approach axis, or, if the arm cannot put the tool there in the grasp's
+/// (times the arm's `length_scale`, as every length below) back along its approach axis, or,
+/// if the arm cannot put the tool there in the grasp's
 /// orientation (IK from the scene's start and 10 random postures fails: the SO-101's
 /// tool-down reach ends a few centimetres above its table), the highest point below that,
 /// in 1 cm steps down to [`APPROACH_MIN`], that it can — a person lines up where they see
@@ -152,6 +167,7 @@ pub fn placed_for_grasp(grasp: &Se3, at: &Vector3<f64>) -> bool {
 /// already reach past the top of a tall object.
 pub fn pre_grasp_point(scene: &Scene, grasp: &Se3) -> Vector3<f64> {
     let rm = &scene.robot;
+    let size = rm.length_scale;
     let solver = spin_scene::reach::ReachSolver::new(&rm.robot, rm.tcp);
     let axis = grasp.rot.column(2).into_owned();
     let back = |d: f64| Se3::new(grasp.rot, grasp.trans - axis * d);
@@ -159,7 +175,7 @@ pub fn pre_grasp_point(scene: &Scene, grasp: &Se3) -> Vector3<f64> {
     // The same random restarts for every height: whether one is reachable does not depend
     // on the heights tried before it.
     let reachable = (0..=steps)
-        .map(|k| APPROACH - k as f64 * APPROACH_STEP)
+        .map(|k| (APPROACH - k as f64 * APPROACH_STEP) * size)
         .find(|&d| {
             let mut rng = SplitMix64::new(1);
             solver
@@ -167,7 +183,7 @@ pub fn pre_grasp_point(scene: &Scene, grasp: &Se3) -> Vector3<f64> {
                 .q
                 .is_some()
         });
-    back(reachable.unwrap_or(APPROACH)).trans
+    back(reachable.unwrap_or(APPROACH * size)).trans
 }
 
 impl Operator {
@@ -190,11 +206,13 @@ impl Operator {
                 .map(|i| scene.targets[i].grasp_poses().collect())
         });
         let mut rng = SplitMix64::new(seed);
-        let margin = rng.uniform(MARGIN.0, MARGIN.1);
+        let size = scene.robot.length_scale;
+        let margin = rng.uniform(MARGIN.0, MARGIN.1) * size;
         Operator {
             profile,
             action_space,
             map,
+            size,
             margin,
             rng,
             noise: Vector6::zeros(),
@@ -356,7 +374,7 @@ impl Operator {
         velocity: &Vector3<f64>,
         on_decoy: bool,
     ) {
-        let far = (aim.trans - at).norm() > 0.05;
+        let far = (aim.trans - at).norm() > 0.05 * self.size;
         if far && velocity.norm() < 0.01 && t > 0.5 {
             let since = *self.stalled_since.get_or_insert(t);
             if t - since > 0.5 && !self.planned && !on_decoy {
@@ -381,9 +399,10 @@ impl Operator {
                         let d = at - grasp.trans;
                         let back = -d.dot(&axis);
                         let pre = (grasp.trans - w).dot(&axis);
-                        (d + axis * back).norm() < LINE_UP && back <= pre + 0.01
+                        (d + axis * back).norm() < LINE_UP * self.size
+                            && back <= pre + 0.01 * self.size
                     } else {
-                        (w - at).norm() < 0.03
+                        (w - at).norm() < 0.03 * self.size
                     }
                 };
                 while self.next + 1 < route.len() && passed(&route[self.next]) {
@@ -424,7 +443,7 @@ impl Operator {
             let along = error.dot(&axis);
             let lateral = error - axis * along;
             let sideways = (lateral * (p.gain / full_linear)).cap_magnitude(DESCENT);
-            let centred = (1.0 - lateral.norm() / LINE_UP).max(0.0);
+            let centred = (1.0 - lateral.norm() / (LINE_UP * self.size)).max(0.0);
             let down = (along * p.gain / full_linear).clamp(-DESCENT, DESCENT) * centred;
             u.fixed_rows_mut::<3>(0)
                 .copy_from(&(sideways + axis * down));

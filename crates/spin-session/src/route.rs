@@ -12,12 +12,16 @@
 //! A voxel is passable when its clearance is at least the operator's margin, relaxed to its
 //! distance from the start or the goal near them (down to [`MIN_CLEARANCE`]): targets sit on
 //! tables and in shelves, closer to a surface than the margin.
+//!
+//! The lengths here are the Panda's; the map of a scene whose robot has a `length_scale` `s`
+//! has every one of them (voxel, bounds, clearances) times `s`: the same voxels round a scene
+//! scaled by `s`, as the operators' own lengths ([`crate::operators`]).
 
 use nalgebra::Vector3;
 use spin_scene::grid::{GridBounds, VoxelGrid};
 use spin_scene::Scene;
 
-/// Voxel size of the operators' map (m).
+/// Voxel size of the operators' map (m, on the Panda).
 pub const ROUTE_CELL: f64 = 0.03;
 /// The least clearance a route keeps anywhere, at the start and the goal included (m).
 pub const MIN_CLEARANCE: f64 = 0.01;
@@ -35,26 +39,43 @@ const BOUNDS: GridBounds = GridBounds {
 #[derive(Clone, Debug)]
 pub struct RouteMap {
     grid: VoxelGrid,
+    /// [`MIN_CLEARANCE`] and [`MAX_MARGIN`] times the robot's `length_scale`.
+    min_clearance: f64,
+    max_margin: f64,
 }
 
 impl RouteMap {
-    /// The map of `scene`, round its start tool position and its targets.
+    /// The map of `scene`, round its start tool position and its targets, its lengths times
+    /// the robot's `length_scale`.
     pub fn new(scene: &Scene) -> RouteMap {
         let tool = scene.start_tool_pose().trans;
+        let s = scene.robot.length_scale;
+        let bounds = GridBounds {
+            margin: BOUNDS.margin * s,
+            headroom: BOUNDS.headroom * s,
+        };
         RouteMap {
-            grid: VoxelGrid::new(scene, &tool, ROUTE_CELL, BOUNDS, MAX_MARGIN),
+            grid: VoxelGrid::new(scene, &tool, ROUTE_CELL * s, bounds, MAX_MARGIN * s),
+            min_clearance: MIN_CLEARANCE * s,
+            max_margin: MAX_MARGIN * s,
         }
     }
 
     /// The clearance a route point at `p` needs, going from `from` to `to` with `margin`.
-    fn required(p: &Vector3<f64>, from: &Vector3<f64>, to: &Vector3<f64>, margin: f64) -> f64 {
+    fn required(
+        &self,
+        p: &Vector3<f64>,
+        from: &Vector3<f64>,
+        to: &Vector3<f64>,
+        margin: f64,
+    ) -> f64 {
         let near = (p - from).norm().min((p - to).norm());
-        near.clamp(MIN_CLEARANCE, margin.min(MAX_MARGIN))
+        near.clamp(self.min_clearance, margin.min(self.max_margin))
     }
 
     fn passable(&self, v: usize, from: &Vector3<f64>, to: &Vector3<f64>, margin: f64) -> bool {
         let c = self.grid.centre(v);
-        self.grid.clearance(v) >= Self::required(&c, from, to, margin)
+        self.grid.clearance(v) >= self.required(&c, from, to, margin)
     }
 
     /// Whether the straight segment `a → b` stays passable (sampled every half voxel).
@@ -147,7 +168,7 @@ mod tests {
         for w in &route {
             for k in 0..=50 {
                 let p = prev + (w - prev) * (k as f64 / 50.0);
-                let need = RouteMap::required(&p, &start, &goal, 0.08);
+                let need = map.required(&p, &start, &goal, 0.08);
                 for part in &parts {
                     if let Some(prox) = part.sphere_proximity(&p, 0.0, 0.2) {
                         // Half a voxel diagonal of slack: passability is judged at centres.
