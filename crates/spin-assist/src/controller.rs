@@ -28,7 +28,8 @@ use spin_rmp::{ActionSpace, LeafWeights, NoClock, Policy, PolicyData, RmpParams,
 use spin_scene::World;
 use std::sync::Arc;
 
-/// Within this distance (m) of a target's grasp point the gripper is "at" that target.
+/// Within this distance (m, on the Panda; times the robot's `length_scale`, as the next two)
+/// of a target's grasp point the gripper is "at" that target.
 const AT_TARGET: f64 = 0.05;
 /// The approach corridor of a target: within this distance (m) of the grasp point's
 /// approach axis, and up to [`CORRIDOR_LENGTH`] back along it, the gripper is coming in to
@@ -89,6 +90,8 @@ pub struct Controller {
     /// The geodesic field (built at the first reset, or given).
     field: Option<Arc<GeodesicField>>,
     world: Option<Box<World>>,
+    /// The robot's `length_scale`.
+    size: f64,
 }
 
 impl Controller {
@@ -96,7 +99,7 @@ impl Controller {
     /// told which target the operator wants (a [`World`] does not hold it); ORACLE is, by
     /// [`Controller::with_oracle_target`]. The guidance's lengths are scaled to the robot's
     /// size ([`GuidanceParams::scaled`] by its `length_scale`), as the policy's collision
-    /// leaves are.
+    /// leaves and goal attractors are, and so are [`AT_TARGET`] and the approach corridor.
     ///
     /// [`GuidanceParams::scaled`]: crate::params::GuidanceParams::scaled
     pub fn new(
@@ -141,6 +144,7 @@ impl Controller {
             holding: None,
             field: None,
             world: needs_field.then(|| Box::new(world.clone())),
+            size: world.robot.length_scale,
             policy,
         }
     }
@@ -223,7 +227,8 @@ impl Controller {
         let d = tool - self.goal_positions[i];
         let back = -d.dot(&self.approach_axes[i]);
         let off_axis = (d + self.approach_axes[i] * back).norm();
-        (-AT_TARGET..=CORRIDOR_LENGTH).contains(&back) && off_axis < CORRIDOR_RADIUS
+        let s = self.size;
+        (-AT_TARGET * s..=CORRIDOR_LENGTH * s).contains(&back) && off_axis < CORRIDOR_RADIUS * s
     }
 
     /// The target whose object the gripper may approach — geometry, not the true target: the
@@ -243,7 +248,7 @@ impl Controller {
             .min_by(|&a, &b| distance(a).total_cmp(&distance(b)));
         match (coming_in, nearest) {
             (Some(i), _) => Some(i),
-            (None, Some(i)) if distance(i) < AT_TARGET => Some(i),
+            (None, Some(i)) if distance(i) < AT_TARGET * self.size => Some(i),
             _ => weighted.or(nearest),
         }
     }

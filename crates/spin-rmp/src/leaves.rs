@@ -194,6 +194,28 @@ mod tests {
                 prop_assert!((m_s - m).abs() <= 1e-12 * p.metric / p.epsilon_m, "{m_s} vs {m}");
             }
         }
+
+        /// `GoalPositionParams::scaled`: the attractor of an arm `s` times the size, `s` times
+        /// as far from its goal and moving as fast, pulls as hard with the same metric (its
+        /// pull `kp·e/(‖e‖ + ε)` and its metric's Gaussians depend on `e/ε` and `e/σ` alone;
+        /// up to rounding: a few ulps of `kp + kd‖ẋ‖` and of the largest metric).
+        #[test]
+        fn a_scaled_goal_attractor_is_the_same_attractor_at_the_scaled_distance(
+            s in 0.04..20.0f64,
+            e in proptest::array::uniform3(-0.5..0.5f64),
+            v in proptest::array::uniform3(-0.5..0.5f64),
+            directional: bool,
+        ) {
+            let p = params().goal_position;
+            let (e, v) = (Vector3::from(e), Vector3::from(v));
+            let goal = Vector3::new(0.3, -0.2, 0.4);
+            let (a, m) = goal_position(&p, &(goal - e), &v, &goal, directional);
+            let (a_s, m_s) = goal_position(&p.scaled(s), &(goal * s - e * s), &v, &(goal * s), directional);
+            let scale = p.kp + p.kd * v.norm();
+            let metric = p.metric_near.max(p.metric_far) * p.boost;
+            prop_assert!((a_s - a).norm() <= 1e-12 * scale, "{a_s} vs {a}");
+            prop_assert!((m_s - m).norm() <= 1e-12 * metric, "{m_s} vs {m}");
+        }
     }
 
     #[test]

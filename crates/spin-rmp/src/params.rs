@@ -169,6 +169,24 @@ pub struct GoalPositionParams {
     pub sigma_boost: f64,
 }
 
+impl GoalPositionParams {
+    /// These parameters for an arm `s` times the size of the Panda they were tuned on (a
+    /// robot file's `length_scale`): the attractor's lengths — the soft-normalisation `ε` and
+    /// the metric's widths `σ_α`, `σ_b` — times `s`, so that its pull turns proportional, and
+    /// its metric isotropic, at the same fraction of the arm's size; `kp`, `kd` and the metrics
+    /// unchanged, so it moves at the speed it moves on the Panda (kp/kd far from the goal), as
+    /// the operators' device does. Then [`crate::leaves::goal_position`]'s metric at `s·x` is
+    /// the original's at `x`.
+    pub fn scaled(&self, s: f64) -> GoalPositionParams {
+        GoalPositionParams {
+            epsilon: self.epsilon * s,
+            sigma_alpha: self.sigma_alpha * s,
+            sigma_boost: self.sigma_boost * s,
+            ..self.clone()
+        }
+    }
+}
+
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 #[allow(missing_docs)]

@@ -103,10 +103,12 @@ type SelfPairs = (Vec<(usize, usize)>, Vec<(usize, usize, Range<usize>)>);
 
 impl Policy {
     /// The policy for `scene`'s robot among its obstacles and targets, its collision and
-    /// self-collision leaves scaled to the robot's size ([`BarrierParams::scaled`] by the
-    /// robot file's `length_scale`).
+    /// self-collision leaves and its goal attractors' lengths scaled to the robot's size
+    /// ([`BarrierParams::scaled`], [`GoalPositionParams::scaled`] by the robot file's
+    /// `length_scale`).
     ///
     /// [`BarrierParams::scaled`]: crate::params::BarrierParams::scaled
+    /// [`GoalPositionParams::scaled`]: crate::params::GoalPositionParams::scaled
     pub fn new(scene: &World, params: RmpParams) -> Policy {
         let rm = &scene.robot;
         let links = rm.robot.links();
@@ -152,6 +154,7 @@ impl Policy {
         let params = RmpParams {
             collision: params.collision.scaled(rm.length_scale),
             self_collision: params.self_collision.scaled(rm.length_scale),
+            goal_position: params.goal_position.scaled(rm.length_scale),
             ..params
         };
         Policy {
