@@ -12,8 +12,10 @@ use std::path::{Path, PathBuf};
 
 #[derive(clap::Subcommand)]
 pub enum Command {
-    /// Validate a scene file: report its targets with their inverse-kinematics reachability,
-    /// the clearance at the start configuration and the nearest link–obstacle pair.
+    /// Validate a scene file: report its targets with their inverse-kinematics reachability
+    /// and the open hand's clearance round each object at its grasp pose (the grasp test's:
+    /// a tool off the approach axis by more than that touches the object), the clearance at
+    /// the start configuration and the nearest link–obstacle pair.
     ///
     /// Exits non-zero with file:line:column and the reason when the scene is invalid.
     Check {
@@ -89,9 +91,10 @@ fn init(robot: &Path, template: &str, out: Option<PathBuf>, force: bool) -> Resu
             }
             Err(e) => {
                 let _ = std::fs::remove_file(&out);
+                // The cause first, then what the draft did, so the error reads as one.
                 return Err(format!(
-                    "{}the scene made does not load (removed): {e}",
-                    notes.iter().map(|n| format!("{n}\n")).collect::<String>()
+                    "the scene made does not load (removed): {e}\nwhat scene init did:{}",
+                    notes.iter().map(|n| format!("\n  {n}")).collect::<String>()
                 ));
             }
         }
@@ -124,6 +127,18 @@ struct TargetReport {
     pose: Se3,
     attempts: Option<usize>,
     true_target: bool,
+    /// The open hand's clearance round the object at the grasp pose (m); `None` without an
+    /// object or gripper geometry.
+    hand_clearance: Option<f64>,
+}
+
+/// The open-hand clearance (m) below which `scene check` warns, for a robot of
+/// `length_scale` `s`: the synthetic operators' line-up tolerance
+/// ([`spin_session::operators::LINE_UP`], 7 mm on the Panda, times `s`). They come down onto
+/// the object while off its axis by up to that, slowing as it grows; a tighter hand than
+/// that touches the object on the way in, theirs and, likely, a person's.
+fn tight_clearance(s: f64) -> f64 {
+    spin_session::operators::LINE_UP * s
 }
 
 /// What `scene check` reports about a valid scene.
@@ -175,11 +190,16 @@ fn target_reports(s: &Scene) -> Vec<TargetReport> {
         .enumerate()
         .map(|(i, t)| {
             let attempts = spin_scene::reach_target(&solver, t, rm, &mut rng);
+            // Depth and angle tolerances do not enter the clearance.
+            let hand_clearance = spin_scene::GraspTest::new(rm, t, 0.0, 0.0, false)
+                .ok()
+                .and_then(|g| g.clearance());
             TargetReport {
                 name: t.name.clone(),
                 pose: t.pose,
                 attempts,
                 true_target: s.true_target == Some(i),
+                hand_clearance,
             }
         })
         .collect()
@@ -195,6 +215,7 @@ fn json_form(c: &Check) -> Result<String, String> {
         "targets": targets.iter().map(|t| json!({
             "name": t.name, "xyz": t.pose.trans.as_slice(), "rpy": rpy_from_rotation(&t.pose.rot),
             "reachable": t.attempts.is_some(), "ik_attempts": t.attempts, "true_target": t.true_target,
+            "open_hand_clearance": t.hand_clearance,
         })).collect::<Vec<_>>(),
         "start": s.start,
         "nearest_contact": c.nearest.as_ref().map(|c| json!({"distance": c.distance, "link": c.link_name, "obstacle": c.obstacle_name})),
@@ -235,7 +256,7 @@ fn text_form(c: &Check) -> String {
             .collect::<Vec<_>>()
             .join(", ")
     );
-    target_lines(&mut o, &c.targets);
+    target_lines(&mut o, &c.targets, rm.length_scale);
     match &c.nearest {
         Some(c) => {
             let _ = writeln!(
@@ -256,8 +277,10 @@ fn text_form(c: &Check) -> String {
     o
 }
 
-/// The targets' lines: pose and reachability, the true target marked.
-fn target_lines(o: &mut String, targets: &[TargetReport]) {
+/// The targets' lines: pose, reachability and the open hand's clearance, the true target
+/// marked; a warning for each clearance tighter than the operators line up (`length_scale`:
+/// the robot's).
+fn target_lines(o: &mut String, targets: &[TargetReport], length_scale: f64) {
     let _ = writeln!(
         o,
         "targets (base frame; reachability by IK on the model's Jacobian from home, then random starts):"
@@ -269,9 +292,13 @@ fn target_lines(o: &mut String, targets: &[TargetReport]) {
             Some(n) => format!("reachable (after {n} starts)"),
             None => "NOT reachable".to_string(),
         };
+        let clearance = t
+            .hand_clearance
+            .map(|c| format!("  open hand clears it by {:.1} mm", c * 1e3))
+            .unwrap_or_default();
         let _ = writeln!(
             o,
-            "  {:<12} xyz ({:+.3}, {:+.3}, {:+.3})  rpy ({:+.3}, {:+.3}, {:+.3})  {reach}{}",
+            "  {:<12} xyz ({:+.3}, {:+.3}, {:+.3})  rpy ({:+.3}, {:+.3}, {:+.3})  {reach}{clearance}{}",
             t.name,
             t.pose.trans.x,
             t.pose.trans.y,
@@ -281,5 +308,17 @@ fn target_lines(o: &mut String, targets: &[TargetReport]) {
             rpy[2],
             if t.true_target { "  [true target]" } else { "" }
         );
+    }
+    let tight = tight_clearance(length_scale);
+    for t in targets {
+        if let Some(c) = t.hand_clearance.filter(|&c| c < tight) {
+            let _ = writeln!(
+                o,
+                "warning: target '{}': the open hand clears its object by only {:.1} mm at the grasp pose (under the operators' {:.1} mm line-up): a tool off the approach axis by more than that touches it",
+                t.name,
+                c * 1e3,
+                tight * 1e3
+            );
+        }
     }
 }

@@ -658,6 +658,12 @@ fn robot_init_then_scene_init_give_a_scene_the_demo_succeeds_on() {
         out.contains("c            xyz (+0.450, +0.000, +0.070)"),
         "{out}"
     );
+    // The drafted Panda's open hand (2 % short of its limit) round shelf's 5 cm objects:
+    // 14.2 mm a side, no warning.
+    assert!(
+        out.contains("open hand clears it by 14.2 mm") && !out.contains("warning: target"),
+        "{out}"
+    );
     let (ok, out, err) = spin(&[
         "demo",
         "--scene",
@@ -668,6 +674,21 @@ fn robot_init_then_scene_init_give_a_scene_the_demo_succeeds_on() {
         dir.join("demo").to_str().unwrap(),
     ]);
     assert!(ok && out.contains("outcome: success"), "{out}{err}");
+}
+
+/// `scene check` reports the open hand's clearance round each target's object at its grasp
+/// pose and warns where it is tighter than the operators' line-up: the FR3's hand clears
+/// fr3-shelf's objects by 3.8 mm (the Panda's the same objects by 14.0 mm), under the 7 mm
+/// the operators come down within.
+#[test]
+fn scene_check_warns_of_an_open_hand_tighter_than_the_operators_line_up() {
+    let (ok, out, err) = spin(&["scene", "check", &repo("scenes/fr3-shelf.toml")]);
+    assert!(ok, "{err}");
+    assert!(out.contains("open hand clears it by 3.8 mm"), "{out}");
+    assert!(
+        out.contains("warning: target 'c': the open hand clears its object by only 3.8 mm at the grasp pose (under the operators' 7.0 mm line-up)"),
+        "{out}"
+    );
 }
 
 /// `spin-sa demo` of a bundled scene on a backend succeeds, judged by the rule `rule`.
