@@ -163,6 +163,37 @@ fn draft_for(
         offset.as_ref(),
         &mut notes,
     );
+    // The TCP's place between the jaws is where the open hand leaves room: placed again with
+    // the hand open (a claw's moving jaw, at the middle of its range above, stands nearer the
+    // fixed one), the hand as guessed from the first place.
+    let offset = match &hand {
+        Some(h) if !named => {
+            let mut open = middle.clone();
+            for (&j, &q) in h.joints.iter().zip(&h.open) {
+                open[j] = q;
+            }
+            forward_kinematics(&robot, &mut data, &open);
+            let tool = link_pose(&robot, &data, tcp_link);
+            let mut placed = Vec::new();
+            let offset = tcp_offset(
+                &robot,
+                &data,
+                tcp_link,
+                &tool,
+                &axis,
+                named,
+                &fingers,
+                &spheres,
+                &hulls,
+                &mut placed,
+            );
+            if let Some(note) = notes.iter_mut().find(|n| n.starts_with("tcp_offset:")) {
+                *note = placed.pop().unwrap_or_default();
+            }
+            offset
+        }
+        _ => offset,
+    };
     let gripper = gripper_links(&robot, tcp_link, &fingers);
     let frame = match &offset {
         Some(x) => robot
@@ -448,15 +479,17 @@ fn approach_axis(
 /// Franka Hand's TCP sits between its fingertip pads.
 const FINGERTIP_DEPTH: f64 = 0.02;
 
-/// How far (m) a claw's TCP is put from its fixed jaw's face, on
-/// the moving jaw's side: an object up to 4 cm across then lies between the jaws, not under
-/// the fixed one.
+/// How far (m) a claw's TCP is put from its fixed jaw's face, on the moving jaw's side,
+/// where the open moving jaw does not reach the TCP's depth (else the TCP goes midway
+/// between the two jaws' faces): an object up to 4 cm across then lies between the jaws,
+/// not under the fixed one.
 const JAW_GAP: f64 = 0.02;
 
 /// The `tcp_offset` that makes the TCP's z the approach axis `axis` (and, for a TCP that
 /// was not named, moves it along that axis to [`FINGERTIP_DEPTH`] short of the jaws' tips:
-/// the farthest point of the fingers' and the fixed jaw's spheres, and for a claw
-/// [`JAW_GAP`] off its fixed jaw), or `None` if the TCP's frame already is that.
+/// the farthest point of the fingers' and the fixed jaw's spheres, and for a claw midway
+/// between its fixed jaw's face and the moving jaw's at that depth, in the posture of
+/// `data`, or [`JAW_GAP`] off the fixed one), or `None` if the TCP's frame already is that.
 #[allow(clippy::too_many_arguments)]
 fn tcp_offset(
     robot: &Robot,
@@ -537,11 +570,27 @@ fn tcp_offset(
                     .iter()
                     .map(|(p, r, _)| p.dot(&open) + r)
                     .fold(f64::MIN, f64::max);
-                place += open * (face + JAW_GAP);
-                said += &format!(
-                    ", {} cm off the fixed jaw's face toward the moving jaw",
-                    JAW_GAP * 100.0
-                );
+                // The moving jaw's face at that depth: the object is centred between the two
+                // (a Unitree Z1's claw round a 3.8 cm can had 0.5 mm to spare at 2 cm off the
+                // fixed face, the can's radius).
+                let moving_face = jaws
+                    .iter()
+                    .filter(|(p, _, fixed)| !*fixed && p.dot(&local) >= along)
+                    .map(|(p, r, _)| p.dot(&open) - r)
+                    .fold(f64::INFINITY, f64::min);
+                if moving_face.is_finite() && moving_face > face {
+                    place += open * (0.5 * (face + moving_face));
+                    said += &format!(
+                        ", midway between the fixed jaw's face and the moving jaw's ({:.1} cm apart)",
+                        (moving_face - face) * 100.0
+                    );
+                } else {
+                    place += open * (face + JAW_GAP);
+                    said += &format!(
+                        ", {} cm off the fixed jaw's face toward the moving jaw",
+                        JAW_GAP * 100.0
+                    );
+                }
             }
         }
     }
@@ -1393,9 +1442,11 @@ mod tests {
     }
 
     /// A claw — one jaw, named as a finger, closing on a jaw fixed to the hand, with no tool
-    /// frame named — gets its TCP on the hand, 2 cm short of the jaws' tips and
-    /// [`JAW_GAP`] off the fixed jaw's face toward the moving one (the Panda with its right
-    /// finger made a fixed jaw: tips at 0.1104 m, the fixed face at y = −0.01 m).
+    /// frame named — gets its TCP on the hand, 2 cm short of the jaws' tips and midway
+    /// between the fixed jaw's face and the open moving jaw's (the Panda with its right
+    /// finger made a fixed jaw: tips at 0.1104 m, the fixed face at y = −0.01 m, the moving
+    /// face at y = 0.0392 m, the finger open 2 % short of its 0.04 m limit: y = 0.0146 m;
+    /// before, [`JAW_GAP`] off the fixed face, y = 0.01 m).
     #[test]
     fn a_claw_gets_its_tcp_between_the_jaws_near_their_tips() {
         let dir = std::env::temp_dir().join(format!("spin-claw-{}", std::process::id()));
@@ -1441,7 +1492,7 @@ mod tests {
         assert!(
             draft
                 .text
-                .contains("tcp_offset = { xyz = [0, 0.01, 0.0904], rpy = [0, 0, 0] }"),
+                .contains("tcp_offset = { xyz = [0, 0.0146, 0.0904], rpy = [0, 0, 0] }"),
             "{}\n{:?}",
             draft.text,
             draft.notes
