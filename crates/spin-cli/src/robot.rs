@@ -11,8 +11,9 @@ pub enum Command {
     /// Draft a robot file for a bare URDF: the TCP (and a `tcp_offset` making its z the
     /// approach axis), a tool-down home posture well inside the limits, the gripper links and
     /// the hand's finger joints, the self-collision pairs that never touch, and the arm's
-    /// `length_scale` (its reach over the bundled Panda's: the collision leaves and the
-    /// guidance are scaled by it); prints each guess and why, then loads the file as a check.
+    /// `length_scale` (its reach over the bundled Panda's: the parameter file's lengths, tuned
+    /// on the Panda, and the synthetic operators' are scaled by it); prints each guess and
+    /// why, then loads the file as a check.
     ///
     /// Example: spin-sa robot init my_arm.urdf --out robots/my_arm.toml
     Init {

@@ -278,8 +278,11 @@ pub struct RobotFile {
     #[serde(default)]
     pub sphere_fit: Option<Spanned<SphereFit>>,
     /// The arm's size against the bundled Panda's, whose reach the parameter file's lengths
-    /// were tuned for (default 1): the collision leaves and the guidance are scaled by it
-    /// (`spin_rmp::params::BarrierParams::scaled`, `spin_assist::params::GuidanceParams::scaled`). `robot init` writes the ratio of reaches.
+    /// were tuned for (default 1): the collision leaves, the goal attractors' lengths, the
+    /// controller's corridor and the guidance are scaled by it
+    /// (`spin_rmp::params::BarrierParams::scaled`, `spin_rmp::params::GoalPositionParams::scaled`,
+    /// `spin_assist::params::GuidanceParams::scaled`), and so are the synthetic operators'
+    /// lengths. `robot init` writes the ratio of reaches.
     #[serde(default)]
     pub length_scale: Option<Spanned<Finite>>,
     /// A nominal configuration (the c-space target's default posture).

@@ -220,7 +220,7 @@ fn draft_for(
         let s = arm_reach / r;
         notes.push(format!(
             "length_scale: {s:.3}, the reach {arm_reach:.3} m over the Panda's {r:.3} m (the \
-             collision leaves and the guidance of params/spin.toml, tuned on the Panda, are \
+             lengths of params/spin.toml, tuned on the Panda, and the synthetic operators' are \
              scaled by it)"
         ));
         (s, arm_reach, r)
@@ -932,7 +932,7 @@ fn render(
             t,
             "# The arm's size against the bundled Panda's (reach {arm_reach:.3} m over \
              {reference:.3} m):\n\
-             # the parameter file's collision leaves and guidance, tuned on the Panda, scale by it.\n\
+             # the parameter file's lengths, tuned on the Panda, and the operators' scale by it.\n\
              length_scale = {s:.3}"
         );
     }
