@@ -178,8 +178,9 @@ mod tests {
 
     proptest! {
         /// `BarrierParams::scaled`: the barrier of an arm `s` times the size, at `s` times
-        /// the distance and rate, pushes `s` times as hard with the same metric (up to
-        /// rounding: a few ulps of each term).
+        /// the distance and rate, pushes `s` times as hard with `1/s²` the metric — the same
+        /// metric once pulled back through a Jacobian `s` times the Panda's (up to rounding:
+        /// a few ulps of each term).
         #[test]
         fn a_scaled_barrier_is_the_same_barrier_at_the_scaled_distance(
             s in 0.04..20.0f64,
@@ -191,14 +192,16 @@ mod tests {
                 let (a_s, m_s) = barrier(&p.scaled(s), s * d, s * d_dot);
                 let scale = p.kp + p.kd * d_dot.abs() / p.epsilon_d;
                 prop_assert!((a_s - s * a).abs() <= 1e-12 * s * scale, "{a_s} vs {}", s * a);
-                prop_assert!((m_s - m).abs() <= 1e-12 * p.metric / p.epsilon_m, "{m_s} vs {m}");
+                let pulled = m_s * s * s;
+                prop_assert!((pulled - m).abs() <= 1e-12 * p.metric / p.epsilon_m, "{pulled} vs {m}");
             }
         }
 
         /// `GoalPositionParams::scaled`: the attractor of an arm `s` times the size, `s` times
-        /// as far from its goal and moving as fast, pulls as hard with the same metric (its
-        /// pull `kp·e/(‖e‖ + ε)` and its metric's Gaussians depend on `e/ε` and `e/σ` alone;
-        /// up to rounding: a few ulps of `kp + kd‖ẋ‖` and of the largest metric).
+        /// as far from its goal and moving as fast, pulls as hard with `1/s²` the metric, the
+        /// same once pulled back (its pull `kp·e/(‖e‖ + ε)` and its metric's Gaussians depend
+        /// on `e/ε` and `e/σ` alone; up to rounding: a few ulps of `kp + kd‖ẋ‖` and of the
+        /// largest metric).
         #[test]
         fn a_scaled_goal_attractor_is_the_same_attractor_at_the_scaled_distance(
             s in 0.04..20.0f64,
@@ -214,7 +217,8 @@ mod tests {
             let scale = p.kp + p.kd * v.norm();
             let metric = p.metric_near.max(p.metric_far) * p.boost;
             prop_assert!((a_s - a).norm() <= 1e-12 * scale, "{a_s} vs {a}");
-            prop_assert!((m_s - m).norm() <= 1e-12 * metric, "{m_s} vs {m}");
+            let pulled = m_s * (s * s);
+            prop_assert!((pulled - m).norm() <= 1e-12 * metric, "{pulled} vs {m}");
         }
     }
 

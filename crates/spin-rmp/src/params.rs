@@ -40,6 +40,35 @@ pub struct RmpParams {
     pub mimic: MimicParams,
 }
 
+impl RmpParams {
+    /// These parameters for an arm `s` times the size of the bundled Panda they were tuned on
+    /// (a robot file's `length_scale`; `s = 1` returns them unchanged, to the bit).
+    ///
+    /// Two rules, from the units alone:
+    /// - **lengths** (m) times `s`: the leaves' ranges, gates and soft-normalisations, so each
+    ///   leaf switches on, and turns isotropic, at the same fraction of the arm's size;
+    /// - **metrics of the tasks on lengths** (the operator's linear part, the goal attractor,
+    ///   the collision barriers) over `s²`: a length task's Jacobian is `s` times the Panda's
+    ///   at the same joints, so its pulled-back metric `JᵀMJ` is `s²` times as large, while the
+    ///   tasks on directions (the tool's axes, the operator's angular part) and the joint-space
+    ///   leaves are unchanged by `s`. Without it a small arm weighs orientation and joint
+    ///   limits `1/s²` times more against position than the Panda does (the SO-101, `s ≈ 0.42`:
+    ///   5.8×, enough for the boosted goal orientation to hold the tool above its target).
+    ///
+    /// Gains and speeds are unchanged (the operators' device moves the tool as fast on every
+    /// arm) except the barriers' push, which is a length per s² (see [`BarrierParams::scaled`]).
+    pub fn scaled(&self, s: f64) -> RmpParams {
+        RmpParams {
+            operator: self.operator.scaled(s),
+            goal_position: self.goal_position.scaled(s),
+            goal_orientation: self.goal_orientation.scaled(s),
+            collision: self.collision.scaled(s),
+            self_collision: self.self_collision.scaled(s),
+            ..self.clone()
+        }
+    }
+}
+
 impl Default for RmpParams {
     fn default() -> Self {
         parse(DEFAULT_PARAMS)
@@ -145,6 +174,19 @@ pub struct OperatorParams {
     pub max_rotation_error: f64,
 }
 
+impl OperatorParams {
+    /// For an arm `s` times the Panda's size ([`RmpParams::scaled`]): the reference pose's
+    /// lead `max_position_error` times `s`, the linear metric `μ_v` over `s²`; the gains and
+    /// the angular part unchanged.
+    pub fn scaled(&self, s: f64) -> OperatorParams {
+        OperatorParams {
+            metric_linear: self.metric_linear / (s * s),
+            max_position_error: self.max_position_error * s,
+            ..self.clone()
+        }
+    }
+}
+
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 #[allow(missing_docs)]
@@ -170,18 +212,21 @@ pub struct GoalPositionParams {
 }
 
 impl GoalPositionParams {
-    /// These parameters for an arm `s` times the size of the Panda they were tuned on (a
-    /// robot file's `length_scale`): the attractor's lengths — the soft-normalisation `ε` and
-    /// the metric's widths `σ_α`, `σ_b` — times `s`, so that its pull turns proportional, and
-    /// its metric isotropic, at the same fraction of the arm's size; `kp`, `kd` and the metrics
-    /// unchanged, so it moves at the speed it moves on the Panda (kp/kd far from the goal), as
-    /// the operators' device does. Then [`crate::leaves::goal_position`]'s metric at `s·x` is
-    /// the original's at `x`.
+    /// These parameters for an arm `s` times the size of the Panda they were tuned on
+    /// ([`RmpParams::scaled`]): the attractor's lengths — the soft-normalisation `ε` and the
+    /// metric's widths `σ_α`, `σ_b` — times `s`, so that its pull turns proportional, and its
+    /// metric isotropic, at the same fraction of the arm's size; the metrics `μ_near`, `μ_far`
+    /// over `s²` (a length task); `kp`, `kd` unchanged, so it moves at the speed it moves on
+    /// the Panda (kp/kd far from the goal), as the operators' device does. Then
+    /// [`crate::leaves::goal_position`] at `s·x` is the original's pull at `x` with `1/s²` its
+    /// metric.
     pub fn scaled(&self, s: f64) -> GoalPositionParams {
         GoalPositionParams {
             epsilon: self.epsilon * s,
             sigma_alpha: self.sigma_alpha * s,
             sigma_boost: self.sigma_boost * s,
+            metric_near: self.metric_near / (s * s),
+            metric_far: self.metric_far / (s * s),
             ..self.clone()
         }
     }
@@ -196,6 +241,18 @@ pub struct GoalOrientationParams {
     pub metric: f64,
     pub boost: f64,
     pub sigma_boost: f64,
+}
+
+impl GoalOrientationParams {
+    /// For an arm `s` times the Panda's size ([`RmpParams::scaled`]): the width `σ_b` of the
+    /// boost near the goal, a position error, times `s`; the rest (a task on the tool's axes,
+    /// which have no length) unchanged.
+    pub fn scaled(&self, s: f64) -> GoalOrientationParams {
+        GoalOrientationParams {
+            sigma_boost: self.sigma_boost * s,
+            ..self.clone()
+        }
+    }
 }
 
 #[derive(Clone, Debug, Deserialize, PartialEq)]
@@ -219,10 +276,11 @@ impl BarrierParams {
     /// These parameters for an arm `s` times the size of the one they were tuned on (the
     /// bundled Panda; a robot file's `length_scale`): every length (`length_p`, `length_d`,
     /// `length_m`, `radius`, `distance_min`), the push `kp` (m/s²) and the velocity gate
-    /// `velocity_gate` (m/s) times `s`; `kd` (1/s), the ε's and `metric` unchanged. Then
-    /// [`crate::leaves::barrier`] at `(s·d, s·ḋ)` is `(s·ẍ, m)` of the original at `(d, ḋ)`:
-    /// an arm and scene scaled by `s`, moving at the same times, feel the same barrier at the
-    /// same fraction of their size.
+    /// `velocity_gate` (m/s) times `s`; `kd` (1/s) and the ε's unchanged; `metric` over `s²`
+    /// (a length task, [`RmpParams::scaled`]). Then [`crate::leaves::barrier`] at `(s·d, s·ḋ)`
+    /// is `(s·ẍ, m/s²)` of the original at `(d, ḋ)`: an arm and scene scaled by `s`, moving at
+    /// the same times, feel the same barrier at the same fraction of their size, and it weighs
+    /// as much in their joint space.
     pub fn scaled(&self, s: f64) -> BarrierParams {
         BarrierParams {
             kp: self.kp * s,
@@ -232,6 +290,7 @@ impl BarrierParams {
             length_m: self.length_m * s,
             radius: self.radius * s,
             distance_min: self.distance_min * s,
+            metric: self.metric / (s * s),
             ..self.clone()
         }
     }
@@ -331,6 +390,39 @@ mod tests {
                 Ok(f) => proptest::prop_assert!(f.rmp.max_joint_acceleration > 0.0),
                 Err(e) => proptest::prop_assert!(!e.to_string().is_empty()),
             }
+        }
+    }
+
+    /// `RmpParams::scaled`: the Panda (`s = 1`) is unchanged to the bit; on another size
+    /// every metric of a task on lengths is `1/s²` times (so `s²·μ`, its pull-back through a
+    /// Jacobian `s` times the Panda's, is the Panda's), and the metrics of the tasks on
+    /// directions and joints, which have no length, are not scaled.
+    #[test]
+    fn scaling_keeps_the_panda_and_each_length_tasks_pulled_back_metric() {
+        let p = RmpParams::default();
+        assert_eq!(p.scaled(1.0), p);
+        for s in [0.04, 0.417, 0.935, 3.0, 20.0] {
+            let q = p.scaled(s);
+            let same = |scaled: f64, original: f64| {
+                assert!(
+                    (scaled * s * s - original).abs() <= 1e-12 * original,
+                    "s = {s}"
+                );
+            };
+            same(q.operator.metric_linear, p.operator.metric_linear);
+            same(q.goal_position.metric_near, p.goal_position.metric_near);
+            same(q.goal_position.metric_far, p.goal_position.metric_far);
+            same(q.collision.metric, p.collision.metric);
+            same(q.self_collision.metric, p.self_collision.metric);
+            assert_eq!(q.operator.metric_angular, p.operator.metric_angular);
+            assert_eq!(q.orientation_hold, p.orientation_hold);
+            assert_eq!(q.goal_orientation.metric, p.goal_orientation.metric);
+            assert_eq!(q.joint_limits, p.joint_limits);
+            assert_eq!(q.cspace, p.cspace);
+            let length = q.goal_orientation.sigma_boost / s;
+            assert!((length - p.goal_orientation.sigma_boost).abs() <= 1e-15);
+            let length = q.operator.max_position_error / s;
+            assert!((length - p.operator.max_position_error).abs() <= 1e-15);
         }
     }
 

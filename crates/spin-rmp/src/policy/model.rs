@@ -102,13 +102,9 @@ fn group_self_pairs(pairs: &[(usize, usize)], group_of: impl Fn(usize) -> usize)
 type SelfPairs = (Vec<(usize, usize)>, Vec<(usize, usize, Range<usize>)>);
 
 impl Policy {
-    /// The policy for `scene`'s robot among its obstacles and targets, its collision and
-    /// self-collision leaves and its goal attractors' lengths scaled to the robot's size
-    /// ([`BarrierParams::scaled`], [`GoalPositionParams::scaled`] by the robot file's
-    /// `length_scale`).
-    ///
-    /// [`BarrierParams::scaled`]: crate::params::BarrierParams::scaled
-    /// [`GoalPositionParams::scaled`]: crate::params::GoalPositionParams::scaled
+    /// The policy for `scene`'s robot among its obstacles and targets, its parameters scaled
+    /// to the robot's size ([`RmpParams::scaled`] by the robot file's `length_scale`: the
+    /// lengths times it, the metrics of the tasks on lengths over its square).
     pub fn new(scene: &World, params: RmpParams) -> Policy {
         let rm = &scene.robot;
         let links = rm.robot.links();
@@ -151,12 +147,7 @@ impl Policy {
                 symmetric: t.symmetric,
             })
             .collect();
-        let params = RmpParams {
-            collision: params.collision.scaled(rm.length_scale),
-            self_collision: params.self_collision.scaled(rm.length_scale),
-            goal_position: params.goal_position.scaled(rm.length_scale),
-            ..params
-        };
+        let params = params.scaled(rm.length_scale);
         Policy {
             params,
             robot: rm.robot.clone(),
