@@ -212,6 +212,7 @@ pub(crate) fn replay<'py>(
     let method = replay_method(method, &input)?;
     let mapping =
         spin_io::mapping::preset(&resolved.mapping).map_err(|e| PyValueError::new_err(e.0))?;
+    let mapping = spin_session::spec::for_world(&mapping, &scene).map_err(session_error)?;
     let params = spin_session::Params::load(params.as_deref()).map_err(session_error)?;
     let session = spin_session::SessionSpec {
         likelihood: resolved.likelihood.unwrap_or(params.assist.likelihood),

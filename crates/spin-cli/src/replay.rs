@@ -478,7 +478,7 @@ fn read_jobs(
         let resolved = choices.resolve(&log, &path)?;
         let scene_path = scene_path(&resolved.scene);
         let scene = Scene::load(&scene_path).map_err(|e| e.to_string())?;
-        spec::pick(presets, &resolved.mapping)?;
+        spec::for_world(spec::pick(presets, &resolved.mapping)?, &scene)?;
         jobs.push(Job {
             path,
             log,
@@ -529,10 +529,11 @@ impl Context<'_> {
     fn replay_one(&self, j: usize, method: Method) -> Result<Done, String> {
         let (args, params, job) = (self.args, self.params, &self.jobs[j]);
         let r = &job.resolved;
+        let mapping = spec::for_world(spec::pick(self.presets, &r.mapping)?, &job.scene)?;
         let session = SessionSpec {
             likelihood: r.likelihood.unwrap_or(params.assist.likelihood),
             action_space: r.action_space,
-            mapping: spec::pick(self.presets, &r.mapping)?,
+            mapping: &mapping,
             ..SessionSpec::new(&job.scene_path, &job.scene, method, params, r.backend)
         };
         let assist = session.assist();

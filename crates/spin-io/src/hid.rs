@@ -191,6 +191,38 @@ impl DeviceState {
     }
 }
 
+/// A HID device's read: into the buffer, waiting up to the timeout (ms); the bytes read.
+pub type ReadReport<'a> = dyn FnMut(&mut [u8], i32) -> Result<usize, String> + 'a;
+
+/// One poll of a HID device through `read` (`hidapi`'s `read_timeout`: bytes read into the
+/// buffer, 0 when none came within the timeout in ms): waits up to `timeout_ms` for the
+/// first report, then drains what is queued without waiting, up to
+/// [`crate::device::DRAIN_LIMIT`] bytes, applying every report to `input` at time `now`;
+/// the update of this poll, in which the newest motion wins. Reports that do not parse (other
+/// ids: LEDs, battery) are not input.
+pub fn drain(
+    read: &mut ReadReport,
+    input: &mut crate::device::DeviceInput,
+    now: f64,
+    timeout_ms: i32,
+) -> Result<Option<crate::device::Update>, String> {
+    let mut buf = [0u8; 64];
+    let mut timeout = timeout_ms;
+    let mut drained = 0;
+    while drained < crate::device::DRAIN_LIMIT {
+        let n = read(&mut buf, timeout)?;
+        if n == 0 {
+            break;
+        }
+        drained += n;
+        if let Ok(report) = parse_report(&buf[..n.min(buf.len())]) {
+            input.report(now, report);
+        }
+        timeout = 0; // drain what is queued, then return
+    }
+    Ok(input.take(now))
+}
+
 #[cfg(feature = "hid")]
 pub use live::{open_first, HidDevice};
 
@@ -198,7 +230,7 @@ pub use live::{open_first, HidDevice};
 #[cfg(feature = "hid")]
 mod live {
     use super::*;
-    use crate::device::{DeviceInput, Update, DRAIN_LIMIT};
+    use crate::device::{DeviceInput, Update};
 
     /// An open SpaceMouse, read under the device stream rules ([`crate::device`]).
     pub struct HidDevice {
@@ -214,24 +246,13 @@ mod live {
         /// if a motion or button report arrived, `None` if none did (reports of other ids —
         /// LEDs, battery — are not input). `Err` when the device is gone (unplugged).
         pub fn poll(&mut self, now: f64, timeout_ms: i32) -> Result<Option<Update>, String> {
-            let mut buf = [0u8; 64];
-            let mut timeout = timeout_ms;
-            let mut drained = 0;
-            while drained < DRAIN_LIMIT {
-                let n = self
-                    .device
-                    .read_timeout(&mut buf, timeout)
-                    .map_err(|e| format!("{}: {e}", self.description))?;
-                if n == 0 {
-                    break;
-                }
-                drained += n;
-                if let Ok(report) = parse_report(&buf[..n]) {
-                    self.input.report(now, report);
-                }
-                timeout = 0; // drain what is queued, then return
-            }
-            Ok(self.input.take(now))
+            let (device, description) = (&self.device, &self.description);
+            let mut read = |buf: &mut [u8], timeout: i32| {
+                device
+                    .read_timeout(buf, timeout)
+                    .map_err(|e| format!("{description}: {e}"))
+            };
+            drain(&mut read, &mut self.input, now, timeout_ms)
         }
     }
 
@@ -343,6 +364,49 @@ mod tests {
             Err(ReportError::Short { id: 1, len: 3 })
         );
         assert_eq!(parse_report(&[0x17, 0x64]), Err(ReportError::Other(0x17)));
+    }
+
+    /// A flood of 10 000 motion reports queued between two polls: one poll drains what the
+    /// drain limit allows and reports the newest motion of it, the next poll the rest, and
+    /// nothing older than the newest report ever drives the arm after it.
+    #[test]
+    fn under_a_flood_one_poll_drains_the_queue_and_the_newest_motion_wins() {
+        use crate::device::{DeviceInput, DRAIN_LIMIT};
+        let report = |x: i16| {
+            let mut r = vec![1u8];
+            for v in [x, 0, 0, 0, 0, 0] {
+                r.extend_from_slice(&v.to_le_bytes());
+            }
+            r
+        };
+        let mut queue: std::collections::VecDeque<Vec<u8>> =
+            (1..=10_000).map(|k| report((k % 300) as i16 + 1)).collect();
+        let len = queue[0].len();
+        let waits = std::cell::RefCell::new(Vec::new());
+        let mut read = |buf: &mut [u8], timeout: i32| {
+            waits.borrow_mut().push(timeout);
+            Ok(queue.pop_front().map_or(0, |r| {
+                buf[..r.len()].copy_from_slice(&r);
+                r.len()
+            }))
+        };
+        let mut input = DeviceInput::default();
+        let u = drain(&mut read, &mut input, 0.0, 5).unwrap().unwrap();
+        let per_poll = DRAIN_LIMIT.div_ceil(len);
+        assert_eq!(
+            u.counts[0],
+            (per_poll % 300) as i16 + 1,
+            "the newest of the first poll"
+        );
+        let u = drain(&mut read, &mut input, 0.001, 0).unwrap().unwrap();
+        assert_eq!(u.counts[0], (10_000 % 300) as i16 + 1, "the newest of all");
+        // Only the first read of a poll waits.
+        let waits = waits.borrow();
+        assert_eq!(waits[0], 5);
+        assert!(waits[1..per_poll].iter().all(|&w| w == 0));
+        drop(waits);
+        // Drained: the next poll has nothing new.
+        assert_eq!(drain(&mut read, &mut input, 0.002, 0).unwrap(), None);
     }
 
     #[test]

@@ -2,7 +2,8 @@
 //!
 //! Operator input for SPIN, independent of the robot: SpaceMouse [`hid`] reports (and the live
 //! device with the `hid` feature), the [`spacenavd`] daemon's socket, both read under the
-//! [`device`] stream rules (only motion carries motion, clamped counts, newest wins), [`keyboard`] teleoperation
+//! [`device`] stream rules (only motion carries motion, clamped counts, newest wins), a resting
+//! device's offset re-zeroed ([`drift`]), [`keyboard`] teleoperation
 //! in the terminal, the device-to-twist [`mapping`] with its presets, and input [`log`]s in CSV
 //! and JSON Lines.
 //!
@@ -19,6 +20,7 @@
 #![warn(missing_docs)]
 
 pub mod device;
+pub mod drift;
 pub mod hid;
 pub mod keyboard;
 pub mod log;

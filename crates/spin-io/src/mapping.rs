@@ -1,5 +1,6 @@
-//! Device axes → operator twist: a signed axis permutation, a deadband, per-axis scale, a frame
-//! (robot base or tool) and button actions, read from a presets file. The bundled presets
+//! Device axes → operator twist: a signed axis permutation, a deadband, an optional
+//! dominant-axis filter, per-axis scale, a frame (robot base, tool, or the operator's view) and
+//! button actions (a clutch among them), read from a presets file. The bundled presets
 //! ([`PRESETS`], `crates/spin-io/presets.toml`) reproduce the conventions of SPIN, pyspacemouse,
 //! robosuite and the ROS spacenav node; a user file in the same format adds more.
 
@@ -21,6 +22,11 @@ pub enum Frame {
     Base,
     /// The tool (TCP) frame: rotated into the base frame with the tool's orientation.
     Tool,
+    /// The operator's view: a fixed frame the scene gives (`[view]`, its rotation from the
+    /// base frame), in which the cap's axes mean what they mean in the base frame of the
+    /// `base` presets (x away from the operator, y left, z up) — for an operator who does not
+    /// stand behind the robot, or watches it through a camera.
+    View,
 }
 
 /// What a device button does.
@@ -32,6 +38,9 @@ pub enum ButtonAction {
     Assist,
     /// Reset the episode.
     Reset,
+    /// The clutch (a dead-man): while a mapping has one, the device moves the arm only while
+    /// it is held; released, the twist is zero whatever the cap reports.
+    Clutch,
 }
 
 /// One output component: `sign · axes[source]`, or nothing.
@@ -59,6 +68,12 @@ pub struct Mapping {
     pub angular_scale: f64,
     /// The twist's frame.
     pub frame: Frame,
+    /// The [`Frame::View`] frame's rotation from the base frame (identity until the session
+    /// sets the scene's: [`Mapping::with_view`]).
+    pub view: Matrix3<f64>,
+    /// Whether only the largest deflection (of the six, after the deadband) passes: motion
+    /// along one axis at a time, as 3Dconnexion's "dominant axis" mode.
+    pub dominant_axis: bool,
     /// Button number → action.
     pub buttons: BTreeMap<u32, ButtonAction>,
 }
@@ -85,6 +100,8 @@ struct PresetSpec {
     linear_scale: f64,
     angular_scale: f64,
     frame: String,
+    #[serde(default)]
+    dominant_axis: bool,
     #[serde(default)]
     buttons: BTreeMap<String, String>,
 }
@@ -147,7 +164,8 @@ pub fn parse_presets(text: &str, origin: &str) -> Result<BTreeMap<String, Mappin
             let frame = match spec.frame.as_str() {
                 "base" => Frame::Base,
                 "tool" => Frame::Tool,
-                other => return Err(at(format!("frame = '{other}': expected \"base\" or \"tool\""))),
+                "view" => Frame::View,
+                other => return Err(at(format!("frame = '{other}': expected \"base\", \"tool\" or \"view\""))),
             };
             let mut buttons = BTreeMap::new();
             for (b, action) in &spec.buttons {
@@ -160,9 +178,10 @@ pub fn parse_presets(text: &str, origin: &str) -> Result<BTreeMap<String, Mappin
                     "grasp" => ButtonAction::Grasp,
                     "assist" => ButtonAction::Assist,
                     "reset" => ButtonAction::Reset,
+                    "clutch" => ButtonAction::Clutch,
                     other => {
                         return Err(at(format!(
-                            "button {n} = '{other}': expected grasp, assist or reset"
+                            "button {n} = '{other}': expected grasp, assist, reset or clutch"
                         )))
                     }
                 };
@@ -179,6 +198,8 @@ pub fn parse_presets(text: &str, origin: &str) -> Result<BTreeMap<String, Mappin
                     linear_scale,
                     angular_scale,
                     frame,
+                    view: Matrix3::identity(),
+                    dominant_axis: spec.dominant_axis,
                     buttons,
                 },
             ))
@@ -235,11 +256,54 @@ impl Mapping {
         }
     }
 
-    /// The deflection in twist order after the permutation, clipping to [−1, 1] and the
-    /// deadband: what the twist is made of, and what the belief weighs evidence by.
+    /// The deflection in twist order after the permutation, clipping to [−1, 1], the
+    /// deadband and (with [`Mapping::dominant_axis`]) all but the largest component zeroed
+    /// (the first of equals): what the twist is made of, and what the belief weighs evidence
+    /// by.
     pub fn deflection(&self, axes: &[f64; 6]) -> [f64; 6] {
-        self.permute(axes)
-            .map(|x| self.deadband(x.clamp(-1.0, 1.0)))
+        let mut u = self
+            .permute(axes)
+            .map(|x| self.deadband(x.clamp(-1.0, 1.0)));
+        if self.dominant_axis {
+            let k = (0..6).fold(0, |k, i| if u[i].abs() > u[k].abs() { i } else { k });
+            for (i, x) in u.iter_mut().enumerate() {
+                if i != k {
+                    *x = 0.0;
+                }
+            }
+        }
+        u
+    }
+
+    /// This mapping with its [`Frame::View`] frame at `rotation` (from the base frame).
+    pub fn with_view(mut self, rotation: Matrix3<f64>) -> Mapping {
+        self.view = rotation;
+        self
+    }
+
+    /// Whether the device drives the arm with `buttons` held: always without a
+    /// [`ButtonAction::Clutch`] button, else only while one is held.
+    pub fn engaged(&self, buttons: u32) -> bool {
+        let clutches = self.button_bit_all(ButtonAction::Clutch);
+        clutches == 0 || buttons & clutches != 0
+    }
+
+    /// The bits of every button that does `action`.
+    fn button_bit_all(&self, action: ButtonAction) -> u32 {
+        self.buttons
+            .iter()
+            .filter(|(_, a)| **a == action)
+            .fold(0, |bits, (b, _)| bits | 1 << b)
+    }
+
+    /// The rotation that takes the twist's frame to the base frame, the tool at
+    /// `tool_rotation`.
+    fn frame_rotation(&self, tool_rotation: &Matrix3<f64>) -> Option<Matrix3<f64>> {
+        match self.frame {
+            Frame::Base => None,
+            Frame::Tool => Some(*tool_rotation),
+            Frame::View => Some(self.view),
+        }
     }
 
     /// The twist `[v; ω]` (base frame) for device axes `axes` (normalised, HID frame) with the
@@ -248,9 +312,9 @@ impl Mapping {
         let u = self.deflection(axes);
         let mut v = Vector3::new(u[0], u[1], u[2]) * self.linear_scale;
         let mut w = Vector3::new(u[3], u[4], u[5]) * self.angular_scale;
-        if self.frame == Frame::Tool {
-            v = tool_rotation * v;
-            w = tool_rotation * w;
+        if let Some(r) = self.frame_rotation(tool_rotation) {
+            v = r * v;
+            w = r * w;
         }
         Vector6::new(v.x, v.y, v.z, w.x, w.y, w.z)
     }
@@ -261,9 +325,9 @@ impl Mapping {
     pub fn deflection_for(&self, twist: &Vector6<f64>, tool_rotation: &Matrix3<f64>) -> [f64; 6] {
         let mut v = twist.fixed_rows::<3>(0).into_owned();
         let mut w = twist.fixed_rows::<3>(3).into_owned();
-        if self.frame == Frame::Tool {
-            v = tool_rotation.transpose() * v;
-            w = tool_rotation.transpose() * w;
+        if let Some(r) = self.frame_rotation(tool_rotation) {
+            v = r.transpose() * v;
+            w = r.transpose() * w;
         }
         let u = [
             v.x / self.linear_scale,
@@ -381,6 +445,53 @@ mod tests {
             let back = m.twist(&m.deflection_for(&want, &rz), &rz);
             assert!((back - want).norm() < 1e-12, "{}: {back:?}", m.name);
         }
+    }
+
+    #[test]
+    fn the_dominant_axis_filter_passes_the_largest_deflection_alone() {
+        let m = preset("spin-clutch").unwrap();
+        assert!(m.dominant_axis && !Mapping::default().dominant_axis);
+        // Away (−y: +vx) at 0.6 with a sideways 0.3 and a twist 0.4: only vx passes.
+        let axes = [0.3, -0.6, 0.0, 0.0, 0.0, 0.4];
+        let u = m.deflection(&axes);
+        assert!(u[0] > 0.5 && u[1..].iter().all(|&x| x == 0.0), "{u:?}");
+        // Without the filter all three pass.
+        let all = Mapping::default().deflection(&axes);
+        assert_eq!(all.iter().filter(|&&x| x != 0.0).count(), 3);
+        // The rotation wins when it is the largest.
+        let u = m.deflection(&[0.1, -0.2, 0.0, 0.0, 0.0, 0.7]);
+        assert!(u[5] < -0.6 && u[..5].iter().all(|&x| x == 0.0), "{u:?}");
+    }
+
+    #[test]
+    fn the_clutch_engages_the_device_only_while_held() {
+        let m = preset("spin-clutch").unwrap();
+        let clutch = 1 << 1;
+        assert!(!m.engaged(0) && m.engaged(clutch) && m.engaged(clutch | 1));
+        assert!(!m.engaged(1), "the grasp button is not the clutch");
+        // Without a clutch button the device is always engaged.
+        assert!(Mapping::default().engaged(0));
+    }
+
+    #[test]
+    fn the_view_frame_turns_the_twist_with_the_operators_view() {
+        // The operator stands on the robot's left (+y), facing it: their "away" is −y.
+        let view =
+            *nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), -std::f64::consts::FRAC_PI_2)
+                .matrix();
+        let m = preset("spin-view").unwrap().with_view(view);
+        let away = [0.0, -1.0, 0.0, 0.0, 0.0, 0.0];
+        let tool = Matrix3::identity();
+        let t = m.twist(&away, &tool);
+        assert!((t[1] + 0.15).abs() < 1e-12 && t[0].abs() < 1e-12, "{t:?}");
+        // Up is up, and the inverse holds.
+        let up = m.twist(&[0.0, 0.0, -1.0, 0.0, 0.0, 0.0], &tool);
+        assert!((up[2] - 0.15).abs() < 1e-12, "{up:?}");
+        let want = Vector6::new(0.05, -0.1, 0.02, 0.3, 0.0, -0.2);
+        assert!((m.twist(&m.deflection_for(&want, &tool), &tool) - want).norm() < 1e-12);
+        // The tool's orientation does not enter the view frame.
+        let turned = *nalgebra::Rotation3::from_axis_angle(&Vector3::x_axis(), 1.0).matrix();
+        assert_eq!(m.twist(&away, &turned), t);
     }
 
     #[test]

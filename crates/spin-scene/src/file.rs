@@ -90,6 +90,20 @@ pub struct SceneFile {
     /// Grasp targets.
     #[serde(default, rename = "target")]
     pub targets: Vec<Spanned<Target>>,
+    /// The operator's view, for mappings in the `view` frame: `[view] rpy = [r, p, y]`, the
+    /// orientation (world frame, URDF roll–pitch–yaw) of a frame whose x points away from the
+    /// operator, y to their left and z up — `rpy = [0, 0, 0]` is an operator behind the robot
+    /// looking along its +x, `[0, 0, -1.5708]` one on its left (+y) facing it.
+    #[serde(default)]
+    pub view: Option<View>,
+}
+
+/// `[view]`: the operator's view frame's orientation.
+#[derive(Clone, Copy, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct View {
+    /// Roll, pitch, yaw (rad) in the world frame.
+    pub rpy: Vec3,
 }
 
 /// `xyz` (m) and `rpy` (rad, URDF convention), both default zero.

@@ -110,6 +110,9 @@ pub struct World {
     pub obstacles: Vec<Obstacle>,
     /// Grasp targets.
     pub targets: Vec<GraspTarget>,
+    /// The operator's view frame's rotation in the base frame (the scene's `[view]`), for
+    /// device mappings in the `view` frame; `None` without one.
+    pub view: Option<nalgebra::Matrix3<f64>>,
 }
 
 /// A validated scene: its [`World`] (which it dereferences to) and the target the operator
@@ -169,6 +172,9 @@ impl Scene {
                 start,
                 obstacles,
                 targets,
+                view: spec
+                    .view
+                    .map(|v| to_base.rot * Se3::from_xyz_rpy([0.0; 3], v3(&v.rpy)).rot),
             },
             true_target,
         };

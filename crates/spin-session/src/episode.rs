@@ -297,8 +297,9 @@ impl<'s> Episode<'s> {
         self.judge_motion(backend)
     }
 
-    /// The input's sample due now, if a new one is: mapped to the deflection and twist, its
-    /// effort counted, a press of the grasp button toggling the grasp.
+    /// The input's sample due now, if a new one is: mapped to the deflection and twist (zero
+    /// while the mapping's clutch is released: [`Mapping::engaged`]), its effort counted, a
+    /// press of the grasp button toggling the grasp.
     fn poll(
         &mut self,
         input: &mut dyn InputSource,
@@ -308,8 +309,13 @@ impl<'s> Episode<'s> {
     ) -> Option<Sample> {
         let s = input.poll(t, &self.tool, &self.tool_twist, mapping)?;
         self.sample = s;
-        self.deflection = mapping.deflection(&s.axes);
-        self.twist = mapping.twist(&s.axes, &self.tool.rot);
+        if mapping.engaged(s.buttons) {
+            self.deflection = mapping.deflection(&s.axes);
+            self.twist = mapping.twist(&s.axes, &self.tool.rot);
+        } else {
+            self.deflection = [0.0; 6];
+            self.twist = Vector6::zeros();
+        }
         self.effort.push(t, &self.deflection);
         let pressed = s.buttons & !self.buttons;
         self.buttons = s.buttons;

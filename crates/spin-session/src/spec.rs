@@ -133,6 +133,21 @@ pub fn pick<'a>(
     })
 }
 
+/// `mapping` for a session in `world`: with the scene's `[view]` as its view frame; a mapping
+/// in the `view` frame needs one (the error says so, and how to add it).
+pub fn for_world(mapping: &Mapping, world: &spin_scene::World) -> Result<Mapping, SessionError> {
+    match (mapping.frame, world.view) {
+        (_, Some(view)) => Ok(mapping.clone().with_view(view)),
+        (mapping::Frame::View, None) => Err(SessionError::Invalid(format!(
+            "mapping preset '{}' is in the operator's view frame, and scene '{}' ({}) gives              none: add `[view]` with `rpy = [roll, pitch, yaw]` (x away from the operator, y              to their left, z up) to the scene, or use a preset in the base or tool frame",
+            mapping.name,
+            world.name,
+            world.file.display()
+        ))),
+        (_, None) => Ok(mapping.clone()),
+    }
+}
+
 /// FNV-1a 64-bit hash (stable across platforms and releases), as 16 hex digits: the identity
 /// of a parameter file or a scene in every output.
 pub fn fnv1a(text: &str) -> String {

@@ -199,3 +199,119 @@ fn unknown_profiles_list_the_valid_ones() {
             && PROFILES.iter().any(|p| p.changes_mind_at.is_some())
     );
 }
+
+/// The clutch (a dead-man button): with the `spin-clutch` preset, a second of the cap pushed
+/// away with the clutch released moves nothing, the same push with it held moves the tool
+/// forward; and the view frame turns that push with the operator's view.
+#[test]
+fn the_clutch_passes_the_cap_only_while_held_and_the_view_frame_turns_it() {
+    use spin_io::log::{InputLog, Sample};
+    use spin_session::input::LogInput;
+    // The Panda at its ready pose, the tool in free space above the objects.
+    let scene = Scene::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenes/shelf-toy.toml"
+    )))
+    .unwrap();
+    let clutch = 1 << 1;
+    let push = |t: f64, buttons: u32| Sample {
+        t,
+        axes: [0.0, -0.6, 0.0, 0.0, 0.0, 0.0],
+        buttons,
+    };
+    // 1 s released, then 1 s held, at 100 Hz; and the same with the cap let go in the first.
+    let log = InputLog {
+        samples: (0..200)
+            .map(|k| push(k as f64 * 0.01, if k < 100 { 0 } else { clutch }))
+            .collect(),
+        ..InputLog::default()
+    };
+    let mut let_go = log.clone();
+    for s in &mut let_go.samples[..100] {
+        s.axes = [0.0; 6];
+    }
+    let cfg = EpisodeConfig {
+        timeout: 2.0,
+        record_trace: true,
+        ..EpisodeConfig::default()
+    };
+    let tool_moves = |mapping: &Mapping, log: &InputLog| {
+        let mut c = Controller::new(
+            &scene,
+            Method::Pt,
+            ActionSpace::Translation,
+            RmpParams::default(),
+            AssistParams::default(),
+        );
+        let mut backend = KinematicSim::new(scene.start.clone(), cfg.dt);
+        let mut input = LogInput::new(log, 0.0);
+        let r = run(&scene, &mut c, &mut input, mapping, &mut backend, &cfg);
+        let tool = r.trace.expect("recorded").tool;
+        let at = |k: usize| nalgebra::Vector3::from(tool[k]);
+        (at(99) - at(0), at(199) - at(100))
+    };
+    let m = spin_io::mapping::preset("spin-clutch").unwrap();
+    let (released, held) = tool_moves(&m, &log);
+    // Released, the push is no input at all: the arm does what it does with the cap let go
+    // (PT's hold settling the start posture by a few mm), to the bit.
+    let (no_input, _) = tool_moves(&m, &let_go);
+    assert_eq!(released, no_input);
+    assert!(released.norm() < 0.005, "released: moved {released:?}");
+    assert!(held.x > 0.05 && held.y.abs() < 0.01, "held: moved {held:?}");
+    // The same push through the view of an operator on the robot's left (+y) facing it: the
+    // tool moves along −y, away from them.
+    let view = *nalgebra::Rotation3::from_axis_angle(
+        &nalgebra::Vector3::z_axis(),
+        -std::f64::consts::FRAC_PI_2,
+    )
+    .matrix();
+    let mut m = m.with_view(view);
+    m.frame = spin_io::mapping::Frame::View;
+    let (_, held) = tool_moves(&m, &log);
+    assert!(
+        -held.y > 0.05 && held.x.abs() < 0.01,
+        "view frame: moved {held:?}"
+    );
+}
+
+/// A scene's `[view]` is the operator's view frame, in the base frame; a mapping in the view
+/// frame is refused, saying how to add one, for a scene without it.
+#[test]
+fn a_scenes_view_sets_the_view_frame_and_a_view_mapping_needs_one() {
+    let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let text = std::fs::read_to_string(repo.join("scenes/shelf-toy.toml")).unwrap();
+    let robot = repo.join("robots/panda.toml");
+    let text = text.replace(
+        "\"../robots/panda.toml\"",
+        &format!("\"{}\"", robot.display()),
+    ) + "\n[view]\nrpy = [0.0, 0.0, -1.5707963267948966]\n";
+    let dir = std::env::temp_dir().join(format!("spin-view-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("viewed.toml");
+    std::fs::write(&path, text).unwrap();
+    let viewed = Scene::load(&path).unwrap();
+    let view = viewed.view.expect("the scene's view");
+    // x (away from the operator) is the base's −y, z is up.
+    let away = view * nalgebra::Vector3::x();
+    assert!(
+        (away - nalgebra::Vector3::new(0.0, -1.0, 0.0)).norm() < 1e-12,
+        "{away}"
+    );
+    assert!((view * nalgebra::Vector3::z() - nalgebra::Vector3::z()).norm() < 1e-12);
+    let m = spin_io::mapping::preset("spin-view").unwrap();
+    assert_eq!(
+        spin_session::spec::for_world(&m, &viewed).unwrap().view,
+        view
+    );
+    let plain = shelf_l();
+    let e = spin_session::spec::for_world(&m, &plain)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("'spin-view'") && e.contains("[view]") && e.contains("shelf-l"),
+        "{e}"
+    );
+    // A base-frame mapping needs no view.
+    assert!(spin_session::spec::for_world(&Mapping::default(), &plain).is_ok());
+    std::fs::remove_dir_all(&dir).ok();
+}

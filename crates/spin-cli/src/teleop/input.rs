@@ -18,6 +18,8 @@ pub(super) enum Device {
 /// The live input: polls the device every control step and makes a sample when it reported.
 pub(super) struct Live {
     pub(super) device: Device,
+    /// The device's drift rejection (`--rezero-after`), for the SpaceMouse and spacenavd.
+    pub(super) drift: Option<DriftRejector>,
     /// When the device was lost, and why.
     pub(super) lost: Option<(f64, String)>,
     /// Keyboard commands not yet acted on.
@@ -32,6 +34,14 @@ pub(super) fn device_sample(t: f64, update: Update) -> Sample {
         axes: spin_io::hid::normalised(&update.counts, FULL_SCALE_COUNTS),
         buttons: update.buttons,
     }
+}
+
+/// `update` with the device's resting offset taken out, if drift rejection is on.
+fn rezeroed(drift: &mut Option<DriftRejector>, t: f64, mut update: Update) -> Update {
+    if let Some(d) = drift {
+        update.counts = d.apply(t, update.counts);
+    }
+    update
 }
 
 impl InputSource for Live {
@@ -80,10 +90,12 @@ impl InputSource for Live {
                     .map_err(|e| format!("terminal: {e}"))
             }
             #[cfg(feature = "hid")]
-            Device::Hid(d) => d.poll(t, 0).map(|u| u.map(|u| device_sample(t, u))),
+            Device::Hid(d) => d
+                .poll(t, 0)
+                .map(|u| u.map(|u| device_sample(t, rezeroed(&mut self.drift, t, u)))),
             Device::Spacenavd(d) => d
                 .poll(t, Duration::ZERO)
-                .map(|u| u.map(|u| device_sample(t, u))),
+                .map(|u| u.map(|u| device_sample(t, rezeroed(&mut self.drift, t, u)))),
         };
         got.unwrap_or_else(|why| {
             // A lost device stops the arm at once: one zero sample, then nothing.

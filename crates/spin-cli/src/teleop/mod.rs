@@ -10,6 +10,7 @@ use input::{live_commands, open_device, Device, Live, SessionInput};
 use segment::Segment;
 use spin_assist::{Controller, Method};
 use spin_io::device::Update;
+use spin_io::drift::{DriftParams, DriftRejector};
 use spin_io::hid::FULL_SCALE_COUNTS;
 use spin_io::keyboard::{KeyCommand, KeyboardState, Terminal};
 use spin_io::log::{self, InputLog, LogWriter, Sample, StateShape};
@@ -44,7 +45,13 @@ pub struct Args {
     /// hid), spacenavd (the daemon's socket), or log:FILE (a log played in real time).
     #[arg(long, default_value = "keyboard")]
     input: String,
-    /// Device mapping preset (crates/spin-io/presets.toml), or one from --mapping-file.
+    /// Device mapping preset (crates/spin-io/presets.toml), or one from --mapping-file:
+    /// spin (the base frame, the operator behind the robot), tool-frame, spin-view (the
+    /// operator's view: the scene's [view] frame, x away from them, y left, z up),
+    /// spin-clutch (the right button is a clutch: the cap moves the arm only while it is
+    /// held; one axis at a time), and the conventions of pyspacemouse, robosuite and
+    /// ros-spacenav. A presets file may set `frame = "view"`, `dominant_axis = true` and a
+    /// button `"clutch"`.
     #[arg(long, default_value = mapping::DEFAULT_PRESET)]
     mapping: String,
     /// A presets file of your own.
@@ -72,6 +79,13 @@ pub struct Args {
     /// spacenavd's socket.
     #[arg(long, default_value = spin_io::spacenavd::SOCKET)]
     spacenavd_socket: PathBuf,
+    /// Drift rejection of a live SpaceMouse (spacemouse, spacenavd): a deflection of at most
+    /// 35 counts on every axis (a tenth of full scale) that stays within one count for this
+    /// long (s) is the device's zero, and is subtracted until the device rests at another
+    /// (a hand's tremor never holds the counts that still). 0 turns it off. The log records
+    /// the input after it.
+    #[arg(long, value_name = "SECONDS", default_value_t = 1.0)]
+    rezero_after: f64,
     /// How --input log:FILE is read (every format `replay` reads, ROS 2 bags included).
     #[command(flatten)]
     reading: crate::replay::LogReading,
@@ -104,14 +118,14 @@ pub fn run(args: Args) -> Result<(), String> {
         return Err(crate::NO_RERUN.into());
     }
     let presets = spec::presets(args.mapping_file.as_deref())?;
-    let mapping = spec::pick(&presets, &args.mapping)?;
+    let mapping = spec::for_world(spec::pick(&presets, &args.mapping)?, &scene)?;
     let params = Params::load(args.params.as_deref())?;
     if let Some(d) = args.duration {
         spin_session::episode::check_duration("--duration", d)?;
     }
     let session = SessionSpec {
         action_space: args.action_space,
-        mapping,
+        mapping: &mapping,
         timeout: args.duration.unwrap_or(3600.0),
         ..SessionSpec::new(&path, &scene, first_method, &params, args.backend)
     };
@@ -174,10 +188,26 @@ fn open_input<'a>(args: &Args, played: Option<&'a InputLog>) -> Result<SessionIn
         Some(l) => SessionInput::Log(Watchdog::new(LogInput::new(l, GRACE))),
         None => SessionInput::Live(Box::new(Watchdog::new(Live {
             device: open_device(args)?,
+            drift: drift_rejector(args.rezero_after)?,
             lost: None,
             commands: Vec::new(),
         }))),
     })
+}
+
+/// The drift rejector of `--rezero-after SECONDS` (none at 0).
+fn drift_rejector(seconds: f64) -> Result<Option<DriftRejector>, String> {
+    if !(seconds.is_finite() && seconds >= 0.0) {
+        return Err(format!(
+            "--rezero-after {seconds}: must be a number of seconds ≥ 0 (0: off)"
+        ));
+    }
+    Ok((seconds > 0.0).then(|| {
+        DriftRejector::new(DriftParams {
+            settle: seconds,
+            ..DriftParams::default()
+        })
+    }))
 }
 
 /// The first lines: what runs, and the keys (raw mode) or how to end the session.

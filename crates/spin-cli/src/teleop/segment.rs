@@ -169,8 +169,9 @@ impl<'s> Segment<'s> {
             self.last_buttons = s.buttons;
             for b in (0..32).filter(|b| pressed & (1 << b) != 0) {
                 commands.extend(match mapping.button(b) {
-                    // The episode toggles the hand on its own.
-                    Some(ButtonAction::Grasp) => None,
+                    // The episode toggles the hand, and holds the twist while the clutch
+                    // is released, on its own.
+                    Some(ButtonAction::Grasp | ButtonAction::Clutch) => None,
                     Some(ButtonAction::Assist) => Some(KeyCommand::Assist),
                     Some(ButtonAction::Reset) => Some(KeyCommand::Reset),
                     None => None,
@@ -240,7 +241,7 @@ impl<'s> Segment<'s> {
     }
 
     /// The status line (redrawn in place): time, method, w_c, belief, the leading target,
-    /// clearance, hand, and the loop's timing.
+    /// clearance, hand, the clutch (with a mapping that has one), and the loop's timing.
     pub(super) fn status_line(&self, out: &mut std::io::Stdout, t: f64) {
         let scene = self.session.scene;
         let (controller, overruns) = (&self.controller, self.overruns);
@@ -259,7 +260,7 @@ impl<'s> Segment<'s> {
             .collect();
         let _ = write!(
             out,
-            "\r\x1b[2Kt {t:6.2} s  {running}{}  w_c {}  {}  lead {lead}  clearance {}  grasp {}  step ≤ {:.0} µs, {overruns} late",
+            "\r\x1b[2Kt {t:6.2} s  {running}{}  w_c {}  {}  lead {lead}  clearance {}  grasp {}{}  step ≤ {:.0} µs, {overruns} late",
             if self.assisted { "" } else { " (assistance off)" },
             if running.models_user() { format!("{:.2}", b[0]) } else { "-".into() },
             beliefs.join(" "),
@@ -268,6 +269,7 @@ impl<'s> Segment<'s> {
                 if c.is_finite() { format!("{:.0} mm", c * 1e3) } else { "–".into() }
             },
             if self.episode.grasp() { "closed" } else { "open" },
+            clutch_state(self.session.mapping, self.last_buttons),
             self.worst_step.as_secs_f64() * 1e6,
         );
         let _ = out.flush();
@@ -414,4 +416,17 @@ pub(super) fn finish_log(
         log_written.display()
     );
     Ok(())
+}
+
+/// The clutch on the status line: nothing for a mapping without one, else whether it is held
+/// (the device moves the arm only then).
+fn clutch_state(mapping: &Mapping, buttons: u32) -> &'static str {
+    match (
+        mapping.button_bit(ButtonAction::Clutch),
+        mapping.engaged(buttons),
+    ) {
+        (0, _) => "",
+        (_, true) => "  clutch held",
+        (_, false) => "  clutch released: input ignored",
+    }
 }
