@@ -578,3 +578,119 @@ fn attractor_alone_in_clutter_success_rate() {
     }
     eprintln!("clutter, all targets: {total}/100");
 }
+
+/// MoveIt Servo's collision rule (`threshold_distance`, its default): below the proximity
+/// threshold `θ` the command is scaled by `exp(−ln(0.001)/θ · (d − θ))`, whichever way it
+/// points (moveit2 `collision_monitor.cpp`; scene threshold `θ` = 0.02 m by default).
+fn servo_collision_scale(d: f64, threshold: f64) -> f64 {
+    if d >= threshold {
+        1.0
+    } else {
+        ((0.001f64).ln().abs() / threshold * (d - threshold)).exp()
+    }
+}
+
+/// The collision leaves slow only motion *into* an obstacle: PT (the operator's twist alone)
+/// with the Panda's hand 10, 20 or 40 mm above a slab, commanding 0.1 m/s away from it, along
+/// it and into it. Away and along run at full speed where Servo's proximity rule scales all
+/// three alike (to 3 % at 10 mm); into it the tool slows to a stop short of the slab and never
+/// touches it. The table the test prints is the README's.
+#[test]
+fn the_collision_slowdown_is_direction_aware_unlike_servos_proximity_rule() {
+    let template = scene("shelf-toy");
+    let tool = tool_pose(&template, &template.start).trans;
+    // A slab 20 × 20 cm under the hand, its top at `h`.
+    let floor = |h: f64| {
+        format!(
+            "name = \"floor\"\nstart = {}\n[[obstacle]]\nname = \"floor\"\nshape = \"box\"\nsize = [0.2, 0.2, 0.02]\nxyz = [{}, {}, {}]\n",
+            fmt(&template.start),
+            tool.x,
+            tool.y,
+            h - 0.01
+        )
+    };
+    let weights = LeafWeights::operator_only(0);
+    let clearance = |s: &Scene| {
+        let policy = Policy::new(s, RmpParams::default());
+        let mut data = PolicyData::new(&policy);
+        let input = StepInput {
+            dt: DT,
+            operator_twist: None,
+            action_space: ActionSpace::Translation,
+            weights: &weights,
+            active_target: None,
+            grasp: false,
+            goal_points: None,
+        };
+        policy.step(&mut data, &s.start, &vec![0.0; s.start.len()], &input);
+        data.report.min_clearance
+    };
+    let speed = 0.1;
+    println!("collision slowdown, PT, 0.1 m/s commanded; share of the commanded distance in the first 0.3 s (SPIN) against Servo's proximity scale (threshold 20 mm), and the closest approach:");
+    println!("| hand above the slab | away | along | into | into: closest approach | Servo, any direction |");
+    println!("|---|---|---|---|---|---|");
+    for gap in [0.01, 0.02, 0.04] {
+        // Raise the slab until the hand's nearest sphere is `gap` above it (a few steps: the
+        // sphere nearest the slab changes as it rises).
+        let mut top = tool.z - 0.1;
+        let mut s = scene_from(&floor(top), "floor").unwrap();
+        for _ in 0..10 {
+            top += clearance(&s) - gap;
+            s = scene_from(&floor(top), "floor").unwrap();
+        }
+        assert!((clearance(&s) - gap).abs() < 1e-9, "{}", clearance(&s));
+        let goal = tool_pose(&s, &s.start);
+        let task = Task {
+            weights: &weights,
+            space: ActionSpace::Translation,
+            active: None,
+            goal: &goal,
+            primitives: false,
+        };
+        let mut row = Vec::new();
+        let mut stop = 0.0;
+        for (label, dir) in [
+            ("away", Vector3::z()),
+            ("along", Vector3::y()),
+            ("into", -Vector3::z()),
+        ] {
+            let twist = Vector6::new(dir.x, dir.y, dir.z, 0.0, 0.0, 0.0) * speed;
+            let (_, sim) = run(&s, &s.start, 0.3, &task, |_, _| Some(twist));
+            let moved = (tool_pose(&s, &sim.state.q).trans - goal.trans).dot(&dir);
+            let share = moved / (speed * 0.3);
+            let (long, _) = run(&s, &s.start, 2.0, &task, |_, _| Some(twist));
+            row.push(format!("{:.0} %", share * 100.0));
+            if label == "into" {
+                // It stops short of the slab and never touches it.
+                assert!(
+                    long.final_speed < 0.01,
+                    "into at {gap}: {}",
+                    long.final_speed
+                );
+                assert!(
+                    long.min_clearance > 0.0,
+                    "into at {gap}: {}",
+                    long.min_clearance
+                );
+                assert!(share < 0.75, "into at {gap}: {share}");
+                stop = long.min_clearance;
+            } else {
+                // Only the operator leaf's own rise is lost (critically damped at 30 rad/s:
+                // about 2/ω = 0.07 s of 0.3 s).
+                assert!(share > 0.75, "{label} at {gap}: {share}");
+                assert!(
+                    long.final_speed > 0.095,
+                    "{label} at {gap}: {}",
+                    long.final_speed
+                );
+            }
+        }
+        println!(
+            "| {:.0} mm | {} | {:.1} mm | {:.0} % |",
+            gap * 1e3,
+            row.join(" | "),
+            stop * 1e3,
+            servo_collision_scale(gap, 0.02) * 100.0
+        );
+    }
+}
