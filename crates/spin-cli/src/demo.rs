@@ -46,6 +46,10 @@ pub struct Args {
     /// Episode timeout (s).
     #[arg(long, default_value_t = 30.0)]
     timeout: f64,
+    /// The device mapping the synthetic operator moves (crates/spin-io/presets.toml): e.g.
+    /// spin-smooth, the default's twist through a critically damped filter of τ = 0.05 s.
+    #[arg(long, default_value = spin_io::mapping::DEFAULT_PRESET)]
+    mapping: String,
     /// Output folder: the belief over time (belief.csv) and the session log (session.csv:
     /// the operator's device samples with the state after each; `spin-sa replay` replays it).
     #[arg(long, default_value = "out/demo")]
@@ -78,9 +82,13 @@ pub fn run(args: Args) -> Result<(), String> {
     let _lock = spin_model::files::FolderLock::take(&args.out)
         .map_err(|e| format!("{}: {e}", args.out.display()))?;
     // The session of the matching `spin-sa eval` row: the same spec, operator seed and run.
+    let presets = spin_session::spec::presets(None)?;
+    let mapping =
+        spin_session::spec::for_world(spin_session::spec::pick(&presets, &args.mapping)?, &scene)?;
     let session = SessionSpec {
         action_space: args.action_space,
         timeout: args.timeout,
+        mapping: &mapping,
         ..SessionSpec::new(&path, &scene, method, &params, args.backend)
     };
     let operator = Synthetic {

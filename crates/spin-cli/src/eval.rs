@@ -58,6 +58,10 @@ pub struct Args {
     /// Episode timeout (s).
     #[arg(long, default_value_t = 30.0)]
     timeout: f64,
+    /// The device mapping the synthetic operators move (crates/spin-io/presets.toml): e.g.
+    /// spin-smooth, the default's twist through a critically damped filter of τ = 0.05 s.
+    #[arg(long, default_value = spin_io::mapping::DEFAULT_PRESET)]
+    mapping: String,
     /// Add N random variants of every scene (obstacles and targets moved by up to 3 cm,
     /// start joints by up to 0.1 rad; invalid draws are redrawn).
     /// At most 1000.
@@ -114,6 +118,7 @@ fn fingerprint(args: &Args, params_text: &str, scenes: &[Scene]) -> Result<Strin
             args.timeout.to_bits(),
             args.randomize,
             &args.sweep,
+            &args.mapping,
         )
     );
     text.push_str(params_text);
@@ -160,6 +165,7 @@ struct Plan {
     base_text: String,
     settings: Vec<(String, String)>,
     total: u64,
+    mapping: spin_io::mapping::Mapping,
 }
 
 /// What the settings' runs gave: every row (the journal's included), and the first error
@@ -227,6 +233,8 @@ fn plan(args: &Args) -> Result<Plan, String> {
     }
     spin_session::episode::check_duration("--timeout", args.timeout)?;
     let base_text = Params::load(args.params.as_deref())?.text;
+    let mapping =
+        spin_session::spec::pick(&spin_session::spec::presets(None)?, &args.mapping)?.clone();
     let settings = sweep_settings(&base_text, &args.sweep)?;
     let inferring = methods.iter().filter(|m| m.updates_belief()).count();
     let variants = inferring * likelihoods.len() + (methods.len() - inferring);
@@ -249,6 +257,7 @@ fn plan(args: &Args) -> Result<Plan, String> {
         base_text,
         settings,
         total,
+        mapping,
     })
 }
 
@@ -390,6 +399,7 @@ fn run_settings(
                 ..EpisodeConfig::default()
             },
             params: &params,
+            mapping: &plan.mapping,
             setting,
             belief_traces: index == 0,
         };

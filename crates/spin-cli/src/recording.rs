@@ -351,6 +351,8 @@ pub fn write_spheres(path: &Path, model: &RobotModel) -> Result<(), String> {
 pub struct Recorder {
     rec: RecordingStream,
     data: RobotData,
+    /// The tool Jacobian's buffer, for the singularity plots.
+    jacobian: nalgebra::Matrix6xX<f64>,
     links: Vec<(usize, String)>,
     hypotheses: Vec<String>,
     trace: Vec<Vec3>,
@@ -394,6 +396,7 @@ impl Recorder {
         Ok(Recorder {
             rec,
             data: RobotData::new(robot),
+            jacobian: nalgebra::Matrix6xX::zeros(robot.dof()),
             links,
             hypotheses,
             trace: Vec::new(),
@@ -403,13 +406,14 @@ impl Recorder {
 
     /// One frame at sample `k` of `trace` (time `t`): the robot, the objects that move and
     /// the contact points, the belief, the leaf weights (operator first, then one per goal),
-    /// the tool and the two twists.
+    /// the tool and the two twists, and the arm's manipulability and condition number.
     pub fn frame(&mut self, scene: &Scene, trace: &Trace, k: usize) -> Result<(), String> {
         let t = trace.samples[k].t;
         let belief = &trace.states[k].belief;
         self.rec.set_duration_secs(TIMELINE, t);
         self.log_moving(trace, k)?;
         self.log_links(scene, &trace.states[k].q)?;
+        self.log_singularity(scene)?;
         // Targets sized and coloured by their belief (the "user" hypothesis, if any, first).
         let offset = belief.len().saturating_sub(scene.targets.len());
         self.log_targets(scene, belief, offset)?;
@@ -448,6 +452,33 @@ impl Recorder {
     fn log_links(&mut self, scene: &Scene, q: &[f64]) -> Result<(), String> {
         let robot = &scene.robot.robot;
         log_link_poses(&self.rec, robot, &mut self.data, &self.links, q)
+    }
+
+    /// The manipulability and condition number of the tool Jacobian at the links' last
+    /// poses ([`spin_model::singularity`]).
+    fn log_singularity(&mut self, scene: &Scene) -> Result<(), String> {
+        let robot = &scene.robot.robot;
+        let origin = nalgebra::Vector3::zeros();
+        spin_model::point_jacobian(
+            robot,
+            &self.data,
+            scene.robot.tcp,
+            &origin,
+            &mut self.jacobian,
+        );
+        let s = spin_model::singularity(&self.jacobian);
+        self.rec
+            .log(
+                "plots/manipulability",
+                &rerun::Scalars::single(s.manipulability),
+            )
+            .map_err(err)?;
+        self.rec
+            .log(
+                "plots/condition",
+                &rerun::Scalars::single(s.condition.min(1e6)),
+            )
+            .map_err(err)
     }
 
     /// The targets sized and coloured by their belief (`belief[k + offset]` for target k).

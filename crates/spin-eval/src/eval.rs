@@ -57,6 +57,8 @@ pub struct Grid<'a> {
     pub episode: EpisodeConfig,
     /// The parameter file (its hash is recorded in every row).
     pub params: &'a Params,
+    /// The device mapping the operators move (its command smoothing included).
+    pub mapping: &'a spin_io::mapping::Mapping,
     /// A label of the parameter setting (a sweep's `key=value`; empty otherwise).
     pub setting: &'a str,
     /// Whether rows keep the belief traces the belief figure draws: one per inferring method
@@ -293,6 +295,7 @@ pub fn run_with(grid: &Grid, hooks: &Hooks) -> Vec<Row> {
                 likelihood: c.likelihood,
                 action_space: c.action_space,
                 timeout: grid.episode.timeout,
+                mapping: grid.mapping,
                 ..SessionSpec::new(&scene.file, scene, c.method, grid.params, grid.backend)
             };
             let cfg = EpisodeConfig {

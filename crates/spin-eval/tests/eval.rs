@@ -32,6 +32,7 @@ fn kinematic_grid<'a>(
             ..EpisodeConfig::default()
         },
         params,
+        mapping: spin_session::spec::default_mapping(),
         setting: "",
         belief_traces: true,
     }

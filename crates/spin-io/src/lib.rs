@@ -4,7 +4,7 @@
 //! device with the `hid` feature), the [`spacenavd`] daemon's socket, both read under the
 //! [`device`] stream rules (only motion carries motion, clamped counts, newest wins), a resting
 //! device's offset re-zeroed ([`drift`]), [`keyboard`] teleoperation
-//! in the terminal, the device-to-twist [`mapping`] with its presets, and input [`log`]s in CSV
+//! in the terminal, the device-to-twist [`mapping`] with its presets and optional [`smoothing`], and input [`log`]s in CSV
 //! and JSON Lines.
 //!
 //! ```
@@ -25,4 +25,5 @@ pub mod hid;
 pub mod keyboard;
 pub mod log;
 pub mod mapping;
+pub mod smoothing;
 pub mod spacenavd;

@@ -74,6 +74,9 @@ pub struct Mapping {
     /// Whether only the largest deflection (of the six, after the deadband) passes: motion
     /// along one axis at a time, as 3Dconnexion's "dominant axis" mode.
     pub dominant_axis: bool,
+    /// The time constant (s) of the command smoothing on the twist
+    /// ([`crate::smoothing::TwistFilter`]); 0: none.
+    pub smoothing: f64,
     /// Button number → action.
     pub buttons: BTreeMap<u32, ButtonAction>,
 }
@@ -102,6 +105,8 @@ struct PresetSpec {
     frame: String,
     #[serde(default)]
     dominant_axis: bool,
+    #[serde(default)]
+    smoothing: f64,
     #[serde(default)]
     buttons: BTreeMap<String, String>,
 }
@@ -158,6 +163,12 @@ pub fn parse_presets(text: &str, origin: &str) -> Result<BTreeMap<String, Mappin
             let full_scale = positive(spec.full_scale, "full_scale")?;
             let linear_scale = positive(spec.linear_scale, "linear_scale")?;
             let angular_scale = positive(spec.angular_scale, "angular_scale")?;
+            if !(spec.smoothing.is_finite() && (0.0..=1.0).contains(&spec.smoothing)) {
+                return Err(at(format!(
+                    "smoothing = {}: must be a time constant in [0, 1] s (0: none)",
+                    spec.smoothing
+                )));
+            }
             if !(0.0..1.0).contains(&spec.deadband) {
                 return Err(at(format!("deadband = {}: must be in [0, 1)", spec.deadband)));
             }
@@ -200,6 +211,7 @@ pub fn parse_presets(text: &str, origin: &str) -> Result<BTreeMap<String, Mappin
                     frame,
                     view: Matrix3::identity(),
                     dominant_axis: spec.dominant_axis,
+                    smoothing: spec.smoothing,
                     buttons,
                 },
             ))
@@ -526,6 +538,7 @@ frame = "base"
                 "button 0 = 'fly'",
             ),
             (format!("{base}speed = 3\n"), "unknown field"),
+            (format!("{base}smoothing = 2.0\n"), "smoothing = 2"),
         ];
         for (text, expect) in cases {
             let e = parse_presets(&text, "f.toml").unwrap_err().0;

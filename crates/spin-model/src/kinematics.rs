@@ -152,3 +152,78 @@ pub fn jacobian_dot_qdot(
     let ang_w = rot * a.ang;
     Vector6::new(lin_w.x, lin_w.y, lin_w.z, ang_w.x, ang_w.y, ang_w.z)
 }
+
+/// An arm's distance from a singularity, from its tool Jacobian ([`singularity`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Singularity {
+    /// Yoshikawa's manipulability `w = Π σ_i = √det(J Jᵀ)` (over the `r` largest singular
+    /// values): 0 at a singularity.
+    pub manipulability: f64,
+    /// The condition number `κ = σ₁/σ_r`: ∞ at a singularity (MoveIt Servo slows from 17 and
+    /// stops at 30 by default).
+    pub condition: f64,
+}
+
+/// [`Singularity`] of a 6 × n Jacobian `J` (`[v; ω]`, m/rad and rad/rad, as MoveIt Servo's):
+/// its singular values `σ₁ ≥ … ≥ σ_r`, `r = min(6, n)`, are the square roots of the largest
+/// `r` eigenvalues of `J Jᵀ`, so an arm with fewer than six joints is measured in the motions
+/// it has. Allocates nothing.
+pub fn singularity(j: &nalgebra::Matrix6xX<f64>) -> Singularity {
+    let jjt = nalgebra::Matrix6::from_fn(|a, b| j.row(a).dot(&j.row(b)));
+    let mut eig = nalgebra::SymmetricEigen::new(jjt).eigenvalues;
+    let values = eig.as_mut_slice();
+    values.sort_unstable_by(|a, b| b.total_cmp(a));
+    let r = j.ncols().clamp(1, 6);
+    let sigma = |k: usize| values[k].max(0.0).sqrt();
+    Singularity {
+        manipulability: (0..r).map(sigma).product(),
+        condition: sigma(0) / sigma(r - 1),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, Matrix6xX};
+
+    /// `J = U Σ Vᵀ` with orthonormal `U` (6 × 6), `V` (n × n) from QR of fixed matrices and
+    /// known singular values: the measure finds them (to rounding: a few ulps of σ₁ in the
+    /// eigenvalues of `J Jᵀ`, so ~1e-12 relative on the smallest).
+    #[test]
+    fn the_singular_values_are_found_for_redundant_square_and_short_arms() {
+        let orthonormal = |n: usize, seed: f64| {
+            DMatrix::from_fn(n, n, |i, j| {
+                ((i * 7 + j * 3) as f64 * seed).sin() + if i == j { 2.0 } else { 0.0 }
+            })
+            .qr()
+            .q()
+        };
+        for (n, sigma) in [
+            (7, vec![6.0, 5.0, 4.0, 3.0, 2.0, 0.5]),
+            (6, vec![1.0, 0.9, 0.8, 0.3, 0.2, 0.1]),
+            (5, vec![2.0, 1.5, 1.0, 0.5, 0.25]),
+        ] {
+            let mut s = DMatrix::zeros(6, n);
+            for (k, v) in sigma.iter().enumerate() {
+                s[(k, k)] = *v;
+            }
+            let j = orthonormal(6, 0.37) * s * orthonormal(n, 0.91).transpose();
+            let j = Matrix6xX::from_iterator(n, j.iter().copied());
+            let m = singularity(&j);
+            let w: f64 = sigma.iter().product();
+            let kappa = sigma[0] / sigma[sigma.len() - 1];
+            assert!(
+                (m.manipulability - w).abs() < 1e-12 * w.max(1.0),
+                "{n}: {m:?}"
+            );
+            assert!((m.condition - kappa).abs() < 1e-10 * kappa, "{n}: {m:?}");
+        }
+        // A lost direction: w = 0, κ = ∞.
+        let mut j = Matrix6xX::zeros(6);
+        for k in 0..5 {
+            j[(k, k)] = 1.0;
+        }
+        let m = singularity(&j);
+        assert_eq!((m.manipulability, m.condition), (0.0, f64::INFINITY));
+    }
+}

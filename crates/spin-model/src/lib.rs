@@ -11,6 +11,7 @@
 //! | [`compute_joint_jacobians`] | all joint Jacobian columns in one pass | `data.joint_jacobians` |
 //! | [`point_jacobian`] | `J(q)` of a point on a link, rows `[linear; angular]`, world frame | caller's 6×n buffer |
 //! | [`jacobian_dot_qdot`] | `J̇ q̇` of that point (classical acceleration at `q̈ = 0`) | returned |
+//! | [`singularity`] | manipulability `√det(J Jᵀ)` and condition number of a `J` | returned |
 //! | [`rnea`] | `τ = M q̈ + C q̇ + g` | `data.tau` |
 //! | [`bias_forces`] / [`gravity`] | `h = C q̇ + g` / `g` | `data.bias` / `data.gravity` |
 //! | [`crba`] | `M(q)` | `data.mass_matrix` |
@@ -52,6 +53,6 @@ pub use dynamics::{aba, bias_forces, crba, gravity, rnea};
 pub use error::{DynamicsError, Location, ModelError};
 pub use kinematics::{
     compute_joint_jacobians, forward_kinematics, forward_kinematics_with_velocity,
-    jacobian_dot_qdot, joint_pose, link_pose, point_jacobian,
+    jacobian_dot_qdot, joint_pose, link_pose, point_jacobian, singularity, Singularity,
 };
 pub use model::{Collision, Geometry, Joint, JointKind, JointLimits, Link, Mimic, Robot};

@@ -29,3 +29,4 @@ pub use params::RmpParams;
 pub use policy::{
     ActionSpace, LeafWeights, NoClock, Policy, PolicyData, Stage, StageClock, StepInput, StepReport,
 };
+pub use spin_model::Singularity;

@@ -26,6 +26,7 @@ use nalgebra::Vector6;
 use spin_assist::{Controller, Observation};
 use spin_io::log::{Sample, StepState};
 use spin_io::mapping::{ButtonAction::Grasp, Mapping};
+use spin_io::smoothing::TwistFilter;
 use spin_model::spatial::Se3;
 use spin_rmp::ActionSpace;
 use spin_scene::{GraspTarget, GraspTest, Scene};
@@ -149,6 +150,11 @@ pub struct Episode<'s> {
     trace: Option<Trace>,
     sample: Sample,
     twist: Vector6<f64>,
+    /// The mapping's command smoothing of `twist` (set at the first step: the mapping
+    /// comes with the steps).
+    smoothing: Option<TwistFilter>,
+    /// The twist the controller was given at the last step (`twist` smoothed).
+    given: Vector6<f64>,
     deflection: [f64; 6],
     qdd: Vec<f64>,
     min_clearance: f64,
@@ -205,6 +211,8 @@ impl<'s> Episode<'s> {
                 buttons: 0,
             },
             twist: Vector6::zeros(),
+            smoothing: None,
+            given: Vector6::zeros(),
             deflection: [0.0; 6],
             qdd: vec![0.0; scene.robot.robot.dof()],
             min_clearance: f64::INFINITY,
@@ -286,7 +294,7 @@ impl<'s> Episode<'s> {
         // The state a sample arrives at, for the trace.
         let q0 = (fresh.is_some() && self.trace.is_some())
             .then(|| (backend.q().to_vec(), backend.qd().to_vec()));
-        self.control(controller, backend, t);
+        self.control(controller, backend, mapping, t);
         self.record(fresh.zip(Some(q0)), controller, backend, t);
         if let Some(o) = self.judge(controller, t) {
             return Some(o);
@@ -326,9 +334,22 @@ impl<'s> Episode<'s> {
         Some(s)
     }
 
-    /// The controller's q̈ for the backend's state and the operator's twist; the tool's pose
-    /// and twist after it.
-    fn control(&mut self, controller: &mut Controller, backend: &dyn Backend, t: f64) {
+    /// The controller's q̈ for the backend's state and the operator's twist (through the
+    /// mapping's command smoothing, advanced one control period); the tool's pose and twist
+    /// after it.
+    fn control(
+        &mut self,
+        controller: &mut Controller,
+        backend: &dyn Backend,
+        mapping: &Mapping,
+        t: f64,
+    ) {
+        let dt = self.cfg.dt;
+        let twist = self
+            .smoothing
+            .get_or_insert_with(|| TwistFilter::new(mapping.smoothing))
+            .step(&self.twist, dt);
+        self.given = twist;
         let magnitude = self
             .deflection
             .iter()
@@ -340,7 +361,7 @@ impl<'s> Episode<'s> {
             t,
             q: backend.q(),
             qd: backend.qd(),
-            operator_twist: Some(self.twist),
+            operator_twist: Some(twist),
             deflection: magnitude,
             grasp: self.grasp,
         };
@@ -384,7 +405,7 @@ impl<'s> Episode<'s> {
         trace.states.push(StepState {
             q,
             belief: controller.belief().to_vec(),
-            twist: op.iter().copied().collect(),
+            twist: self.given.iter().copied().collect(),
             weights: std::iter::once(w.operator)
                 .chain(w.goals.iter().copied())
                 .collect(),

@@ -694,3 +694,93 @@ fn the_collision_slowdown_is_direction_aware_unlike_servos_proximity_rule() {
         );
     }
 }
+
+/// MoveIt Servo's singularity rule (its defaults): full speed below a condition number of
+/// `lower` = 17, scaled linearly to zero at `hard_stop` = 30 (moving towards the singularity).
+fn servo_singularity_scale(condition: f64, lower: f64, hard_stop: f64) -> f64 {
+    ((hard_stop - condition) / (hard_stop - lower)).clamp(0.0, 1.0)
+}
+
+/// Through a singularity under a constant twist: PT with the operator pushing the Panda's
+/// tool outward (+x, 0.1 m/s) for 8 s from its ready pose, until the arm stretches to the end
+/// of its reach (the arm straight: the condition number κ of the tool Jacobian grows to
+/// thousands). The resolve stays bounded — every joint within its speed limit, no NaN — the
+/// tool never goes faster than commanded, and it slows down smoothly (its speed changes by
+/// under 1 m/s² anywhere) to a crawl along the boundary of its reach. The table it prints is
+/// the README's: the tool's speed against κ, with Servo's 17/30 rule beside it.
+#[test]
+fn a_constant_twist_into_the_reach_boundary_slows_smoothly_with_bounded_joint_speed() {
+    let s = scene("shelf-toy");
+    let weights = LeafWeights::operator_only(s.targets.len());
+    let policy = Policy::new(&s, RmpParams::default());
+    let mut data = PolicyData::new(&policy);
+    let mut sim = KinematicSim::new(s.start.clone(), DT);
+    let robot = policy.robot();
+    let twist = Vector6::new(0.1, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let mut rows = Vec::new();
+    let mut worst_joint = 0.0f64;
+    for k in 0..8000 {
+        let input = StepInput {
+            dt: DT,
+            operator_twist: Some(twist),
+            action_space: ActionSpace::Translation,
+            weights: &weights,
+            active_target: None,
+            grasp: false,
+            goal_points: None,
+        };
+        policy.step(&mut data, &sim.state.q, &sim.state.qd, &input);
+        assert!(data.qdd.iter().all(|x| x.is_finite()), "NaN at {k}");
+        sim.step(data.qdd.as_slice());
+        for (j, v) in robot.joints().iter().zip(&sim.state.qd) {
+            worst_joint = worst_joint.max(v.abs() / j.limits.velocity);
+        }
+        let sing = data.singularity();
+        let speed = data.tcp_twist().fixed_rows::<3>(0).norm();
+        rows.push((sim.state.t, data.tcp_pose().trans.x, speed, sing));
+    }
+    println!("| t (s) | tool x (m) | speed (m/s) | manipulability | κ | Servo's scale at that κ |");
+    println!("|---|---|---|---|---|---|");
+    for &(t, x, v, sing) in rows.iter().step_by(500) {
+        println!(
+            "| {t:.1} | {x:.3} | {v:.3} | {:.4} | {:.1} | {:.2} |",
+            sing.manipulability,
+            sing.condition,
+            servo_singularity_scale(sing.condition, 17.0, 30.0)
+        );
+    }
+    // The tool's deceleration along the way (after the operator leaf's rise, 0.2 s).
+    let worst_change = rows
+        .windows(2)
+        .filter(|w| w[0].0 > 0.2)
+        .map(|w| (w[1].2 - w[0].2).abs() / DT)
+        .fold(0.0f64, f64::max);
+    // The fastest the tool goes after the operator leaf's rise (whose own overshoot, 13 %
+    // at 0.07 s, is the tracking's, not the singularity's).
+    let top = rows
+        .iter()
+        .filter(|r| r.0 > 0.2)
+        .max_by(|a, b| a.2.total_cmp(&b.2))
+        .expect("rows");
+    let last = rows.last().expect("rows");
+    println!(
+        "fastest joint: {:.0} % of its limit; fastest change of the tool's speed after 0.2 s: {worst_change:.2} m/s²; top speed {:.3} m/s at {:.2} s (κ {:.1}); κ at the end {:.0}",
+        worst_joint * 100.0,
+        top.2,
+        top.0,
+        top.3.condition,
+        last.3.condition
+    );
+    let top = top.2;
+    assert!(
+        worst_joint <= 1.0,
+        "a joint past its speed limit: {worst_joint}"
+    );
+    // Within the tracking's own settling (1.2 % after 0.2 s: params/spin.toml, [rmp.operator]).
+    assert!(top <= 0.1 * 1.012, "faster than commanded: {top}");
+    // Smooth: the tool's speed changes by at most 1 m/s² anywhere on the way (a step from
+    // 0.1 m/s to rest within 0.1 s would be 1 m/s²).
+    assert!(worst_change < 1.0, "{worst_change}");
+    // The singularity is reached (κ past Servo's hard stop by far) and the arm is held there.
+    assert!(last.3.condition > 100.0, "{}", last.3.condition);
+}

@@ -10,12 +10,14 @@ use spin_session::route::RouteMap;
 use spin_sim::{Backend, DynamicSim, Fault, KinematicSim, Mismatch};
 use std::sync::Arc;
 
+/// A bundled scene by name.
+fn bundled(name: &str) -> Scene {
+    let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    Scene::load(&repo.join(format!("scenes/{name}.toml"))).unwrap_or_else(|e| panic!("{e}"))
+}
+
 fn shelf_l() -> Scene {
-    Scene::load(std::path::Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../scenes/shelf-l.toml"
-    )))
-    .unwrap()
+    bundled("shelf-l")
 }
 
 fn episode(
@@ -200,19 +202,38 @@ fn unknown_profiles_list_the_valid_ones() {
     );
 }
 
+/// The bundled shelf-toy: the Panda at its ready pose, the tool in free space above the objects.
+fn shelf_toy() -> Scene {
+    bundled("shelf-toy")
+}
+
+/// The trace of a PT session of `scene` played from `log` through `mapping` (kinematic).
+fn pt_session(
+    scene: &Scene,
+    log: &spin_io::log::InputLog,
+    mapping: &Mapping,
+    cfg: &EpisodeConfig,
+) -> spin_session::episode::Trace {
+    let mut c = Controller::new(
+        scene,
+        Method::Pt,
+        ActionSpace::Translation,
+        RmpParams::default(),
+        AssistParams::default(),
+    );
+    let mut backend = KinematicSim::new(scene.start.clone(), cfg.dt);
+    let mut input = spin_session::input::LogInput::new(log, 0.0);
+    let r = run(scene, &mut c, &mut input, mapping, &mut backend, cfg);
+    r.trace.expect("recorded")
+}
+
 /// The clutch (a dead-man button): with the `spin-clutch` preset, a second of the cap pushed
 /// away with the clutch released moves nothing, the same push with it held moves the tool
 /// forward; and the view frame turns that push with the operator's view.
 #[test]
 fn the_clutch_passes_the_cap_only_while_held_and_the_view_frame_turns_it() {
     use spin_io::log::{InputLog, Sample};
-    use spin_session::input::LogInput;
-    // The Panda at its ready pose, the tool in free space above the objects.
-    let scene = Scene::load(std::path::Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../scenes/shelf-toy.toml"
-    )))
-    .unwrap();
+    let scene = shelf_toy();
     let clutch = 1 << 1;
     let push = |t: f64, buttons: u32| Sample {
         t,
@@ -236,17 +257,7 @@ fn the_clutch_passes_the_cap_only_while_held_and_the_view_frame_turns_it() {
         ..EpisodeConfig::default()
     };
     let tool_moves = |mapping: &Mapping, log: &InputLog| {
-        let mut c = Controller::new(
-            &scene,
-            Method::Pt,
-            ActionSpace::Translation,
-            RmpParams::default(),
-            AssistParams::default(),
-        );
-        let mut backend = KinematicSim::new(scene.start.clone(), cfg.dt);
-        let mut input = LogInput::new(log, 0.0);
-        let r = run(&scene, &mut c, &mut input, mapping, &mut backend, &cfg);
-        let tool = r.trace.expect("recorded").tool;
+        let tool = pt_session(&scene, log, mapping, &cfg).tool;
         let at = |k: usize| nalgebra::Vector3::from(tool[k]);
         (at(99) - at(0), at(199) - at(100))
     };
@@ -314,4 +325,61 @@ fn a_scenes_view_sets_the_view_frame_and_a_view_mapping_needs_one() {
     // A base-frame mapping needs no view.
     assert!(spin_session::spec::for_world(&Mapping::default(), &plain).is_ok());
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A mapping's command smoothing reaches the controller: with `spin-smooth` (τ = 0.05 s) a
+/// step of the cap gives the controller a twist that rises without a jump and settles on the
+/// mapped one; the log's twist is the smoothed one. Without smoothing it is the mapped twist.
+#[test]
+fn the_mappings_command_smoothing_is_the_twist_the_controller_is_given() {
+    use spin_io::log::{InputLog, Sample};
+    let scene = shelf_toy();
+    // The cap pushed away at 100 Hz for 1 s.
+    let log = InputLog {
+        samples: (0..100)
+            .map(|k| Sample {
+                t: k as f64 * 0.01,
+                axes: [0.0, -0.6, 0.0, 0.0, 0.0, 0.0],
+                buttons: 0,
+            })
+            .collect(),
+        ..InputLog::default()
+    };
+    let cfg = EpisodeConfig {
+        timeout: 1.0,
+        record_trace: true,
+        ..EpisodeConfig::default()
+    };
+    let given = |mapping: &Mapping| {
+        let states = pt_session(&scene, &log, mapping, &cfg).states;
+        states.iter().map(|s| s.twist[0]).collect::<Vec<f64>>()
+    };
+    let mapped = Mapping::default().twist(&log.samples[0].axes, &nalgebra::Matrix3::identity())[0];
+    let raw = given(&Mapping::default());
+    assert!(
+        raw.iter().all(|&v| v == mapped),
+        "without smoothing: the mapped twist"
+    );
+    let smooth = given(&spin_io::mapping::preset("spin-smooth").unwrap());
+    // At the first sample (one control period in) it has barely moved; after 0.05 s (τ) it
+    // is at 1 − 2/e = 26 % of the step; after 0.5 s (10 τ) within 0.1 %.
+    assert!(
+        smooth[0] > 0.0 && smooth[0] < 0.01 * mapped,
+        "{}",
+        smooth[0]
+    );
+    assert!(
+        (smooth[5] / mapped - (1.0 - 2.0 / std::f64::consts::E)).abs() < 0.05,
+        "{}",
+        smooth[5] / mapped
+    );
+    assert!(
+        (smooth[50] / mapped - 1.0).abs() < 1e-3,
+        "{}",
+        smooth[50] / mapped
+    );
+    assert!(
+        smooth.windows(2).all(|w| w[1] >= w[0]),
+        "rises monotonically"
+    );
 }

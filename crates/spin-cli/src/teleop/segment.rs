@@ -241,11 +241,13 @@ impl<'s> Segment<'s> {
     }
 
     /// The status line (redrawn in place): time, method, w_c, belief, the leading target,
-    /// clearance, hand, the clutch (with a mapping that has one), and the loop's timing.
+    /// clearance, the arm's manipulability and condition number, hand, the clutch (with a
+    /// mapping that has one), and the loop's timing.
     pub(super) fn status_line(&self, out: &mut std::io::Stdout, t: f64) {
         let scene = self.session.scene;
         let (controller, overruns) = (&self.controller, self.overruns);
         let running = controller.method();
+        let singularity = controller.policy_data().singularity();
         let b = controller.belief();
         let offset = usize::from(running.models_user());
         let goals = &b[offset.min(b.len())..];
@@ -260,7 +262,7 @@ impl<'s> Segment<'s> {
             .collect();
         let _ = write!(
             out,
-            "\r\x1b[2Kt {t:6.2} s  {running}{}  w_c {}  {}  lead {lead}  clearance {}  grasp {}{}  step ≤ {:.0} µs, {overruns} late",
+            "\r\x1b[2Kt {t:6.2} s  {running}{}  w_c {}  {}  lead {lead}  clearance {}  manipulability {:.3} κ {:.0}  grasp {}{}  step ≤ {:.0} µs, {overruns} late",
             if self.assisted { "" } else { " (assistance off)" },
             if running.models_user() { format!("{:.2}", b[0]) } else { "-".into() },
             beliefs.join(" "),
@@ -268,6 +270,8 @@ impl<'s> Segment<'s> {
                 let c = controller.policy_data().report.min_clearance;
                 if c.is_finite() { format!("{:.0} mm", c * 1e3) } else { "–".into() }
             },
+            singularity.manipulability,
+            singularity.condition,
             if self.episode.grasp() { "closed" } else { "open" },
             clutch_state(self.session.mapping, self.last_buttons),
             self.worst_step.as_secs_f64() * 1e6,

@@ -10,7 +10,7 @@ use crate::leaves;
 use crate::rmp::JointRmp;
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix3xX, Matrix6, Matrix6xX, Vector3, Vector6};
 use spin_model::spatial::Se3;
-use spin_model::{link_pose, Robot, RobotData};
+use spin_model::{link_pose, Robot, RobotData, Singularity};
 
 /// One tool axis `n = R e_k` as a task map: its Jacobian `−[n]× J_ω`, rate `ṅ` and curvature.
 #[derive(Clone, Debug)]
@@ -160,6 +160,12 @@ impl PolicyData {
     /// The tool twist `[v; ω]` at the last step.
     pub fn tcp_twist(&self) -> &Vector6<f64> {
         &self.tcp_twist
+    }
+
+    /// How far the arm is from a singularity at the last step: [`spin_model::singularity`] of
+    /// the tool's Jacobian. Allocates nothing.
+    pub fn singularity(&self) -> Singularity {
+        spin_model::singularity(&self.jac6)
     }
 
     /// An axis-target leaf at weight `w` on tool axis `slot` (0: x, 1: z), added to its sum:
