@@ -24,6 +24,7 @@
 //!     backend: spin_sim::BackendKind::Kinematic,
 //!     episode: EpisodeConfig::default(),
 //!     params: &params,
+//!     mapping: spin_session::spec::default_mapping(), // the `spin` preset
 //!     setting: "",
 //!     belief_traces: false,
 //! };
