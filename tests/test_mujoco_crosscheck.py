@@ -140,3 +140,38 @@ def test_closed_loop_trajectory(urdf):
     print(f"{urdf.stem}: 2 s trajectory, max |Δq| {worst:.2e} (the arm moved {moved:.2f})")
     assert moved > 0.05, "the reference must actually move the robot"
     assert worst <= 1e-8
+
+
+def test_singularity_measures_against_the_svd_of_mujocos_jacobian(urdf):
+    """Manipulability and condition number of each link's Jacobian against numpy's SVD of
+    MuJoCo's. SPIN takes the singular values as square roots of the eigenvalues of J Jᵀ, whose
+    error is ~ε σ₁² absolute, so ~ε κ² relative on σ_r: the bar, 1e-9 relative, holds for
+    κ ≤ 10³ (1e-10), and states past that are left out (none of the random ones here)."""
+    robot, mj = load(urdf)
+    worst = 0.0
+    compared = 0
+    for q, _ in random_states(robot, STATES, seed=13):
+        mj.set_state(q)
+        for link in robot.link_names:
+            T = robot.link_pose(q, link)
+            s = np.linalg.svd(mj.jacobian(link, T[:3, 3]), compute_uv=False)
+            r = min(6, len(q))
+            s = s[:r]
+            w, kappa = robot.singularity(q, link)
+            if s[0] == 0:
+                continue  # the base: no joint moves it
+            if s[-1] <= 1e-12 * s[0]:
+                # A link moved in fewer than r directions (panda_link5: by five joints): a
+                # singular Jacobian. Its lost eigenvalues of J Jᵀ are rounding, ~ε σ₁², so
+                # SPIN's lost σ ≤ √ε σ₁ ≈ 1.5e-8 σ₁ each: κ ≥ ~10⁷, and w at most the kept
+                # σ's product times 1e-7 σ₁ per lost direction.
+                kept = s[s > 1e-12 * s[0]]
+                bound = np.prod(kept) * (1e-7 * s[0]) ** (r - len(kept))
+                assert w <= bound and kappa > 1e6, (link, w, bound, kappa)
+                continue
+            if s[-1] <= 1e-3 * s[0]:
+                continue  # κ > 10³: past the bar's reach (none of the random states here)
+            worst = max(worst, abs(w / np.prod(s) - 1), abs(kappa / (s[0] / s[-1]) - 1))
+            compared += 1
+    print(f"{urdf.stem}: singularity measures, {compared} link states moving in r = min(6, n) directions, max relative error {worst:.2e}")
+    assert worst <= 1e-9

@@ -215,6 +215,18 @@ impl Robot {
         Ok(matrix(py, &self.jac))
     }
 
+    /// How far the arm is from a singularity at `q`, from the Jacobian of `link`'s origin:
+    /// `(manipulability, condition)` — Yoshikawa's √det(J Jᵀ) and σ₁/σ_r over the
+    /// r = min(6, n) largest singular values (spin_model::singularity).
+    fn singularity(&mut self, q: Vector<'_>, link: &str) -> PyResult<(f64, f64)> {
+        let q = self.vector("q", &q)?;
+        let l = self.link(link)?;
+        model::forward_kinematics(&self.robot, &mut self.data, &q);
+        model::point_jacobian(&self.robot, &self.data, l, &Vector3::zeros(), &mut self.jac);
+        let s = model::singularity(&self.jac);
+        Ok((s.manipulability, s.condition))
+    }
+
     /// J̇q̇ (6) of a point on `link`: its classical acceleration [linear; angular] at q̈ = 0.
     #[pyo3(signature = (q, qd, link, point=None))]
     fn jacobian_dot_qdot<'py>(

@@ -49,8 +49,9 @@ pub struct Args {
     /// spin (the base frame, the operator behind the robot), tool-frame, spin-view (the
     /// operator's view: the scene's [view] frame, x away from them, y left, z up),
     /// spin-clutch (the right button is a clutch: the cap moves the arm only while it is
-    /// held; one axis at a time), and the conventions of pyspacemouse, robosuite and
-    /// ros-spacenav. A presets file may set `frame = "view"`, `dominant_axis = true` and a
+    /// held; one axis at a time), spin-smooth (the twist through a critically damped filter
+    /// of τ = 0.05 s), and the conventions of pyspacemouse, robosuite and ros-spacenav. A
+    /// presets file may set `frame = "view"`, `dominant_axis = true`, `smoothing = τ` and a
     /// button `"clutch"`.
     #[arg(long, default_value = mapping::DEFAULT_PRESET)]
     mapping: String,
