@@ -79,6 +79,34 @@ def test_controller_and_sim_refuse_bad_input():
         s.step(np.full(9, np.nan))
 
 
+def test_an_explicit_confirmation_is_evidence_for_e_spin_only():
+    """E-SPIN's `select="confirm"` at rest: the target pointed at (along the tool's approach
+    axis) gains S(1 − e^{−(t − t_press)/T}) nats over each other goal; B-SPIN ignores it."""
+    scene = spin_sa.Scene.load(REPO / "scenes" / "clutter.toml")
+    q0 = np.array(scene.start)
+    qd = np.zeros_like(q0)
+    beliefs = {}
+    for method in ["E-SPIN", "B-SPIN"]:
+        c = spin_sa.Controller(scene, method=method)
+        c.reset(q0)
+        c.step(0.0, q0, qd)
+        c.step(0.01, q0, qd, select="confirm")
+        for k in range(2, 60):
+            c.step(0.01 * k, q0, qd)
+        beliefs[method] = (c.belief, c.pointed_target, c.selection)
+    b, pointed, selection = beliefs["E-SPIN"]
+    assert pointed == 2 and selection == (2, 0.01)  # t3, straight below the tool
+    goals = b[1:]
+    others = np.delete(goals, 2)
+    # 0.58 s of T = 0.3 s: 86 % of S = 5 nats given, less the sticky prediction's mixing.
+    assert np.all(goals[2] / others > np.exp(3.0)), b
+    assert abs(b[0] - goals[2]) < 1e-15  # the press says which target, not who drives
+    b, _, selection = beliefs["B-SPIN"]
+    assert selection is None and np.allclose(b, 1 / 6, atol=1e-12)
+    with __import__("pytest").raises(ValueError, match="expected 'confirm', 'cycle' or None"):
+        spin_sa.Controller(scene, method="E-SPIN").step(0.0, q0, qd, select="that one")
+
+
 def test_rapier_backend_against_mujoco_contact_free(tmp_path):
     """The rapier multibody under computed torque against MuJoCo under the same torques.
 

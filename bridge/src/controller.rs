@@ -40,7 +40,7 @@ struct Config {
 
 #[pymethods]
 impl Controller {
-    /// `method`: B-SPIN, A-SPIN, SC-SPIN, O-SA, PT, PA, ORACLE; `action_space`: "translation"
+    /// `method`: B-SPIN, A-SPIN, SC-SPIN, O-SA, PT, PA, ORACLE, E-SPIN; `action_space`: "translation"
     /// or "se3"; `true_target` is given to ORACLE only; `likelihood`: "myopic" or "geodesic"
     /// (default: the parameter file's).
     #[new]
@@ -129,8 +129,10 @@ impl Controller {
     }
 
     /// One control step at time t: q̈ for (q, qd) with the operator's twist [v; ω] (None =
-    /// no input), its normalised deflection in [0, 1] and the grasp command (the hand closed).
-    #[pyo3(signature = (t, q, qd, twist=None, deflection=0.0, grasp=false))]
+    /// no input), its normalised deflection in [0, 1], the grasp command (the hand closed) and
+    /// an explicit selection pressed at this step: "confirm" (the target pointed at) or
+    /// "cycle" (the next in the belief's order) — E-SPIN's evidence, ignored by the others.
+    #[pyo3(signature = (t, q, qd, twist=None, deflection=0.0, grasp=false, select=None))]
     #[allow(clippy::too_many_arguments)]
     fn step<'py>(
         &mut self,
@@ -141,7 +143,18 @@ impl Controller {
         twist: Option<Vector<'py>>,
         deflection: f64,
         grasp: bool,
+        select: Option<&str>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let select = match select {
+            None => None,
+            Some("confirm") => Some(spin_assist::Selection::Confirm),
+            Some("cycle") => Some(spin_assist::Selection::Cycle),
+            Some(other) => {
+                return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                    "select = '{other}': expected 'confirm', 'cycle' or None"
+                )))
+            }
+        };
         let q = joint_vector("q", &q, &self.robot)?;
         let qd = joint_vector("qd", &qd, &self.robot)?;
         finite("t", &[t])?;
@@ -154,6 +167,7 @@ impl Controller {
             operator_twist: twist,
             deflection,
             grasp,
+            select,
         };
         Ok(PyArray1::from_slice(
             py,
@@ -165,6 +179,20 @@ impl Controller {
     #[getter]
     fn belief<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         PyArray1::from_slice(py, self.controller.belief())
+    }
+
+    /// The target the operator points at after the last step (what "confirm" selects): the
+    /// grasp point nearest in angle to the push, else to the tool's approach axis; None
+    /// without targets.
+    #[getter]
+    fn pointed_target(&self) -> Option<usize> {
+        self.controller.pointed_target()
+    }
+
+    /// E-SPIN's selection in force: (target, time selected), or None.
+    #[getter]
+    fn selection(&self) -> Option<(usize, f64)> {
+        self.controller.selection()
     }
 
     /// The leaf weights of the last step: (operator weight, goal weights).

@@ -95,7 +95,7 @@ pub(crate) fn twist_vector(
     .transpose()
 }
 
-/// A method by name (B-SPIN, A-SPIN, SC-SPIN, O-SA, PT, PA, ORACLE), else ValueError.
+/// A method by name (B-SPIN, A-SPIN, SC-SPIN, O-SA, PT, PA, ORACLE, E-SPIN), else ValueError.
 pub(crate) fn parse_method(name: &str) -> PyResult<spin_assist::Method> {
     spin_assist::Method::parse(name).map_err(crate::errors::name_error)
 }

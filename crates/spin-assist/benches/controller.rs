@@ -50,6 +50,7 @@ fn step(bencher: Bencher, name: &str) {
             operator_twist: twist,
             deflection: 0.5,
             grasp: false,
+            select: None,
         };
         black_box(c.step(&obs));
     });

@@ -159,6 +159,27 @@ impl Belief {
         self.last_eta = eta;
     }
 
+    /// An exact Bayes step with the log-likelihoods `log_likelihood`: `b ∝ b ℓ`, then the
+    /// floor — for evidence the filter does not infer but is told (an explicit selection,
+    /// [`crate::confirmation`]), so neither tempered by η nor held to the KL bound.
+    pub fn condition(&mut self, log_likelihood: &[f64], floor: f64) {
+        assert_eq!(
+            log_likelihood.len(),
+            self.probs.len(),
+            "one value per hypothesis"
+        );
+        for ((t, p), l) in self
+            .log_target
+            .iter_mut()
+            .zip(&self.probs)
+            .zip(log_likelihood)
+        {
+            *t = p.ln() + l;
+        }
+        self.trial_kl(1.0, floor);
+        self.probs.copy_from_slice(&self.trial);
+    }
+
     /// Writes the floored `b_η` into `trial` and returns `KL(trial ‖ b)`.
     fn trial_kl(&mut self, eta: f64, floor: f64) -> f64 {
         let mut max = f64::NEG_INFINITY;
@@ -204,6 +225,28 @@ mod tests {
                 prop_assert!((s - 1.0).abs() < 1e-12, "sum {s}");
                 prop_assert!(b.probs().iter().all(|&x| x >= p.floor - 1e-15 && x.is_finite()));
                 prop_assert!(kl(b.probs(), &before) <= eps * dt * (1.0 + 1e-9) + 1e-15, "KL {} > {}", kl(b.probs(), &before), eps * dt);
+            }
+        }
+    }
+
+    proptest! {
+        /// An exact step keeps the simplex and the floor, and where the floor does not bind
+        /// moves every log-odds by exactly the difference of the log-likelihoods.
+        #[test]
+        fn conditioning_is_bayes_rule_on_the_floored_simplex(start in prop::collection::vec(0.0..3.0f64, 4), log_l in prop::collection::vec(-8.0..0.0f64, 4)) {
+            let mut b = Belief::uniform(4);
+            b.update(&params(StepSize::Fixed(1.0)), 0.1, &start);
+            let before = b.probs().to_vec();
+            b.condition(&log_l, 1e-3);
+            let after = b.probs();
+            prop_assert!((after.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+            prop_assert!(after.iter().all(|&x| x >= 1e-3 - 1e-15));
+            if after.iter().all(|&x| x > 1e-3) {
+                for i in 1..4 {
+                    let moved = (after[i] / after[0]).ln() - (before[i] / before[0]).ln();
+                    // A few roundings of logs and exponentials of magnitude ≤ 14.
+                    prop_assert!((moved - (log_l[i] - log_l[0])).abs() < 1e-12, "{moved}");
+                }
             }
         }
     }

@@ -9,7 +9,8 @@
 //! 3. **belief** — at the operator's input rate: each goal's predicted tool velocity (its
 //!    guided attractor added to the shared state, one resolve: [`Policy::predict_goal`]),
 //!    compared with the operator's twist; the tracking deficit as the `user` evidence
-//!    ([`crate::likelihood`]); the mirror-descent update ([`crate::belief`]);
+//!    ([`crate::likelihood`]); the mirror-descent update ([`crate::belief`]); for E-SPIN, the
+//!    operator's explicit selection as an exact Bayes step ([`crate::confirmation`]);
 //! 4. **arbitration** — belief → leaf weights, by the method ([`crate::methods`]);
 //! 5. **resolve** — the operator and goal leaves added to the shared state, one resolve
 //!    ([`Policy::finish`]).
@@ -19,6 +20,7 @@
 //! allocates nothing per step.
 
 use crate::belief::Belief;
+use crate::confirmation::{pointed_target, Confirmations, Selection};
 use crate::geodesic::GeodesicField;
 use crate::likelihood::{goal_cost, tracking_deficit, user_cost, LikelihoodParams};
 use crate::methods::{leaf_weights, FixedTargets, Method};
@@ -58,6 +60,9 @@ pub struct Observation<'a> {
     pub deflection: f64,
     /// The grasp command: the operator has closed the hand.
     pub grasp: bool,
+    /// An explicit selection pressed at this step (E-SPIN's evidence; other methods ignore
+    /// it).
+    pub select: Option<Selection>,
 }
 
 /// The shared-autonomy controller of one scene and method.
@@ -92,6 +97,12 @@ pub struct Controller {
     world: Option<Box<World>>,
     /// The robot's `length_scale`.
     size: f64,
+    /// The target the operator points at, at the last step ([`pointed_target`]).
+    pointed: Option<usize>,
+    /// E-SPIN's selections.
+    confirmations: Confirmations,
+    /// Scratch: each hypothesis' log-likelihood of a selection.
+    selection_evidence: Vec<f64>,
 }
 
 impl Controller {
@@ -145,6 +156,9 @@ impl Controller {
             field: None,
             world: needs_field.then(|| Box::new(world.clone())),
             size: world.robot.length_scale,
+            pointed: None,
+            confirmations: Confirmations::new(m),
+            selection_evidence: vec![0.0; hypotheses.max(1)],
             policy,
         }
     }
@@ -190,6 +204,8 @@ impl Controller {
         self.last_step = None;
         self.holding = None;
         self.deficit = 0.0;
+        self.confirmations.reset();
+        self.pointed = None;
         self.weights.operator = 1.0;
         self.weights.goals.fill(0.0);
         let zero = vec![0.0; q.len()];
@@ -288,6 +304,7 @@ impl Controller {
         self.policy
             .prepare(&mut self.data, obs.q, obs.qd, &shared, &mut NoClock);
         let tool = self.data.tcp_pose().trans;
+        self.select(obs, twist.as_ref());
         // Stages 2–3 at the input rate; the fades at every step.
         let period = self.params.update_period;
         let due = match self.last_update {
@@ -377,11 +394,51 @@ impl Controller {
         }
     }
 
-    /// Stage 3: the belief, from the operator's twist (above the deadband) over `dt` seconds.
+    /// The target pointed at now (from the operator's twist above the deadband, else the
+    /// tool's approach axis), and, for a method that confirms, the operator's selection
+    /// pressed at this step.
+    fn select(&mut self, obs: &Observation, twist: Option<&Vector6<f64>>) {
+        let tcp = self.data.tcp_pose();
+        let axis: Vector3<f64> = tcp.rot.column(2).into();
+        let push = twist.map_or_else(Vector3::zeros, |w| w.fixed_rows::<3>(0).into_owned());
+        self.pointed = pointed_target(&tcp.trans, &axis, &push, &self.goal_positions);
+        if let (Some(selection), true) = (obs.select, self.method.confirms()) {
+            let offset = usize::from(self.method.models_user());
+            let goals = &self.belief.probs()[offset..];
+            let decay = self.params.confirmation.decay;
+            self.confirmations
+                .press(selection, obs.t, self.pointed, goals, decay);
+        }
+    }
+
+    /// Stage 3: the belief, from the operator's twist (above the deadband) over `dt` seconds,
+    /// then (E-SPIN) the evidence of the selection in force up to now.
     fn update_belief(&mut self, obs: &Observation, twist: Option<Vector6<f64>>, dt: f64) {
         if !self.method.updates_belief() || self.goal_positions.is_empty() {
             return;
         }
+        self.infer_belief(obs, twist, dt);
+        if !self.method.confirms() {
+            return;
+        }
+        if let Some((k, log_l)) = self
+            .confirmations
+            .evidence(obs.t, &self.params.confirmation)
+        {
+            let offset = usize::from(self.method.models_user());
+            self.selection_evidence.fill(0.0);
+            for (g, e) in self.selection_evidence[offset..].iter_mut().enumerate() {
+                if g != k {
+                    *e = log_l;
+                }
+            }
+            let floor = self.params.belief.floor;
+            self.belief.condition(&self.selection_evidence, floor);
+        }
+    }
+
+    /// The inferred evidence: the operator's twist against each hypothesis, KL-bounded.
+    fn infer_belief(&mut self, obs: &Observation, twist: Option<Vector6<f64>>, dt: f64) {
         let belief = &self.params.belief;
         let Some(twist) = twist else {
             self.belief.predict(belief, dt);
@@ -433,6 +490,18 @@ impl Controller {
                 goal_cost(&lp, &twist, s, &v, self.action_space == ActionSpace::Se3);
         }
         self.belief.update(belief, dt, &self.costs);
+    }
+
+    /// The target the operator points at ([`pointed_target`]: along their push, else along
+    /// the tool's approach axis), as of the last step: the one a `confirm` press selects.
+    pub fn pointed_target(&self) -> Option<usize> {
+        self.pointed
+    }
+
+    /// E-SPIN's selection in force: the target and when it was selected (`None` before any,
+    /// and for every other method).
+    pub fn selection(&self) -> Option<(usize, f64)> {
+        self.confirmations.selected()
     }
 
     /// The low-passed tracking deficit δ̄ (the `user` evidence) at the last belief update.

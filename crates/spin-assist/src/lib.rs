@@ -1,8 +1,9 @@
 //! # spin-assist
 //!
 //! The probabilistic half of SPIN: the [`belief`] filter over "the operator wants control"
-//! and the grasp goals (entropic mirror descent with an optional KL bound), and the seven
-//! arbitration [`methods`] that turn the belief into leaf weights for the motion policy.
+//! and the grasp goals (entropic mirror descent with an optional KL bound), the seven
+//! arbitration [`methods`] of the paper that turn the belief into leaf weights for the motion
+//! policy, and E-SPIN's explicit target selection as evidence ([`confirmation`]).
 //!
 //! The [`Controller`] runs one control step from an observation: the state evaluated once
 //! (kinematics, distances, geometry leaves), the goal attractors' way points from the
@@ -35,6 +36,7 @@
 //!     operator_twist: Some(twist),
 //!     deflection: 0.4,
 //!     grasp: false,
+//!     select: None, // or Some(Selection::Confirm): "that one" (E-SPIN)
 //! };
 //! let qdd = c.step(&obs).clone(); // one joint acceleration from the fused RMPs
 //! assert_eq!(qdd.len(), scene.start.len());
@@ -46,6 +48,7 @@
 #![warn(missing_docs)]
 
 pub mod belief;
+pub mod confirmation;
 mod controller;
 pub mod geodesic;
 pub mod likelihood;
@@ -53,6 +56,7 @@ pub mod methods;
 pub mod params;
 
 pub use belief::{Belief, BeliefParams, StepSize};
+pub use confirmation::{ConfirmationParams, Selection};
 pub use controller::{Controller, Observation};
 pub use methods::{leaf_weights, ArbitrationParams, FixedTargets, Method};
 pub use params::{AssistParams, Attractor, GuidanceParams, Likelihood};

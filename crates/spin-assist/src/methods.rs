@@ -53,6 +53,11 @@ pub enum Method {
     /// Pure autonomy towards the true target.
     #[strum(serialize = "ORACLE")]
     Oracle,
+    /// B-SPIN with explicit confirmation: a press of the mapping's `confirm` (or `cycle`)
+    /// button enters the belief as strong, decaying evidence for the target pointed at
+    /// ([`crate::confirmation`]). Not in the paper; after Walker et al. 2024.
+    #[strum(serialize = "E-SPIN", serialize = "ESPIN")]
+    ESpin,
 }
 
 impl spin_model::names::Named for Method {
@@ -60,7 +65,7 @@ impl spin_model::names::Named for Method {
 }
 
 impl Method {
-    /// Every method, in the paper's order.
+    /// Every method, in the paper's order, then E-SPIN.
     pub const ALL: &'static [Method] = <Method as strum::VariantArray>::VARIANTS;
 
     /// The paper's name.
@@ -77,13 +82,18 @@ impl Method {
     pub fn updates_belief(self) -> bool {
         matches!(
             self,
-            Method::BSpin | Method::ASpin | Method::ScSpin | Method::OSa
+            Method::BSpin | Method::ASpin | Method::ScSpin | Method::OSa | Method::ESpin
         )
     }
 
     /// Whether the belief includes the `user` hypothesis (otherwise: goals only).
     pub fn models_user(self) -> bool {
-        matches!(self, Method::BSpin | Method::ASpin)
+        matches!(self, Method::BSpin | Method::ASpin | Method::ESpin)
+    }
+
+    /// Whether the operator's explicit selections (confirm, cycle) are evidence.
+    pub fn confirms(self) -> bool {
+        self == Method::ESpin
     }
 }
 
@@ -145,7 +155,7 @@ pub fn leaf_weights(
     };
     let floor = p.kappa * (1.0 - confidence);
     match method {
-        Method::BSpin => {
+        Method::BSpin | Method::ESpin => {
             weights.operator = user + floor * assist;
             for i in 0..m {
                 weights.goals[i] = assist * wg(i);
@@ -207,6 +217,7 @@ mod tests {
     #[test]
     fn the_table_of_design_section_6() {
         let b = [0.4, 0.3, 0.2, 0.1]; // user, g1, g2, g3
+        assert_eq!(weights(Method::ESpin, &b), weights(Method::BSpin, &b));
         let w = weights(Method::BSpin, &b);
         // w^g = (0.5, 1/3, 1/6): confidence c = (0.5 − 1/3)/(2/3) = 0.25.
         assert!((w.operator - (0.4 + 0.1 * 0.75 * 0.6)).abs() < 1e-15);
@@ -238,7 +249,7 @@ mod tests {
         let e = Method::parse("magic").unwrap_err().to_string();
         assert_eq!(
             e,
-            "unknown method 'magic'; valid methods: B-SPIN, A-SPIN, SC-SPIN, O-SA, PT, PA, ORACLE"
+            "unknown method 'magic'; valid methods: B-SPIN, A-SPIN, SC-SPIN, O-SA, PT, PA, ORACLE, E-SPIN"
         );
         for m in Method::ALL {
             assert_eq!(Method::parse(m.name()), Ok(*m), "{m}");

@@ -1,7 +1,8 @@
-//! The `[belief]` and `[arbitration]` sections of `params/spin.toml` (the bundled file is the
+//! The `[belief]`, `[confirmation]`, `[guidance]` and `[arbitration]` sections of `params/spin.toml` (the bundled file is the
 //! default, as for the controller's `[rmp]` section).
 
 use crate::belief::{BeliefParams, StepSize};
+use crate::confirmation::ConfirmationParams;
 use crate::methods::ArbitrationParams;
 use serde::Deserialize;
 use strum::{EnumString, IntoStaticStr, VariantArray, VariantNames};
@@ -9,6 +10,7 @@ use strum::{EnumString, IntoStaticStr, VariantArray, VariantNames};
 #[derive(Deserialize)]
 struct File {
     belief: BeliefSection,
+    confirmation: ConfirmationSection,
     guidance: GuidanceSection,
     arbitration: ArbitrationSection,
 }
@@ -30,6 +32,13 @@ struct BeliefSection {
     min_speed: f64,
     stall_time: f64,
     likelihood: String,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ConfirmationSection {
+    strength: f64,
+    decay: f64,
 }
 
 #[derive(Deserialize)]
@@ -76,6 +85,8 @@ pub struct AssistParams {
     pub likelihood: Likelihood,
     /// The goal attractors and their geodesic field.
     pub guidance: GuidanceParams,
+    /// E-SPIN's explicit selections as evidence.
+    pub confirmation: ConfirmationParams,
 }
 
 /// The smallest voxel of the geodesic field (m): its grid covers the arm's workspace (a
@@ -180,6 +191,19 @@ pub fn parse(text: &str) -> Result<AssistParams, ParamsError> {
     let step = check_belief(&b).map_err(ParamsError::Value)?;
     let attractor = check_guidance(&b, &g).map_err(ParamsError::Value)?;
     check_arbitration(&a).map_err(ParamsError::Value)?;
+    let c = f.confirmation;
+    if !(c.strength.is_finite() && c.strength >= 0.0) {
+        return Err(ParamsError::Value(format!(
+            "[confirmation] strength = {} must be a finite number ≥ 0 (nats)",
+            c.strength
+        )));
+    }
+    if !(c.decay.is_finite() && c.decay > 0.0) {
+        return Err(ParamsError::Value(format!(
+            "[confirmation] decay = {} must be a finite number > 0 (s)",
+            c.decay
+        )));
+    }
     Ok(AssistParams {
         belief: BeliefParams {
             beta: b.beta,
@@ -208,6 +232,10 @@ pub fn parse(text: &str) -> Result<AssistParams, ParamsError> {
             fade_time: g.fade_time,
             cell: g.cell,
             clearance: g.clearance,
+        },
+        confirmation: ConfirmationParams {
+            strength: c.strength,
+            decay: c.decay,
         },
     })
 }
@@ -359,5 +387,10 @@ mod tests {
             .to_string()
             .contains("floor = 0 with switch_rate = 0"));
         assert!(parse(&line("floor = ", "floor = 0")).is_ok());
+        assert_eq!(p.confirmation.decay, 0.3);
+        assert!(parse(&line("decay = ", "decay = 0"))
+            .unwrap_err()
+            .to_string()
+            .contains("[confirmation] decay = 0 must be a finite number > 0"));
     }
 }

@@ -101,6 +101,7 @@ fn controller_clearances(scene: &Scene, method: Method, oracle: Option<usize>) -
             operator_twist: Some(Vector6::new(0.05, 0.0, 0.0, 0.0, 0.0, 0.0)),
             deflection: 0.33,
             grasp: false,
+            select: None,
         });
         c.policy_data().report.min_clearance
     })
@@ -229,6 +230,7 @@ fn the_javdani_likelihood_favours_the_goal_whose_distance_the_motion_reduces_mos
                 operator_twist: Some(Vector6::new(0.15, 0.0, 0.0, 0.0, 0.0, 0.0)),
                 deflection: 1.0,
                 grasp: false,
+                select: None,
             });
         }
         c.belief().to_vec()

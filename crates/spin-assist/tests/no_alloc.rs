@@ -2,7 +2,7 @@
 //! with every likelihood, the hand open and closed.
 
 use nalgebra::Vector6;
-use spin_assist::{AssistParams, Controller, Likelihood, Method, Observation};
+use spin_assist::{AssistParams, Controller, Likelihood, Method, Observation, Selection};
 use spin_rmp::{ActionSpace, RmpParams};
 use spin_scene::Scene;
 use std::sync::Arc;
@@ -41,21 +41,28 @@ fn controller_steps_allocate_nothing() {
             .with_geodesic_field(field.clone())
             .with_oracle_target(Some(2));
             c.reset(&scene.start);
-            let obs = |t: f64, grasp: bool| Observation {
+            let obs = |t: f64, grasp: bool, select: Option<Selection>| Observation {
                 t,
                 q: &scene.start,
                 qd: &qd,
                 operator_twist: twist,
                 deflection: 0.5,
                 grasp,
+                select,
             };
-            c.step(&obs(0.0, false));
+            c.step(&obs(0.0, false, None));
             // 50 ms open (five belief updates), the hand closing (the operator's hold
             // re-anchored, the target held), 50 ms closed, and open again.
             let count = spin_testkit::allocations_during(|| {
                 for k in 1..=150 {
                     let grasp = (51..=100).contains(&k);
-                    c.step(&obs(k as f64 * 1e-3, grasp));
+                    // A confirm and two cycle presses (E-SPIN's selections).
+                    let select = match k {
+                        20 => Some(Selection::Confirm),
+                        110 | 120 => Some(Selection::Cycle),
+                        _ => None,
+                    };
+                    c.step(&obs(k as f64 * 1e-3, grasp, select));
                 }
             });
             assert_eq!(count, 0, "{method}, {} likelihood", likelihood.name());

@@ -177,6 +177,7 @@ fn controller_samples(scene: &spin_scene::Scene, samples: usize) -> Vec<f64> {
         operator_twist: Some(nalgebra::Vector6::new(0.05, 0.02, -0.05, 0.0, 0.0, 0.1)),
         deflection: 0.5,
         grasp: false,
+        select: None,
     };
     let steps = samples * STATES;
     let mut out = Vec::with_capacity(steps);

@@ -235,6 +235,17 @@ fn plan(args: &Args) -> Result<Plan, String> {
     let base_text = Params::load(args.params.as_deref())?.text;
     let mapping =
         spin_session::spec::pick(&spin_session::spec::presets(None)?, &args.mapping)?.clone();
+    let confirm = spin_io::mapping::ButtonAction::Confirm;
+    if let Some(m) = methods.iter().find(|m| m.confirms()) {
+        if mapping.button_bit(confirm) == 0 {
+            return Err(format!(
+                "{m} is B-SPIN with the operator's explicit confirmation, and mapping '{}' has \
+                 no confirm button for the synthetic operators to press: use a preset that has \
+                 one (spin, spin-view, spin-smooth, tool-frame) or leave {m} out",
+                mapping.name
+            ));
+        }
+    }
     let settings = sweep_settings(&base_text, &args.sweep)?;
     let inferring = methods.iter().filter(|m| m.updates_belief()).count();
     let variants = inferring * likelihoods.len() + (methods.len() - inferring);

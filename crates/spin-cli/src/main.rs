@@ -50,10 +50,11 @@ enum Command {
     /// played in real time; controller and simulation at 1 kHz; writes the session log.
     ///
     /// Keys (keyboard input): w/s a/d r/f move along x/y/z (base frame), u/o i/k j/l roll,
-    /// pitch, yaw; +/- speed; space grasp; t assistance on/off; m next method; backspace
-    /// reset; q, Esc or Ctrl-C quit. Example: spin-sa teleop --scene shelf-l --method B-SPIN
+    /// pitch, yaw; +/- speed; space grasp; c confirm the target the tool points at or heads to
+    /// and n the next target in the belief's order (E-SPIN: evidence, not a mode); t
+    /// assistance on/off; m next method; backspace reset; q, Esc or Ctrl-C quit. Example: spin-sa teleop --scene shelf-l --method B-SPIN
     Teleop(teleop::Args),
-    /// Replay input logs through a method (or all seven) at the logs' own timing; prints the
+    /// Replay input logs through a method (or all eight) at the logs' own timing; prints the
     /// metrics, verifies a session replayed under its own method, writes results and plots.
     ///
     /// Example: spin-sa replay out/demo/session.csv --method all --out out/replay

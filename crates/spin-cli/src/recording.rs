@@ -406,7 +406,8 @@ impl Recorder {
 
     /// One frame at sample `k` of `trace` (time `t`): the robot, the objects that move and
     /// the contact points, the belief, the leaf weights (operator first, then one per goal),
-    /// the tool and the two twists, and the arm's manipulability and condition number.
+    /// the tool and the two twists, the arm's manipulability and condition number, and the
+    /// target pointed at and E-SPIN's confirmed one (in the targets' labels).
     pub fn frame(&mut self, scene: &Scene, trace: &Trace, k: usize) -> Result<(), String> {
         let t = trace.samples[k].t;
         let belief = &trace.states[k].belief;
@@ -416,7 +417,8 @@ impl Recorder {
         self.log_singularity(scene)?;
         // Targets sized and coloured by their belief (the "user" hypothesis, if any, first).
         let offset = belief.len().saturating_sub(scene.targets.len());
-        self.log_targets(scene, belief, offset)?;
+        let selections = trace.selections.get(k).copied().unwrap_or_default();
+        self.log_targets(scene, belief, offset, selections)?;
         self.log_tool(trace, k, t)?;
         self.log_plots(scene, belief, offset, &trace.states[k].weights)
     }
@@ -481,8 +483,15 @@ impl Recorder {
             .map_err(err)
     }
 
-    /// The targets sized and coloured by their belief (`belief[k + offset]` for target k).
-    fn log_targets(&self, scene: &Scene, belief: &[f64], offset: usize) -> Result<(), String> {
+    /// The targets sized and coloured by their belief (`belief[k + offset]` for target k),
+    /// labelled "pointed at" and "confirmed" as `selections` (pointed, confirmed) says.
+    fn log_targets(
+        &self,
+        scene: &Scene,
+        belief: &[f64],
+        offset: usize,
+        (pointed, confirmed): (Option<usize>, Option<(usize, f64)>),
+    ) -> Result<(), String> {
         for (k, target) in scene.targets.iter().enumerate() {
             let b = belief.get(k + offset).copied().unwrap_or(0.0) as f32;
             let shade = (255.0 * b) as u8;
@@ -492,7 +501,20 @@ impl Recorder {
                     &rerun::Points3D::new([vec3(&target.pose.trans)])
                         .with_radii([0.01 + 0.04 * b])
                         .with_colors([rerun::Color::from_rgb(255 - shade, 160 + shade / 3, 60)])
-                        .with_labels([format!("{} {b:.2}", target.name)]),
+                        .with_labels([format!(
+                            "{} {b:.2}{}{}",
+                            target.name,
+                            if pointed == Some(k) {
+                                " · pointed at"
+                            } else {
+                                ""
+                            },
+                            if confirmed.is_some_and(|c| c.0 == k) {
+                                " · confirmed"
+                            } else {
+                                ""
+                            }
+                        )]),
                 )
                 .map_err(err)?;
         }

@@ -289,7 +289,11 @@ fn replay_through_all_methods_writes_results_and_says_counterfactual() {
     assert!(out.contains("open-loop counterfactual"), "{out}");
     assert!(out.contains("PT (counterfactual)"), "{out}");
     let csv = std::fs::read_to_string(dir.join("results.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 1 + 7, "{csv}");
+    assert_eq!(
+        csv.lines().count(),
+        1 + spin_assist::Method::ALL.len(),
+        "{csv}"
+    );
     let figures = std::fs::read_dir(&dir)
         .unwrap()
         .filter(|e| {
@@ -300,7 +304,11 @@ fn replay_through_all_methods_writes_results_and_says_counterfactual() {
                 .is_some_and(|x| x == "png")
         })
         .count();
-    assert_eq!(figures, 7);
+    assert_eq!(
+        figures,
+        spin_assist::Method::ALL.len(),
+        "one figure per method"
+    );
 }
 
 #[test]

@@ -320,7 +320,7 @@ fn an_unwritable_output_folder_is_found_before_the_work() {
         &["eval", "--seeds", "20", "--out", s(&out)],
         &["a-file/out", "the output folder"],
     );
-    // Before the 9000 episodes of that grid, not after them.
+    // Before the 10 800 episodes of that grid, not after them.
     assert!(started.elapsed().as_secs_f64() < 5.0);
     refused(&["demo", "--out", s(&out)], &["the output folder"]);
     refused(
@@ -526,7 +526,7 @@ fn wait_for_rows(path: &std::path::Path) {
 fn an_eval_stopped_early_writes_what_finished_and_says_so() {
     let dir = scratch("stopped");
     let out = dir.join("out");
-    // The default grid (900 episodes), stopped once some of its episodes have finished.
+    // The default grid (1080 episodes: eight methods), stopped once some of its episodes have finished.
     let child = Command::new(env!("CARGO_BIN_EXE_spin-sa"))
         .args(["eval", "--out", s(&out)])
         .stdout(std::process::Stdio::piped())
@@ -544,14 +544,14 @@ fn an_eval_stopped_early_writes_what_finished_and_says_so() {
     let err = String::from_utf8_lossy(&done.stderr);
     assert_eq!(done.status.code(), Some(1), "{err}");
     assert!(
-        err.contains("stopped early") && err.contains("of 900 episodes"),
+        err.contains("stopped early") && err.contains("of 1080 episodes"),
         "{err}"
     );
     let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(summary.starts_with("> **Stopped early**"), "{summary:.300}");
     let rows = std::fs::read_to_string(out.join("results.csv")).unwrap();
     let n = rows.lines().count() - 1;
-    assert!(n > 0 && n < 900, "{n} rows");
+    assert!(n > 0 && n < 1080, "{n} rows");
     assert!(!out.join(".spin.lock").exists());
 }
 
@@ -579,7 +579,7 @@ fn an_eval_killed_mid_run_resumes_to_the_outputs_of_one_that_never_stopped() {
     child.wait().unwrap();
     let journal = std::fs::read_to_string(out.join("episodes.journal")).unwrap();
     let kept = journal.lines().count() - 1;
-    assert!(kept > 0 && kept < 540, "{kept} rows in the journal");
+    assert!(kept > 0 && kept < 648, "{kept} rows in the journal");
     assert!(!out.join("results.csv").exists());
     // A record cut short by the kill (as a write torn at any byte would leave it).
     let torn = format!("{journal},toy,PT,myop");
@@ -608,7 +608,7 @@ fn an_eval_killed_mid_run_resumes_to_the_outputs_of_one_that_never_stopped() {
     let (code, _, err) = bounded(&[&grid[..], &[s(&out), "--resume"]].concat(), 300);
     assert_eq!(code, 0, "{err}");
     assert!(
-        err.contains(&format!("{kept} of 540 episodes are in")),
+        err.contains(&format!("{kept} of 648 episodes are in")),
         "{err}"
     );
     let mut names: Vec<_> = std::fs::read_dir(&whole)

@@ -10,6 +10,8 @@
 //! | `j` / `l` | yaw (+ωz / −ωz) |
 //! | `+` / `-` | speed up / down (25 % steps, 25–100 % of full deflection) |
 //! | space | grasp (toggle the gripper) |
+//! | `c` | confirm the target the tool points at or heads to (E-SPIN) |
+//! | `n` | the next target in the belief's order (E-SPIN) |
 //! | `t` | assistance on / off |
 //! | `m` | next method |
 //! | backspace | reset |
@@ -44,6 +46,10 @@ pub enum KeyCommand {
     Slower,
     /// Toggle the gripper.
     Grasp,
+    /// Confirm the target pointed at (E-SPIN).
+    Confirm,
+    /// Select the next target in the belief's order (E-SPIN).
+    Cycle,
     /// Toggle assistance.
     Assist,
     /// Switch to the next method.
@@ -73,6 +79,8 @@ pub fn command_for(c: char) -> Option<KeyCommand> {
         '+' | '=' => Some(KeyCommand::Faster),
         '-' | '_' => Some(KeyCommand::Slower),
         ' ' => Some(KeyCommand::Grasp),
+        'c' => Some(KeyCommand::Confirm),
+        'n' => Some(KeyCommand::Cycle),
         't' => Some(KeyCommand::Assist),
         'm' => Some(KeyCommand::NextMethod),
         'q' => Some(KeyCommand::Quit),
@@ -265,6 +273,8 @@ mod tests {
         assert_eq!(k.speed, 0.25);
         assert_eq!(k.press(KeyCommand::Grasp, 0.0), Some(KeyCommand::Grasp));
         assert_eq!(command_for('Q'), Some(KeyCommand::Quit));
+        assert_eq!(command_for('c'), Some(KeyCommand::Confirm));
+        assert_eq!(command_for('n'), Some(KeyCommand::Cycle));
         assert_eq!(command_for('x'), None);
         k.release_all();
         assert_eq!(k.deflection(0.2), [0.0; 6]);

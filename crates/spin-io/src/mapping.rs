@@ -41,6 +41,11 @@ pub enum ButtonAction {
     /// The clutch (a dead-man): while a mapping has one, the device moves the arm only while
     /// it is held; released, the twist is zero whatever the cap reports.
     Clutch,
+    /// Confirm the target the tool points at or heads to (E-SPIN's explicit selection:
+    /// evidence for the belief, not a mode switch).
+    Confirm,
+    /// Select the next target in the belief's order (E-SPIN).
+    Cycle,
 }
 
 /// One output component: `sign · axes[source]`, or nothing.
@@ -190,9 +195,11 @@ pub fn parse_presets(text: &str, origin: &str) -> Result<BTreeMap<String, Mappin
                     "assist" => ButtonAction::Assist,
                     "reset" => ButtonAction::Reset,
                     "clutch" => ButtonAction::Clutch,
+                    "confirm" => ButtonAction::Confirm,
+                    "cycle" => ButtonAction::Cycle,
                     other => {
                         return Err(at(format!(
-                            "button {n} = '{other}': expected grasp, assist, reset or clutch"
+                            "button {n} = '{other}': expected grasp, assist, reset, clutch, confirm or cycle"
                         )))
                     }
                 };

@@ -16,16 +16,18 @@
 //! and lifted [`crate::judge::LIFT_HEIGHT`] (TCT: that moment), and lifting another target's object
 //! ends the episode as a failure ([`Outcome::WrongObject`]).
 //! The grasp command toggles at each press of a button the mapping calls `grasp`, in the
-//! samples themselves, so a replayed log grasps where the session did. Failure: a link sphere penetrating an obstacle or
+//! samples themselves, so a replayed log grasps where the session did; a press of `confirm`
+//! or `cycle` is handed to the controller at the next step (E-SPIN's evidence), so a replay
+//! selects where the session did. Failure: a link sphere penetrating an obstacle or
 //! another link (clearance < 0), a non-finite state, an arm joint faster than its URDF limit, or
 //! the timeout.
 
 use crate::judge::lifted;
 use crate::metrics::{log_dimensionless_jerk, resample, sparc, Alignment, Effort};
 use nalgebra::Vector6;
-use spin_assist::{Controller, Observation};
+use spin_assist::{Controller, Observation, Selection};
 use spin_io::log::{Sample, StepState};
-use spin_io::mapping::{ButtonAction::Grasp, Mapping};
+use spin_io::mapping::{ButtonAction, Mapping};
 use spin_io::smoothing::TwistFilter;
 use spin_model::spatial::Se3;
 use spin_rmp::ActionSpace;
@@ -139,6 +141,8 @@ pub struct Episode<'s> {
     /// The grasp command, and the buttons of the last sample (presses toggle it).
     grasp: bool,
     buttons: u32,
+    /// A `confirm` or `cycle` press not yet handed to the controller.
+    select: Option<Selection>,
     steps: usize,
     k: usize,
     times: Vec<f64>,
@@ -196,6 +200,7 @@ impl<'s> Episode<'s> {
             lift: backend.has_object(true_target),
             grasp: false,
             buttons: 0,
+            select: None,
             steps,
             k: 0,
             times: Vec::with_capacity(reserve),
@@ -307,7 +312,8 @@ impl<'s> Episode<'s> {
 
     /// The input's sample due now, if a new one is: mapped to the deflection and twist (zero
     /// while the mapping's clutch is released: [`Mapping::engaged`]), its effort counted, a
-    /// press of the grasp button toggling the grasp.
+    /// press of the grasp button toggling the grasp, one of `confirm` or `cycle` kept for the
+    /// controller (`confirm` first, if both).
     fn poll(
         &mut self,
         input: &mut dyn InputSource,
@@ -327,9 +333,16 @@ impl<'s> Episode<'s> {
         self.effort.push(t, &self.deflection);
         let pressed = s.buttons & !self.buttons;
         self.buttons = s.buttons;
-        if (0..32).any(|b| pressed & (1 << b) != 0 && mapping.button(b) == Some(Grasp)) {
+        let pressed_to =
+            |action| (0..32).any(|b| pressed & (1 << b) != 0 && mapping.button(b) == Some(action));
+        if pressed_to(ButtonAction::Grasp) {
             self.grasp = !self.grasp;
             backend.set_grasp(self.grasp);
+        }
+        if pressed_to(ButtonAction::Confirm) {
+            self.select = Some(Selection::Confirm);
+        } else if pressed_to(ButtonAction::Cycle) {
+            self.select = Some(Selection::Cycle);
         }
         Some(s)
     }
@@ -364,6 +377,7 @@ impl<'s> Episode<'s> {
             operator_twist: Some(twist),
             deflection: magnitude,
             grasp: self.grasp,
+            select: self.select.take(),
         };
         self.qdd.copy_from_slice(controller.step(&obs).as_slice());
         let data = controller.policy_data();
@@ -417,6 +431,9 @@ impl<'s> Episode<'s> {
         trace.executed_twist.push((*ex).into());
         trace.objects.push(backend.object_poses());
         trace.contacts.push(backend.contact_points());
+        trace
+            .selections
+            .push((controller.pointed_target(), controller.selection()));
     }
 
     /// The state the controller just saw: a penetration ends the episode; where nothing

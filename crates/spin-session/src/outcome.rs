@@ -136,6 +136,10 @@ pub fn millimetres(d: f64) -> String {
     }
 }
 
+/// The target pointed at after a step, and E-SPIN's selection in force (target, when
+/// selected).
+pub type Selections = (Option<usize>, Option<(usize, f64)>);
+
 /// The state at every input sample: what a session log records after each sample, and what
 /// replays and plots are made of.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -158,6 +162,13 @@ pub struct Trace {
     pub objects: Vec<Vec<(String, Se3)>>,
     /// The contact points then (base frame; empty without physics).
     pub contacts: Vec<Vec<[f64; 3]>>,
+    /// The target the operator pointed at after that step, and E-SPIN's selection in force
+    /// (target, when selected): [`Controller::pointed_target`] and
+    /// [`Controller::selection`].
+    ///
+    /// [`Controller::pointed_target`]: spin_assist::Controller::pointed_target
+    /// [`Controller::selection`]: spin_assist::Controller::selection
+    pub selections: Vec<Selections>,
 }
 
 impl Trace {
@@ -182,6 +193,7 @@ impl Trace {
             executed_twist: pick(&self.executed_twist, k),
             objects: pick(&self.objects, k),
             contacts: pick(&self.contacts, k),
+            selections: pick(&self.selections, k),
         }
     }
 }

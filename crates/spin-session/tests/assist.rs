@@ -61,6 +61,7 @@ fn episode_with(
             operator_twist: Some(v),
             deflection,
             grasp: false,
+            select: None,
         };
         let qdd = c.step(&obs).clone();
         tool = c.policy_data().tcp_pose().trans;

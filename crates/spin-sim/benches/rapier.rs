@@ -61,6 +61,7 @@ fn closed_loop_step(bencher: Bencher) {
             operator_twist: Some(twist),
             deflection: 0.33,
             grasp: false,
+            select: None,
         };
         qdd.copy_from_slice(c.step(&obs).as_slice());
         black_box(sim.step(&qdd)).unwrap();

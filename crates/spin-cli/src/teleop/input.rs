@@ -62,11 +62,22 @@ impl InputSource for Live {
                 terminal
                     .poll(keys, t, Duration::ZERO)
                     .map(|cmds| {
-                        // Grasp is a press of the mapping's grasp button in the sample, as on
-                        // a device: the episode toggles the hand on it and the log keeps it.
-                        let grasp = cmds.contains(&KeyCommand::Grasp);
-                        self.commands
-                            .extend(cmds.into_iter().filter(|c| *c != KeyCommand::Grasp));
+                        // Grasp, confirm and cycle are presses of the mapping's buttons in the
+                        // sample, as on a device: the episode acts on them and the log keeps
+                        // them.
+                        let as_button = [
+                            (KeyCommand::Grasp, ButtonAction::Grasp),
+                            (KeyCommand::Confirm, ButtonAction::Confirm),
+                            (KeyCommand::Cycle, ButtonAction::Cycle),
+                        ];
+                        let buttons = as_button
+                            .iter()
+                            .filter(|(key, _)| cmds.contains(key))
+                            .fold(0, |bits, (_, action)| bits | m.button_bit(*action));
+                        self.commands.extend(
+                            cmds.into_iter()
+                                .filter(|c| as_button.iter().all(|(key, _)| key != c)),
+                        );
                         // The keys give a deflection in twist order; the mapping's inverse
                         // makes device axes of it, so keyboard sessions log like devices.
                         let u = keys.deflection(t);
@@ -80,11 +91,7 @@ impl InputSource for Live {
                         Some(Sample {
                             t,
                             axes: m.deflection_for(&twist, &nalgebra::Matrix3::identity()),
-                            buttons: if grasp {
-                                m.button_bit(ButtonAction::Grasp)
-                            } else {
-                                0
-                            },
+                            buttons,
                         })
                     })
                     .map_err(|e| format!("terminal: {e}"))

@@ -50,9 +50,11 @@ pub struct Args {
     /// operator's view: the scene's [view] frame, x away from them, y left, z up),
     /// spin-clutch (the right button is a clutch: the cap moves the arm only while it is
     /// held; one axis at a time), spin-smooth (the twist through a critically damped filter
-    /// of τ = 0.05 s), and the conventions of pyspacemouse, robosuite and ros-spacenav. A
-    /// presets file may set `frame = "view"`, `dominant_axis = true`, `smoothing = τ` and a
-    /// button `"clutch"`.
+    /// of τ = 0.05 s), and the conventions of pyspacemouse, robosuite and ros-spacenav. The
+    /// spin presets' right button confirms the target pointed at (E-SPIN; key c), button 2
+    /// cycles the targets (key n), button 3 toggles assistance (key t). A presets file may set
+    /// `frame = "view"`, `dominant_axis = true`, `smoothing = τ` and the buttons `"clutch"`,
+    /// `"confirm"`, `"cycle"`.
     #[arg(long, default_value = mapping::DEFAULT_PRESET)]
     mapping: String,
     /// A presets file of your own.
@@ -95,7 +97,7 @@ pub struct Args {
 /// Set by Ctrl-C (outside raw mode; in raw mode Ctrl-C arrives as a key), SIGTERM or SIGHUP.
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 
-const KEYS: &str = "keys: w/s a/d r/f move x/y/z, u/o i/k j/l roll/pitch/yaw, +/- speed, space grasp, t assistance, m method, backspace reset, q quit";
+const KEYS: &str = "keys: w/s a/d r/f move x/y/z, u/o i/k j/l roll/pitch/yaw, +/- speed, space grasp, c confirm target, n next target, t assistance, m method, backspace reset, q quit";
 
 /// How a session segment ended.
 enum End {

@@ -79,6 +79,13 @@ impl<'s> Segment<'s> {
                 mapping.name
             );
         }
+        if session.method.confirms() && mapping.button_bit(ButtonAction::Confirm) == 0 {
+            eprintln!(
+                "warning: mapping '{}' has no confirm button: neither it nor the keys c and n \
+                 select a target, and E-SPIN is B-SPIN this session",
+                mapping.name
+            );
+        }
         let start = Instant::now();
         Ok(Segment {
             session,
@@ -169,9 +176,14 @@ impl<'s> Segment<'s> {
             self.last_buttons = s.buttons;
             for b in (0..32).filter(|b| pressed & (1 << b) != 0) {
                 commands.extend(match mapping.button(b) {
-                    // The episode toggles the hand, and holds the twist while the clutch
-                    // is released, on its own.
-                    Some(ButtonAction::Grasp | ButtonAction::Clutch) => None,
+                    // The episode toggles the hand, holds the twist while the clutch is
+                    // released and hands confirm and cycle to the controller, on its own.
+                    Some(
+                        ButtonAction::Grasp
+                        | ButtonAction::Clutch
+                        | ButtonAction::Confirm
+                        | ButtonAction::Cycle,
+                    ) => None,
                     Some(ButtonAction::Assist) => Some(KeyCommand::Assist),
                     Some(ButtonAction::Reset) => Some(KeyCommand::Reset),
                     None => None,
@@ -241,6 +253,7 @@ impl<'s> Segment<'s> {
     }
 
     /// The status line (redrawn in place): time, method, w_c, belief, the leading target,
+    /// the target pointed at (what a confirm press selects) and E-SPIN's confirmed one,
     /// clearance, the arm's manipulability and condition number, hand, the clutch (with a
     /// mapping that has one), and the loop's timing.
     pub(super) fn status_line(&self, out: &mut std::io::Stdout, t: f64) {
@@ -254,6 +267,13 @@ impl<'s> Segment<'s> {
         let lead = (0..goals.len().min(scene.targets.len()))
             .max_by(|&x, &y| goals[x].total_cmp(&goals[y]))
             .map_or("-", |i| scene.targets[i].name.as_str());
+        let name = |i: usize| scene.targets.get(i).map_or("-", |t| t.name.as_str());
+        let pointed = controller.pointed_target().map_or("-", name);
+        let confirmed = match controller.selection() {
+            Some((k, at)) => format!("{} {:.1} s ago", name(k), t - at),
+            None if running.confirms() => "none".into(),
+            None => "-".into(),
+        };
         let beliefs: Vec<String> = scene
             .targets
             .iter()
@@ -262,7 +282,7 @@ impl<'s> Segment<'s> {
             .collect();
         let _ = write!(
             out,
-            "\r\x1b[2Kt {t:6.2} s  {running}{}  w_c {}  {}  lead {lead}  clearance {}  manipulability {:.3} κ {:.0}  grasp {}{}  step ≤ {:.0} µs, {overruns} late",
+            "\r\x1b[2Kt {t:6.2} s  {running}{}  w_c {}  {}  lead {lead}  pointing at {pointed}  confirmed {confirmed}  clearance {}  manipulability {:.3} κ {:.0}  grasp {}{}  step ≤ {:.0} µs, {overruns} late",
             if self.assisted { "" } else { " (assistance off)" },
             if running.models_user() { format!("{:.2}", b[0]) } else { "-".into() },
             beliefs.join(" "),
