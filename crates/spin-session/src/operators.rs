@@ -10,14 +10,23 @@
 //! keeps its own clearance margin on its route, drawn per seed from [`MARGIN`]. Profiles differ
 //! in how they get there:
 //!
-//! | profile | route | delay | noise (OU σ) | eases off | changes mind |
-//! |---|---|---|---|---|---|
-//! | `planner` | plans a route round the obstacles from the start | 0.15 s | 0.05 | yes | no |
-//! | `direct` | straight; plans a detour from where it is once stalled for 0.5 s | 0.2 s | 0.05 | yes | no |
-//! | `hesitant` | plans from the start, slow (60 %), wide deadband | 0.35 s | 0.03 | yes | no |
-//! | `eager` | straight, then a detour once stalled; always full deflection | 0.15 s | 0.05 | never | no |
-//! | `fickle` | heads for another target first, switches at 40 % of the way and plans from there | 0.2 s | 0.05 | yes | yes |
-//! | `novice` | straight, then a detour; noisy, overshooting (high gain, no slow-down) | 0.3 s | 0.2 | no | no |
+//! | profile | route | delay | noise (OU σ) | eases off | changes mind | confirms |
+//! |---|---|---|---|---|---|---|
+//! | `planner` | plans a route round the obstacles from the start | 0.15 s | 0.05 | yes | no | yes |
+//! | `direct` | straight; plans a detour from where it is once stalled for 0.5 s | 0.2 s | 0.05 | yes | no | yes |
+//! | `hesitant` | plans from the start, slow (60 %), wide deadband | 0.35 s | 0.03 | yes | no | yes |
+//! | `eager` | straight, then a detour once stalled; always full deflection | 0.15 s | 0.05 | never | no | yes |
+//! | `fickle` | heads for another target first, switches at 40 % of the way and plans from there | 0.2 s | 0.05 | yes | yes | each aim |
+//! | `novice` | straight, then a detour; noisy, overshooting (high gain, no slow-down) | 0.3 s | 0.2 | no | no | never |
+//!
+//! **Confirming** (E-SPIN's explicit selection; every method sees the press, the others
+//! ignore it): an operator who confirms sees the target the tool points at or heads to — the
+//! cursor the teleop status line shows, [`pointed_target`] of the tool as they see it and
+//! their own push — and presses the mapping's `confirm` button once, when that cursor has
+//! rested on the target they head for for [`CONFIRM_DWELL`] (a person presses when the
+//! highlight is clearly on their target, not as it sweeps past). A `fickle` operator
+//! confirms the decoy it heads for first, and then, after changing its mind, the true
+//! target. With a mapping without a `confirm` button nothing is pressed.
 //!
 //! Where the target has an object to close the fingers round, an operator (of any profile:
 //! straight-line ones head straight for the point above the object, [`pre_grasp_point`])
@@ -42,6 +51,7 @@
 use crate::episode::InputSource;
 use crate::route::RouteMap;
 use nalgebra::{Vector3, Vector6};
+use spin_assist::confirmation::pointed_target;
 use spin_io::log::Sample;
 use spin_io::mapping::{ButtonAction, Mapping};
 use spin_model::lie::so3_log;
@@ -106,6 +116,11 @@ enum Pick {
     Lifting,
 }
 
+/// How long the target pointed at must have been the one an operator heads for before a
+/// confirming operator presses `confirm` (s): longer than a cursor sweeping past a target
+/// rests on it, the time a person takes to see that the highlight has settled.
+pub const CONFIRM_DWELL: f64 = 0.3;
+
 /// Input samples per second of a synthetic operator (a SpaceMouse reports at 60–120 Hz).
 pub const INPUT_RATE: f64 = 100.0;
 
@@ -144,6 +159,14 @@ pub struct Operator {
     planned: bool,
     /// Since when the tool has been at the grasp point, nearly still.
     settled_since: Option<f64>,
+    /// Every target's grasp point (what the cursor can point at), the true target's index
+    /// and the decoy's.
+    grasp_points: Vec<Vector3<f64>>,
+    target: usize,
+    decoy_target: Option<usize>,
+    /// Since when the cursor has rested on the aim, and the aim last confirmed.
+    pointing_since: Option<f64>,
+    confirmed: Option<usize>,
 }
 
 /// Whether a tool at `at` is where a grasping operator closes the hand on an object grasped
@@ -200,11 +223,10 @@ impl Operator {
         let goal: Vec<Se3> = scene.targets[target].grasp_poses().collect();
         let pre_grasp =
             (!scene.targets[target].object.is_empty()).then(|| pre_grasp_point(scene, &goal[0]));
-        let decoy = profile.changes_mind_at.and_then(|_| {
-            (0..scene.targets.len())
-                .find(|&i| i != target)
-                .map(|i| scene.targets[i].grasp_poses().collect())
-        });
+        let decoy_target = profile
+            .changes_mind_at
+            .and_then(|_| (0..scene.targets.len()).find(|&i| i != target));
+        let decoy = decoy_target.map(|i| scene.targets[i].grasp_poses().collect());
         let mut rng = SplitMix64::new(seed);
         let size = scene.robot.length_scale;
         let margin = rng.uniform(MARGIN.0, MARGIN.1) * size;
@@ -230,6 +252,11 @@ impl Operator {
             pick: Pick::Reaching,
             planned: false,
             settled_since: None,
+            grasp_points: scene.targets.iter().map(|t| t.pose.trans).collect(),
+            target,
+            decoy_target,
+            pointing_since: None,
+            confirmed: None,
         }
     }
 
@@ -322,11 +349,46 @@ impl Operator {
         let (full_linear, full_angular) = (mapping.linear_scale, mapping.angular_scale);
         let twist =
             Vector6::from_fn(|k, _| deflection[k] * if k < 3 { full_linear } else { full_angular });
+        let aim_index = if on_decoy {
+            self.decoy_target.unwrap_or(self.target)
+        } else {
+            self.target
+        };
+        let buttons = buttons | self.confirm(t, &seen, &twist, aim_index, mapping);
         Sample {
             t,
             axes: mapping.deflection_for(&twist, &seen.rot),
             buttons,
         }
+    }
+
+    /// The `confirm` press, once per aim, when the profile confirms: the target pointed at
+    /// from the tool as seen, along the push `twist` it sends, has been `aim` for
+    /// [`CONFIRM_DWELL`].
+    fn confirm(
+        &mut self,
+        t: f64,
+        seen: &Se3,
+        twist: &Vector6<f64>,
+        aim: usize,
+        mapping: &Mapping,
+    ) -> u32 {
+        if !self.profile.confirms || self.confirmed == Some(aim) {
+            return 0;
+        }
+        let axis: Vector3<f64> = seen.rot.column(2).into();
+        let push = twist.fixed_rows::<3>(0).into_owned();
+        if pointed_target(&seen.trans, &axis, &push, &self.grasp_points) != Some(aim) {
+            self.pointing_since = None;
+            return 0;
+        }
+        let since = *self.pointing_since.get_or_insert(t);
+        if t - since < CONFIRM_DWELL {
+            return 0;
+        }
+        self.confirmed = Some(aim);
+        self.pointing_since = None;
+        mapping.button_bit(ButtonAction::Confirm)
     }
 
     /// The tool as the operator sees it now: as it was a reaction delay ago.

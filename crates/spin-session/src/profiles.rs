@@ -26,6 +26,10 @@ pub struct Profile {
     /// Head for another target first, switching to the true one at this fraction of the way
     /// (distance travelled over start distance); `None` never.
     pub changes_mind_at: Option<f64>,
+    /// Press the mapping's `confirm` button once the target pointed at is the one they head
+    /// for ([`CONFIRM_DWELL`](crate::operators::CONFIRM_DWELL)); `false`: never (a person
+    /// who does not use it).
+    pub confirms: bool,
 }
 
 /// Every profile, by name.
@@ -41,6 +45,7 @@ pub const PROFILES: [Profile; 6] = [
         gain: 3.0,
         eases_off: true,
         changes_mind_at: None,
+        confirms: true,
     },
     Profile {
         name: "direct",
@@ -53,6 +58,7 @@ pub const PROFILES: [Profile; 6] = [
         gain: 3.0,
         eases_off: true,
         changes_mind_at: None,
+        confirms: true,
     },
     Profile {
         name: "hesitant",
@@ -65,6 +71,7 @@ pub const PROFILES: [Profile; 6] = [
         gain: 2.0,
         eases_off: true,
         changes_mind_at: None,
+        confirms: true,
     },
     Profile {
         name: "eager",
@@ -77,6 +84,7 @@ pub const PROFILES: [Profile; 6] = [
         gain: 6.0,
         eases_off: false,
         changes_mind_at: None,
+        confirms: true,
     },
     Profile {
         name: "fickle",
@@ -89,6 +97,7 @@ pub const PROFILES: [Profile; 6] = [
         gain: 3.0,
         eases_off: true,
         changes_mind_at: Some(0.4),
+        confirms: true,
     },
     Profile {
         name: "novice",
@@ -101,6 +110,7 @@ pub const PROFILES: [Profile; 6] = [
         gain: 4.5,
         eases_off: false,
         changes_mind_at: None,
+        confirms: false,
     },
 ];
 
