@@ -100,7 +100,7 @@ def test_an_explicit_confirmation_is_evidence_for_e_spin_only():
     others = np.delete(goals, 2)
     # 0.58 s of T = 0.3 s: 86 % of S = 5 nats given, less the sticky prediction's mixing.
     assert np.all(goals[2] / others > np.exp(3.0)), b
-    assert abs(b[0] - goals[2]) < 1e-15  # the press says which target, not who drives
+    assert abs(b[0] - 1 / 6) < 1e-12  # the press says which target, not who drives
     b, _, selection = beliefs["B-SPIN"]
     assert selection is None and np.allclose(b, 1 / 6, atol=1e-12)
     with __import__("pytest").raises(ValueError, match="expected 'confirm', 'cycle' or None"):

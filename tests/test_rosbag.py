@@ -180,11 +180,12 @@ def test_teleop_plays_the_bag_topic_that_topic_names(tmp_path):
     assert "/left/joy" in refused.stderr and "/right/joy" in refused.stderr, refused.stderr
     # The bag (0.39 s of samples) in real time, at 1 kHz: each control tick takes the newest
     # sample, so the session log's device samples are the bag's, held between messages.
-    out = subprocess.run(teleop + ["--topic", "/right/joy"], check=True, capture_output=True,
-                         text=True, cwd=tmp_path).stdout
-    # The bag's button 1 (assistance on/off) switches B-SPIN to PT, whose belief has no "user"
-    # hypothesis: the state is recorded up to there, the samples to the end, and the replay
-    # verifies what was recorded.
+    out = subprocess.run(teleop + ["--topic", "/right/joy", "--mapping", "ros-spacenav"],
+                         check=True, capture_output=True, text=True, cwd=tmp_path).stdout
+    # The bag's button 1 (assistance on/off in the ros-spacenav preset; the spin presets have
+    # E-SPIN's confirm there) switches B-SPIN to PT, whose belief has no "user" hypothesis: the
+    # state is recorded up to there, the samples to the end, and the replay verifies what was
+    # recorded.
     assert "its state is recorded for the first 2 samples" in out, out
     session = spin_sa.read_log(tmp_path / "s.csv")
     assert len(session["q"]) == 2 and len(session["t"]) == 41

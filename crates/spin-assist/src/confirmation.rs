@@ -15,9 +15,10 @@
 //! visit every target once: "not that one, the next most likely".
 //!
 //! **The evidence.** A selection of target `k` at time `t_c` adds the cost rate
-//! `γ(t) = (S/T) e^{−(t − t_c)/T}` to every goal hypothesis but `k`; the `user` hypothesis and
-//! `k` are left alone (the press says which target, not who should drive: that stays the
-//! tracking deficit's evidence). Over an update interval `[t₀, t₁]` the likelihood is the
+//! `γ(t) = (S/T) e^{−(t − t_c)/T}` to every goal hypothesis but `k`, and gives the `user`
+//! hypothesis the goals' mean likelihood under the belief, `Σ_g b_g ℓ_g / Σ_g b_g`, so that
+//! `P(user)` is unchanged: the press says which target, not who should drive (that stays the
+//! tracking deficit's evidence); the mass it takes from the other goals goes to `k` alone. Over an update interval `[t₀, t₁]` the likelihood is the
 //! exact integral, `log ℓ_z = −S (e^{−(t₀ − t_c)/T} − e^{−(t₁ − t_c)/T})` for `z ≠ k`, so the
 //! log-odds of `k` over each other goal rise by `S` in all, at any update rate: 63 % of it
 //! after `T`, 95 % after `3T` (`S` = `strength`, `T` = `decay` of `[confirmation]`). It is an

@@ -432,6 +432,18 @@ impl Controller {
                     *e = log_l;
                 }
             }
+            if offset == 1 {
+                // `user`'s likelihood is the goals' mean under the belief, Σ b_g ℓ_g / Σ b_g:
+                // the press leaves P(user) as it is (it says which target, not who drives).
+                let probs = self.belief.probs();
+                let (mass, weighted) = probs[1..]
+                    .iter()
+                    .zip(&self.selection_evidence[1..])
+                    .fold((0.0, 0.0), |(m, w), (b, e)| (m + b, w + b * e.exp()));
+                if mass > 0.0 {
+                    self.selection_evidence[0] = (weighted / mass).ln();
+                }
+            }
             let floor = self.params.belief.floor;
             self.belief.condition(&self.selection_evidence, floor);
         }

@@ -108,11 +108,12 @@ fn a_confirmation_is_evidence_for_the_target_pointed_at_and_b_spin_ignores_it() 
     assert_eq!(e.pointed_at_press, Some(t3));
     assert_eq!(e.selection, Some((t3, 0.01)));
     let (user, goals) = (e.belief[0], &e.belief[1..]);
-    // The press says which target, not who drives: user and t3 are scaled alike.
-    assert_eq!(user, goals[t3], "user and the selected target stay equal");
+    // The press says which target, not who drives: P(user) stays 1/6 (up to the rounding of
+    // 90 normalisations, ~1e-16 each).
+    assert!((user - 1.0 / 6.0).abs() < 1e-13, "user {user}");
     // Each other goal lost S (1 − e^{−(t_u − 0.01)/T}) nats against t3, t_u the last belief
     // update: every 10 ms, so between 0.85 and 0.9 s (4.70 and 4.74 of S = 5 nats); the
-    // floor (0.001) does not bind: e^{−4.74}/(2 + 4 e^{−4.74}) = 0.0043.
+    // floor (0.001) does not bind: (5/6) e^{−4.74}/(1 + 4 e^{−4.74}) = 0.0070.
     let given = |t: f64| strength * (1.0 - (-(t - 0.01) / decay).exp());
     for (i, &g) in goals.iter().enumerate().filter(|&(i, _)| i != t3) {
         let log_odds = (goals[t3] / g).ln();
