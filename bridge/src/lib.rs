@@ -17,6 +17,7 @@
 mod controller;
 mod convert;
 mod errors;
+mod eval;
 mod logs;
 mod policy;
 mod robot;
@@ -40,6 +41,9 @@ fn spin_sa(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(logs::read_log, m)?)?;
     m.add_function(wrap_pyfunction!(logs::parse_hid_report, m)?)?;
     m.add_function(wrap_pyfunction!(logs::replay, m)?)?;
+    m.add_function(wrap_pyfunction!(eval::eval_grid, m)?)?;
+    m.add_function(wrap_pyfunction!(eval::run_episode, m)?)?;
+    m.add_function(wrap_pyfunction!(eval::write_eval, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

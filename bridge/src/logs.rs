@@ -142,20 +142,29 @@ fn verification_label(v: &spin_session::input::Verification) -> String {
 
 /// The replay's `metrics` dict: outcome, cause, the episode metrics, duration, verification.
 fn replay_metrics<'py>(py: Python<'py>, r: &Replay) -> PyResult<Bound<'py, PyDict>> {
-    let m = &r.result.metrics;
     let metrics = PyDict::new(py);
-    metrics.set_item("outcome", r.result.outcome.label())?;
-    metrics.set_item("cause", r.result.outcome.cause())?;
-    metrics.set_item("tct", m.tct)?;
-    metrics.set_item("ts", m.ts)?;
-    metrics.set_item("sparc", m.sparc)?;
-    metrics.set_item("al_linear", m.alignment_linear)?;
-    metrics.set_item("al_angular", m.alignment_angular)?;
-    metrics.set_item("oe", m.effort)?;
-    metrics.set_item("min_clearance", m.min_clearance)?;
-    metrics.set_item("duration", r.result.duration)?;
+    set_episode_metrics(&metrics, &r.result)?;
     metrics.set_item("verification", verification_label(&r.verification))?;
     Ok(metrics)
+}
+
+/// Sets an episode's `outcome`, `cause`, metrics (`tct` None unless it succeeded, `ts`,
+/// `sparc`, `al_linear`, `al_angular`, `oe`, `min_clearance`) and `duration` in `d`.
+pub(crate) fn set_episode_metrics(
+    d: &Bound<'_, PyDict>,
+    r: &spin_session::episode::EpisodeResult,
+) -> PyResult<()> {
+    let m = &r.metrics;
+    d.set_item("outcome", r.outcome.label())?;
+    d.set_item("cause", r.outcome.cause())?;
+    d.set_item("tct", m.tct)?;
+    d.set_item("ts", m.ts)?;
+    d.set_item("sparc", m.sparc)?;
+    d.set_item("al_linear", m.alignment_linear)?;
+    d.set_item("al_angular", m.alignment_angular)?;
+    d.set_item("oe", m.effort)?;
+    d.set_item("min_clearance", m.min_clearance)?;
+    d.set_item("duration", r.duration)
 }
 
 /// The replay's `trace` dict of numpy arrays at every input sample.

@@ -16,7 +16,7 @@ mod scene;
 mod teleop;
 
 use clap::{Parser, Subcommand};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::ExitCode;
 
 /// SPIN: geometry-aware probabilistic shared autonomy with Riemannian Motion Policies.
@@ -112,19 +112,7 @@ pub fn write_sphere_recording(path: &Path, model: &spin_scene::RobotModel) -> Re
 #[cfg(not(feature = "rerun"))]
 pub const NO_RERUN: &str = "this spin was built without Rerun recordings: rebuild with `--features rerun` (the Rerun SDK takes 6–10 minutes to build), e.g. cargo run --release -p spin-cli --features rerun -- demo --rerun out/demo/demo.rrd";
 
-/// The bundled scenes.
-const SCENES_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes");
-
-/// A scene given by name (a bundled scene) or as a path (anything with an extension or a
-/// folder in it).
-pub fn scene_path(name: &str) -> PathBuf {
-    let p = PathBuf::from(name);
-    if p.extension().is_some() || p.components().count() > 1 {
-        p
-    } else {
-        PathBuf::from(SCENES_DIR).join(format!("{name}.toml"))
-    }
-}
+pub use spin_eval::plan::scene_path;
 
 /// The bundled Panda, built into the binary so `spin-sa` works from any directory.
 const DEFAULT_ROBOT: &str = include_str!("../../../robots/panda.urdf");

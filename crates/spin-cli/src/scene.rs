@@ -50,12 +50,11 @@ pub enum Command {
 
 /// The bundled scenes `scene init` scales, by template name, in this checkout.
 pub fn template_path(name: &str) -> PathBuf {
-    let file = match name {
-        "shelf" => "shelf-toy.toml",
-        "clutter" => "clutter.toml",
-        _ => "shelf-l.toml",
-    };
-    Path::new(crate::SCENES_DIR).join(file)
+    crate::scene_path(match name {
+        "shelf" => "shelf-toy",
+        "clutter" => "clutter",
+        _ => "shelf-l",
+    })
 }
 
 fn init(robot: &Path, template: &str, out: Option<PathBuf>, force: bool) -> Result<(), String> {

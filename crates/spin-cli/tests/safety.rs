@@ -629,6 +629,118 @@ fn an_eval_killed_mid_run_resumes_to_the_outputs_of_one_that_never_stopped() {
 }
 
 #[test]
+fn shards_of_a_grid_merge_to_the_one_machine_outputs_byte_for_byte() {
+    let dir = scratch("shards");
+    // Two settings of a sweep (rows are written setting by setting), six operators, a
+    // belief figure whose episodes fall in different shards: 48 episodes.
+    let grid = [
+        "eval",
+        "--scenes",
+        "toy",
+        "--methods",
+        "PT,B-SPIN",
+        "--likelihoods",
+        "myopic",
+        "--sweep",
+        "belief.user_threshold=0.6,0.3",
+        "--out",
+    ];
+    let run = |out: &Path, extra: &[&str]| {
+        let (code, _, err) = bounded(&[&grid[..], &[s(out)], extra].concat(), 300);
+        assert_eq!(code, 0, "{err}");
+        err
+    };
+    let whole = dir.join("whole");
+    run(&whole, &[]);
+    let shard = |i: usize| dir.join(format!("shard-{i}"));
+    for i in 1..=3 {
+        let err = run(&shard(i), &["--shard", &format!("{i}/3")]);
+        assert!(err.contains(&format!("shard {i}/3 done")), "{err}");
+        let summary = std::fs::read_to_string(shard(i).join("summary.md")).unwrap();
+        assert!(
+            summary.starts_with(&format!("> **Shard {i}/3**: 16 of the grid's 48 episodes")),
+            "{summary:.200}"
+        );
+        assert!(
+            shard(i).join("shard.json").exists() && !shard(i).join("episodes.journal").exists()
+        );
+    }
+    let merge = |dirs: &[PathBuf], out: &Path| {
+        let mut args = vec!["eval", "merge"];
+        args.extend(dirs.iter().map(|d| s(d)));
+        args.extend(["--out", s(out)]);
+        bounded(&args, 60)
+    };
+    let merged = dir.join("merged");
+    let (code, out, err) = merge(&[shard(3), shard(1), shard(2)], &merged);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("48 episodes merged from 3 shards"), "{out}");
+    let names = |d: &Path| {
+        let mut n: Vec<_> = std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        n.sort();
+        n
+    };
+    assert_eq!(names(&whole).len(), 14, "{:?}", names(&whole));
+    assert_eq!(names(&whole), names(&merged));
+    for name in names(&whole) {
+        assert!(
+            std::fs::read(whole.join(&name)).unwrap() == std::fs::read(merged.join(&name)).unwrap(),
+            "{name:?} of the merged shards differs from the one-machine run's"
+        );
+    }
+    // What merge refuses, each with the folder and the reason.
+    let refused = |dirs: &[PathBuf], needle: &str| {
+        let (code, _, err) = merge(dirs, &dir.join("refused"));
+        assert!(code == 1 && err.contains(needle), "exit {code}: {err}");
+    };
+    refused(&[shard(1), shard(2)], "shard 3/3 missing");
+    refused(
+        &[shard(1), shard(2), shard(2), shard(3)],
+        "shard 2/3 is given twice",
+    );
+    refused(&[shard(1), whole.clone(), shard(3)], "shard.json");
+    let other = dir.join("other");
+    let (code, _, err) = bounded(
+        &[
+            "eval",
+            "--scenes",
+            "toy",
+            "--methods",
+            "PT",
+            "--shard",
+            "2/3",
+            "--out",
+            s(&other),
+        ],
+        120,
+    );
+    assert_eq!(code, 0, "{err}");
+    refused(
+        &[shard(1), other.clone(), shard(3)],
+        "another grid fingerprint",
+    );
+    let rows = shard(2).join("shard.journal");
+    let text = std::fs::read_to_string(&rows).unwrap();
+    let cut = text
+        .lines()
+        .take(5)
+        .map(|l| format!("{l}\n"))
+        .collect::<String>();
+    std::fs::write(&rows, cut).unwrap();
+    refused(
+        &[shard(1), shard(2), shard(3)],
+        "4 rows, the shard has 16 episodes",
+    );
+    std::fs::write(&rows, &text[..text.len() - 3]).unwrap();
+    refused(&[shard(1), shard(2), shard(3)], "cut short");
+    let (code, _, err) = bounded(&[&grid[..], &[s(&other), "--shard", "4/3"]].concat(), 30);
+    assert!(code == 2 && err.contains("I/N"), "exit {code}: {err}");
+}
+
+#[test]
 fn a_robot_at_the_link_limit_is_inspected_and_checked_in_seconds_with_output_to_match() {
     let dir = scratch("link-limit");
     // 1024 links, 1023 revolute joints, each with a collision box: the largest robot loaded.

@@ -211,6 +211,12 @@ impl Grid<'_> {
         cells
     }
 
+    /// Every episode's key, in the order of the grid's loops (scene, method, likelihood,
+    /// operator, action space, seed).
+    pub fn keys(&self) -> Vec<RowKey> {
+        self.cells().iter().map(|c| self.key(c)).collect()
+    }
+
     fn key(&self, c: &Cell) -> RowKey {
         RowKey {
             setting: self.setting.to_string(),
@@ -226,7 +232,7 @@ impl Grid<'_> {
     /// The episodes whose rows keep their belief traces (with [`Grid::belief_traces`]): each
     /// inferring method's and likelihood's first episode, in the rows' order, of the first
     /// scene by name — those the belief figure draws.
-    fn belief_keys(&self) -> Vec<RowKey> {
+    pub fn belief_keys(&self) -> Vec<RowKey> {
         let mut keys: Vec<RowKey> = Vec::new();
         if !self.belief_traces {
             return keys;

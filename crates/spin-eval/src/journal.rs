@@ -167,6 +167,47 @@ impl Journal {
         Ok((Journal::over(path, file), rows))
     }
 
+    /// Reads a finished journal (a shard's rows) without changing it: its grid's
+    /// fingerprint and its rows. Unlike [`Journal::resume`], a last record without its line
+    /// end is an error: a finished journal has none.
+    pub fn read(path: &Path) -> Result<(String, Vec<Row>), JournalError> {
+        let bytes = spin_model::files::read_bounded(path, MAX_BYTES, "an evaluation journal")
+            .map_err(|source| JournalError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?;
+        let first_end = bytes.iter().position(|&b| b == b'\n').map_or(0, |i| i + 1);
+        let first = String::from_utf8_lossy(&bytes[..first_end]);
+        let prefix = head("");
+        let fingerprint = first
+            .strip_prefix(prefix.trim_end_matches('\n'))
+            .map(str::trim_end)
+            .filter(|f| !f.is_empty() && !f.contains(' '))
+            .ok_or_else(|| JournalError::Record {
+                path: path.to_path_buf(),
+                line: 1,
+                reason: format!(
+                    "not an evaluation journal (it starts '{}', a journal '{}…')",
+                    first.chars().take(80).collect::<String>().trim_end(),
+                    prefix.trim_end()
+                ),
+            })?
+            .to_string();
+        if bytes.last() != Some(&b'\n') {
+            return Err(JournalError::Unusable {
+                path: path.to_path_buf(),
+                reason: "its last record is cut short (the run that wrote it did not finish)"
+                    .into(),
+            });
+        }
+        let rows = parse(&bytes[first_end..]).map_err(|(line, reason)| JournalError::Record {
+            path: path.to_path_buf(),
+            line: line + 1,
+            reason,
+        })?;
+        Ok((fingerprint, rows))
+    }
+
     /// Appends a row and hands it to the operating system (one `write` per record), so a
     /// kill of the process loses none of the rows appended before it.
     pub fn append(&self, row: &Row) -> Result<(), JournalError> {
@@ -185,6 +226,29 @@ impl Journal {
     /// The journal's path.
     pub fn path(&self) -> &Path {
         &self.path
+    }
+}
+
+/// A row as one journal record (a CSV line with its line end, every number in Rust's
+/// shortest round-trip form): [`row_of_record`] gives the row back bit for bit, so a row can
+/// cross a process boundary (a Ray task's return) as text.
+pub fn record_text(row: &Row) -> String {
+    let mut w = csv::WriterBuilder::new()
+        .has_headers(false)
+        .from_writer(Vec::new());
+    w.write_record(record(row))
+        .expect("a record of fixed length into memory");
+    String::from_utf8(w.into_inner().expect("an in-memory writer flushes"))
+        .expect("the fields are UTF-8 text")
+}
+
+/// The row of one record [`record_text`] wrote; an error says what is wrong with it.
+pub fn row_of_record(text: &str) -> Result<Row, String> {
+    let mut rows = parse(text.as_bytes()).map_err(|(_, e)| e)?;
+    match (rows.pop(), rows.is_empty()) {
+        (Some(row), true) => Ok(row),
+        (None, _) => Err("an empty record".into()),
+        (Some(_), false) => Err("more than one record".into()),
     }
 }
 
@@ -420,7 +484,11 @@ mod tests {
         let j = Journal::create(&path, "fp").unwrap();
         for r in &rows {
             j.append(r).unwrap();
+            // One record as text, and back: the same row.
+            assert!(same(r, &row_of_record(&record_text(r)).unwrap()));
         }
+        assert!(row_of_record("").is_err());
+        assert!(row_of_record(&record_text(&rows[0]).repeat(2)).is_err());
         drop(j);
         assert!(
             Journal::create(&path, "fp").is_err(),

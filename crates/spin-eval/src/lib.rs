@@ -39,4 +39,6 @@
 pub mod eval;
 pub mod figures;
 pub mod journal;
+pub mod plan;
 pub mod report;
+pub mod shard;

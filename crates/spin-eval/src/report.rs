@@ -64,6 +64,74 @@ fn csv_record(r: &Row) -> [String; 18] {
     ]
 }
 
+/// Each scene's name and targets: what the belief figure labels a scene's hypotheses by.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(transparent)]
+pub struct SceneTargets(pub Vec<(String, Vec<String>)>);
+
+impl SceneTargets {
+    /// The scenes' targets.
+    pub fn of(scenes: &[spin_scene::Scene]) -> SceneTargets {
+        SceneTargets(
+            scenes
+                .iter()
+                .map(|s| {
+                    let targets = s.targets.iter().map(|t| t.name.clone()).collect();
+                    (s.name.clone(), targets)
+                })
+                .collect(),
+        )
+    }
+
+    /// The belief hypotheses of `scene`: its targets, after `user` when `with_user` (the
+    /// methods that model the operator's wish for control).
+    pub fn hypotheses(&self, scene: &str, with_user: bool) -> Vec<String> {
+        let targets = self
+            .0
+            .iter()
+            .find(|(n, _)| n == scene)
+            .map(|(_, t)| t.clone());
+        with_user
+            .then(|| "user".to_string())
+            .into_iter()
+            .chain(targets.unwrap_or_default())
+            .collect()
+    }
+}
+
+/// The files an evaluation writes into its output folder (the figures' SVG and PNG too).
+pub fn output_names() -> Vec<String> {
+    ["results.csv".to_string(), "summary.md".to_string()]
+        .into_iter()
+        .chain(
+            crate::figures::FIGURE_STEMS
+                .iter()
+                .flat_map(|s| [format!("{s}.svg"), format!("{s}.png")]),
+        )
+        .collect()
+}
+
+/// Writes an evaluation's outputs into `dir`: `results.csv`, `summary.md` (after `preface`,
+/// e.g. a note that the run stopped early) and the figures, each file whole or not at all.
+/// `rows` are in the order every output lists them: setting by setting, each sorted by
+/// [`crate::eval::sort_rows`]; `scenes` name the belief figure's hypotheses. Returns the summary and the figures written.
+pub fn write_outputs(
+    dir: &std::path::Path,
+    rows: &[Row],
+    preface: &str,
+    scenes: &SceneTargets,
+) -> Result<(String, Vec<std::path::PathBuf>), String> {
+    let summary = format!("{preface}{}", summary(rows));
+    for (name, text) in [("results.csv", csv(rows)), ("summary.md", summary.clone())] {
+        let path = dir.join(name);
+        spin_model::files::write_atomic(&path, text.as_bytes())
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+    }
+    let figures = crate::figures::write_all(rows, &|scene, u| scenes.hypotheses(scene, u), dir)
+        .map_err(|e| e.to_string())?;
+    Ok((summary, figures))
+}
+
 /// The CSV of the rows.
 pub fn csv(rows: &[Row]) -> String {
     csv_text(std::iter::once(CSV_COLUMNS.map(String::from)).chain(rows.iter().map(csv_record)))
