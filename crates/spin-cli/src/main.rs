@@ -13,6 +13,7 @@ mod replay;
 mod robomimic;
 mod robot;
 mod scene;
+mod study;
 mod teleop;
 
 use clap::{Parser, Subcommand};
@@ -65,6 +66,11 @@ enum Command {
     /// Robot files: write one for a bare URDF, report the fitted collision spheres.
     #[command(subcommand)]
     Robot(robot::Command),
+    /// User studies: plan one (a balanced Latin-square order per participant), run a
+    /// participant through it (teleoperation, NASA-TLX and SUS in the terminal; resumable),
+    /// analyse it (Friedman, Wilcoxon with Holm, effect sizes).
+    #[command(subcommand)]
+    Study(study::Command),
     /// Export sessions as training datasets: each log replayed under its recorded settings,
     /// its trace written out.
     #[command(subcommand)]
@@ -130,6 +136,7 @@ fn main() -> ExitCode {
         Command::Teleop(args) => teleop::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Export(export) => replay::export(export),
+        Command::Study(command) => study::run(command),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,9 +1,11 @@
 //! # spin-eval
 //!
-//! SPIN's evaluation: the grid of methods × scenes × operators × action spaces × seeds run in
-//! parallel ([`eval`]), each finished row kept in a [`journal`] so a stopped evaluation
-//! resumes, the report (`results.csv`, `summary.md`) and the [`figures`]. The plotting stack
-//! lives here only.
+//! SPIN's evaluation: what a grid runs ([`plan`]: every episode in one global order, each
+//! as a plain spec any process can run), the grid of methods × scenes × operators × action
+//! spaces × seeds run in parallel ([`eval`]), each finished row kept in a [`journal`] so a
+//! stopped evaluation resumes, [`shard`]s of a grid and their merge, the report
+//! (`results.csv`, `summary.md`) and the [`figures`]; and user [`study`] designs and their
+//! analysis with the [`stats`] of within-subjects tests. The plotting stack lives here only.
 //!
 //! ```
 //! use spin_assist::{Likelihood, Method};
@@ -42,3 +44,5 @@ pub mod journal;
 pub mod plan;
 pub mod report;
 pub mod shard;
+pub mod stats;
+pub mod study;

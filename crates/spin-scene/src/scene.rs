@@ -140,6 +140,25 @@ impl std::ops::DerefMut for Scene {
 }
 
 impl Scene {
+    /// The scene with the operator wanting target `name` instead (a study's trial, a
+    /// teleoperation session's `--target`); an unknown name is an error listing the targets.
+    pub fn with_true_target(mut self, name: &str) -> Result<Scene, String> {
+        let index = self
+            .targets
+            .iter()
+            .position(|t| t.name == name)
+            .ok_or_else(|| {
+                let names: Vec<&str> = self.targets.iter().map(|t| t.name.as_str()).collect();
+                format!(
+                    "scene '{}' has no target '{name}' (its targets: {})",
+                    self.name,
+                    names.join(", ")
+                )
+            })?;
+        self.true_target = Some(index);
+        Ok(self)
+    }
+
     /// Reads and validates a scene file. Errors name the file, line and column.
     pub fn load(path: &Path) -> Result<Scene, SceneError> {
         let text = read(path)?;

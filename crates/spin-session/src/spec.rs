@@ -375,6 +375,10 @@ impl<'a> SessionSpec<'a> {
         put("scene", self.scene.name.clone());
         put("scene_file", self.scene_path.display().to_string());
         put("scene_hash", fnv1a(&String::from_utf8_lossy(&scene_text)));
+        if let Some(t) = self.scene.true_target {
+            // What the operator was asked to grasp: the success rule's target.
+            put("true_target", self.scene.targets[t].name.clone());
+        }
         put("method", self.method.to_string());
         put("likelihood", self.likelihood.name().to_string());
         put("action_space", self.action_space.name().to_string());
@@ -456,6 +460,21 @@ pub struct Resolved {
     pub backend: BackendKind,
     /// The mapping preset's name.
     pub mapping: String,
+    /// The target the operator was asked to grasp, as the log recorded it (`None`: the
+    /// scene file's `true_target`).
+    pub true_target: Option<String>,
+}
+
+impl Resolved {
+    /// `scene` with the log's true target (the success rule of the session it replays).
+    pub fn with_target(&self, scene: Scene) -> Result<Scene, SessionError> {
+        match &self.true_target {
+            None => Ok(scene),
+            Some(name) => scene
+                .with_true_target(name)
+                .map_err(|e| SessionError::Invalid(format!("the log's true_target: {e}"))),
+        }
+    }
 }
 
 impl LogChoices {
@@ -497,6 +516,7 @@ impl LogChoices {
             action_space,
             backend,
             mapping,
+            true_target: meta.get("true_target").cloned(),
         })
     }
 }

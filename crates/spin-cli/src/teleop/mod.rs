@@ -35,6 +35,10 @@ pub struct Args {
     /// Scene: a bundled scene's name or a scene file.
     #[arg(long, default_value = "shelf-l")]
     scene: String,
+    /// The target to grasp, by name (default: the scene's true_target); the success rule's
+    /// target, recorded in the log (true_target) so a replay judges it the same.
+    #[arg(long, value_name = "NAME")]
+    target: Option<String>,
     /// A parameter file instead of the bundled params/spin.toml (its hash goes into the log).
     #[arg(long, value_name = "FILE")]
     params: Option<std::path::PathBuf>,
@@ -89,6 +93,9 @@ pub struct Args {
     /// the input after it.
     #[arg(long, value_name = "SECONDS", default_value_t = 1.0)]
     rezero_after: f64,
+    /// A label shown first on the status line (`spin-sa study run`: the condition and trial).
+    #[arg(long, hide = true, default_value = "")]
+    pub(crate) status_label: String,
     /// How --input log:FILE is read (every format `replay` reads, ROS 2 bags included).
     #[command(flatten)]
     reading: crate::replay::LogReading,
@@ -115,6 +122,10 @@ pub fn run(args: Args) -> Result<(), String> {
     if scene.targets.is_empty() {
         return Err(format!("{}: the scene has no targets", path.display()));
     }
+    let scene = match &args.target {
+        Some(name) => scene.with_true_target(name)?,
+        None => scene,
+    };
     let first_method = args.method;
     #[cfg(not(feature = "rerun"))]
     if args.rerun {

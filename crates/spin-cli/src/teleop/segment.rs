@@ -43,6 +43,8 @@ pub(super) struct Segment<'s> {
     /// Ticks done.
     pub(super) k: u64,
     pub(super) last_status: f64,
+    /// The status line's first words (`--status-label`, followed by two spaces), or nothing.
+    pub(super) label: String,
 }
 
 impl<'s> Segment<'s> {
@@ -109,6 +111,11 @@ impl<'s> Segment<'s> {
             start,
             k: 0,
             last_status: f64::NEG_INFINITY,
+            label: if args.status_label.is_empty() {
+                String::new()
+            } else {
+                format!("{}  ", args.status_label)
+            },
         })
     }
 
@@ -282,7 +289,8 @@ impl<'s> Segment<'s> {
             .collect();
         let _ = write!(
             out,
-            "\r\x1b[2Kt {t:6.2} s  {running}{}  w_c {}  {}  lead {lead}  pointing at {pointed}  confirmed {confirmed}  clearance {}  manipulability {:.3} κ {:.0}  grasp {}{}  step ≤ {:.0} µs, {overruns} late",
+            "\r\x1b[2K{}t {t:6.2} s  {running}{}  w_c {}  {}  lead {lead}  pointing at {pointed}  confirmed {confirmed}  clearance {}  manipulability {:.3} κ {:.0}  grasp {}{}  step ≤ {:.0} µs, {overruns} late",
+            self.label,
             if self.assisted { "" } else { " (assistance off)" },
             if running.models_user() { format!("{:.2}", b[0]) } else { "-".into() },
             beliefs.join(" "),

@@ -24,7 +24,8 @@ fn register_font() {
     });
 }
 
-type Panel = (String, Vec<(String, Vec<f64>)>);
+/// A panel of box plots: its title, and each box's label and samples.
+pub type Panel = (String, Vec<(String, Vec<f64>)>);
 
 /// One scene's task success rate per method: `(scene, [(method label, rate)])`.
 type SuccessPanel = (String, Vec<(String, f64)>);
@@ -538,6 +539,24 @@ fn write_belief(
     };
     let written = figure.write(dir.join("belief.svg"), dir.join("belief.png"), size)?;
     Ok(written.into())
+}
+
+/// Writes `stem.svg` and `stem.png` in `dir`: box-and-violin plots of each panel's labelled
+/// samples (a panel per measure, a box per condition), as the evaluation draws its metrics.
+pub fn write_boxes(
+    dir: &Path,
+    stem: &str,
+    title: &str,
+    panels: &[Panel],
+) -> Result<[PathBuf; 2], FigureError> {
+    register_font();
+    let boxes = panels.iter().map(|(_, b)| b.len()).sum::<usize>();
+    let size = ((70 * boxes) as u32 + 120, 560);
+    Figure::Boxes { title, panels }.write(
+        dir.join(format!("{stem}.svg")),
+        dir.join(format!("{stem}.png")),
+        size,
+    )
 }
 
 /// Writes every figure of `rows` into `dir`; returns the files written.
