@@ -261,9 +261,20 @@ fn run_participant(a: RunArgs) -> Result<(), String> {
                 ..SessionSpec::new(&scene_path, &scene, method, &params, backend)
             };
             let log = dir.join(format!("{stem}.csv"));
-            spin_model::files::remove_if_present(&log)
-                .map_err(|e| format!("{}: {e}", log.display()))?;
-            let result = match operator {
+            // What an attempt stopped before left: the log and its reset segments' (STEM-N).
+            for n in 1.. {
+                let old = if n == 1 {
+                    log.clone()
+                } else {
+                    dir.join(format!("{stem}-{n}.csv"))
+                };
+                if n > 1 && !old.exists() {
+                    break;
+                }
+                spin_model::files::remove_if_present(&old)
+                    .map_err(|e| format!("{}: {e}", old.display()))?;
+            }
+            let (result, log) = match operator {
                 Some(profile) => {
                     let op = Synthetic {
                         profile,
@@ -281,7 +292,7 @@ fn run_participant(a: RunArgs) -> Result<(), String> {
                         &session.metadata(Input::Operator(op))?,
                         trace,
                     )?;
-                    result
+                    (result, log)
                 }
                 None => live_trial(&a, &study, &session, trial, &label, &log)?,
             };
@@ -304,7 +315,9 @@ fn run_participant(a: RunArgs) -> Result<(), String> {
                     al: m.alignment_linear,
                     ts: m.ts,
                     duration: result.duration,
-                    log: format!("{stem}.csv"),
+                    log: log
+                        .file_name()
+                        .map_or(String::new(), |n| n.to_string_lossy().into_owned()),
                 },
             )?;
             ran += 1;
@@ -326,7 +339,8 @@ fn run_participant(a: RunArgs) -> Result<(), String> {
 
 /// One live trial: the participant presses Enter, `teleop` runs the session (its status
 /// line labelled), and the trial's result is its log replayed (the metrics `spin-sa replay`
-/// gives; the last segment if the participant reset).
+/// gives; the last segment's if the participant reset). A quit, a lost device or a signal
+/// is an error: the trial is not recorded, and the next `study run` starts it again.
 fn live_trial(
     a: &RunArgs,
     study: &Study,
@@ -334,7 +348,7 @@ fn live_trial(
     trial: &study::Trial,
     label: &str,
     log: &Path,
-) -> Result<spin_session::episode::EpisodeResult, String> {
+) -> Result<(spin_session::episode::EpisodeResult, PathBuf), String> {
     ask_line(&format!(
         "\n{label}: grasp '{}' in scene '{}'. Press Enter to start.",
         trial.target, trial.scene
@@ -368,18 +382,24 @@ fn live_trial(
         label.into(),
     ];
     let teleop = <Teleop as clap::Parser>::try_parse_from(argv).map_err(|e| e.to_string())?;
-    crate::teleop::run(teleop.args)?;
-    let (recorded, _) =
-        spin_io::log::read(log, spin_io::log::ReadOptions::default()).map_err(|e| e.to_string())?;
-    Ok(
-        spin_session::replay::replay(&spin_session::replay::ReplaySpec {
-            session: *session,
-            log: &recorded,
-            field: None,
-            keep_trace: false,
-        })
-        .result,
-    )
+    let ended = crate::teleop::session(teleop.args)?;
+    if let Some(why) = ended.quit {
+        return Err(format!(
+            "{label}: stopped ({why}); the trial is not done (its log {} is kept): the same \
+             `spin-sa study run` command goes on from it",
+            ended.log.display()
+        ));
+    }
+    // The trial is the last segment: after a reset the participant started again.
+    let (recorded, _) = spin_io::log::read(&ended.log, spin_io::log::ReadOptions::default())
+        .map_err(|e| e.to_string())?;
+    let replayed = spin_session::replay::replay(&spin_session::replay::ReplaySpec {
+        session: *session,
+        log: &recorded,
+        field: None,
+        keep_trace: false,
+    });
+    Ok((replayed.result, ended.log))
 }
 
 /// Prints `prompt` to stderr and reads a line of stdin; the end of input is an error.

@@ -759,3 +759,150 @@ fn the_bundled_xarm7_picks_up_behind_the_l_shelf() {
     );
     demo_succeeds(&dir, "xarm7-shelf", "dynamic", "success: the grasp test");
 }
+
+#[test]
+fn a_live_study_trial_runs_teleop_and_asks_the_questionnaires_in_the_terminal() {
+    use std::io::Write as _;
+    let dir = std::env::temp_dir().join(format!("spin-study-live-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let study = dir.join("study.toml");
+    let (ok, _, err) = spin(&[
+        "study",
+        "plan",
+        "--participants",
+        "1",
+        "--methods",
+        "PT",
+        "--scenes",
+        "toy",
+        "--trials",
+        "1",
+        "--practice",
+        "0",
+        "--backend",
+        "kinematic",
+        "--action-space",
+        "translation",
+        "--timeout",
+        "30",
+        "--out",
+        study.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    // A participant whose device is a played log (real time), who presses Enter, then
+    // answers the TLX (a word and 150 first: asked again) and the SUS in the terminal.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_spin-sa"))
+        .args([
+            "study",
+            "run",
+            study.to_str().unwrap(),
+            "--participant",
+            "P01",
+            "--input",
+        ])
+        .arg(format!("log:{}", repo("tests/logs/toy-planner.csv")))
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let answers = "\nabc\n150\n70\n20\n50\n30\n60\n40\n4\n2\n4\n1\n3\n2\n5\n2\n4\n3\n";
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(answers.as_bytes())
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stdout.contains("condition 1 of 1, trial 1 of 1  t "),
+        "the status line: {stdout:.600}"
+    );
+    assert!(
+        stderr.contains("'abc': a whole number from 0 to 100"),
+        "{stderr}"
+    );
+    let cond = dir.join("study/P01/c1-PT");
+    let tlx = std::fs::read_to_string(cond.join("tlx.json")).unwrap();
+    assert!(tlx.contains("\"raw\": 45.0"), "{tlx}");
+    let sus = std::fs::read_to_string(cond.join("sus.json")).unwrap();
+    assert!(sus.contains("\"score\": 75.0"), "{sus}");
+    let record = std::fs::read_to_string(cond.join("trial-01.json")).unwrap();
+    assert!(record.contains("\"log\": \"trial-01.csv\""), "{record}");
+    // The trial's log replays under its session (its target recorded) to the same states.
+    let (ok, replayed, err) = spin(&["replay", cond.join("trial-01.csv").to_str().unwrap()]);
+    assert!(ok && replayed.contains("identical"), "{replayed}{err}");
+    let log = std::fs::read_to_string(cond.join("trial-01.csv")).unwrap();
+    assert!(log.contains("true_target"), "{:.400}", log);
+    // Nothing more to do: a second run asks nothing and runs nothing.
+    let (ok, again, err) = spin(&[
+        "study",
+        "run",
+        study.to_str().unwrap(),
+        "--participant",
+        "P01",
+    ]);
+    assert!(
+        ok && again.contains("0 trials run now, 1 kept"),
+        "{again}{err}"
+    );
+    // A termination signal mid-trial: the trial is not recorded, and the next run redoes it.
+    let data = dir.join("stopped");
+    let child = Command::new(env!("CARGO_BIN_EXE_spin-sa"))
+        .args([
+            "study",
+            "run",
+            study.to_str().unwrap(),
+            "--participant",
+            "P01",
+            "--data",
+        ])
+        .arg(&data)
+        .arg("--input")
+        .arg(format!("log:{}", repo("tests/logs/toy-planner.csv")))
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    child.stdin.as_ref().unwrap().write_all(b"\n").unwrap();
+    let partial = data.join("P01/c1-PT/trial-01.csv.partial");
+    let started = std::time::Instant::now();
+    while !partial.exists() && started.elapsed().as_secs() < 30 {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let sent = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("the trial is not done"),
+        "{err}"
+    );
+    assert!(!data.join("P01/c1-PT/trial-01.json").exists());
+    assert!(
+        data.join("P01/c1-PT/trial-01.csv").exists(),
+        "the stopped trial's log is kept"
+    );
+    let (ok, _, err) = spin(&[
+        "study",
+        "run",
+        study.to_str().unwrap(),
+        "--participant",
+        "P09",
+    ]);
+    assert!(
+        !ok && err.contains("no participant 'P09'") && err.contains("P01"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

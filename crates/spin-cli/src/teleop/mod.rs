@@ -117,6 +117,20 @@ enum End {
 }
 
 pub fn run(args: Args) -> Result<(), String> {
+    session(args).map(|_| ())
+}
+
+/// How a teleoperation session ended, for a caller that runs several (`study run`).
+pub(crate) struct Ended {
+    /// Why, if the operator quit, the device was lost or a signal came, rather than the
+    /// episode ending by itself or its time running out.
+    pub(crate) quit: Option<String>,
+    /// The log of the last segment (the one after the last reset).
+    pub(crate) log: PathBuf,
+}
+
+/// Runs a teleoperation session (its segments, one per reset) and says how it ended.
+pub(crate) fn session(args: Args) -> Result<Ended, String> {
     let path = scene_path(&args.scene);
     let scene = Scene::load(&path).map_err(|e| e.to_string())?;
     if scene.targets.is_empty() {
@@ -156,14 +170,18 @@ pub fn run(args: Args) -> Result<(), String> {
         SessionInput::Live(w) if matches!(w.inner.device, Device::Keyboard { .. })
     );
     // Ctrl-C (outside raw mode), SIGTERM and SIGHUP end the session like a quit: the log is
-    // written whole (a SIGTERM left only the .partial).
-    ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::SeqCst))
-        .map_err(|e| format!("cannot catch Ctrl-C and termination signals: {e}"))?;
+    // written whole (a SIGTERM left only the .partial). A later session of the same process
+    // (`study run`'s next trial) keeps the handler the first set.
+    match ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::SeqCst)) {
+        Ok(()) | Err(ctrlc::Error::MultipleHandlers) => {}
+        Err(e) => return Err(format!("cannot catch Ctrl-C and termination signals: {e}")),
+    }
     let nl = if raw_mode { "\r\n" } else { "\n" };
     print_header(&args, &session, raw_mode, nl);
-    let report = run_segments(&args, &session, &mut input, nl)?;
+    let (report, ended) = run_segments(&args, &session, &mut input, nl)?;
     drop(input); // leaves raw mode before the summary
-    emit(&report)
+    emit(&report)?;
+    Ok(ended)
 }
 
 /// The FILE of `--input log:FILE`.
@@ -243,13 +261,13 @@ fn print_header(args: &Args, session: &SessionSpec, raw_mode: bool, nl: &str) {
 }
 
 /// The segments of the session, one after another until one ends other than by a reset;
-/// returns their summaries.
+/// returns their summaries and how the last ended.
 fn run_segments(
     args: &Args,
     session: &SessionSpec,
     input: &mut SessionInput,
     nl: &str,
-) -> Result<String, String> {
+) -> Result<(String, Ended), String> {
     let mut out = std::io::stdout();
     let mut report = String::new();
     let mut segment = 1;
@@ -261,10 +279,26 @@ fn run_segments(
                 segment += 1;
                 let _ = write!(out, "{nl}reset: a new episode from the start{nl}");
             }
-            End::Episode(_) | End::Quit(_) => break,
+            End::Episode(_) => {
+                return Ok((
+                    report,
+                    Ended {
+                        quit: None,
+                        log: log_path,
+                    },
+                ))
+            }
+            End::Quit(why) => {
+                return Ok((
+                    report,
+                    Ended {
+                        quit: Some(why),
+                        log: log_path,
+                    },
+                ))
+            }
         }
     }
-    Ok(report)
 }
 
 /// The log of segment `segment`: `log` itself for the first, `STEM-N.EXT` next to it after.
