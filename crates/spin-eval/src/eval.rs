@@ -258,9 +258,61 @@ impl Grid<'_> {
     }
 }
 
+/// What a scene's episodes share, built once per scene: the operators' route map and, when a
+/// likelihood or the attractor needs it, the geodesic field.
+#[derive(Clone)]
+pub struct SceneShared {
+    /// The synthetic operators' route map.
+    pub map: Arc<RouteMap>,
+    /// The geodesic field, if the grid needs one.
+    pub field: Option<Arc<GeodesicField>>,
+}
+
+impl SceneShared {
+    /// What the episodes of `grid` on `scene` share.
+    pub fn of(grid: &Grid, scene: &Scene) -> SceneShared {
+        SceneShared::new(
+            scene,
+            needs_field(grid.likelihoods, &grid.params.assist),
+            &grid.params.assist,
+        )
+    }
+
+    /// The route map of `scene`, and its geodesic field under `assist` if `field`.
+    pub fn new(scene: &Scene, field: bool, assist: &spin_assist::AssistParams) -> SceneShared {
+        SceneShared {
+            map: Arc::new(RouteMap::new(scene)),
+            field: field.then(|| {
+                Arc::new(Controller::geodesic_field(
+                    scene,
+                    &scene.start_tool_pose().trans,
+                    assist,
+                ))
+            }),
+        }
+    }
+}
+
+/// Whether episodes under `likelihoods` and `assist` need a geodesic field: the geodesic
+/// likelihood or the geodesic attractor.
+pub fn needs_field(likelihoods: &[Likelihood], assist: &spin_assist::AssistParams) -> bool {
+    likelihoods.contains(&Likelihood::Geodesic) || assist.guidance.attractor == Attractor::Geodesic
+}
+
 /// [`run`] driven by `hooks`: the rows of the episodes that ran (not those skipped), sorted
 /// by [`sort_rows`].
 pub fn run_with(grid: &Grid, hooks: &Hooks) -> Vec<Row> {
+    let shared: Vec<SceneShared> = grid
+        .scenes
+        .iter()
+        .map(|s| SceneShared::of(grid, s))
+        .collect();
+    run_shared(grid, hooks, &shared)
+}
+
+/// [`run_with`] with what each scene's episodes share already built (`shared[i]` for
+/// `grid.scenes[i]`, as [`SceneShared::of`] builds it).
+pub fn run_shared(grid: &Grid, hooks: &Hooks, shared: &[SceneShared]) -> Vec<Row> {
     use std::sync::atomic::Ordering;
     let belief_keys = grid.belief_keys();
     let cells: Vec<(Cell, RowKey)> = grid
@@ -268,28 +320,6 @@ pub fn run_with(grid: &Grid, hooks: &Hooks) -> Vec<Row> {
         .into_iter()
         .map(|c| (c, grid.key(&c)))
         .filter(|(_, k)| !(hooks.skip)(k))
-        .collect();
-    // One geodesic field per scene, shared by its episodes.
-    let needs_field = grid.likelihoods.contains(&Likelihood::Geodesic)
-        || grid.params.assist.guidance.attractor == Attractor::Geodesic;
-    let fields: Vec<Option<Arc<GeodesicField>>> = grid
-        .scenes
-        .iter()
-        .map(|scene| {
-            needs_field.then(|| {
-                Arc::new(Controller::geodesic_field(
-                    scene,
-                    &scene.start_tool_pose().trans,
-                    &grid.params.assist,
-                ))
-            })
-        })
-        .collect();
-    // One route map per scene, shared by its operators.
-    let maps: Vec<Arc<RouteMap>> = grid
-        .scenes
-        .iter()
-        .map(|scene| Arc::new(RouteMap::new(scene)))
         .collect();
     let params_hash = fnv1a(&grid.params.text);
     let mut rows: Vec<Row> = cells
@@ -316,8 +346,8 @@ pub fn run_with(grid: &Grid, hooks: &Hooks) -> Vec<Row> {
             let result = spec.run_synthetic(
                 operator,
                 &cfg,
-                maps[c.scene].clone(),
-                fields[c.scene].clone(),
+                shared[c.scene].map.clone(),
+                shared[c.scene].field.clone(),
             );
             let row = Row {
                 scene: scene.name.clone(),

@@ -492,20 +492,59 @@ pub struct EpisodeSpec {
     pub hypotheses: Vec<String>,
 }
 
-/// Runs one episode of a plan by itself — loading its scene, parameters and mapping, and
-/// building the operator's route map and the geodesic field as a whole run builds them once
-/// per scene — and gives the same row, bit for bit.
-pub fn run_episode(spec: &EpisodeSpec) -> Result<Row, String> {
-    let k = &spec.key;
-    let scene = load_scene(&spec.scene_file, spec.variant, &k.scene)?;
-    if scene.name != k.scene {
+/// A scene as [`run_episode`] keeps it between episodes of one process: loaded (its variant
+/// drawn) and its shared route map and field built.
+type Prepared = std::sync::Arc<(Scene, eval::SceneShared)>;
+
+/// The scenes [`run_episode`] has prepared in this process, by (file, variant, parameter
+/// text's hash, whether a geodesic field is built): a worker that runs many episodes of a
+/// scene loads it and builds its route map and field once, as a whole run does. It holds at
+/// most one entry per scene, variant and setting of the grids the process runs.
+fn prepared(
+    spec: &EpisodeSpec,
+    assist: &spin_assist::AssistParams,
+    needs_field: bool,
+) -> Result<Prepared, String> {
+    use std::collections::HashMap;
+    use std::sync::{Mutex, OnceLock};
+    type Key = (PathBuf, Option<u64>, String, bool);
+    static CACHE: OnceLock<Mutex<HashMap<Key, Prepared>>> = OnceLock::new();
+    let key = (
+        spec.scene_file.clone(),
+        spec.variant,
+        fnv1a(&spec.params_text),
+        needs_field,
+    );
+    let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
+    if let Some(p) = cache.lock().unwrap_or_else(|p| p.into_inner()).get(&key) {
+        return Ok(p.clone());
+    }
+    // Built outside the lock: other workers' episodes go on meanwhile (two building one
+    // scene at once build the same thing).
+    let scene = load_scene(&spec.scene_file, spec.variant, &spec.key.scene)?;
+    if scene.name != spec.key.scene {
         return Err(format!(
             "{}: the scene is '{}', the episode is of '{}'",
             spec.scene_file.display(),
             scene.name,
-            k.scene
+            spec.key.scene
         ));
     }
+    let shared = eval::SceneShared::new(&scene, needs_field, assist);
+    let p = std::sync::Arc::new((scene, shared));
+    cache
+        .lock()
+        .unwrap_or_else(|p| p.into_inner())
+        .insert(key, p.clone());
+    Ok(p)
+}
+
+/// Runs one episode of a plan by itself — loading its scene, parameters and mapping, and
+/// building the operator's route map and the geodesic field as a whole run builds them once
+/// per scene (kept for the process's next episodes of that scene) — and gives the same row,
+/// bit for bit.
+pub fn run_episode(spec: &EpisodeSpec) -> Result<Row, String> {
+    let k = &spec.key;
     let params = Params::parse(spec.params_text.clone(), "the episode's parameters")?;
     let presets = spin_session::spec::presets(None)?;
     let mapping = spin_session::spec::pick(&presets, &spec.mapping)?;
@@ -513,13 +552,15 @@ pub fn run_episode(spec: &EpisodeSpec) -> Result<Row, String> {
     let likelihood = Likelihood::parse(k.likelihood).map_err(|e| e.to_string())?;
     let operator = profile(k.operator)?;
     let action_space = ActionSpace::parse(k.action_space).map_err(|e| e.to_string())?;
-    let scenes = [scene];
+    let needs_field = eval::needs_field(std::slice::from_ref(&likelihood), &params.assist);
+    let prepared = prepared(spec, &params.assist, needs_field)?;
+    let (scene, shared) = &*prepared;
     let grid = Grid {
-        scenes: &scenes,
-        methods: &[method],
-        operators: &[operator],
+        scenes: std::slice::from_ref(scene),
+        methods: std::slice::from_ref(&method),
+        operators: std::slice::from_ref(&operator),
         action_spaces: &[Some(action_space)],
-        likelihoods: &[likelihood],
+        likelihoods: std::slice::from_ref(&likelihood),
         seeds: k.seed + 1,
         backend: spec.backend,
         episode: EpisodeConfig {
@@ -534,13 +575,14 @@ pub fn run_episode(spec: &EpisodeSpec) -> Result<Row, String> {
         // of this grid's `0..=seed`, so this grid keeps it for the same episode.
         belief_traces: spec.record_belief,
     };
-    let mut rows = eval::run_with(
+    let mut rows = eval::run_shared(
         &grid,
         &eval::Hooks {
             skip: &|key| key != k,
             on_row: &|_| {},
             stop: &std::sync::atomic::AtomicBool::new(false),
         },
+        std::slice::from_ref(shared),
     );
     rows.pop()
         .ok_or_else(|| "the episode is not in its own grid".to_string())
