@@ -66,6 +66,10 @@ pub struct PlanArgs {
     /// Ask the NASA-TLX's 15 pairwise comparisons too (the weighted TLX).
     #[arg(long)]
     tlx_weights: bool,
+    /// Tell participants each condition's method (on the status line); by default they are
+    /// blinded to it (the status line says "condition 2 of 3").
+    #[arg(long)]
+    show_method: bool,
     /// The study file to write (refused if it exists).
     #[arg(long, default_value = "study/study.toml")]
     out: PathBuf,
@@ -148,6 +152,7 @@ fn plan(a: PlanArgs) -> Result<(), String> {
         timeout: a.timeout,
         mapping: a.mapping,
         tlx_weights: a.tlx_weights,
+        show_method: a.show_method,
     };
     let study = study::plan(a.participants, &scenes, &design)?;
     if std::fs::symlink_metadata(&a.out).is_ok() {
@@ -358,7 +363,7 @@ fn live_trial(
         #[command(flatten)]
         args: crate::teleop::Args,
     }
-    let argv = [
+    let argv: Vec<String> = [
         "teleop".to_string(),
         "--scene".into(),
         session.scene_path.display().to_string(),
@@ -380,7 +385,11 @@ fn live_trial(
         log.display().to_string(),
         "--status-label".into(),
         label.into(),
-    ];
+        "--fixed-method".into(),
+    ]
+    .into_iter()
+    .chain((!study.design.show_method).then(|| "--hide-method".to_string()))
+    .collect::<Vec<String>>();
     let teleop = <Teleop as clap::Parser>::try_parse_from(argv).map_err(|e| e.to_string())?;
     let ended = crate::teleop::session(teleop.args)?;
     if let Some(why) = ended.quit {

@@ -823,6 +823,11 @@ fn a_live_study_trial_runs_teleop_and_asks_the_questionnaires_in_the_terminal() 
         stdout.contains("condition 1 of 1, trial 1 of 1  t "),
         "the status line: {stdout:.600}"
     );
+    // Blinded: neither the header, the status line nor an account names the method.
+    assert!(
+        stdout.contains("method (not shown)") && !stdout.contains("PT"),
+        "{stdout:.2000}"
+    );
     assert!(
         stderr.contains("'abc': a whole number from 0 to 100"),
         "{stderr}"

@@ -59,6 +59,11 @@ pub struct Design {
     /// Whether the NASA-TLX asks its 15 pairwise comparisons (the weighted TLX) after the
     /// ratings; without, the raw TLX (the ratings' mean).
     pub tlx_weights: bool,
+    /// Whether a participant is told the condition's method; by default not (blinded: the
+    /// status line names the condition by its number only). Either way the method is fixed
+    /// for the trial: the teleoperation keys that switch it do nothing.
+    #[serde(default)]
+    pub show_method: bool,
 }
 
 /// One participant's sequence.
@@ -820,6 +825,7 @@ mod tests {
             timeout: 60.0,
             mapping: "spin".into(),
             tlx_weights: false,
+            show_method: false,
         };
         let study = plan(6, &scenes, &o).unwrap();
         // Six participants fill the 2 × 3 rows of the odd-k Williams design once.

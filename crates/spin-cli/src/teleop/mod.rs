@@ -96,6 +96,13 @@ pub struct Args {
     /// A label shown first on the status line (`spin-sa study run`: the condition and trial).
     #[arg(long, hide = true, default_value = "")]
     pub(crate) status_label: String,
+    /// The method cannot be changed: m, t and an assist button do nothing (a study's trial).
+    #[arg(long, hide = true)]
+    pub(crate) fixed_method: bool,
+    /// The method's name is not shown, on the status line or after the session (a blinded
+    /// study's trial: the status label names the condition).
+    #[arg(long, hide = true)]
+    pub(crate) hide_method: bool,
     /// How --input log:FILE is read (every format `replay` reads, ROS 2 bags included).
     #[command(flatten)]
     reading: crate::replay::LogReading,
@@ -105,6 +112,9 @@ pub struct Args {
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 
 const KEYS: &str = "keys: w/s a/d r/f move x/y/z, u/o i/k j/l roll/pitch/yaw, +/- speed, space grasp, c confirm target, n next target, t assistance, m method, backspace reset, q quit";
+
+/// The keys of a study's trial, whose method is fixed.
+const STUDY_KEYS: &str = "keys: w/s a/d r/f move x/y/z, u/o i/k j/l roll/pitch/yaw, +/- speed, space grasp, c confirm target, n next target, backspace reset, q quit";
 
 /// How a session segment ended.
 enum End {
@@ -180,7 +190,9 @@ pub(crate) fn session(args: Args) -> Result<Ended, String> {
     print_header(&args, &session, raw_mode, nl);
     let (report, ended) = run_segments(&args, &session, &mut input, nl)?;
     drop(input); // leaves raw mode before the summary
-    emit(&report)?;
+    if !args.hide_method {
+        emit(&report)?;
+    }
     Ok(ended)
 }
 
@@ -249,13 +261,21 @@ fn print_header(args: &Args, session: &SessionSpec, raw_mode: bool, nl: &str) {
         out,
         "teleop: scene '{}', method {}, input {}, mapping '{}', {} backend, {} action space{nl}success: {}{nl}{}{nl}",
         session.scene.name,
-        session.method,
+        if args.hide_method {
+            "(not shown)".to_string()
+        } else {
+            session.method.to_string()
+        },
         args.input,
         session.mapping.name,
         args.backend.name(),
         session.action_space.name(),
         session.success_rule(),
-        if raw_mode { KEYS } else { "Ctrl-C ends the session" }
+        match (raw_mode, args.fixed_method) {
+            (true, false) => KEYS,
+            (true, true) => STUDY_KEYS,
+            (false, _) => "Ctrl-C ends the session",
+        }
     );
     let _ = out.flush();
 }

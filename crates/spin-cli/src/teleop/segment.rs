@@ -45,6 +45,10 @@ pub(super) struct Segment<'s> {
     pub(super) last_status: f64,
     /// The status line's first words (`--status-label`, followed by two spaces), or nothing.
     pub(super) label: String,
+    /// `--fixed-method`: the method and assistance cannot be switched.
+    pub(super) fixed_method: bool,
+    /// `--hide-method`: the status line does not name the method.
+    pub(super) hide_method: bool,
 }
 
 impl<'s> Segment<'s> {
@@ -116,6 +120,8 @@ impl<'s> Segment<'s> {
             } else {
                 format!("{}  ", args.status_label)
             },
+            fixed_method: args.fixed_method,
+            hide_method: args.hide_method,
         })
     }
 
@@ -235,6 +241,7 @@ impl<'s> Segment<'s> {
             match c {
                 KeyCommand::Quit => quit = Some(End::Quit("quit".into())),
                 KeyCommand::Reset => quit = Some(End::Reset),
+                KeyCommand::Assist | KeyCommand::NextMethod if self.fixed_method => {}
                 KeyCommand::Assist => self.assisted = !self.assisted,
                 KeyCommand::NextMethod => {
                     let i = Method::ALL
@@ -289,9 +296,10 @@ impl<'s> Segment<'s> {
             .collect();
         let _ = write!(
             out,
-            "\r\x1b[2K{}t {t:6.2} s  {running}{}  w_c {}  {}  lead {lead}  pointing at {pointed}  confirmed {confirmed}  clearance {}  manipulability {:.3} κ {:.0}  grasp {}{}  step ≤ {:.0} µs, {overruns} late",
+            "\r\x1b[2K{}t {t:6.2} s  {}{}w_c {}  {}  lead {lead}  pointing at {pointed}  confirmed {confirmed}  clearance {}  manipulability {:.3} κ {:.0}  grasp {}{}  step ≤ {:.0} µs, {overruns} late",
             self.label,
-            if self.assisted { "" } else { " (assistance off)" },
+            if self.hide_method { String::new() } else { format!("{running}  ") },
+            if self.assisted { "" } else { "(assistance off)  " },
             if running.models_user() { format!("{:.2}", b[0]) } else { "-".into() },
             beliefs.join(" "),
             {
