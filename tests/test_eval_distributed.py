@@ -55,6 +55,11 @@ def test_bad_options_and_specs_are_refused_with_the_reason(tmp_path):
     with pytest.raises(ValueError, match="an evaluation needs targets|No such file|not found"):
         spin_sa.run_episode({**spec, "scene_file": str(tmp_path / "missing.toml")})
     row = spin_sa.run_episode(spec)
+    two = spin_sa.eval_grid(scenes=["toy"], seeds=2, methods=["PT"], operators=["direct"])
+    with pytest.raises(ValueError, match="1 rows of the grid's 2 episodes"):
+        spin_sa.write_eval([spin_sa.run_episode(two[0])], tmp_path / "out")
+    with pytest.raises(ValueError, match="another grid"):
+        spin_sa.write_eval([row, spin_sa.run_episode(two[1])], tmp_path / "out")
     with pytest.raises(ValueError, match="given twice"):
         spin_sa.write_eval([row, row], tmp_path / "out")
     with pytest.raises(ValueError, match="row 0"):

@@ -121,6 +121,8 @@ fn spec_dict<'py>(py: Python<'py>, s: &EpisodeSpec) -> PyResult<Bound<'py, PyDic
     d.set_item("mapping", &s.mapping)?;
     d.set_item("record_belief", s.record_belief)?;
     d.set_item("hypotheses", &s.hypotheses)?;
+    d.set_item("grid", &s.grid)?;
+    d.set_item("total", s.total)?;
     Ok(d)
 }
 
@@ -173,6 +175,8 @@ fn spec_of(d: &Bound<'_, PyDict>) -> PyResult<EpisodeSpec> {
         mapping: item(d, "mapping")?,
         record_belief: item(d, "record_belief")?,
         hypotheses: item(d, "hypotheses")?,
+        grid: item(d, "grid")?,
+        total: item(d, "total")?,
     })
 }
 
@@ -194,15 +198,18 @@ pub(crate) fn run_episode<'py>(
     key_items(&d, &row.key())?;
     d.set_item("setting_index", s.setting_index)?;
     d.set_item("hypotheses", &s.hypotheses)?;
+    d.set_item("grid", &s.grid)?;
+    d.set_item("total", s.total)?;
     crate::logs::set_episode_metrics(&d, &row.result)?;
     d.set_item("record", spin_eval::journal::record_text(&row))?;
     Ok(d)
 }
 
-/// Writes rows of `run_episode` (any order, each episode once) into the folder `out` as
-/// `spin-sa eval` does: `results.csv`, `summary.md` and the figures (SVG and PNG), each file
-/// whole or not at all. Returns the summary's text. Raises ValueError for a malformed or
-/// repeated row, OSError when the folder cannot be written.
+/// Writes rows of `run_episode` (any order, every episode of one grid once) into the folder
+/// `out` as `spin-sa eval` does: `results.csv`, `summary.md` and the figures (SVG and PNG),
+/// each file whole or not at all, after clearing what an earlier evaluation left there.
+/// Returns the summary's text. Raises ValueError for a malformed or repeated row, rows of
+/// two grids, or rows missing; OSError when the folder cannot be written.
 #[pyfunction]
 pub(crate) fn write_eval(
     py: Python<'_>,
@@ -213,7 +220,18 @@ pub(crate) fn write_eval(
     let mut settings: Vec<(usize, String)> = Vec::new();
     let mut scenes = spin_eval::report::SceneTargets::default();
     let mut seen = std::collections::HashSet::new();
+    let mut grid: Option<(String, u64)> = None;
     for (i, d) in rows.iter().enumerate() {
+        let this: (String, u64) = (item(d, "grid")?, item(d, "total")?);
+        match &grid {
+            Some(g) if *g != this => {
+                return Err(PyValueError::new_err(format!(
+                    "row {i} is of another grid than row 0 (another eval_grid call's)"
+                )))
+            }
+            Some(_) => {}
+            None => grid = Some(this),
+        }
         let row = spin_eval::journal::row_of_record(&item::<String>(d, "record")?)
             .map_err(|e| PyValueError::new_err(format!("row {i}: {e}")))?;
         if !seen.insert(row.key()) {
@@ -231,11 +249,18 @@ pub(crate) fn write_eval(
         }
         parsed.push(row);
     }
+    let total = grid.map_or(0, |(_, t)| t);
+    if parsed.len() as u64 != total {
+        return Err(PyValueError::new_err(format!(
+            "{} rows of the grid's {total} episodes: every episode's row is needed (a summary \
+             of part of a grid would not say so)",
+            parsed.len()
+        )));
+    }
     settings.sort();
     let labels: Vec<String> = settings.into_iter().map(|(_, l)| l).collect();
     py.detach(|| {
-        spin_model::files::prepare_output_dir(&out)
-            .map_err(|e| format!("{}: {e} (the output folder)", out.display()))?;
+        let _lock = spin_eval::report::prepare_output(&out, &[])?;
         let rows = spin_eval::shard::in_output_order(parsed, &labels);
         spin_eval::report::write_outputs(&out, &rows, "", &scenes).map(|(s, _)| s)
     })

@@ -218,7 +218,8 @@ pub(crate) fn replay<'py>(
     let resolved = choices.resolve(&input, &log).map_err(session_error)?;
     let scene_path = std::path::PathBuf::from(&resolved.scene);
     let scene = spin_scene::Scene::load(&scene_path).map_err(scene_error)?;
-    let scene = resolved.with_target(scene).map_err(session_error)?;
+    // A scene given without the log's target keeps its own (the CLI says so in a note).
+    let (scene, _) = resolved.with_target(scene).map_err(session_error)?;
     let method = replay_method(method, &input)?;
     let mapping =
         spin_io::mapping::preset(&resolved.mapping).map_err(|e| PyValueError::new_err(e.0))?;

@@ -143,6 +143,11 @@ pub fn run(args: Args) -> Result<(), String> {
     ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst))
         .map_err(|e| format!("cannot catch Ctrl-C: {e}"))?;
     let identity = plan.fingerprint(&build_hash()?);
+    // A shard's journal is of its shard only: resuming with another --shard is refused.
+    let journal_identity = match args.shard {
+        Some(s) => shard::journal_identity(&identity, s),
+        None => identity.clone(),
+    };
     let episodes = plan.episodes()?;
     // This run's episodes: the whole grid, or every n-th of its global order.
     let mine: HashSet<eval::RowKey> = episodes
@@ -152,7 +157,7 @@ pub fn run(args: Args) -> Result<(), String> {
         .map(|(_, (_, key, _))| key)
         .collect();
     let total = mine.len() as u64;
-    let (journal, earlier) = open_journal(&args, &identity, total)?;
+    let (journal, earlier) = open_journal(&args, &journal_identity, total)?;
     let done: HashSet<eval::RowKey> = earlier.iter().map(|r| r.key()).collect();
     let started = std::time::Instant::now();
     let ran = run_settings(&plan, &journal, earlier, &done, &mine, total)?;
@@ -199,10 +204,12 @@ pub fn run(args: Args) -> Result<(), String> {
     match args.shard {
         // A shard's journal is its deliverable: kept as its rows, beside its manifest.
         Some(s) => {
+            // The manifest first: a crash between the two leaves the journal for --resume,
+            // never rows without their manifest.
+            shard::Manifest::new(s, &identity, total, &plan).write(&args.out)?;
             let rows = args.out.join(shard::ROWS);
             std::fs::rename(&journal_path, &rows)
                 .map_err(|e| format!("{}: {e}", rows.display()))?;
-            shard::Manifest::new(s, &identity, total, &plan).write(&args.out)?;
             eprintln!(
                 "shard {s} done: its rows are in {}; `spin-sa eval merge` the {} shards' folders",
                 rows.display(),
@@ -220,6 +227,20 @@ pub fn run(args: Args) -> Result<(), String> {
 fn run_merge(args: MergeArgs) -> Result<(), String> {
     let started = std::time::Instant::now();
     let merged = shard::merge(&args.shards)?;
+    // The output folder is cleared of shard files: never one of the shards'.
+    if let Ok(out) = std::fs::canonicalize(&args.out) {
+        if let Some(d) = args
+            .shards
+            .iter()
+            .find(|d| std::fs::canonicalize(d).is_ok_and(|d| d == out))
+        {
+            return Err(format!(
+                "--out {}: is the shard folder {}; merge into another folder",
+                args.out.display(),
+                d.display()
+            ));
+        }
+    }
     let _lock = prepare_output(&args.out)?;
     let (summary, figures) =
         report::write_outputs(&args.out, &merged.rows, "", &merged.manifest.scenes)?;
@@ -262,17 +283,7 @@ fn options(args: &Args) -> Result<Options, String> {
 /// The output folder made, probed, locked, and cleared of the results, figures and shard
 /// files an earlier run left (the journal stays: it is for `--resume`).
 fn prepare_output(out: &std::path::Path) -> Result<spin_model::files::FolderLock, String> {
-    spin_model::files::prepare_output_dir(out)
-        .map_err(|e| format!("{}: {e} (the output folder)", out.display()))?;
-    let lock =
-        spin_model::files::FolderLock::take(out).map_err(|e| format!("{}: {e}", out.display()))?;
-    let shard_files = [shard::MANIFEST, shard::ROWS].map(String::from);
-    for name in report::output_names().into_iter().chain(shard_files) {
-        let old = out.join(name);
-        spin_model::files::remove_if_present(&old)
-            .map_err(|e| format!("{}: {e}", old.display()))?;
-    }
-    Ok(lock)
+    report::prepare_output(out, &[shard::MANIFEST, shard::ROWS])
 }
 
 /// The journal to append to, and the rows an earlier run of this grid left in it

@@ -478,9 +478,12 @@ fn read_jobs(
         let resolved = choices.resolve(&log, &path)?;
         let scene_path = scene_path(&resolved.scene);
         let scene = Scene::load(&scene_path).map_err(|e| e.to_string())?;
-        let scene = resolved
+        let (scene, note) = resolved
             .with_target(scene)
             .map_err(|e| format!("{}: {e}", path.display()))?;
+        if let Some(note) = note {
+            let _ = writeln!(notes, "{}: {note}", path.display());
+        }
         spec::for_world(spec::pick(presets, &resolved.mapping)?, &scene)?;
         jobs.push(Job {
             path,

@@ -209,8 +209,11 @@ fn run_participant(a: RunArgs) -> Result<(), String> {
     let answers = a
         .answers
         .as_deref()
-        .map(study::ScriptedAnswers::load)
+        .map(|path| study::ScriptedAnswers::load(path, &study.design))
         .transpose()?;
+    // Ctrl-C between trials ends the run (every file is written whole); during a live trial
+    // it ends the trial, unrecorded, and then the run.
+    crate::teleop::catch_interrupts()?;
     let person = data.join(&participant.id);
     spin_model::files::prepare_output_dir(&person)
         .map_err(|e| format!("{}: {e}", person.display()))?;
@@ -462,14 +465,7 @@ fn questionnaires(
     let tlx_path = dir.join(study::TLX_FILE);
     if !tlx_path.exists() {
         let tlx = match scripted {
-            Some(s) => Tlx::new(
-                s.tlx.clone(),
-                if study.design.tlx_weights {
-                    s.tlx_choices.clone().or(Some(Vec::new()))
-                } else {
-                    None
-                },
-            )?,
+            Some(s) => Tlx::new(s.tlx.clone(), s.tlx_choices.clone())?,
             None => {
                 eprintln!("\nCondition {condition} of {k} done. NASA-TLX: rate each from 0 (very low) to 100 (very high).");
                 let ratings = study::TLX_SCALES

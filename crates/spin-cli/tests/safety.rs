@@ -697,6 +697,12 @@ fn shards_of_a_grid_merge_to_the_one_machine_outputs_byte_for_byte() {
         assert!(code == 1 && err.contains(needle), "exit {code}: {err}");
     };
     refused(&[shard(1), shard(2)], "shard 3/3 missing");
+    let (code, _, err) = merge(&[shard(1), shard(2), shard(3)], &shard(2));
+    assert!(
+        code == 1 && err.contains("is the shard folder"),
+        "exit {code}: {err}"
+    );
+    assert!(shard(2).join("shard.journal").exists());
     refused(
         &[shard(1), shard(2), shard(2), shard(3)],
         "shard 2/3 is given twice",
@@ -736,6 +742,12 @@ fn shards_of_a_grid_merge_to_the_one_machine_outputs_byte_for_byte() {
     );
     std::fs::write(&rows, &text[..text.len() - 3]).unwrap();
     refused(&[shard(1), shard(2), shard(3)], "cut short");
+    // An episode given twice (its key is its identity) is refused before anything runs.
+    let (code, _, err) = bounded(&["eval", "--methods", "PT,pt", "--out", s(&other)], 30);
+    assert!(
+        code == 1 && err.contains("'PT' is given twice"),
+        "exit {code}: {err}"
+    );
     let (code, _, err) = bounded(&[&grid[..], &[s(&other), "--shard", "4/3"]].concat(), 30);
     assert!(code == 2 && err.contains("I/N"), "exit {code}: {err}");
 }

@@ -52,7 +52,7 @@ pub enum JournalError {
     /// It is another evaluation's (its first line names another grid).
     #[error(
         "{}: line 1: this journal is of another evaluation (it starts '{found}', this grid's \
-         would start '{want}'): another grid, parameter file or build; run without --resume \
+         would start '{want}'): another grid, shard, parameter file or build; run without --resume \
          into another folder, or remove the journal to start again",
         path.display()
     )]

@@ -168,7 +168,32 @@ impl Plan {
             }
         }
         let settings = sweep_settings(&base_text, &options.sweep)?;
+        // Each episode once: its key is its identity (skipping, sharding and merging go by it).
+        once("--methods", options.methods.iter().map(|m| m.name()))?;
+        once(
+            "--likelihoods",
+            options.likelihoods.iter().map(|l| l.name()),
+        )?;
+        once("--operators", options.operators.iter().map(|p| p.name))?;
+        once(
+            "--sweep settings",
+            settings.iter().map(|s| s.label.as_str()),
+        )?;
         let (scenes, origins) = load_scenes(&options)?;
+        for scene in &scenes {
+            let native = eval::native_action_space(scene);
+            once(
+                &format!(
+                    "--action-spaces (native is {} on {})",
+                    native.name(),
+                    scene.name
+                ),
+                options
+                    .action_spaces
+                    .iter()
+                    .map(|a| a.unwrap_or(native).name()),
+            )?;
+        }
         let inferring = options
             .methods
             .iter()
@@ -248,6 +273,7 @@ impl Plan {
 
     /// The plain description of every episode, in the global order ([`Plan::episodes`]).
     pub fn specs(&self) -> Result<Vec<EpisodeSpec>, String> {
+        let grid = self.fingerprint("");
         Ok(self
             .episodes()?
             .into_iter()
@@ -272,6 +298,8 @@ impl Plan {
                         .iter()
                         .map(|t| t.name.clone())
                         .collect(),
+                    grid: grid.clone(),
+                    total: self.total,
                     key,
                 }
             })
@@ -335,6 +363,19 @@ impl Plan {
             );
         }
         fnv1a(&text)
+    }
+}
+
+/// An error naming `what` if a name comes twice.
+fn once<'a>(what: &str, names: impl Iterator<Item = &'a str>) -> Result<(), String> {
+    let names: Vec<&str> = names.collect();
+    match names
+        .iter()
+        .enumerate()
+        .find(|(i, n)| names[..*i].contains(n))
+    {
+        Some((_, n)) => Err(format!("{what}: '{n}' is given twice")),
+        None => Ok(()),
     }
 }
 
@@ -490,6 +531,11 @@ pub struct EpisodeSpec {
     pub record_belief: bool,
     /// The scene's targets, in order (the belief figure's labels).
     pub hypotheses: Vec<String>,
+    /// The grid's identity ([`Plan::fingerprint`] without a build), so rows of different
+    /// grids are not written as one.
+    pub grid: String,
+    /// Episodes in the whole grid, so a partial set of rows is not written as whole.
+    pub total: u64,
 }
 
 /// A scene as [`run_episode`] keeps it between episodes of one process: loaded (its variant

@@ -111,6 +111,28 @@ pub fn output_names() -> Vec<String> {
         .collect()
 }
 
+/// The output folder `out` made, probed, locked (against another run writing into it) and
+/// cleared of the outputs an earlier run left ([`output_names`], and `also`), so none is
+/// left beside this run's as if it were its.
+pub fn prepare_output(
+    out: &std::path::Path,
+    also: &[&str],
+) -> Result<spin_model::files::FolderLock, String> {
+    spin_model::files::prepare_output_dir(out)
+        .map_err(|e| format!("{}: {e} (the output folder)", out.display()))?;
+    let lock =
+        spin_model::files::FolderLock::take(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let names = output_names()
+        .into_iter()
+        .chain(also.iter().map(|s| s.to_string()));
+    for name in names {
+        let old = out.join(name);
+        spin_model::files::remove_if_present(&old)
+            .map_err(|e| format!("{}: {e}", old.display()))?;
+    }
+    Ok(lock)
+}
+
 /// Writes an evaluation's outputs into `dir`: `results.csv`, `summary.md` (after `preface`,
 /// e.g. a note that the run stopped early) and the figures, each file whole or not at all.
 /// `rows` are in the order every output lists them: setting by setting, each sorted by

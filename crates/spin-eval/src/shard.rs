@@ -21,6 +21,12 @@ pub const ROWS: &str = "shard.journal";
 /// The manifest format's tag.
 const FORMAT: &str = "spin-sa eval shard 1";
 
+/// The identity a shard's journal carries: the grid's fingerprint and the shard, so a shard's
+/// journal is resumed by that shard only.
+pub fn journal_identity(fingerprint: &str, shard: Shard) -> String {
+    format!("{fingerprint}.{}of{}", shard.index, shard.count)
+}
+
 /// Which part of a grid a run takes: `index` of `count`, from 1.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Shard {
@@ -185,11 +191,17 @@ pub fn merge(dirs: &[PathBuf]) -> Result<Merged, String> {
         }
         let path = dir.join(ROWS);
         let (fingerprint, shard_rows) = Journal::read(&path).map_err(|e| e.to_string())?;
-        if fingerprint != m.fingerprint {
+        let want = journal_identity(
+            &m.fingerprint,
+            Shard {
+                index: m.index,
+                count: m.count,
+            },
+        );
+        if fingerprint != want {
             return Err(format!(
-                "{}: its rows are of grid {fingerprint}, its manifest of {}",
-                path.display(),
-                m.fingerprint
+                "{}: its rows are of {fingerprint}, its manifest says {want}",
+                path.display()
             ));
         }
         if shard_rows.len() as u64 != m.episodes {

@@ -137,9 +137,10 @@ fn mix(mut z: u64) -> u64 {
 
 /// The study of `o`: participant p's conditions in row p mod rows of [`williams`]; within
 /// a condition, the (scene, target) pairs (every target of every scene) in rotating order —
-/// the measured trials start at pair (p · k + c) mod m and take the next ones cyclically, the
-/// practice trials the pairs after those — so every pair comes equally often in each
-/// condition once the participants complete the rotation. Seeds: [`mix`] of the study's
+/// the measured trials of condition c start at pair (p + c) · K mod m (K trials) and take
+/// the next ones cyclically, the practice trials the pairs after those — so successive
+/// participants' windows in a condition tile the cycle of pairs, and every pair comes
+/// equally often in each condition once participants × K is a multiple of m. Seeds: [`mix`] of the study's
 /// seed and the trial's place.
 pub fn plan(
     participants: usize,
@@ -166,7 +167,7 @@ pub fn plan(
                 .iter()
                 .enumerate()
                 .map(|(position, &c)| {
-                    let start = p * k + c;
+                    let start = (p + c) * o.trials;
                     let trial = |j: usize, practice: bool| {
                         let (scene, target) = pairs[(start + j) % m];
                         Trial {
@@ -202,14 +203,7 @@ impl Study {
         let text =
             spin_model::files::read_text(path, spin_model::files::TEXT_LIMIT, "a study file")
                 .map_err(|e| format!("{}: {e}", path.display()))?;
-        let study: Study = toml::from_str(&text).map_err(|e| {
-            let at = e.span().map_or(String::new(), |s| {
-                let line = text[..s.start].matches('\n').count() + 1;
-                let column = s.start - text[..s.start].rfind('\n').map_or(0, |i| i + 1) + 1;
-                format!(":{line}:{column}")
-            });
-            format!("{}{at}: {}", path.display(), e.message())
-        })?;
+        let study: Study = toml::from_str(&text).map_err(|e| toml_error(path, &text, &e))?;
         if study.format != FORMAT {
             return Err(format!(
                 "{}: format '{}', this build reads '{FORMAT}'",
@@ -217,7 +211,59 @@ impl Study {
                 study.format
             ));
         }
+        study
+            .check()
+            .map_err(|e| format!("{}: {e}", path.display()))?;
         Ok(study)
+    }
+
+    /// What a run and the analysis rely on: the design's names parse, participant ids are
+    /// unique, each participant's conditions are the methods once each, and each condition
+    /// has its practice trials first, then its measured ones.
+    fn check(&self) -> Result<(), String> {
+        let d = &self.design;
+        for m in &d.methods {
+            spin_assist::Method::parse(m).map_err(|e| format!("design.methods: {e}"))?;
+            if d.methods.iter().filter(|x| *x == m).count() > 1 {
+                return Err(format!("design.methods: '{m}' is given twice"));
+            }
+        }
+        spin_sim::BackendKind::parse(&d.backend).map_err(|e| format!("design.backend: {e}"))?;
+        spin_rmp::ActionSpace::parse(&d.action_space)
+            .map_err(|e| format!("design.action_space: {e}"))?;
+        let mut sorted_methods = d.methods.clone();
+        sorted_methods.sort();
+        for (i, p) in self.participants.iter().enumerate() {
+            if self.participants[..i].iter().any(|q| q.id == p.id) {
+                return Err(format!("participant '{}' is given twice", p.id));
+            }
+            let mut theirs: Vec<String> = p.conditions.iter().map(|c| c.method.clone()).collect();
+            theirs.sort();
+            if theirs != sorted_methods {
+                return Err(format!(
+                    "participant {}: the conditions are {theirs:?}, the design's methods {:?} once each",
+                    p.id, d.methods
+                ));
+            }
+            for c in &p.conditions {
+                let practice = c.trials.iter().take_while(|t| t.practice).count();
+                if c.trials.len() != d.practice + d.trials
+                    || practice != d.practice
+                    || c.trials[practice..].iter().any(|t| t.practice)
+                {
+                    return Err(format!(
+                        "participant {}, condition {}: {} trials ({practice} practice first); the \
+                         design has {} practice then {} measured",
+                        p.id,
+                        c.method,
+                        c.trials.len(),
+                        d.practice,
+                        d.trials
+                    ));
+                }
+            }
+        }
+        Ok(())
     }
 
     /// The study file's text.
@@ -433,14 +479,45 @@ pub struct ScriptedAnswers {
 }
 
 impl ScriptedAnswers {
-    /// Reads an answers file (TOML: a table per method); errors name the file and place.
+    /// Reads an answers file (TOML: a table per method) and checks it against `design`
+    /// before any trial runs: a table for each method, each answer in range, the TLX choices
+    /// given exactly when the design weights the TLX. Errors name the file and the place.
     pub fn load(
         path: &Path,
+        design: &Design,
     ) -> Result<std::collections::BTreeMap<String, ScriptedAnswers>, String> {
         let text = spin_model::files::read_text(path, 1 << 20, "an answers file")
             .map_err(|e| format!("{}: {e}", path.display()))?;
-        toml::from_str(&text).map_err(|e| format!("{}: {}", path.display(), e.message()))
+        let all: std::collections::BTreeMap<String, ScriptedAnswers> =
+            toml::from_str(&text).map_err(|e| toml_error(path, &text, &e))?;
+        for m in &design.methods {
+            let a = all
+                .get(m)
+                .ok_or_else(|| format!("{}: no [\"{m}\"] table", path.display()))?;
+            let needs = if design.tlx_weights {
+                "the study weights the TLX: tlx_choices (15) is needed"
+            } else {
+                "the study does not weight the TLX: no tlx_choices"
+            };
+            if a.tlx_choices.is_some() != design.tlx_weights {
+                return Err(format!("{}: [\"{m}\"]: {needs}", path.display()));
+            }
+            Tlx::new(a.tlx.clone(), a.tlx_choices.clone())
+                .and_then(|_| Sus::new(a.sus.clone()))
+                .map_err(|e| format!("{}: [\"{m}\"]: {e}", path.display()))?;
+        }
+        Ok(all)
     }
+}
+
+/// A TOML error as `file:line:column: message`.
+fn toml_error(path: &Path, text: &str, e: &toml::de::Error) -> String {
+    let at = e.span().map_or(String::new(), |s| {
+        let line = text[..s.start].matches('\n').count() + 1;
+        let column = s.start - text[..s.start].rfind('\n').map_or(0, |i| i + 1) + 1;
+        format!(":{line}:{column}")
+    });
+    format!("{}{at}: {}", path.display(), e.message())
 }
 
 /// The file names of a condition's questionnaires.
@@ -874,6 +951,39 @@ mod tests {
             e.contains("study.toml:") && e.contains("invalid type"),
             "{e}"
         );
+        // A study file edited out of shape is refused before anyone runs it.
+        let refused = |text: String, needle: &str| {
+            std::fs::write(&path, text).unwrap();
+            let e = Study::load(&path).unwrap_err();
+            assert!(e.contains("study.toml: ") && e.contains(needle), "{e}");
+        };
+        for (from, to, needle) in [
+            ("id = \"P02\"", "id = \"P01\"", "'P01' is given twice"),
+            ("method = \"PT\"", "method = \"B-SPIN\"", "once each"),
+            ("practice = true", "practice = false", "1 practice then 3"),
+            ("\"E-SPIN\"]", "\"E-SPIM\"]", "design.methods"),
+        ] {
+            refused(text.replacen(from, to, 1), needle);
+        }
         std::fs::remove_dir_all(&dir).unwrap();
+        // Three conditions, one scene of three targets, one trial each: every condition meets
+        // every target over the participants (a rotation stepping by the condition count
+        // would tie each condition to one target).
+        let one = [("s".to_string(), vec!["a".into(), "b".into(), "c".into()])];
+        let design = Design {
+            trials: 1,
+            practice: 0,
+            ..o.clone()
+        };
+        let small = plan(6, &one, &design).unwrap();
+        for m in &o.methods {
+            let seen: std::collections::BTreeSet<&str> = small
+                .participants
+                .iter()
+                .flat_map(|p| p.conditions.iter().filter(|c| c.method == *m))
+                .map(|c| c.trials[0].target.as_str())
+                .collect();
+            assert_eq!(seen.len(), 3, "{m}: {seen:?}");
+        }
     }
 }

@@ -463,17 +463,31 @@ pub struct Resolved {
     /// The target the operator was asked to grasp, as the log recorded it (`None`: the
     /// scene file's `true_target`).
     pub true_target: Option<String>,
+    /// Whether the caller gave the scene (else it is the log's own).
+    pub scene_given: bool,
 }
 
 impl Resolved {
-    /// `scene` with the log's true target (the success rule of the session it replays).
-    pub fn with_target(&self, scene: Scene) -> Result<Scene, SessionError> {
-        match &self.true_target {
-            None => Ok(scene),
-            Some(name) => scene
-                .with_true_target(name)
-                .map_err(|e| SessionError::Invalid(format!("the log's true_target: {e}"))),
+    /// `scene` with the log's true target (the success rule of the session it replays), and
+    /// a note when it is not applied: a scene the caller gave (replaying a log in another
+    /// scene) without a target of that name keeps its own. The log's own scene without it
+    /// is an error.
+    pub fn with_target(&self, scene: Scene) -> Result<(Scene, Option<String>), SessionError> {
+        let Some(name) = &self.true_target else {
+            return Ok((scene, None));
+        };
+        if self.scene_given && !scene.targets.iter().any(|t| t.name == *name) {
+            let note = format!(
+                "the log's true target '{name}' is not a target of scene '{}': its own true \
+                 target is used",
+                scene.name
+            );
+            return Ok((scene, Some(note)));
         }
+        scene
+            .with_true_target(name)
+            .map(|s| (s, None))
+            .map_err(|e| SessionError::Invalid(format!("the log's true_target: {e}")))
     }
 }
 
@@ -517,6 +531,7 @@ impl LogChoices {
             backend,
             mapping,
             true_target: meta.get("true_target").cloned(),
+            scene_given: self.scene.is_some(),
         })
     }
 }

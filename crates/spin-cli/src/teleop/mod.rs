@@ -108,8 +108,49 @@ pub struct Args {
     reading: crate::replay::LogReading,
 }
 
-/// Set by Ctrl-C (outside raw mode; in raw mode Ctrl-C arrives as a key), SIGTERM or SIGHUP.
+/// Set by Ctrl-C (outside raw mode; in raw mode Ctrl-C arrives as a key), SIGTERM or SIGHUP
+/// during a session.
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+/// Whether a session is running (then a signal ends it like a quit).
+static IN_SESSION: AtomicBool = AtomicBool::new(false);
+
+/// Installs, once per process, the handler of Ctrl-C, SIGTERM and SIGHUP: during a session
+/// it ends the session like a quit (the log is written whole; a SIGTERM once left only the
+/// .partial); between sessions (`study run`'s prompts and questionnaires, whose files are
+/// all written whole) it ends the program, exit code 130.
+pub(crate) fn catch_interrupts() -> Result<(), String> {
+    let handler = || {
+        if IN_SESSION.load(Ordering::SeqCst) {
+            INTERRUPTED.store(true, Ordering::SeqCst);
+        } else {
+            eprintln!("\ninterrupted");
+            std::process::exit(130);
+        }
+    };
+    match ctrlc::set_handler(handler) {
+        Ok(()) | Err(ctrlc::Error::MultipleHandlers) => Ok(()),
+        Err(e) => Err(format!("cannot catch Ctrl-C and termination signals: {e}")),
+    }
+}
+
+/// A running session, for the interrupt handler: from its start (an earlier session's
+/// interrupt forgotten) to its drop.
+struct InSession;
+
+impl InSession {
+    fn start() -> InSession {
+        INTERRUPTED.store(false, Ordering::SeqCst);
+        IN_SESSION.store(true, Ordering::SeqCst);
+        InSession
+    }
+}
+
+impl Drop for InSession {
+    fn drop(&mut self) {
+        IN_SESSION.store(false, Ordering::SeqCst);
+    }
+}
 
 const KEYS: &str = "keys: w/s a/d r/f move x/y/z, u/o i/k j/l roll/pitch/yaw, +/- speed, space grasp, c confirm target, n next target, t assistance, m method, backspace reset, q quit";
 
@@ -179,13 +220,8 @@ pub(crate) fn session(args: Args) -> Result<Ended, String> {
         &input,
         SessionInput::Live(w) if matches!(w.inner.device, Device::Keyboard { .. })
     );
-    // Ctrl-C (outside raw mode), SIGTERM and SIGHUP end the session like a quit: the log is
-    // written whole (a SIGTERM left only the .partial). A later session of the same process
-    // (`study run`'s next trial) keeps the handler the first set.
-    match ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::SeqCst)) {
-        Ok(()) | Err(ctrlc::Error::MultipleHandlers) => {}
-        Err(e) => return Err(format!("cannot catch Ctrl-C and termination signals: {e}")),
-    }
+    catch_interrupts()?;
+    let _live = InSession::start();
     let nl = if raw_mode { "\r\n" } else { "\n" };
     print_header(&args, &session, raw_mode, nl);
     let (report, ended) = run_segments(&args, &session, &mut input, nl)?;

@@ -294,14 +294,30 @@ impl<'s> Segment<'s> {
             .zip(goals)
             .map(|(tg, p)| format!("{} {p:.2}", tg.name))
             .collect();
+        // What tells the methods apart (the method, its arbitration and belief, the confirmed
+        // target) is left out for a blinded participant.
+        let assistance = if self.hide_method {
+            String::new()
+        } else {
+            format!(
+                "{running}  {}w_c {}  {}  lead {lead}  confirmed {confirmed}  ",
+                if self.assisted {
+                    ""
+                } else {
+                    "(assistance off)  "
+                },
+                if running.models_user() {
+                    format!("{:.2}", b[0])
+                } else {
+                    "-".into()
+                },
+                beliefs.join(" "),
+            )
+        };
         let _ = write!(
             out,
-            "\r\x1b[2K{}t {t:6.2} s  {}{}w_c {}  {}  lead {lead}  pointing at {pointed}  confirmed {confirmed}  clearance {}  manipulability {:.3} κ {:.0}  grasp {}{}  step ≤ {:.0} µs, {overruns} late",
+            "\r\x1b[2K{}t {t:6.2} s  {assistance}pointing at {pointed}  clearance {}  manipulability {:.3} κ {:.0}  grasp {}{}  step ≤ {:.0} µs, {overruns} late",
             self.label,
-            if self.hide_method { String::new() } else { format!("{running}  ") },
-            if self.assisted { "" } else { "(assistance off)  " },
-            if running.models_user() { format!("{:.2}", b[0]) } else { "-".into() },
-            beliefs.join(" "),
             {
                 let c = controller.policy_data().report.min_clearance;
                 if c.is_finite() { format!("{:.0} mm", c * 1e3) } else { "–".into() }
