@@ -42,6 +42,17 @@ def test_the_grid_is_plain_picklable_specs_in_the_global_order():
     assert (row["scene"], row["method"], row["operator"], row["seed"]) == ("toy", "PT", first, 0)
 
 
+def test_the_defaults_are_spin_sa_evals():
+    # spin-sa eval's default grid: 5 scenes × (5 inferring methods × 3 likelihoods + 3 others)
+    # × 6 operators × 2 seeds = 1080 episodes, in the same order as its results.csv.
+    specs = spin_sa.eval_grid()
+    assert len(specs) == 1080 and specs[0]["total"] == 1080
+    assert {s["scene"] for s in specs} == {"toy", "l-toy", "shelf-toy", "shelf-l", "clutter"}
+    assert {s["likelihood"] for s in specs} == {"myopic", "geodesic", "javdani"}
+    assert {(s["backend"], s["timeout"], s["mapping"], s["action_space"]) for s in specs} == {
+        ("kinematic", 30.0, "spin", "translation")}
+
+
 def test_bad_options_and_specs_are_refused_with_the_reason(tmp_path):
     with pytest.raises(ValueError, match="nowhere"):
         spin_sa.eval_grid(scenes=["nowhere"])
