@@ -19,8 +19,9 @@ pub enum Command {
     ///
     /// Exits non-zero with file:line:column and the reason when the scene is invalid.
     Check {
-        /// The scene (TOML; see the spin-scene crate docs for the format).
-        scene: PathBuf,
+        /// The scene: a bundled scene's name or a scene file (TOML; see the spin-scene crate
+        /// docs for the format).
+        scene: String,
         /// Print JSON.
         #[arg(long)]
         json: bool,
@@ -153,7 +154,7 @@ struct Check<'a> {
 
 pub fn run(command: Command) -> Result<(), String> {
     let (scene, json) = match command {
-        Command::Check { scene, json } => (scene, json),
+        Command::Check { scene, json } => (crate::scene_path(&scene), json),
         Command::Init {
             robot,
             template,

@@ -911,3 +911,13 @@ fn a_live_study_trial_runs_teleop_and_asks_the_questionnaires_in_the_terminal() 
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn scene_check_takes_a_bundled_scene_by_name_as_every_command_does() {
+    let (ok, out, err) = spin(&["scene", "check", "toy"]);
+    assert!(
+        ok && out.contains("scene 'toy'") && out.contains("valid"),
+        "{out}{err}"
+    );
+    fails_with(&["scene", "check", "no-such-scene"], "no-such-scene.toml");
+}
