@@ -36,9 +36,9 @@ pub struct PlanArgs {
     /// Participants.
     #[arg(long)]
     participants: usize,
-    /// The conditions: methods, comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "PT,B-SPIN,E-SPIN")]
-    methods: Vec<String>,
+    /// The conditions: methods, comma-separated (case-insensitive).
+    #[arg(long, value_delimiter = ',', default_value = "PT,B-SPIN,E-SPIN", value_parser = crate::choice::one::<spin_assist::Method>())]
+    methods: Vec<spin_assist::Method>,
     /// Scenes (bundled names or files), comma-separated; every target of each is a trial's.
     #[arg(long, value_delimiter = ',', default_value = "clutter,shelf-l")]
     scenes: Vec<String>,
@@ -121,9 +121,6 @@ pub fn run(command: Command) -> Result<(), String> {
 }
 
 fn plan(a: PlanArgs) -> Result<(), String> {
-    for m in &a.methods {
-        spin_assist::Method::parse(m).map_err(|e| e.to_string())?;
-    }
     spin_session::episode::check_duration("--timeout", a.timeout)?;
     let scenes = a
         .scenes
@@ -136,14 +133,8 @@ fn plan(a: PlanArgs) -> Result<(), String> {
             ))
         })
         .collect::<Result<Vec<(String, Vec<String>)>, String>>()?;
-    let methods: Vec<String> = a
-        .methods
-        .iter()
-        .map(|m| spin_assist::Method::parse(m).map(|m| m.to_string()))
-        .collect::<Result<_, _>>()
-        .map_err(|e| e.to_string())?;
     let design = study::Design {
-        methods,
+        methods: a.methods.iter().map(|m| m.to_string()).collect(),
         trials: a.trials,
         practice: a.practice,
         seed: a.seed,

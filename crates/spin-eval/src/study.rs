@@ -189,12 +189,15 @@ pub fn plan(
                 .collect(),
         })
         .collect();
-    Ok(Study {
+    let study = Study {
         format: FORMAT.into(),
         scenes: scenes.iter().map(|(s, _)| s.clone()).collect(),
         design: o.clone(),
         participants,
-    })
+    };
+    // What `Study::load` will ask of the file, asked of the plan before it is written.
+    study.check()?;
+    Ok(study)
 }
 
 impl Study {
@@ -976,6 +979,13 @@ mod tests {
             ..o.clone()
         };
         let small = plan(6, &one, &design).unwrap();
+        let twice = Design {
+            methods: vec!["PT".into(), "PT".into()],
+            ..design.clone()
+        };
+        assert!(plan(2, &one, &twice)
+            .unwrap_err()
+            .contains("'PT' is given twice"));
         for m in &o.methods {
             let seen: std::collections::BTreeSet<&str> = small
                 .participants
