@@ -93,6 +93,47 @@ def test_mass_matrix_bias_gravity_and_forward_dynamics(urdf):
     assert errors["qdd"] <= 1e-10
 
 
+def test_armature_enters_the_mass_matrix_and_both_dynamics_as_mujocos(urdf):
+    # MuJoCo adds `dof_armature` to qM's diagonal (mj_crb) and so to qacc_smooth; SPIN's
+    # `with_armature` to CRBA's diagonal, RNEA's a·q̈ and ABA's D. The same bars as without
+    # it: armature of 0.01–0.1 kg·m² only makes M better conditioned.
+    bare = spin_sa.Robot.from_urdf(urdf)
+    rng = np.random.default_rng(15)
+    armature = rng.uniform(0.01, 0.1, bare.dof)
+    robot = bare.with_armature(armature)
+    assert np.array_equal(robot.armature, armature) and not bare.armature.any()
+    mj = MjRobot(urdf, robot.joint_names)
+    mj.model.dof_armature[mj.perm] = armature
+    errors = dict(M=0.0, qdd=0.0, tau=0.0)
+    for q, qd in random_states(robot, STATES, seed=16):
+        tau = robot.bias_forces(q, qd) + robot.mass_matrix(q) @ rng.uniform(-10.0, 10.0, robot.dof)
+        mj.set_state(q, qd, tau)
+        errors["M"] = max(errors["M"], np.abs(robot.mass_matrix(q) - mj.mass_matrix()).max())
+        qacc = mj.to_spin(mj.data.qacc_smooth)
+        errors["qdd"] = max(errors["qdd"], np.abs(robot.forward_dynamics(q, qd, tau) - qacc).max())
+        errors["tau"] = max(errors["tau"], np.abs(robot.inverse_dynamics(q, qd, qacc) - tau).max())
+        assert np.abs(robot.mass_matrix(q) - bare.mass_matrix(q) - np.diag(armature)).max() <= 1e-13
+    print(f"{urdf.stem} with armature: " + ", ".join(f"{k} {v:.2e}" for k, v in errors.items()))
+    assert errors["M"] <= 1e-12
+    assert errors["qdd"] <= 1e-10
+    assert errors["tau"] <= 1e-9
+
+
+def test_armature_is_checked_and_pickles(urdf):
+    import pickle
+
+    bare = spin_sa.Robot.from_urdf(urdf)
+    with pytest.raises(ValueError, match="a rotor inertia is ≥ 0"):
+        bare.with_armature(np.full(bare.dof, -0.1))
+    with pytest.raises(ValueError, match="length"):
+        bare.with_armature(np.zeros(bare.dof + 1))
+    robot = bare.with_armature(np.full(bare.dof, 0.05))
+    copy = pickle.loads(pickle.dumps(robot))
+    q = np.zeros(robot.dof)
+    assert np.array_equal(copy.armature, robot.armature)
+    assert np.array_equal(copy.mass_matrix(q), robot.mass_matrix(q))
+
+
 def test_closed_loop_trajectory(urdf):
     """τ = g(q) + PD towards a smooth reference, 2 s at 1 kHz, semi-implicit Euler on both
     sides (MuJoCo's Euler integrator without damping is exactly that). Each engine computes

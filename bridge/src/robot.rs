@@ -21,6 +21,8 @@ enum Source {
     Text(String),
     /// The robot of this scene (its gravity turned into the scene's base frame).
     Scene(Py<Scene>),
+    /// This robot with these armatures (`Robot.with_armature`).
+    Armature(Py<Robot>, Vec<f64>),
 }
 
 /// A robot loaded from URDF with its own workspace (`spin_model::Robot` + `RobotData`).
@@ -121,7 +123,38 @@ impl Robot {
                 py.import("builtins")?.getattr("getattr")?,
                 (scene.clone_ref(py), "robot").into_pyobject(py)?,
             ),
+            Source::Armature(base, armature) => (
+                class.getattr("with_armature")?,
+                (base.clone_ref(py), armature.clone()).into_pyobject(py)?,
+            ),
         })
+    }
+
+    /// A copy whose joints have these reflected rotor inertias (length dof, each ≥ 0; kg·m²,
+    /// or kg for a prismatic joint): MuJoCo's `dof_armature`, a robot file's `armature`. It is
+    /// added to the mass matrix's diagonal, so to inverse and forward dynamics. Raises
+    /// ValueError for a wrong length, a non-finite or a negative value.
+    fn with_armature(slf: &Bound<'_, Self>, armature: Vector<'_>) -> PyResult<Robot> {
+        let this = slf.borrow();
+        let a = this.vector("armature", &armature)?;
+        if let Some((j, v)) = a.iter().enumerate().find(|(_, v)| **v < 0.0) {
+            return Err(PyValueError::new_err(format!(
+                "armature of joint '{}' is {v}: a rotor inertia is ≥ 0",
+                this.robot.joints()[j].name
+            )));
+        }
+        let robot = this.robot.with_armature(&a);
+        Ok(Robot::wrap(
+            robot,
+            Source::Armature(slf.clone().unbind(), a),
+        ))
+    }
+
+    /// Each joint's reflected rotor inertia (kg·m² or kg), in dof order; zeros unless set.
+    #[getter]
+    fn armature<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let a: Vec<f64> = self.robot.joints().iter().map(|j| j.armature).collect();
+        PyArray1::from_vec(py, a)
     }
 
     /// The URDF robot name.

@@ -3,7 +3,9 @@
 //!
 //! All quantities are joint-frame spatial vectors; gravity enters as a fictitious base
 //! acceleration `a_0 = −g`. Joint damping and friction of the URDF are *not* part of `h`
-//! (MuJoCo puts them in `qfrc_passive`); the simulator adds them.
+//! (MuJoCo puts them in `qfrc_passive`); the simulator adds them. Each joint's reflected
+//! rotor inertia ([`Joint::armature`](crate::Joint::armature)) is part of `M`'s diagonal,
+//! as MuJoCo's `armature` and Pinocchio's rotor inertia are: `M = M_rigid + diag(armature)`.
 
 use crate::data::RobotData;
 use crate::error::DynamicsError;
@@ -65,7 +67,7 @@ fn rnea_into(
     for i in (0..n).rev() {
         let joint = &robot.joints[i];
         let f = data.force[i];
-        out[i] = joint.motion_subspace().dot(&f);
+        out[i] = joint.motion_subspace().dot(&f) + joint.armature * qdd.map_or(0.0, |a| a[i]);
         if let Some(p) = joint.parent {
             data.force[p] = data.force[p].add(&data.rel[i].act_force(&f));
         }
@@ -116,7 +118,8 @@ pub fn gravity<'d>(
 }
 
 /// Joint-space inertia matrix by the composite-rigid-body algorithm:
-/// `M_ij = S_iᵀ X_{i←j}ᵀ I^c_j S_j` for j in the subtree of i. Writes both triangles of
+/// `M_ij = S_iᵀ X_{i←j}ᵀ I^c_j S_j` for j in the subtree of i, plus `armature_i` on the
+/// diagonal. Writes both triangles of
 /// `data.mass_matrix` and returns it. Pinocchio's `crba`, MuJoCo's `mj_fullM` of `qM`.
 pub fn crba<'d>(robot: &Robot, data: &'d mut RobotData, q: &[f64]) -> &'d nalgebra::DMatrix<f64> {
     let n = robot.dof();
@@ -128,7 +131,7 @@ pub fn crba<'d>(robot: &Robot, data: &'d mut RobotData, q: &[f64]) -> &'d nalgeb
     for i in (0..n).rev() {
         let joint = &robot.joints[i];
         let mut f: Force = data.composite[i].mul_motion(&joint.motion_subspace());
-        data.mass_matrix[(i, i)] = joint.motion_subspace().dot(&f);
+        data.mass_matrix[(i, i)] = joint.motion_subspace().dot(&f) + joint.armature;
         let mut j = i;
         while let Some(p) = robot.joints[j].parent {
             f = data.rel[j].act_force(&f);
@@ -181,7 +184,9 @@ pub fn aba<'d>(
         let joint = &robot.joints[i];
         let s = joint.motion_subspace();
         let u_col = data.art[i].mul_motion(&s);
-        let d = s.dot(&u_col);
+        // The rotor turns with its joint alone: `D = Sᵀ I^A S + armature`, and the parent gets
+        // `I^A − U D⁻¹ Uᵀ` with that D (Pinocchio's ABA with rotor inertia).
+        let d = s.dot(&u_col) + joint.armature;
         if d.is_nan() || d <= 0.0 {
             return Err(DynamicsError::SingularInertia {
                 joint: joint.name.clone(),

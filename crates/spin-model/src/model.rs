@@ -69,6 +69,12 @@ pub struct Joint {
     pub damping: f64,
     /// Coulomb friction (URDF `<dynamics friction>`), N·m or N.
     pub friction: f64,
+    /// Reflected rotor inertia (kg·m² or kg): the motor's rotor inertia times its gear ratio
+    /// squared, added to `M_ii` alone — MuJoCo's `armature`, Pinocchio's
+    /// `rotorInertia · rotorGearRatio²`. A URDF has none (0); a robot file's `armature` sets
+    /// it ([`Robot::with_armature`]). On a geared servo it can exceed the link's own inertia
+    /// many times (the SO-101's STS3215: 0.028 against its wrist's ~10⁻⁴).
+    pub armature: f64,
     /// Mimic relation, if this joint copies another.
     pub mimic: Option<Mimic>,
     /// The URDF link this joint moves.
@@ -275,6 +281,20 @@ impl Robot {
         }
         for l in &mut r.links {
             l.mass *= factor;
+        }
+        r
+    }
+
+    /// A copy whose joint `j` has reflected rotor inertia `armature[j]` ([`Joint::armature`]).
+    ///
+    /// # Panics
+    /// If `armature` is not of length `dof()`, or holds a negative or non-finite value.
+    pub fn with_armature(&self, armature: &[f64]) -> Robot {
+        check_len("armature", armature, self.dof());
+        let mut r = self.clone();
+        for (j, &a) in r.joints.iter_mut().zip(armature) {
+            assert!(a.is_finite() && a >= 0.0, "armature of '{}': {a}", j.name);
+            j.armature = a;
         }
         r
     }

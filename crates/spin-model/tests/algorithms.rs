@@ -192,6 +192,54 @@ fn aba_inverts_rnea_and_bias_is_rnea_at_zero_acceleration() {
 }
 
 #[test]
+fn armature_is_on_the_mass_matrix_diagonal_in_crba_rnea_and_aba_alike() {
+    // A reflected rotor inertia per joint (0.01…0.1 kg·m²: hobby servos to geared arm
+    // drives) adds `diag(armature)` to M and nothing else: CRBA's diagonal, RNEA's `a_i q̈_i`,
+    // ABA's `D`. The three must still agree with each other to rounding (bars as above).
+    for path in all_urdfs() {
+        let bare = load(&path);
+        let n = bare.dof();
+        let mut rng = Rng::new(7);
+        let armature: Vec<f64> = (0..n).map(|_| rng.uniform(0.01, 0.1)).collect();
+        let robot = bare.with_armature(&armature);
+        let (mut data, mut bare_data) = (RobotData::new(&robot), RobotData::new(&bare));
+        for _ in 0..STATES {
+            let (q, qd) = rng.state(&robot);
+            let m = crba(&robot, &mut data, &q).clone();
+            let m_bare = crba(&bare, &mut bare_data, &q).clone();
+            let added = &m - &m_bare;
+            // Off the diagonal the same operations run on the same numbers: bit for bit.
+            let off = (0..n).flat_map(|i| (0..n).filter(move |&j| j != i).map(move |j| (i, j)));
+            assert!(
+                off.into_iter().all(|ij| added[ij] == 0.0),
+                "{}",
+                path.display()
+            );
+            let on = added.diagonal() - DVector::from_column_slice(&armature);
+            assert!(on.amax() < 1e-13, "{}: {on}", path.display());
+            let qdd: Vec<f64> = (0..n).map(|_| rng.uniform(-10.0, 10.0)).collect();
+            let tau = rnea(&robot, &mut data, &q, &qd, &qdd).clone();
+            let h = bias_forces(&robot, &mut data, &q, &qd).clone();
+            let by_m = &m * DVector::from_column_slice(&qdd) + &h;
+            assert!(
+                (&tau - by_m).amax() < 1e-11,
+                "{}: RNEA ≠ M q̈ + h",
+                path.display()
+            );
+            let back = aba(&robot, &mut data, &q, &qd, tau.as_slice())
+                .unwrap()
+                .clone();
+            let err = (back - DVector::from_column_slice(&qdd)).amax();
+            assert!(
+                err < 1e-9,
+                "{}: |ABA(RNEA(q̈)) − q̈| = {err:e}",
+                path.display()
+            );
+        }
+    }
+}
+
+#[test]
 fn planar_robots_feel_no_gravity_and_the_panda_does() {
     let repo = common::repo();
     for name in ["planar-r2.urdf", "planar-se2.urdf"] {

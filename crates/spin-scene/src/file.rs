@@ -299,6 +299,14 @@ pub struct RobotFile {
     /// lengths. `robot init` writes the ratio of reaches.
     #[serde(default)]
     pub length_scale: Option<Spanned<Finite>>,
+    /// Reflected rotor inertia of the joints' drives (kg·m², or kg for a prismatic joint):
+    /// one number for every joint, or a table by joint name (those not named: 0). MuJoCo's
+    /// `armature`; a URDF cannot say it. It is part of the model's `M` (so of the computed
+    /// torque) and of the dynamic and rapier plants. A geared servo's can be many times its
+    /// link's inertia: without it a light wrist is spun by every contact and by its hand's
+    /// motor (the SO-101's STS3215 servos: 0.028 in TheRobotStudio's MuJoCo model).
+    #[serde(default)]
+    pub armature: Option<Spanned<Armature>>,
     /// A nominal configuration (the c-space target's default posture).
     #[serde(default)]
     pub home: Option<Spanned<Vec<Finite>>>,
@@ -322,6 +330,19 @@ pub struct RobotFile {
     /// collision spheres from it, and a warning says so). Default: such a robot is an error.
     #[serde(default)]
     pub allow_missing_collision: bool,
+}
+
+/// A robot file's `armature`: every joint's, or some joints' by name.
+#[derive(Debug, Deserialize)]
+#[serde(
+    untagged,
+    expecting = "a number (every joint's armature, kg·m²) or a table of numbers by joint name"
+)]
+pub enum Armature {
+    /// The same for every joint.
+    All(Finite),
+    /// By joint name.
+    Joints(std::collections::BTreeMap<String, Finite>),
 }
 
 /// Sphere fitting: voxel size and slack (m), see `spin_scene::fit::FitOptions`.

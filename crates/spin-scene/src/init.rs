@@ -225,6 +225,13 @@ fn draft_for(
         ));
         (s, arm_reach, r)
     });
+    let light = lightest_joint(&robot, &arm, &home);
+    if let Some((j, inertia)) = light {
+        notes.push(format!(
+            "armature: not set (a URDF cannot say it); the arm's lightest joint '{}' moves              {inertia:.1e} kg·m² at home (under {LIGHT_JOINT:.0e}): without its servo's              reflected rotor inertia, contacts and the hand's motor spin it in the dynamic and              rapier backends. Set `armature` to the drives' (the SO-101's STS3215: 0.028)",
+            robot.joints()[j].name
+        ));
+    }
     let out_dir = out.parent().unwrap_or(Path::new("."));
     let urdf_name = relative(urdf, out_dir);
     let package_dirs: Vec<String> = package_dirs.iter().map(|d| relative(d, out_dir)).collect();
@@ -878,6 +885,23 @@ fn list(values: &[f64]) -> String {
         .join(", ")
 }
 
+/// Below this `M_ii` (kg·m² or kg) at home an arm joint is "light": its drive's rotor, which
+/// the URDF does not have, is likely to outweigh its link (a hobby servo's armature is
+/// ~0.03 kg·m²; at their homes the Panda's lightest arm joint moves 6.8e-3 kg·m² of link,
+/// the UR5e's wrist 3 1.3e-4 and the SO-101's wrist roll 6.0e-5).
+pub const LIGHT_JOINT: f64 = 1e-3;
+
+/// The arm joint (of `arm`) with the least `M_ii` at `home`, if that is under
+/// [`LIGHT_JOINT`].
+fn lightest_joint(robot: &Robot, arm: &[usize], home: &[f64]) -> Option<(usize, f64)> {
+    let mut data = RobotData::new(robot);
+    let m = spin_model::crba(robot, &mut data, home);
+    arm.iter()
+        .map(|&j| (j, m[(j, j)]))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .filter(|&(_, inertia)| inertia < LIGHT_JOINT)
+}
+
 /// The robot file's text.
 #[allow(clippy::too_many_arguments)]
 fn render(
@@ -968,6 +992,12 @@ fn render(
         }
         let _ = writeln!(t, "]");
     }
+    let _ = writeln!(
+        t,
+        "# The drives' reflected rotor inertia (kg·m²; MuJoCo's armature), one number or a\n\
+         # table by joint name; the URDF cannot say it. Set it for geared servos on light links:\n\
+         # armature = 0.028"
+    );
     let _ = writeln!(
         t,
         "# Collision spheres are fitted to the links' meshes at load (spin_scene::fit);\n\
@@ -1338,6 +1368,13 @@ mod tests {
         )
         .unwrap();
         assert!(draft.text.contains("tcp = \"panda_tcp\""), "{}", draft.text);
+        // Every draft has the commented `armature` key; the Panda's joints need no note.
+        assert!(
+            draft.text.contains("\n# armature = 0.028\n"),
+            "{}",
+            draft.text
+        );
+        assert!(!draft.notes.iter().any(|n| n.starts_with("armature")));
         assert!(
             !draft.text.contains("tcp_offset"),
             "panda_tcp's z is the approach axis"
@@ -1366,6 +1403,25 @@ mod tests {
         // Tool down to the IK's 5 mrad.
         assert!((tool.rot * Vector3::z()).dot(&-Vector3::z()) > (5e-3f64).cos());
         assert!(tool.trans.x > 0.3 && tool.trans.z > 0.2, "{:?}", tool.trans);
+    }
+
+    /// A joint moving less than [`LIGHT_JOINT`] at home is said to need its drive's armature
+    /// (the UR5e's wrist 3, 1.3e-4 kg·m²); the Panda's lightest, joint 7 at 6.8e-3, is not.
+    #[test]
+    fn a_light_arm_joint_is_reported_for_its_missing_armature() {
+        let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let ur5e = Robot::from_urdf_file(repo.join("robots/ur5e.urdf")).unwrap();
+        let home = [0.0, -1.2, 1.6, -1.97, -1.571, 0.0];
+        let arm: Vec<usize> = (0..6).collect();
+        let (j, inertia) = lightest_joint(&ur5e, &arm, &home).expect("a light wrist");
+        assert_eq!(ur5e.joints()[j].name, "wrist_3_joint");
+        assert!((1e-4..2e-4).contains(&inertia), "{inertia}");
+        let panda = Robot::from_urdf_file(panda_urdf()).unwrap();
+        let home = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785, 0.04, 0.04];
+        assert_eq!(
+            lightest_joint(&panda, &(0..7).collect::<Vec<_>>(), &home),
+            None
+        );
     }
 
     /// A TCP link whose z is not the approach axis gets a `tcp_offset` turning it there

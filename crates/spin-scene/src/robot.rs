@@ -253,6 +253,49 @@ impl RobotFileReader<'_> {
         })
     }
 
+    /// Each joint's `armature` (0 where the file gives none), each ≥ 0 and each name a joint.
+    fn armature(&self, armature: &Option<Spanned<file::Armature>>) -> Result<Vec<f64>, SceneError> {
+        let n = self.robot.dof();
+        let Some(a) = armature else {
+            return Ok(vec![0.0; n]);
+        };
+        let negative = |at: usize| {
+            self.file.err(
+                at,
+                "armature must be ≥ 0 (a reflected rotor inertia, kg·m² or kg)",
+            )
+        };
+        match a.get_ref() {
+            file::Armature::All(v) if v.0 < 0.0 => Err(negative(a.span().start)),
+            file::Armature::All(v) => Ok(vec![v.0; n]),
+            file::Armature::Joints(by_name) => {
+                let mut out = vec![0.0; n];
+                for (name, v) in by_name {
+                    let j = self.robot.joint_index(name).ok_or_else(|| {
+                        self.file.err(
+                            a.span().start,
+                            format!(
+                                "armature: unknown joint '{name}' in {} (movable joints: {})",
+                                self.urdf.display(),
+                                self.robot
+                                    .joints()
+                                    .iter()
+                                    .map(|j| j.name.as_str())
+                                    .collect::<Vec<_>>()
+                                    .join(", ")
+                            ),
+                        )
+                    })?;
+                    if v.0 < 0.0 {
+                        return Err(negative(a.span().start));
+                    }
+                    out[j] = v.0;
+                }
+                Ok(out)
+            }
+        }
+    }
+
     /// `home`, checked against the joints; the middle of the limits without one.
     fn home(&self, home: &Option<Spanned<Vec<Finite>>>) -> Result<Vec<f64>, SceneError> {
         Ok(match home {
@@ -371,6 +414,7 @@ impl RobotModel {
             urdf: &urdf,
         };
         let home = reader.home(&spec.home)?;
+        let armature = reader.armature(&spec.armature)?;
         let gripper = reader.gripper(&spec.gripper_links)?;
         let hand = reader.hand(&home, &spec.hand)?;
         let mut allowed = reader.allowed(&spec.allowed_self_collisions)?;
@@ -423,6 +467,7 @@ impl RobotModel {
         .map_err(|e| reader.file.err(spec.urdf.span().start, e))?;
         reader.link_spheres(&spec.link_spheres, &mut spheres)?;
         spheres.sort_by_key(|s| s.link);
+        let robot = robot.with_armature(&armature);
         let mut model =
             Self::assemble(robot, urdf, tcp, home, spheres, gripper, &allowed, warnings);
         model.hand = hand;

@@ -435,3 +435,51 @@ fn tool_down_grasps_in_front_of_the_panda_are_reachable_at_every_yaw() {
         Scene::load(&path).unwrap_or_else(|e| panic!("yaw {yaw}: {e}"));
     }
 }
+
+/// `armature`: one number for every joint or a table by name; it reaches the model's joints
+/// (so M, the computed torque and the plants); a negative value or an unknown joint is refused
+/// with the place.
+#[test]
+fn armature_is_read_per_joint_and_bad_values_are_refused_with_the_place() {
+    let dir = std::env::temp_dir().join(format!("spin-scene-armature-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let repo = scenes_dir().join("..");
+    let head = format!(
+        "urdf = \"{}\"\ntcp = \"ee\"\n",
+        repo.join("robots/planar-r2.urdf").display()
+    );
+    let load = |tag: &str, armature: &str| {
+        let path = dir.join(format!("{tag}.toml"));
+        std::fs::write(&path, format!("{head}armature = {armature}\n")).unwrap();
+        spin_scene::RobotModel::load(&path)
+    };
+    let of = |m: spin_scene::RobotModel| -> Vec<f64> {
+        m.robot.joints().iter().map(|j| j.armature).collect()
+    };
+    assert_eq!(of(load("all", "0.028").unwrap()), [0.028, 0.028]);
+    assert_eq!(of(load("one", "{ y = 0.5 }").unwrap()), [0.0, 0.5]);
+    let unset = spin_scene::RobotModel::load(&{
+        let path = dir.join("unset.toml");
+        std::fs::write(&path, &head).unwrap();
+        path
+    });
+    assert_eq!(of(unset.unwrap()), [0.0, 0.0]);
+    let e = load("negative", "-0.1").unwrap_err().to_string();
+    assert!(
+        e.contains("negative.toml:3:") && e.contains("armature must be ≥ 0"),
+        "{e}"
+    );
+    let e = load("ghost", "{ x = 0.1, elbow = 0.1 }")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("ghost.toml:3:") && e.contains("unknown joint 'elbow'") && e.contains("x, y"),
+        "{e}"
+    );
+    let e = load("word", "\"lots\"").unwrap_err().to_string();
+    assert!(
+        e.contains("word.toml:3:") && e.contains("a number (every joint's armature"),
+        "{e}"
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}

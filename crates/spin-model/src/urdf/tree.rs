@@ -257,6 +257,7 @@ impl Builder<'_> {
             limits,
             damping,
             friction,
+            armature: 0.0,
             mimic: None,
             child_link,
         })

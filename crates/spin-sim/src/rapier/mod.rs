@@ -7,8 +7,9 @@
 //! `±τ a` on the child and parent bodies of joint `i` (a force pair `±f a` at the joint origin
 //! for a prismatic joint) projects to exactly `τ` on that degree of freedom and to zero on every
 //! other (`Jᵀ` of a couple across one joint), so the torques are applied that way. Rapier's
-//! default multibody joint damping (0.1) is set to zero, link colliders carry no mass (the
-//! inertias are the URDF's, set explicitly), and contacts between the arm's own links are off
+//! default multibody joint damping (0.1) is set to zero, each joint's armature is the robot
+//! file's (as in the model's `M`, [`spin_model::Joint::armature`]), link colliders carry no
+//! mass (the inertias are the URDF's, set explicitly), and contacts between the arm's own links are off
 //! (self-collision is the controller's business).
 //!
 //! The targets' objects are dynamic bodies (mass and friction from the scene file, defaults
@@ -160,8 +161,8 @@ pub struct RapierSim {
 }
 
 impl RapierSim {
-    /// Puts the multibody at the state's `q` (velocities zero), zeroes its joint damping and
-    /// turns off contacts between its own links.
+    /// Puts the multibody at the state's `q` (velocities zero), zeroes its joint damping, sets
+    /// its joints' armature and turns off contacts between its own links.
     fn set_state(&mut self) {
         let Some(&(_, _, root)) = self.bodies.first() else {
             return;
@@ -181,6 +182,10 @@ impl RapierSim {
             .get_mut(root)
             .expect("the arm's multibody");
         mb.damping_mut().fill(0.0);
+        // The drives' rotors, as the model's M has them (MuJoCo's `armature`, rapier's too).
+        for (joint, &slot) in self.model.joints().iter().zip(&slots) {
+            mb.armature_mut()[slot] = joint.armature;
+        }
         mb.set_self_contacts_enabled(false);
         let mut disp = vec![0.0; mb.ndofs()];
         for (j, &slot) in slots.iter().enumerate() {

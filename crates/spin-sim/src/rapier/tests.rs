@@ -150,3 +150,34 @@ fn a_closed_hand_pinches_the_mug_with_normals_towards_each_finger() {
     assert!(sim.pinches(mug));
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// The robot's armature is the plant's as well as the model's: computed torque from a model
+/// with 0.5 kg·m² on every joint (25–250× the Panda's wrist links) makes rapier's arm follow
+/// a commanded q̈ as it does without armature. With rapier's armature left at 0 the same
+/// torques over-drive the arm (measured: joint 1 at 0.0170 rad after 0.2 s against 0.0100).
+#[test]
+fn the_plant_has_the_models_armature() {
+    let mut scene = Scene::load(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/shelf-l.toml"),
+    )
+    .unwrap();
+    let n = scene.start.len();
+    let fingers = scene.robot.hand.as_ref().unwrap().joints.clone();
+    scene.robot.robot = scene.robot.robot.with_armature(&vec![0.5; n]);
+    let mut sim = RapierSim::new(&scene, scene.start.clone(), 1e-3);
+    let qdd: Vec<f64> = (0..n)
+        .map(|j| if j % 2 == 0 { 0.5 } else { -0.5 })
+        .collect();
+    let steps = 200;
+    for _ in 0..steps {
+        sim.step(&qdd).unwrap();
+    }
+    let t = steps as f64 * 1e-3;
+    for (j, a) in qdd.iter().enumerate().filter(|(j, _)| !fingers.contains(j)) {
+        let want = scene.start[j] + 0.5 * a * t * t;
+        let got = sim.state().q[j];
+        // ½ a t² = 0.01 rad; the semi-implicit Euler steps add a·t·dt/2 = 5e-5 and the
+        // solver's constraint softness a little more: 1e-3 is a tenth of the motion.
+        assert!((got - want).abs() < 1e-3, "joint {j}: {got} vs {want}");
+    }
+}
