@@ -228,7 +228,10 @@ fn draft_for(
     let light = lightest_joint(&robot, &arm, &home);
     if let Some((j, inertia)) = light {
         notes.push(format!(
-            "armature: not set (a URDF cannot say it); the arm's lightest joint '{}' moves              {inertia:.1e} kg·m² at home (under {LIGHT_JOINT:.0e}): without its servo's              reflected rotor inertia, contacts and the hand's motor spin it in the dynamic and              rapier backends. Set `armature` to the drives' (the SO-101's STS3215: 0.028)",
+            "armature: not set (a URDF cannot say it); the arm's lightest joint '{}' moves \
+             {inertia:.1e} kg·m² at home (under {LIGHT_JOINT:.0e}): without its servo's \
+             reflected rotor inertia, contacts and the hand's motor spin it in the dynamic and \
+             rapier backends. Set `armature` to the drives' (the SO-101's STS3215: 0.028)",
             robot.joints()[j].name
         ));
     }
@@ -486,17 +489,12 @@ fn approach_axis(
 /// Franka Hand's TCP sits between its fingertip pads.
 const FINGERTIP_DEPTH: f64 = 0.02;
 
-/// How far (m) a claw's TCP is put from its fixed jaw's face, on the moving jaw's side,
-/// where the open moving jaw does not reach the TCP's depth (else the TCP goes midway
-/// between the two jaws' faces): an object up to 4 cm across then lies between the jaws,
-/// not under the fixed one.
-const JAW_GAP: f64 = 0.02;
-
 /// The `tcp_offset` that makes the TCP's z the approach axis `axis` (and, for a TCP that
 /// was not named, moves it along that axis to [`FINGERTIP_DEPTH`] short of the jaws' tips:
 /// the farthest point of the fingers' and the fixed jaw's spheres, and for a claw midway
 /// between its fixed jaw's face and the moving jaw's at that depth, in the posture of
-/// `data`, or [`JAW_GAP`] off the fixed one), or `None` if the TCP's frame already is that.
+/// `data`, or, where the moving jaw does not reach that depth, where the axis is farthest from
+/// both jaws ([`widest_gap`])), or `None` if the TCP's frame already is that.
 #[allow(clippy::too_many_arguments)]
 fn tcp_offset(
     robot: &Robot,
@@ -592,10 +590,14 @@ fn tcp_offset(
                         (moving_face - face) * 100.0
                     );
                 } else {
-                    place += open * (face + JAW_GAP);
+                    // The open moving jaw swings back past that depth (the Z1's, open 60°):
+                    // the TCP goes where the approach axis, from FINGERTIP_DEPTH above it to
+                    // the tips, is farthest from both jaws.
+                    let gap = widest_gap(&jaws, &local, &open, along, face);
+                    place += open * gap;
                     said += &format!(
-                        ", {} cm off the fixed jaw's face toward the moving jaw",
-                        JAW_GAP * 100.0
+                        ", {:.1} cm off the fixed jaw's face, where the axis is farthest from both jaws",
+                        (gap - face) * 100.0
                     );
                 }
             }
@@ -615,6 +617,49 @@ fn tcp_offset(
     ));
     Some(offset)
 }
+
+/// Where (along `open`, beyond the fixed jaw's `face`, in [`GAP_STEP`] steps out to
+/// [`GAP_SEARCH`]) a TCP at depth `along` on the approach axis `local` is farthest from the
+/// jaws (points with radii, in the TCP link's frame): the clearance of the axis from
+/// [`FINGERTIP_DEPTH`] above that depth to as far below, the object's place between the jaws.
+/// On the Unitree Z1's claw, open 60°, that is 3.5 cm off the fixed face: the scaled shelf's
+/// objects are then cleared by 15.5 mm (0.5 mm at 2 cm off it).
+fn widest_gap(
+    jaws: &[(Vector3<f64>, f64, bool)],
+    local: &Vector3<f64>,
+    open: &Vector3<f64>,
+    along: f64,
+    face: f64,
+) -> f64 {
+    let clearance = |x: f64| {
+        jaws.iter()
+            .map(|(p, r, _)| {
+                let t = p
+                    .dot(local)
+                    .clamp(along - FINGERTIP_DEPTH, along + FINGERTIP_DEPTH);
+                (p - local * t - open * x).norm() - r
+            })
+            .fold(f64::INFINITY, f64::min)
+    };
+    let steps = (GAP_SEARCH / GAP_STEP).round() as usize;
+    (1..=steps)
+        .map(|k| face + k as f64 * GAP_STEP)
+        .map(|x| (x, clearance(x)))
+        .fold((face + GAP_STEP, f64::NEG_INFINITY), |best, (x, c)| {
+            if c > best.1 {
+                (x, c)
+            } else {
+                best
+            }
+        })
+        .0
+}
+
+/// The step (m) of [`widest_gap`]'s search.
+const GAP_STEP: f64 = 0.001;
+
+/// How far off the fixed jaw's face (m) [`widest_gap`] looks.
+const GAP_SEARCH: f64 = 0.1;
 
 /// The hand, if the wrist moves finger joints: their closed limit is the one that brings
 /// their spheres nearest the approach axis.
@@ -1405,6 +1450,27 @@ mod tests {
         assert!(tool.trans.x > 0.3 && tool.trans.z > 0.2, "{:?}", tool.trans);
     }
 
+    /// A claw whose open moving jaw swings back above the TCP's depth (the Z1's) gets its TCP
+    /// where the approach axis is farthest from both jaws: here a fixed face at x = −0.01 m
+    /// and the moving jaw's at x = 0.07 m, 0.5–6 cm above the TCP's depth, give the middle,
+    /// x = 0.03 m (the rule before put it 2 cm off the fixed face, at 0.01 m).
+    #[test]
+    fn a_claw_open_past_the_tcp_depth_gets_the_tcp_in_the_widest_gap() {
+        let (local, open) = (Vector3::z(), Vector3::x());
+        let along = 0.11;
+        let mut jaws = Vec::new();
+        for k in 0..=40 {
+            let depth = 0.09 + 0.001 * k as f64;
+            jaws.push((Vector3::new(-0.01, 0.0, depth), 0.0, true));
+        }
+        for k in 0..=55 {
+            let depth = 0.05 + 0.001 * k as f64;
+            jaws.push((Vector3::new(0.07, 0.0, depth), 0.0, false));
+        }
+        let gap = widest_gap(&jaws, &local, &open, along, -0.01);
+        assert!((gap - 0.03).abs() < 1e-9, "{gap}");
+    }
+
     /// A joint moving less than [`LIGHT_JOINT`] at home is said to need its drive's armature
     /// (the UR5e's wrist 3, 1.3e-4 kg·m²); the Panda's lightest, joint 7 at 6.8e-3, is not.
     #[test]
@@ -1502,7 +1568,7 @@ mod tests {
     /// between the fixed jaw's face and the open moving jaw's (the Panda with its right
     /// finger made a fixed jaw: tips at 0.1104 m, the fixed face at y = −0.01 m, the moving
     /// face at y = 0.0392 m, the finger open 2 % short of its 0.04 m limit: y = 0.0146 m;
-    /// before, [`JAW_GAP`] off the fixed face, y = 0.01 m).
+    /// before, 2 cm off the fixed face, y = 0.01 m).
     #[test]
     fn a_claw_gets_its_tcp_between_the_jaws_near_their_tips() {
         let dir = std::env::temp_dir().join(format!("spin-claw-{}", std::process::id()));
