@@ -74,16 +74,29 @@ pub struct Hand {
     pub force: f64,
 }
 
-/// The link pairs the hand's finger joints both move (each by its own joint): jaws close on
-/// each other by design (on the object, or on nothing), so they are not a self-collision —
-/// MoveIt's setup assistant finds them "never" or "adjacent" for the same reason.
+/// The link pairs the hand's finger joints both move (each by its own joint), and each such
+/// link with the palm (the links rigid with the one the fingers are mounted on): jaws close
+/// on each other by design (on the object, or on nothing), and a finger's servo keeps it off
+/// its own palm within its limits, so neither is a self-collision — MoveIt's setup assistant
+/// finds them "never" or "adjacent" for the same reason. (The Kinova JACO2's fingertips sat
+/// 14 mm from its wrist's fitted spheres with the hand open, and that barrier closed them
+/// onto the object before the grasp.)
 fn finger_link_pairs(robot: &Robot, fingers: &[usize]) -> Vec<(usize, usize)> {
     let moved: Vec<usize> = (0..robot.links().len())
         .filter(|&l| fingers.iter().any(|&j| robot.supports(j, l)))
         .collect();
+    let mounts: Vec<Option<usize>> = fingers
+        .iter()
+        .map(|&j| robot.joints()[j].parent)
+        .filter(|p| p.is_none_or(|p| !fingers.contains(&p)))
+        .collect();
+    let palm: Vec<usize> = (0..robot.links().len())
+        .filter(|&l| !moved.contains(&l) && mounts.contains(&robot.links()[l].joint))
+        .collect();
     let mut pairs = Vec::new();
     for (k, &a) in moved.iter().enumerate() {
         pairs.extend(moved[k + 1..].iter().map(|&b| (a.min(b), a.max(b))));
+        pairs.extend(palm.iter().map(|&b| (a.min(b), a.max(b))));
     }
     pairs
 }
@@ -629,4 +642,39 @@ pub fn check_configuration(robot: &Robot, q: &[f64]) -> Result<(), String> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The xArm Gripper's linkage: its six joints' links pair with each other and with the
+    /// palm (the gripper base and the links rigid with it, link7 among them), never with the
+    /// arm before the wrist.
+    #[test]
+    fn finger_links_never_pair_with_each_other_or_their_palm() {
+        let urdf = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../robots/xarm7.urdf");
+        let robot = Robot::from_urdf_file(&urdf).unwrap();
+        let joint = |n: &str| robot.joint_index(n).unwrap();
+        let link = |n: &str| robot.link_index(n).unwrap();
+        let fingers: Vec<usize> = [
+            "drive_joint",
+            "left_finger_joint",
+            "left_inner_knuckle_joint",
+            "right_outer_knuckle_joint",
+            "right_finger_joint",
+            "right_inner_knuckle_joint",
+        ]
+        .map(joint)
+        .to_vec();
+        let pairs = finger_link_pairs(&robot, &fingers);
+        let has = |a: &str, b: &str| {
+            let (a, b) = (link(a), link(b));
+            pairs.contains(&(a.min(b), a.max(b)))
+        };
+        assert!(has("left_finger", "right_finger"));
+        assert!(has("left_finger", "xarm_gripper_base_link"));
+        assert!(has("right_inner_knuckle", "link7"));
+        assert!(!has("left_finger", "link6") && !has("link7", "xarm_gripper_base_link"));
+    }
 }
