@@ -30,7 +30,8 @@ enum Source {
 /// Pickling carries what the robot was made of and rebuilds it from that: a robot from
 /// `Robot.from_urdf` its file's absolute path (unpickling reads the file again: it must be
 /// there), one from `Robot.from_urdf_string` the URDF text itself, one from `Scene.robot` its
-/// scene (pickled as a scene is). A robot has no state of its own beyond its model (the
+/// scene (pickled as a scene is), one from `with_armature` its base robot and the armature.
+/// A robot has no state of its own beyond its model (the
 /// workspace is scratch): the copy gives the same poses, Jacobians and dynamics.
 #[pyclass(module = "spin_sa")]
 pub(crate) struct Robot {
@@ -106,8 +107,9 @@ impl Robot {
             .map_err(model_error)
     }
 
-    /// Pickles as `Robot.from_urdf(absolute path)`, `Robot.from_urdf_string(text)` or
-    /// `getattr(scene, "robot")`, after what it was made of.
+    /// Pickles as `Robot.from_urdf(absolute path)`, `Robot.from_urdf_string(text)`,
+    /// `getattr(scene, "robot")` or `Robot.with_armature(base, armature)`, after what it was
+    /// made of.
     fn __reduce__<'py>(
         &self,
         py: Python<'py>,

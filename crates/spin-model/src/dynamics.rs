@@ -153,8 +153,9 @@ pub fn crba<'d>(robot: &Robot, data: &'d mut RobotData, q: &[f64]) -> &'d nalgeb
 /// `qacc_smooth` with no passive forces.
 ///
 /// # Errors
-/// [`DynamicsError::SingularInertia`] when a joint's articulated inertia `D = Sᵀ I^A S` is not
-/// positive (a massless subtree), where `q̈` is undefined.
+/// [`DynamicsError::SingularInertia`] when a joint's articulated inertia
+/// `D = Sᵀ I^A S + armature` is not positive (a massless subtree without a rotor), where `q̈`
+/// is undefined.
 pub fn aba<'d>(
     robot: &Robot,
     data: &'d mut RobotData,

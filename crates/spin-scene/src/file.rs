@@ -300,7 +300,8 @@ pub struct RobotFile {
     #[serde(default)]
     pub length_scale: Option<Spanned<Finite>>,
     /// Reflected rotor inertia of the joints' drives (kg·m², or kg for a prismatic joint):
-    /// one number for every joint, or a table by joint name (those not named: 0). MuJoCo's
+    /// one number for every joint but the mimic followers (driven through their leader's
+    /// drive: 0), or a table by joint name (those not named: 0). MuJoCo's
     /// `armature`; a URDF cannot say it. It is part of the model's `M` (so of the computed
     /// torque) and of the dynamic and rapier plants. A geared servo's can be many times its
     /// link's inertia: without it a light wrist is spun by every contact and by its hand's

@@ -489,12 +489,17 @@ fn approach_axis(
 /// Franka Hand's TCP sits between its fingertip pads.
 const FINGERTIP_DEPTH: f64 = 0.02;
 
+/// How far (m) a claw's TCP is put from its fixed jaw's face, on its open side, where no
+/// point of the moving jaw is on that side ([`widest_gap`] has nothing to centre between).
+const JAW_GAP: f64 = 0.02;
+
 /// The `tcp_offset` that makes the TCP's z the approach axis `axis` (and, for a TCP that
 /// was not named, moves it along that axis to [`FINGERTIP_DEPTH`] short of the jaws' tips:
 /// the farthest point of the fingers' and the fixed jaw's spheres, and for a claw midway
 /// between its fixed jaw's face and the moving jaw's at that depth, in the posture of
-/// `data`, or, where the moving jaw does not reach that depth, where the axis is farthest from
-/// both jaws ([`widest_gap`])), or `None` if the TCP's frame already is that.
+/// `data`, or, where the moving jaw does not reach that depth or its face there is not past the
+/// fixed one's, where the axis is farthest from both jaws ([`widest_gap`]), else [`JAW_GAP`]
+/// off the fixed face), or `None` if the TCP's frame already is that.
 #[allow(clippy::too_many_arguments)]
 fn tcp_offset(
     robot: &Robot,
@@ -589,15 +594,21 @@ fn tcp_offset(
                         ", midway between the fixed jaw's face and the moving jaw's ({:.1} cm apart)",
                         (moving_face - face) * 100.0
                     );
-                } else {
+                } else if let Some(gap) = widest_gap(&jaws, &local, &open, along, face) {
                     // The open moving jaw swings back past that depth (the Z1's, open 60°):
                     // the TCP goes where the approach axis, from FINGERTIP_DEPTH above it to
                     // the tips, is farthest from both jaws.
-                    let gap = widest_gap(&jaws, &local, &open, along, face);
                     place += open * gap;
                     said += &format!(
                         ", {:.1} cm off the fixed jaw's face, where the axis is farthest from both jaws",
                         (gap - face) * 100.0
+                    );
+                } else {
+                    place += open * (face + JAW_GAP);
+                    said += &format!(
+                        ", {} cm off the fixed jaw's face toward the moving jaw (the moving jaw is \
+                         not on that side)",
+                        JAW_GAP * 100.0
                     );
                 }
             }
@@ -618,19 +629,27 @@ fn tcp_offset(
     Some(offset)
 }
 
-/// Where (along `open`, beyond the fixed jaw's `face`, in [`GAP_STEP`] steps out to
-/// [`GAP_SEARCH`]) a TCP at depth `along` on the approach axis `local` is farthest from the
-/// jaws (points with radii, in the TCP link's frame): the clearance of the axis from
+/// Where (along `open`, stepping out from the fixed jaw's `face` by [`GAP_STEP`], at most
+/// [`GAP_SEARCH`]) a TCP at depth `along` on the approach axis `local` is first farthest from
+/// the jaws (points with radii, in the TCP link's frame): the clearance of the axis from
 /// [`FINGERTIP_DEPTH`] above that depth to as far below, the object's place between the jaws.
-/// On the Unitree Z1's claw, open 60°, that is 3.5 cm off the fixed face: the scaled shelf's
-/// objects are then cleared by 15.5 mm (0.5 mm at 2 cm off it).
+/// The first local maximum, not the largest: past the moving jaw the clearance grows again.
+/// `None` if no point of the moving jaw lies on the open side of the face. On the Unitree
+/// Z1's claw, open 60°, that is 4.1 cm off the fixed face, and the scaled shelf's objects
+/// are cleared by 12.6 mm (0.5 mm at 2 cm off it).
 fn widest_gap(
     jaws: &[(Vector3<f64>, f64, bool)],
     local: &Vector3<f64>,
     open: &Vector3<f64>,
     along: f64,
     face: f64,
-) -> f64 {
+) -> Option<f64> {
+    if !jaws
+        .iter()
+        .any(|(p, _, fixed)| !fixed && p.dot(open) > face)
+    {
+        return None;
+    }
     let clearance = |x: f64| {
         jaws.iter()
             .map(|(p, r, _)| {
@@ -642,17 +661,16 @@ fn widest_gap(
             .fold(f64::INFINITY, f64::min)
     };
     let steps = (GAP_SEARCH / GAP_STEP).round() as usize;
-    (1..=steps)
-        .map(|k| face + k as f64 * GAP_STEP)
-        .map(|x| (x, clearance(x)))
-        .fold((face + GAP_STEP, f64::NEG_INFINITY), |best, (x, c)| {
-            if c > best.1 {
-                (x, c)
-            } else {
-                best
-            }
-        })
-        .0
+    let mut best = (face + GAP_STEP, clearance(face + GAP_STEP));
+    for k in 2..=steps {
+        let x = face + k as f64 * GAP_STEP;
+        let c = clearance(x);
+        if c <= best.1 {
+            break;
+        }
+        best = (x, c);
+    }
+    Some(best.0)
 }
 
 /// The step (m) of [`widest_gap`]'s search.
@@ -1039,8 +1057,9 @@ fn render(
     }
     let _ = writeln!(
         t,
-        "# The drives' reflected rotor inertia (kg·m²; MuJoCo's armature), one number or a\n\
-         # table by joint name; the URDF cannot say it. Set it for geared servos on light links:\n\
+        "# The drives' reflected rotor inertia (kg·m², kg for a prismatic joint; MuJoCo's\n\
+         # armature), one number (mimic followers get 0) or a table by joint name; the URDF\n\
+         # cannot say it. Set it for geared servos on light links:\n\
          # armature = 0.028"
     );
     let _ = writeln!(
@@ -1451,24 +1470,36 @@ mod tests {
     }
 
     /// A claw whose open moving jaw swings back above the TCP's depth (the Z1's) gets its TCP
-    /// where the approach axis is farthest from both jaws: here a fixed face at x = −0.01 m
-    /// and the moving jaw's at x = 0.07 m, 0.5–6 cm above the TCP's depth, give the middle,
-    /// x = 0.03 m (the rule before put it 2 cm off the fixed face, at 0.01 m).
+    /// where the approach axis is farthest from both jaws, between them: a fixed face at
+    /// x = −0.01 m and the moving jaw at x = m, at `depths` (the TCP at 0.11 m), give the
+    /// middle — also for a narrow claw, where the farthest point of the search lies beyond
+    /// the moving jaw (the first version chose 0.09 m there), and for a jaw wholly above the
+    /// axis segment; no moving point on the open side gives `None` (the caller's 2 cm). The
+    /// rule before put it 2 cm off the fixed face, at 0.01 m, whatever the claw.
     #[test]
     fn a_claw_open_past_the_tcp_depth_gets_the_tcp_in_the_widest_gap() {
         let (local, open) = (Vector3::z(), Vector3::x());
         let along = 0.11;
-        let mut jaws = Vec::new();
-        for k in 0..=40 {
-            let depth = 0.09 + 0.001 * k as f64;
-            jaws.push((Vector3::new(-0.01, 0.0, depth), 0.0, true));
+        let claw = |m: f64, depths: std::ops::RangeInclusive<usize>| {
+            let mut jaws: Vec<(Vector3<f64>, f64, bool)> = (0..=40)
+                .map(|k| (Vector3::new(-0.01, 0.0, 0.09 + 0.001 * k as f64), 0.0, true))
+                .collect();
+            jaws.extend(depths.map(|k| (Vector3::new(m, 0.0, 0.001 * k as f64), 0.0, false)));
+            widest_gap(&jaws, &local, &open, along, -0.01)
+        };
+        for (m, depths, middle) in [
+            (0.07, 50..=105, 0.03),
+            (0.03, 50..=105, 0.01),
+            (0.05, 50..=105, 0.02),
+        ] {
+            let gap = claw(m, depths).unwrap();
+            assert!((gap - middle).abs() < 1e-9, "moving jaw at {m}: {gap}");
         }
-        for k in 0..=55 {
-            let depth = 0.05 + 0.001 * k as f64;
-            jaws.push((Vector3::new(0.07, 0.0, depth), 0.0, false));
-        }
-        let gap = widest_gap(&jaws, &local, &open, along, -0.01);
-        assert!((gap - 0.03).abs() < 1e-9, "{gap}");
+        // A jaw from 0 to 3 cm deep, 6 cm above the segment: between the jaws, not past them.
+        let gap = claw(0.07, 0..=30).unwrap();
+        assert!(gap > -0.01 && gap < 0.07, "{gap}");
+        // Every moving point on the fixed side of the face: nothing to centre between.
+        assert_eq!(claw(-0.05, 50..=105), None);
     }
 
     /// A joint moving less than [`LIGHT_JOINT`] at home is said to need its drive's armature

@@ -272,15 +272,22 @@ impl RobotFileReader<'_> {
         let Some(a) = armature else {
             return Ok(vec![0.0; n]);
         };
-        let negative = |at: usize| {
+        let negative = |at: usize, what: &str| {
             self.file.err(
                 at,
-                "armature must be ≥ 0 (a reflected rotor inertia, kg·m² or kg)",
+                format!("armature{what} must be ≥ 0 (a reflected rotor inertia, kg·m² or kg)"),
             )
         };
         match a.get_ref() {
-            file::Armature::All(v) if v.0 < 0.0 => Err(negative(a.span().start)),
-            file::Armature::All(v) => Ok(vec![v.0; n]),
+            file::Armature::All(v) if v.0 < 0.0 => Err(negative(a.span().start, "")),
+            // A mimic follower is driven through its leader's drive: no rotor of its own
+            // (the xArm gripper's five passive knuckles).
+            file::Armature::All(v) => Ok(self
+                .robot
+                .joints()
+                .iter()
+                .map(|j| if j.mimic.is_some() { 0.0 } else { v.0 })
+                .collect()),
             file::Armature::Joints(by_name) => {
                 let mut out = vec![0.0; n];
                 for (name, v) in by_name {
@@ -300,7 +307,7 @@ impl RobotFileReader<'_> {
                         )
                     })?;
                     if v.0 < 0.0 {
-                        return Err(negative(a.span().start));
+                        return Err(negative(a.span().start, &format!(" of '{name}'")));
                     }
                     out[j] = v.0;
                 }

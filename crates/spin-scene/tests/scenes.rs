@@ -469,12 +469,38 @@ fn armature_is_read_per_joint_and_bad_values_are_refused_with_the_place() {
         e.contains("negative.toml:3:") && e.contains("armature must be ≥ 0"),
         "{e}"
     );
+    let e = load("minus", "{ y = -0.5 }").unwrap_err().to_string();
+    assert!(
+        e.contains("minus.toml:3:") && e.contains("armature of 'y' must be ≥ 0"),
+        "{e}"
+    );
     let e = load("ghost", "{ x = 0.1, elbow = 0.1 }")
         .unwrap_err()
         .to_string();
     assert!(
         e.contains("ghost.toml:3:") && e.contains("unknown joint 'elbow'") && e.contains("x, y"),
         "{e}"
+    );
+    // One number leaves the mimic followers at 0: the Panda's second finger follows the first.
+    let original = std::fs::read_to_string(repo.join("robots/panda.toml")).unwrap();
+    let panda = dir.join("panda.toml");
+    std::fs::write(
+        &panda,
+        original.replacen(
+            "urdf = \"panda.urdf\"",
+            &format!(
+                "urdf = \"{}\"\narmature = 0.03",
+                repo.join("robots/panda.urdf").display()
+            ),
+            1,
+        ),
+    )
+    .unwrap();
+    let panda = of(spin_scene::RobotModel::load(&panda).unwrap());
+    assert_eq!(panda[..8], [0.03; 8]);
+    assert_eq!(
+        panda[8], 0.0,
+        "panda_finger_joint2 mimics panda_finger_joint1"
     );
     let e = load("word", "\"lots\"").unwrap_err().to_string();
     assert!(

@@ -9,7 +9,9 @@ use spin_model::{aba, bias_forces, crba, Robot, RobotData};
 /// limits, so that one mismatch means the same on a 1 kg desk arm as on an 18 kg Panda.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Mismatch {
-    /// Every plant link inertia is the model's times this (1 = no mismatch).
+    /// Every plant link inertia is the model's times this (1 = no mismatch); the drives'
+    /// armature is not scaled (it is the motor's, not the link's), so on a joint whose
+    /// armature outweighs its link the mismatch in `M_jj` is that much smaller.
     pub inertia_scale: f64,
     /// Viscous joint friction as a rate (1/s): joint j's coefficient is this times the
     /// plant's joint-space inertia `M_jj` at the start posture (N·m·s/rad, N·s/m), so a

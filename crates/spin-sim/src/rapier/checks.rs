@@ -4,15 +4,24 @@
 use super::*;
 
 impl RapierSim {
-    /// Kinetic plus gravitational energy of every dynamic body (J).
+    /// Kinetic plus gravitational energy of every dynamic body, plus the drives' rotors'
+    /// `Σ ½ armature_j q̇_j²` (J): the joint torques' work feeds those too.
     pub(super) fn mechanical_energy(&self) -> f64 {
         let g = self.world.gravity;
         let dt = self.dt;
+        let rotors: f64 = self
+            .model
+            .joints()
+            .iter()
+            .zip(&self.state.qd)
+            .map(|(j, v)| 0.5 * j.armature * v * v)
+            .sum();
         self.world
             .rigid_bodies()
             .filter(|(_, b)| b.is_dynamic())
             .map(|(_, b)| b.kinetic_energy() + b.gravitational_potential_energy(dt, g))
-            .sum()
+            .sum::<f64>()
+            + rotors
     }
 
     /// [`Fault::Physics`] when two colliders interpenetrate by more than

@@ -152,7 +152,7 @@ fn a_closed_hand_pinches_the_mug_with_normals_towards_each_finger() {
 }
 
 /// The robot's armature is the plant's as well as the model's: computed torque from a model
-/// with 0.5 kg·m² on every joint (25–250× the Panda's wrist links) makes rapier's arm follow
+/// with 0.1–0.9 kg·m² on the joints (15–130× the Panda's wrist link) makes rapier's arm follow
 /// a commanded q̈ as it does without armature. With rapier's armature left at 0 the same
 /// torques over-drive the arm (measured: joint 1 at 0.0170 rad after 0.2 s against 0.0100).
 #[test]
@@ -163,7 +163,9 @@ fn the_plant_has_the_models_armature() {
     .unwrap();
     let n = scene.start.len();
     let fingers = scene.robot.hand.as_ref().unwrap().joints.clone();
-    scene.robot.robot = scene.robot.robot.with_armature(&vec![0.5; n]);
+    // A different value per joint, so that a wrong slot would show.
+    let armature: Vec<f64> = (0..n).map(|j| 0.1 * (j + 1) as f64).collect();
+    scene.robot.robot = scene.robot.robot.with_armature(&armature);
     let mut sim = RapierSim::new(&scene, scene.start.clone(), 1e-3);
     let qdd: Vec<f64> = (0..n)
         .map(|j| if j % 2 == 0 { 0.5 } else { -0.5 })
