@@ -334,16 +334,49 @@ pub struct RobotFile {
 }
 
 /// A robot file's `armature`: every joint's, or some joints' by name.
-#[derive(Debug, Deserialize)]
-#[serde(
-    untagged,
-    expecting = "a number (every joint's armature, kg·m²) or a table of numbers by joint name"
-)]
+#[derive(Debug)]
 pub enum Armature {
     /// The same for every joint.
     All(Finite),
-    /// By joint name.
-    Joints(std::collections::BTreeMap<String, Finite>),
+    /// By joint name, each value with its place in the file.
+    Joints(Vec<(String, Spanned<Finite>)>),
+}
+
+impl<'de> Deserialize<'de> for Armature {
+    /// A number, or a table of numbers by joint name (by hand rather than `untagged`, which
+    /// would lose each entry's place and the number's own error).
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Visit;
+        impl<'de> serde::de::Visitor<'de> for Visit {
+            type Value = Armature;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str(
+                    "a number (every joint's armature, kg·m²) or a table of numbers by joint name",
+                )
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<Armature, E> {
+                Finite::deserialize(serde::de::value::F64Deserializer::<E>::new(v))
+                    .map(Armature::All)
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<Armature, E> {
+                self.visit_f64(v as f64)
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Armature, E> {
+                self.visit_f64(v as f64)
+            }
+            fn visit_map<M: serde::de::MapAccess<'de>>(
+                self,
+                mut m: M,
+            ) -> Result<Armature, M::Error> {
+                let mut joints = Vec::new();
+                while let Some((name, value)) = m.next_entry::<String, Spanned<Finite>>()? {
+                    joints.push((name, value));
+                }
+                Ok(Armature::Joints(joints))
+            }
+        }
+        d.deserialize_any(Visit)
+    }
 }
 
 /// Sphere fitting: voxel size and slack (m), see `spin_scene::fit::FitOptions`.

@@ -293,7 +293,7 @@ impl RobotFileReader<'_> {
                 for (name, v) in by_name {
                     let j = self.robot.joint_index(name).ok_or_else(|| {
                         self.file.err(
-                            a.span().start,
+                            v.span().start,
                             format!(
                                 "armature: unknown joint '{name}' in {} (movable joints: {})",
                                 self.urdf.display(),
@@ -306,10 +306,10 @@ impl RobotFileReader<'_> {
                             ),
                         )
                     })?;
-                    if v.0 < 0.0 {
-                        return Err(negative(a.span().start, &format!(" of '{name}'")));
+                    if v.get_ref().0 < 0.0 {
+                        return Err(negative(v.span().start, &format!(" of '{name}'")));
                     }
-                    out[j] = v.0;
+                    out[j] = v.get_ref().0;
                 }
                 Ok(out)
             }

@@ -471,14 +471,22 @@ fn armature_is_read_per_joint_and_bad_values_are_refused_with_the_place() {
     );
     let e = load("minus", "{ y = -0.5 }").unwrap_err().to_string();
     assert!(
-        e.contains("minus.toml:3:") && e.contains("armature of 'y' must be ≥ 0"),
+        e.contains("minus.toml:3:18") && e.contains("armature of 'y' must be ≥ 0"),
+        "{e}"
+    );
+    // A table of its own: the entry's line.
+    let path = dir.join("section.toml");
+    std::fs::write(&path, format!("{head}\n[armature]\nx = 0.1\nelbow = 0.2\n")).unwrap();
+    let e = spin_scene::RobotModel::load(&path).unwrap_err().to_string();
+    assert!(
+        e.contains("section.toml:6:9") && e.contains("unknown joint 'elbow'"),
         "{e}"
     );
     let e = load("ghost", "{ x = 0.1, elbow = 0.1 }")
         .unwrap_err()
         .to_string();
     assert!(
-        e.contains("ghost.toml:3:") && e.contains("unknown joint 'elbow'") && e.contains("x, y"),
+        e.contains("ghost.toml:3:31") && e.contains("unknown joint 'elbow'") && e.contains("x, y"),
         "{e}"
     );
     // One number leaves the mimic followers at 0: the Panda's second finger follows the first.
