@@ -1023,11 +1023,10 @@ fn render(
              length_scale = {s:.3}"
         );
     }
-    let names: Vec<&str> = robot.joints().iter().map(|j| j.name.as_str()).collect();
     let _ = writeln!(
         t,
         "# Home posture ({}): tool down in front of the base, joints well inside their limits.",
-        names.join(", ")
+        crate::robot::joint_names(robot)
     );
     let _ = writeln!(t, "home = [{}]", list(home));
     let _ = writeln!(

@@ -297,12 +297,7 @@ impl RobotFileReader<'_> {
                             format!(
                                 "armature: unknown joint '{name}' in {} (movable joints: {})",
                                 self.urdf.display(),
-                                self.robot
-                                    .joints()
-                                    .iter()
-                                    .map(|j| j.name.as_str())
-                                    .collect::<Vec<_>>()
-                                    .join(", ")
+                                joint_names(self.robot)
                             ),
                         )
                     })?;
@@ -625,6 +620,16 @@ pub(crate) fn sphere_centres(
         .collect()
 }
 
+/// The movable joints' names in dof order, comma-separated (for messages and comments).
+pub(crate) fn joint_names(robot: &Robot) -> String {
+    robot
+        .joints()
+        .iter()
+        .map(|j| j.name.as_str())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// Length and joint limits of a configuration.
 pub fn check_configuration(robot: &Robot, q: &[f64]) -> Result<(), String> {
     if q.len() != robot.dof() {
@@ -632,12 +637,7 @@ pub fn check_configuration(robot: &Robot, q: &[f64]) -> Result<(), String> {
             "{} values for a robot with {} degrees of freedom ({})",
             q.len(),
             robot.dof(),
-            robot
-                .joints()
-                .iter()
-                .map(|j| j.name.as_str())
-                .collect::<Vec<_>>()
-                .join(", ")
+            joint_names(robot)
         ));
     }
     for (j, v) in robot.joints().iter().zip(q) {
