@@ -2,7 +2,8 @@
 //! barrier on the signed distance, [`leaves::barrier`] through [`maps::obstacle_distance`])
 //! and the self-collision leaves (sphere ↔ sphere, [`maps::sphere_distance`]). Collision RMPs
 //! are gathered per link at its origin (`J_c = G J_o`, `G = [I, −[r]×]`) and pulled back once
-//! per link.
+//! per link, through a `J_o` without the finger joints' columns: the fingers are the hand
+//! servo's, not coordinates of these leaves (see `Policy::group_kinematics`).
 
 use super::data::PolicyData;
 use super::model::Policy;

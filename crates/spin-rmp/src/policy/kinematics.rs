@@ -53,19 +53,33 @@ impl Policy {
     }
 
     /// The Jacobian and twist of group `g`'s link origin, computed once per step.
+    ///
+    /// The twist is the link's whole motion, the fingers' included; the Jacobian that pulls
+    /// the geometry leaves back has the finger joints' columns zeroed: the fingers are not
+    /// coordinates of the collision and self-collision leaves, their motion is the hand
+    /// servo's alone (as the gripper is outside the c-space of Lula's RMPflow, and as
+    /// rapier's finger motors drive them), so an obstacle near a finger moves the arm, not
+    /// the finger. (A barrier that could also close a finger closed the Kinova JACO2's open
+    /// hand as it passed a wall, and it touched the object before the grasp.)
     fn group_kinematics(&self, data: &mut PolicyData, g: usize, qd: &[f64]) {
         if data.group_has_jac[g] {
             return;
         }
+        let jac = &mut data.group_jac[g];
         point_jacobian(
             &self.robot,
             &data.model,
             self.groups[g].link,
             &Vector3::zeros(),
-            &mut data.group_jac[g],
+            jac,
         );
         let qdv = nalgebra::DVectorView::from_slice(qd, qd.len());
-        data.group_twist[g] = &data.group_jac[g] * qdv;
+        data.group_twist[g] = &*jac * qdv;
+        for (c, slot) in self.hand_slot.iter().enumerate() {
+            if slot.is_some() {
+                jac.column_mut(c).fill(0.0);
+            }
+        }
         data.group_has_jac[g] = true;
     }
 
