@@ -151,6 +151,13 @@ impl Part {
         Some(Part::new(pose, shape))
     }
 
+    /// This part's bounding box `(min, max)` with the part at `pose` instead of its own, in
+    /// the frame `pose` is given in (e.g. a grasp frame, for the part's extent along the
+    /// approach axis).
+    pub fn aabb_at(&self, pose: &Se3) -> (Vector3<f64>, Vector3<f64>) {
+        aabb(pose, &self.shape)
+    }
+
     /// Distance between two parts by parry's GJK-based `query::distance` (0 when they
     /// overlap; `None` if parry has no algorithm for the pair, e.g. two half-spaces).
     pub fn distance_to(&self, other: &Part) -> Option<f64> {

@@ -9,10 +9,15 @@
 //!   (`arccos(z_Tᵀ z_G) ≤ angle`; in `se3`, the whole rotation `‖log(R_G R_Tᵀ)‖ ≤ angle`, for
 //!   either grasp of a symmetric target);
 //! - **straddling:** with `e = R_Gᵀ(p_T − p_G)`, the lateral error `‖(e_x, e_y)‖ ≤ c` and the
-//!   depth error `|e_z| ≤ depth`, where `c` is the **clearance of the open hand**: the smallest
-//!   distance between the gripper links' collision geometry (URDF primitives, and the convex
-//!   pieces of their meshes that the rapier backend collides), placed at `G · X_l`, and
-//!   the object's parts (9 mm a side for the Panda's 7.8 cm opening round a 6 cm mug);
+//!   depth error `|e_z| ≤ depth`, where `c` is the **clearance of the open hand beside the
+//!   object**: the smallest distance between the object's parts and the gripper links'
+//!   collision geometry (URDF primitives, and the convex pieces of their meshes that the
+//!   rapier backend collides), placed at `G · X_l`, of the parts that reach past the object's
+//!   top along the approach axis (9 mm a side for the Panda's 7.8 cm opening round a 6 cm
+//!   mug). A part wholly above the object (a palm) limits how deep the hand goes, not how
+//!   far off the axis it may be: the FR3's hand body ends 3.8 mm above a mug's rim at the
+//!   grasp, its fingers are 14.3 mm from its side. (With no part beside the object, every
+//!   part counts.)
 //! - **not through the object:** no gripper part at its actual pose overlaps the object.
 //!
 //! A target without an object, or a robot whose gripper links have no collision geometry,
@@ -108,6 +113,7 @@ impl GraspTest {
             .map(|(l, _)| tool_inv.compose(&link_pose(model, &data, *l)))
             .collect();
         let at_grasp = test.grasps[0];
+        let to_grasp = at_grasp.inverse();
         let clearance = test.object_distance(|k| at_grasp.compose(&relative[k]));
         if clearance <= 0.0 {
             return Err(format!(
@@ -117,7 +123,26 @@ impl GraspTest {
                 target.name
             ));
         }
-        test.clearance = Some(clearance);
+        // The object's top: its nearest point to the hand along the approach axis (the grasp
+        // frame's z points into the object). The parts that reach past it are beside the
+        // object; a part wholly above it (a palm) limits the depth, not the offset.
+        let top = test
+            .object
+            .iter()
+            .map(|o| o.aabb_at(&to_grasp.compose(&o.pose)).0.z)
+            .fold(f64::INFINITY, f64::min);
+        let beside: Vec<bool> = test
+            .gripper
+            .iter()
+            .zip(&relative)
+            .map(|((_, part), x)| part.aabb_at(&x.compose(&part.pose)).1.z > top)
+            .collect();
+        let lateral = test.object_distance_of(|k| beside[k], |k| at_grasp.compose(&relative[k]));
+        test.clearance = Some(if lateral.is_finite() {
+            lateral
+        } else {
+            clearance
+        });
         Ok(test)
     }
 
@@ -174,8 +199,21 @@ impl GraspTest {
     /// Smallest distance between the object's parts and the gripper's parts, the `k`-th on
     /// its link at `link_pose(k)`.
     fn object_distance(&self, link_pose: impl Fn(usize) -> Se3) -> f64 {
+        self.object_distance_of(|_| true, link_pose)
+    }
+
+    /// [`GraspTest::object_distance`] over the gripper parts `k` with `include(k)`
+    /// (infinite if none).
+    fn object_distance_of(
+        &self,
+        include: impl Fn(usize) -> bool,
+        link_pose: impl Fn(usize) -> Se3,
+    ) -> f64 {
         let mut nearest = f64::INFINITY;
         for (k, (_, part)) in self.gripper.iter().enumerate() {
+            if !include(k) {
+                continue;
+            }
             let pose = link_pose(k).compose(&part.pose);
             for object in &self.object {
                 if let Some(d) = part.distance_at(&pose, object) {

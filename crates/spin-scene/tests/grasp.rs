@@ -119,3 +119,31 @@ fn a_gripper_of_meshes_has_a_finite_clearance_and_off_axis_fails() {
     let towards_finger = moved(&grasp, [0.0, 0.03, 0.0], [0.0; 3]);
     assert!(test.touching(open_hand_at(&scene, &towards_finger)));
 }
+
+/// The clearance is measured beside the object: on the bundled FR3 the hand body ends 3.8 mm
+/// above a 6 cm mug's rim at the grasp pose, its fingers 14.3 mm from the mug's side. Before,
+/// the clearance was the smallest distance of any gripper part (3.8 mm, the palm above the
+/// rim), so a tool 4 mm off the axis, which touches nothing, failed the test.
+#[test]
+fn the_clearance_is_the_hands_beside_the_object_not_the_palms_above_it() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/fr3-shelf.toml");
+    let scene = Scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    let target = &scene.targets[scene.true_target.unwrap()];
+    let test = GraspTest::new(&scene.robot, target, 0.02, 0.15, false).unwrap();
+    let c = test.clearance().unwrap();
+    assert!((c - 0.0143).abs() < 5e-5, "clearance {c}");
+    let ready = |tool: &Se3| {
+        let touching = test.touching(open_hand_at(&scene, tool));
+        test.check(tool, touching)
+    };
+    // 1 cm off the axis either way, at the grasp depth: beside the mug, touching nothing.
+    for offset in [[0.01, 0.0, 0.0], [0.0, 0.01, 0.0], [0.0, -0.01, 0.0]] {
+        let state = ready(&moved(&target.pose, offset, [0.0; 3]));
+        assert!(state.ready && !state.touching, "{offset:?}: {state:?}");
+    }
+    // The palm 3.8 mm above the rim: 3.5 mm deeper it is clear, 4.1 mm deeper it is on it.
+    assert!(!ready(&moved(&target.pose, [0.0, 0.0, 0.0035], [0.0; 3])).touching);
+    assert!(ready(&moved(&target.pose, [0.0, 0.0, 0.0041], [0.0; 3])).touching);
+    // Past the clearance towards a finger it touches.
+    assert!(ready(&moved(&target.pose, [0.0, c + 0.0005, 0.0], [0.0; 3])).touching);
+}
