@@ -7,6 +7,7 @@ use spin_model::spatial::{rpy_from_rotation, Se3};
 
 use spin_scene::reach::ReachSolver;
 use spin_scene::{Contact, Scene};
+use spin_session::episode::Outcome;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -29,7 +30,12 @@ pub enum Command {
     /// Make a scene for a robot from a bundled template (a Panda scene): obstacles, targets
     /// and objects scaled about the base by the ratio of the arms' reaches, grasps tool down
     /// with yaws matched to the robot's tool at home, the start put by IK where the
-    /// template's tool starts; then checks it as `scene check` does.
+    /// template's tool starts. Then it runs ORACLE (the controller told the true target;
+    /// kinematic, the direct operator) on it: while ORACLE cannot do the task, the
+    /// obstacles' tops are lowered 1 cm (the template's, scaled) at a time, up to 12 cm and
+    /// never below the objects' tops (an arm whose collision model is wider than the
+    /// Panda's cannot reach over the template's wall), and it says so. Last, it checks the
+    /// scene as `scene check` does.
     ///
     /// Example: spin-sa scene init --robot robots/so101/so101.toml --template l-shelf --out scenes/so101-l-shelf.toml
     Init {
@@ -77,20 +83,95 @@ fn init(robot: &Path, template: &str, out: Option<PathBuf>, force: bool) -> Resu
     let model = spin_scene::RobotModel::load(robot).map_err(|e| e.to_string())?;
     let out_dir = out.parent().filter(|d| !d.as_os_str().is_empty());
     let robot_name = spin_scene::init::relative(robot, out_dir.unwrap_or(Path::new(".")));
-    // A start posture in collision with the scene's obstacles is skipped for the next one.
+    let keep_above = template_scene
+        .targets
+        .iter()
+        .flat_map(|t| t.object.iter().map(|p| p.aabb.1.z))
+        .fold(0.0, f64::max);
+    let params = spin_session::Params::load(None)?;
+    // The template as it is, then, while ORACLE cannot do the task, its obstacles' tops
+    // lowered 1 cm (the template's) at a time.
+    let mut first: Option<Draft> = None;
+    for step in 0..=WALL_STEPS {
+        let lowering = spin_scene::init::WallLowering {
+            by: step as f64 * WALL_STEP,
+            keep_above,
+        };
+        let mut draft = draft_loaded(&text, &template_scene, &model, &robot_name, &out, lowering)?;
+        if first.as_ref().is_some_and(|f| f.text == draft.text) {
+            break; // nothing left to lower
+        }
+        let oracle = oracle_outcome(&out, &draft.scene, &params);
+        draft.notes.push(oracle_note(&oracle, step));
+        if matches!(oracle, Outcome::Success { .. }) {
+            return finish_init(&out, &model, draft);
+        }
+        first.get_or_insert(draft);
+    }
+    // ORACLE failed however low the obstacles: the template's own are kept.
+    let mut draft = first.expect("the template's own draft is kept");
+    draft.notes.push(format!(
+        "warning: lowering the obstacles (up to {} cm, the template's) did not help: the \
+         template's are kept",
+        WALL_STEPS as f64 * WALL_STEP * 100.0
+    ));
+    spin_model::files::write_atomic(&out, draft.text.as_bytes())
+        .map_err(|e| format!("{}: {e}", out.display()))?;
+    finish_init(&out, &model, draft)
+}
+
+/// How many times, and by how much (m, in the template's units), `scene init` lowers the
+/// obstacles while ORACLE cannot do the task: up to 12 cm, 4 of the l-shelf's 30 cm wall
+/// left above its objects' 10 cm.
+const WALL_STEPS: usize = 12;
+const WALL_STEP: f64 = 0.01;
+
+/// One drafted scene, written to its file and loaded.
+struct Draft {
+    text: String,
+    scene: Scene,
+    notes: Vec<String>,
+    /// Start postures skipped before it for being in collision with the scene.
+    skipped: usize,
+}
+
+/// Drafts the scene with `lowering` and writes it to `out`; a start posture in collision
+/// with the scene's obstacles is skipped for the next one (up to 8). A draft that does not
+/// load is removed, and the error gives its cause, then what the draft did.
+fn draft_loaded(
+    text: &str,
+    template: &Scene,
+    model: &spin_scene::RobotModel,
+    robot_name: &str,
+    out: &Path,
+    lowering: spin_scene::init::WallLowering,
+) -> Result<Draft, String> {
     let mut skip = 0;
-    let (scene, notes) = loop {
-        let (scene_text, notes) =
-            spin_scene::init::draft_scene(&text, &template_scene.robot, &model, &robot_name, skip)?;
-        spin_model::files::write_atomic(&out, scene_text.as_bytes())
+    loop {
+        let (scene_text, notes) = spin_scene::init::draft_scene(
+            text,
+            &template.robot,
+            model,
+            robot_name,
+            skip,
+            lowering,
+        )?;
+        spin_model::files::write_atomic(out, scene_text.as_bytes())
             .map_err(|e| format!("{}: {e}", out.display()))?;
-        match Scene::load(&out) {
-            Ok(s) => break (s, notes),
+        match Scene::load(out) {
+            Ok(scene) => {
+                return Ok(Draft {
+                    text: scene_text,
+                    scene,
+                    notes,
+                    skipped: skip,
+                })
+            }
             Err(e) if skip < 8 && e.message.starts_with(spin_scene::START_IN_COLLISION) => {
                 skip += 1;
             }
             Err(e) => {
-                let _ = std::fs::remove_file(&out);
+                let _ = std::fs::remove_file(out);
                 // The cause first, then what the draft did, so the error reads as one.
                 return Err(format!(
                     "the scene made does not load (removed): {e}\nwhat scene init did:{}",
@@ -98,21 +179,75 @@ fn init(robot: &Path, template: &str, out: Option<PathBuf>, force: bool) -> Resu
                 ));
             }
         }
+    }
+}
+
+/// ORACLE (told the true target) on the scene: the kinematic backend, the direct operator,
+/// seed 1 — whether the task can be done with this arm's collision model.
+fn oracle_outcome(path: &Path, scene: &Scene, params: &spin_session::Params) -> Outcome {
+    let session = spin_session::SessionSpec::new(
+        path,
+        scene,
+        spin_assist::Method::Oracle,
+        params,
+        spin_sim::BackendKind::Kinematic,
+    );
+    let operator = spin_session::Synthetic {
+        profile: spin_session::operators::profile("direct").expect("a bundled profile"),
+        seed: 1,
     };
+    let route = std::sync::Arc::new(spin_session::route::RouteMap::new(scene));
+    session
+        .run_synthetic(operator, &session.episode_config(), route, None)
+        .outcome
+}
+
+/// What ORACLE did on the draft whose obstacles were lowered `step` times.
+fn oracle_note(outcome: &Outcome, step: usize) -> String {
+    let walls = if step == 0 {
+        "on the template's obstacles".to_string()
+    } else {
+        format!(
+            "with the obstacles {} cm (the template's) lower",
+            step as f64 * WALL_STEP * 100.0
+        )
+    };
+    match outcome {
+        Outcome::Success { time } => format!(
+            "ORACLE (told the true target; kinematic, the direct operator) succeeds {walls} \
+             in {time:.2} s"
+        ),
+        other => format!(
+            "warning: ORACLE (told the true target; kinematic, the direct operator) fails \
+             {walls}: {} — the scene may be beyond this arm's collision model (its spheres' \
+             overshoot: `spin-sa robot spheres`)",
+            other.label()
+        ),
+    }
+}
+
+/// Reports the drafted scene as `scene check` does, after what the draft did.
+fn finish_init(out: &Path, model: &spin_scene::RobotModel, draft: Draft) -> Result<(), String> {
+    let Draft {
+        scene,
+        notes,
+        skipped,
+        ..
+    } = draft;
     let mut report = String::new();
     for n in &notes {
         let _ = writeln!(report, "{n}");
     }
-    if skip > 0 {
+    if skipped > 0 {
         let _ = writeln!(
             report,
-            "({skip} start postures before it were in collision with the scene)"
+            "({skipped} start postures before it were in collision with the scene)"
         );
     }
     let _ = writeln!(report, "wrote {}", out.display());
     let targets = target_reports(&scene);
     let check = Check {
-        file: &out,
+        file: out,
         scene: &scene,
         tcp_name: model.robot.links()[model.tcp].name.clone(),
         nearest: scene.nearest_contact(&scene.start),

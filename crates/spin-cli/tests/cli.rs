@@ -672,6 +672,11 @@ fn robot_init_then_scene_init_give_a_scene_the_demo_succeeds_on() {
         out.contains("open hand clears it by 14.2 mm") && !out.contains("warning: target"),
         "{out}"
     );
+    // The task can be done: ORACLE does it on the template's own obstacles.
+    assert!(
+        out.contains("ORACLE (told the true target; kinematic, the direct operator) succeeds on the template's obstacles"),
+        "{out}"
+    );
     let (ok, out, err) = spin(&[
         "demo",
         "--scene",
@@ -685,18 +690,27 @@ fn robot_init_then_scene_init_give_a_scene_the_demo_succeeds_on() {
 }
 
 /// `scene check` reports the open hand's clearance round each target's object at its grasp
-/// pose and warns where it is tighter than the operators' line-up: the FR3's hand clears
-/// fr3-shelf's objects by 3.8 mm (the Panda's the same objects by 14.0 mm), under the 7 mm
-/// the operators come down within.
+/// pose and warns where it is tighter than the operators' line-up: shelf-l with a 7 cm mug
+/// (radius 0.035 instead of 0.03) leaves the Panda's open fingers 4.0 mm a side (9.0 mm
+/// round the 6 cm one), under the 7 mm the operators come down within.
 #[test]
 fn scene_check_warns_of_an_open_hand_tighter_than_the_operators_line_up() {
-    let (ok, out, err) = spin(&["scene", "check", &repo("scenes/fr3-shelf.toml")]);
+    let dir = scratch("tight");
+    let text = std::fs::read_to_string(repo("scenes/shelf-l.toml"))
+        .unwrap()
+        .replace("../robots/panda.toml", &repo("robots/panda.toml"));
+    let wide = text.replacen("radius = 0.03,", "radius = 0.035,", 1);
+    assert_ne!(wide, text, "shelf-l's mug is a 0.03 m cylinder");
+    let scene = dir.join("wide-mug.toml");
+    std::fs::write(&scene, wide).unwrap();
+    let (ok, out, err) = spin(&["scene", "check", scene.to_str().unwrap()]);
     assert!(ok, "{err}");
-    assert!(out.contains("open hand clears it by 3.8 mm"), "{out}");
+    assert!(out.contains("open hand clears it by 4.0 mm"), "{out}");
     assert!(
-        out.contains("warning: target 'c': the open hand clears its object by only 3.8 mm at the grasp pose (under the operators' 7.0 mm line-up)"),
+        out.contains("warning: target 'mug': the open hand clears its object by only 4.0 mm at the grasp pose (under the operators' 7.0 mm line-up)"),
         "{out}"
     );
+    assert!(!out.contains("warning: target 'can'"), "{out}");
 }
 
 /// `spin-sa demo` of a bundled scene on a backend succeeds, judged by the rule `rule`.
@@ -739,6 +753,49 @@ fn the_bundled_fr3_picks_up_and_grasps_on_its_scenes() {
     let lifted = "success: the true target's object held by the closed hand and lifted";
     demo_succeeds(&dir, "fr3-shelf", "rapier", lifted);
     demo_succeeds(&dir, "fr3-clutter", "dynamic", "success: the grasp test");
+    demo_succeeds(&dir, "fr3-l-shelf", "kinematic", "success: the grasp test");
+}
+
+/// `scene init` lowers a template's obstacles while ORACLE cannot do the task: the FR3's
+/// fitted spheres and its collision meshes are centimetres wider than the Panda's spheres
+/// (its forearm's 22 mm into shelf-l's board where the Panda's clear it by 28 mm, at the
+/// Panda's grasp posture), and ORACLE times out behind the template's 30 cm board; with it
+/// 6 cm lower ORACLE succeeds. The bundled fr3-l-shelf is that draft, to the byte.
+#[test]
+fn scene_init_lowers_the_walls_until_oracle_can_do_the_task() {
+    let dir = scratch("fr3-l");
+    let scene = dir.join("fr3-l-shelf.toml");
+    let (ok, out, err) = spin(&[
+        "scene",
+        "init",
+        "--robot",
+        &repo("robots/fr3.toml"),
+        "--template",
+        "l-shelf",
+        "--out",
+        scene.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("shelf lowered by 0.0598 m (the template's 0.0600 m, scaled)")
+            && out.contains("ORACLE (told the true target; kinematic, the direct operator) succeeds with the obstacles 6 cm (the template's) lower"),
+        "{out}"
+    );
+    let robot_line = |t: &str| {
+        t.lines()
+            .find(|l| l.starts_with("robot = "))
+            .map(str::to_string)
+    };
+    let made = std::fs::read_to_string(&scene).unwrap();
+    let bundled = std::fs::read_to_string(repo("scenes/fr3-l-shelf.toml")).unwrap();
+    let without_robot = |t: &str| {
+        t.lines()
+            .filter(|l| !l.starts_with("robot = "))
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    assert!(robot_line(&made).is_some());
+    assert_eq!(without_robot(&made), without_robot(&bundled));
 }
 
 /// The bundled xArm7 with the xArm Gripper (UFACTORY's xarm_description: mesh links, a

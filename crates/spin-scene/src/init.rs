@@ -1113,13 +1113,14 @@ fn tool_yaw(rot: &Matrix3<f64>) -> f64 {
 /// masses by its cube; no objects for a robot without a hand: a reach task); grasp orientations tool down with yaws turned by the difference of
 /// the tools' yaws at home; the start posture put by IK where the template's tool starts,
 /// scaled (the `skip`-th posture that works: the caller skips those in collision with the
-/// scene). Returns the scene's text and notes.
+/// scene), and the obstacles lowered as `lowering` says. Returns the scene's text and notes.
 pub fn draft_scene(
     template: &str,
     template_robot: &crate::RobotModel,
     robot: &crate::RobotModel,
     robot_file: &str,
     skip: usize,
+    lowering: WallLowering,
 ) -> Result<(String, Vec<String>), String> {
     let mut doc: toml::Table = template.parse().map_err(|e| format!("template: {e}"))?;
     let mut notes = Vec::new();
@@ -1175,9 +1176,22 @@ pub fn draft_scene(
     );
     let floor = mount_floor(robot, &start);
     if let Some(toml::Value::Array(obstacles)) = doc.get_mut("obstacle") {
+        let mut lowered = Vec::new();
         for o in obstacles {
+            if lower_walls(o, &lowering) {
+                lowered.extend(o.get("name").and_then(|v| v.as_str()).map(str::to_string));
+            }
             scale_shape(o, s);
             lower_table(o, floor, &mut notes);
+        }
+        if !lowered.is_empty() {
+            notes.push(format!(
+                "{} lowered by {:.4} m (the template's {:.4} m, scaled), their tops kept above \
+                 the objects'",
+                lowered.join(", "),
+                round6(lowering.by * s),
+                lowering.by
+            ));
         }
     }
     if let Some(toml::Value::Array(targets)) = doc.get_mut("target") {
@@ -1219,6 +1233,16 @@ pub fn draft_scene(
          # TCP's z points down, yaw turns it about the vertical), start placed by IK.\n",
         robot.robot.name()
     );
+    let header = if lowering.by > 0.0 {
+        header
+            + &format!(
+                "# Its obstacles' tops are {:.4} m lower (`scene init` lowers them while ORACLE,\n\
+                 # told the true target, cannot do the task).\n",
+                round6(lowering.by * s)
+            )
+    } else {
+        header
+    };
     Ok((header + &text, notes))
 }
 
@@ -1283,6 +1307,88 @@ fn lower_table(obstacle: &mut toml::Value, floor: Option<f64>, notes: &mut Vec<S
             .unwrap_or("half-space"),
         round6(floor)
     ));
+}
+
+/// How much lower than the template's `scene init` makes the obstacles: every box or
+/// upright cylinder of an obstacle (or of a compound's parts) whose top is above
+/// `keep_above` has its top lowered by `by`, but not below `keep_above`; its bottom stays.
+/// Both in the template's units, before it is scaled to the arm. Half-spaces, meshes and
+/// turned parts are left alone.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct WallLowering {
+    /// How far the tops come down (m).
+    pub by: f64,
+    /// The height no top is lowered below (m): the objects' highest top.
+    pub keep_above: f64,
+}
+
+/// Lowers `obstacle`'s parts as `lowering` says (a compound's parts each, offset by the
+/// compound's own `xyz`); whether any part changed.
+fn lower_walls(obstacle: &mut toml::Value, lowering: &WallLowering) -> bool {
+    fn turned(t: &toml::Table) -> bool {
+        t.get("rpy")
+            .and_then(|v| v.as_array())
+            .is_some_and(|a| a.iter().any(|v| number(v) != Some(0.0)))
+    }
+    fn z_of(t: &toml::Table) -> f64 {
+        t.get("xyz")
+            .and_then(|v| v.as_array())
+            .and_then(|a| a.get(2).and_then(number))
+            .unwrap_or(0.0)
+    }
+    fn lower(part: &mut toml::Table, base_z: f64, lowering: &WallLowering) -> bool {
+        if lowering.by <= 0.0 || turned(part) {
+            return false;
+        }
+        let (key, index) = match part.get("shape").and_then(|v| v.as_str()) {
+            Some("box") => ("size", Some(2)),
+            Some("cylinder") => ("length", None),
+            _ => return false,
+        };
+        let height = match (part.get(key), index) {
+            (Some(toml::Value::Array(a)), Some(i)) => a.get(i).and_then(number),
+            (Some(v), None) => number(v),
+            _ => None,
+        };
+        let Some(height) = height else {
+            return false;
+        };
+        let centre = base_z + z_of(part);
+        let (bottom, top) = (centre - height / 2.0, centre + height / 2.0);
+        let new_top = (top - lowering.by).max(lowering.keep_above);
+        if new_top >= top || new_top <= bottom {
+            return false;
+        }
+        let new_height = round6(new_top - bottom);
+        match (part.get_mut(key), index) {
+            (Some(toml::Value::Array(a)), Some(i)) => a[i] = new_height.into(),
+            (Some(v), None) => *v = new_height.into(),
+            _ => return false,
+        }
+        let mut xyz = part
+            .get("xyz")
+            .and_then(|v| v.as_array())
+            .cloned()
+            .unwrap_or_else(|| vec![0.0.into(); 3]);
+        xyz[2] = round6((bottom + new_top) / 2.0 - base_z).into();
+        part.insert("xyz".into(), toml::Value::Array(xyz));
+        true
+    }
+    let Some(t) = obstacle.as_table_mut() else {
+        return false;
+    };
+    if turned(t) {
+        return false;
+    }
+    let base_z = z_of(t);
+    let mut changed = false;
+    if let Some(toml::Value::Array(parts)) = t.get_mut("parts") {
+        for p in parts.iter_mut().filter_map(|p| p.as_table_mut()) {
+            changed |= lower(p, base_z, lowering);
+        }
+        return changed;
+    }
+    lower(t, 0.0, lowering)
 }
 
 /// `v` rounded to 1e-6 (µm, µrad), without a negative zero: how drafted files write numbers.
@@ -1782,6 +1888,106 @@ mod tests {
         let tcp = link_pose(r, &data, r.link_index("panda_tcp").unwrap());
         assert!((tcp.trans - got.trans).norm() < 1e-12);
         let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
+#[cfg(test)]
+mod wall_tests {
+    use super::*;
+
+    /// shelf-l's L: a compound of two boxes 0.3 m tall standing on the table, objects' tops
+    /// at 0.1 m; a post (an upright cylinder), a turned box and the table.
+    const SCENE: &str = r#"
+[[obstacle]]
+name = "table"
+shape = "halfspace"
+normal = [0, 0, 1]
+
+[[obstacle]]
+name = "shelf"
+shape = "compound"
+xyz = [0, 0, 0.01]
+[[obstacle.parts]]
+shape = "box"
+size = [0.02, 0.44, 0.3]
+xyz = [0.5, 0.12, 0.14]
+[[obstacle.parts]]
+shape = "box"
+size = [0.25, 0.02, 0.05]
+xyz = [0.62, -0.1, 0.015]
+
+[[obstacle]]
+name = "post"
+shape = "cylinder"
+radius = 0.02
+length = 0.2
+xyz = [0.4, 0, 0.1]
+
+[[obstacle]]
+name = "turned"
+shape = "box"
+size = [0.1, 0.1, 0.3]
+xyz = [0.3, 0.3, 0.15]
+rpy = [0.1, 0, 0]
+"#;
+
+    fn lowered(by: f64) -> (toml::Table, Vec<bool>) {
+        let mut doc: toml::Table = SCENE.parse().unwrap();
+        let lowering = WallLowering {
+            by,
+            keep_above: 0.1,
+        };
+        let Some(toml::Value::Array(obstacles)) = doc.get_mut("obstacle") else {
+            panic!()
+        };
+        let changed = obstacles
+            .iter_mut()
+            .map(|o| lower_walls(o, &lowering))
+            .collect();
+        (doc, changed)
+    }
+
+    /// `[obstacle, key]`'s numbers, of the `k`-th part if the obstacle is a compound.
+    fn at(doc: &toml::Table, path: [&str; 2], k: usize) -> Vec<f64> {
+        let obstacles = doc["obstacle"].as_array().unwrap();
+        let o = obstacles
+            .iter()
+            .find(|o| o["name"].as_str() == Some(path[0]))
+            .unwrap();
+        let t = match o.get("parts") {
+            Some(parts) => &parts.as_array().unwrap()[k],
+            None => o,
+        };
+        match &t[path[1]] {
+            toml::Value::Array(a) => a.iter().filter_map(number).collect(),
+            v => vec![number(v).unwrap()],
+        }
+    }
+
+    #[test]
+    fn tops_come_down_bottoms_stay_and_nothing_goes_below_the_objects() {
+        let (doc, changed) = lowered(0.06);
+        assert_eq!(
+            changed,
+            [false, true, true, false],
+            "table, shelf, post, turned"
+        );
+        // The shelf's board (compound at z 0.01): 0 … 0.3 → 0 … 0.24.
+        assert_eq!(at(&doc, ["shelf", "size"], 0), [0.02, 0.44, 0.24]);
+        assert_eq!(at(&doc, ["shelf", "xyz"], 0), [0.5, 0.12, 0.11]);
+        // Its low part (top 0.05 m, under the objects' 0.1) is left.
+        assert_eq!(at(&doc, ["shelf", "size"], 1), [0.25, 0.02, 0.05]);
+        // The post: 0 … 0.2 → 0 … 0.14.
+        assert_eq!(at(&doc, ["post", "length"], 0), [0.14]);
+        assert_eq!(at(&doc, ["post", "xyz"], 0), [0.4, 0.0, 0.07]);
+        // Lowered by more than is above the objects: tops at 0.1.
+        let (doc, _) = lowered(0.5);
+        assert_eq!(at(&doc, ["shelf", "size"], 0), [0.02, 0.44, 0.1]);
+        assert_eq!(at(&doc, ["post", "length"], 0), [0.1]);
+        // Not at all.
+        let (doc, changed) = lowered(0.0);
+        assert_eq!(changed, [false; 4]);
+        assert_eq!(doc, SCENE.parse::<toml::Table>().unwrap());
     }
 }
 
