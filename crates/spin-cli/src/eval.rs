@@ -116,9 +116,16 @@ struct MergeArgs {
 const JOURNAL: &str = "episodes.journal";
 
 /// A hash of this build (the executable's bytes): a journal or shard of another build is
-/// refused, since its rows may differ.
+/// refused, since its rows may differ. On Linux the bytes are read through `/proc/self/exe`,
+/// the running program's own file even after its path was replaced (a `cargo build` beside
+/// a long evaluation: reading the path then failed with "… (deleted)").
 fn build_hash() -> Result<String, String> {
-    let exe = std::env::current_exe().map_err(|e| format!("this program's file: {e}"))?;
+    let own = std::path::Path::new("/proc/self/exe");
+    let exe = if own.exists() {
+        own.to_path_buf()
+    } else {
+        std::env::current_exe().map_err(|e| format!("this program's file: {e}"))?
+    };
     let bytes = spin_model::files::read_bounded(&exe, 1 << 31, "this program")
         .map_err(|e| format!("{}: {e}", exe.display()))?;
     Ok(fnv1a_bytes(&bytes))

@@ -792,3 +792,26 @@ fn a_robot_at_the_link_limit_is_inspected_and_checked_in_seconds_with_output_to_
     assert!(out.lines().count() < 20 && out.len() < 4096, "{out:.2000}");
     assert!(out.contains("link pairs whose spheres overlap"), "{out}");
 }
+
+/// An evaluation whose executable file is removed while it runs (as `cargo build` replaces
+/// it) still hashes its own build and finishes: the hash reads `/proc/self/exe`. Before, the
+/// path read back as "… (deleted)" and the run failed.
+#[test]
+fn an_eval_whose_program_file_is_replaced_while_it_runs_finishes() {
+    let dir = scratch("exe-replaced");
+    let copy = dir.join("spin-sa-copy");
+    std::fs::copy(env!("CARGO_BIN_EXE_spin-sa"), &copy).unwrap();
+    let out = dir.join("eval");
+    let child = Command::new(&copy)
+        .args(small_eval(&out))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("run the copy");
+    // The program is running (spawn returns once it is exec'd); its file goes away.
+    std::fs::remove_file(&copy).unwrap();
+    let done = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&done.stderr);
+    assert!(done.status.success(), "{err}");
+    assert!(out.join("results.csv").exists(), "{err}");
+}
