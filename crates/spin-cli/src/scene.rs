@@ -92,12 +92,22 @@ fn init(robot: &Path, template: &str, out: Option<PathBuf>, force: bool) -> Resu
     // The template as it is, then, while ORACLE cannot do the task, its obstacles' tops
     // lowered 1 cm (the template's) at a time.
     let mut first: Option<Draft> = None;
+    let mut lowering_error = None;
     for step in 0..=WALL_STEPS {
         let lowering = spin_scene::init::WallLowering {
             by: step as f64 * WALL_STEP,
             keep_above,
         };
-        let mut draft = draft_loaded(&text, &template_scene, &model, &robot_name, &out, lowering)?;
+        let drafted = draft_loaded(&text, &template_scene, &model, &robot_name, &out, lowering);
+        let mut draft = match (drafted, &first) {
+            (Ok(d), _) => d,
+            // A lowered draft that does not load: the template's own is kept (below).
+            (Err(e), Some(_)) => {
+                lowering_error = Some(e);
+                break;
+            }
+            (Err(e), None) => return Err(e),
+        };
         if first.as_ref().is_some_and(|f| f.text == draft.text) {
             break; // nothing left to lower
         }
@@ -110,18 +120,23 @@ fn init(robot: &Path, template: &str, out: Option<PathBuf>, force: bool) -> Resu
     }
     // ORACLE failed however low the obstacles: the template's own are kept.
     let mut draft = first.expect("the template's own draft is kept");
-    draft.notes.push(format!(
-        "warning: lowering the obstacles (up to {} cm, the template's) did not help: the \
-         template's are kept",
-        WALL_STEPS as f64 * WALL_STEP * 100.0
-    ));
+    draft.notes.push(match lowering_error {
+        Some(e) => format!(
+            "warning: a draft with lower obstacles did not load ({e}): the template's are kept"
+        ),
+        None => format!(
+            "warning: lowering the obstacles (up to {:.0} cm, the template's) did not help: \
+             the template's are kept",
+            WALL_STEPS as f64 * WALL_STEP * 100.0
+        ),
+    });
     spin_model::files::write_atomic(&out, draft.text.as_bytes())
         .map_err(|e| format!("{}: {e}", out.display()))?;
     finish_init(&out, &model, draft)
 }
 
 /// How many times, and by how much (m, in the template's units), `scene init` lowers the
-/// obstacles while ORACLE cannot do the task: up to 12 cm, 4 of the l-shelf's 30 cm wall
+/// obstacles while ORACLE cannot do the task: up to 12 cm, 8 of the l-shelf's 30 cm wall
 /// left above its objects' 10 cm.
 const WALL_STEPS: usize = 12;
 const WALL_STEP: f64 = 0.01;
@@ -208,7 +223,7 @@ fn oracle_note(outcome: &Outcome, step: usize) -> String {
         "on the template's obstacles".to_string()
     } else {
         format!(
-            "with the obstacles {} cm (the template's) lower",
+            "with the obstacles up to {:.0} cm (the template's) lower",
             step as f64 * WALL_STEP * 100.0
         )
     };

@@ -777,8 +777,8 @@ fn scene_init_lowers_the_walls_until_oracle_can_do_the_task() {
     ]);
     assert!(ok, "{err}");
     assert!(
-        out.contains("shelf lowered by 0.0598 m (the template's 0.0600 m, scaled)")
-            && out.contains("ORACLE (told the true target; kinematic, the direct operator) succeeds with the obstacles 6 cm (the template's) lower"),
+        out.contains("'shelf' lowered by 0.0598 m (the template's 0.0600 m, scaled; no top below the objects')")
+            && out.contains("ORACLE (told the true target; kinematic, the direct operator) succeeds with the obstacles up to 6 cm (the template's) lower"),
         "{out}"
     );
     let robot_line = |t: &str| {

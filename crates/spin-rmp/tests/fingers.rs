@@ -56,14 +56,21 @@ fn scene(wall: bool) -> Scene {
 }
 
 /// One step at home, moving (so the barrier's velocity terms act too), the operator pushing
-/// the tool towards the cube at 5 cm/s.
-fn step(scene: &Scene, grasp: bool) -> (Vec<f64>, f64) {
+/// the tool towards the cube at 5 cm/s; the fingers moving at `finger_speed` (m/s, each).
+fn step(scene: &Scene, grasp: bool, finger_speed: f64) -> (Vec<f64>, f64) {
     let policy = Policy::new(scene, RmpParams::default());
     let mut data = PolicyData::new(&policy);
     let weights = LeafWeights::operator_only(scene.targets.len());
     let q = scene.start.clone();
+    let fingers = &scene.robot.hand.as_ref().unwrap().joints;
     let qd: Vec<f64> = (0..q.len())
-        .map(|i| 0.01 * (i as f64 + 1.0).sin())
+        .map(|i| {
+            if fingers.contains(&i) {
+                finger_speed
+            } else {
+                0.01 * (i as f64 + 1.0).sin()
+            }
+        })
         .collect();
     let twist = nalgebra::Vector6::new(0.0, 0.05, 0.0, 0.0, 0.0, 0.0);
     let input = StepInput {
@@ -96,8 +103,8 @@ fn an_obstacle_beside_a_finger_moves_the_arm_and_not_the_finger() {
         "the cube should be nearest to a finger, clear of it: {contact:?}"
     );
     for grasp in [false, true] {
-        let (qdd_wall, clearance) = step(&with, grasp);
-        let (qdd_free, _) = step(&without, grasp);
+        let (qdd_wall, clearance) = step(&with, grasp, 0.0);
+        let (qdd_free, _) = step(&without, grasp, 0.0);
         assert!(
             clearance < RmpParams::default().collision.radius,
             "the barrier acts: clearance {clearance}"
@@ -120,4 +127,17 @@ fn an_obstacle_beside_a_finger_moves_the_arm_and_not_the_finger() {
             "grasp {grasp}: the cube should push the arm (q̈ changed by {arm_change:e})"
         );
     }
+    // The fingers' motion still counts in the barrier's rate: the same state with the
+    // fingers opening towards the cube's side at 5 cm/s moves the arm otherwise (with the
+    // finger columns dropped from the link twist too, it would not).
+    let (still, _) = step(&with, false, 0.0);
+    let (opening, _) = step(&with, false, 0.05);
+    let change = (0..7)
+        .map(|j| (still[j] - opening[j]).abs())
+        .fold(0.0, f64::max);
+    eprintln!("the fingers opening changed the arm's q̈ by up to {change:.3e} rad/s²");
+    assert!(
+        change > 1e-3,
+        "the fingers' motion should count: {change:e}"
+    );
 }

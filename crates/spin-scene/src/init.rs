@@ -1175,24 +1175,28 @@ pub fn draft_scene(
         toml::Value::Array(start.iter().map(|&v| round6(v).into()).collect()),
     );
     let floor = mount_floor(robot, &start);
+    // The most any obstacle's top came down (the template's m).
+    let mut lowest = 0.0;
     if let Some(toml::Value::Array(obstacles)) = doc.get_mut("obstacle") {
         let mut lowered = Vec::new();
         for o in obstacles {
-            if lower_walls(o, &lowering) {
-                lowered.extend(o.get("name").and_then(|v| v.as_str()).map(str::to_string));
+            let drop = lower_walls(o, &lowering);
+            if drop > 0.0 {
+                let name = o.get("name").and_then(|v| v.as_str()).unwrap_or("obstacle");
+                lowered.push((name.to_string(), drop));
             }
             scale_shape(o, s);
             lower_table(o, floor, &mut notes);
         }
-        if !lowered.is_empty() {
+        for (name, drop) in &lowered {
             notes.push(format!(
-                "{} lowered by {:.4} m (the template's {:.4} m, scaled), their tops kept above \
-                 the objects'",
-                lowered.join(", "),
-                round6(lowering.by * s),
-                lowering.by
+                "'{name}' lowered by {:.4} m (the template's {:.4} m, scaled; no top below the \
+                 objects')",
+                round6(drop * s),
+                round6(*drop)
             ));
         }
+        lowest = lowered.iter().map(|(_, d)| *d).fold(0.0, f64::max);
     }
     if let Some(toml::Value::Array(targets)) = doc.get_mut("target") {
         for t in targets.iter_mut().filter_map(|t| t.as_table_mut()) {
@@ -1233,12 +1237,12 @@ pub fn draft_scene(
          # TCP's z points down, yaw turns it about the vertical), start placed by IK.\n",
         robot.robot.name()
     );
-    let header = if lowering.by > 0.0 {
+    let header = if lowest > 0.0 {
         header
             + &format!(
-                "# Its obstacles' tops are {:.4} m lower (`scene init` lowers them while ORACLE,\n\
-                 # told the true target, cannot do the task).\n",
-                round6(lowering.by * s)
+                "# Its obstacles' tops are up to {:.4} m lower (`scene init` lowers them while\n\
+                 # ORACLE, told the true target, cannot do the task).\n",
+                round6(lowest * s)
             )
     } else {
         header
@@ -1310,10 +1314,11 @@ fn lower_table(obstacle: &mut toml::Value, floor: Option<f64>, notes: &mut Vec<S
 }
 
 /// How much lower than the template's `scene init` makes the obstacles: every box or
-/// upright cylinder of an obstacle (or of a compound's parts) whose top is above
-/// `keep_above` has its top lowered by `by`, but not below `keep_above`; its bottom stays.
-/// Both in the template's units, before it is scaled to the arm. Half-spaces, meshes and
-/// turned parts are left alone.
+/// upright cylinder of an obstacle (or of a compound's parts) standing from below
+/// `keep_above` to above it (a wall, a post) has its top lowered by `by`, but not below
+/// `keep_above`; its bottom stays. Both in the template's units, before it is scaled to
+/// the arm. Half-spaces, meshes, turned parts and parts wholly above `keep_above` (a board
+/// overhead, which lowering would thin away) are left alone.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct WallLowering {
     /// How far the tops come down (m).
@@ -1323,8 +1328,8 @@ pub struct WallLowering {
 }
 
 /// Lowers `obstacle`'s parts as `lowering` says (a compound's parts each, offset by the
-/// compound's own `xyz`); whether any part changed.
-fn lower_walls(obstacle: &mut toml::Value, lowering: &WallLowering) -> bool {
+/// compound's own `xyz`); the most any part's top came down (m, 0 if none did).
+fn lower_walls(obstacle: &mut toml::Value, lowering: &WallLowering) -> f64 {
     fn turned(t: &toml::Table) -> bool {
         t.get("rpy")
             .and_then(|v| v.as_array())
@@ -1336,14 +1341,14 @@ fn lower_walls(obstacle: &mut toml::Value, lowering: &WallLowering) -> bool {
             .and_then(|a| a.get(2).and_then(number))
             .unwrap_or(0.0)
     }
-    fn lower(part: &mut toml::Table, base_z: f64, lowering: &WallLowering) -> bool {
+    fn lower(part: &mut toml::Table, base_z: f64, lowering: &WallLowering) -> f64 {
         if lowering.by <= 0.0 || turned(part) {
-            return false;
+            return 0.0;
         }
         let (key, index) = match part.get("shape").and_then(|v| v.as_str()) {
             Some("box") => ("size", Some(2)),
             Some("cylinder") => ("length", None),
-            _ => return false,
+            _ => return 0.0,
         };
         let height = match (part.get(key), index) {
             (Some(toml::Value::Array(a)), Some(i)) => a.get(i).and_then(number),
@@ -1351,19 +1356,19 @@ fn lower_walls(obstacle: &mut toml::Value, lowering: &WallLowering) -> bool {
             _ => None,
         };
         let Some(height) = height else {
-            return false;
+            return 0.0;
         };
         let centre = base_z + z_of(part);
         let (bottom, top) = (centre - height / 2.0, centre + height / 2.0);
         let new_top = (top - lowering.by).max(lowering.keep_above);
-        if new_top >= top || new_top <= bottom {
-            return false;
+        if new_top >= top || bottom >= lowering.keep_above {
+            return 0.0;
         }
         let new_height = round6(new_top - bottom);
         match (part.get_mut(key), index) {
             (Some(toml::Value::Array(a)), Some(i)) => a[i] = new_height.into(),
             (Some(v), None) => *v = new_height.into(),
-            _ => return false,
+            _ => return 0.0,
         }
         let mut xyz = part
             .get("xyz")
@@ -1372,21 +1377,21 @@ fn lower_walls(obstacle: &mut toml::Value, lowering: &WallLowering) -> bool {
             .unwrap_or_else(|| vec![0.0.into(); 3]);
         xyz[2] = round6((bottom + new_top) / 2.0 - base_z).into();
         part.insert("xyz".into(), toml::Value::Array(xyz));
-        true
+        top - new_top
     }
     let Some(t) = obstacle.as_table_mut() else {
-        return false;
+        return 0.0;
     };
     if turned(t) {
-        return false;
+        return 0.0;
     }
     let base_z = z_of(t);
-    let mut changed = false;
     if let Some(toml::Value::Array(parts)) = t.get_mut("parts") {
-        for p in parts.iter_mut().filter_map(|p| p.as_table_mut()) {
-            changed |= lower(p, base_z, lowering);
-        }
-        return changed;
+        return parts
+            .iter_mut()
+            .filter_map(|p| p.as_table_mut())
+            .map(|p| lower(p, base_z, lowering))
+            .fold(0.0, f64::max);
     }
     lower(t, 0.0, lowering)
 }
@@ -1929,9 +1934,15 @@ shape = "box"
 size = [0.1, 0.1, 0.3]
 xyz = [0.3, 0.3, 0.15]
 rpy = [0.1, 0, 0]
+
+[[obstacle]]
+name = "overhead"
+shape = "box"
+size = [0.3, 0.3, 0.02]
+xyz = [0.5, 0, 0.4]
 "#;
 
-    fn lowered(by: f64) -> (toml::Table, Vec<bool>) {
+    fn lowered(by: f64) -> (toml::Table, Vec<f64>) {
         let mut doc: toml::Table = SCENE.parse().unwrap();
         let lowering = WallLowering {
             by,
@@ -1966,12 +1977,11 @@ rpy = [0.1, 0, 0]
 
     #[test]
     fn tops_come_down_bottoms_stay_and_nothing_goes_below_the_objects() {
-        let (doc, changed) = lowered(0.06);
-        assert_eq!(
-            changed,
-            [false, true, true, false],
-            "table, shelf, post, turned"
-        );
+        // The drops: table, shelf, post, turned, overhead (a board wholly above the objects,
+        // which lowering would thin away).
+        let (doc, drops) = lowered(0.06);
+        let rounded: Vec<f64> = drops.iter().map(|d| round6(*d)).collect();
+        assert_eq!(rounded, [0.0, 0.06, 0.06, 0.0, 0.0]);
         // The shelf's board (compound at z 0.01): 0 … 0.3 → 0 … 0.24.
         assert_eq!(at(&doc, ["shelf", "size"], 0), [0.02, 0.44, 0.24]);
         assert_eq!(at(&doc, ["shelf", "xyz"], 0), [0.5, 0.12, 0.11]);
@@ -1981,12 +1991,16 @@ rpy = [0.1, 0, 0]
         assert_eq!(at(&doc, ["post", "length"], 0), [0.14]);
         assert_eq!(at(&doc, ["post", "xyz"], 0), [0.4, 0.0, 0.07]);
         // Lowered by more than is above the objects: tops at 0.1.
-        let (doc, _) = lowered(0.5);
+        let (doc, drops) = lowered(0.5);
         assert_eq!(at(&doc, ["shelf", "size"], 0), [0.02, 0.44, 0.1]);
         assert_eq!(at(&doc, ["post", "length"], 0), [0.1]);
+        assert_eq!(at(&doc, ["overhead", "size"], 0), [0.3, 0.3, 0.02]);
+        // The drops say how far each came (the board 0.2, the post 0.1).
+        let rounded: Vec<f64> = drops.iter().map(|d| round6(*d)).collect();
+        assert_eq!(rounded, [0.0, 0.2, 0.1, 0.0, 0.0]);
         // Not at all.
-        let (doc, changed) = lowered(0.0);
-        assert_eq!(changed, [false; 4]);
+        let (doc, drops) = lowered(0.0);
+        assert_eq!(drops, [0.0; 5]);
         assert_eq!(doc, SCENE.parse::<toml::Table>().unwrap());
     }
 }

@@ -75,8 +75,8 @@ impl Policy {
         );
         let qdv = nalgebra::DVectorView::from_slice(qd, qd.len());
         data.group_twist[g] = &*jac * qdv;
-        for (c, slot) in self.hand_slot.iter().enumerate() {
-            if slot.is_some() {
+        for (c, &finger) in self.finger.iter().enumerate() {
+            if finger {
                 jac.column_mut(c).fill(0.0);
             }
         }

@@ -31,6 +31,9 @@ pub struct Policy {
     /// The hand, if the robot has one; per joint, its finger slot in the hand.
     pub(super) hand: Option<Hand>,
     pub(super) hand_slot: Vec<Option<usize>>,
+    /// Per joint, whether the hand moves it: a finger joint, or a mimic follower of one
+    /// (listed in the hand or not). Not a coordinate of the geometry leaves.
+    pub(super) finger: Vec<bool>,
     pub(super) spheres: Vec<LinkSphere>,
     /// Spheres that move (on links that are not fixed to the base).
     pub(super) moving: Vec<bool>,
@@ -80,6 +83,28 @@ fn link_groups(spheres: &[LinkSphere]) -> Vec<LinkGroup> {
         }
     }
     groups
+}
+
+/// Per joint, whether `hand` moves it: its finger joints and, transitively, the mimic
+/// followers of any of them.
+fn finger_joints(robot: &Robot, hand: Option<&Hand>) -> Vec<bool> {
+    let joints = robot.joints();
+    let mut finger: Vec<bool> = (0..joints.len())
+        .map(|j| hand.is_some_and(|h| h.joints.contains(&j)))
+        .collect();
+    // A follower's leader comes before it or after it: sweep until nothing changes.
+    loop {
+        let mut grew = false;
+        for (j, joint) in joints.iter().enumerate() {
+            if !finger[j] && joint.mimic.is_some_and(|m| finger[m.leader]) {
+                finger[j] = true;
+                grew = true;
+            }
+        }
+        if !grew {
+            return finger;
+        }
+    }
 }
 
 /// Sorts the self-collision `pairs` by the link groups of their spheres (`group_of`) and
@@ -157,6 +182,7 @@ impl Policy {
             hand_slot: (0..rm.robot.dof())
                 .map(|j| rm.hand.as_ref()?.joints.iter().position(|&h| h == j))
                 .collect(),
+            finger: finger_joints(&rm.robot, rm.hand.as_ref()),
             spheres: rm.spheres.clone(),
             moving,
             gripper_sphere,
