@@ -1175,10 +1175,9 @@ pub fn draft_scene(
         toml::Value::Array(start.iter().map(|&v| round6(v).into()).collect()),
     );
     let floor = mount_floor(robot, &start);
-    // The most any obstacle's top came down (the template's m).
-    let mut lowest = 0.0;
+    // Each lowered obstacle and how far its top came down (the template's m).
+    let mut lowered = Vec::new();
     if let Some(toml::Value::Array(obstacles)) = doc.get_mut("obstacle") {
-        let mut lowered = Vec::new();
         for o in obstacles {
             let drop = lower_walls(o, &lowering);
             if drop > 0.0 {
@@ -1196,16 +1195,12 @@ pub fn draft_scene(
                 round6(*drop)
             ));
         }
-        lowest = lowered.iter().map(|(_, d)| *d).fold(0.0, f64::max);
     }
+    let lowest = lowered.iter().map(|(_, d)| *d).fold(0.0, f64::max);
     if let Some(toml::Value::Array(targets)) = doc.get_mut("target") {
         for t in targets.iter_mut().filter_map(|t| t.as_table_mut()) {
             scale_keys(t, s);
-            let yaw = t
-                .get("rpy")
-                .and_then(|v| v.as_array())
-                .and_then(|a| a.get(2).and_then(number))
-                .unwrap_or(0.0);
+            let yaw = entry(t, "rpy", 2).unwrap_or(0.0);
             let rpy = [std::f64::consts::PI, 0.0, round6(yaw + turn)];
             t.insert(
                 "rpy".into(),
@@ -1335,12 +1330,6 @@ fn lower_walls(obstacle: &mut toml::Value, lowering: &WallLowering) -> f64 {
             .and_then(|v| v.as_array())
             .is_some_and(|a| a.iter().any(|v| number(v) != Some(0.0)))
     }
-    fn z_of(t: &toml::Table) -> f64 {
-        t.get("xyz")
-            .and_then(|v| v.as_array())
-            .and_then(|a| a.get(2).and_then(number))
-            .unwrap_or(0.0)
-    }
     fn lower(part: &mut toml::Table, base_z: f64, lowering: &WallLowering) -> f64 {
         if lowering.by <= 0.0 || turned(part) {
             return 0.0;
@@ -1350,15 +1339,14 @@ fn lower_walls(obstacle: &mut toml::Value, lowering: &WallLowering) -> f64 {
             Some("cylinder") => ("length", None),
             _ => return 0.0,
         };
-        let height = match (part.get(key), index) {
-            (Some(toml::Value::Array(a)), Some(i)) => a.get(i).and_then(number),
-            (Some(v), None) => number(v),
-            _ => None,
+        let height = match index {
+            Some(i) => entry(part, key, i),
+            None => part.get(key).and_then(number),
         };
         let Some(height) = height else {
             return 0.0;
         };
-        let centre = base_z + z_of(part);
+        let centre = base_z + entry(part, "xyz", 2).unwrap_or(0.0);
         let (bottom, top) = (centre - height / 2.0, centre + height / 2.0);
         let new_top = (top - lowering.by).max(lowering.keep_above);
         if new_top >= top || bottom >= lowering.keep_above {
@@ -1385,7 +1373,7 @@ fn lower_walls(obstacle: &mut toml::Value, lowering: &WallLowering) -> f64 {
     if turned(t) {
         return 0.0;
     }
-    let base_z = z_of(t);
+    let base_z = entry(t, "xyz", 2).unwrap_or(0.0);
     if let Some(toml::Value::Array(parts)) = t.get_mut("parts") {
         return parts
             .iter_mut()
@@ -1418,6 +1406,11 @@ fn scale_shape(shape: &mut toml::Value, s: f64) {
 /// A TOML number (float or integer) as f64.
 fn number(v: &toml::Value) -> Option<f64> {
     v.as_float().or_else(|| v.as_integer().map(|i| i as f64))
+}
+
+/// Entry `i` of the number array `key` of `t` (`xyz`'s z, `rpy`'s yaw, `size`'s height).
+fn entry(t: &toml::Table, key: &str, i: usize) -> Option<f64> {
+    t.get(key)?.as_array()?.get(i).and_then(number)
 }
 
 fn scale_keys(t: &mut toml::Table, s: f64) {
@@ -1942,6 +1935,7 @@ size = [0.3, 0.3, 0.02]
 xyz = [0.5, 0, 0.4]
 "#;
 
+    /// The SCENE lowered by `by` (objects' tops at 0.1 m), and each obstacle's drop, rounded to µm.
     fn lowered(by: f64) -> (toml::Table, Vec<f64>) {
         let mut doc: toml::Table = SCENE.parse().unwrap();
         let lowering = WallLowering {
@@ -1951,11 +1945,11 @@ xyz = [0.5, 0, 0.4]
         let Some(toml::Value::Array(obstacles)) = doc.get_mut("obstacle") else {
             panic!()
         };
-        let changed = obstacles
+        let drops = obstacles
             .iter_mut()
-            .map(|o| lower_walls(o, &lowering))
+            .map(|o| round6(lower_walls(o, &lowering)))
             .collect();
-        (doc, changed)
+        (doc, drops)
     }
 
     /// `[obstacle, key]`'s numbers, of the `k`-th part if the obstacle is a compound.
@@ -1980,8 +1974,7 @@ xyz = [0.5, 0, 0.4]
         // The drops: table, shelf, post, turned, overhead (a board wholly above the objects,
         // which lowering would thin away).
         let (doc, drops) = lowered(0.06);
-        let rounded: Vec<f64> = drops.iter().map(|d| round6(*d)).collect();
-        assert_eq!(rounded, [0.0, 0.06, 0.06, 0.0, 0.0]);
+        assert_eq!(drops, [0.0, 0.06, 0.06, 0.0, 0.0]);
         // The shelf's board (compound at z 0.01): 0 … 0.3 → 0 … 0.24.
         assert_eq!(at(&doc, ["shelf", "size"], 0), [0.02, 0.44, 0.24]);
         assert_eq!(at(&doc, ["shelf", "xyz"], 0), [0.5, 0.12, 0.11]);
@@ -1996,8 +1989,7 @@ xyz = [0.5, 0, 0.4]
         assert_eq!(at(&doc, ["post", "length"], 0), [0.1]);
         assert_eq!(at(&doc, ["overhead", "size"], 0), [0.3, 0.3, 0.02]);
         // The drops say how far each came (the board 0.2, the post 0.1).
-        let rounded: Vec<f64> = drops.iter().map(|d| round6(*d)).collect();
-        assert_eq!(rounded, [0.0, 0.2, 0.1, 0.0, 0.0]);
+        assert_eq!(drops, [0.0, 0.2, 0.1, 0.0, 0.0]);
         // Not at all.
         let (doc, drops) = lowered(0.0);
         assert_eq!(drops, [0.0; 5]);
