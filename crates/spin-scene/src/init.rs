@@ -679,6 +679,15 @@ const GAP_STEP: f64 = 0.001;
 /// How far off the fixed jaw's face (m) [`widest_gap`] looks.
 const GAP_SEARCH: f64 = 0.1;
 
+/// The strongest grip `robot init` gives a hand (N at each fingertip): a URDF's effort
+/// limit is the motor's, not a grip, and on a revolute jaw it can be far more at the tip
+/// than a gripper's rating (the Franka Hand's continuous force is 70 N): the Unitree Z1's
+/// jaw motor is its wrist's, 30 N·m, 359 N at its 8.4 cm lever, and that grip spun the wrist
+/// past its speed limit in rapier (faults at 179 N, none at 119 N). Too weak a grip lets go:
+/// the SO-101's claw, with its servo's armature, dropped the object lifting it at 48 N and
+/// held it at 81 N. 100 N lies between.
+pub const MAX_GRIP_FORCE: f64 = 100.0;
+
 /// The hand, if the wrist moves finger joints: their closed limit is the one that brings
 /// their spheres nearest the approach axis.
 fn guess_hand(
@@ -748,17 +757,37 @@ fn guess_hand(
     } else {
         1.0
     };
-    let effort = joints[leaders[0]].limits.effort;
-    let force = if effort > 0.0 && effort.is_finite() {
-        effort
-    } else if prismatic {
-        20.0
-    } else {
+    // The grip: the effort limit, at most MAX_GRIP_FORCE at the fingertips (a revolute
+    // jaw's torque: that force times the leaders' mean lever, the TCP's distance from the
+    // jaw's axis, open); without an effort limit, that force.
+    let lever = if prismatic {
         1.0
-    };
+    } else {
+        q.copy_from_slice(&robot.middle_configuration());
+        for (k, &j) in fingers.iter().enumerate() {
+            q[j] = open[k];
+        }
+        forward_kinematics(robot, &mut data, &q);
+        let grip = offset.map_or(link_pose(robot, &data, tcp), |x| {
+            link_pose(robot, &data, tcp).compose(x)
+        });
+        leaders
+            .iter()
+            .map(|&j| {
+                let frame = joint_pose(&data, j);
+                let r = grip.trans - frame.trans;
+                let axis = frame.rot * joints[j].axis();
+                (r - axis * axis.dot(&r)).norm()
+            })
+            .sum::<f64>()
+            / leaders.len() as f64
+    }
+    .max(0.01); // a TCP on the jaw's axis would get no grip
+    let effort = joints[leaders[0]].limits.effort;
+    let force = round6((MAX_GRIP_FORCE * lever).min(effort));
     notes.push(format!(
         "hand: {} ({}), closed {:?} (the limit nearest the approach axis), open {:?}, speed {} \
-         and force {} ({})",
+         ({}) and force {} {} ({})",
         fingers
             .iter()
             .map(|&j| format!("'{}'", joints[j].name))
@@ -768,11 +797,36 @@ fn guess_hand(
         closed,
         open,
         speed,
-        force,
-        if velocity > 0.0 || effort > 0.0 {
-            "half the URDF's velocity limit, its effort limit"
+        if velocity > 0.0 && velocity.is_finite() {
+            "half the URDF's velocity limit"
         } else {
-            "defaults: the URDF gives no velocity or effort limit"
+            "a default: the URDF gives no velocity limit"
+        },
+        force,
+        if prismatic { "N" } else { "N·m" },
+        match (
+            effort <= MAX_GRIP_FORCE * lever,
+            effort.is_finite(),
+            prismatic
+        ) {
+            (true, ..) => "the URDF's effort limit".to_string(),
+            (false, false, _) => format!(
+                "{MAX_GRIP_FORCE} N at the fingertip{}: the URDF gives no effort limit",
+                if prismatic {
+                    ""
+                } else {
+                    ", times the jaw's lever to the TCP"
+                }
+            ),
+            (false, true, true) => format!(
+                "{MAX_GRIP_FORCE} N a finger: the URDF's effort limit, {effort} N, is more \
+                 than a gripper's grip"
+            ),
+            (false, true, false) => format!(
+                "{MAX_GRIP_FORCE} N at the fingertip, times the jaw's {lever:.3} m lever to \
+                 the TCP: its effort limit, {effort} N·m, is the motor's, {:.0} N there",
+                effort / lever
+            ),
         }
     ));
     Some(HandGuess {
@@ -1570,6 +1624,34 @@ mod tests {
         // Tool down to the IK's 5 mrad.
         assert!((tool.rot * Vector3::z()).dot(&-Vector3::z()) > (5e-3f64).cos());
         assert!(tool.trans.x > 0.3 && tool.trans.z > 0.2, "{:?}", tool.trans);
+    }
+
+    /// The grip is the URDF's effort limit up to 100 N at the fingertip: the Panda's
+    /// prismatic fingers (effort 100 N) keep their 100 N; the xArm gripper's revolute drive
+    /// joint (effort 50 N·m, the motor's: 423 N at the tip) gets 100 N times its lever, the
+    /// TCP's distance from its axis: the axis (x) 0.035 m off and 0.059098 m up the gripper
+    /// base, the TCP 0.172 m up its middle, so √(0.035² + 0.112902²) = 0.118203 m and
+    /// 11.820 N·m (50 before).
+    #[test]
+    fn the_grip_is_the_effort_limit_up_to_100_n_at_the_jaws_lever() {
+        let force = |urdf: &Path| {
+            let package_dirs = [urdf.with_file_name("xarm7")];
+            let options = DraftOptions {
+                package_dirs: &package_dirs,
+                ..DraftOptions::default()
+            };
+            let draft = draft_robot_file(urdf, &urdf.with_extension("toml"), &options).unwrap();
+            let line = draft
+                .text
+                .lines()
+                .find(|l| l.starts_with("force = "))
+                .unwrap();
+            line["force = ".len()..].parse::<f64>().unwrap()
+        };
+        assert_eq!(force(&panda_urdf()), 100.0);
+        let lever = (0.035f64.powi(2) + (0.172f64 - 0.059098).powi(2)).sqrt();
+        let xarm = force(&panda_urdf().with_file_name("xarm7.urdf"));
+        assert!((xarm - MAX_GRIP_FORCE * lever).abs() < 1e-6, "{xarm}");
     }
 
     /// A claw whose open moving jaw swings back above the TCP's depth (the Z1's) gets its TCP
