@@ -146,13 +146,10 @@ struct Draft {
     text: String,
     scene: Scene,
     notes: Vec<String>,
-    /// Start postures skipped before it for being in collision with the scene.
-    skipped: usize,
 }
 
-/// Drafts the scene with `lowering` and writes it to `out`; a start posture in collision
-/// with the scene's obstacles is skipped for the next one (up to 8). A draft that does not
-/// load is removed, and the error gives its cause, then what the draft did.
+/// Drafts the scene with `lowering` and writes it to `out`. A draft that does not load is
+/// removed, and the error gives its cause, then what the draft did.
 fn draft_loaded(
     text: &str,
     template: &Scene,
@@ -161,38 +158,23 @@ fn draft_loaded(
     out: &Path,
     lowering: spin_scene::init::WallLowering,
 ) -> Result<Draft, String> {
-    let mut skip = 0;
-    loop {
-        let (scene_text, notes) = spin_scene::init::draft_scene(
-            text,
-            &template.robot,
-            model,
-            robot_name,
-            skip,
-            lowering,
-        )?;
-        spin_model::files::write_atomic(out, scene_text.as_bytes())
-            .map_err(|e| format!("{}: {e}", out.display()))?;
-        match Scene::load(out) {
-            Ok(scene) => {
-                return Ok(Draft {
-                    text: scene_text,
-                    scene,
-                    notes,
-                    skipped: skip,
-                })
-            }
-            Err(e) if skip < 8 && e.message.starts_with(spin_scene::START_IN_COLLISION) => {
-                skip += 1;
-            }
-            Err(e) => {
-                let _ = std::fs::remove_file(out);
-                // The cause first, then what the draft did, so the error reads as one.
-                return Err(format!(
-                    "the scene made does not load (removed): {e}\nwhat scene init did:{}",
-                    notes.iter().map(|n| format!("\n  {n}")).collect::<String>()
-                ));
-            }
+    let (scene_text, notes) =
+        spin_scene::init::draft_scene(text, &template.robot, model, robot_name, out, lowering)?;
+    spin_model::files::write_atomic(out, scene_text.as_bytes())
+        .map_err(|e| format!("{}: {e}", out.display()))?;
+    match Scene::load(out) {
+        Ok(scene) => Ok(Draft {
+            text: scene_text,
+            scene,
+            notes,
+        }),
+        Err(e) => {
+            let _ = std::fs::remove_file(out);
+            // The cause first, then what the draft did, so the error reads as one.
+            Err(format!(
+                "the scene made does not load (removed): {e}\nwhat scene init did:{}",
+                notes.iter().map(|n| format!("\n  {n}")).collect::<String>()
+            ))
         }
     }
 }
@@ -243,21 +225,10 @@ fn oracle_note(outcome: &Outcome, step: usize) -> String {
 
 /// Reports the drafted scene as `scene check` does, after what the draft did.
 fn finish_init(out: &Path, model: &spin_scene::RobotModel, draft: Draft) -> Result<(), String> {
-    let Draft {
-        scene,
-        notes,
-        skipped,
-        ..
-    } = draft;
+    let Draft { scene, notes, .. } = draft;
     let mut report = String::new();
     for n in &notes {
         let _ = writeln!(report, "{n}");
-    }
-    if skipped > 0 {
-        let _ = writeln!(
-            report,
-            "({skipped} start postures before it were in collision with the scene)"
-        );
     }
     let _ = writeln!(report, "wrote {}", out.display());
     let targets = target_reports(&scene);

@@ -1166,14 +1166,15 @@ fn tool_yaw(rot: &Matrix3<f64>) -> f64 {
 /// targets and objects scaled about the base by the ratio of the arms' reaches (objects'
 /// masses by its cube; no objects for a robot without a hand: a reach task); grasp orientations tool down with yaws turned by the difference of
 /// the tools' yaws at home; the start posture put by IK where the template's tool starts,
-/// scaled (the `skip`-th posture that works: the caller skips those in collision with the
-/// scene), and the obstacles lowered as `lowering` says. Returns the scene's text and notes.
+/// scaled, clear of the arm itself and of the drafted scene's obstacles and objects (read
+/// as if at `out`), and the obstacles lowered as `lowering` says. Returns the scene's text
+/// and notes.
 pub fn draft_scene(
     template: &str,
     template_robot: &crate::RobotModel,
     robot: &crate::RobotModel,
     robot_file: &str,
-    skip: usize,
+    out: &Path,
     lowering: WallLowering,
 ) -> Result<(String, Vec<String>), String> {
     let mut doc: toml::Table = template.parse().map_err(|e| format!("template: {e}"))?;
@@ -1197,15 +1198,6 @@ pub fn draft_scene(
         .and_then(|v| v.as_array())
         .map(|a| a.iter().filter_map(number).collect())
         .unwrap_or_else(|| template_robot.home.clone());
-    let start = start_posture(
-        template_robot,
-        &template_start,
-        robot,
-        s,
-        turn,
-        skip,
-        &mut notes,
-    )?;
     let name = doc
         .get("name")
         .and_then(|v| v.as_str())
@@ -1224,11 +1216,10 @@ pub fn draft_scene(
         .into(),
     );
     doc.insert("robot".into(), robot_file.into());
-    doc.insert(
-        "start".into(),
-        toml::Value::Array(start.iter().map(|&v| round6(v).into()).collect()),
-    );
-    let floor = mount_floor(robot, &start);
+    let posture = |q: &[f64]| toml::Value::Array(q.iter().map(|&v| round6(v).into()).collect());
+    // The start is placed last, clear of the drafted obstacles and objects: home meanwhile.
+    doc.insert("start".into(), posture(&robot.home));
+    let floor = mount_floor(robot, &robot.home);
     // Each lowered obstacle and how far its top came down (the template's m).
     let mut lowered = Vec::new();
     if let Some(toml::Value::Array(obstacles)) = doc.get_mut("obstacle") {
@@ -1279,6 +1270,26 @@ pub fn draft_scene(
                 .into(),
         );
     }
+    let draft = toml::to_string(&doc).map_err(|e| format!("scene: {e}"))?;
+    let (obstacles, targets) =
+        crate::scene::obstacles_and_targets(out, &draft).map_err(|e| e.to_string())?;
+    let clear = |q: &[f64]| {
+        crate::scene::nearest_contact(robot, crate::scene::named_parts(&obstacles, &targets), q)
+            .is_none_or(|c| c.distance >= 0.0)
+    };
+    let mut start_notes = Vec::new();
+    let start = start_posture(
+        template_robot,
+        &template_start,
+        robot,
+        s,
+        turn,
+        &clear,
+        &mut start_notes,
+    )?;
+    // The start's note where the report has always had it, after the scale and the yaws.
+    notes.splice(2..2, start_notes);
+    doc.insert("start".into(), posture(&start));
     let text = toml::to_string(&doc).map_err(|e| format!("scene: {e}"))?;
     let header = format!(
         "# {name} for {}, made by `spin-sa scene init` from the bundled template: positions\n\
@@ -1493,15 +1504,15 @@ fn scale_keys(t: &mut toml::Table, s: f64) {
 }
 
 /// The start posture: IK (from home) putting the tool where the template robot's tool is at
-/// `template_start`, scaled by `s`, pointing down, its yaw turned by `turn`; home if that
-/// fails (said in a note).
+/// `template_start`, scaled by `s`, pointing down, its yaw turned by `turn`, clear of
+/// itself and `clear` of the scene; home if none is (said in a note).
 fn start_posture(
     template_robot: &crate::RobotModel,
     template_start: &[f64],
     robot: &crate::RobotModel,
     s: f64,
     turn: f64,
-    skip: usize,
+    clear: &dyn Fn(&[f64]) -> bool,
     notes: &mut Vec<String>,
 ) -> Result<Vec<f64>, String> {
     let t = &template_robot.robot;
@@ -1513,22 +1524,23 @@ fn start_posture(
     let task = IkTask::for_link(&robot.robot, robot.tcp);
     let mut rng = SplitMix64::new(3);
     let options = IkOptions::default();
-    // Where the scaled start is out of this arm's tool-down reach or in self-collision, lower
-    // it in steps of 15 %, or move it in or out from the base by 20 or 40 %, or turn the tool about
-    // the vertical (the wrist then hangs elsewhere); the `skip`-th posture that works.
+    // Where the scaled start is out of this arm's tool-down reach, in self-collision or not
+    // `clear` of the scene, lower it in steps of 15 %, or move it in or out from the base by
+    // 20 or 40 %, or turn the tool about the vertical (the wrist then hangs elsewhere); failing
+    // all of those, raise it in steps of 15 % (a UR5e's wrist hangs 14 cm out over its tool,
+    // into shelf-l's board wherever its tool starts below the board's top).
     use std::f64::consts::{FRAC_PI_2, PI};
-    let mut left = skip;
-    let candidates = (0..12).flat_map(|s| {
+    let mut blocked = 0;
+    let heights = (0..12)
+        .map(|k| 0.85f64.powi(k))
+        .chain((1..=6).map(|k| 1.15f64.powi(k)));
+    let candidates = heights.flat_map(|h| {
         [1.0, 0.8, 1.2, 0.6, 1.4]
             .into_iter()
-            .flat_map(move |out| [0.0, PI, FRAC_PI_2, -FRAC_PI_2].map(|yaw| (s, out, yaw)))
+            .flat_map(move |out| [0.0, PI, FRAC_PI_2, -FRAC_PI_2].map(|yaw| (h, out, yaw)))
     });
-    for (step, out, extra_yaw) in candidates {
-        let at = Vector3::new(
-            scaled.x * out,
-            scaled.y * out,
-            scaled.z * 0.85f64.powi(step),
-        );
+    for (height, out, extra_yaw) in candidates {
+        let at = Vector3::new(scaled.x * out, scaled.y * out, scaled.z * height);
         let target =
             Se3::from_xyz_rpy(at.into(), [PI, 0.0, tool_yaw(&from.rot) + turn + extra_yaw]);
         let (q, _) = solve_with_restarts(
@@ -1541,15 +1553,16 @@ fn start_posture(
             &options,
         );
         if let Some(q) = q.filter(|q| self_clear(robot, q)) {
-            if left > 0 {
-                left -= 1;
+            if !clear(&q) {
+                blocked += 1;
                 continue;
             }
-            let moved = if step > 0 || out > 1.0 || extra_yaw != 0.0 {
+            let moved = if height != 1.0 || out != 1.0 || extra_yaw != 0.0 {
                 format!(
-                    ", lowered by {:.0} %, moved out by {:+.0} % and turned by {:.2} rad (nearer \
+                    ", {} by {:.0} %, moved out by {:+.0} % and turned by {:.2} rad (nearer \
                      postures are out of reach or in collision)",
-                    100.0 * (1.0 - 0.85f64.powi(step)),
+                    if height > 1.0 { "raised" } else { "lowered" },
+                    100.0 * (1.0 - height).abs(),
                     100.0 * (out - 1.0),
                     extra_yaw
                 )
@@ -1558,14 +1571,22 @@ fn start_posture(
             };
             notes.push(format!(
                 "start: the tool down at ({:.3}, {:.3}, {:.3}) m, where the template's starts, \
-                 scaled{moved}",
-                at.x, at.y, at.z
+                 scaled{moved}{}",
+                at.x,
+                at.y,
+                at.z,
+                if blocked > 0 {
+                    format!(" ({blocked} postures before it were in collision with the scene)")
+                } else {
+                    String::new()
+                }
             ));
             return Ok(q);
         }
     }
     notes.push(format!(
-        "start: home (no IK solution puts the tool down at ({:.3}, {:.3}, {:.3}) m or below)",
+        "start: home (no IK solution puts the tool down at ({:.3}, {:.3}, {:.3}) m or below, \
+         clear of the arm itself and of the scene: {blocked} were in collision with the scene)",
         scaled.x, scaled.y, scaled.z
     ));
     Ok(robot.home.clone())

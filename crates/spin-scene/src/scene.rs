@@ -389,14 +389,7 @@ impl World {
     /// All obstacle parts the arm must avoid, as (obstacle name, part), targets' objects
     /// included (named `target:<name>`).
     pub fn all_parts(&self) -> impl Iterator<Item = (String, &Part)> {
-        self.obstacles
-            .iter()
-            .flat_map(|o| o.parts.iter().map(move |p| (o.name.clone(), p)))
-            .chain(self.targets.iter().flat_map(|t| {
-                t.object
-                    .iter()
-                    .map(move |p| (format!("target:{}", t.name), p))
-            }))
+        named_parts(&self.obstacles, &self.targets)
     }
 
     /// The TCP pose at `q` (base frame). Allocates: for setup, not for control steps.
@@ -415,45 +408,90 @@ impl World {
     /// The closest link-sphere ↔ obstacle pair at `q` (obstacles and target objects; self
     /// collision pairs too), or `None` when the scene has nothing to collide with.
     pub fn nearest_contact(&self, q: &[f64]) -> Option<Contact> {
-        let model = &self.robot;
-        let robot = &model.robot;
-        let mut data = RobotData::new(robot);
-        forward_kinematics(robot, &mut data, q);
-        let centres = sphere_centres(robot, &data, &model.spheres);
-        let mut best: Option<Contact> = None;
-        let mut consider = |distance: f64, link: usize, other: String| {
-            if best.as_ref().is_none_or(|b| distance < b.distance) {
-                best = Some(Contact {
-                    distance,
-                    link_name: robot.links()[link].name.clone(),
-                    obstacle_name: other,
-                });
-            }
-        };
-        for (name, part) in self.all_parts() {
-            // Spheres on links fixed to the base never move: the base may stand on the table.
-            for (s, c) in model
-                .spheres
-                .iter()
-                .zip(&centres)
-                .filter(|(s, _)| robot.links()[s.link].joint.is_some())
-            {
-                if let Some(p) = part.sphere_proximity(c, s.radius, f64::INFINITY) {
-                    consider(p.distance, s.link, name.clone());
-                }
-            }
-        }
-        for &(i, j) in &model.self_pairs {
-            let (a, b) = (&model.spheres[i], &model.spheres[j]);
-            let d = (centres[i] - centres[j]).norm() - a.radius - b.radius;
-            consider(
-                d,
-                a.link,
-                format!("link '{}' (self)", robot.links()[b.link].name),
-            );
-        }
-        best
+        nearest_contact(&self.robot, self.all_parts(), q)
     }
+}
+
+/// The nearest pair at `q` between `model`'s spheres and `parts` (named) or its self-collision
+/// pairs: [`World::nearest_contact`] over any parts.
+pub(crate) fn nearest_contact<'a>(
+    model: &RobotModel,
+    parts: impl Iterator<Item = (String, &'a Part)>,
+    q: &[f64],
+) -> Option<Contact> {
+    let robot = &model.robot;
+    let mut data = RobotData::new(robot);
+    forward_kinematics(robot, &mut data, q);
+    let centres = sphere_centres(robot, &data, &model.spheres);
+    let mut best: Option<Contact> = None;
+    let mut consider = |distance: f64, link: usize, other: String| {
+        if best.as_ref().is_none_or(|b| distance < b.distance) {
+            best = Some(Contact {
+                distance,
+                link_name: robot.links()[link].name.clone(),
+                obstacle_name: other,
+            });
+        }
+    };
+    for (name, part) in parts {
+        // Spheres on links fixed to the base never move: the base may stand on the table.
+        for (s, c) in model
+            .spheres
+            .iter()
+            .zip(&centres)
+            .filter(|(s, _)| robot.links()[s.link].joint.is_some())
+        {
+            if let Some(p) = part.sphere_proximity(c, s.radius, f64::INFINITY) {
+                consider(p.distance, s.link, name.clone());
+            }
+        }
+    }
+    for &(i, j) in &model.self_pairs {
+        let (a, b) = (&model.spheres[i], &model.spheres[j]);
+        let d = (centres[i] - centres[j]).norm() - a.radius - b.radius;
+        consider(
+            d,
+            a.link,
+            format!("link '{}' (self)", robot.links()[b.link].name),
+        );
+    }
+    best
+}
+
+/// The obstacles' parts, as (obstacle name, part), then the targets' objects (named
+/// `target:<name>`): [`World::all_parts`].
+pub(crate) fn named_parts<'a>(
+    obstacles: &'a [Obstacle],
+    targets: &'a [GraspTarget],
+) -> impl Iterator<Item = (String, &'a Part)> {
+    obstacles
+        .iter()
+        .flat_map(|o| o.parts.iter().map(move |p| (o.name.clone(), p)))
+        .chain(targets.iter().flat_map(|t| {
+            t.object
+                .iter()
+                .map(move |p| (format!("target:{}", t.name), p))
+        }))
+}
+
+/// The obstacles and targets of the scene file `text` (to be at `path`), in the base frame,
+/// read as [`Scene::load`] reads them but without loading its robot: for `scene init`, which
+/// places the start clear of them once the rest of the scene is drafted.
+pub(crate) fn obstacles_and_targets(
+    path: &Path,
+    text: &str,
+) -> Result<(Vec<Obstacle>, Vec<GraspTarget>), SceneError> {
+    let spec: file::SceneFile = toml::from_str(text).map_err(|e| from_toml(path, text, &e))?;
+    let ctx = Ctx {
+        path,
+        text,
+        dir: path.parent().unwrap_or(Path::new(".")),
+    };
+    let to_base = Se3::from_xyz_rpy(v3(&spec.base.xyz), v3(&spec.base.rpy)).inverse();
+    Ok((
+        read_obstacles(&ctx, &spec.obstacles, &to_base)?,
+        read_targets(&ctx, &spec.targets, &to_base)?,
+    ))
 }
 
 /// How the error of a scene whose start configuration is in collision begins (`scene init`
