@@ -47,9 +47,12 @@ pub struct RobotDraft {
 /// The hand found: finger joints with their open and closed values.
 struct HandGuess {
     joints: Vec<usize>,
+    /// The joints among `joints` that no other of them leads (mimic).
+    leaders: Vec<usize>,
     open: Vec<f64>,
     closed: Vec<f64>,
     speed: f64,
+    /// The grip, set by [`grip_force`] once the TCP is placed.
     force: f64,
 }
 
@@ -155,7 +158,7 @@ fn draft_for(
     let offset = tcp_offset(
         &robot, &data, tcp_link, &tool, &axis, named, &fingers, &spheres, &hulls, &mut notes,
     );
-    let hand = guess_hand(
+    let mut hand = guess_hand(
         &robot,
         &fingers,
         &spheres,
@@ -194,6 +197,9 @@ fn draft_for(
         }
         _ => offset,
     };
+    if let Some(h) = &mut hand {
+        h.force = grip_force(&robot, h, tcp_link, offset.as_ref(), &mut notes);
+    }
     let gripper = gripper_links(&robot, tcp_link, &fingers);
     let frame = match &offset {
         Some(x) => robot
@@ -682,10 +688,10 @@ const GAP_SEARCH: f64 = 0.1;
 /// The strongest grip `robot init` gives a hand (N at each fingertip): a URDF's effort
 /// limit is the motor's, not a grip, and on a revolute jaw it can be far more at the tip
 /// than a gripper's rating (the Franka Hand's continuous force is 70 N): the Unitree Z1's
-/// jaw motor is its wrist's, 30 N·m, 359 N at its 8.4 cm lever, and that grip spun the wrist
-/// past its speed limit in rapier (faults at 179 N, none at 119 N). Too weak a grip lets go:
-/// the SO-101's claw, with its servo's armature, dropped the object lifting it at 48 N and
-/// held it at 81 N. 100 N lies between.
+/// jaw motor is its wrist's, 30 N·m, 348 N at its 8.6 cm lever, and that grip spun the wrist
+/// past its speed limit in rapier (faults at 15 N·m, 174 N; none at 10 N·m, 116 N). Too weak
+/// a grip lets go: the SO-101's claw, with its servo's armature, dropped the object lifting it
+/// at 3 N·m (48 N at its 6.2 cm lever) and held it at 5 N·m (80 N). 100 N lies between.
 pub const MAX_GRIP_FORCE: f64 = 100.0;
 
 /// The hand, if the wrist moves finger joints: their closed limit is the one that brings
@@ -757,37 +763,9 @@ fn guess_hand(
     } else {
         1.0
     };
-    // The grip: the effort limit, at most MAX_GRIP_FORCE at the fingertips (a revolute
-    // jaw's torque: that force times the leaders' mean lever, the TCP's distance from the
-    // jaw's axis, open); without an effort limit, that force.
-    let lever = if prismatic {
-        1.0
-    } else {
-        q.copy_from_slice(&robot.middle_configuration());
-        for (k, &j) in fingers.iter().enumerate() {
-            q[j] = open[k];
-        }
-        forward_kinematics(robot, &mut data, &q);
-        let grip = offset.map_or(link_pose(robot, &data, tcp), |x| {
-            link_pose(robot, &data, tcp).compose(x)
-        });
-        leaders
-            .iter()
-            .map(|&j| {
-                let frame = joint_pose(&data, j);
-                let r = grip.trans - frame.trans;
-                let axis = frame.rot * joints[j].axis();
-                (r - axis * axis.dot(&r)).norm()
-            })
-            .sum::<f64>()
-            / leaders.len() as f64
-    }
-    .max(0.01); // a TCP on the jaw's axis would get no grip
-    let effort = joints[leaders[0]].limits.effort;
-    let force = round6((MAX_GRIP_FORCE * lever).min(effort));
     notes.push(format!(
         "hand: {} ({}), closed {:?} (the limit nearest the approach axis), open {:?}, speed {} \
-         ({}) and force {} {} ({})",
+         ({})",
         fingers
             .iter()
             .map(|&j| format!("'{}'", joints[j].name))
@@ -802,7 +780,61 @@ fn guess_hand(
         } else {
             "a default: the URDF gives no velocity limit"
         },
-        force,
+    ));
+    Some(HandGuess {
+        joints: fingers.to_vec(),
+        leaders,
+        open,
+        closed,
+        speed,
+        force: 0.0,
+    })
+}
+
+/// The hand's grip (`force`: N a finger, N·m a revolute jaw), from the TCP as finally placed
+/// (`offset` on `tcp`): the leaders' effort limit, at most [`MAX_GRIP_FORCE`] at the
+/// fingertips — for a revolute jaw that force times its lever, the TCP's distance from the
+/// jaw's axis with the hand open (the leaders' mean, at least 1 cm); without an effort limit
+/// that force. Said in a note.
+fn grip_force(
+    robot: &Robot,
+    hand: &HandGuess,
+    tcp: usize,
+    offset: Option<&Se3>,
+    notes: &mut Vec<String>,
+) -> f64 {
+    let joints = robot.joints();
+    let leader = &joints[hand.leaders[0]];
+    let prismatic = matches!(leader.kind, JointKind::Prismatic { .. });
+    let lever = if prismatic {
+        1.0
+    } else {
+        let mut q = robot.middle_configuration();
+        for (&j, &v) in hand.joints.iter().zip(&hand.open) {
+            q[j] = v;
+        }
+        let mut data = RobotData::new(robot);
+        forward_kinematics(robot, &mut data, &q);
+        let grip = offset.map_or(link_pose(robot, &data, tcp), |x| {
+            link_pose(robot, &data, tcp).compose(x)
+        });
+        let mean = hand
+            .leaders
+            .iter()
+            .map(|&j| {
+                let frame = joint_pose(&data, j);
+                let r = grip.trans - frame.trans;
+                let axis = frame.rot * joints[j].axis();
+                (r - axis * axis.dot(&r)).norm()
+            })
+            .sum::<f64>()
+            / hand.leaders.len() as f64;
+        mean.max(0.01) // a TCP on the jaw's axis would get no grip
+    };
+    let effort = leader.limits.effort;
+    let force = round6((MAX_GRIP_FORCE * lever).min(effort)).max(1e-6);
+    notes.push(format!(
+        "grip: force {force} {} ({})",
         if prismatic { "N" } else { "N·m" },
         match (
             effort <= MAX_GRIP_FORCE * lever,
@@ -810,32 +842,25 @@ fn guess_hand(
             prismatic
         ) {
             (true, ..) => "the URDF's effort limit".to_string(),
-            (false, false, _) => format!(
-                "{MAX_GRIP_FORCE} N at the fingertip{}: the URDF gives no effort limit",
-                if prismatic {
-                    ""
-                } else {
-                    ", times the jaw's lever to the TCP"
-                }
+            (false, false, true) => {
+                format!("{MAX_GRIP_FORCE} N a finger: the URDF gives no effort limit")
+            }
+            (false, false, false) => format!(
+                "{MAX_GRIP_FORCE} N at the fingertip times the jaw's {lever:.3} m lever to the \
+                 TCP: the URDF gives no effort limit"
             ),
             (false, true, true) => format!(
                 "{MAX_GRIP_FORCE} N a finger: the URDF's effort limit, {effort} N, is more \
                  than a gripper's grip"
             ),
             (false, true, false) => format!(
-                "{MAX_GRIP_FORCE} N at the fingertip, times the jaw's {lever:.3} m lever to \
-                 the TCP: its effort limit, {effort} N·m, is the motor's, {:.0} N there",
+                "{MAX_GRIP_FORCE} N at the fingertip times the jaw's {lever:.3} m lever to the \
+                 TCP: its effort limit, {effort} N·m, is the motor's, {:.0} N there",
                 effort / lever
             ),
         }
     ));
-    Some(HandGuess {
-        joints: fingers.to_vec(),
-        open,
-        closed,
-        speed,
-        force,
-    })
+    force
 }
 
 /// Mimic followers among `fingers` take their leaders' values.
@@ -1271,8 +1296,8 @@ pub fn draft_scene(
         );
     }
     let draft = toml::to_string(&doc).map_err(|e| format!("scene: {e}"))?;
-    let (obstacles, targets) =
-        crate::scene::obstacles_and_targets(out, &draft).map_err(|e| e.to_string())?;
+    let (obstacles, targets) = crate::scene::obstacles_and_targets(out, &draft)
+        .map_err(|e| format!("the drafted scene: {e}"))?;
     let clear = |q: &[f64]| {
         crate::scene::nearest_contact(robot, crate::scene::named_parts(&obstacles, &targets), q)
             .is_none_or(|c| c.distance >= 0.0)
@@ -1585,8 +1610,9 @@ fn start_posture(
         }
     }
     notes.push(format!(
-        "start: home (no IK solution puts the tool down at ({:.3}, {:.3}, {:.3}) m or below, \
-         clear of the arm itself and of the scene: {blocked} were in collision with the scene)",
+        "start: home (no IK solution puts the tool down at ({:.3}, {:.3}, {:.3}) m, or lower, \
+         nearer, farther or higher, clear of the arm itself and of the scene: {blocked} were in \
+         collision with the scene)",
         scaled.x, scaled.y, scaled.z
     ));
     Ok(robot.home.clone())

@@ -108,5 +108,5 @@ pub use grasp::{GraspState, GraspTest};
 pub use robot::{check_configuration, Hand, RobotModel};
 pub use scene::{
     reach_target, Contact, GraspTarget, Obstacle, Scene, World, DEFAULT_OBJECT_FRICTION,
-    DEFAULT_OBJECT_MASS, REACH_RESTARTS, START_IN_COLLISION,
+    DEFAULT_OBJECT_MASS, REACH_RESTARTS,
 };

@@ -176,8 +176,7 @@ impl Scene {
         let start = finite_vec(spec.start.get_ref());
         check_configuration(&robot.robot, &start)
             .map_err(|m| ctx.err(spec.start.span().start, format!("start: {m}")))?;
-        let obstacles = read_obstacles(&ctx, &spec.obstacles, &to_base)?;
-        let targets = read_targets(&ctx, &spec.targets, &to_base)?;
+        let (obstacles, targets) = read_obstacles_and_targets(&ctx, &spec, &to_base)?;
         let true_target = find_true_target(&ctx, &spec.true_target, &targets)?;
         check_targets(&ctx, &spec, &robot, &obstacles, &targets)?;
         let start_at = spec.start.span().start;
@@ -488,15 +487,23 @@ pub(crate) fn obstacles_and_targets(
         dir: path.parent().unwrap_or(Path::new(".")),
     };
     let to_base = Se3::from_xyz_rpy(v3(&spec.base.xyz), v3(&spec.base.rpy)).inverse();
+    read_obstacles_and_targets(&ctx, &spec, &to_base)
+}
+
+/// The scene's obstacles and targets in the base frame (`to_base`: the base pose's inverse).
+fn read_obstacles_and_targets(
+    ctx: &Ctx,
+    spec: &file::SceneFile,
+    to_base: &Se3,
+) -> Result<(Vec<Obstacle>, Vec<GraspTarget>), SceneError> {
     Ok((
-        read_obstacles(&ctx, &spec.obstacles, &to_base)?,
-        read_targets(&ctx, &spec.targets, &to_base)?,
+        read_obstacles(ctx, &spec.obstacles, to_base)?,
+        read_targets(ctx, &spec.targets, to_base)?,
     ))
 }
 
-/// How the error of a scene whose start configuration is in collision begins (`scene init`
-/// tries the next start posture on it).
-pub const START_IN_COLLISION: &str = "start configuration is in collision";
+/// How the error of a scene whose start configuration is in collision begins.
+const START_IN_COLLISION: &str = "start configuration is in collision";
 
 /// The nearest pair found by [`World::nearest_contact`].
 #[derive(Clone, Debug, PartialEq)]
