@@ -1826,16 +1826,12 @@ mod tests {
         text
     }
 
-    /// A claw — one jaw, named as a finger, closing on a jaw fixed to the hand, with no tool
-    /// frame named — gets its TCP on the hand, 2 cm short of the jaws' tips and midway
-    /// between the fixed jaw's face and the open moving jaw's (the Panda with its right
-    /// finger made a fixed jaw: tips at 0.1104 m, the fixed face at y = −0.01 m, the moving
-    /// face at y = 0.0392 m, the finger open 2 % short of its 0.04 m limit: y = 0.0146 m;
-    /// before, 2 cm off the fixed face, y = 0.01 m).
-    #[test]
-    fn a_claw_gets_its_tcp_between_the_jaws_near_their_tips() {
-        let dir = std::env::temp_dir().join(format!("spin-claw-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+    /// The Panda with its right finger made a jaw fixed to the hand (y −0.03 … −0.01 m,
+    /// z 0.058 … 0.108 m) and its left finger's collision a box (y 0 … 0.02 m, z 0.002 …
+    /// 0.052 m from the finger joint at z 0.0584 m), no tool frame named; `edit` changes the
+    /// URDF's text before it is written to `dir`/claw.urdf (returned).
+    fn claw_urdf(dir: &Path, edit: impl Fn(String) -> String) -> std::path::PathBuf {
+        std::fs::create_dir_all(dir).unwrap();
         let text = std::fs::read_to_string(panda_urdf()).unwrap();
         let cut = |text: &str, from: &str, to: &str| {
             let a = text.find(from).unwrap();
@@ -1866,7 +1862,20 @@ mod tests {
         )
         .unwrap();
         let urdf = dir.join("claw.urdf");
-        std::fs::write(&urdf, text).unwrap();
+        std::fs::write(&urdf, edit(text)).unwrap();
+        urdf
+    }
+
+    /// A claw — one jaw, named as a finger, closing on a jaw fixed to the hand, with no tool
+    /// frame named — gets its TCP on the hand, 2 cm short of the jaws' tips and midway
+    /// between the fixed jaw's face and the open moving jaw's (the Panda with its right
+    /// finger made a fixed jaw: tips at 0.1104 m, the fixed face at y = −0.01 m, the moving
+    /// face at y = 0.0392 m, the finger open 2 % short of its 0.04 m limit: y = 0.0146 m;
+    /// before, 2 cm off the fixed face, y = 0.01 m).
+    #[test]
+    fn a_claw_gets_its_tcp_between_the_jaws_near_their_tips() {
+        let dir = std::env::temp_dir().join(format!("spin-claw-{}", std::process::id()));
+        let urdf = claw_urdf(&dir, |text| text);
         let draft =
             draft_robot_file(&urdf, &dir.join("claw.toml"), &DraftOptions::default()).unwrap();
         assert!(
@@ -1888,6 +1897,49 @@ mod tests {
             draft.text
         );
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// A revolute claw's grip is 100 N times the lever of the TCP as written, placed with the
+    /// hand open: the claw above with its moving jaw turning about x through the finger
+    /// joint's origin (0, 0, 0.0584) m on the hand, −0.6 … 0 rad (closed at 0, its tip
+    /// nearest the fixed jaw; effort 100 N·m, over the cap). The lever is the written
+    /// offset's distance from that axis, √(y² + (z − 0.0584)²); the offset is written to
+    /// 0.1 mm, so the force to 100 N × 5e-5 m·√2 < 0.01 N·m. Measured from the TCP's first
+    /// place, with the jaw half open, it was off by more.
+    #[test]
+    fn a_revolute_claws_grip_is_from_the_tcp_as_written() {
+        let dir = std::env::temp_dir().join(format!("spin-claw-grip-{}", std::process::id()));
+        let urdf = claw_urdf(&dir, |text| {
+            let a = text.find("<joint name=\"panda_finger_joint1\"").unwrap();
+            let b = a + text[a..].find("</joint>").unwrap();
+            let joint = text[a..b]
+                .replace("type=\"prismatic\"", "type=\"revolute\"")
+                .replace("<axis xyz=\"0 1 0\"/>", "<axis xyz=\"1 0 0\"/>")
+                .replace("lower=\"0\" upper=\"0.04\"", "lower=\"-0.6\" upper=\"0\"");
+            format!("{}{joint}{}", &text[..a], &text[b..])
+        });
+        let draft =
+            draft_robot_file(&urdf, &dir.join("claw.toml"), &DraftOptions::default()).unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+        let value = |key: &str| {
+            let line = draft.text.lines().find(|l| l.starts_with(key)).unwrap();
+            line[key.len()..].to_string()
+        };
+        let xyz: Vec<f64> = value("tcp_offset = { xyz = [")
+            .split(']')
+            .next()
+            .unwrap()
+            .split(", ")
+            .map(|v| v.parse().unwrap())
+            .collect();
+        let force: f64 = value("force = ").parse().unwrap();
+        let lever = xyz[1].hypot(xyz[2] - 0.0584);
+        assert!(
+            (force - MAX_GRIP_FORCE * lever).abs() < 0.01,
+            "force {force}, lever {lever}: {}\n{:?}",
+            draft.text,
+            draft.notes
+        );
     }
 
     /// A finger opens 2 % short of its far limit; a revolute jaw at most 60° from closed (the
