@@ -1298,6 +1298,8 @@ pub fn draft_scene(
     let draft = toml::to_string(&doc).map_err(|e| format!("scene: {e}"))?;
     let (obstacles, targets) = crate::scene::obstacles_and_targets(out, &draft)
         .map_err(|e| format!("the drafted scene: {e}"))?;
+    // Clear of the scene and of the arm itself (its self-collision pairs), as Scene::load
+    // checks a start.
     let clear = |q: &[f64]| {
         crate::scene::nearest_contact(robot, crate::scene::named_parts(&obstacles, &targets), q)
             .is_none_or(|c| c.distance >= 0.0)
@@ -1333,17 +1335,6 @@ pub fn draft_scene(
         header
     };
     Ok((header + &text, notes))
-}
-
-/// No self-collision pair of `robot`'s spheres overlaps at `q`.
-fn self_clear(robot: &crate::RobotModel, q: &[f64]) -> bool {
-    let mut data = RobotData::new(&robot.robot);
-    forward_kinematics(&robot.robot, &mut data, q);
-    let c = crate::robot::sphere_centres(&robot.robot, &data, &robot.spheres);
-    robot
-        .self_pairs
-        .iter()
-        .all(|&(i, j)| (c[i] - c[j]).norm() > robot.spheres[i].radius + robot.spheres[j].radius)
 }
 
 /// The lowest point of the spheres on links that no joint can raise or lower (links moved
@@ -1529,8 +1520,8 @@ fn scale_keys(t: &mut toml::Table, s: f64) {
 }
 
 /// The start posture: IK (from home) putting the tool where the template robot's tool is at
-/// `template_start`, scaled by `s`, pointing down, its yaw turned by `turn`, clear of
-/// itself and `clear` of the scene; home if none is (said in a note).
+/// `template_start`, scaled by `s`, pointing down, its yaw turned by `turn`, and `clear`
+/// (of the scene and the arm itself); home if none is (said in a note).
 fn start_posture(
     template_robot: &crate::RobotModel,
     template_start: &[f64],
@@ -1549,8 +1540,8 @@ fn start_posture(
     let task = IkTask::for_link(&robot.robot, robot.tcp);
     let mut rng = SplitMix64::new(3);
     let options = IkOptions::default();
-    // Where the scaled start is out of this arm's tool-down reach, in self-collision or not
-    // `clear` of the scene, lower it in steps of 15 %, or move it in or out from the base by
+    // Where the scaled start is out of this arm's tool-down reach or not `clear` (in
+    // collision with the scene or itself), lower it in steps of 15 %, or move it in or out from the base by
     // 20 or 40 %, or turn the tool about the vertical (the wrist then hangs elsewhere); failing
     // all of those, raise it in steps of 15 % (a UR5e's wrist hangs 14 cm out over its tool,
     // into shelf-l's board wherever its tool starts below the board's top).
@@ -1577,7 +1568,7 @@ fn start_posture(
             &mut rng,
             &options,
         );
-        if let Some(q) = q.filter(|q| self_clear(robot, q)) {
+        if let Some(q) = q {
             if !clear(&q) {
                 blocked += 1;
                 continue;
@@ -1601,7 +1592,7 @@ fn start_posture(
                 at.y,
                 at.z,
                 if blocked > 0 {
-                    format!(" ({blocked} postures before it were in collision with the scene)")
+                    format!(" ({blocked} postures before it were in collision)")
                 } else {
                     String::new()
                 }
@@ -1612,7 +1603,7 @@ fn start_posture(
     notes.push(format!(
         "start: home (no IK solution puts the tool down at ({:.3}, {:.3}, {:.3}) m, or lower, \
          nearer, farther or higher, clear of the arm itself and of the scene: {blocked} were in \
-         collision with the scene)",
+         collision)",
         scaled.x, scaled.y, scaled.z
     ));
     Ok(robot.home.clone())
