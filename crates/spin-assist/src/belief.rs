@@ -1,10 +1,13 @@
 //! The belief over "the operator wants control" and the grasp goals, updated by entropic
 //! mirror descent (the paper's eq. 3; DESIGN §6).
 //!
-//! Hypotheses are `user` (index 0, when modelled) and one per goal. At each update, with the
-//! time `Δt` since the previous one:
+//! Hypotheses are `user` (index 0, when modelled) and one per goal. The belief starts at its
+//! prior `u` ([`Belief::hierarchical`]: "the operator wants control" against "autonomy
+//! helps" at ½ each, the goals uniform within the second, as the hierarchical belief
+//! `(w^c₁, w^c₂ w^g₁, …, w^c₂ w^g_m)` of [`crate::methods`] is uniform at each level; without a
+//! `user` hypothesis, uniform). At each update, with the time `Δt` since the previous one:
 //!
-//! 1. **prediction** `b̂ = (1 − λΔt) b + λΔt u` (a sticky Markov chain, `u` uniform);
+//! 1. **prediction** `b̂ = (1 − λΔt) b + λΔt u` (a sticky Markov chain relaxing to the prior);
 //! 2. **likelihood** `ℓ_z = exp(−β Δt J_z)` from per-hypothesis costs `J_z`;
 //! 3. **update** `b_η ∝ b^{1−η} b̂^η ℓ^η`, then a floor `b_z ≥ f` (projection onto the floored
 //!    simplex). `η` is fixed, or the largest `η ∈ (0, 1]` with `KL(b_η ‖ b) ≤ ε Δt`, found by
@@ -39,6 +42,8 @@ pub struct BeliefParams {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Belief {
     probs: Vec<f64>,
+    /// The prior `u`: the start of every episode and the sticky chain's stationary belief.
+    prior: Vec<f64>,
     /// Scratch for the bisection (no allocation per update).
     trial: Vec<f64>,
     log_target: Vec<f64>,
@@ -91,11 +96,31 @@ pub fn apply_floor(p: &mut [f64], floor: f64) {
 }
 
 impl Belief {
-    /// The uniform belief over `n ≥ 1` hypotheses.
+    /// The uniform belief over `n ≥ 1` hypotheses (its own prior).
     pub fn uniform(n: usize) -> Self {
         assert!(n >= 1, "a belief needs a hypothesis");
+        Self::with_prior(vec![1.0 / n as f64; n])
+    }
+
+    /// The belief over `user` and `goals ≥ 1` goals, uniform at each level of the hierarchy:
+    /// `u = (½, 1/2m, …, 1/2m)`. The operator's prior share of control does not depend on
+    /// how many targets the scene has (uniform over the `m + 1` hypotheses it would be
+    /// `1/(m + 1)`: a sixth with the shelf's five targets).
+    pub fn hierarchical(goals: usize) -> Self {
+        assert!(goals >= 1, "a belief over goals needs a goal");
+        let goal = 0.5 / goals as f64;
+        Self::with_prior(
+            std::iter::once(0.5)
+                .chain(std::iter::repeat_n(goal, goals))
+                .collect(),
+        )
+    }
+
+    fn with_prior(prior: Vec<f64>) -> Self {
+        let n = prior.len();
         Belief {
-            probs: vec![1.0 / n as f64; n],
+            probs: prior.clone(),
+            prior,
             trial: vec![0.0; n],
             log_target: vec![0.0; n],
             last_eta: 0.0,
@@ -107,19 +132,22 @@ impl Belief {
         &self.probs
     }
 
-    /// Resets to uniform.
+    /// The prior `u`.
+    pub fn prior(&self) -> &[f64] {
+        &self.prior
+    }
+
+    /// Resets to the prior.
     pub fn reset(&mut self) {
-        let n = self.probs.len() as f64;
-        self.probs.iter_mut().for_each(|p| *p = 1.0 / n);
+        self.probs.copy_from_slice(&self.prior);
         self.last_eta = 0.0;
     }
 
     /// Prediction only (no evidence: input under the deadband, or none): `b ← floor(b̂)`.
     pub fn predict(&mut self, params: &BeliefParams, dt: f64) {
         let stay = (1.0 - params.switch_rate * dt).clamp(0.0, 1.0);
-        let n = self.probs.len() as f64;
-        for p in self.probs.iter_mut() {
-            *p = stay * *p + (1.0 - stay) / n;
+        for (p, u) in self.probs.iter_mut().zip(&self.prior) {
+            *p = stay * *p + (1.0 - stay) * u;
         }
         apply_floor(&mut self.probs, params.floor);
         self.last_eta = 0.0;
@@ -129,9 +157,14 @@ impl Belief {
     pub fn update(&mut self, params: &BeliefParams, dt: f64, cost: &[f64]) {
         assert_eq!(cost.len(), self.probs.len(), "one cost per hypothesis");
         let stay = (1.0 - params.switch_rate * dt).clamp(0.0, 1.0);
-        let n = self.probs.len() as f64;
-        for ((t, p), c) in self.log_target.iter_mut().zip(&self.probs).zip(cost) {
-            let predicted = stay * p + (1.0 - stay) / n;
+        for (((t, p), u), c) in self
+            .log_target
+            .iter_mut()
+            .zip(&self.probs)
+            .zip(&self.prior)
+            .zip(cost)
+        {
+            let predicted = stay * p + (1.0 - stay) * u;
             *t = predicted.ln() - params.beta * dt * c;
         }
         let eta = match params.step {
@@ -215,9 +248,9 @@ mod tests {
     proptest! {
         /// Belief on the simplex, floor kept, KL bound kept at every constrained update.
         #[test]
-        fn simplex_floor_and_kl_bound(costs in prop::collection::vec(prop::collection::vec(0.0..3.0f64, 5), 1..60), dt in 0.001..0.1f64, eps in 0.01..2.0f64) {
+        fn simplex_floor_and_kl_bound(costs in prop::collection::vec(prop::collection::vec(0.0..3.0f64, 5), 1..60), dt in 0.001..0.1f64, eps in 0.01..2.0f64, hierarchical: bool) {
             let p = params(StepSize::KlBound(eps));
-            let mut b = Belief::uniform(5);
+            let mut b = if hierarchical { Belief::hierarchical(4) } else { Belief::uniform(5) };
             for c in &costs {
                 let before = b.probs().to_vec();
                 b.update(&p, dt, c);
@@ -265,6 +298,33 @@ mod tests {
             assert!(h(b.probs()) >= h(&before) - 1e-12);
         }
         assert!(b.probs()[1] < peaked[1]);
+    }
+
+    /// The hierarchical prior is uniform at each level: `user` ½ whatever the number of
+    /// goals, the goals sharing the other ½ (exact in binary for m = 1, 2, 4, 8); the
+    /// prediction alone relaxes a peaked belief towards it, never away (`KL(b ‖ u)` does not
+    /// grow under a mixture with `u`, by the convexity of KL), and a reset returns to it.
+    #[test]
+    fn the_hierarchical_prior_gives_the_operator_half_whatever_the_number_of_goals() {
+        for m in [1, 2, 4, 8] {
+            let b = Belief::hierarchical(m);
+            assert_eq!(b.probs()[0], 0.5);
+            assert!(b.probs()[1..].iter().all(|&g| g == 0.5 / m as f64));
+        }
+        let p = params(StepSize::KlBound(1.0));
+        let mut b = Belief::hierarchical(4);
+        b.update(&p, 0.1, &[3.0, 0.0, 3.0, 3.0, 3.0]);
+        let peaked = b.probs().to_vec();
+        let mut last = kl(b.probs(), b.prior());
+        for _ in 0..100 {
+            b.predict(&p, 0.01);
+            let now = kl(b.probs(), b.prior());
+            assert!(now <= last + 1e-15, "{now} > {last}");
+            last = now;
+        }
+        assert!(b.probs()[1] < peaked[1] && last < kl(&peaked, b.prior()));
+        b.reset();
+        assert_eq!(b.probs(), b.prior());
     }
 
     #[test]

@@ -133,7 +133,11 @@ impl Controller {
             method,
             action_space,
             params,
-            belief: Belief::uniform(hypotheses.max(1)),
+            belief: if method.models_user() && m > 0 {
+                Belief::hierarchical(m)
+            } else {
+                Belief::uniform(hypotheses.max(1))
+            },
             costs: vec![0.0; hypotheses.max(1)],
             weights: LeafWeights::operator_only(m),
             fixed: FixedTargets {
@@ -194,9 +198,9 @@ impl Controller {
         )
     }
 
-    /// Starts an episode at `q`: uniform belief, no operator hold, attractors at their way
-    /// points, and PA's guess (the target nearest the tool now); with a geodesic likelihood or
-    /// attractor and no field yet, builds the field.
+    /// Starts an episode at `q`: the belief at its prior ([`Belief::hierarchical`]), no
+    /// operator hold, attractors at their way points, and PA's guess (the target nearest the
+    /// tool now); with a geodesic likelihood or attractor and no field yet, builds the field.
     pub fn reset(&mut self, q: &[f64]) {
         self.belief.reset();
         self.policy.reset(&mut self.data);

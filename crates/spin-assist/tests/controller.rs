@@ -264,3 +264,52 @@ fn the_javdani_likelihood_favours_the_goal_whose_distance_the_motion_reduces_mos
         "the wall should change the myopic belief: {myopic:?}"
     );
 }
+
+/// B-SPIN's operator weight before any evidence is the same with one, two or five
+/// candidate targets: the belief starts at its hierarchical prior, `P(user) = ½`, so the
+/// weight is `w^c₁ + κ (1 − c) w^c₂ = ½ + κ/2` with an undecided goal belief (`c = 0`) and
+/// `½` with a single goal (`c = 1`), to the bit (the same products and sum as the
+/// controller's). Uniform over the `m + 1` hypotheses it was `1/(m + 1) + κ m/(m + 1)`:
+/// about a quarter with the shelf's five targets, which left an operator without enough
+/// evidence (a short approach) a quarter of the control, the rest pulling to the targets'
+/// mean.
+#[test]
+fn the_operators_prior_share_does_not_depend_on_the_number_of_targets() {
+    let (tool, _) = home_tool();
+    let params = AssistParams::default();
+    let kappa = params.arbitration.kappa;
+    for m in [1usize, 2, 5] {
+        let body: String = (0..m)
+            .map(|i| {
+                target(
+                    &format!("g{i}"),
+                    &(tool + Vector3::new(0.15, 0.05 * i as f64, -0.1)),
+                    false,
+                )
+            })
+            .collect();
+        let s = scene("prior", &body);
+        let mut c = Controller::new(
+            &s,
+            Method::BSpin,
+            ActionSpace::Translation,
+            RmpParams::default(),
+            params,
+        );
+        let q = s.start.clone();
+        let qd = vec![0.0; q.len()];
+        c.reset(&q);
+        c.step(&Observation {
+            t: 0.0,
+            q: &q,
+            qd: &qd,
+            operator_twist: None,
+            deflection: 0.0,
+            grasp: false,
+            select: None,
+        });
+        assert_eq!(c.belief()[0], 0.5, "{m} targets: P(user)");
+        let expected = if m == 1 { 0.5 } else { 0.5 + kappa * 0.5 };
+        assert_eq!(c.weights().operator, expected, "{m} targets");
+    }
+}
