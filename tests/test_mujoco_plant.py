@@ -103,7 +103,7 @@ def test_an_explicit_confirmation_is_evidence_for_e_spin_only():
     assert abs(b[0] - 0.5) < 1e-12  # the press says which target, not who drives (P(user) ½)
     b, _, selection = beliefs["B-SPIN"]
     # B-SPIN ignores the press: its belief stays at the prior, ½ for `user`, 0.1 a goal.
-    assert selection is None and np.allclose(b, [0.5] + [0.1] * 5, atol=1e-12)
+    assert selection is None and np.allclose(b, [0.5] + [0.1] * 5, rtol=0, atol=1e-12)
     with __import__("pytest").raises(ValueError, match="expected 'confirm', 'cycle' or None"):
         spin_sa.Controller(scene, method="E-SPIN").step(0.0, q0, qd, select="that one")
 

@@ -42,7 +42,8 @@ pub struct BeliefParams {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Belief {
     probs: Vec<f64>,
-    /// The prior `u`: the start of every episode and the sticky chain's stationary belief.
+    /// The prior `u` (on the floored simplex): the start of every episode and the sticky
+    /// chain's stationary belief.
     prior: Vec<f64>,
     /// Scratch for the bisection (no allocation per update).
     trial: Vec<f64>,
@@ -102,18 +103,21 @@ impl Belief {
         Self::with_prior(vec![1.0 / n as f64; n])
     }
 
-    /// The belief over `user` and `goals ≥ 1` goals, uniform at each level of the hierarchy:
-    /// `u = (½, 1/2m, …, 1/2m)`. The operator's prior share of control does not depend on
-    /// how many targets the scene has (uniform over the `m + 1` hypotheses it would be
-    /// `1/(m + 1)`: a sixth with the shelf's five targets).
-    pub fn hierarchical(goals: usize) -> Self {
+    /// The belief over `user` and `m = goals ≥ 1` goals, uniform at each level of the
+    /// hierarchy: `u = (½, 1/(2m), …, 1/(2m))`, then held to the `floor` (where `1/(2m)` is
+    /// below it, with more than `1/(2·floor)` goals, the goals get the floor and `user` the
+    /// rest, so the belief starts, and its prediction settles, on the floored simplex the
+    /// updates keep it on). `P(user)` does not depend on how many targets the scene has
+    /// (uniform over the `m + 1` hypotheses it would be `1/(m + 1)`: a sixth with the
+    /// shelf's five targets).
+    pub fn hierarchical(goals: usize, floor: f64) -> Self {
         assert!(goals >= 1, "a belief over goals needs a goal");
         let goal = 0.5 / goals as f64;
-        Self::with_prior(
-            std::iter::once(0.5)
-                .chain(std::iter::repeat_n(goal, goals))
-                .collect(),
-        )
+        let mut prior: Vec<f64> = std::iter::once(0.5)
+            .chain(std::iter::repeat_n(goal, goals))
+            .collect();
+        apply_floor(&mut prior, floor);
+        Self::with_prior(prior)
     }
 
     fn with_prior(prior: Vec<f64>) -> Self {
@@ -250,7 +254,7 @@ mod tests {
         #[test]
         fn simplex_floor_and_kl_bound(costs in prop::collection::vec(prop::collection::vec(0.0..3.0f64, 5), 1..60), dt in 0.001..0.1f64, eps in 0.01..2.0f64, hierarchical: bool) {
             let p = params(StepSize::KlBound(eps));
-            let mut b = if hierarchical { Belief::hierarchical(4) } else { Belief::uniform(5) };
+            let mut b = if hierarchical { Belief::hierarchical(4, p.floor) } else { Belief::uniform(5) };
             for c in &costs {
                 let before = b.probs().to_vec();
                 b.update(&p, dt, c);
@@ -301,25 +305,38 @@ mod tests {
     }
 
     /// The hierarchical prior is uniform at each level: `user` ½ whatever the number of
-    /// goals, the goals sharing the other ½ (exact in binary for m = 1, 2, 4, 8); the
-    /// prediction alone relaxes a peaked belief towards it, never away (`KL(b ‖ u)` does not
-    /// grow under a mixture with `u`, by the convexity of KL), and a reset returns to it.
+    /// goals, the goals sharing the other ½ equally (for m = 1, 2, 4, 8 every entry and the
+    /// sum are exact in binary: ½ and ½/m are powers of two); with more goals than the floor
+    /// allows (m = 12 at a floor of 0.05 > 1/24) the goals get the floor and `user` the
+    /// rest, 0.4. The prediction alone relaxes a peaked belief towards the prior, never away:
+    /// `KL(stay·b + (1 − stay)·u ‖ u) ≤ stay·KL(b ‖ u)` by the convexity of KL in its first
+    /// argument, the floor not binding here (every entry of `b̂` stays above 1e-3); and a
+    /// reset returns to it.
     #[test]
     fn the_hierarchical_prior_gives_the_operator_half_whatever_the_number_of_goals() {
         for m in [1, 2, 4, 8] {
-            let b = Belief::hierarchical(m);
+            let b = Belief::hierarchical(m, 1e-3);
             assert_eq!(b.probs()[0], 0.5);
             assert!(b.probs()[1..].iter().all(|&g| g == 0.5 / m as f64));
+            assert_eq!(b.probs().iter().sum::<f64>(), 1.0);
         }
+        let crowded = Belief::hierarchical(12, 0.05);
+        assert!(crowded.probs()[1..].iter().all(|&g| g == 0.05));
+        assert!(
+            (crowded.probs()[0] - 0.4).abs() < 1e-15,
+            "{:?}",
+            crowded.probs()
+        );
         let p = params(StepSize::KlBound(1.0));
-        let mut b = Belief::hierarchical(4);
+        let stay = 1.0 - p.switch_rate * 0.01;
+        let mut b = Belief::hierarchical(4, p.floor);
         b.update(&p, 0.1, &[3.0, 0.0, 3.0, 3.0, 3.0]);
         let peaked = b.probs().to_vec();
         let mut last = kl(b.probs(), b.prior());
         for _ in 0..100 {
             b.predict(&p, 0.01);
             let now = kl(b.probs(), b.prior());
-            assert!(now <= last + 1e-15, "{now} > {last}");
+            assert!(now <= stay * last + 1e-15, "{now} > {stay} · {last}");
             last = now;
         }
         assert!(b.probs()[1] < peaked[1] && last < kl(&peaked, b.prior()));

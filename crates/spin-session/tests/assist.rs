@@ -107,14 +107,17 @@ fn four_targets_with(name: &str, obstacles: &str) -> Scene {
 
 /// The take-over: an operator heading straight for one of four targets at 0.15 m/s makes
 /// the target the leading hypothesis at ≥ 0.8 within 2.5 s, and hands the lead to the
-/// assistance (operator weight ≤ 0.2) within 1 s, but not before the goal belief favours
-/// that target: the assistance leads once it knows where. From the prior `P(user) = ½` the
+/// assistance (operator weight ≤ 0.2) within 1 s, and not before that target is strictly
+/// the most likely goal: the assistance leads once it knows where. From the prior `P(user) = ½` the
 /// lead needs `user`'s log-odds against the assistance to fall by ln(0.889/0.111) = 2.08
 /// (weight `u + κ(1 − c)(1 − u) ≤ 0.2` with κ = 0.1 and `c ≈ 0`), and they fall at
 /// `β s (τ − J̄)`, `J̄` the goals' cost under their belief: at most β τ = 6/s (0.35 s) once
 /// `J̄ ≈ 0`, less while the goal belief is undecided and `J̄` near τ. Measured: confident
-/// after 0.56–0.65 s, the lead after 0.48–0.55 s. (With the belief uniform over the five
-/// hypotheses, the operator had 0.21 of the control at the start, before any evidence.)
+/// after 0.56–0.65 s, the lead after 0.48–0.55 s. The bound was 0.5 s with the belief
+/// uniform over the five hypotheses, where the prior itself gave the operator 0.24 of the
+/// control (`1/5 + κ·4/5` at the κ = 0.05 of then) and the lead came after 0.15–0.22 s, the
+/// goal belief still undecided; it was raised to 1 s with the hierarchical prior, before the
+/// re-calibration that then ranked settings by it (README, "Reproducing the paper").
 #[test]
 fn a_clean_approach_gives_the_assistance_the_lead_and_the_goal_the_belief() {
     let scene = four_targets();
@@ -127,7 +130,10 @@ fn a_clean_approach_gives_the_assistance_the_lead_and_the_goal_the_belief() {
             }
             if leads.is_none() && c.weights().operator <= 0.2 {
                 let goals = &c.belief()[1..];
-                let favoured = goals.iter().all(|&b| b <= goals[g]);
+                let favoured = goals
+                    .iter()
+                    .enumerate()
+                    .all(|(i, &b)| i == g || b < goals[g]);
                 leads = Some((t, favoured));
             }
         });
