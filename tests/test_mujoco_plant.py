@@ -100,10 +100,9 @@ def test_an_explicit_confirmation_is_evidence_for_e_spin_only():
     others = np.delete(goals, 2)
     # 0.58 s of T = 0.3 s: 86 % of S = 5 nats given, less the sticky prediction's mixing.
     assert np.all(goals[2] / others > np.exp(3.0)), b
-    assert abs(b[0] - 0.5) < 1e-12  # the press says which target, not who drives (P(user) ½)
+    assert abs(b[0] - 1 / 6) < 1e-12  # the press says which target, not who drives
     b, _, selection = beliefs["B-SPIN"]
-    # B-SPIN ignores the press: its belief stays at the prior, ½ for `user`, 0.1 a goal.
-    assert selection is None and np.allclose(b, [0.5] + [0.1] * 5, rtol=0, atol=1e-12)
+    assert selection is None and np.allclose(b, 1 / 6, atol=1e-12)
     with __import__("pytest").raises(ValueError, match="expected 'confirm', 'cycle' or None"):
         spin_sa.Controller(scene, method="E-SPIN").step(0.0, q0, qd, select="that one")
 

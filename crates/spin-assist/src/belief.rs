@@ -1,13 +1,10 @@
 //! The belief over "the operator wants control" and the grasp goals, updated by entropic
 //! mirror descent (the paper's eq. 3; DESIGN §6).
 //!
-//! Hypotheses are `user` (index 0, when modelled) and one per goal. The belief starts at its
-//! prior `u` ([`Belief::hierarchical`]: "the operator wants control" against "autonomy
-//! helps" at ½ each, the goals uniform within the second, as the hierarchical belief
-//! `(w^c₁, w^c₂ w^g₁, …, w^c₂ w^g_m)` of [`crate::methods`] is uniform at each level; without a
-//! `user` hypothesis, uniform). At each update, with the time `Δt` since the previous one:
+//! Hypotheses are `user` (index 0, when modelled) and one per goal. At each update, with the
+//! time `Δt` since the previous one:
 //!
-//! 1. **prediction** `b̂ = (1 − λΔt) b + λΔt u` (a sticky Markov chain relaxing to the prior);
+//! 1. **prediction** `b̂ = (1 − λΔt) b + λΔt u` (a sticky Markov chain, `u` uniform);
 //! 2. **likelihood** `ℓ_z = exp(−β Δt J_z)` from per-hypothesis costs `J_z`;
 //! 3. **update** `b_η ∝ b^{1−η} b̂^η ℓ^η`, then a floor `b_z ≥ f` (projection onto the floored
 //!    simplex). `η` is fixed, or the largest `η ∈ (0, 1]` with `KL(b_η ‖ b) ≤ ε Δt`, found by
@@ -42,9 +39,6 @@ pub struct BeliefParams {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Belief {
     probs: Vec<f64>,
-    /// The prior `u` (on the floored simplex): the start of every episode and the sticky
-    /// chain's stationary belief.
-    prior: Vec<f64>,
     /// Scratch for the bisection (no allocation per update).
     trial: Vec<f64>,
     log_target: Vec<f64>,
@@ -97,34 +91,11 @@ pub fn apply_floor(p: &mut [f64], floor: f64) {
 }
 
 impl Belief {
-    /// The uniform belief over `n ≥ 1` hypotheses (its own prior).
+    /// The uniform belief over `n ≥ 1` hypotheses.
     pub fn uniform(n: usize) -> Self {
         assert!(n >= 1, "a belief needs a hypothesis");
-        Self::with_prior(vec![1.0 / n as f64; n])
-    }
-
-    /// The belief over `user` and `m = goals ≥ 1` goals, uniform at each level of the
-    /// hierarchy: `u = (½, 1/(2m), …, 1/(2m))`, then held to the `floor` (where `1/(2m)` is
-    /// below it, with more than `1/(2·floor)` goals, the goals get the floor and `user` the
-    /// rest, so the belief starts, and its prediction settles, on the floored simplex the
-    /// updates keep it on). `P(user)` does not depend on how many targets the scene has
-    /// (uniform over the `m + 1` hypotheses it would be `1/(m + 1)`: a sixth with the
-    /// shelf's five targets).
-    pub fn hierarchical(goals: usize, floor: f64) -> Self {
-        assert!(goals >= 1, "a belief over goals needs a goal");
-        let goal = 0.5 / goals as f64;
-        let mut prior: Vec<f64> = std::iter::once(0.5)
-            .chain(std::iter::repeat_n(goal, goals))
-            .collect();
-        apply_floor(&mut prior, floor);
-        Self::with_prior(prior)
-    }
-
-    fn with_prior(prior: Vec<f64>) -> Self {
-        let n = prior.len();
         Belief {
-            probs: prior.clone(),
-            prior,
+            probs: vec![1.0 / n as f64; n],
             trial: vec![0.0; n],
             log_target: vec![0.0; n],
             last_eta: 0.0,
@@ -136,22 +107,19 @@ impl Belief {
         &self.probs
     }
 
-    /// The prior `u`.
-    pub fn prior(&self) -> &[f64] {
-        &self.prior
-    }
-
-    /// Resets to the prior.
+    /// Resets to uniform.
     pub fn reset(&mut self) {
-        self.probs.copy_from_slice(&self.prior);
+        let n = self.probs.len() as f64;
+        self.probs.iter_mut().for_each(|p| *p = 1.0 / n);
         self.last_eta = 0.0;
     }
 
     /// Prediction only (no evidence: input under the deadband, or none): `b ← floor(b̂)`.
     pub fn predict(&mut self, params: &BeliefParams, dt: f64) {
         let stay = (1.0 - params.switch_rate * dt).clamp(0.0, 1.0);
-        for (p, u) in self.probs.iter_mut().zip(&self.prior) {
-            *p = stay * *p + (1.0 - stay) * u;
+        let n = self.probs.len() as f64;
+        for p in self.probs.iter_mut() {
+            *p = stay * *p + (1.0 - stay) / n;
         }
         apply_floor(&mut self.probs, params.floor);
         self.last_eta = 0.0;
@@ -161,14 +129,9 @@ impl Belief {
     pub fn update(&mut self, params: &BeliefParams, dt: f64, cost: &[f64]) {
         assert_eq!(cost.len(), self.probs.len(), "one cost per hypothesis");
         let stay = (1.0 - params.switch_rate * dt).clamp(0.0, 1.0);
-        for (((t, p), u), c) in self
-            .log_target
-            .iter_mut()
-            .zip(&self.probs)
-            .zip(&self.prior)
-            .zip(cost)
-        {
-            let predicted = stay * p + (1.0 - stay) * u;
+        let n = self.probs.len() as f64;
+        for ((t, p), c) in self.log_target.iter_mut().zip(&self.probs).zip(cost) {
+            let predicted = stay * p + (1.0 - stay) / n;
             *t = predicted.ln() - params.beta * dt * c;
         }
         let eta = match params.step {
@@ -252,9 +215,9 @@ mod tests {
     proptest! {
         /// Belief on the simplex, floor kept, KL bound kept at every constrained update.
         #[test]
-        fn simplex_floor_and_kl_bound(costs in prop::collection::vec(prop::collection::vec(0.0..3.0f64, 5), 1..60), dt in 0.001..0.1f64, eps in 0.01..2.0f64, hierarchical: bool) {
+        fn simplex_floor_and_kl_bound(costs in prop::collection::vec(prop::collection::vec(0.0..3.0f64, 5), 1..60), dt in 0.001..0.1f64, eps in 0.01..2.0f64) {
             let p = params(StepSize::KlBound(eps));
-            let mut b = if hierarchical { Belief::hierarchical(4, p.floor) } else { Belief::uniform(5) };
+            let mut b = Belief::uniform(5);
             for c in &costs {
                 let before = b.probs().to_vec();
                 b.update(&p, dt, c);
@@ -302,46 +265,6 @@ mod tests {
             assert!(h(b.probs()) >= h(&before) - 1e-12);
         }
         assert!(b.probs()[1] < peaked[1]);
-    }
-
-    /// The hierarchical prior is uniform at each level: `user` ½ whatever the number of
-    /// goals, the goals sharing the other ½ equally (for m = 1, 2, 4, 8 every entry and the
-    /// sum are exact in binary: ½ and ½/m are powers of two); with more goals than the floor
-    /// allows (m = 12 at a floor of 0.05 > 1/24) the goals get the floor and `user` the
-    /// rest, 0.4. The prediction alone relaxes a peaked belief towards the prior, never away:
-    /// `KL(stay·b + (1 − stay)·u ‖ u) ≤ stay·KL(b ‖ u)` by the convexity of KL in its first
-    /// argument, the floor not binding here (every entry of `b̂` stays above 1e-3); and a
-    /// reset returns to it.
-    #[test]
-    fn the_hierarchical_prior_gives_the_operator_half_whatever_the_number_of_goals() {
-        for m in [1, 2, 4, 8] {
-            let b = Belief::hierarchical(m, 1e-3);
-            assert_eq!(b.probs()[0], 0.5);
-            assert!(b.probs()[1..].iter().all(|&g| g == 0.5 / m as f64));
-            assert_eq!(b.probs().iter().sum::<f64>(), 1.0);
-        }
-        let crowded = Belief::hierarchical(12, 0.05);
-        assert!(crowded.probs()[1..].iter().all(|&g| g == 0.05));
-        assert!(
-            (crowded.probs()[0] - 0.4).abs() < 1e-15,
-            "{:?}",
-            crowded.probs()
-        );
-        let p = params(StepSize::KlBound(1.0));
-        let stay = 1.0 - p.switch_rate * 0.01;
-        let mut b = Belief::hierarchical(4, p.floor);
-        b.update(&p, 0.1, &[3.0, 0.0, 3.0, 3.0, 3.0]);
-        let peaked = b.probs().to_vec();
-        let mut last = kl(b.probs(), b.prior());
-        for _ in 0..100 {
-            b.predict(&p, 0.01);
-            let now = kl(b.probs(), b.prior());
-            assert!(now <= stay * last + 1e-15, "{now} > {stay} · {last}");
-            last = now;
-        }
-        assert!(b.probs()[1] < peaked[1] && last < kl(&peaked, b.prior()));
-        b.reset();
-        assert_eq!(b.probs(), b.prior());
     }
 
     #[test]

@@ -133,11 +133,7 @@ impl Controller {
             method,
             action_space,
             params,
-            belief: if method.models_user() && m > 0 {
-                Belief::hierarchical(m, params.belief.floor)
-            } else {
-                Belief::uniform(hypotheses.max(1))
-            },
+            belief: Belief::uniform(hypotheses.max(1)),
             costs: vec![0.0; hypotheses.max(1)],
             weights: LeafWeights::operator_only(m),
             fixed: FixedTargets {
@@ -198,10 +194,9 @@ impl Controller {
         )
     }
 
-    /// Starts an episode at `q`: the belief at its prior ([`Belief::hierarchical`] for the
-    /// methods with a `user` hypothesis, B-, A- and E-SPIN; uniform over the goals for the
-    /// others), no operator hold, attractors at their way points, and PA's guess (the target nearest the
-    /// tool now); with a geodesic likelihood or attractor and no field yet, builds the field.
+    /// Starts an episode at `q`: uniform belief, no operator hold, attractors at their way
+    /// points, and PA's guess (the target nearest the tool now); with a geodesic likelihood or
+    /// attractor and no field yet, builds the field.
     pub fn reset(&mut self, q: &[f64]) {
         self.belief.reset();
         self.policy.reset(&mut self.data);
@@ -531,8 +526,7 @@ impl Controller {
         &self.goal_points
     }
 
-    /// The belief: `(user, goals…)` for B-SPIN, A-SPIN and E-SPIN, `(goals…)` for SC-SPIN and
-    /// O-SA.
+    /// The belief: `(user, goals…)` for B-SPIN and A-SPIN, `(goals…)` for SC-SPIN and O-SA.
     pub fn belief(&self) -> &[f64] {
         self.belief.probs()
     }

@@ -168,8 +168,8 @@ fn the_gripper_may_approach_the_target_whose_corridor_it_is_in() {
 /// pushing along +x at full deflection (s = 1): J = (0, ½, 1). With the step size fixed at 1,
 /// no switching (λ = 0) and the floor not reached, each update multiplies the belief by
 /// `e^{−β Δt J}`, so after N updates at Δt = 1/64 s (exact in binary) from uniform
-/// `b_g ∝ e^{−N β Δt J_g}`: for N = 10 and the bundled β = 20/s, `∝ (1, e^{−1.5625},
-/// e^{−3.125})` = (1, 0.2096, 0.0439), normalised (0.7977, 0.1672, 0.0351). Checked to 1e-12: the goal
+/// `b_g ∝ e^{−N β Δt J_g}`: for N = 10, β = 10/s, `∝ (1, e^{−0.78125}, e^{−1.5625})` =
+/// (1, 0.4578, 0.2096), normalised (0.5997, 0.2746, 0.1257). Checked to 1e-12: the goal
 /// positions are written at full precision, so the cosines are 1, ½ and 0 to a few ulp, and
 /// the rest is the rounding of a few hundred operations (measured: 1.4e-16). A wall between
 /// the tool and the goal ahead changes nothing: the Euclidean cost-to-go ignores obstacles
@@ -263,52 +263,4 @@ fn the_javdani_likelihood_favours_the_goal_whose_distance_the_motion_reduces_mos
         moved > 1e-3,
         "the wall should change the myopic belief: {myopic:?}"
     );
-}
-
-/// B-SPIN's `P(user)` before any evidence is ½ with one, two or five candidate targets
-/// (the belief starts at its hierarchical prior), so the operator's weight is `w^c₁ + κ (1 − c) w^c₂ = ½ + κ/2` with an undecided goal belief (`c = 0`) and
-/// `½` with a single goal (`c = 1`), to the bit (the same products and sum as the
-/// controller's), whatever `m`. Uniform over the `m + 1` hypotheses it was
-/// `1/(m + 1) + κ m/(m + 1)`: 0.21 with the shelf's five targets at the κ = 0.05 of then,
-/// which left an operator without enough evidence (a short approach) a fifth of the
-/// control, the rest pulling to the targets' mean.
-#[test]
-fn the_operators_prior_share_does_not_depend_on_the_number_of_targets() {
-    let (tool, _) = home_tool();
-    let params = AssistParams::default();
-    let kappa = params.arbitration.kappa;
-    for m in [1usize, 2, 5] {
-        let body: String = (0..m)
-            .map(|i| {
-                target(
-                    &format!("g{i}"),
-                    &(tool + Vector3::new(0.15, 0.05 * i as f64, -0.1)),
-                    false,
-                )
-            })
-            .collect();
-        let s = scene("prior", &body);
-        let mut c = Controller::new(
-            &s,
-            Method::BSpin,
-            ActionSpace::Translation,
-            RmpParams::default(),
-            params,
-        );
-        let q = s.start.clone();
-        let qd = vec![0.0; q.len()];
-        c.reset(&q);
-        c.step(&Observation {
-            t: 0.0,
-            q: &q,
-            qd: &qd,
-            operator_twist: None,
-            deflection: 0.0,
-            grasp: false,
-            select: None,
-        });
-        assert_eq!(c.belief()[0], 0.5, "{m} targets: P(user)");
-        let expected = if m == 1 { 0.5 } else { 0.5 + kappa * 0.5 };
-        assert_eq!(c.weights().operator, expected, "{m} targets");
-    }
 }

@@ -95,7 +95,7 @@ fn a_confirmation_is_evidence_for_the_target_pointed_at_and_b_spin_ignores_it() 
     // t3 (index 2) is the target nearest that ray (22.6° off it; t1 35°).
     let scene = clutter();
     let t3 = scene.targets.iter().position(|t| t.name == "t3").unwrap();
-    // Without the sticky prediction (switch_rate 0: it mixes towards the prior, 0.1/s of the
+    // Without the sticky prediction (switch_rate 0: it mixes towards uniform, 0.1/s of the
     // mass) the press alone moves the belief, by the documented amount.
     let mut still = AssistParams::default();
     still.belief.switch_rate = 0.0;
@@ -108,12 +108,12 @@ fn a_confirmation_is_evidence_for_the_target_pointed_at_and_b_spin_ignores_it() 
     assert_eq!(e.pointed_at_press, Some(t3));
     assert_eq!(e.selection, Some((t3, 0.01)));
     let (user, goals) = (e.belief[0], &e.belief[1..]);
-    // The press says which target, not who drives: P(user) stays at its prior ½ (up to the
-    // rounding of 90 normalisations, ~1e-16 each).
-    assert!((user - 0.5).abs() < 1e-13, "user {user}");
+    // The press says which target, not who drives: P(user) stays 1/6 (up to the rounding of
+    // 90 normalisations, ~1e-16 each).
+    assert!((user - 1.0 / 6.0).abs() < 1e-13, "user {user}");
     // Each other goal lost S (1 − e^{−(t_u − 0.01)/T}) nats against t3, t_u the last belief
     // update: every 10 ms, so between 0.85 and 0.9 s (4.70 and 4.74 of S = 5 nats); the
-    // floor (0.001) does not bind: ½ e^{−4.74}/(1 + 4 e^{−4.74}) = 0.0042.
+    // floor (0.001) does not bind: (5/6) e^{−4.74}/(1 + 4 e^{−4.74}) = 0.0070.
     let given = |t: f64| strength * (1.0 - (-(t - 0.01) / decay).exp());
     for (i, &g) in goals.iter().enumerate().filter(|&(i, _)| i != t3) {
         let log_odds = (goals[t3] / g).ln();
@@ -125,7 +125,7 @@ fn a_confirmation_is_evidence_for_the_target_pointed_at_and_b_spin_ignores_it() 
         );
     }
     // With the bundled switching the same press still leaves t3 ahead of each other goal by
-    // more than ×40 (the prediction gives each goal back up to λ t u_g = 0.1 · 0.9 · 0.1 = 0.009).
+    // more than ×40 (the prediction gives every hypothesis back up to λ t / 6 = 0.015).
     let e = run(
         Method::ESpin,
         AssistParams::default(),
@@ -138,8 +138,7 @@ fn a_confirmation_is_evidence_for_the_target_pointed_at_and_b_spin_ignores_it() 
         .iter()
         .enumerate()
         .all(|(i, &g)| i == t3 || e.belief[1 + t3] > 40.0 * g));
-    // B-SPIN sees the same press and ignores it: without input its belief stays at the prior
-    // (½ for `user`, 0.1 for each of the five goals).
+    // B-SPIN sees the same press and ignores it: without input its belief stays uniform.
     let b = run(
         Method::BSpin,
         AssistParams::default(),
@@ -149,12 +148,7 @@ fn a_confirmation_is_evidence_for_the_target_pointed_at_and_b_spin_ignores_it() 
     );
     println!("B-SPIN after 0.9 s: belief {}", show(&b.belief));
     assert_eq!(b.selection, None);
-    let prior = |i: usize| if i == 0 { 0.5 } else { 0.1 };
-    assert!(b
-        .belief
-        .iter()
-        .enumerate()
-        .all(|(i, &x)| (x - prior(i)).abs() < 1e-12));
+    assert!(b.belief.iter().all(|&x| (x - 1.0 / 6.0).abs() < 1e-12));
 }
 
 #[test]
