@@ -102,7 +102,7 @@ def test_an_explicit_confirmation_is_evidence_for_e_spin_only():
     assert np.all(goals[2] / others > np.exp(3.0)), b
     assert abs(b[0] - 1 / 6) < 1e-12  # the press says which target, not who drives
     b, _, selection = beliefs["B-SPIN"]
-    assert selection is None and np.allclose(b, 1 / 6, atol=1e-12)
+    assert selection is None and np.allclose(b, 1 / 6, rtol=0, atol=1e-12)
     with __import__("pytest").raises(ValueError, match="expected 'confirm', 'cycle' or None"):
         spin_sa.Controller(scene, method="E-SPIN").step(0.0, q0, qd, select="that one")
 

@@ -175,7 +175,7 @@ impl Controller {
         ))
     }
 
-    /// The belief: (user, goals…) for B-SPIN and A-SPIN, (goals…) for SC-SPIN and O-SA.
+    /// The belief: (user, goals…) for B-SPIN, A-SPIN and E-SPIN, (goals…) for SC-SPIN and O-SA.
     #[getter]
     fn belief<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         PyArray1::from_slice(py, self.controller.belief())

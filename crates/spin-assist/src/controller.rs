@@ -526,7 +526,8 @@ impl Controller {
         &self.goal_points
     }
 
-    /// The belief: `(user, goals…)` for B-SPIN and A-SPIN, `(goals…)` for SC-SPIN and O-SA.
+    /// The belief: `(user, goals…)` for B-SPIN, A-SPIN and E-SPIN, `(goals…)` for SC-SPIN and
+    /// O-SA.
     pub fn belief(&self) -> &[f64] {
         self.belief.probs()
     }
