@@ -137,7 +137,8 @@ fn draft_for(
         None,
     )?;
     never_touching_pairs(&robot, &hulls, &mut allowed, &mut notes);
-    let (tcp_link, named) = pick_tcp(&robot, tcp, &mut notes)?;
+    let (tcp_link, choice) = pick_tcp(&robot, tcp, &mut notes)?;
+    let named = choice != TcpChoice::Found;
     let arm: Vec<usize> = (0..robot.dof())
         .filter(|&j| robot.supports(j, tcp_link))
         .collect();
@@ -168,9 +169,11 @@ fn draft_for(
     );
     // The TCP's place between the jaws is where the open hand leaves room: placed again with
     // the hand open (a claw's moving jaw, at the middle of its range above, stands nearer the
-    // fixed one), the hand as guessed from the first place.
+    // fixed one), the hand as guessed from the first place. A named TCP is checked against
+    // the place an unnamed one gets on the link the fingers are mounted on, and a tool frame
+    // found by its name whose approach axis misses it is moved there.
     let offset = match &hand {
-        Some(h) if !named => {
+        Some(h) => {
             let mut open = middle.clone();
             for (&j, &q) in h.joints.iter().zip(&h.open) {
                 open[j] = q;
@@ -178,24 +181,31 @@ fn draft_for(
             forward_kinematics(&robot, &mut data, &open);
             let tool = link_pose(&robot, &data, tcp_link);
             let mut placed = Vec::new();
-            let offset = tcp_offset(
-                &robot,
-                &data,
-                tcp_link,
-                &tool,
-                &axis,
-                named,
-                &fingers,
-                &spheres,
-                &hulls,
-                &mut placed,
-            );
-            if let Some(note) = notes.iter_mut().find(|n| n.starts_with("tcp_offset:")) {
-                *note = placed.pop().unwrap_or_default();
+            if choice == TcpChoice::Found {
+                let on_jaws = tcp_offset(
+                    &robot,
+                    &data,
+                    tcp_link,
+                    &tool,
+                    &axis,
+                    false,
+                    &fingers,
+                    &spheres,
+                    &hulls,
+                    &mut placed,
+                );
+                if let Some(note) = notes.iter_mut().find(|n| n.starts_with("tcp_offset:")) {
+                    *note = placed.pop().unwrap_or_default();
+                }
+                on_jaws
+            } else {
+                named_tcp_on_jaws(
+                    &robot, &data, tcp_link, choice, offset, &tool, &axis, h, &fingers, &spheres,
+                    &hulls, &mut notes,
+                )
             }
-            offset
         }
-        _ => offset,
+        None => offset,
     };
     if let Some(h) = &mut hand {
         h.force = grip_force(&robot, h, tcp_link, offset.as_ref(), &mut notes);
@@ -361,12 +371,24 @@ fn is_finger_name(name: &str) -> bool {
         .any(|k| n.contains(k))
 }
 
-/// The TCP link and whether it was named (by the user or by the URDF's link names).
+/// How the TCP link was chosen.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum TcpChoice {
+    /// By the user (`--tcp`): kept where it is.
+    Given,
+    /// By its name, as a tool frame: kept where it is if its approach axis passes between
+    /// the open jaws (within [`TOOL_FRAME_OFF_JAWS`] of where an unnamed TCP is placed).
+    ToolFrame,
+    /// Found (the hand, the link a jaw moves on, the end of the chain): placed on the jaws.
+    Found,
+}
+
+/// The TCP link and how it was chosen (by the user, by the URDF's link names, or found).
 fn pick_tcp(
     robot: &Robot,
     given: Option<&str>,
     notes: &mut Vec<String>,
-) -> Result<(usize, bool), String> {
+) -> Result<(usize, TcpChoice), String> {
     let links = robot.links();
     let depth = |l: usize| (0..robot.dof()).filter(|&j| robot.supports(j, l)).count();
     if let Some(name) = given {
@@ -374,7 +396,7 @@ fn pick_tcp(
             .link_index(name)
             .ok_or_else(|| format!("--tcp: no link named '{name}'"))?;
         notes.push(format!("tcp: '{name}' (given)"));
-        return Ok((l, true));
+        return Ok((l, TcpChoice::Given));
     }
     let named = (0..links.len())
         .filter(|&l| tool_name_score(&links[l].name) > 0 && depth(l) > 0)
@@ -390,7 +412,7 @@ fn pick_tcp(
             "tcp: '{}' (its name says it is a tool frame; --tcp to choose another)",
             links[l].name
         ));
-        return Ok((l, true));
+        return Ok((l, TcpChoice::ToolFrame));
     }
     let leaf = (0..links.len())
         .max_by_key(|&l| (depth(l), std::cmp::Reverse(l)))
@@ -410,7 +432,7 @@ fn pick_tcp(
                      named as a tool frame; --tcp to choose one)",
                     links[*hand].name
                 ));
-                return Ok((*hand, false));
+                return Ok((*hand, TcpChoice::Found));
             }
         }
         match body {
@@ -432,7 +454,7 @@ fn pick_tcp(
                 links[*hand].name,
                 robot.joints()[jaw].name
             ));
-            return Ok((*hand, false));
+            return Ok((*hand, TcpChoice::Found));
         }
     }
     notes.push(format!(
@@ -440,7 +462,7 @@ fn pick_tcp(
          choose one)",
         links[leaf].name
     ));
-    Ok((leaf, false))
+    Ok((leaf, TcpChoice::Found))
 }
 
 /// Link `l` is `ancestor` or below it in the tree.
@@ -490,6 +512,101 @@ fn approach_axis(
         axis
     }
 }
+
+/// A named TCP (`offset`: its turn onto the approach axis `axis`, if any) checked against
+/// the jaws, the hand `hand` open in `data`: where an unnamed TCP would be put on the link the
+/// fingers are mounted on ([`tcp_offset`]), and how far that point is from the named TCP's
+/// approach axis (across it). Within [`TOOL_FRAME_OFF_JAWS`] the TCP is kept; beyond, a tool
+/// frame found by its name is moved to that point (its `tcp_offset` gets the translation,
+/// the TCP link stays), and one given with `--tcp` is kept with a warning.
+#[allow(clippy::too_many_arguments)]
+fn named_tcp_on_jaws(
+    robot: &Robot,
+    data: &RobotData,
+    tcp: usize,
+    choice: TcpChoice,
+    offset: Option<Se3>,
+    tool: &Se3,
+    axis: &Vector3<f64>,
+    hand: &HandGuess,
+    fingers: &[usize],
+    spheres: &[LinkSphere],
+    hulls: &[CollisionHull],
+    notes: &mut Vec<String>,
+) -> Option<Se3> {
+    let mount = hand.leaders.first().and_then(|&f| {
+        robot.links()[robot.joints()[f].child_link]
+            .parent
+            .as_ref()
+            .map(|(link, _)| *link)
+    });
+    let Some(mount) = mount else {
+        return offset;
+    };
+    let mount_pose = link_pose(robot, data, mount);
+    let mut placed = Vec::new();
+    let on_mount = tcp_offset(
+        robot,
+        data,
+        mount,
+        &mount_pose,
+        axis,
+        false,
+        fingers,
+        spheres,
+        hulls,
+        &mut placed,
+    );
+    let point = mount_pose.transform_point(&on_mount.map_or(Vector3::zeros(), |o| o.trans));
+    let local = tool.rot.transpose() * axis;
+    let to_point = tool.rot.transpose() * (point - tool.trans);
+    let off = (to_point - local * local.dot(&to_point)).norm();
+    if off <= TOOL_FRAME_OFF_JAWS {
+        return offset;
+    }
+    let name = &robot.links()[tcp].name;
+    if choice == TcpChoice::Given {
+        notes.push(format!(
+            "tcp: warning: the approach axis of '{name}' passes {:.1} cm from where the open \
+             jaws leave the object room: a grasp centred on it puts the object against a jaw \
+             (without --tcp, a tool frame found by its name is moved between the jaws)",
+            off * 100.0
+        ));
+        return offset;
+    }
+    let rot = offset.map_or(Matrix3::identity(), |o| o.rot);
+    let moved = Se3::new(rot, to_point);
+    let why = placed
+        .pop()
+        .and_then(|n| {
+            let (_, reason) = n.rsplit_once("away from the arm")?;
+            Some(reason.strip_suffix(')').unwrap_or(reason).to_string())
+        })
+        .unwrap_or_default();
+    notes.push(format!(
+        "tcp: '{name}' is named as a tool frame, but its approach axis passes {:.1} cm from \
+         where the open jaws leave the object room: moved there by its tcp_offset, as an \
+         unnamed TCP is placed (--tcp {name} keeps it as it is)",
+        off * 100.0
+    ));
+    if let Some(note) = notes.iter_mut().find(|n| n.starts_with("tcp_offset:")) {
+        *note = format!(
+            "tcp_offset: xyz {:?} rpy {:?} (SPIN's TCP z is the approach axis: the last arm \
+             joint's axis, away from the arm; on the jaws of '{}'{why})",
+            moved.trans.map(round6).as_slice(),
+            rpy_from_rotation(&moved.rot).map(round6),
+            robot.links()[mount].name,
+        );
+    }
+    Some(moved)
+}
+
+/// How far (m) a named TCP's approach axis may pass from where an unnamed one is placed on
+/// the jaws (its distance from that point, across the axis) and still be trusted: the
+/// operators' and the grasp test's own tolerance off the axis, `GRASP_RADIUS` (1 cm). The
+/// SO-101's published `gripper_frame_link` is 4.1 cm off, and ORACLE found its object "does
+/// not fit between the open fingers".
+const TOOL_FRAME_OFF_JAWS: f64 = 0.01;
 
 /// How far short of the jaws' tips (m) an unnamed TCP is put: where a grasp closes, as the
 /// Franka Hand's TCP sits between its fingertip pads.
@@ -1886,6 +2003,65 @@ mod tests {
             draft.text.contains("joints = [\"panda_finger_joint1\"]"),
             "{}",
             draft.text
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// A tool frame named as one is trusted only where its approach axis passes between the
+    /// open jaws: the claw fixture (an unnamed TCP there is placed at (0, 0.0146, 0.0904) m
+    /// on the hand) with a link `tool_frame` fixed to the hand. On the jaws' axis, 3 cm
+    /// deeper, at (0, 0.0146, 0.12), it is kept as it is (0 cm across the axis); 5 cm to the
+    /// fixed jaw's side, at (0, −0.05, 0.1) — as the SO-101's published `gripper_frame_link`
+    /// misses its jaws by 4.1 cm — its `tcp_offset` moves it to that point, (0, 0.0646,
+    /// −0.0096) from it, with a note; given with `--tcp`, it stays, with a warning.
+    #[test]
+    fn a_tool_frame_off_the_jaws_is_moved_between_them_unless_given() {
+        let dir = std::env::temp_dir().join(format!("spin-toolframe-{}", std::process::id()));
+        let draft = |at: &str, tcp: Option<&str>| {
+            let frame = format!(
+                "<link name=\"tool_frame\"/>\n<joint name=\"tool_frame_joint\" type=\"fixed\">\n\
+                 <origin xyz=\"{at}\" rpy=\"0 0 0\"/><parent link=\"panda_hand\"/>\
+                 <child link=\"tool_frame\"/></joint>\n</robot>"
+            );
+            let urdf = claw_urdf(&dir, |text| text.replace("</robot>", &frame));
+            let options = DraftOptions {
+                tcp,
+                ..DraftOptions::default()
+            };
+            draft_robot_file(&urdf, &dir.join("claw.toml"), &options).unwrap()
+        };
+        let on_axis = draft("0 0.0146 0.12", None);
+        assert!(
+            on_axis.text.contains("tcp = \"tool_frame\""),
+            "{}",
+            on_axis.text
+        );
+        assert!(!on_axis.text.contains("tcp_offset ="), "{}", on_axis.text);
+        let off = draft("0 -0.05 0.1", None);
+        assert!(off.text.contains("tcp = \"tool_frame\""), "{}", off.text);
+        assert!(
+            off.text
+                .contains("tcp_offset = { xyz = [0, 0.0646, -0.0096], rpy = [0, 0, 0] }"),
+            "{}\n{:?}",
+            off.text,
+            off.notes
+        );
+        assert!(
+            off.notes
+                .iter()
+                .any(|n| n.contains("passes 6.5 cm from where the open jaws")),
+            "{:?}",
+            off.notes
+        );
+        let given = draft("0 -0.05 0.1", Some("tool_frame"));
+        assert!(!given.text.contains("tcp_offset ="), "{}", given.text);
+        assert!(
+            given
+                .notes
+                .iter()
+                .any(|n| n.starts_with("tcp: warning:") && n.contains("6.5 cm")),
+            "{:?}",
+            given.notes
         );
         let _ = std::fs::remove_dir_all(&dir);
     }
