@@ -171,7 +171,8 @@ fn draft_for(
     // the hand open (a claw's moving jaw, at the middle of its range above, stands nearer the
     // fixed one), the hand as guessed from the first place. A named TCP is checked against
     // the place an unnamed one gets on the link the fingers are mounted on, and a tool frame
-    // found by its name whose approach axis misses it is moved there.
+    // found by its name whose approach axis passes more than TOOL_FRAME_OFF_JAWS from it is
+    // moved there.
     let offset = match &hand {
         Some(h) => {
             let mut open = middle.clone();
@@ -534,7 +535,9 @@ fn named_tcp_on_jaws(
     hulls: &[CollisionHull],
     notes: &mut Vec<String>,
 ) -> Option<Se3> {
-    let mount = hand.leaders.first().and_then(|&f| {
+    // The first finger joint (joints are in topological order): its parent is rigid with the
+    // wrist, where a leader of mimics could hang from a moving finger link.
+    let mount = hand.joints.first().and_then(|&f| {
         robot.links()[robot.joints()[f].child_link]
             .parent
             .as_ref()
@@ -561,7 +564,11 @@ fn named_tcp_on_jaws(
     let local = tool.rot.transpose() * axis;
     let to_point = tool.rot.transpose() * (point - tool.trans);
     let off = (to_point - local * local.dot(&to_point)).norm();
-    if off <= TOOL_FRAME_OFF_JAWS {
+    // Without jaw geometry to place on (no tips found), there is nothing to check against.
+    let on_jaws = placed
+        .last()
+        .is_some_and(|n| n.contains("short of the jaws' tips"));
+    if off <= TOOL_FRAME_OFF_JAWS || !on_jaws {
         return offset;
     }
     let name = &robot.links()[tcp].name;
@@ -604,8 +611,9 @@ fn named_tcp_on_jaws(
 /// How far (m) a named TCP's approach axis may pass from where an unnamed one is placed on
 /// the jaws (its distance from that point, across the axis) and still be trusted: the
 /// operators' and the grasp test's own tolerance off the axis, `GRASP_RADIUS` (1 cm). The
-/// SO-101's published `gripper_frame_link` is 4.1 cm off, and ORACLE found its object "does
-/// not fit between the open fingers".
+/// SO-101's published `gripper_frame_link` passes 4.1 cm from the middle of its open jaws'
+/// gap (at a jaw's face), and its scenes failed the grasp test's check that the object fits
+/// between the open fingers at the grasp pose.
 const TOOL_FRAME_OFF_JAWS: f64 = 0.01;
 
 /// How far short of the jaws' tips (m) an unnamed TCP is put: where a grasp closes, as the
@@ -2012,15 +2020,17 @@ mod tests {
     /// on the hand) with a link `tool_frame` fixed to the hand. On the jaws' axis, 3 cm
     /// deeper, at (0, 0.0146, 0.12), it is kept as it is (0 cm across the axis); 5 cm to the
     /// fixed jaw's side, at (0, −0.05, 0.1) — as the SO-101's published `gripper_frame_link`
-    /// misses its jaws by 4.1 cm — its `tcp_offset` moves it to that point, (0, 0.0646,
-    /// −0.0096) from it, with a note; given with `--tcp`, it stays, with a warning.
+    /// passes 4.1 cm from the middle of its jaws' gap — its `tcp_offset` moves it to that
+    /// point, (0, 0.0646, −0.0096) from it (6.5 cm across the axis), with a note, and turned
+    /// 90° about its z by (0.0646, 0, −0.0096), in its own axes; given with `--tcp`, it
+    /// stays, with a warning.
     #[test]
     fn a_tool_frame_off_the_jaws_is_moved_between_them_unless_given() {
         let dir = std::env::temp_dir().join(format!("spin-toolframe-{}", std::process::id()));
-        let draft = |at: &str, tcp: Option<&str>| {
+        let draft_at = |at: &str, rpy: &str, tcp: Option<&str>| {
             let frame = format!(
                 "<link name=\"tool_frame\"/>\n<joint name=\"tool_frame_joint\" type=\"fixed\">\n\
-                 <origin xyz=\"{at}\" rpy=\"0 0 0\"/><parent link=\"panda_hand\"/>\
+                 <origin xyz=\"{at}\" rpy=\"{rpy}\"/><parent link=\"panda_hand\"/>\
                  <child link=\"tool_frame\"/></joint>\n</robot>"
             );
             let urdf = claw_urdf(&dir, |text| text.replace("</robot>", &frame));
@@ -2030,6 +2040,8 @@ mod tests {
             };
             draft_robot_file(&urdf, &dir.join("claw.toml"), &options).unwrap()
         };
+        let draft = |at: &str, tcp: Option<&str>| draft_at(at, "0 0 0", tcp);
+        let draft_turned = |at: &str, rpy: &str| draft_at(at, rpy, None);
         let on_axis = draft("0 0.0146 0.12", None);
         assert!(
             on_axis.text.contains("tcp = \"tool_frame\""),
@@ -2052,6 +2064,16 @@ mod tests {
                 .any(|n| n.contains("passes 6.5 cm from where the open jaws")),
             "{:?}",
             off.notes
+        );
+        // The same frame turned 90° about its z: the move is in its own axes.
+        let turned = draft_turned("0 -0.05 0.1", "0 0 1.5707963267948966");
+        assert!(
+            turned
+                .text
+                .contains("tcp_offset = { xyz = [0.0646, 0, -0.0096], rpy = [0, 0, 0] }"),
+            "{}\n{:?}",
+            turned.text,
+            turned.notes
         );
         let given = draft("0 -0.05 0.1", Some("tool_frame"));
         assert!(!given.text.contains("tcp_offset ="), "{}", given.text);
