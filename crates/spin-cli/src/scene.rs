@@ -90,33 +90,39 @@ fn init(robot: &Path, template: &str, out: Option<PathBuf>, force: bool) -> Resu
         .fold(0.0, f64::max);
     let params = spin_session::Params::load(None)?;
     // The template as it is, then, while ORACLE cannot do the task, its obstacles' tops
-    // lowered 1 cm (the template's) at a time.
+    // lowered 1 cm (the template's) at a time; failing that, the same mirrored left to right
+    // (an arm whose forearm runs beside its tool, over the template's side wall).
     let mut first: Option<Draft> = None;
     let mut lowering_error = None;
-    for step in 0..=WALL_STEPS {
-        let lowering = spin_scene::init::WallLowering {
-            by: step as f64 * WALL_STEP,
-            keep_above,
-        };
-        let drafted = draft_loaded(&text, &template_scene, &model, &robot_name, &out, lowering);
-        let mut draft = match (drafted, &first) {
-            (Ok(d), _) => d,
-            // A lowered draft that does not load: the template's own is kept (below).
-            (Err(e), Some(_)) => {
-                lowering_error = Some(e);
-                break;
+    'sides: for mirrored in [false, true] {
+        let mut side_first: Option<String> = None;
+        for step in 0..=WALL_STEPS {
+            let lowering = spin_scene::init::WallLowering {
+                by: step as f64 * WALL_STEP,
+                keep_above,
+                mirrored,
+            };
+            let drafted = draft_loaded(&text, &template_scene, &model, &robot_name, &out, lowering);
+            let mut draft = match (drafted, &first) {
+                (Ok(d), _) => d,
+                // A changed draft that does not load: the template's own is kept (below).
+                (Err(e), Some(_)) => {
+                    lowering_error = Some(e);
+                    break 'sides;
+                }
+                (Err(e), None) => return Err(e),
+            };
+            if side_first.as_ref().is_some_and(|f| *f == draft.text) {
+                break; // nothing left to lower on this side
             }
-            (Err(e), None) => return Err(e),
-        };
-        if first.as_ref().is_some_and(|f| f.text == draft.text) {
-            break; // nothing left to lower
+            let oracle = oracle_outcome(&out, &draft.scene, &params);
+            draft.notes.push(oracle_note(&oracle, step));
+            if matches!(oracle, Outcome::Success { .. }) {
+                return finish_init(&out, &model, draft);
+            }
+            side_first.get_or_insert_with(|| draft.text.clone());
+            first.get_or_insert(draft);
         }
-        let oracle = oracle_outcome(&out, &draft.scene, &params);
-        draft.notes.push(oracle_note(&oracle, step));
-        if matches!(oracle, Outcome::Success { .. }) {
-            return finish_init(&out, &model, draft);
-        }
-        first.get_or_insert(draft);
     }
     // ORACLE failed however low the obstacles: the template's own are kept.
     let mut draft = first.expect("the template's own draft is kept");
@@ -125,8 +131,8 @@ fn init(robot: &Path, template: &str, out: Option<PathBuf>, force: bool) -> Resu
             "warning: a draft with lower obstacles did not load ({e}): the template's are kept"
         ),
         None => format!(
-            "warning: lowering the obstacles (up to {:.0} cm, the template's) did not help: \
-             the template's are kept",
+            "warning: lowering the obstacles (up to {:.0} cm, the template's), on the \
+             template's side or mirrored, did not help: the template's are kept",
             WALL_STEPS as f64 * WALL_STEP * 100.0
         ),
     });

@@ -732,9 +732,9 @@ fn demo_succeeds(dir: &std::path::Path, scene: &str, backend: &str, rule: &str) 
 }
 
 /// The bundled UR5e (a real description: ros-industrial's ur_description, its collision
-/// meshes fitted with spheres) on its two scenes made by `scene init`: one closed-loop
-/// episode per backend on the shelf, one on the clutter, each a success (a reach task: the
-/// arm has no hand).
+/// meshes fitted with spheres) on its three scenes made by `scene init`: one closed-loop
+/// episode per backend on the shelf, one on the clutter and one behind the (mirrored) L,
+/// each a success (a reach task: the arm has no hand).
 #[test]
 fn the_bundled_ur5e_succeeds_on_its_scenes_on_every_backend() {
     let dir = scratch("ur5e");
@@ -742,6 +742,26 @@ fn the_bundled_ur5e_succeeds_on_its_scenes_on_every_backend() {
         demo_succeeds(&dir, "ur5e-shelf", backend, "success: the reach test");
     }
     demo_succeeds(&dir, "ur5e-clutter", "dynamic", "success: the reach test");
+    demo_succeeds(&dir, "ur5e-l-shelf", "kinematic", "success: the reach test");
+}
+
+/// `scene init` mirrors a template left to right when ORACLE cannot do its task on its own
+/// side, however low its walls: the UR5e's shoulder and elbow offsets carry its forearm
+/// about 20 cm beside its tool, over shelf-l's side board, and ORACLE's tool stops 14 cm
+/// above the mug behind the template's board (the forearm on both boards' top edges), 3 cm
+/// off it with the boards 12 cm lower (the forearm on the side board's edge). Mirrored, with
+/// the board 8 cm (the template's) lower, ORACLE succeeds. The bundled ur5e-l-shelf is that
+/// draft, to the byte.
+#[test]
+fn scene_init_mirrors_the_template_when_its_side_wall_holds_the_arm() {
+    scene_init_makes_the_bundled(
+        "robots/ur5e.toml",
+        "scenes/ur5e-l-shelf.toml",
+        &[
+            "mirrored left to right (y → −y)",
+            "ORACLE (told the true target; kinematic, the direct operator) succeeds with the obstacles up to 8 cm (the template's) lower",
+        ],
+    );
 }
 
 /// The bundled FR3 with its Franka Hand (frankaemika's franka_description: mesh links, box
@@ -763,39 +783,47 @@ fn the_bundled_fr3_picks_up_and_grasps_on_its_scenes() {
 /// 6 cm lower ORACLE succeeds. The bundled fr3-l-shelf is that draft, to the byte.
 #[test]
 fn scene_init_lowers_the_walls_until_oracle_can_do_the_task() {
-    let dir = scratch("fr3-l");
-    let scene = dir.join("fr3-l-shelf.toml");
+    scene_init_makes_the_bundled(
+        "robots/fr3.toml",
+        "scenes/fr3-l-shelf.toml",
+        &[
+            "'shelf' lowered by 0.0598 m (the template's 0.0600 m, scaled; no top below the objects')",
+            "ORACLE (told the true target; kinematic, the direct operator) succeeds with the obstacles up to 6 cm (the template's) lower",
+        ],
+    );
+}
+
+/// `scene init --template l-shelf` for the robot file `robot` reports each of `notes` and
+/// writes `bundled` (both paths from the repository), to the byte but for its `robot` line
+/// (a path relative to where it is written).
+fn scene_init_makes_the_bundled(robot: &str, bundled: &str, notes: &[&str]) {
+    let dir = scratch(&format!("init-{}", robot.replace('/', "-")));
+    let scene = dir.join("made.toml");
     let (ok, out, err) = spin(&[
         "scene",
         "init",
         "--robot",
-        &repo("robots/fr3.toml"),
+        &repo(robot),
         "--template",
         "l-shelf",
         "--out",
         scene.to_str().unwrap(),
     ]);
     assert!(ok, "{err}");
-    assert!(
-        out.contains("'shelf' lowered by 0.0598 m (the template's 0.0600 m, scaled; no top below the objects')")
-            && out.contains("ORACLE (told the true target; kinematic, the direct operator) succeeds with the obstacles up to 6 cm (the template's) lower"),
-        "{out}"
-    );
-    let robot_line = |t: &str| {
-        t.lines()
-            .find(|l| l.starts_with("robot = "))
-            .map(str::to_string)
-    };
+    for note in notes {
+        assert!(out.contains(note), "{note}:\n{out}");
+    }
     let made = std::fs::read_to_string(&scene).unwrap();
-    let bundled = std::fs::read_to_string(repo("scenes/fr3-l-shelf.toml")).unwrap();
+    let expected = std::fs::read_to_string(repo(bundled)).unwrap();
+    let robot_line = |t: &str| t.lines().any(|l| l.starts_with("robot = "));
     let without_robot = |t: &str| {
         t.lines()
             .filter(|l| !l.starts_with("robot = "))
             .collect::<Vec<_>>()
             .join("\n")
     };
-    assert!(robot_line(&made).is_some());
-    assert_eq!(without_robot(&made), without_robot(&bundled));
+    assert!(robot_line(&made));
+    assert_eq!(without_robot(&made), without_robot(&expected));
 }
 
 /// The bundled xArm7 with the xArm Gripper (UFACTORY's xarm_description: mesh links, a

@@ -1329,6 +1329,20 @@ pub fn draft_scene(
 ) -> Result<(String, Vec<String>), String> {
     let mut doc: toml::Table = template.parse().map_err(|e| format!("template: {e}"))?;
     let mut notes = Vec::new();
+    if lowering.mirrored {
+        for key in ["obstacle", "target"] {
+            if let Some(toml::Value::Array(items)) = doc.get_mut(key) {
+                for t in items.iter_mut().filter_map(|t| t.as_table_mut()) {
+                    mirror_keys(t)?;
+                }
+            }
+        }
+        notes.push(
+            "mirrored left to right (y → −y): ORACLE could not do the template's task on its \
+             own side"
+                .into(),
+        );
+    }
     let s = reach(&robot.robot, robot.tcp) / reach(&template_robot.robot, template_robot.tcp);
     notes.push(format!(
         "scale {s:.3}: this arm's reach over the template robot's ({})",
@@ -1433,6 +1447,7 @@ pub fn draft_scene(
     let start = start_posture(
         template_robot,
         &template_start,
+        lowering.mirrored,
         robot,
         s,
         turn,
@@ -1440,7 +1455,8 @@ pub fn draft_scene(
         &mut start_notes,
     )?;
     // The start's note where the report has always had it, after the scale and the yaws.
-    notes.splice(2..2, start_notes);
+    let at = if lowering.mirrored { 3 } else { 2 };
+    notes.splice(at..at, start_notes);
     doc.insert("start".into(), posture(&start));
     let text = toml::to_string(&doc).map_err(|e| format!("scene: {e}"))?;
     let header = format!(
@@ -1449,6 +1465,13 @@ pub fn draft_scene(
          # TCP's z points down, yaw turns it about the vertical), start placed by IK.\n",
         robot.robot.name()
     );
+    let header = if lowering.mirrored {
+        header
+            + "# Mirrored left to right (y → −y: `scene init` does so when ORACLE, told the true\n\
+               # target, cannot do the template's task on its own side, however low its walls).\n"
+    } else {
+        header
+    };
     let header = if lowest > 0.0 {
         header
             + &format!(
@@ -1520,12 +1543,51 @@ fn lower_table(obstacle: &mut toml::Value, floor: Option<f64>, notes: &mut Vec<S
 /// `keep_above`; its bottom stays. Both in the template's units, before it is scaled to
 /// the arm. Half-spaces, meshes, turned parts and parts wholly above `keep_above` (a board
 /// overhead, which lowering would thin away) are left alone.
+///
+/// With `mirrored`, the template is first mirrored left to right (y → −y: positions,
+/// half-space normals, orientations `R → M R M` with `M = diag(1, −1, 1)`, i.e. rpy
+/// `(r, p, y) → (−r, p, −y)`, and the template's start pose the same way): the same task for an
+/// arm whose forearm runs beside its tool on the side the template's walls are (the UR5e's,
+/// on shelf-l's side board).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct WallLowering {
     /// How far the tops come down (m).
     pub by: f64,
     /// The height no top is lowered below (m): the objects' highest top.
     pub keep_above: f64,
+    /// The template mirrored left to right first.
+    pub mirrored: bool,
+}
+
+/// Mirrors a shape's or a target's pose keys left to right (see [`WallLowering`]): `xyz`'s
+/// and a half-space's `point`'s and `normal`'s y negated, `rpy`'s roll and yaw negated, a
+/// compound's parts and a target's `object` likewise. A mesh cannot be mirrored by its pose.
+fn mirror_keys(t: &mut toml::Table) -> Result<(), String> {
+    if t.get("shape").and_then(|v| v.as_str()) == Some("mesh") {
+        return Err("a mesh obstacle cannot be mirrored".into());
+    }
+    let negate = |t: &mut toml::Table, key: &str, indices: &[usize]| {
+        if let Some(toml::Value::Array(a)) = t.get_mut(key) {
+            for &i in indices {
+                if let Some(x) = a.get(i).and_then(number) {
+                    a[i] = (-x + 0.0).into();
+                }
+            }
+        }
+    };
+    for key in ["xyz", "point", "normal"] {
+        negate(t, key, &[1]);
+    }
+    negate(t, "rpy", &[0, 2]);
+    if let Some(toml::Value::Array(parts)) = t.get_mut("parts") {
+        for p in parts.iter_mut().filter_map(|p| p.as_table_mut()) {
+            mirror_keys(p)?;
+        }
+    }
+    if let Some(object) = t.get_mut("object").and_then(|o| o.as_table_mut()) {
+        mirror_keys(object)?;
+    }
+    Ok(())
 }
 
 /// Lowers `obstacle`'s parts as `lowering` says (a compound's parts each, offset by the
@@ -1645,11 +1707,14 @@ fn scale_keys(t: &mut toml::Table, s: f64) {
 }
 
 /// The start posture: IK (from home) putting the tool where the template robot's tool is at
-/// `template_start`, scaled by `s`, pointing down, its yaw turned by `turn`, and `clear`
-/// (of the scene and the arm itself); home if none is (said in a note).
+/// `template_start` (mirrored left to right with `mirrored`), scaled by `s`, pointing down,
+/// its yaw turned by `turn`, and `clear` (of the scene and the arm itself); home if none is
+/// (said in a note).
+#[allow(clippy::too_many_arguments)]
 fn start_posture(
     template_robot: &crate::RobotModel,
     template_start: &[f64],
+    mirrored: bool,
     robot: &crate::RobotModel,
     s: f64,
     turn: f64,
@@ -1661,6 +1726,12 @@ fn start_posture(
     let mut data = RobotData::new(t);
     forward_kinematics(t, &mut data, template_start);
     let from = link_pose(t, &data, template_robot.tcp);
+    let from = if mirrored {
+        let m = Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, 1.0));
+        Se3::new(m * from.rot * m, m * from.trans)
+    } else {
+        from
+    };
     let scaled = from.trans * s;
     let task = IkTask::for_link(&robot.robot, robot.tcp);
     let mut rng = SplitMix64::new(3);
@@ -2305,12 +2376,53 @@ size = [0.3, 0.3, 0.02]
 xyz = [0.5, 0, 0.4]
 "#;
 
+    /// Mirroring left to right negates the y of every position, point and normal and the roll
+    /// and yaw of every rpy (`M R M` for `M = diag(1, −1, 1)`: `M Rz(ψ) M = Rz(−ψ)`,
+    /// `M Ry(θ) M = Ry(θ)`, `M Rx(φ) M = Rx(−φ)`), in compounds' parts and targets' objects
+    /// too, and refuses a mesh (a mesh's mirror image is not a pose of it).
+    #[test]
+    fn mirroring_negates_y_and_the_roll_and_yaw() {
+        let mut doc: toml::Table = "[[obstacle]]\nshape = \"compound\"\nxyz = [0.1, 0.2, 0.3]\n\
+             [[obstacle.parts]]\nshape = \"box\"\nsize = [1, 2, 3]\nxyz = [0.4, -0.5, 0.6]\n\
+             rpy = [0.1, 0.2, 0.3]\n[[obstacle]]\nshape = \"halfspace\"\nnormal = [0, 1, 0]\n\
+             point = [0, 0.25, 0]\n[[target]]\nxyz = [0.5, 0.125, 0.0625]\nrpy = [3.0, 0, 0.5]\n\
+             object = { shape = \"box\", size = [0.1, 0.1, 0.1], xyz = [0, 0.01, 0.02] }\n"
+            .parse()
+            .unwrap();
+        for key in ["obstacle", "target"] {
+            let Some(toml::Value::Array(items)) = doc.get_mut(key) else {
+                panic!()
+            };
+            for t in items.iter_mut().filter_map(|t| t.as_table_mut()) {
+                mirror_keys(t).unwrap();
+            }
+        }
+        let nums = |v: &toml::Value| -> Vec<f64> {
+            v.as_array().unwrap().iter().filter_map(number).collect()
+        };
+        let obstacles = doc["obstacle"].as_array().unwrap();
+        assert_eq!(nums(&obstacles[0]["xyz"]), [0.1, -0.2, 0.3]);
+        let part = &obstacles[0]["parts"].as_array().unwrap()[0];
+        assert_eq!(nums(&part["xyz"]), [0.4, 0.5, 0.6]);
+        assert_eq!(nums(&part["rpy"]), [-0.1, 0.2, -0.3]);
+        assert_eq!(nums(&part["size"]), [1.0, 2.0, 3.0]);
+        assert_eq!(nums(&obstacles[1]["normal"]), [0.0, -1.0, 0.0]);
+        assert_eq!(nums(&obstacles[1]["point"]), [0.0, -0.25, 0.0]);
+        let target = &doc["target"].as_array().unwrap()[0];
+        assert_eq!(nums(&target["xyz"]), [0.5, -0.125, 0.0625]);
+        assert_eq!(nums(&target["rpy"]), [-3.0, 0.0, -0.5]);
+        assert_eq!(nums(&target["object"]["xyz"]), [0.0, -0.01, 0.02]);
+        let mut mesh: toml::Table = "shape = \"mesh\"\nfile = \"a.stl\"\n".parse().unwrap();
+        assert!(mirror_keys(&mut mesh).unwrap_err().contains("mesh"));
+    }
+
     /// The SCENE lowered by `by` (objects' tops at 0.1 m), and each obstacle's drop, rounded to µm.
     fn lowered(by: f64) -> (toml::Table, Vec<f64>) {
         let mut doc: toml::Table = SCENE.parse().unwrap();
         let lowering = WallLowering {
             by,
             keep_above: 0.1,
+            mirrored: false,
         };
         let Some(toml::Value::Array(obstacles)) = doc.get_mut("obstacle") else {
             panic!()

@@ -32,10 +32,7 @@ fn the_drafted_start_is_clear_of_the_scene_on_the_ur5es_l_shelf() {
         &robot,
         robot_file.to_str().unwrap(),
         &out,
-        WallLowering {
-            by: 0.0,
-            keep_above: 0.0,
-        },
+        WallLowering::default(),
     )
     .unwrap();
     let start = notes.iter().find(|n| n.starts_with("start: ")).unwrap();
