@@ -547,28 +547,25 @@ fn named_tcp_on_jaws(
         return offset;
     };
     let mount_pose = link_pose(robot, data, mount);
-    let mut placed = Vec::new();
-    let on_mount = tcp_offset(
+    let on_mount = mount_pose.rot.transpose() * axis;
+    // Without jaw geometry to place on, there is nothing to check against.
+    let Some((place, why)) = place_on_jaws(
         robot,
         data,
         mount,
         &mount_pose,
-        axis,
-        false,
+        &on_mount,
         fingers,
         spheres,
         hulls,
-        &mut placed,
-    );
-    let point = mount_pose.transform_point(&on_mount.map_or(Vector3::zeros(), |o| o.trans));
+    ) else {
+        return offset;
+    };
+    let point = mount_pose.transform_point(&place);
     let local = tool.rot.transpose() * axis;
     let to_point = tool.rot.transpose() * (point - tool.trans);
     let off = (to_point - local * local.dot(&to_point)).norm();
-    // Without jaw geometry to place on (no tips found), there is nothing to check against.
-    let on_jaws = placed
-        .last()
-        .is_some_and(|n| n.contains("short of the jaws' tips"));
-    if off <= TOOL_FRAME_OFF_JAWS || !on_jaws {
+    if off <= TOOL_FRAME_OFF_JAWS {
         return offset;
     }
     let name = &robot.links()[tcp].name;
@@ -583,13 +580,6 @@ fn named_tcp_on_jaws(
     }
     let rot = offset.map_or(Matrix3::identity(), |o| o.rot);
     let moved = Se3::new(rot, to_point);
-    let why = placed
-        .pop()
-        .and_then(|n| {
-            let (_, reason) = n.rsplit_once("away from the arm")?;
-            Some(reason.strip_suffix(')').unwrap_or(reason).to_string())
-        })
-        .unwrap_or_default();
     notes.push(format!(
         "tcp: '{name}' is named as a tool frame, but its approach axis passes {:.1} cm from \
          where the open jaws leave the object room: moved there by its tcp_offset, as an \
@@ -606,6 +596,113 @@ fn named_tcp_on_jaws(
         );
     }
     Some(moved)
+}
+
+/// Where an unnamed TCP on link `tcp` (at `tool`, approach axis `local` in its frame) is put
+/// on the jaws, in that link's frame, and why (the note's words): [`FINGERTIP_DEPTH`] short
+/// of the jaws' tips (the farthest point of the fingers' and the fixed jaw's collision
+/// geometry), and for a claw between its jaws ([`widest_gap`], [`JAW_GAP`]); `None` without
+/// fingers or jaw geometry.
+#[allow(clippy::too_many_arguments)]
+fn place_on_jaws(
+    robot: &Robot,
+    data: &RobotData,
+    tcp: usize,
+    tool: &Se3,
+    local: &Vector3<f64>,
+    fingers: &[usize],
+    spheres: &[LinkSphere],
+    hulls: &[CollisionHull],
+) -> Option<(Vector3<f64>, String)> {
+    if fingers.is_empty() {
+        return None;
+    }
+    let local = *local;
+    // The jaws' surface, in the TCP link's frame, with whether it is fixed: the links
+    // below the TCP link (the fixed jaw, if any) and on the fingers, by their collision
+    // meshes' hull vertices (the spheres overshoot them by up to the fit's bound), or by
+    // their spheres (exact for primitives).
+    let jaw = |l: usize| {
+        let moving = fingers.iter().any(|&f| robot.supports(f, l));
+        (moving || is_below(robot, l, tcp)).then_some(!moving)
+    };
+    let local_point = |l: usize, p: &Vector3<f64>| {
+        tool.rot.transpose() * (link_pose(robot, data, l).transform_point(p) - tool.trans)
+    };
+    let meshed = |l: usize| hulls.iter().any(|h| h.link == l);
+    let jaws: Vec<(Vector3<f64>, f64, bool)> = hulls
+        .iter()
+        .filter_map(|h| jaw(h.link).map(|fixed| (h, fixed)))
+        .flat_map(|(h, fixed)| {
+            h.points.iter().map(move |p| {
+                (
+                    local_point(h.link, &h.origin.transform_point(p)),
+                    0.0,
+                    fixed,
+                )
+            })
+        })
+        .chain(spheres.iter().filter(|s| !meshed(s.link)).filter_map(|s| {
+            jaw(s.link).map(|fixed| (local_point(s.link, &s.center), s.radius, fixed))
+        }))
+        .collect();
+    let tip = jaws
+        .iter()
+        .map(|(p, r, _)| p.dot(&local) + r)
+        .reduce(f64::max)?;
+    let along = tip - FINGERTIP_DEPTH;
+    let mut place = local * along;
+    let mut said = String::from(", 2 cm short of the jaws' tips");
+    // A fixed jaw reaching past that depth (a claw: one jaw closing on a fixed one)
+    // puts the TCP on the open side of its face, where an object lies against it.
+    let fixed: Vec<&(Vector3<f64>, f64, bool)> = jaws
+        .iter()
+        .filter(|(p, _, fixed)| *fixed && p.dot(&local) >= along)
+        .collect();
+    let side = fixed
+        .iter()
+        .map(|(p, _, _)| p - local * p.dot(&local))
+        .sum::<Vector3<f64>>()
+        / fixed.len().max(1) as f64;
+    if side.norm() > 1e-3 {
+        let open = -side.normalize();
+        let face = fixed
+            .iter()
+            .map(|(p, r, _)| p.dot(&open) + r)
+            .fold(f64::MIN, f64::max);
+        // The moving jaw's face at that depth: the object is centred between the two
+        // (a Unitree Z1's claw round a 3.8 cm can had 0.5 mm to spare at 2 cm off the
+        // fixed face, the can's radius).
+        let moving_face = jaws
+            .iter()
+            .filter(|(p, _, fixed)| !*fixed && p.dot(&local) >= along)
+            .map(|(p, r, _)| p.dot(&open) - r)
+            .fold(f64::INFINITY, f64::min);
+        if moving_face.is_finite() && moving_face > face {
+            place += open * (0.5 * (face + moving_face));
+            said += &format!(
+                ", midway between the fixed jaw's face and the moving jaw's ({:.1} cm apart)",
+                (moving_face - face) * 100.0
+            );
+        } else if let Some(gap) = widest_gap(&jaws, &local, &open, along, face) {
+            // The open moving jaw swings back past that depth (the Z1's, open 60°):
+            // the TCP goes where the approach axis, from FINGERTIP_DEPTH above it to
+            // the tips, is farthest from both jaws.
+            place += open * gap;
+            said += &format!(
+                ", {:.1} cm off the fixed jaw's face, where the axis is farthest from both jaws",
+                (gap - face) * 100.0
+            );
+        } else {
+            place += open * (face + JAW_GAP);
+            said += &format!(
+                ", {} cm off the fixed jaw's face toward the moving jaw (the moving jaw is \
+                 not on that side)",
+                JAW_GAP * 100.0
+            );
+        }
+    }
+    Some((place, said))
 }
 
 /// How far (m) a named TCP's approach axis may pass from where an unnamed one is placed on
@@ -655,96 +752,12 @@ fn tcp_offset(
         *Rotation3::from_axis_angle(&turn, z.dot(&local).clamp(-1.0, 1.0).acos()).matrix()
     };
     // The TCP's place on the jaws, in the TCP link's frame (none for a named TCP).
-    let mut place = Vector3::zeros();
-    let mut said = String::new();
-    if !named && !fingers.is_empty() {
-        // The jaws' surface, in the TCP link's frame, with whether it is fixed: the links
-        // below the TCP link (the fixed jaw, if any) and on the fingers, by their collision
-        // meshes' hull vertices (the spheres overshoot them by up to the fit's bound), or by
-        // their spheres (exact for primitives).
-        let jaw = |l: usize| {
-            let moving = fingers.iter().any(|&f| robot.supports(f, l));
-            (moving || is_below(robot, l, tcp)).then_some(!moving)
-        };
-        let local_point = |l: usize, p: &Vector3<f64>| {
-            tool.rot.transpose() * (link_pose(robot, data, l).transform_point(p) - tool.trans)
-        };
-        let meshed = |l: usize| hulls.iter().any(|h| h.link == l);
-        let jaws: Vec<(Vector3<f64>, f64, bool)> = hulls
-            .iter()
-            .filter_map(|h| jaw(h.link).map(|fixed| (h, fixed)))
-            .flat_map(|(h, fixed)| {
-                h.points.iter().map(move |p| {
-                    (
-                        local_point(h.link, &h.origin.transform_point(p)),
-                        0.0,
-                        fixed,
-                    )
-                })
-            })
-            .chain(spheres.iter().filter(|s| !meshed(s.link)).filter_map(|s| {
-                jaw(s.link).map(|fixed| (local_point(s.link, &s.center), s.radius, fixed))
-            }))
-            .collect();
-        if let Some(tip) = jaws
-            .iter()
-            .map(|(p, r, _)| p.dot(&local) + r)
-            .reduce(f64::max)
-        {
-            let along = tip - FINGERTIP_DEPTH;
-            place = local * along;
-            said = ", 2 cm short of the jaws' tips".into();
-            // A fixed jaw reaching past that depth (a claw: one jaw closing on a fixed one)
-            // puts the TCP on the open side of its face, where an object lies against it.
-            let fixed: Vec<&(Vector3<f64>, f64, bool)> = jaws
-                .iter()
-                .filter(|(p, _, fixed)| *fixed && p.dot(&local) >= along)
-                .collect();
-            let side = fixed
-                .iter()
-                .map(|(p, _, _)| p - local * p.dot(&local))
-                .sum::<Vector3<f64>>()
-                / fixed.len().max(1) as f64;
-            if side.norm() > 1e-3 {
-                let open = -side.normalize();
-                let face = fixed
-                    .iter()
-                    .map(|(p, r, _)| p.dot(&open) + r)
-                    .fold(f64::MIN, f64::max);
-                // The moving jaw's face at that depth: the object is centred between the two
-                // (a Unitree Z1's claw round a 3.8 cm can had 0.5 mm to spare at 2 cm off the
-                // fixed face, the can's radius).
-                let moving_face = jaws
-                    .iter()
-                    .filter(|(p, _, fixed)| !*fixed && p.dot(&local) >= along)
-                    .map(|(p, r, _)| p.dot(&open) - r)
-                    .fold(f64::INFINITY, f64::min);
-                if moving_face.is_finite() && moving_face > face {
-                    place += open * (0.5 * (face + moving_face));
-                    said += &format!(
-                        ", midway between the fixed jaw's face and the moving jaw's ({:.1} cm apart)",
-                        (moving_face - face) * 100.0
-                    );
-                } else if let Some(gap) = widest_gap(&jaws, &local, &open, along, face) {
-                    // The open moving jaw swings back past that depth (the Z1's, open 60°):
-                    // the TCP goes where the approach axis, from FINGERTIP_DEPTH above it to
-                    // the tips, is farthest from both jaws.
-                    place += open * gap;
-                    said += &format!(
-                        ", {:.1} cm off the fixed jaw's face, where the axis is farthest from both jaws",
-                        (gap - face) * 100.0
-                    );
-                } else {
-                    place += open * (face + JAW_GAP);
-                    said += &format!(
-                        ", {} cm off the fixed jaw's face toward the moving jaw (the moving jaw is \
-                         not on that side)",
-                        JAW_GAP * 100.0
-                    );
-                }
-            }
-        }
+    let (place, said) = if named {
+        None
+    } else {
+        place_on_jaws(robot, data, tcp, tool, &local, fingers, spheres, hulls)
     }
+    .unwrap_or((Vector3::zeros(), String::new()));
     let moved = place.norm() > 1e-3;
     if rot == Matrix3::identity() && !moved {
         notes.push("tcp_offset: none (the TCP's z is the approach axis)".into());
@@ -1357,6 +1370,8 @@ pub fn draft_scene(
     notes.push(format!(
         "grasp yaws turned by {turn:.4} rad: this tool's yaw at home minus the template's"
     ));
+    // The start's note goes here, after the scale and the yaws, once it is placed (last).
+    let start_note_at = notes.len();
     let template_start: Vec<f64> = doc
         .get("start")
         .and_then(|v| v.as_array())
@@ -1454,9 +1469,7 @@ pub fn draft_scene(
         &clear,
         &mut start_notes,
     )?;
-    // The start's note where the report has always had it, after the scale and the yaws.
-    let at = if lowering.mirrored { 3 } else { 2 };
-    notes.splice(at..at, start_notes);
+    notes.splice(start_note_at..start_note_at, start_notes);
     doc.insert("start".into(), posture(&start));
     let text = toml::to_string(&doc).map_err(|e| format!("scene: {e}"))?;
     let header = format!(
