@@ -84,13 +84,19 @@ def test_a_synthetic_study_runs_resumes_after_a_kill_and_matches_scipy(tmp_path)
         if k != 1:
             finished(run(study, f"P{k + 1:02}", k, data))
     # P02 killed outright once its first trial is recorded, then resumed.
+    # (A record's hidden temporary, `.trial-01.json.PID.N.partial.json`, is not a record: the
+    # glob's names start with the record's.)
+    def records():
+        return [f for pattern in ("trial-*.json", "practice-*.json")
+                for f in (data / "P02").rglob(pattern)]
+
     p = run(study, "P02", 1, data)
     deadline = time.monotonic() + 120
-    while not list((data / "P02").rglob("*.json")) and time.monotonic() < deadline:
+    while not records() and time.monotonic() < deadline:
         time.sleep(0.02)
     p.send_signal(signal.SIGKILL)
     p.communicate()
-    kept = len(list((data / "P02").rglob("trial-*.json"))) + len(list((data / "P02").rglob("practice-*.json")))
+    kept = len(records())
     assert 0 < kept < 9, kept
     out = finished(run(study, "P02", 1, data))
     assert f"{kept} kept from before" in out and f"{9 - kept} trials run now" in out, out

@@ -86,6 +86,37 @@ fn temporary_beside(path: &Path) -> std::path::PathBuf {
     path.with_file_name(format!(".{name}.{}.{n}.partial{ext}", std::process::id()))
 }
 
+/// The process id in a temporary name of [`temporary_beside`]'s form, `.NAME.PID.N.partial…`.
+fn temporary_writer(file_name: &str) -> Option<u32> {
+    let (stem, _ext) = file_name.strip_prefix('.')?.split_once(".partial")?;
+    let mut fields = stem.rsplitn(3, '.');
+    let _n: u64 = fields.next()?.parse().ok()?;
+    let pid = fields.next()?.parse().ok()?;
+    fields.next().filter(|name| !name.is_empty())?;
+    Some(pid)
+}
+
+/// Removes, in `dir` and the folders below it, the temporaries of [`write_atomic_with`] whose
+/// writer is gone (a run killed while writing leaves one: a hidden `.NAME.PID.N.partial…`
+/// file); returns how many. A writer that runs keeps its temporary; other files are never
+/// touched.
+pub fn remove_stale_temporaries(dir: &Path) -> std::io::Result<usize> {
+    let mut removed = 0;
+    for entry in std::fs::read_dir(dir)? {
+        let entry = entry?;
+        let kind = entry.file_type()?;
+        if kind.is_dir() {
+            removed += remove_stale_temporaries(&entry.path())?;
+        } else if let Some(pid) = entry.file_name().to_str().and_then(temporary_writer) {
+            if !holder_runs(&pid.to_string()) {
+                remove_if_present(&entry.path())?;
+                removed += 1;
+            }
+        }
+    }
+    Ok(removed)
+}
+
 /// Makes `dir` (and its parents) and checks that a file can be created in it — before any
 /// work whose results it is to hold (a read-only folder found after an hour of simulation
 /// lost the hour).
@@ -110,7 +141,8 @@ pub fn remove_if_present(path: &Path) -> std::io::Result<()> {
 /// A folder one run writes: the lock file `.spin.lock` in it, created exclusively, holding the
 /// process id, removed when the lock is dropped. A second run into the same folder is refused
 /// instead of tearing the first one's files; a lock whose process is gone (a run killed before
-/// it could remove it) is taken over.
+/// it could remove it) is taken over, and the temporaries a killed writer left in the folder
+/// are removed ([`remove_stale_temporaries`]), so a resumed run leaves what a whole one does.
 pub struct FolderLock {
     path: std::path::PathBuf,
 }
@@ -154,7 +186,9 @@ impl FolderLock {
                 }
             })?;
         writeln!(f, "{}", std::process::id())?;
-        Ok(FolderLock { path })
+        let lock = FolderLock { path };
+        remove_stale_temporaries(dir)?;
+        Ok(lock)
     }
 }
 
@@ -266,6 +300,41 @@ mod tests {
             .map(|e| e.file_name())
             .collect();
         assert_eq!(left, vec![std::ffi::OsString::from("results.csv.partial")]);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn taking_a_lock_removes_the_temporaries_of_writers_that_are_gone_and_only_those() {
+        let dir = std::env::temp_dir().join(format!("spin-files-t-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(dir.join("condition")).unwrap();
+        // A process id no process has (above Linux's largest, 2^22).
+        let gone = 4_194_304 + 17;
+        let stale = [
+            dir.join(format!(".trial-01.json.{gone}.0.partial.json")),
+            dir.join(format!("condition/.log.csv.{gone}.3.partial.csv")),
+            dir.join(format!("condition/.study.svg.{gone}.12.partial")),
+        ];
+        // This process's own temporary; names that only look alike; the user's files.
+        let kept = [
+            temporary_beside(&dir.join("live.json")),
+            dir.join(format!("trial-01.json.{gone}.0.partial.json")),
+            dir.join(format!(".{gone}.0.partial.json")),
+            dir.join(format!(".notes.txt.{gone}.x.partial")),
+            dir.join("results.csv.partial"),
+            dir.join("condition/trial-01.json"),
+        ];
+        for f in stale.iter().chain(&kept) {
+            std::fs::write(f, "x").unwrap();
+        }
+        let lock = FolderLock::take(&dir).unwrap();
+        for f in &stale {
+            assert!(!f.exists(), "{} stayed", f.display());
+        }
+        for f in &kept {
+            assert!(f.exists(), "{} was removed", f.display());
+        }
+        drop(lock);
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
