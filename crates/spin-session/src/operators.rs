@@ -14,9 +14,9 @@
 //! |---|---|---|---|---|---|---|
 //! | `planner` | plans a route round the obstacles from the start | 0.15 s | 0.05 | yes | no | yes |
 //! | `direct` | straight; plans a detour from where it is once stalled for 0.5 s | 0.2 s | 0.05 | yes | no | yes |
-//! | `hesitant` | plans from the start, slow (60 %), wide deadband | 0.35 s | 0.03 | yes | no | yes |
+//! | `hesitant` | plans from the start, slow (60 %), wide deadband, nudging where its push would fall under it | 0.35 s | 0.03 | yes | no | yes |
 //! | `eager` | straight, then a detour once stalled; always full deflection | 0.15 s | 0.05 | never | no | yes |
-//! | `fickle` | heads for another target first, switches at 40 % of the way and plans from there | 0.2 s | 0.05 | yes | yes | each aim |
+//! | `fickle` | heads for another target first, switches for good at 40 % of the way and plans from there | 0.2 s | 0.05 | yes | yes | each aim |
 //! | `novice` | straight, then a detour; noisy, overshooting (high gain, no slow-down) | 0.3 s | 0.2 | no | no | never |
 //!
 //! **Confirming** (E-SPIN's explicit selection; every method sees the press, the others
@@ -141,6 +141,9 @@ pub struct Operator {
     /// Grasp poses of the true target, and of the decoy a `fickle` operator heads for first.
     goal: Vec<Se3>,
     decoy: Option<Vec<Se3>>,
+    /// Whether a `fickle` operator has changed its mind (for good: heading back towards the
+    /// true target past its start does not make it head for the decoy again).
+    changed_mind: bool,
     /// Where the final approach starts, on the grasp's approach axis ([`pre_grasp_point`]),
     /// for a target with an object to close the fingers round (`None` for a bare point).
     pre_grasp: Option<Vector3<f64>>,
@@ -241,6 +244,7 @@ impl Operator {
             seen: VecDeque::new(),
             goal,
             decoy,
+            changed_mind: false,
             pre_grasp,
             route: None,
             next: 0,
@@ -409,9 +413,10 @@ impl Operator {
         if self.start_distance == 0.0 {
             self.start_distance = (self.goal[0].trans - start).norm().max(1e-6);
         }
-        // Mind change: the decoy until the switch point, then the true goal.
+        // Mind change: the decoy until the switch point, then the true goal for good.
         let travelled = (at - start).norm() / self.start_distance;
-        let on_decoy = p.changes_mind_at.is_some_and(|f| travelled < f) && self.decoy.is_some();
+        self.changed_mind |= p.changes_mind_at.is_some_and(|f| travelled >= f);
+        let on_decoy = p.changes_mind_at.is_some() && !self.changed_mind && self.decoy.is_some();
         if p.plans_route && self.route.is_none() && !on_decoy {
             self.plan(at);
         }
@@ -513,6 +518,16 @@ impl Operator {
             let eases = p.eases_off && velocity.dot(&dir) > EASE_OFF * speed * full_linear;
             u.fixed_rows_mut::<3>(0)
                 .copy_from(&(dir * speed * if eases { 0.5 } else { 1.0 }));
+        }
+        // A person who wants the tool to move makes a push they can produce: while it is
+        // more than LINE_UP from where they head, a push whose largest axis is under their
+        // deadband is made that large (a nudge). Without it an operator with a wide deadband
+        // stops wherever its proportional push falls under the deadband (the `hesitant`'s,
+        // 0.1 of 0.15 m/s at gain 2: 7.5 mm off), short of lining up (7 mm on the Panda,
+        // 2.9 mm on the SO-101), and waits there until the timeout.
+        let peak = u.fixed_rows::<3>(0).amax();
+        if error.norm() > LINE_UP * self.size && peak > 0.0 && peak < p.deadband {
+            u.fixed_rows_mut::<3>(0).scale_mut(p.deadband / peak);
         }
         u
     }

@@ -288,6 +288,87 @@ fn fickle_heads_for_another_target_first_and_switches_at_40_percent() {
     assert!(cos(&steps[switch].u, &leg) > 0.995);
 }
 
+/// A `fickle` operator's change of mind is for good: once the tool it sees has covered 40 %
+/// of the way, it heads for the mug, and a tool brought back to the start (its distance from
+/// the start under 40 % again: on shelf-l the way round to the mug passes near it on other
+/// arms) does not send it back to the decoy. Before, it flipped between the two for the
+/// whole episode (the FR3's, the UR5e's and the SO-101's l-shelf: every method timed out).
+#[test]
+fn a_fickle_operator_keeps_its_changed_mind_when_the_tool_comes_back() {
+    let (scene, map) = shelf_l();
+    let mapping = Mapping::default();
+    let mut op = Operator::new(
+        profile("fickle").unwrap(),
+        scene,
+        map.clone(),
+        ActionSpace::Translation,
+        SEED,
+    );
+    let (decoy, goal) = (scene.targets[1].pose.trans, scene.targets[0].pose.trans);
+    let start = scene.start_tool_pose();
+    let twist = Vector6::zeros();
+    let push = |op: &mut Operator, t: f64, at: &Vector3<f64>| {
+        let pose = spin_model::spatial::Se3::new(start.rot, *at);
+        let sample = op.act(t, &pose, &twist, DT, &mapping);
+        let v: Vector3<f64> = mapping
+            .twist(&sample.axes, &pose.rot)
+            .fixed_rows::<3>(0)
+            .into_owned();
+        v
+    };
+    // Held at the start for 1 s: heading for the decoy.
+    let mut t = 0.0;
+    while t < 1.0 {
+        let v = push(&mut op, t, &start.trans);
+        assert!(cos(&v, &(decoy - start.trans)) > 0.995, "at {t} s");
+        t += DT;
+    }
+    // Half the way to the mug for 1 s (longer than the 0.2 s delay): it changes its mind.
+    let halfway = start.trans + (goal - start.trans) * 0.5;
+    while t < 2.0 {
+        push(&mut op, t, &halfway);
+        t += DT;
+    }
+    assert!(
+        op.planned(),
+        "a route to the mug from where it changed its mind"
+    );
+    // Back at the start for 1 s: still the mug, never the decoy again.
+    while t < 3.0 {
+        let v = push(&mut op, t, &start.trans);
+        assert!(
+            t < 2.3 || cos(&v, &(decoy - start.trans)) < 0.9,
+            "the decoy again at {t} s"
+        );
+        t += DT;
+    }
+}
+
+/// `hesitant`, whose deadband (0.1) is wider than its proportional push near a waypoint
+/// (gain 2 at 0.15 m/s: under 0.1 within 7.5 mm), nudges where it wants the tool to move:
+/// started above the mug 6 mm off the approach axis (under `LINE_UP`, 7 mm: the descent's
+/// stage, centring 6/7 of the way to stopped), where its sideways push (0.08) and its
+/// descent (0.3 × 1/7) are both under the deadband, it brings the tool within `LINE_UP` of
+/// the grasp point. Before, it stood there until the timeout (the FR3's l-shelf).
+#[test]
+fn hesitant_nudges_where_its_proportional_push_falls_under_its_deadband() {
+    use spin_session::operators::LINE_UP;
+    let (scene, _) = shelf_l();
+    let grasp = scene.targets[0].pose.trans;
+    let off = above_the_mug() + Vector3::new(0.006, 0.0, 0.0);
+    let (steps, _) = drive("hesitant", 30.0, Some(off), Plant::Follows);
+    let arrived = steps
+        .iter()
+        .position(|s| (s.tool - grasp).norm() < LINE_UP)
+        .map(|k| steps[k].t);
+    let moved = steps.iter().filter(|s| s.u.norm() > 0.0).count();
+    eprintln!(
+        "hesitant from 6 mm off: within LINE_UP of the grasp point at {arrived:?} s, {moved} of {} samples push",
+        steps.len()
+    );
+    assert!(arrived.is_some(), "never got down to the grasp point");
+}
+
 /// How long the noise is sampled (s), after 2 s of settling.
 const SECONDS: f64 = 202.0;
 
