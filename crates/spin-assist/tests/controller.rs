@@ -168,8 +168,8 @@ fn the_gripper_may_approach_the_target_whose_corridor_it_is_in() {
 /// pushing along +x at full deflection (s = 1): J = (0, ½, 1). With the step size fixed at 1,
 /// no switching (λ = 0) and the floor not reached, each update multiplies the belief by
 /// `e^{−β Δt J}`, so after N updates at Δt = 1/64 s (exact in binary) from uniform
-/// `b_g ∝ e^{−N β Δt J_g}`: for N = 10, β = 10/s, `∝ (1, e^{−0.78125}, e^{−1.5625})` =
-/// (1, 0.4578, 0.2096), normalised (0.5997, 0.2746, 0.1257). Checked to 1e-12: the goal
+/// `b_g ∝ e^{−N β Δt J_g}`: for N = 10, β = 20/s, `∝ (1, e^{−1.5625}, e^{−3.125})` =
+/// (1, 0.2096, 0.0439), normalised (0.7977, 0.1672, 0.0351). Checked to 1e-12: the goal
 /// positions are written at full precision, so the cosines are 1, ½ and 0 to a few ulp, and
 /// the rest is the rounding of a few hundred operations (measured: 1.4e-16). A wall between
 /// the tool and the goal ahead changes nothing: the Euclidean cost-to-go ignores obstacles

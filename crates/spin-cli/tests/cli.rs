@@ -199,9 +199,9 @@ fn fixture_logs_replay_bit_for_bit_with_their_recorded_metrics() {
     // The fixtures are sessions of the synthetic operators (tests/logs/README.md); replayed
     // under their own method they reproduce every recorded state, and end as recorded.
     for (log, outcome) in [
-        ("tests/logs/toy-planner.csv", "success at 6.46 s"),
-        ("tests/logs/l-toy-direct.jsonl", "success at 14.44 s"),
-        ("tests/logs/toy-se2-fickle.csv", "success at 7.98 s"),
+        ("tests/logs/toy-planner.csv", "success at 6.26 s"),
+        ("tests/logs/l-toy-direct.jsonl", "success at 14.31 s"),
+        ("tests/logs/toy-se2-fickle.csv", "success at 7.54 s"),
     ] {
         let (ok, out, err) = spin(&["replay", &repo(log)]);
         assert!(ok, "{log}: {err}");
