@@ -1332,6 +1332,11 @@ fn tool_yaw(rot: &Matrix3<f64>) -> f64 {
 /// scaled, clear of the arm itself and of the drafted scene's obstacles and objects (read
 /// as if at `out`), and the obstacles lowered as `lowering` says. Returns the scene's text
 /// and notes.
+///
+/// Where a target is out of the arm's reach at that scale (an arm whose tool-down reach is
+/// shorter, for its whole reach, than the template robot's: the Unitree Z1's l-shelf mug),
+/// the scale is made [`SCALE_STEP`] times smaller, at most [`SCALE_STEPS`] times, until
+/// every target is reachable, and the notes say so.
 pub fn draft_scene(
     template: &str,
     template_robot: &crate::RobotModel,
@@ -1340,6 +1345,72 @@ pub fn draft_scene(
     out: &Path,
     lowering: WallLowering,
 ) -> Result<(String, Vec<String>), String> {
+    let ratio = reach(&robot.robot, robot.tcp) / reach(&template_robot.robot, template_robot.tcp);
+    let reach_note = format!(
+        "this arm's reach over the template robot's ({})",
+        template_robot.robot.name()
+    );
+    let mut out_of_reach: Option<(f64, String)> = None;
+    for k in 0..=SCALE_STEPS {
+        let s = ratio * SCALE_STEP.powi(k as i32);
+        let note = match &out_of_reach {
+            None => format!("scale {s:.3}: {reach_note}"),
+            Some((at, target)) => format!(
+                "scale {s:.3}: {reach_note}, {ratio:.3}, times {SCALE_STEP}^{k}: target \
+                 '{target}' is out of this arm's reach at {at:.3}"
+            ),
+        };
+        let shrunk = out_of_reach.as_ref().map(|(_, target)| {
+            format!(
+                "# The scale is {SCALE_STEP}^{k} of the arms' reach ratio, {ratio:.3}: at larger ones \
+                 target\n# '{target}' was out of this arm's reach.\n"
+            )
+        });
+        match draft_at_scale(
+            template,
+            template_robot,
+            robot,
+            robot_file,
+            out,
+            &lowering,
+            (s, note, shrunk),
+        )? {
+            Draft::Made(text, notes) => return Ok((text, notes)),
+            Draft::Unreachable(target) => out_of_reach = Some((s, target)),
+        }
+    }
+    let (at, target) = out_of_reach.expect("the loop ran");
+    Err(format!(
+        "target '{target}' is out of this arm's reach at every scale tried, down to {at:.3} \
+         ({reach_note}, {ratio:.3}, times {SCALE_STEP}^{SCALE_STEPS})"
+    ))
+}
+
+/// How much smaller `scene init` makes the scale where a target is out of reach, and at
+/// most how many times ([`draft_scene`]): down to 0.66 of the reach ratio.
+pub const SCALE_STEP: f64 = 0.95;
+/// See [`SCALE_STEP`].
+pub const SCALE_STEPS: usize = 8;
+
+/// What one draft at a scale gave: the scene's text and notes, or the name of the first
+/// target out of reach.
+enum Draft {
+    Made(String, Vec<String>),
+    Unreachable(String),
+}
+
+/// [`draft_scene`] at `scale`: the scale, its note, and the header's line if it is smaller
+/// than the reach ratio.
+fn draft_at_scale(
+    template: &str,
+    template_robot: &crate::RobotModel,
+    robot: &crate::RobotModel,
+    robot_file: &str,
+    out: &Path,
+    lowering: &WallLowering,
+    scale: (f64, String, Option<String>),
+) -> Result<Draft, String> {
+    let (s, scale_note, shrunk) = scale;
     let mut doc: toml::Table = template.parse().map_err(|e| format!("template: {e}"))?;
     let mut notes = Vec::new();
     if lowering.mirrored {
@@ -1356,11 +1427,7 @@ pub fn draft_scene(
                 .into(),
         );
     }
-    let s = reach(&robot.robot, robot.tcp) / reach(&template_robot.robot, template_robot.tcp);
-    notes.push(format!(
-        "scale {s:.3}: this arm's reach over the template robot's ({})",
-        template_robot.robot.name()
-    ));
+    notes.push(scale_note);
     let home_yaw = |m: &crate::RobotModel| {
         let mut data = RobotData::new(&m.robot);
         forward_kinematics(&m.robot, &mut data, &m.home);
@@ -1403,7 +1470,7 @@ pub fn draft_scene(
     let mut lowered = Vec::new();
     if let Some(toml::Value::Array(obstacles)) = doc.get_mut("obstacle") {
         for o in obstacles {
-            let drop = lower_walls(o, &lowering);
+            let drop = lower_walls(o, lowering);
             if drop > 0.0 {
                 let name = o.get("name").and_then(|v| v.as_str()).unwrap_or("obstacle");
                 lowered.push((name.to_string(), drop));
@@ -1452,6 +1519,9 @@ pub fn draft_scene(
     let draft = toml::to_string(&doc).map_err(|e| format!("scene: {e}"))?;
     let (obstacles, targets) = crate::scene::obstacles_and_targets(out, &draft)
         .map_err(|e| format!("the drafted scene: {e}"))?;
+    if let Some(i) = crate::scene::first_unreachable(robot, &targets) {
+        return Ok(Draft::Unreachable(targets[i].name.clone()));
+    }
     // Clear of the scene and of the arm itself (its self-collision pairs), as Scene::load
     // checks a start.
     let clear = |q: &[f64]| {
@@ -1478,6 +1548,7 @@ pub fn draft_scene(
          # TCP's z points down, yaw turns it about the vertical), start placed by IK.\n",
         robot.robot.name()
     );
+    let header = header + shrunk.as_deref().unwrap_or("");
     let header = if lowering.mirrored {
         header
             + "# Mirrored left to right (y → −y: `scene init` does so when ORACLE, told the true\n\
@@ -1495,7 +1566,7 @@ pub fn draft_scene(
     } else {
         header
     };
-    Ok((header + &text, notes))
+    Ok(Draft::Made(header + &text, notes))
 }
 
 /// The lowest point of the spheres on links that no joint can raise or lower (links moved

@@ -326,9 +326,19 @@ fn find_true_target(
     Ok(Some(index))
 }
 
+/// The first of `targets` that `robot` cannot reach: [`reach_target`] from the home posture
+/// and [`REACH_RESTARTS`] random starts, drawn from one generator seeded 1, target after
+/// target (what a scene file's load checks, and `scene init` before it writes one).
+pub fn first_unreachable(robot: &RobotModel, targets: &[GraspTarget]) -> Option<usize> {
+    let reach = crate::reach::ReachSolver::new(&robot.robot, robot.tcp);
+    let mut rng = spin_model::sample::SplitMix64::new(1);
+    targets
+        .iter()
+        .position(|t| reach_target(&reach, t, robot, &mut rng).is_none())
+}
+
 /// Every target has its grasp point outside the obstacles (IK ignores them) and is
-/// reachable: [`reach_target`] from the home posture and [`REACH_RESTARTS`] random starts,
-/// drawn from one generator seeded 1, target after target.
+/// reachable ([`first_unreachable`]).
 fn check_targets(
     ctx: &Ctx,
     spec: &file::SceneFile,
@@ -336,8 +346,6 @@ fn check_targets(
     obstacles: &[Obstacle],
     targets: &[GraspTarget],
 ) -> Result<(), SceneError> {
-    let reach = crate::reach::ReachSolver::new(&robot.robot, robot.tcp);
-    let mut rng = spin_model::sample::SplitMix64::new(1);
     for (t, spec_t) in targets.iter().zip(&spec.targets) {
         // IK ignores obstacles: a grasp point inside one was reported reachable.
         if let Some((o, depth)) = obstacle_around(obstacles, &t.pose.trans) {
@@ -351,15 +359,15 @@ fn check_targets(
                 ),
             ));
         }
-        if reach_target(&reach, t, robot, &mut rng).is_none() {
-            return Err(ctx.err(
-                spec_t.span().start,
-                format!(
-                    "target '{}' is not reachable: inverse kinematics failed from the home posture and {REACH_RESTARTS} random starts (is it outside the workspace?)",
-                    t.name
-                ),
-            ));
-        }
+    }
+    if let Some(i) = first_unreachable(robot, targets) {
+        return Err(ctx.err(
+            spec.targets[i].span().start,
+            format!(
+                "target '{}' is not reachable: inverse kinematics failed from the home posture and {REACH_RESTARTS} random starts (is it outside the workspace?)",
+                targets[i].name
+            ),
+        ));
     }
     Ok(())
 }

@@ -46,3 +46,68 @@ fn the_drafted_start_is_clear_of_the_scene_on_the_ur5es_l_shelf() {
     assert!(nearest.distance >= 0.0, "{nearest:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Where a target is out of the arm's reach at the reach ratio, the scale is made 5 %
+/// smaller at a time until every target is reachable (the Unitree Z1's l-shelf mug, out of
+/// its tool-down reach at 0.765, is reached at 0.690); where none of the 8 steps helps, the
+/// error names the target. The Panda drafting its own shelf-l (ratio 1) with the mug moved
+/// out to x = 0.84 m, past its tool-down reach at the mug's height, and to 3 m.
+#[test]
+fn a_target_out_of_reach_at_the_reach_ratio_makes_the_scale_smaller() {
+    use spin_scene::init::{SCALE_STEP, SCALE_STEPS};
+    let template_path = repo("scenes/shelf-l.toml");
+    let template = Scene::load(&template_path).unwrap_or_else(|e| panic!("{e}"));
+    let text = std::fs::read_to_string(&template_path).unwrap();
+    let mug = "xyz = [0.70, 0.12, 0.07]";
+    assert!(text.contains(mug));
+    let dir = std::env::temp_dir().join(format!("spin-init-far-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("far.toml");
+    let robot_file = repo("robots/panda.toml");
+    let draft = |x: f64| {
+        draft_scene(
+            &text.replace(mug, &format!("xyz = [{x}, 0.12, 0.07]")),
+            &template.robot,
+            &template.robot,
+            robot_file.to_str().unwrap(),
+            &out,
+            WallLowering::default(),
+        )
+    };
+    // As the template is, the scale is the reach ratio.
+    let (_, notes) = draft(0.70).unwrap();
+    assert!(
+        notes
+            .iter()
+            .any(|n| n.starts_with("scale 1.000: this arm's reach")),
+        "{notes:?}"
+    );
+    let (drafted, notes) = draft(0.84).unwrap();
+    let scale = notes.iter().find(|n| n.starts_with("scale ")).unwrap();
+    eprintln!("{scale}");
+    let k = (1..=SCALE_STEPS)
+        .find(|k| scale.contains(&format!("times {SCALE_STEP}^{k}: target 'mug'")))
+        .unwrap_or_else(|| panic!("{scale}"));
+    let s = SCALE_STEP.powi(k as i32);
+    assert!(scale.starts_with(&format!("scale {s:.3}:")), "{scale}");
+    std::fs::write(&out, drafted).unwrap();
+    let scene = Scene::load(&out).unwrap_or_else(|e| panic!("{e}"));
+    let at = scene
+        .targets
+        .iter()
+        .find(|t| t.name == "mug")
+        .unwrap()
+        .pose
+        .trans;
+    // Written to 6 decimals (m).
+    assert!(
+        (at.x - 0.84 * s).abs() <= 5e-7 && (at.z - 0.07 * s).abs() <= 5e-7,
+        "{at:?}"
+    );
+    let e = draft(3.0).unwrap_err();
+    assert!(
+        e.contains("target 'mug' is out of this arm's reach at every scale tried"),
+        "{e}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
