@@ -28,14 +28,16 @@ pub enum Command {
         json: bool,
     },
     /// Make a scene for a robot from a bundled template (a Panda scene): obstacles, targets
-    /// and objects scaled about the base by the ratio of the arms' reaches, grasps tool down
-    /// with yaws matched to the robot's tool at home, the start put by IK where the
+    /// and objects scaled about the base by the ratio of the arms' reaches (made 5 % smaller
+    /// at a time, up to 8 times, where a target is out of the arm's reach at it), grasps
+    /// tool down with yaws matched to the robot's tool at home, the start put by IK where the
     /// template's tool starts. Then it runs ORACLE (the controller told the true target;
     /// kinematic, the direct operator) on it: while ORACLE cannot do the task, the
     /// obstacles' tops are lowered 1 cm (the template's, scaled) at a time, up to 12 cm and
     /// never below the objects' tops (an arm whose collision model is wider than the
-    /// Panda's cannot reach over the template's wall), and it says so. Last, it checks the
-    /// scene as `scene check` does.
+    /// Panda's cannot reach over the template's wall), then the template is tried mirrored
+    /// left to right, lowered the same way, and it says so. Last, it checks the scene as
+    /// `scene check` does.
     ///
     /// Example: spin-sa scene init --robot robots/so101/so101.toml --template l-shelf --out scenes/so101-l-shelf.toml
     Init {

@@ -86,35 +86,57 @@ fn temporary_beside(path: &Path) -> std::path::PathBuf {
     path.with_file_name(format!(".{name}.{}.{n}.partial{ext}", std::process::id()))
 }
 
-/// The process id in a temporary name of [`temporary_beside`]'s form, `.NAME.PID.N.partial…`.
+/// The process id in a temporary name of [`temporary_beside`]'s form exactly,
+/// `.NAME.PID.N.partial.EXT` with NAME's own extension EXT (or `.NAME.PID.N.partial` for a
+/// NAME without one), PID and N decimal digits, PID not 0.
 fn temporary_writer(file_name: &str) -> Option<u32> {
-    let (stem, _ext) = file_name.strip_prefix('.')?.split_once(".partial")?;
+    let digits = |f: &str| !f.is_empty() && f.bytes().all(|b| b.is_ascii_digit());
+    let body = file_name.strip_prefix('.')?;
+    let at = body.rfind(".partial")?;
+    let (stem, ext) = (&body[..at], &body[at + ".partial".len()..]);
     let mut fields = stem.rsplitn(3, '.');
-    let _n: u64 = fields.next()?.parse().ok()?;
-    let pid = fields.next()?.parse().ok()?;
-    fields.next().filter(|name| !name.is_empty())?;
-    Some(pid)
+    let (n, pid, name) = (fields.next()?, fields.next()?, fields.next()?);
+    let own_ext = Path::new(name)
+        .extension()
+        .map_or(String::new(), |e| format!(".{}", e.to_string_lossy()));
+    if name.is_empty() || !digits(n) || !digits(pid) || ext != own_ext {
+        return None;
+    }
+    pid.parse().ok().filter(|&pid| pid != 0)
 }
 
-/// Removes, in `dir` and the folders below it, the temporaries of [`write_atomic_with`] whose
-/// writer is gone (a run killed while writing leaves one: a hidden `.NAME.PID.N.partial…`
-/// file); returns how many. A writer that runs keeps its temporary; other files are never
-/// touched.
-pub fn remove_stale_temporaries(dir: &Path) -> std::io::Result<usize> {
-    let mut removed = 0;
-    for entry in std::fs::read_dir(dir)? {
-        let entry = entry?;
-        let kind = entry.file_type()?;
-        if kind.is_dir() {
-            removed += remove_stale_temporaries(&entry.path())?;
-        } else if let Some(pid) = entry.file_name().to_str().and_then(temporary_writer) {
-            if !holder_runs(&pid.to_string()) {
-                remove_if_present(&entry.path())?;
-                removed += 1;
+/// How deep below a locked folder [`remove_stale_temporaries`] looks: the folders a run
+/// writes (a study participant's conditions), not a whole tree an output was pointed at.
+const TEMPORARIES_DEPTH: usize = 2;
+
+/// Removes, in `dir` and the folders up to [`TEMPORARIES_DEPTH`] below it, the temporaries
+/// of [`write_atomic_with`] whose writer is gone (a run killed while writing leaves one: a
+/// hidden `.NAME.PID.N.partial.EXT` file); returns how many. A writer that runs keeps its
+/// temporary; other files are never touched; links are not followed. Best effort: a folder
+/// that cannot be read or a file that cannot be removed is left as it is.
+pub fn remove_stale_temporaries(dir: &Path) -> usize {
+    fn walk(dir: &Path, depth: usize) -> usize {
+        let Ok(entries) = std::fs::read_dir(dir) else {
+            return 0;
+        };
+        let mut removed = 0;
+        for entry in entries.flatten() {
+            let Ok(kind) = entry.file_type() else {
+                continue;
+            };
+            if kind.is_dir() {
+                if depth < TEMPORARIES_DEPTH {
+                    removed += walk(&entry.path(), depth + 1);
+                }
+            } else if let Some(pid) = entry.file_name().to_str().and_then(temporary_writer) {
+                if !holder_runs(&pid.to_string()) && remove_if_present(&entry.path()).is_ok() {
+                    removed += 1;
+                }
             }
         }
+        removed
     }
-    Ok(removed)
+    walk(dir, 0)
 }
 
 /// Makes `dir` (and its parents) and checks that a file can be created in it — before any
@@ -187,7 +209,7 @@ impl FolderLock {
             })?;
         writeln!(f, "{}", std::process::id())?;
         let lock = FolderLock { path };
-        remove_stale_temporaries(dir)?;
+        remove_stale_temporaries(dir);
         Ok(lock)
     }
 }
@@ -304,6 +326,7 @@ mod tests {
     }
 
     #[test]
+    #[cfg(target_os = "linux")] // Elsewhere a writer is taken to run.
     fn taking_a_lock_removes_the_temporaries_of_writers_that_are_gone_and_only_those() {
         let dir = std::env::temp_dir().join(format!("spin-files-t-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
@@ -313,7 +336,8 @@ mod tests {
         let stale = [
             dir.join(format!(".trial-01.json.{gone}.0.partial.json")),
             dir.join(format!("condition/.log.csv.{gone}.3.partial.csv")),
-            dir.join(format!("condition/.study.svg.{gone}.12.partial")),
+            dir.join(format!("condition/.study.{gone}.12.partial")),
+            dir.join(format!("condition/a/.log.csv.{gone}.4.partial.csv")),
         ];
         // This process's own temporary; names that only look alike; the user's files.
         let kept = [
@@ -321,10 +345,19 @@ mod tests {
             dir.join(format!("trial-01.json.{gone}.0.partial.json")),
             dir.join(format!(".{gone}.0.partial.json")),
             dir.join(format!(".notes.txt.{gone}.x.partial")),
+            // Not NAME's extension after `.partial`, or not digits, or process 0.
+            dir.join(format!(".notes.md.{gone}.1.partial")),
+            dir.join(format!(".x.{gone}.8.partial-old")),
+            dir.join(format!(".notes.{gone}.12.partial.md")),
+            dir.join(format!(".x.json.+{gone}.0.partial.json")),
+            dir.join(".x.json.0.0.partial.json"),
+            // Deeper than a run writes.
+            dir.join(format!("condition/a/b/.log.csv.{gone}.3.partial.csv")),
             dir.join("results.csv.partial"),
             dir.join("condition/trial-01.json"),
         ];
         for f in stale.iter().chain(&kept) {
+            std::fs::create_dir_all(f.parent().unwrap()).unwrap();
             std::fs::write(f, "x").unwrap();
         }
         let lock = FolderLock::take(&dir).unwrap();

@@ -1362,8 +1362,9 @@ pub fn draft_scene(
         };
         let shrunk = out_of_reach.as_ref().map(|(_, target)| {
             format!(
-                "# The scale is {SCALE_STEP}^{k} of the arms' reach ratio, {ratio:.3}: at larger ones \
-                 target\n# '{target}' was out of this arm's reach.\n"
+                "# The scale is {SCALE_STEP}^{k} of the arms' reach ratio, {ratio:.3}: at {:.3} \
+                 target\n# '{target}' was out of this arm's reach.\n",
+                ratio * SCALE_STEP.powi(k as i32 - 1)
             )
         });
         match draft_at_scale(
@@ -1381,7 +1382,7 @@ pub fn draft_scene(
     }
     let (at, target) = out_of_reach.expect("the loop ran");
     Err(format!(
-        "target '{target}' is out of this arm's reach at every scale tried, down to {at:.3} \
+        "target '{target}' is out of this arm's reach at {at:.3}, the smallest scale tried \
          ({reach_note}, {ratio:.3}, times {SCALE_STEP}^{SCALE_STEPS})"
     ))
 }

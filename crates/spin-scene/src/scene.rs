@@ -338,7 +338,7 @@ pub fn first_unreachable(robot: &RobotModel, targets: &[GraspTarget]) -> Option<
 }
 
 /// Every target has its grasp point outside the obstacles (IK ignores them) and is
-/// reachable ([`first_unreachable`]).
+/// reachable ([`first_unreachable`]); the error is the first target's, in the file's order.
 fn check_targets(
     ctx: &Ctx,
     spec: &file::SceneFile,
@@ -346,30 +346,31 @@ fn check_targets(
     obstacles: &[Obstacle],
     targets: &[GraspTarget],
 ) -> Result<(), SceneError> {
-    for (t, spec_t) in targets.iter().zip(&spec.targets) {
-        // IK ignores obstacles: a grasp point inside one was reported reachable.
-        if let Some((o, depth)) = obstacle_around(obstacles, &t.pose.trans) {
-            return Err(ctx.err(
-                spec_t.span().start,
-                format!(
-                    "target '{}' has its grasp point inside obstacle '{}' ({:.1} mm deep)",
-                    t.name,
-                    o.name,
-                    depth * 1e3
-                ),
-            ));
-        }
-    }
-    if let Some(i) = first_unreachable(robot, targets) {
-        return Err(ctx.err(
+    // IK ignores obstacles: a grasp point inside one was reported reachable.
+    let inside = targets
+        .iter()
+        .enumerate()
+        .find_map(|(i, t)| obstacle_around(obstacles, &t.pose.trans).map(|hit| (i, hit)));
+    let unreachable = first_unreachable(robot, targets);
+    match (inside, unreachable) {
+        (Some((i, (o, depth))), u) if u.is_none_or(|u| i <= u) => Err(ctx.err(
+            spec.targets[i].span().start,
+            format!(
+                "target '{}' has its grasp point inside obstacle '{}' ({:.1} mm deep)",
+                targets[i].name,
+                o.name,
+                depth * 1e3
+            ),
+        )),
+        (_, Some(i)) => Err(ctx.err(
             spec.targets[i].span().start,
             format!(
                 "target '{}' is not reachable: inverse kinematics failed from the home posture and {REACH_RESTARTS} random starts (is it outside the workspace?)",
                 targets[i].name
             ),
-        ));
+        )),
+        _ => Ok(()),
     }
-    Ok(())
 }
 
 /// The start configuration does not penetrate anything ([`World::nearest_contact`] at it is

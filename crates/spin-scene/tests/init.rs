@@ -85,11 +85,23 @@ fn a_target_out_of_reach_at_the_reach_ratio_makes_the_scale_smaller() {
     let (drafted, notes) = draft(0.84).unwrap();
     let scale = notes.iter().find(|n| n.starts_with("scale ")).unwrap();
     eprintln!("{scale}");
-    let k = (1..=SCALE_STEPS)
-        .find(|k| scale.contains(&format!("times {SCALE_STEP}^{k}: target 'mug'")))
-        .unwrap_or_else(|| panic!("{scale}"));
-    let s = SCALE_STEP.powi(k as i32);
-    assert!(scale.starts_with(&format!("scale {s:.3}:")), "{scale}");
+    // Out of reach at 1 (x = 0.84 m, z = 0.07 m), reached at 0.95 (0.798 m, 0.0665 m).
+    assert_eq!(
+        scale,
+        &format!(
+            "scale 0.950: this arm's reach over the template robot's (panda), 1.000, times \
+             {SCALE_STEP}^1: target 'mug' is out of this arm's reach at 1.000"
+        )
+    );
+    assert!(
+        drafted.contains(
+            "# The scale is 0.95^1 of the arms' reach ratio, 1.000: at 1.000 target\n# 'mug' \
+             was out of this arm's reach.\n"
+        ),
+        "{drafted}"
+    );
+    assert!(SCALE_STEPS == 8 && SCALE_STEP.powi(8) > 0.66);
+    let s = SCALE_STEP;
     std::fs::write(&out, drafted).unwrap();
     let scene = Scene::load(&out).unwrap_or_else(|e| panic!("{e}"));
     let at = scene
@@ -106,7 +118,7 @@ fn a_target_out_of_reach_at_the_reach_ratio_makes_the_scale_smaller() {
     );
     let e = draft(3.0).unwrap_err();
     assert!(
-        e.contains("target 'mug' is out of this arm's reach at every scale tried"),
+        e.contains("target 'mug' is out of this arm's reach at 0.663, the smallest scale tried"),
         "{e}"
     );
     let _ = std::fs::remove_dir_all(&dir);

@@ -521,10 +521,14 @@ impl Operator {
         }
         // A person who wants the tool to move makes a push they can produce: while it is
         // more than LINE_UP from where they head, a push whose largest axis is under their
-        // deadband is made that large (a nudge). Without it an operator with a wide deadband
-        // stops wherever its proportional push falls under the deadband (the `hesitant`'s,
-        // 0.1 of 0.15 m/s at gain 2: 7.5 mm off), short of lining up (7 mm on the Panda,
-        // 2.9 mm on the SO-101), and waits there until the timeout.
+        // deadband is made that large (a nudge; eased off or not, the tool moving or not).
+        // Without it an operator with a wide deadband stops wherever its proportional push
+        // falls under the deadband (the `hesitant`'s, 0.1 of 0.15 m/s at gain 2: 7.5 mm
+        // off), short of lining up (7 mm on the Panda, 2.9 mm on the SO-101), and waits there
+        // until the timeout. Every profile nudges; only the `hesitant`'s deadband is wider
+        // than its push there (the others', 0.02, is under it within 1 mm). The nudged axis
+        // sits at the deadband, so the noise drops about half of its samples under it
+        // (`with_noise`): the mean push is about half the deadband.
         let peak = u.fixed_rows::<3>(0).amax();
         if error.norm() > LINE_UP * self.size && peak > 0.0 && peak < p.deadband {
             u.fixed_rows_mut::<3>(0).scale_mut(p.deadband / peak);

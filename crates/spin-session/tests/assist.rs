@@ -108,9 +108,10 @@ fn four_targets_with(name: &str, obstacles: &str) -> Scene {
 /// The take-over: an operator heading straight for one of four targets at 0.15 m/s hands
 /// the lead to the assistance within 0.5 s (operator weight ≤ 0.2: `user` loses at
 /// β τ = 6/s of log-odds once no deficit shows) and makes the target the leading hypothesis
-/// at ≥ 0.8 within 2.5 s. Measured: 0.15–0.22 s and 1.04–2.03 s; the slowest is the target
-/// between two others, whose neighbours' predicted velocities are only ~30° off the
-/// operator's (1 − cos = 0.13), so its log-odds against each grow at β s · 0.13 ≈ 0.7/s.
+/// at ≥ 0.8 within 2.5 s. Measured at β = 20/s: 0.12–0.19 s and 0.43–0.54 s; the slowest is a
+/// target between two others, whose neighbours' predicted velocities are only ~30° off the
+/// operator's (1 − cos = 0.13), so its log-odds against each grow at β s · 0.13 (≈ 0.7/s at
+/// β = 10, 1.4/s at 20).
 #[test]
 fn a_clean_approach_gives_the_assistance_the_lead_and_the_goal_the_belief() {
     let scene = four_targets();
