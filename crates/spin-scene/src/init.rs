@@ -2178,8 +2178,9 @@ mod tests {
     /// fixed jaw's side, at (0, −0.05, 0.1) — as the SO-101's published `gripper_frame_link`
     /// passes 4.1 cm from the middle of its jaws' gap — its `tcp_offset` moves it to that
     /// point, (0, 0.0646, −0.0096) from it (6.5 cm across the axis), with a note, and turned
-    /// 90° about its z by (0.0646, 0, −0.0096), in its own axes; given with `--tcp`, it
-    /// stays, with a warning.
+    /// 90° about its z by (0.0646, 0, −0.0096), in its own axes; on the axis but with its x as
+    /// the approach axis (turned −90° about y), only turned back (rpy (0, π/2, 0)), not
+    /// moved; given with `--tcp`, it stays, with a warning.
     #[test]
     fn a_tool_frame_off_the_jaws_is_moved_between_them_unless_given() {
         let dir = std::env::temp_dir().join(format!("spin-toolframe-{}", std::process::id()));
@@ -2230,6 +2231,24 @@ mod tests {
             "{}\n{:?}",
             turned.text,
             turned.notes
+        );
+        // A frame on the jaws' axis whose x, not z, is the approach axis (its z turned a
+        // quarter about y, onto the hand's −x): an offset turning it, nothing moved.
+        // R_y(−π/2) R_y(π/2) = I: the TCP's z is the hand's, the approach axis.
+        let x_approach = draft_turned("0 0.0146 0.12", "0 -1.5707963267948966 0");
+        assert!(
+            x_approach.text.contains("tcp = \"tool_frame\"")
+                && x_approach
+                    .text
+                    .contains("tcp_offset = { xyz = [0, 0, 0], rpy = [0, 1.570796, 0] }"),
+            "{}\n{:?}",
+            x_approach.text,
+            x_approach.notes
+        );
+        assert!(
+            !x_approach.notes.iter().any(|n| n.contains("passes")),
+            "{:?}",
+            x_approach.notes
         );
         let given = draft("0 -0.05 0.1", Some("tool_frame"));
         assert!(!given.text.contains("tcp_offset ="), "{}", given.text);
