@@ -111,32 +111,28 @@ const TEMPORARIES_DEPTH: usize = 2;
 
 /// Removes, in `dir` and the folders up to [`TEMPORARIES_DEPTH`] below it, the temporaries
 /// of [`write_atomic_with`] whose writer is gone (a run killed while writing leaves one: a
-/// hidden `.NAME.PID.N.partial.EXT` file); returns how many. A writer that runs keeps its
-/// temporary; other files are never touched; links are not followed. Best effort: a folder
-/// that cannot be read or a file that cannot be removed is left as it is.
-pub fn remove_stale_temporaries(dir: &Path) -> usize {
-    fn walk(dir: &Path, depth: usize) -> usize {
-        let Ok(entries) = std::fs::read_dir(dir) else {
-            return 0;
+/// hidden `.NAME.PID.N.partial.EXT` file). A writer that runs keeps its temporary; other
+/// files are never touched; links are not followed. Best effort: a folder that cannot be
+/// read or a file that cannot be removed is left as it is. `depth`: how far `dir` is below the
+/// locked folder.
+fn remove_stale_temporaries(dir: &Path, depth: usize) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let Ok(kind) = entry.file_type() else {
+            continue;
         };
-        let mut removed = 0;
-        for entry in entries.flatten() {
-            let Ok(kind) = entry.file_type() else {
-                continue;
-            };
-            if kind.is_dir() {
-                if depth < TEMPORARIES_DEPTH {
-                    removed += walk(&entry.path(), depth + 1);
-                }
-            } else if let Some(pid) = entry.file_name().to_str().and_then(temporary_writer) {
-                if !holder_runs(&pid.to_string()) && remove_if_present(&entry.path()).is_ok() {
-                    removed += 1;
-                }
+        if kind.is_dir() {
+            if depth < TEMPORARIES_DEPTH {
+                remove_stale_temporaries(&entry.path(), depth + 1);
+            }
+        } else if let Some(pid) = entry.file_name().to_str().and_then(temporary_writer) {
+            if !holder_runs(&pid.to_string()) {
+                let _ = remove_if_present(&entry.path());
             }
         }
-        removed
     }
-    walk(dir, 0)
 }
 
 /// Makes `dir` (and its parents) and checks that a file can be created in it — before any
@@ -164,7 +160,7 @@ pub fn remove_if_present(path: &Path) -> std::io::Result<()> {
 /// process id, removed when the lock is dropped. A second run into the same folder is refused
 /// instead of tearing the first one's files; a lock whose process is gone (a run killed before
 /// it could remove it) is taken over, and the temporaries a killed writer left in the folder
-/// are removed ([`remove_stale_temporaries`]), so a resumed run leaves what a whole one does.
+/// are removed (`remove_stale_temporaries`), so a resumed run leaves what a whole one does.
 pub struct FolderLock {
     path: std::path::PathBuf,
 }
@@ -209,7 +205,7 @@ impl FolderLock {
             })?;
         writeln!(f, "{}", std::process::id())?;
         let lock = FolderLock { path };
-        remove_stale_temporaries(dir);
+        remove_stale_temporaries(dir, 0);
         Ok(lock)
     }
 }

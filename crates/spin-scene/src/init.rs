@@ -1360,11 +1360,10 @@ pub fn draft_scene(
                  '{target}' is out of this arm's reach at {at:.3}"
             ),
         };
-        let shrunk = out_of_reach.as_ref().map(|(_, target)| {
+        let shrunk = out_of_reach.as_ref().map(|(at, target)| {
             format!(
-                "# The scale is {SCALE_STEP}^{k} of the arms' reach ratio, {ratio:.3}: at {:.3} \
-                 target\n# '{target}' was out of this arm's reach.\n",
-                ratio * SCALE_STEP.powi(k as i32 - 1)
+                "# The scale is {SCALE_STEP}^{k} of the arms' reach ratio, {ratio:.3}: at {at:.3} \
+                 target\n# '{target}' was out of this arm's reach.\n"
             )
         });
         match draft_at_scale(
