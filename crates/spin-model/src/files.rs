@@ -14,6 +14,23 @@
 use std::io::Read;
 use std::path::Path;
 
+/// The FNV-1a 64-bit offset basis: [`fnv1a`]'s state before any byte.
+pub const FNV1A_START: u64 = 0xcbf2_9ce4_8422_2325;
+
+/// FNV-1a 64-bit (Fowler, Noll, Vo): `h ← (h ⊕ b) · (2⁴⁰ + 2⁸ + 0xb3)` for each byte `b` of
+/// `bytes`, from the state `h` ([`FNV1A_START`] for a fresh hash). Stable across platforms and
+/// releases, and `const`, so a build can hash its own sources: the identity of parameter
+/// files and scenes in every output, and the key of the sphere-fit cache.
+pub const fn fnv1a(mut h: u64, bytes: &[u8]) -> u64 {
+    let mut i = 0;
+    while i < bytes.len() {
+        h ^= bytes[i] as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        i += 1;
+    }
+    h
+}
+
 /// The largest URDF, robot, scene, parameter or presets file read (bytes): text written by
 /// people or tools, far below this.
 pub const TEXT_LIMIT: u64 = 64 << 20;

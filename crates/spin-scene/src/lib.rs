@@ -88,6 +88,7 @@ pub mod convert;
 pub mod error;
 pub mod file;
 pub mod fit;
+pub mod fit_cache;
 pub mod geometry;
 pub mod grasp;
 pub mod grid;

@@ -241,7 +241,8 @@ fn convex_hull(points: &[Vector3<f64>]) -> Option<Vec<Vector3<f64>>> {
 
 /// The spheres of every link from its collision elements, and the convex hulls of its
 /// meshes. A link's meshes are fitted together, in the link frame ([`crate::fit`]: parts
-/// that overlap, a servo in its bracket, share spheres). A mesh that cannot be read is an
+/// that overlap, a servo in its bracket, share spheres; without `reports`, through the
+/// process's fit cache, [`crate::fit_cache`]). A mesh that cannot be read is an
 /// error naming the link and the mesh, or with `allow_missing` a warning (the link gets
 /// nothing from it); a flat mesh gets spheres but no hull, with a warning. The meshes of the
 /// links marked in `decompose` (the gripper's) are split into convex pieces
@@ -321,24 +322,26 @@ pub fn generate(
         if names.is_empty() {
             continue;
         }
-        let fitted = crate::fit::fit(&merged.points, &merged.triangles, fit);
-        if let Some(out) = reports.as_deref_mut() {
-            out.push(MeshFit {
-                link: li,
-                meshes: names,
-                report: fitted.report(&merged.points, &merged.triangles),
-            });
-        }
-        spheres.extend(
-            fitted
-                .spheres
-                .into_iter()
-                .map(|(center, radius)| LinkSphere {
+        // A report needs the fit's voxels; a load needs only its spheres, from the cache.
+        let fitted = match reports.as_deref_mut() {
+            Some(out) => {
+                let fitted = crate::fit::fit(&merged.points, &merged.triangles, fit);
+                out.push(MeshFit {
                     link: li,
-                    center,
-                    radius,
-                }),
-        );
+                    meshes: names,
+                    report: fitted.report(&merged.points, &merged.triangles),
+                });
+                fitted.spheres
+            }
+            None => {
+                crate::fit_cache::FitCache::global().spheres(&merged.points, &merged.triangles, fit)
+            }
+        };
+        spheres.extend(fitted.into_iter().map(|(center, radius)| LinkSphere {
+            link: li,
+            center,
+            radius,
+        }));
     }
     Ok((spheres, hulls))
 }

@@ -10,6 +10,7 @@ use spin_assist::geodesic::GeodesicField;
 use spin_assist::{AssistParams, Controller, Likelihood, Method};
 use spin_io::log::{InputLog, LogWriter, StateShape};
 use spin_io::mapping::{self, Mapping};
+use spin_model::files;
 use spin_rmp::{ActionSpace, RmpParams};
 use spin_scene::Scene;
 use spin_sim::{Backend, BackendKind};
@@ -156,23 +157,14 @@ pub fn fnv1a(text: &str) -> String {
 
 /// [`fnv1a`] of bytes.
 pub fn fnv1a_bytes(bytes: &[u8]) -> String {
-    format!("{:016x}", fnv1a_of(bytes))
-}
-
-fn fnv1a_of(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
+    format!("{:016x}", files::fnv1a(files::FNV1A_START, bytes))
 }
 
 /// The synthetic operator's random seed of a session: a function of its scene's name and its
 /// seed only — the same in `demo` and in every `eval` cell, whatever the scene's place in the
 /// grid and whatever the method.
 pub fn operator_seed(scene: &str, seed: u64) -> u64 {
-    fnv1a_of(scene.as_bytes()) ^ seed.wrapping_mul(0x9E37_79B9_7F4A_7C15)
+    files::fnv1a(files::FNV1A_START, scene.as_bytes()) ^ seed.wrapping_mul(0x9E37_79B9_7F4A_7C15)
 }
 
 /// A synthetic operator: its profile and seed (its own random stream is [`operator_seed`]
