@@ -1,23 +1,28 @@
 //! A cache of sphere fits on disk, so that loading a mesh robot does not fit its meshes again
-//! (`scene check` of the bundled UR5e's shelf: 2.42 s, 0.10 s from the cache).
+//! (`scene check` of the bundled UR5e's shelf: 2.89 s without the cache, 0.08 s from it).
 //!
 //! A fit is a function of the mesh the link's collision elements make (its points and
-//! triangles, in the link frame), the [`FitOptions`] and the code that fits: the key is the
+//! triangles, in the link frame), the [`FitOptions`] and the code that fits. The key is the
 //! FNV-1a hash ([`spin_model::files::fnv1a`]) of all three, the code being this crate's
-//! `fit.rs` and the workspace's `Cargo.lock` (parry's voxelizer) as this build compiled them.
-//! So a changed mesh, option, fitting algorithm or parry version is a miss, never a stale hit,
-//! and a hit returns the spheres a fresh fit returns, to the bit (tested).
+//! `fit.rs` and `convert.rs` and the workspace's `Cargo.lock` (parry's voxelizer) as this build
+//! compiled them: a changed mesh, option, fitting algorithm or dependency version is a miss.
+//! (Not covered: a dependency patched or given other features without its version changing.)
+//! Files are kept in one folder per version of that code, so older ones can be deleted whole.
 //!
-//! Where: the folder `SPIN_FIT_CACHE` names, else `$XDG_CACHE_HOME/spin/fits`, else
-//! `$HOME/.cache/spin/fits`; `SPIN_FIT_CACHE=off` turns it off. One file a fit, `KEY.fit`:
-//! the magic `SPINFIT1`, the key, the sphere count and `(x, y, z, r)` as little-endian
-//! `f64`s, then the FNV-1a of everything before it. It is written whole or not at all
-//! ([`spin_model::files::write_atomic`]), so processes fitting at once do not see each
-//! other's halves.
+//! A hit is used only if its spheres enclose every vertex of the mesh — what every fit does
+//! ([`crate::fit`]) — so neither a collision of keys nor a file this code did not write can
+//! hand a link undersized collision spheres; anything else is fitted again and replaced.
+//!
+//! Where: the folder `SPIN_FIT_CACHE` names (relative to the working directory), else
+//! `$XDG_CACHE_HOME/spin/fits`, else `$HOME/.cache/spin/fits`; `SPIN_FIT_CACHE=off` turns it
+//! off (an empty value counts as unset). Within it, `CODE/KEY.fit` (both 16 hex digits): the
+//! magic `SPINFIT1`, the key and the sphere count (`u64`), each sphere's `(x, y, z, r)`
+//! (`f64`), all little-endian, then the FNV-1a of everything before it. It is written whole or
+//! not at all ([`spin_model::files::write_atomic`]), so processes fitting at once do not see
+//! each other's halves.
 //!
 //! The cache is best effort: a folder it cannot create or a file it cannot write only means
-//! the next load fits again; a file that is not whole, not this key's or not finite and
-//! positive is fitted again and replaced. It never fails a load and never changes its result.
+//! the next load fits again. It never fails a load.
 
 use crate::fit::{fit, FitOptions};
 use nalgebra::Vector3;
@@ -25,11 +30,21 @@ use spin_model::files::{self, fnv1a, FNV1A_START};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-/// The code a fit depends on, hashed at compile time.
-const CODE: u64 = fnv1a(
-    fnv1a(FNV1A_START, include_bytes!("fit.rs")),
-    include_bytes!("../../../Cargo.lock"),
-);
+/// The hash of the code a fit depends on (once a process).
+fn code() -> u64 {
+    static CODE: OnceLock<u64> = OnceLock::new();
+    *CODE.get_or_init(|| {
+        [
+            include_bytes!("fit.rs").as_slice(),
+            include_bytes!("convert.rs"),
+            include_bytes!("../../../Cargo.lock"),
+        ]
+        .iter()
+        .fold(FNV1A_START, |h, bytes| fnv1a(h, bytes))
+    })
+}
+/// The largest cache file read (bytes): a fit of 16 spheres is 544.
+const FILE_LIMIT: u64 = 1 << 20;
 const MAGIC: &[u8; 8] = b"SPINFIT1";
 /// The environment variable naming the cache's folder (or `off`).
 pub const ENV: &str = "SPIN_FIT_CACHE";
@@ -90,13 +105,18 @@ impl FitCache {
             return fit(points, triangles, options).spheres;
         };
         let key = key(points, triangles, options);
-        let path = dir.join(format!("{key:016x}.fit"));
-        if let Some(spheres) = read(&path, key) {
+        let folder = dir.join(format!("{:016x}", code()));
+        let path = folder.join(format!("{key:016x}.fit"));
+        if let Some(spheres) = read(&path, key).filter(|s| encloses(s, points, triangles)) {
             return spheres;
         }
         let spheres = fit(points, triangles, options).spheres;
-        if std::fs::create_dir_all(dir).is_ok() {
-            let _ = files::write_atomic(&path, &encode(key, &spheres));
+        let bytes = encode(key, &spheres);
+        // A fit the cache would not take back is not written (it would be rewritten each load).
+        if decode(&bytes, key).is_some_and(|s| encloses(&s, points, triangles))
+            && std::fs::create_dir_all(&folder).is_ok()
+        {
+            let _ = files::write_atomic(&path, &bytes);
         }
         spheres
     }
@@ -104,10 +124,16 @@ impl FitCache {
 
 /// The key of a fit: the code, the options and the mesh, hashed.
 fn key(points: &[Vector3<f64>], triangles: &[[u32; 3]], options: &FitOptions) -> u64 {
-    let mut h = fnv1a(CODE, &[u8::from(options.voxel.is_some())]);
-    h = fnv1a(h, &options.voxel.unwrap_or(0.0).to_bits().to_le_bytes());
-    h = fnv1a(h, &options.slack.to_bits().to_le_bytes());
-    h = fnv1a(h, &(options.max_spheres as u64).to_le_bytes());
+    // Every field, by name: a new one is a compile error here, not a stale hit.
+    let FitOptions {
+        voxel,
+        slack,
+        max_spheres,
+    } = *options;
+    let mut h = fnv1a(code(), &[u8::from(voxel.is_some())]);
+    h = fnv1a(h, &voxel.unwrap_or(0.0).to_bits().to_le_bytes());
+    h = fnv1a(h, &slack.to_bits().to_le_bytes());
+    h = fnv1a(h, &(max_spheres as u64).to_le_bytes());
     h = fnv1a(h, &(points.len() as u64).to_le_bytes());
     for p in points {
         for x in p.iter() {
@@ -137,10 +163,35 @@ fn encode(key: u64, spheres: &[(Vector3<f64>, f64)]) -> Vec<u8> {
     out
 }
 
-/// The spheres stored at `path` under `key`, if the file is whole, this key's, and every
-/// sphere finite with a positive radius.
+/// Whether every vertex of the `triangles` is inside one of `spheres`, as every fit's are
+/// (within 1 nm, for rounding); a point no triangle uses is not part of the surface fitted.
+fn encloses(
+    spheres: &[(Vector3<f64>, f64)],
+    points: &[Vector3<f64>],
+    triangles: &[[u32; 3]],
+) -> bool {
+    let mut used = vec![false; points.len()];
+    for &v in triangles.iter().flatten() {
+        if let Some(u) = used.get_mut(v as usize) {
+            *u = true;
+        }
+    }
+    points
+        .iter()
+        .zip(used)
+        .filter(|(_, used)| *used)
+        .all(|(p, _)| spheres.iter().any(|(c, r)| (p - c).norm() <= r + 1e-9))
+}
+
+/// The spheres stored at `path` under `key` ([`decode`]).
 fn read(path: &Path, key: u64) -> Option<Vec<(Vector3<f64>, f64)>> {
-    let bytes = files::read_bounded(path, files::MESH_LIMIT, "sphere-fit cache file").ok()?;
+    let bytes = files::read_bounded(path, FILE_LIMIT, "sphere-fit cache file").ok()?;
+    decode(&bytes, key)
+}
+
+/// The spheres of a cache file's `bytes`, if it is whole, `key`'s, and every sphere finite
+/// with a positive radius.
+fn decode(bytes: &[u8], key: u64) -> Option<Vec<(Vector3<f64>, f64)>> {
     let word = |at: usize| -> Option<u64> {
         Some(u64::from_le_bytes(bytes.get(at..at + 8)?.try_into().ok()?))
     };
@@ -212,11 +263,17 @@ mod tests {
             .collect()
     }
 
-    fn only_file(dir: &Path) -> PathBuf {
-        let files: Vec<PathBuf> = std::fs::read_dir(dir)
+    /// The cache files of this build's code in the cache at `dir`.
+    fn cache_files(dir: &Path) -> Vec<PathBuf> {
+        let folder = dir.join(format!("{:016x}", code()));
+        std::fs::read_dir(folder)
             .unwrap()
             .map(|e| e.unwrap().path())
-            .collect();
+            .collect()
+    }
+
+    fn only_file(dir: &Path) -> PathBuf {
+        let files = cache_files(dir);
         assert_eq!(files.len(), 1, "{files:?}");
         files[0].clone()
     }
@@ -229,36 +286,53 @@ mod tests {
     }
 
     #[test]
-    fn a_hit_returns_a_fresh_fits_spheres_to_the_bit_and_other_options_miss() {
+    fn a_hit_is_the_files_spheres_if_they_enclose_the_mesh_and_other_inputs_miss() {
         let (points, triangles, options, fresh) = fixture();
         let dir = temporary_folder("hit");
         let cache = FitCache::at(&dir);
         assert_eq!(bits(&cache.spheres(&points, &triangles, &options)), fresh);
         let file = only_file(&dir);
         let stored = std::fs::read(&file).unwrap();
-        // A hit: the same spheres, and the file is not written again.
+        assert_eq!(bits(&cache.spheres(&points, &triangles, &options)), fresh);
+        // What a hit returns is the file's: another whole file under the key that encloses
+        // the mesh is read as is; one that does not is fitted again and replaced.
+        let key = key(&points, &triangles, &options);
+        assert_eq!(
+            file.file_name().unwrap(),
+            format!("{key:016x}.fit").as_str()
+        );
+        let enclosing = vec![(Vector3::zeros(), 0.1)];
+        std::fs::write(&file, encode(key, &enclosing)).unwrap();
+        let hit = cache.spheres(&points, &triangles, &options);
+        assert_eq!(bits(&hit), bits(&enclosing));
+        let undersized = vec![(Vector3::zeros(), 0.02)]; // the box's corners are 2.3 cm out
+        std::fs::write(&file, encode(key, &undersized)).unwrap();
         assert_eq!(bits(&cache.spheres(&points, &triangles, &options)), fresh);
         assert_eq!(std::fs::read(&file).unwrap(), stored);
-        // What a hit returns is the file's: another whole file under the key is read as is.
-        let planted = vec![(Vector3::new(0.1, 0.2, 0.3), 0.04)];
-        let key = key(&points, &triangles, &options);
-        assert_eq!(file, dir.join(format!("{key:016x}.fit")));
-        std::fs::write(&file, encode(key, &planted)).unwrap();
-        assert_eq!(
-            bits(&cache.spheres(&points, &triangles, &options)),
-            bits(&planted)
-        );
-        std::fs::write(&file, &stored).unwrap();
-        // Other options, or a moved point, are other keys.
-        let finer = FitOptions {
-            slack: 0.002,
-            ..options
-        };
-        cache.spheres(&points, &triangles, &finer);
+        // Other options (each field), other triangles, or a moved point, are other keys.
+        for other in [
+            FitOptions {
+                slack: 0.002,
+                ..options
+            },
+            FitOptions {
+                voxel: Some(0.004),
+                ..options
+            },
+            FitOptions {
+                max_spheres: 2,
+                ..options
+            },
+        ] {
+            cache.spheres(&points, &triangles, &other);
+        }
+        let mut turned = triangles.clone();
+        turned[0].rotate_left(1);
+        cache.spheres(&points, &turned, &options);
         let mut moved = points.clone();
         moved[0].x -= 1e-9;
         cache.spheres(&moved, &triangles, &options);
-        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 3);
+        assert_eq!(cache_files(&dir).len(), 6);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
@@ -285,6 +359,12 @@ mod tests {
         let mut other_key = good.clone();
         other_key[8] ^= 1;
         let other_key = resummed(other_key);
+        let mut miscounted = good.clone();
+        miscounted[16] += 1;
+        let miscounted = resummed(miscounted);
+        let mut not_a_number = good.clone();
+        not_a_number[24 + 24..24 + 32].copy_from_slice(&f64::NAN.to_bits().to_le_bytes());
+        let not_a_number = resummed(not_a_number);
         for bad in [
             Vec::new(),
             good[..good.len() - 1].to_vec(),
@@ -292,6 +372,8 @@ mod tests {
             flipped,
             negative,
             other_key,
+            miscounted,
+            not_a_number,
             b"not a fit".to_vec(),
         ] {
             std::fs::write(&file, &bad).unwrap();

@@ -527,7 +527,8 @@ impl RobotModel {
     }
 
     /// How the spheres of each collision mesh fit it, measured ([`crate::fit::FitReport`]);
-    /// the meshes are read and fitted again, as at load. Links whose spheres the robot file
+    /// the meshes are read and fitted again (not from the fit cache: a report needs the fit's
+    /// voxels), with the load's options. Links whose spheres the robot file
     /// replaces are reported on the generated ones.
     pub fn mesh_fits(&self) -> Result<Vec<spheres::MeshFit>, String> {
         let mut reports = Vec::new();
