@@ -1528,6 +1528,11 @@ fn draft_at_scale(
         crate::scene::nearest_contact(robot, crate::scene::named_parts(&obstacles, &targets), q)
             .is_none_or(|c| c.distance >= 0.0)
     };
+    let goal = doc
+        .get("true_target")
+        .and_then(|v| v.as_str())
+        .and_then(|name| targets.iter().find(|t| t.name == name))
+        .map(|t| t.pose.trans);
     let mut start_notes = Vec::new();
     let start = start_posture(
         template_robot,
@@ -1536,6 +1541,7 @@ fn draft_at_scale(
         robot,
         s,
         turn,
+        goal,
         &clear,
         &mut start_notes,
     )?;
@@ -1790,10 +1796,61 @@ fn scale_keys(t: &mut toml::Table, s: f64) {
     }
 }
 
+/// A start nearer the true target than this fraction of the template's distance (scaled) is
+/// warned of ([`start_posture`]).
+pub const SHORT_APPROACH: f64 = 0.75;
+
+/// How a start was moved from the template's (scaled) — `height` and `out` the factors on its
+/// height and its distance out from the base, `extra_yaw` the tool's extra turn — naming only
+/// what changed, in the order tried; empty if nothing did.
+fn start_moves(height: f64, out: f64, extra_yaw: f64) -> String {
+    let mut changes = Vec::new();
+    if height != 1.0 {
+        let way = if height > 1.0 { "raised" } else { "lowered" };
+        changes.push(format!("{way} by {:.0} %", 100.0 * (1.0 - height).abs()));
+    }
+    if out != 1.0 {
+        let way = if out > 1.0 { "out from" } else { "in towards" };
+        changes.push(format!(
+            "moved {way} the base by {:.0} %",
+            100.0 * (out - 1.0).abs()
+        ));
+    }
+    if extra_yaw != 0.0 {
+        changes.push(format!(
+            "the tool turned by {extra_yaw:.2} rad about the vertical"
+        ));
+    }
+    let why = "(nearer postures are out of reach or in collision)";
+    match changes.split_last() {
+        None => String::new(),
+        Some((last, [])) => format!(", {last} {why}"),
+        Some((last, rest)) => format!(", {} and {last} {why}", rest.join(", ")),
+    }
+}
+
+/// The warning for a start `now` m from the true target's grasp point where the template's,
+/// scaled, is `template` m from it, if under [`SHORT_APPROACH`] of it: the operator's approach
+/// is shorter, and the assistance has less of it to infer the target from.
+fn short_approach(now: f64, template: f64) -> Option<String> {
+    (now < SHORT_APPROACH * template).then(|| {
+        format!(
+            "start: warning: the tool starts {:.1} cm from the true target's grasp point, \
+             {:.2} of the template's {:.1} cm (scaled): the operator's approach, and the \
+             evidence the assistance infers the target from, are that much shorter than on \
+             the template",
+            100.0 * now,
+            now / template,
+            100.0 * template
+        )
+    })
+}
+
 /// The start posture: IK (from home) putting the tool where the template robot's tool is at
 /// `template_start` (mirrored left to right with `mirrored`), scaled by `s`, pointing down,
 /// its yaw turned by `turn`, and `clear` (of the scene and the arm itself); home if none is
-/// (said in a note).
+/// (said in a note). A start placed under [`SHORT_APPROACH`] of the template's distance from
+/// the true target's grasp point `goal` is warned of.
 #[allow(clippy::too_many_arguments)]
 fn start_posture(
     template_robot: &crate::RobotModel,
@@ -1802,6 +1859,7 @@ fn start_posture(
     robot: &crate::RobotModel,
     s: f64,
     turn: f64,
+    goal: Option<Vector3<f64>>,
     clear: &dyn Fn(&[f64]) -> bool,
     notes: &mut Vec<String>,
 ) -> Result<Vec<f64>, String> {
@@ -1853,18 +1911,7 @@ fn start_posture(
                 blocked += 1;
                 continue;
             }
-            let moved = if height != 1.0 || out != 1.0 || extra_yaw != 0.0 {
-                format!(
-                    ", {} by {:.0} %, moved out by {:+.0} % and turned by {:.2} rad (nearer \
-                     postures are out of reach or in collision)",
-                    if height > 1.0 { "raised" } else { "lowered" },
-                    100.0 * (1.0 - height).abs(),
-                    100.0 * (out - 1.0),
-                    extra_yaw
-                )
-            } else {
-                String::new()
-            };
+            let moved = start_moves(height, out, extra_yaw);
             notes.push(format!(
                 "start: the tool down at ({:.3}, {:.3}, {:.3}) m, where the template's starts, \
                  scaled{moved}{}",
@@ -1877,6 +1924,9 @@ fn start_posture(
                     String::new()
                 }
             ));
+            if let Some(goal) = goal {
+                notes.extend(short_approach((at - goal).norm(), (scaled - goal).norm()));
+            }
             return Ok(q);
         }
     }
@@ -1892,6 +1942,35 @@ fn start_posture(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_moved_start_names_only_what_changed_and_a_short_approach_is_warned_of() {
+        assert_eq!(start_moves(1.0, 1.0, 0.0), "");
+        let why = "(nearer postures are out of reach or in collision)";
+        assert_eq!(
+            start_moves(0.85f64.powi(5), 1.2, 0.0),
+            format!(", lowered by 56 % and moved out from the base by 20 % {why}")
+        );
+        assert_eq!(
+            start_moves(1.0, 0.8, 0.0),
+            format!(", moved in towards the base by 20 % {why}")
+        );
+        assert_eq!(
+            start_moves(1.15, 0.6, -std::f64::consts::FRAC_PI_2),
+            format!(
+                ", raised by 15 %, moved in towards the base by 40 % and the tool turned by \
+                 -1.57 rad about the vertical {why}"
+            )
+        );
+        // The SO-101's shelf: 7.0 cm against the template's 18.4 (0.38); at 0.75 and over, none.
+        let note = short_approach(0.070, 0.184).unwrap();
+        assert!(
+            note.contains("7.0 cm") && note.contains("0.38 of the template's 18.4 cm"),
+            "{note}"
+        );
+        assert_eq!(short_approach(0.75 * 0.184, 0.184), None);
+        assert_eq!(short_approach(0.2, 0.184), None);
+    }
 
     fn panda_urdf() -> std::path::PathBuf {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../../robots/panda.urdf")
