@@ -40,6 +40,9 @@ pub struct ResolveReport {
     pub grew: bool,
     /// Whether q̈ was scaled down to the acceleration bound.
     pub clipped: bool,
+    /// Whether q̈ was then clamped on some joint so that `q̇ + q̈ Δt` stays within the joint's
+    /// velocity limit ([`crate::Policy::finish`]).
+    pub speed_limited: bool,
 }
 
 impl JointRmp {

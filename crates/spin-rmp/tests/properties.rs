@@ -102,8 +102,11 @@ fn unbounded() -> &'static Policy {
 /// rule: below (or at) the bound the bounded step is the free solve itself, bit for bit (the
 /// two policies differ only in the bound, which is read only after the solve); above it, the
 /// free solve times `bound/peak` — same direction, peak at the bound, to 1e-12 relative (one
-/// rounding per entry in the scale and the product); a non-finite solve is zero.
+/// rounding per entry in the scale and the product); a non-finite solve is zero. The step is
+/// taken with `Δt = 0`, where the joint speed limits clamp nothing (they are checked by
+/// [`check_speed_limits`]), so the bound's rule is all that acts after the solve.
 fn check_bound(q: &[f64], qd: &[f64], input: &StepInput) -> Result<bool, TestCaseError> {
+    let input = &StepInput { dt: 0.0, ..*input };
     let (_, policy) = clutter();
     let free_policy = unbounded();
     let mut data = PolicyData::new(policy);
@@ -142,11 +145,28 @@ fn check_bound(q: &[f64], qd: &[f64], input: &StepInput) -> Result<bool, TestCas
 /// stay below it (measured: 99 of 100). At least 10 each way is asked for.
 #[test]
 fn the_acceleration_bound_scales_only_the_steps_above_it() {
+    let counts = seeded_steps(5, check_bound);
+    for (scale, (clipped, free)) in [1.0, 0.1].iter().zip(counts) {
+        eprintln!(
+            "acceleration bound at scale {scale}: {clipped} of 100 steps clipped, {free} not"
+        );
+    }
+    let (clipped, free) = (counts[0].0 + counts[1].0, counts[0].1 + counts[1].1);
+    assert!(clipped >= 10 && free >= 10, "{clipped} clipped, {free} not");
+}
+
+/// A check of one state's step: whether what it checks acted.
+type Check = fn(&[f64], &[f64], &StepInput) -> Result<bool, TestCaseError>;
+
+/// 100 states drawn from `seed` at full scale (±1.5 rad off the clutter scene's start, joints
+/// at ±4 rad/s, twists up to 1 m/s, random weights; `Δt` = 1 ms) and 100 at a tenth, each
+/// given to `check`: per scale, how many it says acted and how many not (a failed check
+/// panics with its message).
+fn seeded_steps(seed: u64, check: Check) -> [(usize, usize); 2] {
     let (scene, _) = clutter();
-    let mut rng = spin_model::sample::SplitMix64::new(5);
-    let (mut clipped, mut free) = (0, 0);
-    for scale in [1.0, 0.1] {
-        let (before_c, before_f) = (clipped, free);
+    let mut rng = spin_model::sample::SplitMix64::new(seed);
+    [1.0, 0.1].map(|scale| {
+        let (mut acted, mut not) = (0, 0);
         for _ in 0..100 {
             let q: Vec<f64> = scene
                 .start
@@ -170,19 +190,62 @@ fn the_acceleration_bound_scales_only_the_steps_above_it() {
                 grasp: false,
                 goal_points: None,
             };
-            match check_bound(&q, &qd, &input) {
-                Ok(true) => clipped += 1,
-                Ok(false) => free += 1,
+            match check(&q, &qd, &input) {
+                Ok(true) => acted += 1,
+                Ok(false) => not += 1,
                 Err(e) => panic!("{e}"),
             }
         }
-        eprintln!(
-            "acceleration bound at scale {scale}: {} of 100 steps clipped, {} not",
-            clipped - before_c,
-            free - before_f
-        );
+        (acted, not)
+    })
+}
+
+/// One state's step (`Δt` as given); whether the speed limits clamped it. Checks: `q̈` finite
+/// and within the acceleration bound, and every arm joint's velocity after the step,
+/// `q̇ + q̈ Δt`, within its limit `±v` (to 1e-12 relative: one rounding in the clamp and one in
+/// the sum) — or, for a joint already past it, slowing at the bound.
+fn check_speed_limits(q: &[f64], qd: &[f64], input: &StepInput) -> Result<bool, TestCaseError> {
+    let (scene, policy) = clutter();
+    let mut data = PolicyData::new(policy);
+    let qdd = policy.step(&mut data, q, qd, input);
+    let bound = policy.params.max_joint_acceleration;
+    prop_assert!(qdd.iter().all(|a| a.is_finite()));
+    prop_assert!(qdd.amax() <= bound * (1.0 + 1e-12));
+    let hand = scene.robot.hand.as_ref().map_or(&[][..], |h| &h.joints[..]);
+    for (i, joint) in policy.robot().joints().iter().enumerate() {
+        let v = joint.limits.velocity;
+        if hand.contains(&i) || !v.is_finite() {
+            continue;
+        }
+        let next = qd[i] + qdd[i] * input.dt;
+        if qd[i].abs() <= v {
+            prop_assert!(
+                next.abs() <= v * (1.0 + 1e-12),
+                "joint {i}: {} -> {next} past {v}",
+                qd[i]
+            );
+        } else {
+            let braking = (qdd[i] + bound * qd[i].signum()).abs() <= bound * 1e-12;
+            prop_assert!(
+                braking || next.abs() <= v * (1.0 + 1e-12),
+                "joint {i} at {} past {v}: q̈ {}",
+                qd[i],
+                qdd[i]
+            );
+        }
     }
-    assert!(clipped >= 10 && free >= 10, "{clipped} clipped, {free} not");
+    Ok(data.report.resolve.speed_limited)
+}
+
+/// The speed limits act on some steps and leave others alone (both branches of
+/// [`check_speed_limits`] run): 100 seeded states at full scale (joints at up to ±4 rad/s,
+/// past the Panda's 2.175–2.61) and 100 at a tenth. At least 10 each way is asked for.
+#[test]
+fn the_speed_limits_clamp_only_the_steps_that_would_pass_them() {
+    let counts = seeded_steps(7, check_speed_limits);
+    let (limited, free) = (counts[0].0 + counts[1].0, counts[0].1 + counts[1].1);
+    eprintln!("speed limits: {limited} of 200 steps clamped, {free} not (per scale {counts:?})");
+    assert!(limited >= 10 && free >= 10, "{limited} clamped, {free} not");
 }
 
 proptest! {
@@ -190,10 +253,11 @@ proptest! {
 
     /// Any joint state — inside or outside the limits, in penetration, fast — and any weights
     /// give a finite q̈ within the configured bound, which is the resolve itself when that is
-    /// within the bound and the resolve scaled down to it when not ([`check_bound`]). Drawn at
-    /// full scale and at a tenth (slow, near the start), so that both happen.
+    /// within the bound and the resolve scaled down to it when not ([`check_bound`]), and
+    /// no step commands an arm joint past its velocity limit ([`check_speed_limits`]). Drawn
+    /// at full scale and at a tenth (slow, near the start), so that both happen.
     #[test]
-    fn the_step_is_finite_and_bounded(
+    fn the_step_is_finite_bounded_and_within_the_speed_limits(
         dq in prop::collection::vec(-1.5..1.5f64, 9),
         qd in prop::collection::vec(-4.0..4.0f64, 9),
         w_op in 0.0..1.0f64,
@@ -210,5 +274,6 @@ proptest! {
         let space = if translation { ActionSpace::Translation } else { ActionSpace::Se3 };
         let input = StepInput { dt: 1e-3, operator_twist: Some(twist), action_space: space, weights: &weights, active_target: Some(0), grasp: false , goal_points: None};
         check_bound(&q, &qd, &input)?;
+        check_speed_limits(&q, &qd, &input)?;
     }
 }

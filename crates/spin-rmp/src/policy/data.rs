@@ -97,6 +97,8 @@ pub struct PolicyData {
     pub(super) base_m: DMatrix<f64>,
     /// The last goal prediction's `q̈_g` ([`Policy::predict_goal`]).
     pub(super) predicted_qdd: DVector<f64>,
+    /// The joint velocities of the step being computed (for the speed limits of the resolve).
+    pub(super) qd: DVector<f64>,
     /// The operator's reference pose, when anchored.
     pub(super) reference: Option<Se3>,
     pub(super) operator_was_active: bool,
@@ -140,6 +142,7 @@ impl PolicyData {
             base_f: DVector::zeros(n),
             base_m: DMatrix::zeros(n, n),
             predicted_qdd: DVector::zeros(n),
+            qd: DVector::zeros(n),
             reference: None,
             operator_was_active: false,
             held_axes: None,

@@ -52,6 +52,7 @@ impl Policy {
         clock: &mut impl StageClock,
     ) {
         data.rmp.clear();
+        data.qd.copy_from_slice(qd);
         data.report = StepReport {
             min_clearance: f64::INFINITY,
             min_self_clearance: f64::INFINITY,
@@ -100,8 +101,40 @@ impl Policy {
             self.params.max_joint_acceleration,
             &mut data.qdd,
         );
+        data.report.resolve.speed_limited = self.keep_speed_limits(data, input.dt);
         clock.lap(Stage::Resolve);
         &data.qdd
+    }
+
+    /// Clamps `q̈_i` of every arm joint with a velocity limit `v_i` (the URDF's) so that the
+    /// velocity it reaches after the step, `q̇_i + q̈_i Δt`, stays within `±v_i`, braking a
+    /// joint already past it by at most the acceleration bound. The velocity-cap leaf
+    /// ([`crate::leaves::velocity_cap`]) slows a joint smoothly as it nears its limit; this
+    /// is the hard guarantee behind it — no command takes a joint past its limit, whatever
+    /// the operator's input (the ros2_control joint limiter's rule, per joint). The hand's
+    /// joints are its own servo's. Without a step (`Δt ≤ 0`) nothing is clamped. Returns
+    /// whether anything was.
+    fn keep_speed_limits(&self, data: &mut PolicyData, dt: f64) -> bool {
+        if dt <= 0.0 {
+            return false;
+        }
+        let max_acc = self.params.max_joint_acceleration;
+        let mut clamped = false;
+        for (i, joint) in self.robot.joints().iter().enumerate() {
+            let v = joint.limits.velocity;
+            if self.hand_slot[i].is_some() || !(v.is_finite() && v > 0.0) {
+                continue;
+            }
+            let (qd, qdd) = (data.qd[i], data.qdd[i]);
+            let kept = qdd
+                .clamp((-v - qd) / dt, (v - qd) / dt)
+                .clamp(-max_acc, max_acc);
+            if kept != qdd {
+                data.qdd[i] = kept;
+                clamped = true;
+            }
+        }
+        clamped
     }
 
     /// The tool twist goal `g`'s policy would produce, after [`Policy::prepare`] at the same
