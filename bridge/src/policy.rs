@@ -92,7 +92,9 @@ impl Policy {
     /// One step: q̈ for (q, qd) with the operator twist [v; ω] (base frame, None = no input),
     /// the operator leaf weight, one weight per goal (default all 0), the action space
     /// ("se3" or "translation"), the target whose object the gripper may approach, the
-    /// time since the last step, and the grasp command (the hand closing).
+    /// time since the last step (also the period q̈ is held for, over which each arm joint's
+    /// q̈ is clamped to keep it within its velocity limit: pass the simulator's), and the
+    /// grasp command (the hand closing).
     #[pyo3(signature = (q, qd, twist=None, operator_weight=1.0, goal_weights=None, action_space="se3", active_target=None, dt=1e-3, grasp=false))]
     #[allow(clippy::too_many_arguments)]
     fn step<'py>(

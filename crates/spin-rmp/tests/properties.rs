@@ -142,7 +142,8 @@ fn check_bound(q: &[f64], qd: &[f64], input: &StepInput) -> Result<bool, TestCas
 /// draws them (seeded), at each of its two scales. At full scale (±1.5 rad off the start,
 /// ±4 rad/s, twists up to 1 m/s) every step exceeds the bound — measured: 100 of 100 — so the
 /// bound alone was all the old `amax() ≤ bound` check could see; at a tenth of it most steps
-/// stay below it (measured: 99 of 100). At least 10 each way is asked for.
+/// stay below it (measured: 99 of 100; both with `Δt = 0`, as [`check_bound`] steps). At
+/// least 10 each way is asked for.
 #[test]
 fn the_acceleration_bound_scales_only_the_steps_above_it() {
     let counts = seeded_steps(5, check_bound);
@@ -238,8 +239,11 @@ fn check_speed_limits(q: &[f64], qd: &[f64], input: &StepInput) -> Result<bool, 
 }
 
 /// The speed limits act on some steps and leave others alone (both branches of
-/// [`check_speed_limits`] run): 100 seeded states at full scale (joints at up to ±4 rad/s,
-/// past the Panda's 2.175–2.61) and 100 at a tenth. At least 10 each way is asked for.
+/// [`check_speed_limits`] run): 100 seeded states at full scale, where nearly every state has
+/// an arm joint already past its limit (±4 rad/s against the Panda's 2.175–2.61; measured:
+/// 100 of 100 clamped), and 100 at a tenth, where none comes near one (0 of 100). The clamp's
+/// own cases — within and binding, landing on the limit, braking — are unit tests of
+/// `speed_limited` in `policy/step.rs`. At least 10 each way is asked for.
 #[test]
 fn the_speed_limits_clamp_only_the_steps_that_would_pass_them() {
     let counts = seeded_steps(7, check_speed_limits);

@@ -68,7 +68,9 @@ impl LeafWeights {
 /// The inputs of one control step besides the joint state.
 #[derive(Clone, Copy, Debug)]
 pub struct StepInput<'a> {
-    /// Time since the previous step (s), for the operator's reference pose.
+    /// Time since the previous step (s): the operator's reference pose advances by it, and it
+    /// is taken as the period the step's `q̈` is held for, which the joint speed limits clamp
+    /// over (none is clamped without one, `dt` not > 0).
     pub dt: f64,
     /// Operator twist `[v; ω]` in the base frame; `None` when there is no input.
     pub operator_twist: Option<Vector6<f64>>,

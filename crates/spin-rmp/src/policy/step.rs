@@ -106,30 +106,28 @@ impl Policy {
         &data.qdd
     }
 
-    /// Clamps `q̈_i` of every arm joint with a velocity limit `v_i` (the URDF's) so that the
-    /// velocity it reaches after the step, `q̇_i + q̈_i Δt`, stays within `±v_i`, braking a
-    /// joint already past it by at most the acceleration bound. The velocity-cap leaf
-    /// ([`crate::leaves::velocity_cap`]) slows a joint smoothly as it nears its limit; this
-    /// is the hard guarantee behind it — no command takes a joint past its limit, whatever
-    /// the operator's input (the ros2_control joint limiter's rule, per joint). The hand's
-    /// joints are its own servo's. Without a step (`Δt ≤ 0`) nothing is clamped. Returns
-    /// whether anything was.
+    /// Clamps `q̈_i` of every arm joint with a velocity limit `v_i` (the URDF's) by
+    /// [`speed_limited`], so that the velocity it reaches after the step stays within `±v_i`.
+    /// The velocity-cap leaf ([`crate::leaves::velocity_cap`]) slows a joint smoothly as it
+    /// nears its limit; this is the hard bound behind it on what is commanded, whatever the
+    /// operator's input (the ros2_control joint limiter's rule, per joint). A plant that does
+    /// not track its command (the dynamic and rapier backends) can still run past it. Not
+    /// clamped: the joints the hand moves (its fingers and their mimic followers: its own
+    /// servo's), joints without a limit or with a non-finite velocity, and a step without a
+    /// period (`Δt` not > 0: the first after a reset). Returns whether anything was clamped.
     fn keep_speed_limits(&self, data: &mut PolicyData, dt: f64) -> bool {
-        if dt <= 0.0 {
+        if dt.is_nan() || dt <= 0.0 {
             return false;
         }
         let max_acc = self.params.max_joint_acceleration;
         let mut clamped = false;
         for (i, joint) in self.robot.joints().iter().enumerate() {
-            let v = joint.limits.velocity;
-            if self.hand_slot[i].is_some() || !(v.is_finite() && v > 0.0) {
+            let (v, qd) = (joint.limits.velocity, data.qd[i]);
+            if self.finger[i] || !(v.is_finite() && v > 0.0 && qd.is_finite()) {
                 continue;
             }
-            let (qd, qdd) = (data.qd[i], data.qdd[i]);
-            let kept = qdd
-                .clamp((-v - qd) / dt, (v - qd) / dt)
-                .clamp(-max_acc, max_acc);
-            if kept != qdd {
+            let kept = speed_limited(qd, data.qdd[i], v, dt, max_acc);
+            if kept != data.qdd[i] {
                 data.qdd[i] = kept;
                 clamped = true;
             }
@@ -178,5 +176,45 @@ impl Policy {
     /// the operator: what the assistance did is not undone).
     pub fn reanchor(&self, data: &mut PolicyData) {
         data.reference = None;
+    }
+}
+
+/// A joint acceleration `qdd` at velocity `qd` (finite), clamped so that `qd + qdd dt` stays
+/// within `±v` (`v`, `dt` > 0), and then within `±max_acc`: a joint already past its limit
+/// brakes, by at most `max_acc`. Unchanged, to the bit, where it keeps within both.
+fn speed_limited(qd: f64, qdd: f64, v: f64, dt: f64, max_acc: f64) -> f64 {
+    qdd.clamp((-v - qd) / dt, (v - qd) / dt)
+        .clamp(-max_acc, max_acc)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::speed_limited;
+
+    #[test]
+    fn a_joint_acceleration_is_clamped_only_where_the_step_would_pass_the_speed_limit() {
+        let (v, dt, max_acc) = (2.0, 1e-3, 100.0);
+        // Within the limit after the step: unchanged, to the bit (either sign).
+        for (qd, qdd) in [(1.0, 50.0), (-1.9, -99.0), (1.95, 50.0), (0.0, -100.0)] {
+            assert_eq!(
+                speed_limited(qd, qdd, v, dt, max_acc).to_bits(),
+                qdd.to_bits()
+            );
+        }
+        // Would pass it: lands on the limit (1 ulp: one division, one product).
+        for (qd, qdd) in [(1.99, 50.0), (-1.99, -50.0), (2.0, 1.0)] {
+            let next = qd + speed_limited(qd, qdd, v, dt, max_acc) * dt;
+            assert!(
+                (next.abs() - v).abs() <= 4.0 * f64::EPSILON * v,
+                "{qd} {qdd}: {next}"
+            );
+        }
+        // Past it: brakes at the bound while the limit is farther than a step's braking,
+        // reaches it when nearer; moving back from it is left alone.
+        assert_eq!(speed_limited(3.0, 20.0, v, dt, max_acc), -max_acc);
+        assert_eq!(speed_limited(-3.0, 0.0, v, dt, max_acc), max_acc);
+        let next = 2.05 + speed_limited(2.05, 0.0, v, dt, max_acc) * dt;
+        assert!((next - v).abs() <= 4.0 * f64::EPSILON * v, "{next}");
+        assert_eq!(speed_limited(2.05, -100.0, v, dt, max_acc), -100.0);
     }
 }
