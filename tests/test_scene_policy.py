@@ -42,6 +42,30 @@ def test_policy_reaches_the_true_target_in_a_python_loop():
     goal = s.target_pose(s.true_target)
     assert np.linalg.norm(p.tcp_pose[:3, 3] - goal[:3, 3]) < 2e-3
     assert p.report["min_clearance"] > 0 and p.report["clipped"] == 0.0
+    assert p.report["speed_limited"] == 0.0
+
+
+def test_a_joint_past_its_speed_limit_is_braked_and_the_report_says_so(tmp_path):
+    s = spin_sa.Scene.load(SCENES / "shelf-toy.toml")
+    q, qd = s.start.copy(), np.zeros(s.robot.dof)
+    qd[0] = 3.0  # past panda_joint1's 2.175 rad/s: back within it takes -825 rad/s² over 1 ms
+    # The bundled bound (100 rad/s²) brakes it at the bound; the velocity cap already asks
+    # for that much, so the clamp changes nothing.
+    p = spin_sa.Policy(s)
+    qdd = p.step(q, qd, dt=1e-3)
+    assert qdd[0] == -100.0 and p.report["speed_limited"] == 0.0
+    # With a bound far above it, the clamp brakes the joint exactly onto its limit.
+    text = (REPO / "params" / "spin.toml").read_text()
+    assert "max_joint_acceleration = 100.0" in text
+    loose = tmp_path / "loose.toml"
+    loose.write_text(text.replace("max_joint_acceleration = 100.0", "max_joint_acceleration = 1e6"))
+    p = spin_sa.Policy(s, loose)
+    qdd = p.step(q, qd, dt=1e-3)
+    assert p.report["speed_limited"] == 1.0
+    assert abs(qd[0] + 1e-3 * qdd[0] - 2.175) < 1e-12
+    # Within the limits nothing needs it.
+    p.step(q, np.zeros(s.robot.dof), dt=1e-3)
+    assert p.report["speed_limited"] == 0.0
 
 
 def test_zero_twist_holds_and_bad_arguments_are_value_errors():

@@ -143,7 +143,8 @@ impl Policy {
         self.policy.reset(&mut self.data);
     }
 
-    /// What the last step found: regulariser, clipping, clearances, active pairs.
+    /// What the last step found: regulariser, clipping to the acceleration bound, clamping to
+    /// the joint speed limits (`speed_limited`), clearances, active pairs.
     #[getter]
     fn report(&self) -> std::collections::HashMap<&'static str, f64> {
         let r = &self.data.report;
@@ -151,6 +152,10 @@ impl Policy {
             ("regularization", r.resolve.regularization),
             ("regularization_grew", f64::from(u8::from(r.resolve.grew))),
             ("clipped", f64::from(u8::from(r.resolve.clipped))),
+            (
+                "speed_limited",
+                f64::from(u8::from(r.resolve.speed_limited)),
+            ),
             ("min_clearance", r.min_clearance),
             ("min_self_clearance", r.min_self_clearance),
             ("active_pairs", r.active_pairs as f64),

@@ -22,7 +22,9 @@
 //! only alignment counts. When it does not — a stall behind an obstacle, or the operator
 //! pulling away from where the assistance goes — `δ̄ → 1` and `J_user → 0`, below every goal
 //! (each costs at least 0, a neutral one `sτ`): control returns to the operator exactly
-//! when the autonomy fails to do what they ask.
+//! when the autonomy fails to do what they ask. Where the tool is slower than commanded for
+//! its own sake — a joint at its velocity cap or held at its speed limit
+//! ([`spin_rmp::Policy::finish`]) — the deficit reads the same, as the operator's.
 //!
 //! The log-odds of `user` against goal i then move at `β s (J_i − J_user)` per second (before
 //! the KL bound): with a neutral goal and full deficit `β s τ`; with an aligned goal
