@@ -88,11 +88,6 @@ impl FitCache {
         CACHE.get_or_init(FitCache::from_env)
     }
 
-    /// The folder, if the cache is on.
-    pub fn dir(&self) -> Option<&Path> {
-        self.dir.as_deref()
-    }
-
     /// The spheres ([`crate::fit::Fit::spheres`]) of the fit of `points`/`triangles` with
     /// `options`: read from the cache, or fitted and stored.
     pub fn spheres(
